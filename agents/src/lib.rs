@@ -1,1 +1,33 @@
+//! # auv-agents
+//!
+//! The agent side of the testbed: the information-exchange graph, the virtual-leader reference and the
+//! formation errors of chapter 3, the pure [`Controller`] interface every formation-control scheme
+//! implements, the Riccati solvers, and the schemes themselves.
+//!
+//! Nothing in this crate touches a network, a runtime or a clock: a controller is a value built from a
+//! configuration and stepped with numbers, so the same code runs in one process, as separate processes
+//! over Zenoh, in tests and in benchmarks.
+//!
+//! | module | thesis | what |
+//! |---|---|---|
+//! | [`graph`] | §3.2, §3.3 | adjacency 𝒜, Laplacian ℒ, W = ℒ + G, neighbour sets N_i / N̄_i, connectivity |
+//! | [`formation`] | [3.2]–[3.5], [3.20]–[3.22] | formation offsets, virtual leader, formation errors |
+//! | [`controller`] | — | the interface between a scheme and the runtime |
+//! | [`riccati`] | [2.40]–[2.41] | discrete algebraic Riccati equation by the structured doubling algorithm |
+//! | [`lqr`] | — | the baseline: each vehicle an infinite-horizon LQR on its own tracking error |
+//! | [`scheme`] | — | the registry of schemes and the team-level design inputs |
 
+pub mod controller;
+pub mod formation;
+pub mod graph;
+pub mod lqr;
+pub mod riccati;
+pub mod scheme;
+
+pub use controller::{
+    ControlError, ControlUnit, Controller, Decision, MeasuredState, Observation, Received, Share,
+};
+pub use formation::{Formation, FormationError, VirtualLeader};
+pub use graph::{FormationGraph, GraphError, Topology};
+pub use riccati::{DareSolution, SolveError};
+pub use scheme::{SchemeKind, TeamDesign, Weights};

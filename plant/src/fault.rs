@@ -78,15 +78,17 @@ impl ActuatorFault {
             return Err(format!("t_f = {}: must be a finite time ≥ 0", self.t_f));
         }
         match self.kind {
-            FaultKind::Loe { loss } if !(loss > 0.0 && loss < 1.0) => {
-                Err(format!("loss = {loss}: a loss of effectiveness lies strictly between 0 and 1 (use kind = \"float\" for 1)"))
-            }
+            FaultKind::Loe { loss } if !(loss > 0.0 && loss < 1.0) => Err(format!(
+                "loss = {loss}: a loss of effectiveness lies strictly between 0 and 1 (use kind = \"float\" for 1)"
+            )),
             FaultKind::LockInPlace { value } => {
                 let m = p.tau_max[self.axis.index()];
                 if value.is_finite() && value.abs() < m {
                     Ok(())
                 } else {
-                    Err(format!("value = {value}: a locked actuator sits strictly inside ±{m}"))
+                    Err(format!(
+                        "value = {value}: a locked actuator sits strictly inside ±{m}"
+                    ))
                 }
             }
             _ => Ok(()),
@@ -121,7 +123,12 @@ mod tests {
     #[test]
     fn each_class_acts_as_2_25() {
         let p = VehicleParams::default();
-        let mk = |kind| ActuatorFault { vehicle: 0, axis: Axis::X, t_f: 40.0, kind };
+        let mk = |kind| ActuatorFault {
+            vehicle: 0,
+            axis: Axis::X,
+            t_f: 40.0,
+            kind,
+        };
         let u0 = Input::new(100.0, 50.0, 10.0);
         let run = |f: ActuatorFault, t| {
             let mut u = u0;
@@ -129,13 +136,26 @@ mod tests {
             u
         };
         assert_eq!(run(mk(FaultKind::Loe { loss: 0.2 }), 39.9), u0);
-        assert_eq!(run(mk(FaultKind::Loe { loss: 0.2 }), 40.0), Input::new(80.0, 50.0, 10.0));
+        assert_eq!(
+            run(mk(FaultKind::Loe { loss: 0.2 }), 40.0),
+            Input::new(80.0, 50.0, 10.0)
+        );
         assert_eq!(run(mk(FaultKind::Float), 41.0)[0], 0.0);
-        assert_eq!(run(mk(FaultKind::LockInPlace { value: -30.0 }), 41.0)[0], -30.0);
+        assert_eq!(
+            run(mk(FaultKind::LockInPlace { value: -30.0 }), 41.0)[0],
+            -30.0
+        );
         assert_eq!(run(mk(FaultKind::HardOver { high: true }), 41.0)[0], 400.0);
-        assert_eq!(run(mk(FaultKind::HardOver { high: false }), 41.0)[0], -400.0);
+        assert_eq!(
+            run(mk(FaultKind::HardOver { high: false }), 41.0)[0],
+            -400.0
+        );
         assert!(mk(FaultKind::Loe { loss: 1.0 }).validate(&p).is_err());
-        assert!(mk(FaultKind::LockInPlace { value: 400.0 }).validate(&p).is_err());
+        assert!(
+            mk(FaultKind::LockInPlace { value: 400.0 })
+                .validate(&p)
+                .is_err()
+        );
         assert!((mk(FaultKind::Loe { loss: 0.4 }).effectiveness() - 0.6).abs() < 1e-15);
     }
 }

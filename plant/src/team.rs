@@ -150,25 +150,51 @@ impl TeamSim {
             return Err(PlantError::Config(format!("ts = {}: must be > 0", cfg.ts)));
         }
         if cfg.substeps < 10 {
-            return Err(PlantError::Config(format!("substeps = {}: use at least 10 RK4 sub-steps per Ts", cfg.substeps)));
+            return Err(PlantError::Config(format!(
+                "substeps = {}: use at least 10 RK4 sub-steps per Ts",
+                cfg.substeps
+            )));
         }
         if initial.is_empty() {
             return Err(PlantError::Config("the team has no vehicles".into()));
         }
-        if let Some((i, _)) = initial.iter().enumerate().find(|(_, x)| x.iter().any(|v| !v.is_finite())) {
-            return Err(PlantError::Config(format!("initial state of vehicle index {i} is not finite")));
+        if let Some((i, _)) = initial
+            .iter()
+            .enumerate()
+            .find(|(_, x)| x.iter().any(|v| !v.is_finite()))
+        {
+            return Err(PlantError::Config(format!(
+                "initial state of vehicle index {i} is not finite"
+            )));
         }
         for f in &cfg.faults {
             if f.vehicle >= initial.len() {
-                return Err(PlantError::Config(format!("fault on vehicle index {} but the team has {}", f.vehicle, initial.len())));
+                return Err(PlantError::Config(format!(
+                    "fault on vehicle index {} but the team has {}",
+                    f.vehicle,
+                    initial.len()
+                )));
             }
             f.validate(&cfg.vehicle).map_err(PlantError::Config)?;
         }
         let n = initial.len();
-        let currents = (0..n).map(|i| OceanCurrent::new(cfg.current_mean, cfg.current_sigma, cfg.seed, i)).collect();
-        let noise = (0..n).map(|i| GaussianStream::new(cfg.seed, i, Stream::Measurement)).collect();
-        let linear = (cfg.model == PlantModel::Linear).then(|| zoh(&cfg.vehicle, &cfg.operating_point, cfg.ts));
-        let mut sim = Self { cfg, states: initial, currents, noise, measurements: Vec::new(), linear, step: 0 };
+        let currents = (0..n)
+            .map(|i| OceanCurrent::new(cfg.current_mean, cfg.current_sigma, cfg.seed, i))
+            .collect();
+        let noise = (0..n)
+            .map(|i| GaussianStream::new(cfg.seed, i, Stream::Measurement))
+            .collect();
+        let linear = (cfg.model == PlantModel::Linear)
+            .then(|| zoh(&cfg.vehicle, &cfg.operating_point, cfg.ts));
+        let mut sim = Self {
+            cfg,
+            states: initial,
+            currents,
+            noise,
+            measurements: Vec::new(),
+            linear,
+            step: 0,
+        };
         sim.measure();
         Ok(sim)
     }
@@ -245,7 +271,10 @@ impl TeamSim {
     /// Applies `commands` (held over T_s), integrates to step k+1 and draws the next measurements.
     pub fn step(&mut self, commands: &[Input]) -> Result<StepReport, PlantError> {
         if commands.len() != self.len() {
-            return Err(PlantError::CommandCount { expected: self.len(), got: commands.len() });
+            return Err(PlantError::CommandCount {
+                expected: self.len(),
+                got: commands.len(),
+            });
         }
         let t = self.time();
         let p = self.cfg.vehicle.clone();
@@ -253,7 +282,11 @@ impl TeamSim {
         let mut applied = Vec::with_capacity(self.len());
         for (i, u) in commands.iter().enumerate() {
             if u.iter().any(|v| !v.is_finite()) {
-                return Err(PlantError::NonFiniteCommand { vehicle: i, step: self.step, value: [u[0], u[1], u[2]] });
+                return Err(PlantError::NonFiniteCommand {
+                    vehicle: i,
+                    step: self.step,
+                    value: [u[0], u[1], u[2]],
+                });
             }
             let us = p.saturate(u);
             let mut ua = us;
@@ -263,20 +296,29 @@ impl TeamSim {
             saturated.push(us);
             applied.push(ua);
         }
-        for i in 0..self.len() {
-            let dc = self.currents[i].load;
-            let x = self.states[i];
-            self.states[i] = match &self.linear {
-                Some(d) => d.step(&x, &(applied[i] + model::rotation(x[2]).transpose() * dc)),
-                None => rk4(&p, &x, &applied[i], &dc, self.cfg.ts, self.cfg.substeps),
+        for ((x, current), u) in self
+            .states
+            .iter_mut()
+            .zip(self.currents.iter_mut())
+            .zip(&applied)
+        {
+            let dc = current.load;
+            *x = match &self.linear {
+                Some(d) => d.step(x, &(u + model::rotation(x[2]).transpose() * dc)),
+                None => rk4(&p, x, u, &dc, self.cfg.ts, self.cfg.substeps),
             };
-            self.currents[i].advance();
+            current.advance();
         }
         self.step += 1;
         let lim = self.cfg.divergence_limit;
         for (i, x) in self.states.iter().enumerate() {
             if x.iter().any(|v| !v.is_finite() || v.abs() > lim) {
-                return Err(PlantError::Diverged { vehicle: i, step: self.step, t: self.time(), state: (*x).into() });
+                return Err(PlantError::Diverged {
+                    vehicle: i,
+                    step: self.step,
+                    t: self.time(),
+                    state: (*x).into(),
+                });
             }
         }
         self.measure();
@@ -324,7 +366,10 @@ mod tests {
                 sim.step(&[Input::new(170.0, 0.0, 0.0)]).unwrap();
             }
             let x = sim.truth()[0];
-            assert!((x[0] - 10.0).abs() < 1e-9 && (x[3] - 1.0).abs() < 1e-12, "{model:?}: {x:?}");
+            assert!(
+                (x[0] - 10.0).abs() < 1e-9 && (x[3] - 1.0).abs() < 1e-12,
+                "{model:?}: {x:?}"
+            );
         }
     }
 
@@ -344,7 +389,12 @@ mod tests {
     #[test]
     fn saturation_then_fault() {
         let mut cfg = quiet(PlantModel::Nonlinear);
-        cfg.faults.push(ActuatorFault { vehicle: 0, axis: Axis::X, t_f: 0.2, kind: FaultKind::Loe { loss: 0.4 } });
+        cfg.faults.push(ActuatorFault {
+            vehicle: 0,
+            axis: Axis::X,
+            t_f: 0.2,
+            kind: FaultKind::Loe { loss: 0.4 },
+        });
         let mut sim = TeamSim::new(cfg, vec![State::zeros()]).unwrap();
         let r = sim.step(&[Input::new(1000.0, -1000.0, 500.0)]).unwrap();
         assert_eq!(r.saturated[0], Input::new(400.0, -400.0, 100.0));
@@ -374,11 +424,22 @@ mod tests {
         let mut cfg = quiet(PlantModel::Nonlinear);
         cfg.divergence_limit = 5.0;
         let mut sim = TeamSim::new(cfg, vec![State::zeros()]).unwrap();
-        let err = (0..100).find_map(|_| sim.step(&[Input::new(400.0, 0.0, 0.0)]).err()).unwrap();
-        assert!(matches!(err, PlantError::Diverged { vehicle: 0, .. }), "{err}");
+        let err = (0..100)
+            .find_map(|_| sim.step(&[Input::new(400.0, 0.0, 0.0)]).err())
+            .unwrap();
+        assert!(
+            matches!(err, PlantError::Diverged { vehicle: 0, .. }),
+            "{err}"
+        );
         let mut sim = TeamSim::new(quiet(PlantModel::Nonlinear), vec![State::zeros()]).unwrap();
-        assert!(matches!(sim.step(&[Input::new(f64::NAN, 0.0, 0.0)]), Err(PlantError::NonFiniteCommand { .. })));
-        assert!(matches!(sim.step(&[]), Err(PlantError::CommandCount { .. })));
+        assert!(matches!(
+            sim.step(&[Input::new(f64::NAN, 0.0, 0.0)]),
+            Err(PlantError::NonFiniteCommand { .. })
+        ));
+        assert!(matches!(
+            sim.step(&[]),
+            Err(PlantError::CommandCount { .. })
+        ));
     }
 
     #[test]

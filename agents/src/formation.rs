@@ -1,0 +1,288 @@
+//! Formation geometry, the virtual leader [3.2] and the formation errors [3.3]–[3.5], [3.20]–[3.22].
+//!
+//! The desired state of vehicle i is x_i^*(k) = x^*(k) + [d_i; 0], where x^*(k) is the virtual leader
+//! and d_i the vehicle's pose offset; x_ij^* = x_i^* − x_j^* = d_i − d_j (Table 3.3 gives these pairwise).
+//! Offsets enter only position states, whose columns of A are the identity, so x_i^* obeys [3.2] too.
+
+use crate::graph::FormationGraph;
+use auv_plant::{Discretization, Input, State, VehicleId};
+use nalgebra::{DVector, Vector3};
+
+/// Why a formation was rejected.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum FormationError {
+    /// A pair names an unknown vehicle.
+    #[error("formation pair {0}–{1} names a vehicle that is not in the team")]
+    UnknownVehicle(VehicleId, VehicleId),
+    /// Offsets around a cycle do not sum to zero.
+    #[error(
+        "formation offsets do not close: going round the pairs, {0}'s offset comes out as {1:?} and as {2:?}; make the pair offsets sum to zero around every cycle"
+    )]
+    NotClosed(VehicleId, [f64; 3], [f64; 3]),
+    /// The pairs leave some vehicle without an offset.
+    #[error("formation pairs do not reach vehicle(s) {0}: add a pair that links each vehicle")]
+    Unreached(String),
+    /// A non-finite number.
+    #[error("formation offset of {0} is not finite")]
+    NotFinite(VehicleId),
+}
+
+/// Desired pose offsets d_i of every vehicle from the virtual leader.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Formation {
+    offsets: Vec<Vector3<f64>>,
+}
+
+impl Formation {
+    /// Offsets given directly, one per vehicle in team order.
+    pub fn from_offsets(offsets: Vec<Vector3<f64>>) -> Self {
+        Self { offsets }
+    }
+
+    /// Offsets from pairwise x_ij^* = d_i − d_j (Table 3.3), anchored by d_anchor; every cycle of the
+    /// pairs must close within `tol`.
+    pub fn from_pairs(
+        ids: &[VehicleId],
+        pairs: &[(VehicleId, VehicleId, [f64; 3])],
+        anchor: (VehicleId, [f64; 3]),
+        tol: f64,
+    ) -> Result<Self, FormationError> {
+        let idx = |id: VehicleId| ids.iter().position(|x| *x == id);
+        let mut edges = Vec::with_capacity(pairs.len());
+        for (i, j, d) in pairs {
+            let (Some(a), Some(b)) = (idx(*i), idx(*j)) else {
+                return Err(FormationError::UnknownVehicle(*i, *j));
+            };
+            if d.iter().any(|v| !v.is_finite()) {
+                return Err(FormationError::NotFinite(*i));
+            }
+            edges.push((a, b, Vector3::from(*d)));
+        }
+        let Some(root) = idx(anchor.0) else {
+            return Err(FormationError::UnknownVehicle(anchor.0, anchor.0));
+        };
+        let mut d: Vec<Option<Vector3<f64>>> = vec![None; ids.len()];
+        d[root] = Some(Vector3::from(anchor.1));
+        let mut stack = vec![root];
+        while let Some(k) = stack.pop() {
+            let dk = d[k].unwrap_or_default();
+            for (a, b, off) in &edges {
+                // d_a − d_b = off
+                let (other, value) = if *a == k {
+                    (*b, dk - off)
+                } else if *b == k {
+                    (*a, dk + off)
+                } else {
+                    continue;
+                };
+                match d[other] {
+                    None => {
+                        d[other] = Some(value);
+                        stack.push(other);
+                    }
+                    Some(existing) if (existing - value).abs().max() > tol => {
+                        return Err(FormationError::NotClosed(
+                            ids[other],
+                            existing.into(),
+                            value.into(),
+                        ));
+                    }
+                    Some(_) => {}
+                }
+            }
+        }
+        let missing: Vec<String> = d
+            .iter()
+            .enumerate()
+            .filter(|(_, x)| x.is_none())
+            .map(|(i, _)| ids[i].to_string())
+            .collect();
+        if !missing.is_empty() {
+            return Err(FormationError::Unreached(missing.join(", ")));
+        }
+        Ok(Self {
+            offsets: d.into_iter().map(|x| x.unwrap_or_default()).collect(),
+        })
+    }
+
+    /// d_i of every vehicle.
+    pub fn offsets(&self) -> &[Vector3<f64>] {
+        &self.offsets
+    }
+
+    /// x_i^* given the leader state.
+    pub fn desired(&self, i: usize, leader: &State) -> State {
+        let mut x = *leader;
+        for j in 0..3 {
+            x[j] += self.offsets[i][j];
+        }
+        x
+    }
+
+    /// x_ij^* on the pose (the velocities of the offsets are zero).
+    pub fn pair(&self, i: usize, j: usize) -> Vector3<f64> {
+        self.offsets[i] - self.offsets[j]
+    }
+}
+
+/// The virtual leader x^*(k+1) = A x^*(k) + B u^* [3.2].
+#[derive(Debug, Clone, PartialEq)]
+pub struct VirtualLeader {
+    model: Discretization,
+    initial: State,
+    u_star: Input,
+    cache: (u64, State),
+}
+
+impl VirtualLeader {
+    /// Leader starting at `initial`, driven by the constant `u_star`.
+    pub fn new(model: Discretization, initial: State, u_star: Input) -> Self {
+        Self {
+            model,
+            initial,
+            u_star,
+            cache: (0, initial),
+        }
+    }
+
+    /// Desired input u^*.
+    pub fn u_star(&self) -> Input {
+        self.u_star
+    }
+
+    /// x^*(k); steps forward from the last query (O(1) per step in a run), restarting if k goes back.
+    pub fn at(&mut self, k: u64) -> State {
+        if k < self.cache.0 {
+            self.cache = (0, self.initial);
+        }
+        while self.cache.0 < k {
+            self.cache.1 = self.model.a * self.cache.1 + self.model.b * self.u_star;
+            self.cache.0 += 1;
+        }
+        self.cache.1
+    }
+}
+
+/// δX = [(x_1 − x_1^*)ᵀ … (x_N − x_N^*)ᵀ]ᵀ, the augmented state error [3.5].
+pub fn state_errors(states: &[State], desired: &[State]) -> Vec<State> {
+    states.iter().zip(desired).map(|(x, r)| x - r).collect()
+}
+
+/// e_i = (w_i ⊗ I_6) δX = Σ_j w_ij δx_j [3.21], equivalently [3.20]:
+/// Σ_{j∈N_i} a_ij (x_i − x_j − x_ij^*) + g_i (x_i − x_i^*).
+pub fn formation_error(graph: &FormationGraph, i: usize, delta_x: &[State]) -> State {
+    let w = graph.w();
+    let mut e = State::zeros();
+    for (j, dx) in delta_x.iter().enumerate() {
+        let wij = w[(i, j)];
+        if wij != 0.0 {
+            e += dx * wij;
+        }
+    }
+    e
+}
+
+/// E = (W ⊗ I_6) δX [3.5] for the whole team, stacked.
+pub fn team_formation_error(graph: &FormationGraph, delta_x: &[State]) -> DVector<f64> {
+    let n = graph.len();
+    let mut e = DVector::zeros(6 * n);
+    for i in 0..n {
+        e.rows_mut(6 * i, 6)
+            .copy_from(&formation_error(graph, i, delta_x));
+    }
+    e
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::graph::Topology;
+    use auv_plant::{OperatingPoint, VehicleParams, zoh};
+    use nalgebra::Vector6;
+
+    fn ids(n: usize) -> Vec<VehicleId> {
+        (1..=n as i64).map(|i| VehicleId::new(i).unwrap()).collect()
+    }
+
+    fn table_3_3() -> Vec<(VehicleId, VehicleId, [f64; 3])> {
+        let v = ids(5);
+        vec![
+            (v[0], v[1], [0.0, 2.0, 0.0]),
+            (v[1], v[2], [0.0, 2.0, 0.0]),
+            (v[2], v[3], [0.0, -6.0, 0.0]),
+            (v[3], v[4], [0.0, -2.0, 0.0]),
+            (v[4], v[0], [0.0, 4.0, 0.0]),
+        ]
+    }
+
+    #[test]
+    fn table_3_3_closes_into_a_line() {
+        let v = ids(5);
+        let f = Formation::from_pairs(&v, &table_3_3(), (v[0], [0.0; 3]), 1e-9).unwrap();
+        let ys: Vec<f64> = f.offsets().iter().map(|d| d[1]).collect();
+        assert_eq!(ys, vec![0.0, -2.0, -4.0, 2.0, 4.0]);
+        for (i, j, d) in table_3_3() {
+            let (a, b) = (
+                v.iter().position(|x| *x == i).unwrap(),
+                v.iter().position(|x| *x == j).unwrap(),
+            );
+            assert_eq!(f.pair(a, b), Vector3::from(d));
+        }
+    }
+
+    #[test]
+    fn offsets_that_do_not_close_are_rejected() {
+        let v = ids(5);
+        let mut pairs = table_3_3();
+        pairs[4].2 = [0.0, 3.0, 0.0];
+        assert!(matches!(
+            Formation::from_pairs(&v, &pairs, (v[0], [0.0; 3]), 1e-9),
+            Err(FormationError::NotClosed(..))
+        ));
+        pairs.truncate(2);
+        assert!(
+            matches!(Formation::from_pairs(&v, &pairs, (v[0], [0.0; 3]), 1e-9), Err(FormationError::Unreached(ref s)) if s == "4, 5")
+        );
+    }
+
+    #[test]
+    fn formation_error_matches_3_20() {
+        let v = ids(5);
+        let g = FormationGraph::new(&v, &Topology::Ring, &[1.0, 0.0, 0.5, 0.0, 0.0]).unwrap();
+        let f = Formation::from_pairs(&v, &table_3_3(), (v[0], [0.0; 3]), 1e-9).unwrap();
+        let leader = Vector6::new(3.0, 1.0, 0.1, 1.0, 0.0, 0.0);
+        let desired: Vec<State> = (0..5).map(|i| f.desired(i, &leader)).collect();
+        let states: Vec<State> = (0..5)
+            .map(|i| Vector6::from_fn(|r, _| (i * 7 + r) as f64 * 0.13 - 0.4))
+            .collect();
+        let dx = state_errors(&states, &desired);
+        for i in 0..5 {
+            // [3.20] written out with the relative offsets.
+            let mut e = State::zeros();
+            for j in g.neighbours(i) {
+                let mut xij_star = State::zeros();
+                xij_star.fixed_rows_mut::<3>(0).copy_from(&f.pair(i, j));
+                e += states[i] - states[j] - xij_star;
+            }
+            e += (states[i] - desired[i]) * g.leader_gains()[i];
+            assert!((formation_error(&g, i, &dx) - e).abs().max() < 1e-12);
+        }
+        let big = team_formation_error(&g, &dx);
+        assert!((big.rows(6, 6) - formation_error(&g, 1, &dx)).abs().max() < 1e-15);
+    }
+
+    #[test]
+    fn leader_cruises_at_one_metre_per_second() {
+        let p = VehicleParams::default();
+        let d = zoh(&p, &OperatingPoint::default(), 0.2);
+        let mut l = VirtualLeader::new(
+            d,
+            Vector6::new(0.0, 0.0, 0.0, 1.0, 0.0, 0.0),
+            Input::new(170.0, 0.0, 0.0),
+        );
+        let x = l.at(200);
+        assert!((x[0] - 40.0).abs() < 1e-9 && (x[3] - 1.0).abs() < 1e-12);
+        assert_eq!(l.at(5)[0], l.at(5)[0]);
+        assert!((l.at(5)[0] - 1.0).abs() < 1e-12);
+    }
+}

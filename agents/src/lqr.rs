@@ -1,0 +1,132 @@
+//! Baseline: every vehicle an infinite-horizon LQR on its own tracking error δx_i = x_i − x_i^*.
+//!
+//! δu_i = −K δx_i, u_i = u^* + δu_i, with K from the DARE of (A, B, Cᵀ Q C, R). It ignores the graph and
+//! needs no communication; it is what a user would try first and stays as a comparison row.
+
+use crate::controller::{
+    ControlError, ControlUnit, Controller, Decision, DesignReport, Observation,
+};
+use crate::formation::VirtualLeader;
+use crate::riccati;
+use crate::scheme::{TeamDesign, Weights};
+use auv_plant::{Input, VehicleId, model};
+use nalgebra::{DMatrix, Matrix3x6};
+use serde::{Deserialize, Serialize};
+
+/// LQR parameters.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LqrParams {
+    /// Q and R.
+    #[serde(flatten)]
+    pub weights: Weights,
+}
+
+impl Default for LqrParams {
+    /// The MPC weights of Table 3.4 (Q = 1e5 I, R = I).
+    fn default() -> Self {
+        Self {
+            weights: Weights {
+                q: [1e5; 3],
+                r: [1.0; 3],
+            },
+        }
+    }
+}
+
+impl LqrParams {
+    /// Validates the weights.
+    pub fn validate(&self) -> Result<(), String> {
+        self.weights.validate("control.lqr")
+    }
+}
+
+/// The LQR gain of one vehicle: K = (R + BᵀPB)⁻¹BᵀPA.
+pub fn design_gain(
+    design: &TeamDesign,
+) -> Result<(Matrix3x6<f64>, riccati::DareSolution), ControlError> {
+    let a = DMatrix::from_column_slice(6, 6, design.model.a.as_slice());
+    let b = DMatrix::from_column_slice(6, 3, design.model.b.as_slice());
+    let c = model::output_matrix();
+    let q = c.transpose() * design.control.lqr.weights.q_matrix() * c;
+    let q = DMatrix::from_column_slice(6, 6, q.as_slice());
+    let r = design.control.lqr.weights.r_matrix();
+    let sol = riccati::dare(&a, &b, &q, &r, 1e-12, 200)
+        .map_err(|e| ControlError::Design(format!("LQR DARE: {e}")))?;
+    let k = Matrix3x6::from_column_slice(sol.k.as_slice());
+    Ok((k, sol))
+}
+
+/// The controller of one vehicle.
+#[derive(Debug, Clone)]
+pub struct LqrAgent {
+    id: VehicleId,
+    index: usize,
+    k: Matrix3x6<f64>,
+    leader: VirtualLeader,
+    formation: crate::formation::Formation,
+    report: DesignReport,
+}
+
+/// One `LqrAgent` per vehicle.
+pub fn build(design: &TeamDesign) -> Result<Vec<Box<dyn Controller>>, ControlError> {
+    let (k, sol) = design_gain(design)?;
+    let report = DesignReport {
+        riccati_iterations: sol.iterations,
+        predicted_spectral_radius: Some(sol.spectral_radius),
+    };
+    Ok(design
+        .graph
+        .ids()
+        .iter()
+        .enumerate()
+        .map(|(index, id)| {
+            Box::new(LqrAgent {
+                id: *id,
+                index,
+                k,
+                leader: VirtualLeader::new(
+                    design.model.clone(),
+                    design.leader_initial,
+                    design.u_star,
+                ),
+                formation: design.formation.clone(),
+                report: report.clone(),
+            }) as Box<dyn Controller>
+        })
+        .collect())
+}
+
+impl Controller for LqrAgent {
+    fn unit(&self) -> ControlUnit {
+        ControlUnit::Agent(self.id)
+    }
+
+    fn step(&mut self, obs: &Observation<'_>) -> Result<Decision, ControlError> {
+        let m = obs
+            .measurements
+            .iter()
+            .filter(|m| m.vehicle == self.id)
+            .min_by_key(|m| m.age)
+            .ok_or(ControlError::MissingMeasurement(self.id, obs.step))?;
+        let reference = self
+            .formation
+            .desired(self.index, &self.leader.at(obs.step));
+        let mut dx = m.state - reference;
+        dx[2] = wrap(dx[2]);
+        let u: Input = self.leader.u_star() - self.k * dx;
+        Ok(Decision {
+            commands: vec![(self.id, u)],
+            share: None,
+            fallback: false,
+        })
+    }
+
+    fn design_report(&self) -> DesignReport {
+        self.report.clone()
+    }
+}
+
+fn wrap(a: f64) -> f64 {
+    (a + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI
+}

@@ -1,0 +1,273 @@
+//! Discrete algebraic Riccati equation
+//!
+//! ```text
+//! P = AᵀPA − AᵀPB (R + BᵀPB)⁻¹ BᵀPA + Q,   K = (R + BᵀPB)⁻¹ BᵀPA,   u = −K x        ([2.40]–[2.41])
+//! ```
+//!
+//! solved by the structured doubling algorithm (SDA; Chu, Fan, Lin 2005): with G = B R⁻¹ Bᵀ,
+//!
+//! ```text
+//! A_{k+1} = A_k (I + G_k H_k)⁻¹ A_k
+//! G_{k+1} = G_k + A_k (I + G_k H_k)⁻¹ G_k A_kᵀ
+//! H_{k+1} = H_k + A_kᵀ H_k (I + G_k H_k)⁻¹ A_k,      H_k → P quadratically.
+//! ```
+//!
+//! It needs no stabilising initial gain and handles the unit-circle (integrator) modes of the at-rest
+//! AUV model, provided (A, B) is stabilisable and (A, Q) detectable.
+
+use nalgebra::DMatrix;
+use serde::Serialize;
+
+/// Why a Riccati solve failed.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SolveError {
+    /// Matrices of incompatible sizes.
+    #[error("dimension mismatch: {0}")]
+    Dimensions(String),
+    /// R is not positive definite.
+    #[error("R is not positive definite")]
+    RNotPositiveDefinite,
+    /// An inverse did not exist.
+    #[error("singular matrix in iteration {0}")]
+    Singular(usize),
+    /// No convergence within the iteration budget.
+    #[error("did not converge in {iterations} iterations (relative change {change:.3e})")]
+    NotConverged {
+        /// Iterations run.
+        iterations: usize,
+        /// Last relative change.
+        change: f64,
+    },
+    /// The result does not stabilise A − BK.
+    #[error("the solution is not stabilising: spectral radius of A − BK is {0}")]
+    NotStabilising(f64),
+}
+
+/// The stabilising solution.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct DareSolution {
+    /// P.
+    pub p: DMatrix<f64>,
+    /// K (u = −K x).
+    pub k: DMatrix<f64>,
+    /// Doubling iterations.
+    pub iterations: usize,
+    /// Spectral radius of A − BK.
+    pub spectral_radius: f64,
+}
+
+/// Spectral radius of a square matrix.
+pub fn spectral_radius(m: &DMatrix<f64>) -> f64 {
+    m.complex_eigenvalues()
+        .iter()
+        .map(|z| z.norm())
+        .fold(0.0, f64::max)
+}
+
+/// The DARE residual ‖AᵀPA − AᵀPB(R + BᵀPB)⁻¹BᵀPA + Q − P‖_max / max(1, ‖P‖_max).
+pub fn dare_residual(
+    a: &DMatrix<f64>,
+    b: &DMatrix<f64>,
+    q: &DMatrix<f64>,
+    r: &DMatrix<f64>,
+    p: &DMatrix<f64>,
+) -> f64 {
+    let s = r + b.transpose() * p * b;
+    let Some(s_inv) = s.try_inverse() else {
+        return f64::INFINITY;
+    };
+    let res = a.transpose() * p * a - a.transpose() * p * b * s_inv * b.transpose() * p * a + q - p;
+    res.abs().max() / p.abs().max().max(1.0)
+}
+
+/// Solves the DARE for (A, B, Q, R) to relative tolerance `tol` in at most `max_iter` doublings.
+pub fn dare(
+    a: &DMatrix<f64>,
+    b: &DMatrix<f64>,
+    q: &DMatrix<f64>,
+    r: &DMatrix<f64>,
+    tol: f64,
+    max_iter: usize,
+) -> Result<DareSolution, SolveError> {
+    let n = a.nrows();
+    let m = b.ncols();
+    if a.ncols() != n || b.nrows() != n || q.shape() != (n, n) || r.shape() != (m, m) {
+        return Err(SolveError::Dimensions(format!(
+            "A {:?}, B {:?}, Q {:?}, R {:?}",
+            a.shape(),
+            b.shape(),
+            q.shape(),
+            r.shape()
+        )));
+    }
+    let r_chol = r
+        .clone()
+        .cholesky()
+        .ok_or(SolveError::RNotPositiveDefinite)?;
+    let id = DMatrix::<f64>::identity(n, n);
+    let mut ak = a.clone();
+    let mut gk = b * r_chol.solve(&b.transpose());
+    let mut hk = q.clone();
+    let mut change = f64::INFINITY;
+    for it in 1..=max_iter {
+        let w = (&id + &gk * &hk).lu();
+        let w_a = w.solve(&ak).ok_or(SolveError::Singular(it))?; // (I + G H)⁻¹ A
+        let w_g = w.solve(&gk).ok_or(SolveError::Singular(it))?; // (I + G H)⁻¹ G
+        let h_next = &hk + ak.transpose() * &hk * &w_a;
+        let g_next = &gk + &ak * &w_g * ak.transpose();
+        let a_next = &ak * &w_a;
+        change = (&h_next - &hk).abs().max() / h_next.abs().max().max(f64::MIN_POSITIVE);
+        hk = (&h_next + h_next.transpose()) * 0.5;
+        gk = (&g_next + g_next.transpose()) * 0.5;
+        ak = a_next;
+        if !change.is_finite() {
+            break;
+        }
+        if change <= tol {
+            let p = hk;
+            let s = r + b.transpose() * &p * b;
+            let k = s
+                .cholesky()
+                .ok_or(SolveError::Singular(it))?
+                .solve(&(b.transpose() * &p * a));
+            let rho = spectral_radius(&(a - b * &k));
+            if rho >= 1.0 {
+                return Err(SolveError::NotStabilising(rho));
+            }
+            return Ok(DareSolution {
+                p,
+                k,
+                iterations: it,
+                spectral_radius: rho,
+            });
+        }
+    }
+    Err(SolveError::NotConverged {
+        iterations: max_iter,
+        change,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use auv_plant::{OperatingPoint, VehicleParams, model, zoh};
+
+    fn dm<const R: usize, const C: usize>(m: &nalgebra::SMatrix<f64, R, C>) -> DMatrix<f64> {
+        DMatrix::from_column_slice(R, C, m.as_slice())
+    }
+
+    #[test]
+    fn scalar_case_by_hand() {
+        // a = 2, b = 1, q = 1, r = 1: p² − 4p − 1 = 0 ⇒ p = 2 + √5, k = 2p/(1+p).
+        let (a, b, q, r) = (
+            DMatrix::from_element(1, 1, 2.0),
+            DMatrix::from_element(1, 1, 1.0),
+            DMatrix::from_element(1, 1, 1.0),
+            DMatrix::from_element(1, 1, 1.0),
+        );
+        let s = dare(&a, &b, &q, &r, 1e-14, 60).unwrap();
+        let p = 2.0 + 5f64.sqrt();
+        assert!((s.p[(0, 0)] - p).abs() < 1e-12);
+        assert!((s.k[(0, 0)] - 2.0 * p / (1.0 + p)).abs() < 1e-12);
+    }
+
+    #[test]
+    fn auv_models_residual_and_stability() {
+        let pr = VehicleParams::default();
+        let c = dm(&model::output_matrix());
+        for (op, rw) in [
+            (OperatingPoint::default(), 1.0),
+            (
+                OperatingPoint {
+                    psi: 0.0,
+                    velocity: [1.0, 0.0, 0.0],
+                },
+                10.0,
+            ),
+        ] {
+            let d = zoh(&pr, &op, 0.2);
+            let (a, b) = (dm(&d.a), dm(&d.b));
+            let q = c.transpose() * DMatrix::<f64>::identity(3, 3) * 1e5 * &c;
+            let r = DMatrix::<f64>::identity(3, 3) * rw;
+            let s = dare(&a, &b, &q, &r, 1e-13, 100).unwrap();
+            assert!(
+                dare_residual(&a, &b, &q, &r, &s.p) < 1e-9,
+                "residual {}",
+                dare_residual(&a, &b, &q, &r, &s.p)
+            );
+            assert!(s.spectral_radius < 1.0);
+            assert!((spectral_radius(&(&a - &b * &s.k)) - s.spectral_radius).abs() < 1e-12);
+            // P is symmetric positive semidefinite.
+            assert!((&s.p - s.p.transpose()).abs().max() < 1e-9 * s.p.abs().max());
+            assert!(
+                s.p.clone()
+                    .symmetric_eigen()
+                    .eigenvalues
+                    .iter()
+                    .all(|x| *x > -1e-6)
+            );
+            assert!(s.iterations < 40, "{} iterations", s.iterations);
+        }
+    }
+
+    #[test]
+    fn optimal_cost_beats_perturbed_gains() {
+        // Independent check of optimality: J(K) = x0ᵀ P_K x0 from the closed-loop Lyapunov sum is minimal at K*.
+        let pr = VehicleParams::default();
+        let d = zoh(&pr, &OperatingPoint::default(), 0.2);
+        let (a, b) = (dm(&d.a), dm(&d.b));
+        let c = dm(&model::output_matrix());
+        let q = c.transpose() * &c * 1e3;
+        let r = DMatrix::<f64>::identity(3, 3);
+        let s = dare(&a, &b, &q, &r, 1e-13, 100).unwrap();
+        let cost = |k: &DMatrix<f64>| {
+            let acl = &a - &b * k;
+            let step = &q + k.transpose() * &r * k;
+            let mut pk = DMatrix::<f64>::zeros(6, 6);
+            let mut m = DMatrix::<f64>::identity(6, 6);
+            for _ in 0..4000 {
+                pk += m.transpose() * &step * &m;
+                m = &acl * m;
+            }
+            pk.trace()
+        };
+        let best = cost(&s.k);
+        assert!(
+            (best - s.p.trace()).abs() / best < 1e-6,
+            "{best} vs {}",
+            s.p.trace()
+        );
+        for (i, j) in [(0, 0), (1, 4), (2, 5), (0, 3)] {
+            for h in [1e-2, -1e-2] {
+                let mut k = s.k.clone();
+                k[(i, j)] += h * (1.0 + k[(i, j)].abs());
+                assert!(cost(&k) >= best * (1.0 - 1e-9));
+            }
+        }
+    }
+
+    #[test]
+    fn failures_are_typed() {
+        let a = DMatrix::from_element(1, 1, 2.0);
+        let b = DMatrix::from_element(1, 1, 0.0); // unstable and uncontrollable
+        let q = DMatrix::from_element(1, 1, 1.0);
+        let r = DMatrix::from_element(1, 1, 1.0);
+        assert!(dare(&a, &b, &q, &r, 1e-12, 50).is_err());
+        assert_eq!(
+            dare(
+                &a,
+                &DMatrix::from_element(1, 1, 1.0),
+                &q,
+                &DMatrix::from_element(1, 1, -1.0),
+                1e-12,
+                50
+            ),
+            Err(SolveError::RNotPositiveDefinite)
+        );
+        assert!(matches!(
+            dare(&a, &DMatrix::zeros(2, 1), &q, &r, 1e-12, 50),
+            Err(SolveError::Dimensions(_))
+        ));
+    }
+}

@@ -1,0 +1,188 @@
+//! The registry of formation-control schemes and the team-level design inputs they share.
+
+use crate::controller::{ControlError, Controller};
+use crate::formation::Formation;
+use crate::graph::FormationGraph;
+use crate::lqr::{self, LqrParams};
+use auv_plant::{Discretization, Input, State, VehicleParams};
+use nalgebra::{DMatrix, Matrix3};
+use serde::{Deserialize, Serialize};
+use std::fmt;
+use std::str::FromStr;
+
+/// A diagonal weight pair (Table 3.4): output penalty Q on z = C e and input penalty R on δu.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Weights {
+    /// diag(Q).
+    pub q: [f64; 3],
+    /// diag(R).
+    pub r: [f64; 3],
+}
+
+impl Weights {
+    /// Checks Q ⪰ 0 and R ≻ 0; `field` names the config section in the error.
+    pub fn validate(&self, field: &str) -> Result<(), String> {
+        if let Some(v) = self.q.iter().find(|v| !v.is_finite() || **v < 0.0) {
+            return Err(format!(
+                "{field}.q contains {v}: Q must be positive semidefinite (finite entries ≥ 0)"
+            ));
+        }
+        if let Some(v) = self.r.iter().find(|v| !v.is_finite() || **v <= 0.0) {
+            return Err(format!(
+                "{field}.r contains {v}: R must be positive definite (finite entries > 0)"
+            ));
+        }
+        Ok(())
+    }
+
+    /// Q as a matrix.
+    pub fn q_matrix(&self) -> Matrix3<f64> {
+        Matrix3::from_diagonal(&self.q.into())
+    }
+
+    /// R as a matrix.
+    pub fn r_matrix(&self) -> DMatrix<f64> {
+        DMatrix::from_diagonal(&nalgebra::DVector::from_column_slice(&self.r))
+    }
+}
+
+/// Parameters of every scheme, by family; each has the thesis's defaults.
+///
+/// ```toml
+/// [control.lqr]
+/// q = [1e5, 1e5, 1e5]
+/// r = [1.0, 1.0, 1.0]
+/// ```
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct ControlConfig {
+    /// The baseline LQR.
+    #[serde(default)]
+    pub lqr: LqrParams,
+}
+
+impl ControlConfig {
+    /// Validates every family's parameters.
+    pub fn validate(&self) -> Result<(), String> {
+        self.lqr.validate()
+    }
+}
+
+/// Everything a scheme's design needs to know about the team and the mission.
+#[derive(Debug, Clone)]
+pub struct TeamDesign {
+    /// The scheme's information-exchange graph.
+    pub graph: FormationGraph,
+    /// Desired offsets from the virtual leader.
+    pub formation: Formation,
+    /// The discrete prediction model (A, B) [2.24].
+    pub model: Discretization,
+    /// x^*(0) of the virtual leader.
+    pub leader_initial: State,
+    /// u^* [3.2].
+    pub u_star: Input,
+    /// Vehicle parameters (input bounds).
+    pub vehicle: VehicleParams,
+    /// Scheme parameters.
+    pub control: ControlConfig,
+}
+
+/// The available schemes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum SchemeKind {
+    /// Each vehicle an infinite-horizon LQR on its own tracking error (the naive baseline).
+    Lqr,
+}
+
+impl SchemeKind {
+    /// Every scheme, in the order `auvtb schemes` lists them.
+    pub const ALL: &'static [SchemeKind] = &[SchemeKind::Lqr];
+
+    /// Command-line and config name.
+    pub fn name(self) -> &'static str {
+        match self {
+            SchemeKind::Lqr => "lqr",
+        }
+    }
+
+    /// One line on what it is.
+    pub fn description(self) -> &'static str {
+        match self {
+            SchemeKind::Lqr => {
+                "baseline: each vehicle an infinite-horizon LQR on its own tracking error x_i − x_i^* (no communication)"
+            }
+        }
+    }
+
+    /// Whether it runs on a central unit (and so over the complete graph).
+    pub fn is_centralized(self) -> bool {
+        false
+    }
+
+    /// Builds the scheme's control units.
+    pub fn build(self, design: &TeamDesign) -> Result<Vec<Box<dyn Controller>>, ControlError> {
+        match self {
+            SchemeKind::Lqr => lqr::build(design),
+        }
+    }
+}
+
+impl fmt::Display for SchemeKind {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// An unknown scheme name.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("unknown scheme \"{0}\": choose one of {list} (see `auvtb schemes`)", list = SchemeKind::ALL.iter().map(|s| s.name()).collect::<Vec<_>>().join(", "))]
+pub struct UnknownScheme(pub String);
+
+impl FromStr for SchemeKind {
+    type Err = UnknownScheme;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        SchemeKind::ALL
+            .iter()
+            .copied()
+            .find(|k| k.name() == s)
+            .ok_or_else(|| UnknownScheme(s.to_string()))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn names_round_trip() {
+        for k in SchemeKind::ALL {
+            assert_eq!(k.name().parse::<SchemeKind>().unwrap(), *k);
+        }
+        let e = "mpc-bogus".parse::<SchemeKind>().unwrap_err();
+        assert!(e.to_string().contains("lqr"));
+    }
+
+    #[test]
+    fn weights_validation_names_the_field() {
+        let w = Weights {
+            q: [1.0; 3],
+            r: [1.0, 0.0, 1.0],
+        };
+        assert!(
+            w.validate("control.lqr")
+                .unwrap_err()
+                .contains("control.lqr.r")
+        );
+        let w = Weights {
+            q: [f64::NAN, 1.0, 1.0],
+            r: [1.0; 3],
+        };
+        assert!(
+            w.validate("control.lqr")
+                .unwrap_err()
+                .contains("control.lqr.q")
+        );
+    }
+}
