@@ -81,28 +81,18 @@ impl Formation {
                         stack.push(other);
                     }
                     Some(existing) if (existing - value).abs().max() > tol => {
-                        return Err(FormationError::NotClosed(
-                            ids[other],
-                            existing.into(),
-                            value.into(),
-                        ));
+                        return Err(FormationError::NotClosed(ids[other], existing.into(), value.into()));
                     }
                     Some(_) => {}
                 }
             }
         }
-        let missing: Vec<String> = d
-            .iter()
-            .enumerate()
-            .filter(|(_, x)| x.is_none())
-            .map(|(i, _)| ids[i].to_string())
-            .collect();
+        let missing: Vec<String> =
+            d.iter().enumerate().filter(|(_, x)| x.is_none()).map(|(i, _)| ids[i].to_string()).collect();
         if !missing.is_empty() {
             return Err(FormationError::Unreached(missing.join(", ")));
         }
-        Ok(Self {
-            offsets: d.into_iter().map(|x| x.unwrap_or_default()).collect(),
-        })
+        Ok(Self { offsets: d.into_iter().map(|x| x.unwrap_or_default()).collect() })
     }
 
     /// d_i of every vehicle.
@@ -137,12 +127,7 @@ pub struct VirtualLeader {
 impl VirtualLeader {
     /// Leader starting at `initial`, driven by the constant `u_star`.
     pub fn new(model: Discretization, initial: State, u_star: Input) -> Self {
-        Self {
-            model,
-            initial,
-            u_star,
-            cache: (0, initial),
-        }
+        Self { model, initial, u_star, cache: (0, initial) }
     }
 
     /// Desired input u^*.
@@ -187,8 +172,7 @@ pub fn team_formation_error(graph: &FormationGraph, delta_x: &[State]) -> DVecto
     let n = graph.len();
     let mut e = DVector::zeros(6 * n);
     for i in 0..n {
-        e.rows_mut(6 * i, 6)
-            .copy_from(&formation_error(graph, i, delta_x));
+        e.rows_mut(6 * i, 6).copy_from(&formation_error(graph, i, delta_x));
     }
     e
 }
@@ -222,10 +206,7 @@ mod tests {
         let ys: Vec<f64> = f.offsets().iter().map(|d| d[1]).collect();
         assert_eq!(ys, vec![0.0, -2.0, -4.0, 2.0, 4.0]);
         for (i, j, d) in table_3_3() {
-            let (a, b) = (
-                v.iter().position(|x| *x == i).unwrap(),
-                v.iter().position(|x| *x == j).unwrap(),
-            );
+            let (a, b) = (v.iter().position(|x| *x == i).unwrap(), v.iter().position(|x| *x == j).unwrap());
             assert_eq!(f.pair(a, b), Vector3::from(d));
         }
     }
@@ -252,9 +233,7 @@ mod tests {
         let f = Formation::from_pairs(&v, &table_3_3(), (v[0], [0.0; 3]), 1e-9).unwrap();
         let leader = Vector6::new(3.0, 1.0, 0.1, 1.0, 0.0, 0.0);
         let desired: Vec<State> = (0..5).map(|i| f.desired(i, &leader)).collect();
-        let states: Vec<State> = (0..5)
-            .map(|i| Vector6::from_fn(|r, _| (i * 7 + r) as f64 * 0.13 - 0.4))
-            .collect();
+        let states: Vec<State> = (0..5).map(|i| Vector6::from_fn(|r, _| (i * 7 + r) as f64 * 0.13 - 0.4)).collect();
         let dx = state_errors(&states, &desired);
         for i in 0..5 {
             // [3.20] written out with the relative offsets.
@@ -275,11 +254,7 @@ mod tests {
     fn leader_cruises_at_one_metre_per_second() {
         let p = VehicleParams::default();
         let d = zoh(&p, &OperatingPoint::default(), 0.2);
-        let mut l = VirtualLeader::new(
-            d,
-            Vector6::new(0.0, 0.0, 0.0, 1.0, 0.0, 0.0),
-            Input::new(170.0, 0.0, 0.0),
-        );
+        let mut l = VirtualLeader::new(d, Vector6::new(0.0, 0.0, 0.0, 1.0, 0.0, 0.0), Input::new(170.0, 0.0, 0.0));
         let x = l.at(200);
         assert!((x[0] - 40.0).abs() < 1e-9 && (x[3] - 1.0).abs() < 1e-12);
         assert_eq!(l.at(5)[0], l.at(5)[0]);

@@ -56,9 +56,7 @@ pub enum GraphError {
     #[error("leader_gains[{0}] = {1}: each g_i must be a finite number ≥ 0")]
     BadGain(usize, f64),
     /// No vehicle is pinned to the leader: W is singular.
-    #[error(
-        "every leader gain is 0: at least one vehicle must see the virtual leader (set its g_i > 0)"
-    )]
+    #[error("every leader gain is 0: at least one vehicle must see the virtual leader (set its g_i > 0)")]
     NoLeader,
     /// A ring needs three vehicles.
     #[error("a ring needs at least 3 vehicles (have {0}); use topology = \"complete\"")]
@@ -89,16 +87,9 @@ impl FormationGraph {
             }
         }
         if g.len() != n {
-            return Err(GraphError::GainCount {
-                got: g.len(),
-                expected: n,
-            });
+            return Err(GraphError::GainCount { got: g.len(), expected: n });
         }
-        if let Some((i, v)) = g
-            .iter()
-            .enumerate()
-            .find(|(_, v)| !v.is_finite() || **v < 0.0)
-        {
+        if let Some((i, v)) = g.iter().enumerate().find(|(_, v)| !v.is_finite() || **v < 0.0) {
             return Err(GraphError::BadGain(i, *v));
         }
         if g.iter().all(|v| *v == 0.0) {
@@ -130,10 +121,7 @@ impl FormationGraph {
                     if p == q {
                         return Err(GraphError::SelfLoop(*p));
                     }
-                    let (Some(i), Some(j)) = (
-                        ids.iter().position(|x| x == p),
-                        ids.iter().position(|x| x == q),
-                    ) else {
+                    let (Some(i), Some(j)) = (ids.iter().position(|x| x == p), ids.iter().position(|x| x == q)) else {
                         return Err(GraphError::UnknownVehicle(*p, *q));
                     };
                     a[(i, j)] = 1.0;
@@ -141,11 +129,7 @@ impl FormationGraph {
                 }
             }
         }
-        let graph = Self {
-            ids: ids.to_vec(),
-            adjacency: a,
-            gains: g.to_vec(),
-        };
+        let graph = Self { ids: ids.to_vec(), adjacency: a, gains: g.to_vec() };
         let unreached = graph.unreachable_from(0);
         if !unreached.is_empty() {
             let names: Vec<String> = unreached.iter().map(|&i| ids[i].to_string()).collect();
@@ -221,9 +205,7 @@ impl FormationGraph {
 
     /// Neighbour set N_i (team indices, ascending).
     pub fn neighbours(&self, i: usize) -> Vec<usize> {
-        (0..self.len())
-            .filter(|&j| self.adjacency[(i, j)] != 0.0)
-            .collect()
+        (0..self.len()).filter(|&j| self.adjacency[(i, j)] != 0.0).collect()
     }
 
     /// Closed neighbourhood N̄_i = {i} ∪ N_i, with i first.
@@ -233,11 +215,7 @@ impl FormationGraph {
 
     /// λ₂(ℒ), the algebraic connectivity (Remark 3.5): > 0 exactly when the graph is connected.
     pub fn algebraic_connectivity(&self) -> f64 {
-        let mut ev: Vec<f64> = SymmetricEigen::new(self.laplacian())
-            .eigenvalues
-            .iter()
-            .copied()
-            .collect();
+        let mut ev: Vec<f64> = SymmetricEigen::new(self.laplacian()).eigenvalues.iter().copied().collect();
         ev.sort_by(f64::total_cmp);
         ev.get(1).copied().unwrap_or(0.0)
     }
@@ -289,10 +267,7 @@ mod tests {
         let e = |a: i64, b: i64| [VehicleId::new(a).unwrap(), VehicleId::new(b).unwrap()];
         let split = Topology::Edges(vec![e(1, 2), e(3, 4)]);
         let err = FormationGraph::new(&v, &split, &[1.0; 4]).unwrap_err();
-        assert!(
-            matches!(err, GraphError::Disconnected(ref s, _) if s == "3, 4"),
-            "{err}"
-        );
+        assert!(matches!(err, GraphError::Disconnected(ref s, _) if s == "3, 4"), "{err}");
         assert!(matches!(
             FormationGraph::new(&v, &Topology::Edges(vec![e(1, 1)]), &[1.0; 4]),
             Err(GraphError::SelfLoop(_))
@@ -301,27 +276,15 @@ mod tests {
             FormationGraph::new(&v, &Topology::Edges(vec![e(1, 9)]), &[1.0; 4]),
             Err(GraphError::UnknownVehicle(..))
         ));
-        assert!(matches!(
-            FormationGraph::new(&v, &Topology::Ring, &[0.0; 4]),
-            Err(GraphError::NoLeader)
-        ));
-        assert!(matches!(
-            FormationGraph::new(&v, &Topology::Ring, &[1.0; 3]),
-            Err(GraphError::GainCount { .. })
-        ));
+        assert!(matches!(FormationGraph::new(&v, &Topology::Ring, &[0.0; 4]), Err(GraphError::NoLeader)));
+        assert!(matches!(FormationGraph::new(&v, &Topology::Ring, &[1.0; 3]), Err(GraphError::GainCount { .. })));
         assert!(matches!(
             FormationGraph::new(&v, &Topology::Ring, &[1.0, -1.0, 0.0, 0.0]),
             Err(GraphError::BadGain(1, _))
         ));
         let dup = [v[0], v[1], v[0]];
-        assert!(matches!(
-            FormationGraph::new(&dup, &Topology::Ring, &[1.0; 3]),
-            Err(GraphError::DuplicateId(_))
-        ));
-        assert!(matches!(
-            FormationGraph::new(&v[..2], &Topology::Ring, &[1.0; 2]),
-            Err(GraphError::RingTooSmall(2))
-        ));
+        assert!(matches!(FormationGraph::new(&dup, &Topology::Ring, &[1.0; 3]), Err(GraphError::DuplicateId(_))));
+        assert!(matches!(FormationGraph::new(&v[..2], &Topology::Ring, &[1.0; 2]), Err(GraphError::RingTooSmall(2))));
     }
 
     #[test]

@@ -24,9 +24,7 @@ pub mod lqr;
 pub mod riccati;
 pub mod scheme;
 
-pub use controller::{
-    ControlError, ControlUnit, Controller, Decision, MeasuredState, Observation, Received, Share,
-};
+pub use controller::{ControlError, ControlUnit, Controller, Decision, MeasuredState, Observation, Received, Share};
 pub use formation::{Formation, FormationError, VirtualLeader};
 pub use graph::{FormationGraph, GraphError, Topology};
 pub use riccati::{DareSolution, SolveError};

@@ -3,9 +3,7 @@
 //! δu_i = −K δx_i, u_i = u^* + δu_i, with K from the DARE of (A, B, Cᵀ Q C, R). It ignores the graph and
 //! needs no communication; it is what a user would try first and stays as a comparison row.
 
-use crate::controller::{
-    ControlError, ControlUnit, Controller, Decision, DesignReport, Observation,
-};
+use crate::controller::{ControlError, ControlUnit, Controller, Decision, DesignReport, Observation};
 use crate::formation::VirtualLeader;
 use crate::riccati;
 use crate::scheme::{TeamDesign, Weights};
@@ -25,12 +23,7 @@ pub struct LqrParams {
 impl Default for LqrParams {
     /// The MPC weights of Table 3.4 (Q = 1e5 I, R = I).
     fn default() -> Self {
-        Self {
-            weights: Weights {
-                q: [1e5; 3],
-                r: [1.0; 3],
-            },
-        }
+        Self { weights: Weights { q: [1e5; 3], r: [1.0; 3] } }
     }
 }
 
@@ -42,17 +35,14 @@ impl LqrParams {
 }
 
 /// The LQR gain of one vehicle: K = (R + BᵀPB)⁻¹BᵀPA.
-pub fn design_gain(
-    design: &TeamDesign,
-) -> Result<(Matrix3x6<f64>, riccati::DareSolution), ControlError> {
+pub fn design_gain(design: &TeamDesign) -> Result<(Matrix3x6<f64>, riccati::DareSolution), ControlError> {
     let a = DMatrix::from_column_slice(6, 6, design.model.a.as_slice());
     let b = DMatrix::from_column_slice(6, 3, design.model.b.as_slice());
     let c = model::output_matrix();
     let q = c.transpose() * design.control.lqr.weights.q_matrix() * c;
     let q = DMatrix::from_column_slice(6, 6, q.as_slice());
     let r = design.control.lqr.weights.r_matrix();
-    let sol = riccati::dare(&a, &b, &q, &r, 1e-12, 200)
-        .map_err(|e| ControlError::Design(format!("LQR DARE: {e}")))?;
+    let sol = riccati::dare(&a, &b, &q, &r, 1e-12, 200).map_err(|e| ControlError::Design(format!("LQR DARE: {e}")))?;
     let k = Matrix3x6::from_column_slice(sol.k.as_slice());
     Ok((k, sol))
 }
@@ -71,10 +61,8 @@ pub struct LqrAgent {
 /// One `LqrAgent` per vehicle.
 pub fn build(design: &TeamDesign) -> Result<Vec<Box<dyn Controller>>, ControlError> {
     let (k, sol) = design_gain(design)?;
-    let report = DesignReport {
-        riccati_iterations: sol.iterations,
-        predicted_spectral_radius: Some(sol.spectral_radius),
-    };
+    let report =
+        DesignReport { riccati_iterations: sol.iterations, predicted_spectral_radius: Some(sol.spectral_radius) };
     Ok(design
         .graph
         .ids()
@@ -85,11 +73,7 @@ pub fn build(design: &TeamDesign) -> Result<Vec<Box<dyn Controller>>, ControlErr
                 id: *id,
                 index,
                 k,
-                leader: VirtualLeader::new(
-                    design.model.clone(),
-                    design.leader_initial,
-                    design.u_star,
-                ),
+                leader: VirtualLeader::new(design.model.clone(), design.leader_initial, design.u_star),
                 formation: design.formation.clone(),
                 report: report.clone(),
             }) as Box<dyn Controller>
@@ -109,17 +93,11 @@ impl Controller for LqrAgent {
             .filter(|m| m.vehicle == self.id)
             .min_by_key(|m| m.age)
             .ok_or(ControlError::MissingMeasurement(self.id, obs.step))?;
-        let reference = self
-            .formation
-            .desired(self.index, &self.leader.at(obs.step));
+        let reference = self.formation.desired(self.index, &self.leader.at(obs.step));
         let mut dx = m.state - reference;
         dx[2] = wrap(dx[2]);
         let u: Input = self.leader.u_star() - self.k * dx;
-        Ok(Decision {
-            commands: vec![(self.id, u)],
-            share: None,
-            fallback: false,
-        })
+        Ok(Decision { commands: vec![(self.id, u)], share: None, fallback: false })
     }
 
     fn design_report(&self) -> DesignReport {

@@ -58,20 +58,11 @@ pub struct DareSolution {
 
 /// Spectral radius of a square matrix.
 pub fn spectral_radius(m: &DMatrix<f64>) -> f64 {
-    m.complex_eigenvalues()
-        .iter()
-        .map(|z| z.norm())
-        .fold(0.0, f64::max)
+    m.complex_eigenvalues().iter().map(|z| z.norm()).fold(0.0, f64::max)
 }
 
 /// The DARE residual ‖AᵀPA − AᵀPB(R + BᵀPB)⁻¹BᵀPA + Q − P‖_max / max(1, ‖P‖_max).
-pub fn dare_residual(
-    a: &DMatrix<f64>,
-    b: &DMatrix<f64>,
-    q: &DMatrix<f64>,
-    r: &DMatrix<f64>,
-    p: &DMatrix<f64>,
-) -> f64 {
+pub fn dare_residual(a: &DMatrix<f64>, b: &DMatrix<f64>, q: &DMatrix<f64>, r: &DMatrix<f64>, p: &DMatrix<f64>) -> f64 {
     let s = r + b.transpose() * p * b;
     let Some(s_inv) = s.try_inverse() else {
         return f64::INFINITY;
@@ -100,10 +91,7 @@ pub fn dare(
             r.shape()
         )));
     }
-    let r_chol = r
-        .clone()
-        .cholesky()
-        .ok_or(SolveError::RNotPositiveDefinite)?;
+    let r_chol = r.clone().cholesky().ok_or(SolveError::RNotPositiveDefinite)?;
     let id = DMatrix::<f64>::identity(n, n);
     let mut ak = a.clone();
     let mut gk = b * r_chol.solve(&b.transpose());
@@ -126,26 +114,15 @@ pub fn dare(
         if change <= tol {
             let p = hk;
             let s = r + b.transpose() * &p * b;
-            let k = s
-                .cholesky()
-                .ok_or(SolveError::Singular(it))?
-                .solve(&(b.transpose() * &p * a));
+            let k = s.cholesky().ok_or(SolveError::Singular(it))?.solve(&(b.transpose() * &p * a));
             let rho = spectral_radius(&(a - b * &k));
             if rho >= 1.0 {
                 return Err(SolveError::NotStabilising(rho));
             }
-            return Ok(DareSolution {
-                p,
-                k,
-                iterations: it,
-                spectral_radius: rho,
-            });
+            return Ok(DareSolution { p, k, iterations: it, spectral_radius: rho });
         }
     }
-    Err(SolveError::NotConverged {
-        iterations: max_iter,
-        change,
-    })
+    Err(SolveError::NotConverged { iterations: max_iter, change })
 }
 
 #[cfg(test)]
@@ -176,37 +153,20 @@ mod tests {
     fn auv_models_residual_and_stability() {
         let pr = VehicleParams::default();
         let c = dm(&model::output_matrix());
-        for (op, rw) in [
-            (OperatingPoint::default(), 1.0),
-            (
-                OperatingPoint {
-                    psi: 0.0,
-                    velocity: [1.0, 0.0, 0.0],
-                },
-                10.0,
-            ),
-        ] {
+        for (op, rw) in
+            [(OperatingPoint::default(), 1.0), (OperatingPoint { psi: 0.0, velocity: [1.0, 0.0, 0.0] }, 10.0)]
+        {
             let d = zoh(&pr, &op, 0.2);
             let (a, b) = (dm(&d.a), dm(&d.b));
             let q = c.transpose() * DMatrix::<f64>::identity(3, 3) * 1e5 * &c;
             let r = DMatrix::<f64>::identity(3, 3) * rw;
             let s = dare(&a, &b, &q, &r, 1e-13, 100).unwrap();
-            assert!(
-                dare_residual(&a, &b, &q, &r, &s.p) < 1e-9,
-                "residual {}",
-                dare_residual(&a, &b, &q, &r, &s.p)
-            );
+            assert!(dare_residual(&a, &b, &q, &r, &s.p) < 1e-9, "residual {}", dare_residual(&a, &b, &q, &r, &s.p));
             assert!(s.spectral_radius < 1.0);
             assert!((spectral_radius(&(&a - &b * &s.k)) - s.spectral_radius).abs() < 1e-12);
             // P is symmetric positive semidefinite.
             assert!((&s.p - s.p.transpose()).abs().max() < 1e-9 * s.p.abs().max());
-            assert!(
-                s.p.clone()
-                    .symmetric_eigen()
-                    .eigenvalues
-                    .iter()
-                    .all(|x| *x > -1e-6)
-            );
+            assert!(s.p.clone().symmetric_eigen().eigenvalues.iter().all(|x| *x > -1e-6));
             assert!(s.iterations < 40, "{} iterations", s.iterations);
         }
     }
@@ -233,11 +193,7 @@ mod tests {
             pk.trace()
         };
         let best = cost(&s.k);
-        assert!(
-            (best - s.p.trace()).abs() / best < 1e-6,
-            "{best} vs {}",
-            s.p.trace()
-        );
+        assert!((best - s.p.trace()).abs() / best < 1e-6, "{best} vs {}", s.p.trace());
         for (i, j) in [(0, 0), (1, 4), (2, 5), (0, 3)] {
             for h in [1e-2, -1e-2] {
                 let mut k = s.k.clone();
@@ -255,19 +211,9 @@ mod tests {
         let r = DMatrix::from_element(1, 1, 1.0);
         assert!(dare(&a, &b, &q, &r, 1e-12, 50).is_err());
         assert_eq!(
-            dare(
-                &a,
-                &DMatrix::from_element(1, 1, 1.0),
-                &q,
-                &DMatrix::from_element(1, 1, -1.0),
-                1e-12,
-                50
-            ),
+            dare(&a, &DMatrix::from_element(1, 1, 1.0), &q, &DMatrix::from_element(1, 1, -1.0), 1e-12, 50),
             Err(SolveError::RNotPositiveDefinite)
         );
-        assert!(matches!(
-            dare(&a, &DMatrix::zeros(2, 1), &q, &r, 1e-12, 50),
-            Err(SolveError::Dimensions(_))
-        ));
+        assert!(matches!(dare(&a, &DMatrix::zeros(2, 1), &q, &r, 1e-12, 50), Err(SolveError::Dimensions(_))));
     }
 }

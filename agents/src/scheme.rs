@@ -24,14 +24,10 @@ impl Weights {
     /// Checks Q ⪰ 0 and R ≻ 0; `field` names the config section in the error.
     pub fn validate(&self, field: &str) -> Result<(), String> {
         if let Some(v) = self.q.iter().find(|v| !v.is_finite() || **v < 0.0) {
-            return Err(format!(
-                "{field}.q contains {v}: Q must be positive semidefinite (finite entries ≥ 0)"
-            ));
+            return Err(format!("{field}.q contains {v}: Q must be positive semidefinite (finite entries ≥ 0)"));
         }
         if let Some(v) = self.r.iter().find(|v| !v.is_finite() || **v <= 0.0) {
-            return Err(format!(
-                "{field}.r contains {v}: R must be positive definite (finite entries > 0)"
-            ));
+            return Err(format!("{field}.r contains {v}: R must be positive definite (finite entries > 0)"));
         }
         Ok(())
     }
@@ -143,11 +139,7 @@ pub struct UnknownScheme(pub String);
 impl FromStr for SchemeKind {
     type Err = UnknownScheme;
     fn from_str(s: &str) -> Result<Self, Self::Err> {
-        SchemeKind::ALL
-            .iter()
-            .copied()
-            .find(|k| k.name() == s)
-            .ok_or_else(|| UnknownScheme(s.to_string()))
+        SchemeKind::ALL.iter().copied().find(|k| k.name() == s).ok_or_else(|| UnknownScheme(s.to_string()))
     }
 }
 
@@ -166,23 +158,9 @@ mod tests {
 
     #[test]
     fn weights_validation_names_the_field() {
-        let w = Weights {
-            q: [1.0; 3],
-            r: [1.0, 0.0, 1.0],
-        };
-        assert!(
-            w.validate("control.lqr")
-                .unwrap_err()
-                .contains("control.lqr.r")
-        );
-        let w = Weights {
-            q: [f64::NAN, 1.0, 1.0],
-            r: [1.0; 3],
-        };
-        assert!(
-            w.validate("control.lqr")
-                .unwrap_err()
-                .contains("control.lqr.q")
-        );
+        let w = Weights { q: [1.0; 3], r: [1.0, 0.0, 1.0] };
+        assert!(w.validate("control.lqr").unwrap_err().contains("control.lqr.r"));
+        let w = Weights { q: [f64::NAN, 1.0, 1.0], r: [1.0; 3] };
+        assert!(w.validate("control.lqr").unwrap_err().contains("control.lqr.q"));
     }
 }

@@ -61,18 +61,11 @@ impl Discretization {
 
     /// Eigenvalues of A as (re, im) pairs, sorted by modulus then real part.
     pub fn eigenvalues(&self) -> Vec<(f64, f64)> {
-        let mut ev: Vec<(f64, f64)> = self
-            .a
-            .complex_eigenvalues()
-            .iter()
-            .map(|z| (z.re, z.im))
-            .collect();
+        let mut ev: Vec<(f64, f64)> = self.a.complex_eigenvalues().iter().map(|z| (z.re, z.im)).collect();
         ev.sort_by(|x, y| {
             let mx = x.0.hypot(x.1);
             let my = y.0.hypot(y.1);
-            mx.total_cmp(&my)
-                .then(x.0.total_cmp(&y.0))
-                .then(x.1.total_cmp(&y.1))
+            mx.total_cmp(&my).then(x.0.total_cmp(&y.0)).then(x.1.total_cmp(&y.1))
         });
         ev
     }
@@ -100,27 +93,13 @@ mod tests {
         let p = VehicleParams::default();
         for op in [
             OperatingPoint::default(),
-            OperatingPoint {
-                psi: 0.0,
-                velocity: [1.0, 0.0, 0.0],
-            },
-            OperatingPoint {
-                psi: 1.1,
-                velocity: [0.6, 0.2, -0.1],
-            },
+            OperatingPoint { psi: 0.0, velocity: [1.0, 0.0, 0.0] },
+            OperatingPoint { psi: 1.1, velocity: [0.6, 0.2, -0.1] },
         ] {
             let d = zoh(&p, &op, 0.2);
             let (a, b) = series(&d.ac, &d.bc, 0.2);
-            assert!(
-                (d.a - a).abs().max() < 1e-12,
-                "A: {}",
-                (d.a - a).abs().max()
-            );
-            assert!(
-                (d.b - b).abs().max() < 1e-12,
-                "B: {}",
-                (d.b - b).abs().max()
-            );
+            assert!((d.a - a).abs().max() < 1e-12, "A: {}", (d.a - a).abs().max());
+            assert!((d.b - b).abs().max() < 1e-12, "B: {}", (d.b - b).abs().max());
         }
     }
 
@@ -129,27 +108,14 @@ mod tests {
         let p = VehicleParams::default();
         let d = zoh(&p, &OperatingPoint::default(), 0.2);
         let ev = d.eigenvalues();
-        let ones = ev
-            .iter()
-            .filter(|(re, im)| (re - 1.0).abs() < 1e-9 && im.abs() < 1e-9)
-            .count();
+        let ones = ev.iter().filter(|(re, im)| (re - 1.0).abs() < 1e-9 && im.abs() < 1e-9).count();
         assert_eq!(ones, 3, "{ev:?}");
-        let stable = ev
-            .iter()
-            .filter(|(re, im)| re.hypot(*im) < 1.0 - 1e-3)
-            .count();
+        let stable = ev.iter().filter(|(re, im)| re.hypot(*im) < 1.0 - 1e-3).count();
         assert_eq!(stable, 3);
         // The stable ones are e^{-d/m T_s}.
-        for (i, want) in [(-170.0f64 / 200.0), (-100.0 / 250.0), (-50.0 / 80.0)]
-            .iter()
-            .enumerate()
-        {
+        for (i, want) in [(-170.0f64 / 200.0), (-100.0 / 250.0), (-50.0 / 80.0)].iter().enumerate() {
             let target = (want * 0.2).exp();
-            assert!(
-                ev.iter()
-                    .any(|(re, im)| (re - target).abs() < 1e-12 && im.abs() < 1e-12),
-                "mode {i}"
-            );
+            assert!(ev.iter().any(|(re, im)| (re - target).abs() < 1e-12 && im.abs() < 1e-12), "mode {i}");
         }
         assert_eq!(d.affine, Vector6::zeros());
     }
@@ -157,14 +123,7 @@ mod tests {
     #[test]
     fn cruise_exposes_the_sway_yaw_instability() {
         let p = VehicleParams::default();
-        let d = zoh(
-            &p,
-            &OperatingPoint {
-                psi: 0.0,
-                velocity: [1.0, 0.0, 0.0],
-            },
-            0.2,
-        );
+        let d = zoh(&p, &OperatingPoint { psi: 0.0, velocity: [1.0, 0.0, 0.0] }, 0.2);
         let ev = d.eigenvalues();
         let (re, im) = *ev.last().unwrap();
         assert!(im.abs() < 1e-12);

@@ -73,30 +73,14 @@ mod tests {
 
     #[test]
     fn streams_are_deterministic_and_independent() {
-        let a: Vec<f64> = (0..5)
-            .map(|_| 0.0)
-            .scan(GaussianStream::new(7, 0, Stream::Current), |s, _| {
-                Some(s.sample())
-            })
-            .collect();
-        let b: Vec<f64> = (0..5)
-            .map(|_| 0.0)
-            .scan(GaussianStream::new(7, 0, Stream::Current), |s, _| {
-                Some(s.sample())
-            })
-            .collect();
-        let c: Vec<f64> = (0..5)
-            .map(|_| 0.0)
-            .scan(GaussianStream::new(7, 1, Stream::Current), |s, _| {
-                Some(s.sample())
-            })
-            .collect();
-        let d: Vec<f64> = (0..5)
-            .map(|_| 0.0)
-            .scan(GaussianStream::new(8, 0, Stream::Current), |s, _| {
-                Some(s.sample())
-            })
-            .collect();
+        let a: Vec<f64> =
+            (0..5).map(|_| 0.0).scan(GaussianStream::new(7, 0, Stream::Current), |s, _| Some(s.sample())).collect();
+        let b: Vec<f64> =
+            (0..5).map(|_| 0.0).scan(GaussianStream::new(7, 0, Stream::Current), |s, _| Some(s.sample())).collect();
+        let c: Vec<f64> =
+            (0..5).map(|_| 0.0).scan(GaussianStream::new(7, 1, Stream::Current), |s, _| Some(s.sample())).collect();
+        let d: Vec<f64> =
+            (0..5).map(|_| 0.0).scan(GaussianStream::new(8, 0, Stream::Current), |s, _| Some(s.sample())).collect();
         assert_eq!(a, b);
         assert_ne!(a, c);
         assert_ne!(a, d);
@@ -111,10 +95,7 @@ mod tests {
         let var = xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / n as f64;
         // 5-sigma bounds of the sample mean and variance estimators.
         assert!(mean.abs() < 5.0 / (n as f64).sqrt(), "mean {mean}");
-        assert!(
-            (var - 1.0).abs() < 5.0 * (2.0 / n as f64).sqrt(),
-            "var {var}"
-        );
+        assert!((var - 1.0).abs() < 5.0 * (2.0 / n as f64).sqrt(), "var {var}");
     }
 
     #[test]
@@ -134,9 +115,6 @@ mod tests {
         }
         let var = sq / walkers as f64;
         let expect = n_steps as f64 * sigma * sigma;
-        assert!(
-            (var / expect - 1.0).abs() < 0.15,
-            "variance {var} vs {expect}"
-        );
+        assert!((var / expect - 1.0).abs() < 0.15, "variance {var} vs {expect}");
     }
 }

@@ -86,9 +86,7 @@ impl ActuatorFault {
                 if value.is_finite() && value.abs() < m {
                     Ok(())
                 } else {
-                    Err(format!(
-                        "value = {value}: a locked actuator sits strictly inside ±{m}"
-                    ))
+                    Err(format!("value = {value}: a locked actuator sits strictly inside ±{m}"))
                 }
             }
             _ => Ok(()),
@@ -123,12 +121,7 @@ mod tests {
     #[test]
     fn each_class_acts_as_2_25() {
         let p = VehicleParams::default();
-        let mk = |kind| ActuatorFault {
-            vehicle: 0,
-            axis: Axis::X,
-            t_f: 40.0,
-            kind,
-        };
+        let mk = |kind| ActuatorFault { vehicle: 0, axis: Axis::X, t_f: 40.0, kind };
         let u0 = Input::new(100.0, 50.0, 10.0);
         let run = |f: ActuatorFault, t| {
             let mut u = u0;
@@ -136,26 +129,13 @@ mod tests {
             u
         };
         assert_eq!(run(mk(FaultKind::Loe { loss: 0.2 }), 39.9), u0);
-        assert_eq!(
-            run(mk(FaultKind::Loe { loss: 0.2 }), 40.0),
-            Input::new(80.0, 50.0, 10.0)
-        );
+        assert_eq!(run(mk(FaultKind::Loe { loss: 0.2 }), 40.0), Input::new(80.0, 50.0, 10.0));
         assert_eq!(run(mk(FaultKind::Float), 41.0)[0], 0.0);
-        assert_eq!(
-            run(mk(FaultKind::LockInPlace { value: -30.0 }), 41.0)[0],
-            -30.0
-        );
+        assert_eq!(run(mk(FaultKind::LockInPlace { value: -30.0 }), 41.0)[0], -30.0);
         assert_eq!(run(mk(FaultKind::HardOver { high: true }), 41.0)[0], 400.0);
-        assert_eq!(
-            run(mk(FaultKind::HardOver { high: false }), 41.0)[0],
-            -400.0
-        );
+        assert_eq!(run(mk(FaultKind::HardOver { high: false }), 41.0)[0], -400.0);
         assert!(mk(FaultKind::Loe { loss: 1.0 }).validate(&p).is_err());
-        assert!(
-            mk(FaultKind::LockInPlace { value: 400.0 })
-                .validate(&p)
-                .is_err()
-        );
+        assert!(mk(FaultKind::LockInPlace { value: 400.0 }).validate(&p).is_err());
         assert!((mk(FaultKind::Loe { loss: 0.4 }).effectiveness() - 0.6).abs() < 1e-15);
     }
 }

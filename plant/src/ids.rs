@@ -23,11 +23,7 @@ impl VehicleId {
 
     /// Validates `raw`.
     pub fn new(raw: i64) -> Result<Self, InvalidVehicleId> {
-        if (1..=i64::from(Self::MAX)).contains(&raw) {
-            Ok(Self(raw as u16))
-        } else {
-            Err(InvalidVehicleId(raw))
-        }
+        if (1..=i64::from(Self::MAX)).contains(&raw) { Ok(Self(raw as u16)) } else { Err(InvalidVehicleId(raw)) }
     }
 
     /// The id as an integer.

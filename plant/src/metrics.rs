@@ -65,10 +65,7 @@ pub struct SettlingBand {
 
 impl Default for SettlingBand {
     fn default() -> Self {
-        Self {
-            fraction: 0.02,
-            floor: 0.05,
-        }
+        Self { fraction: 0.02, floor: 0.05 }
     }
 }
 
@@ -140,11 +137,7 @@ pub enum MetricsError {
 
 fn wrap_angle(a: f64) -> f64 {
     let w = a.rem_euclid(std::f64::consts::TAU);
-    if w > std::f64::consts::PI {
-        w - std::f64::consts::TAU
-    } else {
-        w
-    }
+    if w > std::f64::consts::PI { w - std::f64::consts::TAU } else { w }
 }
 
 fn tracking_errors(s: &Sample, states: ErrorStates) -> Vec<Vec<f64>> {
@@ -155,17 +148,7 @@ fn tracking_errors(s: &Sample, states: ErrorStates) -> Vec<Vec<f64>> {
     s.truth
         .iter()
         .zip(&s.reference)
-        .map(|(x, r)| {
-            (0..n)
-                .map(|j| {
-                    if j == 2 {
-                        wrap_angle(x[j] - r[j])
-                    } else {
-                        x[j] - r[j]
-                    }
-                })
-                .collect()
-        })
+        .map(|(x, r)| (0..n).map(|j| if j == 2 { wrap_angle(x[j] - r[j]) } else { x[j] - r[j] }).collect())
         .collect()
 }
 
@@ -186,15 +169,8 @@ struct Instant {
 fn instant(s: &Sample, u_star: &Input, states: ErrorStates) -> Instant {
     let e = tracking_errors(s, states);
     let n = e.len();
-    let mut inst = Instant {
-        t: s.t,
-        track_sq: 0.0,
-        pair_sq: 0.0,
-        total: 0.0,
-        du_sq: 0.0,
-        track_norm: 0.0,
-        pair_norm: 0.0,
-    };
+    let mut inst =
+        Instant { t: s.t, track_sq: 0.0, pair_sq: 0.0, total: 0.0, du_sq: 0.0, track_norm: 0.0, pair_norm: 0.0 };
     for i in 0..n {
         let ei = norm2(e[i].iter().copied());
         inst.track_sq += ei;
@@ -216,9 +192,7 @@ fn instant(s: &Sample, u_star: &Input, states: ErrorStates) -> Instant {
 }
 
 fn trapezoid(xs: &[Instant], f: impl Fn(&Instant) -> f64) -> f64 {
-    xs.windows(2)
-        .map(|w| 0.5 * (w[1].t - w[0].t) * (f(&w[0]) + f(&w[1])))
-        .sum()
+    xs.windows(2).map(|w| 0.5 * (w[1].t - w[0].t) * (f(&w[0]) + f(&w[1]))).sum()
 }
 
 /// Time from the window start after which `signal` stays within the band; `None` if it ends outside.
@@ -237,34 +211,20 @@ impl Metrics {
     /// Computes every measure of Table 3.5 over `window`.
     pub fn compute(rec: &Recording, window: &MetricsWindow) -> Result<Self, MetricsError> {
         let eps = 1e-9;
-        let inside: Vec<&Sample> = rec
-            .samples
-            .iter()
-            .filter(|s| s.t >= window.t0 - eps && s.t <= window.t1 + eps)
-            .collect();
+        let inside: Vec<&Sample> =
+            rec.samples.iter().filter(|s| s.t >= window.t0 - eps && s.t <= window.t1 + eps).collect();
         if inside.len() < 2 {
-            return Err(MetricsError::EmptyWindow {
-                t0: window.t0,
-                t1: window.t1,
-                n: inside.len(),
-            });
+            return Err(MetricsError::EmptyWindow { t0: window.t0, t1: window.t1, n: inside.len() });
         }
         let n = inside[0].truth.len();
         for s in &inside {
             for got in [s.truth.len(), s.reference.len(), s.command.len()] {
                 if got != n {
-                    return Err(MetricsError::Ragged {
-                        t: s.t,
-                        got,
-                        expected: n,
-                    });
+                    return Err(MetricsError::Ragged { t: s.t, got, expected: n });
                 }
             }
         }
-        let xs: Vec<Instant> = inside
-            .iter()
-            .map(|s| instant(s, &rec.u_star, window.states))
-            .collect();
+        let xs: Vec<Instant> = inside.iter().map(|s| instant(s, &rec.u_star, window.states)).collect();
         let t_first = xs[0].t;
         let last = xs.last().map(|x| x.t).unwrap_or(t_first);
         let span = last - t_first;
@@ -289,12 +249,7 @@ mod tests {
     use nalgebra::Vector6;
 
     fn window(t0: f64, t1: f64) -> MetricsWindow {
-        MetricsWindow {
-            t0,
-            t1,
-            states: ErrorStates::Full,
-            band: SettlingBand::default(),
-        }
+        MetricsWindow { t0, t1, states: ErrorStates::Full, band: SettlingBand::default() }
     }
 
     /// Two vehicles; vehicle 0 has error `f(t)` on p_x, vehicle 1 none. Reference is zero.
@@ -307,10 +262,7 @@ mod tests {
                     let t = k as f64 * dt;
                     Sample {
                         t,
-                        truth: vec![
-                            Vector6::new(f(t), 0.0, 0.0, 0.0, 0.0, 0.0),
-                            Vector6::zeros(),
-                        ],
+                        truth: vec![Vector6::new(f(t), 0.0, 0.0, 0.0, 0.0, 0.0), Vector6::zeros()],
                         reference: vec![Vector6::zeros(); 2],
                         command: vec![Input::new(170.0 + u, 0.0, 0.0), Input::new(170.0, 0.0, 0.0)],
                     }
@@ -340,11 +292,7 @@ mod tests {
         let (a, t) = (0.5, 8.0);
         let rec = recording(1e-3, t, |s| a * s, 0.0);
         let m = Metrics::compute(&rec, &window(0.0, t)).unwrap();
-        assert!(
-            (m.j_x / (a * a * t * t / 3.0) - 1.0).abs() < 1e-6,
-            "{}",
-            m.j_x
-        );
+        assert!((m.j_x / (a * a * t * t / 3.0) - 1.0).abs() < 1e-6, "{}", m.j_x);
         assert!((m.j_x_s - a * t).abs() < 1e-9);
     }
 
@@ -353,10 +301,7 @@ mod tests {
         let rec = recording(0.2, 10.0, |t| if t < 5.0 { 100.0 } else { 1.0 }, 0.0);
         let m = Metrics::compute(&rec, &window(5.0, 10.0)).unwrap();
         assert!((m.j_x - 1.0).abs() < 1e-12);
-        assert!(matches!(
-            Metrics::compute(&rec, &window(20.0, 30.0)),
-            Err(MetricsError::EmptyWindow { .. })
-        ));
+        assert!(matches!(Metrics::compute(&rec, &window(20.0, 30.0)), Err(MetricsError::EmptyWindow { .. })));
     }
 
     #[test]
@@ -373,10 +318,7 @@ mod tests {
         assert!((m.t_s_formation.unwrap() - got).abs() <= dt + 1e-9);
         // A small signal below the floor has settled from the start.
         let rec = recording(0.2, 4.0, |_| 0.01, 0.0);
-        assert_eq!(
-            Metrics::compute(&rec, &window(0.0, 4.0)).unwrap().t_s,
-            Some(0.0)
-        );
+        assert_eq!(Metrics::compute(&rec, &window(0.0, 4.0)).unwrap().t_s, Some(0.0));
     }
 
     #[test]
@@ -396,14 +338,7 @@ mod tests {
             s.truth[1][3] = 1.0;
         }
         let full = Metrics::compute(&rec, &window(0.0, 1.0)).unwrap();
-        let pose = Metrics::compute(
-            &rec,
-            &MetricsWindow {
-                states: ErrorStates::Pose,
-                ..window(0.0, 1.0)
-            },
-        )
-        .unwrap();
+        let pose = Metrics::compute(&rec, &MetricsWindow { states: ErrorStates::Pose, ..window(0.0, 1.0) }).unwrap();
         assert!((full.j_x - 1.0).abs() < 1e-12);
         assert_eq!(pose.j_x, 0.0);
     }

@@ -21,17 +21,7 @@ pub fn rotation(psi: f64) -> Matrix3<f64> {
 /// Coriolis and centripetal matrix C(ν) [2.12].
 pub fn coriolis(p: &VehicleParams, nu: &Vector3<f64>) -> Matrix3<f64> {
     let [mu, mv, _] = p.mass;
-    Matrix3::new(
-        0.0,
-        0.0,
-        -mv * nu[1],
-        0.0,
-        0.0,
-        mu * nu[0],
-        mv * nu[1],
-        -mu * nu[0],
-        0.0,
-    )
+    Matrix3::new(0.0, 0.0, -mv * nu[1], 0.0, 0.0, mu * nu[0], mv * nu[1], -mu * nu[0], 0.0)
 }
 
 /// ẋ = f(x, τ) of [2.7], with the ocean-current drift force of Method 2 [2.19a]: the earth-fixed load
@@ -45,9 +35,7 @@ pub fn dynamics(p: &VehicleParams, x: &State, tau: &Input, current: &Vector3<f64
     let d = Vector3::from(p.damping);
     let force = tau + j.transpose() * current - coriolis(p, &nu) * nu - d.component_mul(&nu);
     let nu_dot = force.component_div(&m); // [2.8a], M diagonal
-    Vector6::new(
-        eta_dot[0], eta_dot[1], eta_dot[2], nu_dot[0], nu_dot[1], nu_dot[2],
-    )
+    Vector6::new(eta_dot[0], eta_dot[1], eta_dot[2], nu_dot[0], nu_dot[1], nu_dot[2])
 }
 
 /// Operating point (x_o, u_o) of the linearisation [2.22]. Positions do not enter the Jacobians; the
@@ -72,14 +60,7 @@ pub struct OperatingPoint {
 impl OperatingPoint {
     /// The state x_o (at the origin of the earth frame).
     pub fn state(&self) -> State {
-        Vector6::new(
-            0.0,
-            0.0,
-            self.psi,
-            self.velocity[0],
-            self.velocity[1],
-            self.velocity[2],
-        )
+        Vector6::new(0.0, 0.0, self.psi, self.velocity[0], self.velocity[1], self.velocity[2])
     }
 
     /// The input u_o that holds the body velocities steady: C(ν_o)ν_o + Dν_o.
@@ -166,27 +147,14 @@ mod tests {
         let p = VehicleParams::default();
         for op in [
             OperatingPoint::default(),
-            OperatingPoint {
-                psi: 0.0,
-                velocity: [1.0, 0.0, 0.0],
-            },
-            OperatingPoint {
-                psi: 0.7,
-                velocity: [0.8, -0.3, 0.2],
-            },
-            OperatingPoint {
-                psi: -2.1,
-                velocity: [-0.4, 0.5, -0.6],
-            },
+            OperatingPoint { psi: 0.0, velocity: [1.0, 0.0, 0.0] },
+            OperatingPoint { psi: 0.7, velocity: [0.8, -0.3, 0.2] },
+            OperatingPoint { psi: -2.1, velocity: [-0.4, 0.5, -0.6] },
         ] {
             let (a_fd, b_fd) = fd_jacobian(&p, &op.state(), &op.input(&p));
             let a = jacobian_state(&p, &op);
             let b = jacobian_input(&p);
-            assert!(
-                (a - a_fd).abs().max() < 1e-7,
-                "A_c mismatch at {op:?}: {}",
-                (a - a_fd).abs().max()
-            );
+            assert!((a - a_fd).abs().max() < 1e-7, "A_c mismatch at {op:?}: {}", (a - a_fd).abs().max());
             assert!((b - b_fd).abs().max() < 1e-7);
         }
     }
@@ -201,17 +169,11 @@ mod tests {
     #[test]
     fn operating_input_is_an_equilibrium_of_the_velocities() {
         let p = VehicleParams::default();
-        let op = OperatingPoint {
-            psi: 0.3,
-            velocity: [1.0, 0.1, 0.05],
-        };
+        let op = OperatingPoint { psi: 0.3, velocity: [1.0, 0.1, 0.05] };
         let f = dynamics(&p, &op.state(), &op.input(&p), &Vector3::zeros());
         assert!(f.fixed_rows::<3>(3).abs().max() < 1e-12);
         // At rest with u_o = [170, 0, 0] the surge settles at 1 m/s (the thesis's u*).
-        let cruise = OperatingPoint {
-            psi: 0.0,
-            velocity: [1.0, 0.0, 0.0],
-        };
+        let cruise = OperatingPoint { psi: 0.0, velocity: [1.0, 0.0, 0.0] };
         assert!((cruise.input(&p) - Vector3::new(170.0, 0.0, 0.0)).norm() < 1e-12);
     }
 

@@ -24,22 +24,16 @@ pub struct VehicleParams {
 impl Default for VehicleParams {
     /// Table 3.1.
     fn default() -> Self {
-        Self {
-            mass: [200.0, 250.0, 80.0],
-            damping: [170.0, 100.0, 50.0],
-            tau_max: [400.0, 400.0, 100.0],
-        }
+        Self { mass: [200.0, 250.0, 80.0], damping: [170.0, 100.0, 50.0], tau_max: [400.0, 400.0, 100.0] }
     }
 }
 
 impl VehicleParams {
     /// Checks every parameter is finite and positive; the error names the field.
     pub fn validate(&self) -> Result<(), String> {
-        for (name, v) in [
-            ("vehicle.mass", &self.mass),
-            ("vehicle.damping", &self.damping),
-            ("vehicle.tau_max", &self.tau_max),
-        ] {
+        for (name, v) in
+            [("vehicle.mass", &self.mass), ("vehicle.damping", &self.damping), ("vehicle.tau_max", &self.tau_max)]
+        {
             for (i, x) in v.iter().enumerate() {
                 if !x.is_finite() || *x <= 0.0 {
                     return Err(format!("{name}[{i}] = {x}: must be a finite number > 0"));

@@ -158,14 +158,8 @@ impl TeamSim {
         if initial.is_empty() {
             return Err(PlantError::Config("the team has no vehicles".into()));
         }
-        if let Some((i, _)) = initial
-            .iter()
-            .enumerate()
-            .find(|(_, x)| x.iter().any(|v| !v.is_finite()))
-        {
-            return Err(PlantError::Config(format!(
-                "initial state of vehicle index {i} is not finite"
-            )));
+        if let Some((i, _)) = initial.iter().enumerate().find(|(_, x)| x.iter().any(|v| !v.is_finite())) {
+            return Err(PlantError::Config(format!("initial state of vehicle index {i} is not finite")));
         }
         for f in &cfg.faults {
             if f.vehicle >= initial.len() {
@@ -178,23 +172,10 @@ impl TeamSim {
             f.validate(&cfg.vehicle).map_err(PlantError::Config)?;
         }
         let n = initial.len();
-        let currents = (0..n)
-            .map(|i| OceanCurrent::new(cfg.current_mean, cfg.current_sigma, cfg.seed, i))
-            .collect();
-        let noise = (0..n)
-            .map(|i| GaussianStream::new(cfg.seed, i, Stream::Measurement))
-            .collect();
-        let linear = (cfg.model == PlantModel::Linear)
-            .then(|| zoh(&cfg.vehicle, &cfg.operating_point, cfg.ts));
-        let mut sim = Self {
-            cfg,
-            states: initial,
-            currents,
-            noise,
-            measurements: Vec::new(),
-            linear,
-            step: 0,
-        };
+        let currents = (0..n).map(|i| OceanCurrent::new(cfg.current_mean, cfg.current_sigma, cfg.seed, i)).collect();
+        let noise = (0..n).map(|i| GaussianStream::new(cfg.seed, i, Stream::Measurement)).collect();
+        let linear = (cfg.model == PlantModel::Linear).then(|| zoh(&cfg.vehicle, &cfg.operating_point, cfg.ts));
+        let mut sim = Self { cfg, states: initial, currents, noise, measurements: Vec::new(), linear, step: 0 };
         sim.measure();
         Ok(sim)
     }
@@ -271,10 +252,7 @@ impl TeamSim {
     /// Applies `commands` (held over T_s), integrates to step k+1 and draws the next measurements.
     pub fn step(&mut self, commands: &[Input]) -> Result<StepReport, PlantError> {
         if commands.len() != self.len() {
-            return Err(PlantError::CommandCount {
-                expected: self.len(),
-                got: commands.len(),
-            });
+            return Err(PlantError::CommandCount { expected: self.len(), got: commands.len() });
         }
         let t = self.time();
         let p = self.cfg.vehicle.clone();
@@ -282,11 +260,7 @@ impl TeamSim {
         let mut applied = Vec::with_capacity(self.len());
         for (i, u) in commands.iter().enumerate() {
             if u.iter().any(|v| !v.is_finite()) {
-                return Err(PlantError::NonFiniteCommand {
-                    vehicle: i,
-                    step: self.step,
-                    value: [u[0], u[1], u[2]],
-                });
+                return Err(PlantError::NonFiniteCommand { vehicle: i, step: self.step, value: [u[0], u[1], u[2]] });
             }
             let us = p.saturate(u);
             let mut ua = us;
@@ -296,12 +270,7 @@ impl TeamSim {
             saturated.push(us);
             applied.push(ua);
         }
-        for ((x, current), u) in self
-            .states
-            .iter_mut()
-            .zip(self.currents.iter_mut())
-            .zip(&applied)
-        {
+        for ((x, current), u) in self.states.iter_mut().zip(self.currents.iter_mut()).zip(&applied) {
             let dc = current.load;
             *x = match &self.linear {
                 Some(d) => d.step(x, &(u + model::rotation(x[2]).transpose() * dc)),
@@ -313,12 +282,7 @@ impl TeamSim {
         let lim = self.cfg.divergence_limit;
         for (i, x) in self.states.iter().enumerate() {
             if x.iter().any(|v| !v.is_finite() || v.abs() > lim) {
-                return Err(PlantError::Diverged {
-                    vehicle: i,
-                    step: self.step,
-                    t: self.time(),
-                    state: (*x).into(),
-                });
+                return Err(PlantError::Diverged { vehicle: i, step: self.step, t: self.time(), state: (*x).into() });
             }
         }
         self.measure();
@@ -366,10 +330,7 @@ mod tests {
                 sim.step(&[Input::new(170.0, 0.0, 0.0)]).unwrap();
             }
             let x = sim.truth()[0];
-            assert!(
-                (x[0] - 10.0).abs() < 1e-9 && (x[3] - 1.0).abs() < 1e-12,
-                "{model:?}: {x:?}"
-            );
+            assert!((x[0] - 10.0).abs() < 1e-9 && (x[3] - 1.0).abs() < 1e-12, "{model:?}: {x:?}");
         }
     }
 
@@ -389,12 +350,7 @@ mod tests {
     #[test]
     fn saturation_then_fault() {
         let mut cfg = quiet(PlantModel::Nonlinear);
-        cfg.faults.push(ActuatorFault {
-            vehicle: 0,
-            axis: Axis::X,
-            t_f: 0.2,
-            kind: FaultKind::Loe { loss: 0.4 },
-        });
+        cfg.faults.push(ActuatorFault { vehicle: 0, axis: Axis::X, t_f: 0.2, kind: FaultKind::Loe { loss: 0.4 } });
         let mut sim = TeamSim::new(cfg, vec![State::zeros()]).unwrap();
         let r = sim.step(&[Input::new(1000.0, -1000.0, 500.0)]).unwrap();
         assert_eq!(r.saturated[0], Input::new(400.0, -400.0, 100.0));
@@ -424,22 +380,11 @@ mod tests {
         let mut cfg = quiet(PlantModel::Nonlinear);
         cfg.divergence_limit = 5.0;
         let mut sim = TeamSim::new(cfg, vec![State::zeros()]).unwrap();
-        let err = (0..100)
-            .find_map(|_| sim.step(&[Input::new(400.0, 0.0, 0.0)]).err())
-            .unwrap();
-        assert!(
-            matches!(err, PlantError::Diverged { vehicle: 0, .. }),
-            "{err}"
-        );
+        let err = (0..100).find_map(|_| sim.step(&[Input::new(400.0, 0.0, 0.0)]).err()).unwrap();
+        assert!(matches!(err, PlantError::Diverged { vehicle: 0, .. }), "{err}");
         let mut sim = TeamSim::new(quiet(PlantModel::Nonlinear), vec![State::zeros()]).unwrap();
-        assert!(matches!(
-            sim.step(&[Input::new(f64::NAN, 0.0, 0.0)]),
-            Err(PlantError::NonFiniteCommand { .. })
-        ));
-        assert!(matches!(
-            sim.step(&[]),
-            Err(PlantError::CommandCount { .. })
-        ));
+        assert!(matches!(sim.step(&[Input::new(f64::NAN, 0.0, 0.0)]), Err(PlantError::NonFiniteCommand { .. })));
+        assert!(matches!(sim.step(&[]), Err(PlantError::CommandCount { .. })));
     }
 
     #[test]
