@@ -2,5 +2,17 @@
 //!
 //! The `auvtb` launcher's library: scenario configuration, the in-process lockstep runner, result files and
 //! plots. The algorithms live in `auv-plant` and `auv-agents`; this crate wires them together.
+//!
+//! | module | what |
+//! |---|---|
+//! | [`config`] | scenario TOML: typed sections with the thesis's defaults, validation naming field and fix |
+//! | [`runner`] | the in-process lockstep loop: plant, control units, ideal links, FDI delivery |
+//! | [`output`] | `results/<run>/`: metrics.json, trajectories.csv, report.md, written atomically |
+//! | [`plots`] | the thesis's figure set as SVG |
+//! | [`thesis`] | the thesis's published numbers, for side-by-side reports |
 
+pub mod config;
+pub mod output;
 pub mod plots;
+pub mod runner;
+pub mod thesis;

@@ -114,4 +114,13 @@ pub trait Controller: Send {
     fn design_report(&self) -> DesignReport {
         DesignReport::default()
     }
+
+    /// An FDI estimate Γ̂ has reached this unit (chapter 4): the runtime calls this at t_f + t_d for the
+    /// vehicles whose estimates the scheme's information rules allow it to see, when accommodation is on.
+    /// Schemes redesign themselves here (prediction model with BΓ̂, δu = u − u^*/Γ̂ [4.2]); the default
+    /// ignores it, which is the "no recovery" behaviour.
+    fn on_fault_estimate(&mut self, estimate: &crate::fdi::FaultEstimate) -> Result<(), ControlError> {
+        let _ = estimate;
+        Ok(())
+    }
 }

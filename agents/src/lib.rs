@@ -13,11 +13,13 @@
 //! | [`graph`] | §3.2, §3.3 | adjacency 𝒜, Laplacian ℒ, W = ℒ + G, neighbour sets N_i / N̄_i, connectivity |
 //! | [`formation`] | [3.2]–[3.5], [3.20]–[3.22] | formation offsets, virtual leader, formation errors |
 //! | [`controller`] | — | the interface between a scheme and the runtime |
+//! | [`fdi`] | chapter 4 | emulated FDI: Γ̂ at t_f + t_d with an estimation error |
 //! | [`riccati`] | [2.40]–[2.41] | discrete algebraic Riccati equation by the structured doubling algorithm |
 //! | [`lqr`] | — | the baseline: each vehicle an infinite-horizon LQR on its own tracking error |
 //! | [`scheme`] | — | the registry of schemes and the team-level design inputs |
 
 pub mod controller;
+pub mod fdi;
 pub mod formation;
 pub mod graph;
 pub mod lqr;

@@ -4,6 +4,7 @@
 //! needs no communication; it is what a user would try first and stays as a comparison row.
 
 use crate::controller::{ControlError, ControlUnit, Controller, Decision, DesignReport, Observation};
+use crate::fdi::FaultEstimate;
 use crate::formation::VirtualLeader;
 use crate::riccati;
 use crate::scheme::{TeamDesign, Weights};
@@ -34,10 +35,14 @@ impl LqrParams {
     }
 }
 
-/// The LQR gain of one vehicle: K = (R + BᵀPB)⁻¹BᵀPA.
-pub fn design_gain(design: &TeamDesign) -> Result<(Matrix3x6<f64>, riccati::DareSolution), ControlError> {
+/// The LQR gain of one vehicle: K = (R + BᵀPB)⁻¹BᵀPA, with B replaced by BΓ̂ after a fault estimate.
+pub fn design_gain(
+    design: &TeamDesign,
+    gamma_hat: &[f64; 3],
+) -> Result<(Matrix3x6<f64>, riccati::DareSolution), ControlError> {
     let a = DMatrix::from_column_slice(6, 6, design.model.a.as_slice());
-    let b = DMatrix::from_column_slice(6, 3, design.model.b.as_slice());
+    let b = DMatrix::from_column_slice(6, 3, design.model.b.as_slice())
+        * DMatrix::from_diagonal(&nalgebra::DVector::from_column_slice(gamma_hat));
     let c = model::output_matrix();
     let q = c.transpose() * design.control.lqr.weights.q_matrix() * c;
     let q = DMatrix::from_column_slice(6, 6, q.as_slice());
@@ -56,11 +61,13 @@ pub struct LqrAgent {
     leader: VirtualLeader,
     formation: crate::formation::Formation,
     report: DesignReport,
+    design: TeamDesign,
+    gamma_hat: [f64; 3],
 }
 
 /// One `LqrAgent` per vehicle.
 pub fn build(design: &TeamDesign) -> Result<Vec<Box<dyn Controller>>, ControlError> {
-    let (k, sol) = design_gain(design)?;
+    let (k, sol) = design_gain(design, &[1.0; 3])?;
     let report =
         DesignReport { riccati_iterations: sol.iterations, predicted_spectral_radius: Some(sol.spectral_radius) };
     Ok(design
@@ -76,6 +83,8 @@ pub fn build(design: &TeamDesign) -> Result<Vec<Box<dyn Controller>>, ControlErr
                 leader: VirtualLeader::new(design.model.clone(), design.leader_initial, design.u_star),
                 formation: design.formation.clone(),
                 report: report.clone(),
+                design: design.clone(),
+                gamma_hat: [1.0; 3],
             }) as Box<dyn Controller>
         })
         .collect())
@@ -96,12 +105,25 @@ impl Controller for LqrAgent {
         let reference = self.formation.desired(self.index, &self.leader.at(obs.step));
         let mut dx = m.state - reference;
         dx[2] = wrap(dx[2]);
-        let u: Input = self.leader.u_star() - self.k * dx;
+        // δu = u − u^*/Γ̂ [4.2]: the feed-forward is scaled so that the degraded actuator still delivers u^*.
+        let ff = self.leader.u_star().component_div(&Input::from(self.gamma_hat));
+        let u: Input = ff - self.k * dx;
         Ok(Decision { commands: vec![(self.id, u)], share: None, fallback: false })
     }
 
     fn design_report(&self) -> DesignReport {
         self.report.clone()
+    }
+
+    fn on_fault_estimate(&mut self, estimate: &FaultEstimate) -> Result<(), ControlError> {
+        if estimate.vehicle != self.id {
+            return Ok(()); // decentralized information: only its own FDI
+        }
+        let (k, sol) = design_gain(&self.design, &estimate.gamma_hat)?;
+        self.k = k;
+        self.gamma_hat = estimate.gamma_hat;
+        self.report.riccati_iterations += sol.iterations;
+        Ok(())
     }
 }
 

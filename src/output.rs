@@ -1,0 +1,291 @@
+//! Result files of a run, each written atomically (temporary file, then rename), so a crash never leaves a
+//! half-written `metrics.json`.
+//!
+//! - `metrics.json`: scenario, scheme, status, the Table 3.5 measures, run statistics, thesis values;
+//! - `trajectories.csv`: one row per (step, vehicle): truth, reference, command — deterministic text;
+//! - `report.md`: the metric table, with the thesis's numbers beside it where the scenario has them;
+//! - `*.svg`: the thesis's figure set (see [`crate::plots`]).
+
+use crate::config::Resolved;
+use crate::runner::{RunOutput, RunStats};
+use crate::thesis::{self, ThesisRow};
+use auv_plant::metrics::Metrics;
+use serde::Serialize;
+use std::fmt::Write as _;
+use std::io::Write as _;
+use std::path::{Path, PathBuf};
+
+/// Why results could not be written.
+#[derive(Debug, thiserror::Error)]
+pub enum OutputError {
+    /// File-system failure.
+    #[error("cannot write {path}: {source}")]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The cause.
+        source: std::io::Error,
+    },
+    /// Plot failure.
+    #[error(transparent)]
+    Plot(#[from] crate::plots::PlotError),
+}
+
+/// Writes `bytes` to `path` atomically.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), OutputError> {
+    let io = |source| OutputError::Io { path: path.to_path_buf(), source };
+    let tmp = path.with_extension(format!("{}.tmp", path.extension().and_then(|e| e.to_str()).unwrap_or("")));
+    let mut f = std::fs::File::create(&tmp).map_err(io)?;
+    f.write_all(bytes).map_err(io)?;
+    f.sync_all().map_err(io)?;
+    std::fs::rename(&tmp, path).map_err(io)
+}
+
+/// The metrics.json document.
+#[derive(Debug, Serialize)]
+pub struct MetricsDoc<'a> {
+    /// Scenario name.
+    pub scenario: &'a str,
+    /// Scheme.
+    pub scheme: &'a str,
+    /// Seed.
+    pub seed: u64,
+    /// "nonlinear" or "linear".
+    pub plant_model: auv_plant::PlantModel,
+    /// "completed" or "diverged".
+    pub status: &'static str,
+    /// Why the run stopped, if it did.
+    pub failure: Option<String>,
+    /// First controller error, if any.
+    pub control_error: Option<String>,
+    /// Table 3.5 measures.
+    pub metrics: Option<&'a Metrics>,
+    /// Run statistics.
+    pub stats: &'a RunStats,
+    /// The thesis's values for this scenario and scheme, when it has them.
+    pub thesis: Option<ThesisJson>,
+}
+
+/// A thesis row in JSON.
+#[derive(Debug, Serialize)]
+pub struct ThesisJson {
+    /// Table.
+    pub table: &'static str,
+    /// J_x.
+    pub j_x: f64,
+    /// J_x̃.
+    pub j_xt: f64,
+    /// J_x^s.
+    pub j_x_s: f64,
+    /// J_x̃^s.
+    pub j_xt_s: f64,
+    /// J_u.
+    pub j_u: f64,
+    /// J_total.
+    pub j_total: f64,
+    /// t_s.
+    pub t_s: f64,
+    /// t̃_s.
+    pub t_s_formation: f64,
+    /// t_solve.
+    pub t_solve: Option<f64>,
+    /// t_Iter.
+    pub t_iter: Option<f64>,
+}
+
+impl From<&ThesisRow> for ThesisJson {
+    fn from(r: &ThesisRow) -> Self {
+        Self {
+            table: r.table,
+            j_x: r.j_x,
+            j_xt: r.j_xt,
+            j_x_s: r.j_x_s,
+            j_xt_s: r.j_xt_s,
+            j_u: r.j_u,
+            j_total: r.j_total,
+            t_s: r.t_s,
+            t_s_formation: r.t_s_formation,
+            t_solve: r.t_solve,
+            t_iter: r.t_iter,
+        }
+    }
+}
+
+fn thesis_row(r: &Resolved, out: &RunOutput) -> Option<&'static ThesisRow> {
+    r.scenario.scenario.thesis_table.as_deref().and_then(|t| thesis::lookup(t, out.scheme.name()))
+}
+
+/// metrics.json as a string.
+pub fn metrics_json(r: &Resolved, out: &RunOutput) -> String {
+    let doc = MetricsDoc {
+        scenario: &r.scenario.scenario.name,
+        scheme: out.scheme.name(),
+        seed: r.plant.seed,
+        plant_model: r.plant.model,
+        status: if out.failure.is_some() { "diverged" } else { "completed" },
+        failure: out.failure.as_ref().map(|e| e.to_string()),
+        control_error: out.first_control_error.clone(),
+        metrics: out.metrics.as_ref(),
+        stats: &out.stats,
+        thesis: thesis_row(r, out).map(ThesisJson::from),
+    };
+    serde_json::to_string_pretty(&doc).unwrap_or_else(|e| format!("{{\"error\": \"{e}\"}}"))
+}
+
+/// trajectories.csv as a string: `t,vehicle,<truth×6>,<reference×6>,tau_u,tau_v,tau_r`.
+pub fn trajectories_csv(out: &RunOutput) -> String {
+    let mut s = String::from("t,vehicle,px,py,psi,u,v,r,px_ref,py_ref,psi_ref,u_ref,v_ref,r_ref,tau_u,tau_v,tau_r\n");
+    for sample in &out.recording.samples {
+        for (i, id) in out.ids.iter().enumerate() {
+            let _ = write!(s, "{},{}", sample.t, id);
+            for v in sample.truth[i].iter().chain(sample.reference[i].iter()).chain(sample.command[i].iter()) {
+                let _ = write!(s, ",{v}");
+            }
+            s.push('\n');
+        }
+    }
+    s
+}
+
+fn fmt_num(v: f64) -> String {
+    if v == 0.0 {
+        "0".into()
+    } else if v.abs() >= 1e4 || v.abs() < 1e-2 {
+        format!("{v:.2e}")
+    } else {
+        format!("{v:.3}")
+    }
+}
+
+fn fmt_opt(v: Option<f64>) -> String {
+    v.map(fmt_num).unwrap_or_else(|| "not settled".into())
+}
+
+/// The metric table as text rows (name, ours, thesis).
+pub fn metric_rows(m: &Metrics, stats: &RunStats, th: Option<&ThesisRow>) -> Vec<[String; 3]> {
+    let t = |f: fn(&ThesisRow) -> f64| th.map(|r| fmt_num(f(r))).unwrap_or_else(|| "—".into());
+    let mut rows = vec![
+        ["J_x".to_string(), fmt_num(m.j_x), t(|r| r.j_x)],
+        ["J_x~".into(), fmt_num(m.j_xt), t(|r| r.j_xt)],
+        ["J_x^s".into(), fmt_num(m.j_x_s), t(|r| r.j_x_s)],
+        ["J_x~^s".into(), fmt_num(m.j_xt_s), t(|r| r.j_xt_s)],
+        ["J_u".into(), fmt_num(m.j_u), t(|r| r.j_u)],
+        ["J_total".into(), fmt_num(m.j_total), t(|r| r.j_total)],
+        ["t_s [s]".into(), fmt_opt(m.t_s), t(|r| r.t_s)],
+        ["t~_s [s]".into(), fmt_opt(m.t_s_formation), t(|r| r.t_s_formation)],
+        [
+            "t_solve mean [s]".into(),
+            format!("{:.2e}", stats.t_solve_mean),
+            th.and_then(|r| r.t_solve).map(fmt_num).unwrap_or_else(|| "—".into()),
+        ],
+    ];
+    rows.push([
+        "t_Iter".into(),
+        stats.riccati_iterations.to_string(),
+        th.and_then(|r| r.t_iter).map(fmt_num).unwrap_or_else(|| "—".into()),
+    ]);
+    rows
+}
+
+/// The metric table for the terminal.
+pub fn metric_table(r: &Resolved, out: &RunOutput) -> String {
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "scenario {} · scheme {} · plant {:?} · seed {} · {} vehicles · {} steps",
+        r.scenario.scenario.name,
+        out.scheme,
+        r.plant.model,
+        r.plant.seed,
+        out.ids.len(),
+        out.stats.steps
+    );
+    match (&out.metrics, &out.failure) {
+        (Some(m), _) => {
+            let _ = writeln!(s, "window [{:.1}, {:.1}] s", m.window[0], m.window[1]);
+            let _ = writeln!(s, "{:<18} {:>12} {:>12}", "measure", "this run", "thesis");
+            for [a, b, c] in metric_rows(m, &out.stats, thesis_row(r, out)) {
+                let _ = writeln!(s, "{a:<18} {b:>12} {c:>12}");
+            }
+            let _ = writeln!(
+                s,
+                "fallbacks {} · held commands {} · failed unit steps {} · messages {}",
+                out.stats.fallbacks, out.stats.held_commands, out.stats.failed_steps, out.stats.messages_offered
+            );
+        }
+        (None, Some(e)) => {
+            let _ = writeln!(s, "run stopped: {e}");
+        }
+        (None, None) => {}
+    }
+    s
+}
+
+/// report.md.
+pub fn report_md(r: &Resolved, out: &RunOutput) -> String {
+    let mut s = String::new();
+    let sc = &r.scenario.scenario;
+    let _ = writeln!(s, "# {} — {}\n", sc.name, out.scheme);
+    if !sc.description.is_empty() {
+        let _ = writeln!(s, "{}\n", sc.description);
+    }
+    let _ = writeln!(
+        s,
+        "Plant `{:?}`, seed {}, {} vehicles, T_s = {} s, {} steps, wall time {:.2} s.\n",
+        r.plant.model,
+        r.plant.seed,
+        out.ids.len(),
+        r.plant.ts,
+        out.stats.steps,
+        out.stats.wall_time
+    );
+    match (&out.metrics, &out.failure) {
+        (Some(m), _) => {
+            let th = thesis_row(r, out);
+            let _ =
+                writeln!(s, "Metrics over [{:.1}, {:.1}] s on ground truth (Table 3.5).\n", m.window[0], m.window[1]);
+            let col = th.map(|t| format!("thesis (Table {})", t.table)).unwrap_or_else(|| "thesis".into());
+            let _ = writeln!(s, "| measure | this run | {col} |\n|---|---:|---:|");
+            for [a, b, c] in metric_rows(m, &out.stats, th) {
+                let _ = writeln!(s, "| {a} | {b} | {c} |");
+            }
+            let _ = writeln!(
+                s,
+                "\nFallbacks {}, held commands {}, failed unit steps {}, share messages offered {}, FDI deliveries {}.",
+                out.stats.fallbacks,
+                out.stats.held_commands,
+                out.stats.failed_steps,
+                out.stats.messages_offered,
+                out.stats.fdi_deliveries
+            );
+            if th.is_none() {
+                let _ = writeln!(s, "\nThe thesis has no row for this scheme in this scenario.");
+            }
+        }
+        (None, Some(e)) => {
+            let _ = writeln!(s, "**The run stopped early:** {e}");
+        }
+        (None, None) => {}
+    }
+    s
+}
+
+/// Writes every result file into `dir` (created if needed) and returns the paths.
+pub fn write_all(dir: &Path, r: &Resolved, out: &RunOutput) -> Result<Vec<PathBuf>, OutputError> {
+    std::fs::create_dir_all(dir).map_err(|source| OutputError::Io { path: dir.to_path_buf(), source })?;
+    let mut written = Vec::new();
+    for (name, text) in [
+        ("metrics.json", metrics_json(r, out)),
+        ("trajectories.csv", trajectories_csv(out)),
+        ("report.md", report_md(r, out)),
+    ] {
+        let p = dir.join(name);
+        write_atomic(&p, text.as_bytes())?;
+        written.push(p);
+    }
+    let labels: Vec<String> = out.ids.iter().map(|id| format!("AUV {id}")).collect();
+    if out.recording.samples.len() >= 2 {
+        written.extend(crate::plots::write_figures(&out.recording, &labels, dir)?);
+    }
+    Ok(written)
+}
