@@ -1,0 +1,35 @@
+//! A full thesis scenario (5 vehicles, 40 s, 200 steps) in-process, end to end: plant, controllers,
+//! recording and metrics. Also the same scenario with 20 vehicles on a ring.
+
+use auv_testbed::config::{DEFAULT_SCENARIO, Scenario};
+use auv_testbed::runner;
+use criterion::{Criterion, criterion_group, criterion_main};
+use std::hint::black_box;
+
+fn scaled(n: usize) -> String {
+    // n vehicles on a line across track, 2 m apart, pairs along the ring.
+    let mut s = DEFAULT_SCENARIO.split("[[team.vehicles]]").next().unwrap_or_default().to_string();
+    s = s.replace("leader_gains = [1.0, 1.0, 1.0, 1.0, 1.0]", &format!("leader_gains = [{}]", vec!["1.0"; n].join(", ")));
+    for i in 1..=n {
+        s.push_str(&format!("[[team.vehicles]]\nid = {i}\ninitial = [0.2, 0.3, 0.1, 0.0, 0.0, 0.0]\n"));
+    }
+    s.push_str("[formation]\nanchor = { vehicle = 1, offset = [0.0, 0.0, 0.0] }\npairs = [\n");
+    for i in 1..n {
+        s.push_str(&format!("  {{ from = {}, to = {}, offset = [0.0, -2.0, 0.0] }},\n", i, i + 1));
+    }
+    s.push_str(&format!("  {{ from = {n}, to = 1, offset = [0.0, {}.0, 0.0] }},\n]\n", 2 * (n - 1)));
+    s
+}
+
+fn full_run(c: &mut Criterion) {
+    let mut g = c.benchmark_group("full_run_40s");
+    g.sample_size(20);
+    let five = Scenario::parse(DEFAULT_SCENARIO).and_then(|s| s.resolve(None)).expect("default scenario");
+    g.bench_function("lqr_5_vehicles", |b| b.iter(|| black_box(runner::run(&five).expect("runs"))));
+    let twenty = Scenario::parse(&scaled(20)).and_then(|s| s.resolve(None)).expect("scaled scenario");
+    g.bench_function("lqr_20_vehicles", |b| b.iter(|| black_box(runner::run(&twenty).expect("runs"))));
+    g.finish();
+}
+
+criterion_group!(benches, full_run);
+criterion_main!(benches);
