@@ -343,3 +343,36 @@ mod tests {
         assert_eq!(pose.j_x, 0.0);
     }
 }
+
+#[cfg(test)]
+mod properties {
+    use super::*;
+    use nalgebra::Vector6;
+    use proptest::prelude::*;
+
+    proptest! {
+        /// Σ_{i≠j} ‖e_i − e_j‖² = 2N Σ‖e_i‖² − 2‖Σ e_i‖² ⇒ J_x̃ ≤ 2N·J_x for every recording, and J_total is at
+        /// least T·J_x.
+        #[test]
+        fn pairwise_cost_is_bounded_by_tracking_cost(
+            n in 2usize..6,
+            steps in 2usize..20,
+            vals in proptest::collection::vec(-5.0f64..5.0, 6 * 6 * 20),
+        ) {
+            let samples = (0..steps)
+                .map(|k| Sample {
+                    t: k as f64 * 0.2,
+                    truth: (0..n).map(|i| Vector6::from_fn(|r, _| vals[(k * 6 + i) * 6 + r] * 0.3)).collect(),
+                    reference: vec![Vector6::zeros(); n],
+                    command: vec![Input::zeros(); n],
+                })
+                .collect();
+            let rec = Recording { u_star: Input::zeros(), samples };
+            let w = MetricsWindow { t0: 0.0, t1: 100.0, states: ErrorStates::Full, band: SettlingBand::default() };
+            let m = Metrics::compute(&rec, &w).unwrap();
+            prop_assert!(m.j_xt <= 2.0 * n as f64 * m.j_x * (1.0 + 1e-12) + 1e-12);
+            let span = (steps - 1) as f64 * 0.2;
+            prop_assert!(m.j_total >= span * m.j_x * (1.0 - 1e-12) - 1e-12);
+        }
+    }
+}
