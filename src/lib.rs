@@ -8,10 +8,12 @@
 //! | [`config`] | scenario TOML: typed sections with the thesis's defaults, validation naming field and fix |
 //! | [`runner`] | the in-process lockstep loop: plant, control units, ideal links, FDI delivery |
 //! | [`output`] | `results/<run>/`: metrics.json, trajectories.csv, report.md, written atomically |
+//! | [`net`] | the Zenoh runtime: plant server, control units, embedded launcher |
 //! | [`plots`] | the thesis's figure set as SVG |
 //! | [`thesis`] | the thesis's published numbers, for side-by-side reports |
 
 pub mod config;
+pub mod net;
 pub mod output;
 pub mod plots;
 pub mod runner;

@@ -2,13 +2,18 @@
 
 use anyhow::{Context, Result, anyhow};
 use auv_agents::SchemeKind;
+use auv_agents::controller::ControlUnit;
 use auv_plant::PlantModel;
+use auv_plant::VehicleId;
+use auv_plant::wire::TeamId;
 use auv_testbed::config::{DEFAULT_SCENARIO, Resolved, Scenario};
+use auv_testbed::net::NetOptions;
 use auv_testbed::{output, runner};
 use clap::{Parser, Subcommand, ValueEnum};
 use nalgebra::{DMatrix, Dyn};
 use std::path::PathBuf;
 use std::process::ExitCode;
+use std::time::Duration;
 
 #[derive(Parser)]
 #[command(name = "auvtb", version, about = "AUV formation-control and fault-accommodation testbed")]
@@ -21,6 +26,31 @@ struct Cli {
 enum PlantArg {
     Nonlinear,
     Linear,
+}
+
+#[derive(clap::Args, Clone)]
+struct NetArgs {
+    /// Scenario file (default: the embedded thesis scenario).
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Scheme, overriding the config's.
+    #[arg(long)]
+    scheme: Option<String>,
+    /// Seed, overriding the config's.
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Zenoh config (JSON5); default $ZENOH_CONFIG, else a client of tcp/127.0.0.1:7447.
+    #[arg(long)]
+    zenoh: Option<PathBuf>,
+    /// Team id used in every Zenoh key.
+    #[arg(long, default_value = "t1")]
+    team: String,
+    /// Barrier timeout per step [s].
+    #[arg(long, default_value_t = 5.0)]
+    barrier_timeout: f64,
+    /// How long the plant waits for every unit to appear [s].
+    #[arg(long, default_value_t = 30.0)]
+    startup_timeout: f64,
 }
 
 #[derive(Subcommand)]
@@ -45,6 +75,45 @@ enum Command {
         /// Print metrics.json to stdout instead of the table.
         #[arg(long)]
         json: bool,
+        /// Run plant and controllers in one loop without Zenoh (tests, benchmarks).
+        #[arg(long)]
+        in_process_direct: bool,
+        /// Team id used in every Zenoh key.
+        #[arg(long, default_value = "t1")]
+        team: String,
+    },
+    /// Serve the plant (the team's clock) over Zenoh; waits for every unit, then runs the scenario.
+    Plant {
+        #[command(flatten)]
+        net: NetArgs,
+        /// Output directory (default: results/<scenario>-<scheme>-s<seed>).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Print metrics.json to stdout instead of the table.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Run the controller of vehicle N over Zenoh (distributed schemes).
+    Agent {
+        /// Vehicle id.
+        #[arg(long)]
+        id: String,
+        #[command(flatten)]
+        net: NetArgs,
+    },
+    /// Run the central unit over Zenoh (centralized schemes).
+    Central {
+        #[command(flatten)]
+        net: NetArgs,
+    },
+    /// Run a Zenoh router (for deployments without zenohd).
+    Router {
+        /// Endpoint to listen on.
+        #[arg(long, default_value = "tcp/127.0.0.1:7447")]
+        listen: String,
+        /// Zenoh config file (JSON5) for the router instead.
+        #[arg(long)]
+        zenoh: Option<PathBuf>,
     },
     /// Print the prediction model: A_c, B_c, A, B and the eigenvalues of A at the config's operating point.
     Model {
@@ -123,14 +192,137 @@ fn cmd_model(config: Option<PathBuf>, json: bool) -> Result<()> {
     Ok(())
 }
 
-fn cmd_run(
+struct RunArgs {
     config: Option<PathBuf>,
     scheme: Option<String>,
     seed: Option<u64>,
     plant: Option<PlantArg>,
     out: Option<PathBuf>,
     json: bool,
-) -> Result<bool> {
+    direct: bool,
+    team: String,
+}
+
+fn net_options(team: &str, barrier: f64, startup: f64) -> Result<NetOptions> {
+    let team = TeamId::new(team).map_err(|e| anyhow!("--team: {e}"))?;
+    let secs = |name: &str, v: f64| {
+        if v.is_finite() && v > 0.0 && v < 1e6 {
+            Ok(Duration::from_secs_f64(v))
+        } else {
+            Err(anyhow!("--{name} {v}: give a positive number of seconds"))
+        }
+    };
+    Ok(NetOptions {
+        team,
+        barrier_timeout: secs("barrier-timeout", barrier)?,
+        startup_timeout: secs("startup-timeout", startup)?,
+    })
+}
+
+fn runtime() -> Result<tokio::runtime::Runtime> {
+    tokio::runtime::Builder::new_multi_thread().enable_all().build().map_err(|e| anyhow!("tokio runtime: {e}"))
+}
+
+fn finish_run(r: &Resolved, result: &runner::RunOutput, out: Option<PathBuf>, json: bool) -> Result<bool> {
+    let dir = out.unwrap_or_else(|| default_dir(r));
+    let written = output::write_all(&dir, r, result).with_context(|| format!("writing {}", dir.display()))?;
+    if json {
+        println!("{}", output::metrics_json(r, result));
+    } else {
+        print!("{}", output::metric_table(r, result));
+        println!("results: {} ({} files)", dir.display(), written.len());
+    }
+    if let Some(e) = &result.failure {
+        eprintln!("error: {e} (partial results in {})", dir.display());
+        return Ok(false);
+    }
+    Ok(true)
+}
+
+fn default_dir(r: &Resolved) -> PathBuf {
+    let model = match r.plant.model {
+        PlantModel::Nonlinear => "",
+        PlantModel::Linear => "-linear",
+    };
+    PathBuf::from("results").join(format!("{}-{}{}-s{}", r.scenario.scenario.name, r.scheme, model, r.plant.seed))
+}
+
+fn cmd_net_role(role: &str, id: Option<String>, net: NetArgs) -> Result<bool> {
+    let r = resolve(load(&net.config)?, &net.config, net.scheme.clone(), net.seed)?;
+    let opts = net_options(&net.team, net.barrier_timeout, net.startup_timeout)?;
+    let cfg = auv_testbed::net::role_config(net.zenoh.as_deref())?;
+    let rt = runtime()?;
+    rt.block_on(async {
+        let session = auv_testbed::net::open(cfg).await?;
+        let units = r.scheme.build(&r.design).map_err(|e| anyhow!("{e}"))?;
+        let want = match (role, &id) {
+            ("agent", Some(s)) => {
+                let vid: VehicleId = s.parse().map_err(|e| anyhow!("--id: {e}"))?;
+                if r.scheme.is_centralized() {
+                    return Err(anyhow!("scheme {} is centralized: run `auvtb central`, not agents", r.scheme));
+                }
+                if !r.ids.contains(&vid) {
+                    return Err(anyhow!("--id {vid}: vehicle {vid} is not in the scenario's team"));
+                }
+                ControlUnit::Agent(vid)
+            }
+            ("central", _) => {
+                if !r.scheme.is_centralized() {
+                    return Err(anyhow!("scheme {} is distributed: run `auvtb agent --id N` per vehicle", r.scheme));
+                }
+                ControlUnit::Central
+            }
+            _ => return Err(anyhow!("unknown role {role}")),
+        };
+        let controller = units
+            .into_iter()
+            .find(|u| u.unit() == want)
+            .ok_or_else(|| anyhow!("scheme {} has no unit for {want:?}", r.scheme))?;
+        let driver = runner::UnitDriver::new(controller, &r);
+        auv_testbed::net::unit::run_unit(&session, &r, driver, &opts).await?;
+        let _ = session.close().await;
+        Ok(true)
+    })
+}
+
+fn cmd_plant(net: NetArgs, out: Option<PathBuf>, json: bool) -> Result<bool> {
+    let r = resolve(load(&net.config)?, &net.config, net.scheme.clone(), net.seed)?;
+    let opts = net_options(&net.team, net.barrier_timeout, net.startup_timeout)?;
+    let cfg = auv_testbed::net::role_config(net.zenoh.as_deref())?;
+    let rt = runtime()?;
+    let result = rt.block_on(async {
+        let session = auv_testbed::net::open(cfg).await?;
+        let (mut out, stats) = auv_testbed::net::plant_server::serve(&session, &r, &opts).await?;
+        out.network = Some(stats);
+        let _ = session.close().await;
+        Ok::<_, anyhow::Error>(out)
+    })?;
+    finish_run(&r, &result, out, json)
+}
+
+fn cmd_router(listen: String, zenoh_cfg: Option<PathBuf>) -> Result<bool> {
+    let cfg = match zenoh_cfg {
+        Some(p) => zenoh::Config::from_file(&p).map_err(|e| anyhow!("zenoh config {}: {e}", p.display()))?,
+        None => {
+            let mut c = zenoh::Config::default();
+            c.insert_json5("mode", "\"router\"").map_err(|e| anyhow!("{e}"))?;
+            c.insert_json5("listen/endpoints", &format!("[\"{listen}\"]"))
+                .map_err(|e| anyhow!("--listen {listen}: {e}"))?;
+            auv_testbed::net::apply_defaults(&mut c)?;
+            c
+        }
+    };
+    runtime()?.block_on(async {
+        let session = auv_testbed::net::open(cfg).await?;
+        eprintln!("router up ({listen}); Ctrl-C to stop");
+        tokio::signal::ctrl_c().await.map_err(|e| anyhow!("{e}"))?;
+        let _ = session.close().await;
+        Ok(true)
+    })
+}
+
+fn cmd_run(a: RunArgs) -> Result<bool> {
+    let RunArgs { config, scheme, seed, plant, out, json, direct, team } = a;
     let mut sc = load(&config)?;
     if let Some(p) = plant {
         sc.plant.model = match p {
@@ -139,26 +331,17 @@ fn cmd_run(
         };
     }
     let r = resolve(sc, &config, scheme, seed)?;
-    let result = runner::run(&r).map_err(|e| anyhow!("{e}"))?;
-    let dir = out.unwrap_or_else(|| {
-        let model = match r.plant.model {
-            PlantModel::Nonlinear => "",
-            PlantModel::Linear => "-linear",
-        };
-        PathBuf::from("results").join(format!("{}-{}{}-s{}", r.scenario.scenario.name, r.scheme, model, r.plant.seed))
-    });
-    let written = output::write_all(&dir, &r, &result).with_context(|| format!("writing {}", dir.display()))?;
-    if json {
-        println!("{}", output::metrics_json(&r, &result));
+    let result = if direct {
+        runner::run(&r).map_err(|e| anyhow!("{e}"))?
     } else {
-        print!("{}", output::metric_table(&r, &result));
-        println!("results: {} ({} files)", dir.display(), written.len());
-    }
-    if let Some(e) = &result.failure {
-        eprintln!("error: {e} (partial results in {})", dir.display());
-        return Ok(false);
-    }
-    Ok(true)
+        let opts = net_options(&team, 10.0, 30.0)?;
+        runtime()?.block_on(async {
+            let (mut out, stats) = auv_testbed::net::embedded::run(&r, &opts).await?;
+            out.network = Some(stats);
+            Ok::<_, anyhow::Error>(out)
+        })?
+    };
+    finish_run(&r, &result, out, json)
 }
 
 fn main() -> ExitCode {
@@ -183,8 +366,16 @@ fn main() -> ExitCode {
         plant: None,
         out: None,
         json: false,
+        in_process_direct: false,
+        team: "t1".into(),
     }) {
-        Command::Run { config, scheme, seed, plant, out, json } => cmd_run(config, scheme, seed, plant, out, json),
+        Command::Run { config, scheme, seed, plant, out, json, in_process_direct, team } => {
+            cmd_run(RunArgs { config, scheme, seed, plant, out, json, direct: in_process_direct, team })
+        }
+        Command::Plant { net, out, json } => cmd_plant(net, out, json),
+        Command::Agent { id, net } => cmd_net_role("agent", Some(id), net),
+        Command::Central { net } => cmd_net_role("central", None, net),
+        Command::Router { listen, zenoh } => cmd_router(listen, zenoh),
         Command::Model { config, json } => cmd_model(config, json).map(|()| true),
         Command::Schemes => {
             for k in SchemeKind::ALL {

@@ -64,6 +64,10 @@ pub struct MetricsDoc<'a> {
     pub stats: &'a RunStats,
     /// The thesis's values for this scenario and scheme, when it has them.
     pub thesis: Option<ThesisJson>,
+    /// "zenoh" (embedded or distributed) or "in-process-direct".
+    pub transport: &'static str,
+    /// Network figures of a Zenoh run.
+    pub network: Option<&'a crate::net::plant_server::NetStats>,
 }
 
 /// A thesis row in JSON.
@@ -128,6 +132,8 @@ pub fn metrics_json(r: &Resolved, out: &RunOutput) -> String {
         metrics: out.metrics.as_ref(),
         stats: &out.stats,
         thesis: thesis_row(r, out).map(ThesisJson::from),
+        transport: if out.network.is_some() { "zenoh" } else { "in-process-direct" },
+        network: out.network.as_ref(),
     };
     serde_json::to_string_pretty(&doc).unwrap_or_else(|e| format!("{{\"error\": \"{e}\"}}"))
 }

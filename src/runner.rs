@@ -1,15 +1,18 @@
-//! The in-process lockstep runner: the plant, every control unit and ideal links in one loop.
+//! The lockstep loop, in two halves that every runtime shares, and the in-process runner built from them.
 //!
-//! Step k (ARCHITECTURE §2): the plant's measurements of step k go to the units; each unit gets the
-//! neighbour shares sent at earlier steps (on an ideal link a share sent at step k−1 arrives by k, age 1);
-//! the units decide; the plant applies the commands (a missing command holds the previous one, counted)
-//! and integrates to k+1. FDI reports are delivered at t_f + t_d when accommodation is on. Everything is
-//! deterministic: same scenario and seed ⇒ the same recording, bit for bit.
+//! - [`PlantLoop`] is the plant's side of step k: it hands out the measurements of step k, takes one
+//!   command per vehicle (a missing one holds the previous command, counted), records, integrates to k+1.
+//! - [`UnitDriver`] is one control unit's side: it delivers FDI reports at t_f + t_d, builds the
+//!   [`Observation`], times the controller's step and turns the decision into commands and a share.
+//!
+//! [`run`] wires them together in one process with ideal links (a share sent at step k−1 is received at
+//! step k with age 1). The Zenoh runtime uses the same two halves across processes, which is why both give
+//! the same trajectories for the same scenario and seed.
 
 use crate::config::Resolved;
 use auv_agents::controller::{ControlUnit, Controller, MeasuredState, Observation, Received, Share};
 use auv_agents::fdi::{FaultEstimate, FdiEmulator};
-use auv_agents::{SchemeKind, VirtualLeader};
+use auv_agents::{FormationGraph, SchemeKind, VirtualLeader};
 use auv_plant::metrics::{Metrics, MetricsError, Recording, Sample};
 use auv_plant::{Input, PlantError, TeamSim, VehicleId};
 use serde::Serialize;
@@ -28,6 +31,9 @@ pub enum RunError {
     /// Metrics could not be computed.
     #[error(transparent)]
     Metrics(#[from] MetricsError),
+    /// The distributed runtime failed.
+    #[error("{0}")]
+    Runtime(String),
 }
 
 /// Run-time figures beside the Table 3.5 measures.
@@ -76,147 +82,346 @@ pub struct RunOutput {
     pub failure: Option<PlantError>,
     /// The first controller error, if any step failed.
     pub first_control_error: Option<String>,
+    /// Network figures, when the run went over Zenoh.
+    pub network: Option<crate::net::plant_server::NetStats>,
 }
 
-/// Runs the resolved scenario to the end (or to a plant failure).
-pub fn run(r: &Resolved) -> Result<RunOutput, RunError> {
-    let wall = Instant::now();
-    let mut sim = TeamSim::new(r.plant.clone(), r.initial.clone())?;
-    let mut units: Vec<Box<dyn Controller>> = r.scheme.build(&r.design)?;
-    let graph = &r.design.graph;
-    let ids = graph.ids().to_vec();
-    let n = ids.len();
-    let mut leader = VirtualLeader::new(r.design.model.clone(), r.design.leader_initial, r.design.u_star);
-    let fdi = FdiEmulator::new(&r.faults, r.scenario.fdi.delay, r.scenario.fdi.error);
-    let accommodate = r.scenario.fdi.accommodate;
-    let ts = r.plant.ts;
+/// The plant's half of the lockstep loop.
+pub struct PlantLoop {
+    sim: TeamSim,
+    leader: VirtualLeader,
+    resolved: Resolved,
+    ids: Vec<VehicleId>,
+    held: Vec<Input>,
+    recording: Recording,
+    stats: RunStats,
+    failure: Option<PlantError>,
+    wall: Instant,
+}
 
-    let mut stats = RunStats {
-        steps: 0,
-        riccati_iterations: units.iter().map(|u| u.design_report().riccati_iterations).sum(),
-        predicted_spectral_radius: units
-            .iter()
-            .filter_map(|u| u.design_report().predicted_spectral_radius)
-            .reduce(f64::max),
-        ..RunStats::default()
-    };
-    let mut solve_times = Vec::with_capacity(r.steps as usize * units.len());
-    let mut last_share: BTreeMap<VehicleId, (u64, Share)> = BTreeMap::new();
-    let mut held: Vec<Input> = vec![r.design.u_star; n];
-    let mut recording = Recording { u_star: r.design.u_star, samples: Vec::with_capacity(r.steps as usize + 1) };
-    let mut failure = None;
-    let mut first_control_error = None;
-    let mut t_prev = None;
+impl PlantLoop {
+    /// A plant at step 0.
+    pub fn new(r: &Resolved) -> Result<Self, RunError> {
+        let sim = TeamSim::new(r.plant.clone(), r.initial.clone())?;
+        Ok(Self {
+            sim,
+            leader: VirtualLeader::new(r.design.model.clone(), r.design.leader_initial, r.design.u_star),
+            ids: r.ids.clone(),
+            held: vec![r.design.u_star; r.ids.len()],
+            recording: Recording { u_star: r.design.u_star, samples: Vec::with_capacity(r.steps as usize + 1) },
+            stats: RunStats::default(),
+            failure: None,
+            wall: Instant::now(),
+            resolved: r.clone(),
+        })
+    }
 
-    for k in 0..r.steps {
-        let t = sim.time();
-        let xstar = leader.at(k);
-        let reference: Vec<_> = (0..n).map(|i| r.design.formation.desired(i, &xstar)).collect();
-        if accommodate {
-            for rep in fdi.due(t_prev, t) {
-                let est = FaultEstimate { vehicle: ids[rep.vehicle], gamma_hat: rep.gamma_hat };
-                for u in units.iter_mut() {
-                    // Every unit hears the report of the vehicle it controls; schemes that may use
-                    // neighbours' estimates receive them through the shares.
-                    let relevant = match u.unit() {
-                        ControlUnit::Central => true,
-                        ControlUnit::Agent(id) => id == est.vehicle,
-                    };
-                    if relevant {
-                        u.on_fault_estimate(&est)?;
-                        stats.fdi_deliveries += 1;
-                    }
-                }
-            }
-        }
-        t_prev = Some(t);
-        let measured: Vec<MeasuredState> = sim
+    /// Current step k.
+    pub fn step_index(&self) -> u64 {
+        self.sim.step_index()
+    }
+
+    /// Whether another step is due (not at the end and not failed).
+    pub fn running(&self) -> bool {
+        self.failure.is_none() && self.sim.step_index() < self.resolved.steps
+    }
+
+    /// The measurements of step k, one per vehicle.
+    pub fn measurements(&self) -> Vec<MeasuredState> {
+        self.sim
             .measurements()
             .iter()
-            .zip(&ids)
+            .zip(&self.ids)
             .map(|(m, id)| MeasuredState { vehicle: *id, age: 0, state: m.state })
-            .collect();
-        let mut fresh: Vec<Option<Input>> = vec![None; n];
-        let mut new_shares = Vec::new();
-        for unit in units.iter_mut() {
-            let (own, received): (Vec<MeasuredState>, Vec<Received>) = match unit.unit() {
-                ControlUnit::Central => (measured.clone(), Vec::new()),
-                ControlUnit::Agent(id) => {
-                    let i = graph.index_of(id).unwrap_or(0);
-                    let rec = graph
-                        .neighbours(i)
-                        .into_iter()
-                        .filter_map(|j| {
-                            last_share.get(&ids[j]).map(|(sent, share)| Received {
-                                from: ids[j],
-                                age: k - sent,
-                                share: share.clone(),
-                            })
+            .collect()
+    }
+
+    /// Ground truth of step k.
+    pub fn truth(&self) -> &[auv_plant::State] {
+        self.sim.truth()
+    }
+
+    /// Applies step k's commands (`None` holds the previous one), records and integrates to k+1.
+    pub fn apply(&mut self, fresh: &[Option<Input>]) {
+        let n = self.ids.len();
+        let k = self.sim.step_index();
+        let xstar = self.leader.at(k);
+        let reference = (0..n).map(|i| self.resolved.design.formation.desired(i, &xstar)).collect();
+        for (i, f) in fresh.iter().enumerate().take(n) {
+            match f {
+                Some(u) => self.held[i] = *u,
+                None => self.stats.held_commands += 1,
+            }
+        }
+        let v = &self.resolved.plant.vehicle;
+        let command = self.held.iter().map(|u| v.saturate(u)).collect();
+        self.recording.samples.push(Sample {
+            t: self.sim.time(),
+            truth: self.sim.truth().to_vec(),
+            reference,
+            command,
+        });
+        self.stats.steps += 1;
+        if let Err(e) = self.sim.step(&self.held) {
+            self.failure = Some(e);
+        }
+    }
+
+    /// Closes the recording, merges the units' statistics and computes the metrics.
+    pub fn finish(
+        mut self,
+        scheme: SchemeKind,
+        units: UnitTotals,
+        first_control_error: Option<String>,
+    ) -> Result<RunOutput, RunError> {
+        let n = self.ids.len();
+        if self.failure.is_none() {
+            let k = self.sim.step_index();
+            let xstar = self.leader.at(k);
+            let reference = (0..n).map(|i| self.resolved.design.formation.desired(i, &xstar)).collect();
+            let v = &self.resolved.plant.vehicle;
+            let command = self.held.iter().map(|u| v.saturate(u)).collect();
+            self.recording.samples.push(Sample {
+                t: self.sim.time(),
+                truth: self.sim.truth().to_vec(),
+                reference,
+                command,
+            });
+        }
+        let mut stats = self.stats;
+        units.merge_into(&mut stats);
+        let metrics = match self.failure {
+            None => Some(Metrics::compute(&self.recording, &self.resolved.window)?),
+            Some(_) => None,
+        };
+        stats.wall_time = self.wall.elapsed().as_secs_f64();
+        Ok(RunOutput {
+            scheme,
+            ids: self.ids,
+            recording: self.recording,
+            stats,
+            metrics,
+            failure: self.failure,
+            first_control_error,
+            network: None,
+        })
+    }
+}
+
+/// What one unit's step produced.
+#[derive(Debug, Clone, Default)]
+pub struct UnitStep {
+    /// Commands by vehicle.
+    pub commands: Vec<(VehicleId, Input)>,
+    /// The share to broadcast (agents only).
+    pub share: Option<Share>,
+    /// The step's error, if it failed (the vehicle then holds its previous command).
+    pub error: Option<String>,
+}
+
+/// Per-unit statistics, summed over units by [`UnitTotals::add`].
+#[derive(Debug, Clone, Default)]
+pub struct UnitTotals {
+    /// Every unit step's solve time [s].
+    pub solve_times: Vec<f64>,
+    /// Fallbacks.
+    pub fallbacks: u64,
+    /// Failed steps.
+    pub failed_steps: u64,
+    /// Shares offered.
+    pub messages_offered: u64,
+    /// FDI deliveries.
+    pub fdi_deliveries: u64,
+    /// Riccati iterations of the designs.
+    pub riccati_iterations: usize,
+    /// Largest predicted spectral radius.
+    pub predicted_spectral_radius: Option<f64>,
+}
+
+impl UnitTotals {
+    /// Adds another unit's totals.
+    pub fn add(&mut self, o: &UnitTotals) {
+        self.solve_times.extend_from_slice(&o.solve_times);
+        self.fallbacks += o.fallbacks;
+        self.failed_steps += o.failed_steps;
+        self.messages_offered += o.messages_offered;
+        self.fdi_deliveries += o.fdi_deliveries;
+        self.riccati_iterations += o.riccati_iterations;
+        self.predicted_spectral_radius = match (self.predicted_spectral_radius, o.predicted_spectral_radius) {
+            (Some(a), Some(b)) => Some(a.max(b)),
+            (a, b) => a.or(b),
+        };
+    }
+
+    fn merge_into(mut self, stats: &mut RunStats) {
+        self.solve_times.sort_by(f64::total_cmp);
+        if let (Some(first), Some(last)) = (self.solve_times.first(), self.solve_times.last()) {
+            let _ = first;
+            stats.t_solve_mean = self.solve_times.iter().sum::<f64>() / self.solve_times.len() as f64;
+            stats.t_solve_median = self.solve_times[self.solve_times.len() / 2];
+            stats.t_solve_max = *last;
+        }
+        stats.fallbacks = self.fallbacks;
+        stats.failed_steps = self.failed_steps;
+        stats.messages_offered = self.messages_offered;
+        stats.fdi_deliveries = self.fdi_deliveries;
+        stats.riccati_iterations = self.riccati_iterations;
+        stats.predicted_spectral_radius = self.predicted_spectral_radius;
+    }
+}
+
+/// One control unit's half of the lockstep loop.
+pub struct UnitDriver {
+    controller: Box<dyn Controller>,
+    fdi: Option<FdiEmulator>,
+    ids: Vec<VehicleId>,
+    ts: f64,
+    t_prev: Option<f64>,
+    /// This unit's statistics.
+    pub totals: UnitTotals,
+    /// The first error this unit met.
+    pub first_error: Option<String>,
+}
+
+impl UnitDriver {
+    /// Wraps `controller`; FDI reports are delivered only when the scenario accommodates faults.
+    pub fn new(controller: Box<dyn Controller>, r: &Resolved) -> Self {
+        let report = controller.design_report();
+        let fdi =
+            r.scenario.fdi.accommodate.then(|| FdiEmulator::new(&r.faults, r.scenario.fdi.delay, r.scenario.fdi.error));
+        Self {
+            controller,
+            fdi,
+            ids: r.ids.clone(),
+            ts: r.plant.ts,
+            t_prev: None,
+            totals: UnitTotals {
+                riccati_iterations: report.riccati_iterations,
+                predicted_spectral_radius: report.predicted_spectral_radius,
+                ..UnitTotals::default()
+            },
+            first_error: None,
+        }
+    }
+
+    /// Where the unit runs.
+    pub fn unit(&self) -> ControlUnit {
+        self.controller.unit()
+    }
+
+    /// The measurements and shares this unit gets at step k, chosen from the team's.
+    pub fn inputs(
+        &self,
+        graph: &FormationGraph,
+        k: u64,
+        measured: &[MeasuredState],
+        shares: &BTreeMap<VehicleId, (u64, Share)>,
+    ) -> (Vec<MeasuredState>, Vec<Received>) {
+        match self.unit() {
+            ControlUnit::Central => (measured.to_vec(), Vec::new()),
+            ControlUnit::Agent(id) => {
+                let i = graph.index_of(id).unwrap_or(0);
+                let received = graph
+                    .neighbours(i)
+                    .into_iter()
+                    .filter_map(|j| {
+                        shares.get(&graph.ids()[j]).map(|(sent, share)| Received {
+                            from: graph.ids()[j],
+                            age: k.saturating_sub(*sent),
+                            share: share.clone(),
                         })
-                        .collect();
-                    (vec![measured[i]], rec)
-                }
-            };
-            let obs = Observation { step: k, measurements: &own, received: &received };
-            let started = Instant::now();
-            let decision = unit.step(&obs);
-            solve_times.push(started.elapsed().as_secs_f64());
-            match decision {
-                Ok(d) => {
-                    stats.fallbacks += u64::from(d.fallback);
-                    for (id, u) in d.commands {
-                        if let Some(i) = graph.index_of(id) {
-                            fresh[i] = Some(u);
+                    })
+                    .collect();
+                (measured.iter().filter(|m| m.vehicle == id).copied().collect(), received)
+            }
+        }
+    }
+
+    /// Runs step k: FDI delivery, the controller's step (timed), bookkeeping.
+    pub fn step(&mut self, k: u64, measurements: &[MeasuredState], received: &[Received]) -> UnitStep {
+        let t = k as f64 * self.ts;
+        if let Some(fdi) = &self.fdi {
+            let due: Vec<_> = fdi.due(self.t_prev, t).copied().collect();
+            for rep in due {
+                let Some(vehicle) = self.ids.get(rep.vehicle).copied() else { continue };
+                // An agent's FDI module reports its own vehicle; the central unit hears every report.
+                let relevant = match self.controller.unit() {
+                    ControlUnit::Central => true,
+                    ControlUnit::Agent(id) => id == vehicle,
+                };
+                if relevant {
+                    let est = FaultEstimate { vehicle, gamma_hat: rep.gamma_hat };
+                    match self.controller.on_fault_estimate(&est) {
+                        Ok(()) => self.totals.fdi_deliveries += 1,
+                        Err(e) => {
+                            self.first_error.get_or_insert_with(|| format!("step {k}: FDI redesign: {e}"));
                         }
                     }
-                    if let (Some(share), ControlUnit::Agent(id)) = (d.share, unit.unit()) {
-                        stats.messages_offered += 1;
-                        new_shares.push((id, share));
-                    }
-                }
-                Err(e) => {
-                    stats.failed_steps += 1;
-                    first_control_error.get_or_insert_with(|| format!("step {k}: {e}"));
                 }
             }
         }
-        for (id, share) in new_shares {
-            last_share.insert(id, (k, share));
+        self.t_prev = Some(t);
+        let obs = Observation { step: k, measurements, received };
+        let started = Instant::now();
+        let decision = self.controller.step(&obs);
+        self.totals.solve_times.push(started.elapsed().as_secs_f64());
+        match decision {
+            Ok(d) => {
+                self.totals.fallbacks += u64::from(d.fallback);
+                let share = match (d.share, self.controller.unit()) {
+                    (Some(s), ControlUnit::Agent(_)) => {
+                        self.totals.messages_offered += 1;
+                        Some(s)
+                    }
+                    _ => None,
+                };
+                UnitStep { commands: d.commands, share, error: None }
+            }
+            Err(e) => {
+                self.totals.failed_steps += 1;
+                let msg = format!("step {k}: {e}");
+                self.first_error.get_or_insert_with(|| msg.clone());
+                UnitStep { commands: Vec::new(), share: None, error: Some(msg) }
+            }
         }
-        let commands: Vec<Input> = fresh
-            .iter()
-            .zip(held.iter())
-            .map(|(f, h)| match f {
-                Some(u) => *u,
-                None => {
-                    stats.held_commands += 1;
-                    *h
+    }
+}
+
+/// Runs the resolved scenario in one process with ideal links (the `--in-process-direct` path).
+pub fn run(r: &Resolved) -> Result<RunOutput, RunError> {
+    let mut plant = PlantLoop::new(r)?;
+    let mut units: Vec<UnitDriver> = r.scheme.build(&r.design)?.into_iter().map(|c| UnitDriver::new(c, r)).collect();
+    let graph = &r.design.graph;
+    let mut shares: BTreeMap<VehicleId, (u64, Share)> = BTreeMap::new();
+    while plant.running() {
+        let k = plant.step_index();
+        let measured = plant.measurements();
+        let mut fresh: Vec<Option<Input>> = vec![None; r.ids.len()];
+        let mut sent = Vec::new();
+        for u in units.iter_mut() {
+            let (own, received) = u.inputs(graph, k, &measured, &shares);
+            let out = u.step(k, &own, &received);
+            for (id, cmd) in out.commands {
+                if let Some(i) = graph.index_of(id) {
+                    fresh[i] = Some(cmd);
                 }
-            })
-            .collect();
-        held.clone_from(&commands);
-        let saturated: Vec<Input> = commands.iter().map(|u| r.plant.vehicle.saturate(u)).collect();
-        recording.samples.push(Sample { t, truth: sim.truth().to_vec(), reference, command: saturated });
-        stats.steps += 1;
-        if let Err(e) = sim.step(&commands) {
-            failure = Some(e);
-            break;
+            }
+            if let (Some(s), ControlUnit::Agent(id)) = (out.share, u.unit()) {
+                sent.push((id, s));
+            }
+        }
+        for (id, s) in sent {
+            shares.insert(id, (k, s));
+        }
+        plant.apply(&fresh);
+    }
+    let mut totals = UnitTotals::default();
+    let mut first_error = None;
+    for u in &units {
+        totals.add(&u.totals);
+        if first_error.is_none() {
+            first_error.clone_from(&u.first_error);
         }
     }
-    if failure.is_none() {
-        let k = sim.step_index();
-        let xstar = leader.at(k);
-        let reference = (0..n).map(|i| r.design.formation.desired(i, &xstar)).collect();
-        let command = held.iter().map(|u| r.plant.vehicle.saturate(u)).collect();
-        recording.samples.push(Sample { t: k as f64 * ts, truth: sim.truth().to_vec(), reference, command });
-    }
-    solve_times.sort_by(f64::total_cmp);
-    if !solve_times.is_empty() {
-        stats.t_solve_mean = solve_times.iter().sum::<f64>() / solve_times.len() as f64;
-        stats.t_solve_median = solve_times[solve_times.len() / 2];
-        stats.t_solve_max = solve_times[solve_times.len() - 1];
-    }
-    let metrics = if failure.is_none() { Some(Metrics::compute(&recording, &r.window)?) } else { None };
-    stats.wall_time = wall.elapsed().as_secs_f64();
-    Ok(RunOutput { scheme: r.scheme, ids, recording, stats, metrics, failure, first_control_error })
+    plant.finish(r.scheme, totals, first_error)
 }

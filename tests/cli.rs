@@ -120,10 +120,10 @@ fn model_json_matches_an_independent_zoh() {
         }
         let b_vel = (1.0 - e) / dmp[i];
         let b_pos = (ts - (1.0 - e) / ai) / dmp[i];
-        for c in 0..3 {
+        for (c, (bv, bp)) in b[3 + i].iter().zip(&b[i]).enumerate() {
             let (wv, wp) = if c == i { (b_vel, b_pos) } else { (0.0, 0.0) };
-            assert!((b[3 + i][c] - wv).abs() < 1e-9, "B[{}][{c}]", 3 + i);
-            assert!((b[i][c] - wp).abs() < 1e-9, "B[{i}][{c}]");
+            assert!((bv - wv).abs() < 1e-9, "B[{}][{c}]", 3 + i);
+            assert!((bp - wp).abs() < 1e-9, "B[{i}][{c}]");
         }
     }
     assert_eq!(v["eigenvalues"].as_array().unwrap().len(), 6);

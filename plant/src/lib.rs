@@ -16,6 +16,7 @@
 //! | [`team`] | §3.5 | the team simulation (RK4 or the linear prediction model) |
 //! | [`metrics`] | Table 3.5 | tracking, formation, steady-state, control and total costs, settling times |
 //! | [`ids`] | — | validated vehicle identifiers |
+//! | [`wire`] | — | key expressions, CBOR message header and strict decoding (ARCHITECTURE §3) |
 
 pub mod discretize;
 pub mod disturbance;
@@ -25,6 +26,7 @@ pub mod metrics;
 pub mod model;
 pub mod params;
 pub mod team;
+pub mod wire;
 
 pub use discretize::{Discretization, zoh};
 pub use fault::{ActuatorFault, Axis, FaultKind};

@@ -1,0 +1,86 @@
+//! The distributed runtime over Zenoh: the plant server, the control units (agents or the central unit)
+//! and the embedded launcher that runs them all in one process over real sessions on loopback.
+//!
+//! Only this module knows about sessions and keys; it adapts [`crate::runner::PlantLoop`] and
+//! [`crate::runner::UnitDriver`], the same halves the in-process runner uses, so a scenario gives the
+//! same trajectories whether it runs in one process or across machines.
+
+pub mod embedded;
+pub mod messages;
+pub mod plant_server;
+pub mod unit;
+
+use anyhow::{Context, Result, anyhow};
+use auv_plant::wire::{Header, TeamId};
+use std::path::Path;
+use std::time::Duration;
+
+/// Runtime options shared by every role.
+#[derive(Debug, Clone)]
+pub struct NetOptions {
+    /// Team id (the `<team>` of every key).
+    pub team: TeamId,
+    /// How long the plant waits for a step's commands, and a unit for its neighbours' transmissions.
+    pub barrier_timeout: Duration,
+    /// How long the plant waits for every expected role to appear.
+    pub startup_timeout: Duration,
+}
+
+impl Default for NetOptions {
+    fn default() -> Self {
+        Self {
+            team: TeamId::new("t1").unwrap_or_else(|_| unreachable_team()),
+            barrier_timeout: Duration::from_secs(5),
+            startup_timeout: Duration::from_secs(20),
+        }
+    }
+}
+
+fn unreachable_team() -> TeamId {
+    // "t1" is a valid literal; this path exists only to avoid an unwrap in library code.
+    TeamId::new("team").unwrap_or_else(|_| std::process::abort())
+}
+
+/// A header for a message of step `k`.
+pub fn header(team: &TeamId, src: u16, seq: u64, k: u64, ts: f64) -> Header {
+    Header { v: 0, team: team.clone(), src, seq, k, t: k as f64 * ts }
+}
+
+fn set(cfg: &mut zenoh::Config, key: &str, value: &str) -> Result<()> {
+    cfg.insert_json5(key, value).map_err(|e| anyhow!("zenoh config {key} = {value}: {e}"))
+}
+
+/// The testbed's defaults on top of a zenoh config: no multicast scouting, no scouting delay,
+/// timestamping on.
+pub fn apply_defaults(cfg: &mut zenoh::Config) -> Result<()> {
+    set(cfg, "scouting/multicast/enabled", "false")?;
+    set(cfg, "scouting/delay", "0")?;
+    set(cfg, "timestamping/enabled", "true")?;
+    Ok(())
+}
+
+/// The zenoh config of a role: `--zenoh PATH`, else `$ZENOH_CONFIG`, else a client of a router on
+/// `tcp/127.0.0.1:7447`.
+pub fn role_config(path: Option<&Path>) -> Result<zenoh::Config> {
+    let from_env = std::env::var_os("ZENOH_CONFIG").map(std::path::PathBuf::from);
+    let chosen = path.map(Path::to_path_buf).or(from_env);
+    let mut cfg = match &chosen {
+        Some(p) => zenoh::Config::from_file(p)
+            .map_err(|e| anyhow!("zenoh config {}: {e} (check the JSON5 against configs/zenoh/)", p.display()))?,
+        None => {
+            let mut c = zenoh::Config::default();
+            set(&mut c, "mode", "\"client\"")?;
+            set(&mut c, "connect/endpoints", "[\"tcp/127.0.0.1:7447\"]")?;
+            c
+        }
+    };
+    if chosen.is_none() {
+        apply_defaults(&mut cfg)?;
+    }
+    Ok(cfg)
+}
+
+/// Opens a session.
+pub async fn open(cfg: zenoh::Config) -> Result<zenoh::Session> {
+    zenoh::open(cfg).await.map_err(|e| anyhow!("cannot open the zenoh session: {e}")).context("zenoh")
+}

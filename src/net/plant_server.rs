@@ -1,0 +1,180 @@
+//! The plant server: the team's clock in lockstep.
+//!
+//! It waits until every expected unit is present (liveliness), then for each step k publishes ground
+//! truth, every vehicle's measurement and the clock, waits for one command per vehicle (barrier with a
+//! timeout: a missing command holds the previous one and is counted), and integrates to k+1. At the end
+//! it collects every unit's summary and computes the metrics.
+
+use super::messages::SummaryMsg;
+use super::{NetOptions, header};
+use crate::config::Resolved;
+use crate::runner::{PlantLoop, RunError, RunOutput, UnitTotals};
+use anyhow::{Result, anyhow};
+use auv_agents::controller::ControlUnit;
+use auv_plant::wire::{self, ClockMsg, CommandMsg, MeasurementMsg, TruthMsg, keys};
+use auv_plant::{Input, VehicleId};
+use std::collections::{BTreeMap, BTreeSet};
+use tokio::time::{Instant, timeout_at};
+use zenoh::sample::SampleKind;
+
+/// Which units the plant expects.
+pub fn expected_units(r: &Resolved) -> Vec<ControlUnit> {
+    if r.scheme.is_centralized() {
+        vec![ControlUnit::Central]
+    } else {
+        r.ids.iter().map(|id| ControlUnit::Agent(*id)).collect()
+    }
+}
+
+fn alive_key(u: &ControlUnit) -> (String, u16) {
+    match u {
+        ControlUnit::Agent(id) => ("agent".into(), id.get()),
+        ControlUnit::Central => ("central".into(), 0),
+    }
+}
+
+/// Figures of the network side of a run.
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize)]
+pub struct NetStats {
+    /// Commands that arrived after their step's barrier.
+    pub late_commands: u64,
+    /// Messages the plant rejected by strict decoding.
+    pub rejected: u64,
+    /// Neighbour transmissions the units waited for in vain.
+    pub absent_neighbours: u64,
+    /// Units whose summary never arrived.
+    pub missing_summaries: u64,
+}
+
+/// Serves the scenario to its end and returns the run's output.
+pub async fn serve(session: &zenoh::Session, r: &Resolved, opts: &NetOptions) -> Result<(RunOutput, NetStats)> {
+    let team = &opts.team;
+    let ts = r.plant.ts;
+    let zerr = |e: zenoh::Error| anyhow!("zenoh: {e}");
+    let _token = session.liveliness().declare_token(keys::alive(team, "plant", 0)).await.map_err(zerr)?;
+    let cmd_sub = session.declare_subscriber(format!("auvtb/{team}/*/*/command")).await.map_err(zerr)?;
+    let sum_sub = session.declare_subscriber(format!("auvtb/{team}/*/*/summary")).await.map_err(zerr)?;
+    let alive = session.liveliness().declare_subscriber(keys::alive_any(team)).history(true).await.map_err(zerr)?;
+
+    // Presence of every expected unit.
+    let expected = expected_units(r);
+    let mut present: BTreeSet<String> = BTreeSet::new();
+    let want: BTreeSet<String> =
+        expected.iter().map(alive_key).map(|(role, id)| format!("auvtb/{team}/alive/{role}/{id}")).collect();
+    let start_deadline = Instant::now() + opts.startup_timeout;
+    while !want.is_subset(&present) {
+        match timeout_at(start_deadline, alive.recv_async()).await {
+            Ok(Ok(s)) => {
+                let k = s.key_expr().as_str().to_string();
+                match s.kind() {
+                    SampleKind::Put => present.insert(k),
+                    SampleKind::Delete => present.remove(&k),
+                };
+            }
+            _ => {
+                let missing: Vec<String> = want
+                    .difference(&present)
+                    .map(|k| k.rsplit('/').take(2).collect::<Vec<_>>().into_iter().rev().collect::<Vec<_>>().join(" "))
+                    .collect();
+                return Err(anyhow!(
+                    "plant: {} not present after {:?}: start them (e.g. `auvtb agent --id N`) against the same router",
+                    missing.join(", "),
+                    opts.startup_timeout
+                ));
+            }
+        }
+    }
+
+    let mut plant = PlantLoop::new(r).map_err(|e| anyhow!("{e}"))?;
+    let mut stats = NetStats::default();
+    let n = r.ids.len();
+    let index: BTreeMap<VehicleId, usize> = r.ids.iter().enumerate().map(|(i, id)| (*id, i)).collect();
+    let mut seq = 0u64;
+    while plant.running() {
+        let k = plant.step_index();
+        let truth = plant.truth();
+        let xy: Vec<f64> = truth.iter().flat_map(|x| [x[0], x[1]]).collect();
+        let t_msg = TruthMsg { ids: r.ids.iter().map(|v| v.get()).collect(), xy };
+        session.put(keys::truth(team), wire::encode(header(team, 0, seq, k, ts), &t_msg)).await.map_err(zerr)?;
+        for m in plant.measurements() {
+            let msg = MeasurementMsg { x: m.state.iter().copied().collect() };
+            let bytes = wire::encode(header(team, 0, seq, k, ts), &msg);
+            session.put(keys::measurement(team, m.vehicle), bytes).await.map_err(zerr)?;
+        }
+        let last = k + 1 == r.steps;
+        session
+            .put(keys::clock(team), wire::encode(header(team, 0, seq, k, ts), &ClockMsg { last }))
+            .await
+            .map_err(zerr)?;
+        seq += 1;
+        let mut fresh: Vec<Option<Input>> = vec![None; n];
+        let deadline = Instant::now() + opts.barrier_timeout;
+        while fresh.iter().any(Option::is_none) {
+            let Ok(Ok(sample)) = timeout_at(deadline, cmd_sub.recv_async()).await else { break };
+            let key = sample.key_expr().as_str().to_string();
+            let mut parts = key.split('/');
+            let (Some(_), Some(_), Some(role), Some(id)) = (parts.next(), parts.next(), parts.next(), parts.next())
+            else {
+                continue;
+            };
+            let Ok(vid) = id.parse::<VehicleId>() else {
+                stats.rejected += 1;
+                continue;
+            };
+            let src = if role == "central" { 0 } else { vid.get() };
+            match wire::decode::<CommandMsg>(&sample.payload().to_bytes(), team, Some(src)) {
+                Ok((h, c)) if c.id == vid.get() => {
+                    if h.k == k {
+                        if let Some(i) = index.get(&vid) {
+                            fresh[*i] = Some(Input::new(c.tau[0], c.tau[1], c.tau[2]));
+                        }
+                    } else if h.k < k {
+                        stats.late_commands += 1;
+                    }
+                }
+                _ => stats.rejected += 1,
+            }
+        }
+        plant.apply(&fresh);
+        if !plant.running() && !last {
+            // Stopped early (divergence): tell every unit.
+            let bytes = wire::encode(header(team, 0, seq, plant.step_index(), ts), &ClockMsg { last: true });
+            session.put(keys::clock(team), bytes).await.map_err(zerr)?;
+        }
+    }
+
+    // Summaries.
+    let mut totals = UnitTotals::default();
+    let mut first_error = None;
+    let mut got: BTreeSet<String> = BTreeSet::new();
+    let deadline = Instant::now() + opts.barrier_timeout;
+    while got.len() < expected.len() {
+        let Ok(Ok(sample)) = timeout_at(deadline, sum_sub.recv_async()).await else { break };
+        let key = sample.key_expr().as_str().to_string();
+        let src = key.split('/').nth(3).and_then(|s| s.parse::<u16>().ok()).unwrap_or(u16::MAX);
+        match wire::decode::<SummaryMsg>(&sample.payload().to_bytes(), team, Some(src)) {
+            Ok((_, s)) => {
+                if got.insert(key) {
+                    totals.add(&UnitTotals {
+                        solve_times: s.solve_times,
+                        fallbacks: s.fallbacks,
+                        failed_steps: s.failed_steps,
+                        messages_offered: s.messages_offered,
+                        fdi_deliveries: s.fdi_deliveries,
+                        riccati_iterations: s.riccati_iterations as usize,
+                        predicted_spectral_radius: s.predicted_spectral_radius,
+                    });
+                    stats.absent_neighbours += s.absent_neighbours;
+                    stats.rejected += s.rejected;
+                    if first_error.is_none() {
+                        first_error = s.first_error;
+                    }
+                }
+            }
+            Err(_) => stats.rejected += 1,
+        }
+    }
+    stats.missing_summaries = (expected.len() - got.len()) as u64;
+    let out = plant.finish(r.scheme, totals, first_error).map_err(|e: RunError| anyhow!("{e}"))?;
+    Ok((out, stats))
+}
