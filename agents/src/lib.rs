@@ -15,12 +15,14 @@
 //! | [`controller`] | — | the interface between a scheme and the runtime |
 //! | [`riccati`] | [2.40]–[2.41] | discrete algebraic Riccati equation by the structured doubling algorithm |
 //! | [`lqr`] | — | the baseline: each vehicle an infinite-horizon LQR on its own tracking error |
+//! | [`mpc`] | §2.4, Problems 3.1, 3.4, 3.6 | centralized, semi-decentralized and decentralized MPC (Clarabel QPs) |
 //! | [`scheme`] | — | the registry of schemes and the team-level design inputs |
 
 pub mod controller;
 pub mod formation;
 pub mod graph;
 pub mod lqr;
+pub mod mpc;
 pub mod riccati;
 pub mod scheme;
 

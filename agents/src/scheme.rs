@@ -4,6 +4,7 @@ use crate::controller::{ControlError, Controller};
 use crate::formation::Formation;
 use crate::graph::FormationGraph;
 use crate::lqr::{self, LqrParams};
+use crate::mpc::{self, MpcParams};
 use auv_plant::{Discretization, Input, State, VehicleParams};
 use nalgebra::{DMatrix, Matrix3};
 use serde::{Deserialize, Serialize};
@@ -49,6 +50,11 @@ impl Weights {
 /// [control.lqr]
 /// q = [1e5, 1e5, 1e5]
 /// r = [1.0, 1.0, 1.0]
+///
+/// [control.mpc]
+/// np = 9
+/// nc = 1
+/// terminal = "dare"
 /// ```
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
 #[serde(deny_unknown_fields)]
@@ -56,12 +62,16 @@ pub struct ControlConfig {
     /// The baseline LQR.
     #[serde(default)]
     pub lqr: LqrParams,
+    /// The MPC schemes (chapter 3).
+    #[serde(default)]
+    pub mpc: MpcParams,
 }
 
 impl ControlConfig {
     /// Validates every family's parameters.
     pub fn validate(&self) -> Result<(), String> {
-        self.lqr.validate()
+        self.lqr.validate()?;
+        self.mpc.validate()
     }
 }
 
@@ -90,16 +100,26 @@ pub struct TeamDesign {
 pub enum SchemeKind {
     /// Each vehicle an infinite-horizon LQR on its own tracking error (the naive baseline).
     Lqr,
+    /// Centralized MPC, Problem 3.1: one QP for the whole team over the complete graph.
+    MpcCentralized,
+    /// Semi-decentralized MPC, Problem 3.4: own QP, neighbours' previous plans in the prediction.
+    MpcSemi,
+    /// Decentralized MPC, Problem 3.6: own QP over the closed neighbourhood's inputs, states exchanged.
+    MpcDecentralized,
 }
 
 impl SchemeKind {
     /// Every scheme, in the order `auvtb schemes` lists them.
-    pub const ALL: &'static [SchemeKind] = &[SchemeKind::Lqr];
+    pub const ALL: &'static [SchemeKind] =
+        &[SchemeKind::Lqr, SchemeKind::MpcCentralized, SchemeKind::MpcSemi, SchemeKind::MpcDecentralized];
 
     /// Command-line and config name.
     pub fn name(self) -> &'static str {
         match self {
             SchemeKind::Lqr => "lqr",
+            SchemeKind::MpcCentralized => "mpc-centralized",
+            SchemeKind::MpcSemi => "mpc-semi",
+            SchemeKind::MpcDecentralized => "mpc-decentralized",
         }
     }
 
@@ -109,18 +129,30 @@ impl SchemeKind {
             SchemeKind::Lqr => {
                 "baseline: each vehicle an infinite-horizon LQR on its own tracking error x_i − x_i^* (no communication)"
             }
+            SchemeKind::MpcCentralized => {
+                "centralized MPC (Problem 3.1): one QP for the whole team over the complete graph, on a central unit"
+            }
+            SchemeKind::MpcSemi => {
+                "semi-decentralized MPC (Problem 3.4): own QP per agent; neighbours' states and previous plans shared"
+            }
+            SchemeKind::MpcDecentralized => {
+                "decentralized MPC (Problem 3.6): own QP over the closed neighbourhood's inputs; only states shared"
+            }
         }
     }
 
     /// Whether it runs on a central unit (and so over the complete graph).
     pub fn is_centralized(self) -> bool {
-        false
+        matches!(self, SchemeKind::MpcCentralized)
     }
 
     /// Builds the scheme's control units.
     pub fn build(self, design: &TeamDesign) -> Result<Vec<Box<dyn Controller>>, ControlError> {
         match self {
             SchemeKind::Lqr => lqr::build(design),
+            SchemeKind::MpcCentralized => mpc::centralized::build(design),
+            SchemeKind::MpcSemi => mpc::semi::build(design),
+            SchemeKind::MpcDecentralized => mpc::decentralized::build(design),
         }
     }
 }

@@ -1,0 +1,135 @@
+//! Model predictive formation control, chapter 3 (nominal): the centralized (Problem 3.1), semi-decentralized
+//! (Problem 3.4) and decentralized (Problem 3.6) schemes, each a condensed QP solved by Clarabel.
+//!
+//! | module | thesis | what |
+//! |---|---|---|
+//! | [`params`] | Table 3.4 | `[control.mpc]`: horizons, weights, terminal mode |
+//! | [`prediction`] | [2.31]–[2.33], [3.9e] | condensed prediction E = f + Γ U with inputs held after N_c |
+//! | [`terminal`] | Theorem 2.1, [2.36]–[2.39] | invariant subspaces Ṽ_u, Ṽ_s, the Lyapunov terminal cost, the DARE cost |
+//! | [`qp`] | [2.34]–[2.35] | the QP (cost, bounds, terminal equality or its exact-penalty form) and its Clarabel solve |
+//! | [`neighbours`] | [3.21] | formation errors from own measurement and neighbour shares, stale-data policy |
+//! | [`centralized`] | Problem 3.1, [3.6]–[3.9] | one QP for the whole team on the complete graph |
+//! | [`semi`] | Problem 3.4, [3.23]–[3.24] | own QP; neighbours' previous plans δũ_j(k−1) enter the prediction |
+//! | [`decentralized`] | Problem 3.6, [3.31]–[3.33] | own QP over the closed neighbourhood's inputs, only states exchanged |
+//!
+//! Every scheme predicts with the formation-error dynamics e_i(k+1) = A e_i(k) + Σ_j w_ij B δu_j(k)
+//! [3.4a]/[3.22a], δu_j = u_j − u^*, and bounds δu by the saturation limits: δu ∈ [−τ_max − u^*, τ_max − u^*].
+
+pub mod centralized;
+pub mod decentralized;
+pub mod neighbours;
+pub mod params;
+pub mod prediction;
+pub mod qp;
+pub mod semi;
+pub mod terminal;
+
+#[cfg(test)]
+mod closed_loop_tests;
+
+pub use centralized::CentralizedMpc;
+pub use decentralized::DecentralizedMpc;
+pub use params::{MpcParams, TerminalMode};
+pub use qp::{MpcQp, QpError, QpSolution, QpSpec};
+pub use semi::SemiDecentralizedMpc;
+pub use terminal::{InvariantSplit, TerminalCost};
+
+use crate::controller::ControlError;
+use crate::scheme::TeamDesign;
+use auv_plant::model;
+use nalgebra::{DMatrix, DVector};
+
+/// The vehicle model (A, B) and output matrix C as dynamic matrices.
+pub(crate) fn vehicle_matrices(design: &TeamDesign) -> (DMatrix<f64>, DMatrix<f64>, DMatrix<f64>) {
+    let a = DMatrix::from_column_slice(6, 6, design.model.a.as_slice());
+    let b = DMatrix::from_column_slice(6, 3, design.model.b.as_slice());
+    let c = model::output_matrix();
+    (a, b, DMatrix::from_column_slice(3, 6, c.as_slice()))
+}
+
+/// Input-error bounds from the saturation limits: δu ∈ [−τ_max − u^*, τ_max − u^*] (per vehicle, 3 entries).
+pub(crate) fn input_error_bounds(design: &TeamDesign) -> (DVector<f64>, DVector<f64>) {
+    let t = &design.vehicle.tau_max;
+    let u = &design.u_star;
+    let lb = DVector::from_fn(3, |i, _| -t[i] - u[i]);
+    let ub = DVector::from_fn(3, |i, _| t[i] - u[i]);
+    (lb, ub)
+}
+
+/// Block-diagonal I_n ⊗ M.
+pub(crate) fn kron_eye(n: usize, m: &DMatrix<f64>) -> DMatrix<f64> {
+    let (r, c) = m.shape();
+    let mut out = DMatrix::zeros(n * r, n * c);
+    for i in 0..n {
+        out.view_mut((i * r, i * c), (r, c)).copy_from(m);
+    }
+    out
+}
+
+/// Validates the MPC parameters and the design's u^*/bounds, mapping to a design error.
+pub(crate) fn check_design(design: &TeamDesign) -> Result<(), ControlError> {
+    design.control.mpc.validate().map_err(ControlError::Design)?;
+    let (lb, ub) = input_error_bounds(design);
+    if lb.iter().zip(ub.iter()).any(|(l, u)| !(l.is_finite() && u.is_finite() && l < u)) {
+        return Err(ControlError::Design(format!(
+            "u* = {:?} lies outside the saturation limits ±{:?}: no admissible δu",
+            design.u_star.as_slice(),
+            design.vehicle.tau_max
+        )));
+    }
+    Ok(())
+}
+
+/// Wraps an angle to (−π, π].
+pub(crate) fn wrap(a: f64) -> f64 {
+    let w = (a + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
+    if w <= -std::f64::consts::PI { w + std::f64::consts::TAU } else { w }
+}
+
+/// The error model a scheme predicts with: e(k+1) = A e(k) + B v(k) (+ known terms), with `blocks`
+/// vehicle error blocks in e and `inputs` vehicle input blocks in v.
+pub(crate) struct ErrorModel {
+    pub a: DMatrix<f64>,
+    pub b: DMatrix<f64>,
+    pub blocks: usize,
+    pub inputs: usize,
+}
+
+/// Builds a scheme's QP from its error model and `[control.mpc]`: Q̄ = I ⊗ CᵀQC, R̄ = I ⊗ R, the input-error
+/// bounds of every input block and the configured terminal handling.
+pub(crate) fn formation_qp(design: &TeamDesign, model: &ErrorModel) -> Result<(MpcQp, usize), ControlError> {
+    let p = &design.control.mpc;
+    let (a1, _, c) = vehicle_matrices(design);
+    let w = p.weights();
+    let q1 = c.transpose() * DMatrix::from_diagonal(&DVector::from_column_slice(&w.q)) * &c;
+    let q_state = kron_eye(model.blocks, &q1);
+    let r = kron_eye(model.inputs, &w.r_matrix());
+    let (lb1, ub1) = input_error_bounds(design);
+    let lb = DVector::from_fn(3 * model.inputs, |i, _| lb1[i % 3]);
+    let ub = DVector::from_fn(3 * model.inputs, |i, _| ub1[i % 3]);
+    let terminal = match p.terminal {
+        TerminalMode::Equality | TerminalMode::Soft => TerminalCost::theorem_2_1(&a1, &q1, model.blocks, true),
+        TerminalMode::CostOnly => TerminalCost::theorem_2_1(&a1, &q1, model.blocks, false),
+        TerminalMode::Dare => TerminalCost::dare(&model.a, &model.b, &q_state, &r),
+    }
+    .map_err(|e| ControlError::Design(format!("MPC terminal ingredients ({}): {e}", p.terminal.name())))?;
+    let iterations = terminal.riccati_iterations;
+    let pred = prediction::Prediction::new(&model.a, &model.b, p.np, p.nc);
+    let qp = MpcQp::new(QpSpec {
+        pred,
+        q_state: &q_state,
+        r: &r,
+        terminal,
+        lb: &lb,
+        ub: &ub,
+        mode: p.terminal,
+        soft_penalty: p.soft_penalty,
+    })
+    .map_err(|e| ControlError::Design(format!("MPC QP: {e}")))?;
+    Ok((qp, iterations))
+}
+
+/// Maps a QP failure at step k.
+pub(crate) fn solve_error(step: u64, e: QpError) -> ControlError {
+    ControlError::Solve { step, reason: e.to_string() }
+}

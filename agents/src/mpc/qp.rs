@@ -1,0 +1,568 @@
+//! The MPC quadratic programme [2.34]–[2.35] and its solution by Clarabel.
+//!
+//! With the condensed prediction 𝓔 = f + Γ U (see [`super::prediction`]) and
+//! Q̄ = blkdiag(CᵀQC, …, CᵀQC, Q_N), R̄ = blkdiag(R, …, R, (N_p − N_c + 1) R) (the held tail [3.9e] is
+//! charged once per step it is applied), the cost [3.9a]/[3.24a]/[3.33a] is, up to a constant,
+//!
+//! ```text
+//! J(U) = ½ Uᵀ H U + gᵀ U,   H = 2(Γᵀ Q̄ Γ + R̄),   g = 2 Γᵀ Q̄ f
+//! ```
+//!
+//! (both divided by one fixed scale for conditioning), subject to the input bounds δu_min ≤ U ≤ δu_max
+//! [3.9d] and, per terminal mode, the equality Ṽ_u e(N_p) = Ṽ_u (f_N + Γ_N U) = 0 [3.9f] or its exact L1
+//! penalty ρ‖Ṽ_u e(N_p)‖₁ (slacks t ≥ ±Ṽ_u e(N_p), cost ρ 1ᵀt). The hessian and constraint matrices are
+//! fixed for a controller's life, so each form keeps one Clarabel solver and only q and b are updated
+//! per step (`update_q`, `update_b`).
+
+use super::params::TerminalMode;
+use super::prediction::Prediction;
+use super::terminal::TerminalCost;
+use clarabel::algebra::CscMatrix;
+use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
+use nalgebra::{DMatrix, DVector};
+
+/// Why a QP could not be solved.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum QpError {
+    /// Clarabel rejected the problem data or settings.
+    #[error("QP setup failed: {0}")]
+    Setup(String),
+    /// The solver finished without a solution.
+    #[error("{form} QP ended with status {status}")]
+    Status {
+        /// Which form (plain, hard, soft).
+        form: &'static str,
+        /// Clarabel's status.
+        status: String,
+    },
+    /// Wrong dimensions handed to the solve.
+    #[error("dimension mismatch: {0}")]
+    Dimensions(String),
+}
+
+/// The fixed part of one QP form: min ½xᵀPx + qᵀx s.t. A x + s = b, s ∈ {0}^{n_eq} × ℝ₊^{n_in}.
+#[derive(Debug, Clone)]
+pub struct QpForm {
+    /// P (symmetric; Clarabel gets its upper triangle).
+    pub p: DMatrix<f64>,
+    /// A: the n_eq equality rows first, then the n_in inequality rows.
+    pub a: DMatrix<f64>,
+    /// Number of equality rows.
+    pub n_eq: usize,
+}
+
+struct PersistentQp {
+    form: QpForm,
+    name: &'static str,
+    solver: DefaultSolver<f64>,
+}
+
+fn csc(m: &DMatrix<f64>, upper_only: bool) -> CscMatrix<f64> {
+    let (rows, cols) = m.shape();
+    let mut colptr = Vec::with_capacity(cols + 1);
+    let mut rowval = Vec::new();
+    let mut nzval = Vec::new();
+    colptr.push(0);
+    for j in 0..cols {
+        let last = if upper_only { (j + 1).min(rows) } else { rows };
+        for i in 0..last {
+            let v = m[(i, j)];
+            if v != 0.0 {
+                rowval.push(i);
+                nzval.push(v);
+            }
+        }
+        colptr.push(nzval.len());
+    }
+    CscMatrix::new(rows, cols, colptr, rowval, nzval)
+}
+
+impl PersistentQp {
+    fn new(form: QpForm, name: &'static str) -> Result<Self, QpError> {
+        let n = form.p.nrows();
+        let m = form.a.nrows();
+        let mut cones = Vec::new();
+        if form.n_eq > 0 {
+            cones.push(SupportedConeT::ZeroConeT(form.n_eq));
+        }
+        if m > form.n_eq {
+            cones.push(SupportedConeT::NonnegativeConeT(m - form.n_eq));
+        }
+        let settings = DefaultSettings::<f64> { verbose: false, presolve_enable: false, ..DefaultSettings::default() };
+        let solver = DefaultSolver::new(
+            &csc(&form.p, true),
+            &vec![0.0; n],
+            &csc(&form.a, false),
+            &vec![0.0; m],
+            &cones,
+            settings,
+        )
+        .map_err(|e| QpError::Setup(e.to_string()))?;
+        Ok(Self { form, name, solver })
+    }
+
+    fn solve(&mut self, q: &DVector<f64>, b: &DVector<f64>) -> Result<(DVector<f64>, SolverStatus), QpError> {
+        if q.len() != self.form.p.nrows() || b.len() != self.form.a.nrows() {
+            return Err(QpError::Dimensions(format!("q {} / b {} for the {} form", q.len(), b.len(), self.name)));
+        }
+        self.solver.update_q(&q.as_slice().to_vec()).map_err(|e| QpError::Setup(e.to_string()))?;
+        self.solver.update_b(&b.as_slice().to_vec()).map_err(|e| QpError::Setup(e.to_string()))?;
+        self.solver.solve();
+        let status = self.solver.solution.status;
+        Ok((DVector::from_column_slice(&self.solver.solution.x), status))
+    }
+}
+
+fn solved(s: SolverStatus) -> bool {
+    matches!(s, SolverStatus::Solved | SolverStatus::AlmostSolved)
+}
+
+/// Which QP form produced a solution.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum QpKind {
+    /// Bounds only (terminal cost, no equality).
+    Plain,
+    /// Hard terminal equality [3.9f].
+    Hard,
+    /// Terminal equality as exact L1 penalty.
+    Soft,
+}
+
+/// The result of one MPC solve.
+#[derive(Debug, Clone)]
+pub struct QpSolution {
+    /// U = [v(0); …; v(N_c − 1)].
+    pub u: DVector<f64>,
+    /// v(0 … N_p − 1), the held sequence.
+    pub sequence: Vec<DVector<f64>>,
+    /// The form that produced it.
+    pub kind: QpKind,
+    /// Whether the hard equality was infeasible (or unsolved) and the soft form was used instead.
+    pub fallback: bool,
+    /// ‖Ṽ_u e(N_p)‖_∞ of the solution (0 without equality).
+    pub terminal_violation: f64,
+}
+
+/// What an [`MpcQp`] is built from.
+#[derive(Debug, Clone)]
+pub struct QpSpec<'a> {
+    /// The condensed prediction.
+    pub pred: Prediction,
+    /// State weight CᵀQC (n × n) on e(1 … N_p − 1).
+    pub q_state: &'a DMatrix<f64>,
+    /// Input weight (m × m) of one step.
+    pub r: &'a DMatrix<f64>,
+    /// Terminal cost and optional equality.
+    pub terminal: TerminalCost,
+    /// Per-step lower bound on v (m).
+    pub lb: &'a DVector<f64>,
+    /// Per-step upper bound on v (m).
+    pub ub: &'a DVector<f64>,
+    /// Terminal mode: only whether the equality is tried hard first matters here.
+    pub mode: TerminalMode,
+    /// L1 weight ρ of the softened equality.
+    pub soft_penalty: f64,
+}
+
+/// One MPC problem: prediction, weights, bounds, terminal handling, persistent solvers.
+pub struct MpcQp {
+    pred: Prediction,
+    qbar_gamma: DMatrix<f64>,
+    scale: f64,
+    lb: DVector<f64>,
+    ub: DVector<f64>,
+    vu: Option<DMatrix<f64>>,
+    vu_gamma_n: Option<DMatrix<f64>>,
+    hard_first: bool,
+    soft_penalty: f64,
+    plain: Option<PersistentQp>,
+    hard: Option<PersistentQp>,
+    soft: Option<PersistentQp>,
+}
+
+impl std::fmt::Debug for MpcQp {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("MpcQp")
+            .field("n", &self.pred.n())
+            .field("m", &self.pred.m())
+            .field("np", &self.pred.np())
+            .field("nc", &self.pred.nc())
+            .field("equality", &self.vu.as_ref().map(|v| v.nrows()))
+            .finish()
+    }
+}
+
+impl MpcQp {
+    /// Builds the QP of `spec`.
+    pub fn new(spec: QpSpec<'_>) -> Result<Self, QpError> {
+        let QpSpec { pred, q_state, r, terminal, lb, ub, mode, soft_penalty } = spec;
+        let (n, m, np, nc) = (pred.n(), pred.m(), pred.np(), pred.nc());
+        if q_state.shape() != (n, n) || r.shape() != (m, m) || terminal.qn.shape() != (n, n) {
+            return Err(QpError::Dimensions(format!(
+                "Q {:?}, R {:?}, Q_N {:?} for n = {n}, m = {m}",
+                q_state.shape(),
+                r.shape(),
+                terminal.qn.shape()
+            )));
+        }
+        if lb.len() != m || ub.len() != m {
+            return Err(QpError::Dimensions(format!("bounds of length {}/{} for m = {m}", lb.len(), ub.len())));
+        }
+        if let Some(vu) = &terminal.vu
+            && vu.ncols() != n
+        {
+            return Err(QpError::Dimensions(format!("Ṽ_u has {} columns for n = {n}", vu.ncols())));
+        }
+        let gamma = pred.gamma();
+        let mut qbar_gamma = DMatrix::zeros(n * np, m * nc);
+        for h in 0..np {
+            let w = if h + 1 == np { &terminal.qn } else { q_state };
+            qbar_gamma.rows_mut(h * n, n).copy_from(&(w * gamma.rows(h * n, n)));
+        }
+        let mut h = gamma.transpose() * &qbar_gamma;
+        for c in 0..nc {
+            let times = if c + 1 == nc { (np - nc + 1) as f64 } else { 1.0 };
+            let mut blk = h.view_mut((c * m, c * m), (m, m));
+            blk += r * times;
+        }
+        let h = (&h + h.transpose()) * 0.5;
+        let scale = h.abs().max().max(f64::MIN_POSITIVE);
+        let p = &h * (2.0 / scale);
+        let lb_all = DVector::from_fn(m * nc, |i, _| lb[i % m]);
+        let ub_all = DVector::from_fn(m * nc, |i, _| ub[i % m]);
+        let bounds = {
+            let id = DMatrix::<f64>::identity(m * nc, m * nc);
+            let mut a = DMatrix::zeros(2 * m * nc, m * nc);
+            a.rows_mut(0, m * nc).copy_from(&id);
+            a.rows_mut(m * nc, m * nc).copy_from(&(-id));
+            a
+        };
+        let vu_gamma_n = terminal.vu.as_ref().map(|vu| vu * pred.gamma_terminal());
+        let hard_first = mode == TerminalMode::Equality;
+        let (mut plain, mut hard, mut soft) = (None, None, None);
+        match &vu_gamma_n {
+            None => plain = Some(PersistentQp::new(QpForm { p: p.clone(), a: bounds.clone(), n_eq: 0 }, "plain")?),
+            Some(vg) => {
+                let r_eq = vg.nrows();
+                let nu = m * nc;
+                if hard_first {
+                    let mut a = DMatrix::zeros(r_eq + 2 * nu, nu);
+                    a.rows_mut(0, r_eq).copy_from(vg);
+                    a.rows_mut(r_eq, 2 * nu).copy_from(&bounds);
+                    hard = Some(PersistentQp::new(QpForm { p: p.clone(), a, n_eq: r_eq }, "hard")?);
+                }
+                let mut ps = DMatrix::zeros(nu + r_eq, nu + r_eq);
+                ps.view_mut((0, 0), (nu, nu)).copy_from(&p);
+                let mut a = DMatrix::zeros(2 * r_eq + 2 * nu, nu + r_eq);
+                let id_r = DMatrix::<f64>::identity(r_eq, r_eq);
+                a.view_mut((0, 0), (r_eq, nu)).copy_from(vg);
+                a.view_mut((0, nu), (r_eq, r_eq)).copy_from(&(-&id_r));
+                a.view_mut((r_eq, 0), (r_eq, nu)).copy_from(&(-vg));
+                a.view_mut((r_eq, nu), (r_eq, r_eq)).copy_from(&(-&id_r));
+                a.view_mut((2 * r_eq, 0), (2 * nu, nu)).copy_from(&bounds);
+                soft = Some(PersistentQp::new(QpForm { p: ps, a, n_eq: 0 }, "soft")?);
+            }
+        }
+        Ok(Self {
+            pred,
+            qbar_gamma,
+            scale,
+            lb: lb_all,
+            ub: ub_all,
+            vu: terminal.vu,
+            vu_gamma_n,
+            hard_first,
+            soft_penalty,
+            plain,
+            hard,
+            soft,
+        })
+    }
+
+    /// The prediction.
+    pub fn prediction(&self) -> &Prediction {
+        &self.pred
+    }
+
+    /// The fixed data of a form, if this problem has it.
+    pub fn form(&self, kind: QpKind) -> Option<&QpForm> {
+        match kind {
+            QpKind::Plain => self.plain.as_ref(),
+            QpKind::Hard => self.hard.as_ref(),
+            QpKind::Soft => self.soft.as_ref(),
+        }
+        .map(|p| &p.form)
+    }
+
+    /// The per-step vectors (q, b) of a form for e(0) and the known additive terms d.
+    pub fn vectors(&self, kind: QpKind, e0: &DVector<f64>, d: &[DVector<f64>]) -> (DVector<f64>, DVector<f64>) {
+        let f = self.pred.free_response(e0, d);
+        let g = self.qbar_gamma.transpose() * &f * (2.0 / self.scale);
+        let bounds = {
+            let nu = self.lb.len();
+            let mut b = DVector::zeros(2 * nu);
+            b.rows_mut(0, nu).copy_from(&self.ub);
+            b.rows_mut(nu, nu).copy_from(&(-&self.lb));
+            b
+        };
+        let n = self.pred.n();
+        let f_n = f.rows((self.pred.np() - 1) * n, n).into_owned();
+        match (kind, &self.vu) {
+            (QpKind::Hard, Some(vu)) => {
+                let rhs = -(vu * &f_n);
+                let mut b = DVector::zeros(rhs.len() + bounds.len());
+                b.rows_mut(0, rhs.len()).copy_from(&rhs);
+                b.rows_mut(rhs.len(), bounds.len()).copy_from(&bounds);
+                (g, b)
+            }
+            (QpKind::Soft, Some(vu)) => {
+                let rhs = vu * &f_n;
+                let r_eq = rhs.len();
+                let mut q = DVector::zeros(g.len() + r_eq);
+                q.rows_mut(0, g.len()).copy_from(&g);
+                q.rows_mut(g.len(), r_eq).fill(self.soft_penalty / self.scale);
+                let mut b = DVector::zeros(2 * r_eq + bounds.len());
+                b.rows_mut(0, r_eq).copy_from(&(-&rhs));
+                b.rows_mut(r_eq, r_eq).copy_from(&rhs);
+                b.rows_mut(2 * r_eq, bounds.len()).copy_from(&bounds);
+                (q, b)
+            }
+            _ => (g, bounds),
+        }
+    }
+
+    fn run(&mut self, kind: QpKind, e0: &DVector<f64>, d: &[DVector<f64>]) -> Result<(DVector<f64>, bool), QpError> {
+        let (q, b) = self.vectors(kind, e0, d);
+        let qp = match kind {
+            QpKind::Plain => self.plain.as_mut(),
+            QpKind::Hard => self.hard.as_mut(),
+            QpKind::Soft => self.soft.as_mut(),
+        }
+        .ok_or_else(|| QpError::Setup(format!("this problem has no {kind:?} form")))?;
+        let (x, status) = qp.solve(&q, &b)?;
+        if solved(status) {
+            Ok((x, true))
+        } else if kind == QpKind::Hard {
+            Ok((x, false))
+        } else {
+            Err(QpError::Status { form: qp.name, status: format!("{status:?}") })
+        }
+    }
+
+    /// Solves for e(0) with the known additive terms d(0 … N_p − 1): the hard equality first when the mode
+    /// asks for it, the exact-penalty form on failure (flagged `fallback`).
+    pub fn solve(&mut self, e0: &DVector<f64>, d: &[DVector<f64>]) -> Result<QpSolution, QpError> {
+        let n = self.pred.n();
+        if e0.len() != n || d.iter().any(|v| v.len() != n) {
+            return Err(QpError::Dimensions(format!("e(0) of length {} for n = {n}", e0.len())));
+        }
+        if e0.iter().chain(d.iter().flat_map(|v| v.iter())).any(|v| !v.is_finite()) {
+            return Err(QpError::Dimensions("e(0) or the known inputs are not finite".into()));
+        }
+        let nu = self.lb.len();
+        let (x, kind, fallback) = if self.vu.is_none() {
+            (self.run(QpKind::Plain, e0, d)?.0, QpKind::Plain, false)
+        } else if self.hard_first {
+            match self.run(QpKind::Hard, e0, d)? {
+                (x, true) => (x, QpKind::Hard, false),
+                (_, false) => (self.run(QpKind::Soft, e0, d)?.0, QpKind::Soft, true),
+            }
+        } else {
+            (self.run(QpKind::Soft, e0, d)?.0, QpKind::Soft, false)
+        };
+        // Clip interior-point round-off onto the box so the command never exceeds the saturation limits.
+        let u = DVector::from_fn(nu, |i, _| x[i].clamp(self.lb[i], self.ub[i]));
+        let terminal_violation = match (&self.vu_gamma_n, &self.vu) {
+            (Some(vg), Some(vu)) => {
+                let f = self.pred.free_response(e0, d);
+                let f_n = f.rows((self.pred.np() - 1) * n, n);
+                (vg * &u + vu * f_n).abs().max()
+            }
+            _ => 0.0,
+        };
+        Ok(QpSolution { sequence: self.pred.expand(&u), u, kind, fallback, terminal_violation })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::mpc::terminal::TerminalCost;
+    use auv_plant::{OperatingPoint, VehicleParams, model, zoh};
+
+    struct Setup {
+        a: DMatrix<f64>,
+        b: DMatrix<f64>,
+        q: DMatrix<f64>,
+        r: DMatrix<f64>,
+        lb: DVector<f64>,
+        ub: DVector<f64>,
+    }
+
+    fn setup() -> Setup {
+        let d = zoh(&VehicleParams::default(), &OperatingPoint::default(), 0.2);
+        let a = DMatrix::from_column_slice(6, 6, d.a.as_slice());
+        let b = DMatrix::from_column_slice(6, 3, d.b.as_slice()) * 3.0; // w_ii = 3 on the 5-ring, g = 1
+        let c = DMatrix::from_column_slice(3, 6, model::output_matrix().as_slice());
+        Setup {
+            a,
+            b,
+            q: c.transpose() * c * 1e5,
+            r: DMatrix::identity(3, 3),
+            lb: DVector::from_vec(vec![-570.0, -400.0, -100.0]),
+            ub: DVector::from_vec(vec![230.0, 400.0, 100.0]),
+        }
+    }
+
+    /// Independent KKT check of min ½xᵀPx + qᵀx, A_eq x = b_eq, A_in x ≤ b_in at `x`: primal feasibility,
+    /// multipliers of the active set by least squares from stationarity (not Clarabel's duals), their signs,
+    /// and complementarity (inactive multipliers are zero by construction; active rows have zero slack).
+    fn check_kkt(form: &QpForm, q: &DVector<f64>, b: &DVector<f64>, x: &DVector<f64>) -> usize {
+        let scale = 1.0 + q.abs().max() + (&form.p * x).abs().max();
+        let ax = &form.a * x;
+        let slack = b - &ax;
+        for i in 0..form.n_eq {
+            assert!(slack[i].abs() < 1e-6 * (1.0 + b[i].abs()), "equality row {i} violated by {}", slack[i]);
+        }
+        for i in form.n_eq..slack.len() {
+            assert!(slack[i] > -1e-6 * (1.0 + b[i].abs()), "inequality row {i} violated by {}", slack[i]);
+        }
+        let active: Vec<usize> =
+            (0..slack.len()).filter(|&i| i < form.n_eq || slack[i] < 1e-5 * (1.0 + b[i].abs())).collect();
+        let grad = &form.p * x + q;
+        let mut at = DMatrix::zeros(x.len(), active.len());
+        for (c, &i) in active.iter().enumerate() {
+            at.set_column(c, &form.a.row(i).transpose());
+        }
+        let lambda = if active.is_empty() {
+            DVector::zeros(0)
+        } else {
+            at.clone().svd(true, true).solve(&(-&grad), 1e-12).unwrap()
+        };
+        let stationarity = &grad + &at * &lambda;
+        assert!(stationarity.abs().max() < 1e-5 * scale, "stationarity residual {}", stationarity.abs().max());
+        for (c, &i) in active.iter().enumerate() {
+            if i >= form.n_eq {
+                assert!(lambda[c] > -1e-5 * scale, "negative multiplier {} on active row {i}", lambda[c]);
+                // complementarity on this row: λ_i · slack_i ≈ 0
+                assert!((lambda[c] * slack[i]).abs() < 1e-5 * scale);
+            }
+        }
+        active.len() - form.n_eq
+    }
+
+    #[test]
+    fn kkt_conditions_hold_for_every_form() {
+        let s = setup();
+        let e0 = DVector::from_vec(vec![0.9, -1.5, 0.3, 0.2, 0.0, -0.1]);
+        let q_n = TerminalCost::dare(&s.a, &s.b, &s.q, &s.r).unwrap();
+        let lyap = TerminalCost::theorem_2_1(&s.a, &s.q, 1, true).unwrap();
+        let cases = [
+            (q_n.clone(), TerminalMode::Dare, QpKind::Plain, 3),
+            (lyap.clone(), TerminalMode::Soft, QpKind::Soft, 3),
+            (lyap, TerminalMode::Equality, QpKind::Hard, 4),
+        ];
+        let mut saw_active = false;
+        for (term, mode, kind, nc) in cases {
+            let pred = Prediction::new(&s.a, &s.b, 9, nc);
+            let mut qp = MpcQp::new(QpSpec {
+                pred,
+                q_state: &s.q,
+                r: &s.r,
+                terminal: term,
+                lb: &s.lb,
+                ub: &s.ub,
+                mode,
+                soft_penalty: 1e7,
+            })
+            .unwrap();
+            let e = if kind == QpKind::Hard { &e0 * 0.05 } else { e0.clone() };
+            let sol = qp.solve(&e, &[]).unwrap();
+            assert_eq!(sol.kind, kind);
+            assert!(!sol.fallback);
+            let form = qp.form(kind).unwrap().clone();
+            let (q, b) = qp.vectors(kind, &e, &[]);
+            // Re-solve to read the full primal vector (slacks included for the soft form).
+            let (x, status) = match kind {
+                QpKind::Plain => qp.plain.as_mut().unwrap().solve(&q, &b).unwrap(),
+                QpKind::Hard => qp.hard.as_mut().unwrap().solve(&q, &b).unwrap(),
+                QpKind::Soft => qp.soft.as_mut().unwrap().solve(&q, &b).unwrap(),
+            };
+            assert!(solved(status));
+            let active = check_kkt(&form, &q, &b, &x);
+            saw_active |= active > 0;
+            if kind == QpKind::Hard {
+                assert!(sol.terminal_violation < 1e-6, "{}", sol.terminal_violation);
+            }
+        }
+        assert!(saw_active, "the test should exercise active bounds");
+    }
+
+    #[test]
+    fn infeasible_equality_falls_back_to_the_exact_penalty() {
+        let s = setup();
+        let lyap = TerminalCost::theorem_2_1(&s.a, &s.q, 1, true).unwrap();
+        let pred = Prediction::new(&s.a, &s.b, 9, 1);
+        let mut qp = MpcQp::new(QpSpec {
+            pred,
+            q_state: &s.q,
+            r: &s.r,
+            terminal: lyap,
+            lb: &s.lb,
+            ub: &s.ub,
+            mode: TerminalMode::Equality,
+            soft_penalty: 1e7,
+        })
+        .unwrap();
+        // Small error: N_c = 1 and three equality rows fix δu, and it is within bounds.
+        let small = DVector::from_vec(vec![0.01, -0.01, 0.002, 0.0, 0.0, 0.0]);
+        let sol = qp.solve(&small, &[]).unwrap();
+        assert!(!sol.fallback && sol.kind == QpKind::Hard && sol.terminal_violation < 1e-6);
+        // 5 m off: the input that zeroes the unit-circle modes in 9 steps exceeds the thrust limits.
+        let big = DVector::from_vec(vec![50.0, -50.0, 5.0, 0.0, 0.0, 0.0]);
+        let sol = qp.solve(&big, &[]).unwrap();
+        assert!(sol.fallback, "expected the hard problem to be infeasible");
+        assert_eq!(sol.kind, QpKind::Soft);
+        assert!(sol.terminal_violation > 1e-3);
+        for (i, v) in sol.u.iter().enumerate() {
+            assert!(*v >= s.lb[i % 3] - 1e-9 && *v <= s.ub[i % 3] + 1e-9);
+        }
+        // The exact penalty pushes towards the equality as far as the bounds allow: some bound is active.
+        assert!(sol.u.iter().enumerate().any(|(i, v)| (v - s.lb[i]).abs() < 1e-3 || (v - s.ub[i]).abs() < 1e-3));
+    }
+
+    #[test]
+    fn bad_dimensions_are_errors_not_panics() {
+        let s = setup();
+        let pred = Prediction::new(&s.a, &s.b, 9, 1);
+        let t = TerminalCost::dare(&s.a, &s.b, &s.q, &s.r).unwrap();
+        let mut qp = MpcQp::new(QpSpec {
+            pred,
+            q_state: &s.q,
+            r: &s.r,
+            terminal: t,
+            lb: &s.lb,
+            ub: &s.ub,
+            mode: TerminalMode::Dare,
+            soft_penalty: 1e7,
+        })
+        .unwrap();
+        assert!(matches!(qp.solve(&DVector::zeros(5), &[]), Err(QpError::Dimensions(_))));
+        assert!(matches!(qp.solve(&DVector::from_element(6, f64::NAN), &[]), Err(QpError::Dimensions(_))));
+        let pred = Prediction::new(&s.a, &s.b, 9, 1);
+        let t = TerminalCost::dare(&s.a, &s.b, &s.q, &s.r).unwrap();
+        assert!(
+            MpcQp::new(QpSpec {
+                pred,
+                q_state: &s.q,
+                r: &s.r,
+                terminal: t,
+                lb: &DVector::zeros(2),
+                ub: &s.ub,
+                mode: TerminalMode::Dare,
+                soft_penalty: 1e7
+            })
+            .is_err()
+        );
+    }
+}
