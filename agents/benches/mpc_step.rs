@@ -1,1 +1,89 @@
-fn main() {}
+//! One control step of each MPC scheme (thesis scenario, ring, g = 1), and how the centralized and
+//! semi-decentralized steps scale with team size.
+//!
+//! `cargo bench -p auv-agents --bench mpc_step -- --warm-up-time 1 --measurement-time 3`
+
+use auv_agents::controller::{Controller, MeasuredState, Observation, Received};
+use auv_agents::formation::Formation;
+use auv_agents::graph::{FormationGraph, Topology};
+use auv_agents::scheme::{ControlConfig, SchemeKind, TeamDesign};
+use auv_plant::{Input, OperatingPoint, State, VehicleId, VehicleParams, zoh};
+use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
+use nalgebra::{Vector3, Vector6};
+use std::f64::consts::PI;
+use std::hint::black_box;
+
+fn design(n: usize) -> TeamDesign {
+    let ids: Vec<VehicleId> = (1..=n as i64).map(|i| VehicleId::new(i).expect("id")).collect();
+    let graph = FormationGraph::new(&ids, &Topology::Ring, &vec![1.0; n]).expect("graph");
+    let offsets = (0..n).map(|i| Vector3::new(0.0, 2.0 * i as f64 - (n as f64 - 1.0), 0.0)).collect();
+    TeamDesign {
+        graph,
+        formation: Formation::from_offsets(offsets),
+        model: zoh(&VehicleParams::default(), &OperatingPoint::default(), 0.2),
+        leader_initial: Vector6::new(0.0, 0.0, 0.0, 1.0, 0.0, 0.0),
+        u_star: Input::new(170.0, 0.0, 0.0),
+        vehicle: VehicleParams::default(),
+        control: ControlConfig::default(),
+    }
+}
+
+fn initial(n: usize) -> Vec<State> {
+    let base = [[0.2, 0.3, PI / 15.0], [0.3, 0.3, PI / 20.0], [0.25, 0.3, PI / 15.0], [0.25, 0.25, PI / 20.0]];
+    (0..n).map(|i| Vector6::new(base[i % 4][0], base[i % 4][1], base[i % 4][2], 0.0, 0.0, 0.0)).collect()
+}
+
+/// The unit under test (the central unit, or agent 0) with the observation it sees each step; one warm-up
+/// step of every unit provides the neighbour shares an agent receives.
+fn setup(kind: SchemeKind, n: usize) -> (Box<dyn Controller>, Vec<MeasuredState>, Vec<Received>) {
+    let d = design(n);
+    let ids = d.graph.ids().to_vec();
+    let mut units = kind.build(&d).expect("build");
+    let all: Vec<MeasuredState> =
+        initial(n).into_iter().enumerate().map(|(i, state)| MeasuredState { vehicle: ids[i], age: 0, state }).collect();
+    let mut shares = Vec::new();
+    for (i, u) in units.iter_mut().enumerate() {
+        let meas = if kind.is_centralized() { all.clone() } else { vec![all[i]] };
+        let dec = u.step(&Observation { step: 0, measurements: &meas, received: &[] }).expect("warm-up step");
+        if let Some(s) = dec.share {
+            shares.push(Received { from: ids[i], age: 1, share: s });
+        }
+    }
+    let unit = units.swap_remove(0);
+    if kind.is_centralized() {
+        (unit, all, Vec::new())
+    } else {
+        let nb = d.graph.neighbours(0);
+        let received = shares.into_iter().filter(|r| nb.iter().any(|&j| ids[j] == r.from)).collect();
+        (unit, vec![all[0]], received)
+    }
+}
+
+fn bench_step(c: &mut Criterion, group: &str, kind: SchemeKind, n: usize) {
+    let (mut unit, meas, received) = setup(kind, n);
+    let mut k = 1u64;
+    c.benchmark_group(group).bench_function(BenchmarkId::new(kind.name(), n), |b| {
+        b.iter(|| {
+            let obs = Observation { step: k, measurements: &meas, received: &received };
+            k += 1;
+            black_box(unit.step(black_box(&obs)).expect("step"))
+        })
+    });
+}
+
+fn schemes(c: &mut Criterion) {
+    for kind in [SchemeKind::MpcCentralized, SchemeKind::MpcSemi, SchemeKind::MpcDecentralized] {
+        bench_step(c, "mpc_step_n5", kind, 5);
+    }
+}
+
+fn scaling(c: &mut Criterion) {
+    for kind in [SchemeKind::MpcCentralized, SchemeKind::MpcSemi] {
+        for n in [5, 10, 20] {
+            bench_step(c, "mpc_step_scaling", kind, n);
+        }
+    }
+}
+
+criterion_group!(benches, schemes, scaling);
+criterion_main!(benches);

@@ -213,3 +213,31 @@ fn terminal_mode_survey() {
         }
     }
 }
+
+/// How large ρ must be for the L1 penalty to reproduce the hard equality (exact penalty: ρ > ‖λ‖_∞).
+#[test]
+#[ignore = "survey for MPC_NOTES.md"]
+fn soft_penalty_exactness_survey() {
+    for kind in SCHEMES {
+        for rho in [1e5, 1e7, 1e9, 1e11] {
+            let mpc = MpcParams { terminal: TerminalMode::Soft, soft_penalty: rho, ..MpcParams::default() };
+            for plant in [PlantModel::Nonlinear, PlantModel::Linear] {
+                let o = run(kind, mpc, plant, 200);
+                eprintln!("rho={rho:e} {}", describe(kind, &mpc, plant, &o));
+            }
+        }
+    }
+}
+
+/// Does the literal variant's error on the nonlinear plant keep growing? 600 steps (120 s).
+#[test]
+#[ignore = "survey for MPC_NOTES.md"]
+fn literal_variant_long_run() {
+    let mpc = MpcParams::thesis();
+    for kind in SCHEMES {
+        for steps in [100, 200, 400, 600] {
+            let o = run(kind, mpc, PlantModel::Nonlinear, steps);
+            eprintln!("steps={steps} {}", describe(kind, &mpc, PlantModel::Nonlinear, &o));
+        }
+    }
+}

@@ -54,7 +54,7 @@ impl TerminalMode {
 /// q = [1e5, 1e5, 1e5]         # diag Q_i on z_i = C e_i
 /// r = [1.0, 1.0, 1.0]         # diag R_i on δu_i
 /// terminal = "dare"           # "equality" (thesis, with soft fallback) | "soft" | "cost-only" | "dare"
-/// soft_penalty = 1e7          # L1 weight ρ of the softened terminal equality (per metre / radian)
+/// soft_penalty = 1e9          # L1 weight ρ of the softened terminal equality (per metre / radian)
 /// ```
 ///
 /// The literal thesis configuration is [`MpcParams::thesis`]: `terminal = "equality"`, `nc = 1`.
@@ -77,7 +77,7 @@ pub struct MpcParams {
 
 impl Default for MpcParams {
     fn default() -> Self {
-        Self { np: 9, nc: 1, q: [1e5; 3], r: [1.0; 3], terminal: TerminalMode::default(), soft_penalty: 1e7 }
+        Self { np: 9, nc: 1, q: [1e5; 3], r: [1.0; 3], terminal: TerminalMode::default(), soft_penalty: 1e9 }
     }
 }
 
