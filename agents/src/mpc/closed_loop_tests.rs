@@ -241,3 +241,47 @@ fn literal_variant_long_run() {
         }
     }
 }
+
+#[test]
+fn missing_and_stale_data_degrade_but_never_panic() {
+    use crate::controller::ControlError;
+    let design = thesis_design(5, MpcParams::default());
+    let ids = design.graph.ids().to_vec();
+    let x0 = table_3_2(5);
+    let meas: Vec<MeasuredState> =
+        x0.iter().enumerate().map(|(i, x)| MeasuredState { vehicle: ids[i], age: 0, state: *x }).collect();
+    // The central unit needs every vehicle once; without vehicle 5 it reports which one is missing.
+    let mut central = SchemeKind::MpcCentralized.build(&design).unwrap().remove(0);
+    let err = central.step(&Observation { step: 0, measurements: &meas[..4], received: &[] }).unwrap_err();
+    assert_eq!(err, ControlError::MissingMeasurement(ids[4], 0));
+    // Once seen, an old measurement is carried forward.
+    central.step(&Observation { step: 1, measurements: &meas, received: &[] }).unwrap();
+    let mut stale = meas.clone();
+    stale[4].age = 3;
+    let d = central.step(&Observation { step: 4, measurements: &stale[..], received: &[] }).unwrap();
+    assert_eq!(d.commands.len(), 5);
+    for kind in [SchemeKind::MpcSemi, SchemeKind::MpcDecentralized] {
+        let mut agent = kind.build(&design).unwrap().remove(0);
+        // No own measurement: a typed error.
+        assert!(matches!(
+            agent.step(&Observation { step: 0, measurements: &meas[1..2], received: &[] }),
+            Err(ControlError::MissingMeasurement(..))
+        ));
+        // No neighbour shares at all (neighbours assumed on reference), then old and malformed shares.
+        let d = agent.step(&Observation { step: 0, measurements: &meas[..1], received: &[] }).unwrap();
+        let share = d.share.clone().unwrap();
+        assert_eq!(share.state, Some(x0[0].into()));
+        assert_eq!(share.plan.len(), if kind == SchemeKind::MpcSemi { 9 } else { 0 });
+        let bad = Share { state: Some([f64::NAN; 6]), plan: vec![[f64::INFINITY; 3]], gamma_hat: None };
+        let received = [
+            Received { from: ids[1], age: 7, share: share.clone() },
+            Received { from: ids[4], age: 1, share: bad },
+            Received { from: VehicleId::new(99).unwrap(), age: 1, share },
+        ];
+        let d = agent.step(&Observation { step: 8, measurements: &meas[..1], received: &received }).unwrap();
+        assert!(d.commands[0].1.iter().all(|v| v.is_finite()));
+        for (u, lim) in d.commands[0].1.iter().zip(design.vehicle.tau_max) {
+            assert!(u.abs() <= lim + 1e-9);
+        }
+    }
+}
