@@ -39,6 +39,12 @@ pub struct Share {
     pub plan: Vec<[f64; 3]>,
     /// The sender's estimated actuator effectiveness Γ̂_j (chapter 4).
     pub gamma_hat: Option<[f64; 3]>,
+    /// The sender's formation error e_j(k) [3.21] (semi-decentralized game: the blocks of ē_i [3.27]).
+    #[serde(default)]
+    pub error: Option<[f64; 6]>,
+    /// The sender's gain-exchange message (semi-decentralized game [3.29]), while its protocol is active.
+    #[serde(default)]
+    pub gains: Option<crate::game::exchange::GainMessage>,
 }
 
 /// A neighbour's share as received, with its age in steps.

@@ -16,11 +16,13 @@
 //! | [`fdi`] | chapter 4 | emulated FDI: Γ̂ at t_f + t_d with an estimation error |
 //! | [`riccati`] | [2.40]–[2.41] | discrete algebraic Riccati equation by the structured doubling algorithm |
 //! | [`lqr`] | — | the baseline: each vehicle an infinite-horizon LQR on its own tracking error |
+//! | [`game`] | §2.5, §3.2.2–§3.4.2, ch. 4 | the dynamic-game schemes: coupled Riccati, Nash, Pareto + bargaining, gain exchange |
 //! | [`scheme`] | — | the registry of schemes and the team-level design inputs |
 
 pub mod controller;
 pub mod fdi;
 pub mod formation;
+pub mod game;
 pub mod graph;
 pub mod lqr;
 pub mod riccati;

@@ -2,6 +2,7 @@
 
 use crate::controller::{ControlError, Controller};
 use crate::formation::Formation;
+use crate::game;
 use crate::graph::FormationGraph;
 use crate::lqr::{self, LqrParams};
 use auv_plant::{Discretization, Input, State, VehicleParams};
@@ -56,12 +57,16 @@ pub struct ControlConfig {
     /// The baseline LQR.
     #[serde(default)]
     pub lqr: LqrParams,
+    /// The dynamic-game schemes.
+    #[serde(default)]
+    pub game: crate::game::GameParams,
 }
 
 impl ControlConfig {
     /// Validates every family's parameters.
     pub fn validate(&self) -> Result<(), String> {
-        self.lqr.validate()
+        self.lqr.validate()?;
+        self.game.validate()
     }
 }
 
@@ -90,16 +95,34 @@ pub struct TeamDesign {
 pub enum SchemeKind {
     /// Each vehicle an infinite-horizon LQR on its own tracking error (the naive baseline).
     Lqr,
+    /// Centralized non-cooperative Nash game over the complete graph [3.10]–[3.14] / Problem 4.2.
+    GameCentralized,
+    /// Centralized cooperative game: Pareto control with Nash bargaining, Algorithm 3.1 / Problem 4.3.
+    GameCooperative,
+    /// Semi-decentralized local Nash game, gains exchanged with neighbours [3.25]–[3.30] / Problem 4.5.
+    GameSemi,
+    /// Decentralized game: |N̄_i| local coupled AREs, states exchanged [3.34]–[3.38] / Problem 4.7.
+    GameDecentralized,
 }
 
 impl SchemeKind {
     /// Every scheme, in the order `auvtb schemes` lists them.
-    pub const ALL: &'static [SchemeKind] = &[SchemeKind::Lqr];
+    pub const ALL: &'static [SchemeKind] = &[
+        SchemeKind::Lqr,
+        SchemeKind::GameCentralized,
+        SchemeKind::GameCooperative,
+        SchemeKind::GameSemi,
+        SchemeKind::GameDecentralized,
+    ];
 
     /// Command-line and config name.
     pub fn name(self) -> &'static str {
         match self {
             SchemeKind::Lqr => "lqr",
+            SchemeKind::GameCentralized => "game-centralized",
+            SchemeKind::GameCooperative => "game-cooperative",
+            SchemeKind::GameSemi => "game-semi",
+            SchemeKind::GameDecentralized => "game-decentralized",
         }
     }
 
@@ -109,18 +132,34 @@ impl SchemeKind {
             SchemeKind::Lqr => {
                 "baseline: each vehicle an infinite-horizon LQR on its own tracking error x_i − x_i^* (no communication)"
             }
+            SchemeKind::GameCentralized => {
+                "centralized non-cooperative Nash game: N coupled AREs on the team error over the complete graph [3.13]–[3.14]"
+            }
+            SchemeKind::GameCooperative => {
+                "centralized cooperative game: Pareto-efficient control at Nash-bargaining weights α (Algorithm 3.1)"
+            }
+            SchemeKind::GameSemi => {
+                "semi-decentralized local Nash game: gains exchanged with neighbours to a fixed point [3.29]–[3.30]"
+            }
+            SchemeKind::GameDecentralized => {
+                "decentralized game: |N̄_i| local coupled AREs solved alone, only states exchanged [3.36]–[3.38]"
+            }
         }
     }
 
     /// Whether it runs on a central unit (and so over the complete graph).
     pub fn is_centralized(self) -> bool {
-        false
+        matches!(self, SchemeKind::GameCentralized | SchemeKind::GameCooperative)
     }
 
     /// Builds the scheme's control units.
     pub fn build(self, design: &TeamDesign) -> Result<Vec<Box<dyn Controller>>, ControlError> {
         match self {
             SchemeKind::Lqr => lqr::build(design),
+            SchemeKind::GameCentralized => game::centralized::build(design, game::centralized::Mode::NonCooperative),
+            SchemeKind::GameCooperative => game::centralized::build(design, game::centralized::Mode::Cooperative),
+            SchemeKind::GameSemi => game::semi::build(design),
+            SchemeKind::GameDecentralized => game::decentralized::build(design),
         }
     }
 }

@@ -1,0 +1,174 @@
+//! Cooperative game: Pareto-efficient control on the α-weighted team cost and the Nash bargaining solution
+//! (thesis §2.5.1, §3.2.3).
+//!
+//! ```text
+//! J_c = Σ_i α_i J_i,  α ∈ Λ = {α ≥ 0, Σ α_i = 1}                                            [3.15]
+//! K̄(α) = (blkdiag(α_i R_i) + B̄ᵀ P̄ B̄)⁻¹ B̄ᵀ P̄ Ā,  B̄ = [B̄_1 … B̄_N]                           [3.17]–[3.18]
+//! P̄(α) = Σ_i α_i C̄ᵀQ̄_iC̄ + K̄ᵀ blkdiag(α_i R_i) K̄ + (Ā − B̄K̄)ᵀ P̄ (Ā − B̄K̄)                 [3.19]
+//! ```
+//!
+//! [3.18]–[3.19] are the single DARE of (Ā, B̄, Σ α_i Q_i, blkdiag(α_i R_i)) (Remark 3.3), solved by
+//! [`crate::riccati::dare`]; the row blocks of its gain are the K̄_i(α). Algorithm 3.1 then searches α for the
+//! N-solution [2.45]–[2.46] against the threat point J^d of the non-cooperative game (Remark 3.4).
+//! Costs are compared as expected costs tr(P_i) (x(0) with identity covariance; see [`super::lyapunov`]).
+
+use super::coupled::{GameError, LqGame, SolverOptions};
+use super::lyapunov::expected_cost;
+use crate::riccati;
+use nalgebra::DMatrix;
+use serde::Serialize;
+
+/// Step of Algorithm 3.1's weight correction (line 3) and its termination threshold (line 6).
+pub const ALGORITHM_3_1_STEP: f64 = 0.01;
+/// Smallest weight α_i kept (α_i R_i must stay positive definite).
+pub const ALPHA_MIN: f64 = 1e-4;
+
+/// The Pareto-efficient solution for one α.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ParetoSolution {
+    /// α.
+    pub alpha: Vec<f64>,
+    /// K̄_i(α) of every player.
+    pub k: Vec<DMatrix<f64>>,
+    /// P̄(α).
+    pub p: DMatrix<f64>,
+    /// Individual expected costs J_i(α) = tr(P_i(K̄(α))).
+    pub costs: Vec<f64>,
+    /// DARE doubling iterations.
+    pub iterations: usize,
+    /// Spectral radius of Ā − Σ B̄_j K̄_j(α).
+    pub spectral_radius: f64,
+}
+
+/// Solves [3.17]–[3.19] for weights α.
+pub fn pareto(game: &LqGame, alpha: &[f64], opts: &SolverOptions) -> Result<ParetoSolution, GameError> {
+    game.validate()?;
+    let np = game.players();
+    if alpha.len() != np {
+        return Err(GameError::Dimensions(format!("{} weights for {np} players", alpha.len())));
+    }
+    let n = game.a.nrows();
+    let mt: usize = game.b.iter().map(|b| b.ncols()).sum();
+    let mut b = DMatrix::zeros(n, mt);
+    let mut r = DMatrix::zeros(mt, mt);
+    let mut q = DMatrix::zeros(n, n);
+    let mut off = 0;
+    for (((bi, ri), qi), ai) in game.b.iter().zip(&game.r).zip(&game.q).zip(alpha) {
+        let m = bi.ncols();
+        b.columns_mut(off, m).copy_from(bi);
+        r.view_mut((off, off), (m, m)).copy_from(&(ri * *ai));
+        q += qi * *ai;
+        off += m;
+    }
+    let sol = riccati::dare(&game.a, &b, &q, &r, opts.tolerance.min(1e-12), 200).map_err(GameError::Pareto)?;
+    let mut k = Vec::with_capacity(np);
+    let mut off = 0;
+    for bi in &game.b {
+        k.push(sol.k.rows(off, bi.ncols()).into_owned());
+        off += bi.ncols();
+    }
+    let costs = (0..np).map(|i| game.cost_matrix(i, &k).map(|p| expected_cost(&p))).collect::<Result<Vec<_>, _>>()?;
+    Ok(ParetoSolution {
+        alpha: alpha.to_vec(),
+        k,
+        p: sol.p,
+        costs,
+        iterations: sol.iterations,
+        spectral_radius: sol.spectral_radius,
+    })
+}
+
+/// The outcome of Algorithm 3.1.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Bargain {
+    /// α^N, the weights the algorithm terminated with (line 7).
+    pub alpha: Vec<f64>,
+    /// The threat point J^d (non-cooperative costs, Remark 3.4).
+    pub threat: Vec<f64>,
+    /// The weights α⁰ of the last pass, at which the termination test of line 6 held.
+    pub alpha_tested: Vec<f64>,
+    /// J_i(α⁰) of the last pass (each ≤ J_i^d).
+    pub costs_tested: Vec<f64>,
+    /// The Pareto solution at α^N (the gains applied).
+    pub solution: ParetoSolution,
+    /// Passes through line 2.
+    pub iterations: usize,
+    /// DARE doubling iterations summed over the passes.
+    pub riccati_iterations: usize,
+}
+
+/// α̂^N of Algorithm 3.1 line 5: α̂_i ∝ Π_{j≠i} (J_j^d − J_j); None if the gains are not all positive.
+pub fn alpha_hat(threat: &[f64], costs: &[f64]) -> Option<Vec<f64>> {
+    let gains: Vec<f64> = threat.iter().zip(costs).map(|(d, j)| d - j).collect();
+    let num: Vec<f64> =
+        (0..gains.len()).map(|i| gains.iter().enumerate().filter(|(j, _)| *j != i).map(|(_, g)| g).product()).collect();
+    let den: f64 = num.iter().sum();
+    (den > 0.0 && den.is_finite() && num.iter().all(|v| *v >= 0.0)).then(|| num.iter().map(|v| v / den).collect())
+}
+
+fn renormalise(alpha: &mut [f64]) {
+    for a in alpha.iter_mut() {
+        *a = a.max(ALPHA_MIN);
+    }
+    let s: f64 = alpha.iter().sum();
+    for a in alpha.iter_mut() {
+        *a /= s;
+    }
+}
+
+/// Algorithm 3.1: the N-solution of the cooperative game against the threat point `threat`.
+pub fn nash_bargaining(
+    game: &LqGame,
+    threat: &[f64],
+    opts: &SolverOptions,
+    max_passes: usize,
+) -> Result<Bargain, GameError> {
+    let np = game.players();
+    if threat.len() != np {
+        return Err(GameError::Dimensions(format!("{} threat costs for {np} players", threat.len())));
+    }
+    let mut alpha = vec![1.0 / np as f64; np]; // line 1
+    let mut riccati_iterations = 0;
+    for pass in 1..=max_passes {
+        let sol = pareto(game, &alpha, opts)?; // line 2
+        riccati_iterations += sol.iterations;
+        let worse: Vec<usize> = (0..np).filter(|&i| sol.costs[i] > threat[i]).collect();
+        if np > 1 && !worse.is_empty() {
+            // line 3: raise the weight of every player that would lose by cooperating.
+            for &i in &worse {
+                for (j, a) in alpha.iter_mut().enumerate() {
+                    if j == i {
+                        *a += ALGORITHM_3_1_STEP;
+                    } else {
+                        *a -= ALGORITHM_3_1_STEP / (np - 1) as f64;
+                    }
+                }
+            }
+            renormalise(&mut alpha);
+            continue;
+        }
+        let hat = if np == 1 { vec![1.0] } else { alpha_hat(threat, &sol.costs).ok_or(GameError::Bargaining(pass))? };
+        if hat.iter().zip(&alpha).all(|(h, a)| (h - a).abs() < ALGORITHM_3_1_STEP) {
+            // lines 6–7
+            let mut final_alpha = hat;
+            renormalise(&mut final_alpha);
+            let solution = pareto(game, &final_alpha, opts)?;
+            riccati_iterations += solution.iterations;
+            return Ok(Bargain {
+                alpha: final_alpha,
+                threat: threat.to_vec(),
+                alpha_tested: alpha,
+                costs_tested: sol.costs,
+                solution,
+                iterations: pass,
+                riccati_iterations,
+            });
+        }
+        // line 9
+        for (a, h) in alpha.iter_mut().zip(&hat) {
+            *a = 0.8 * *a + 0.2 * h;
+        }
+        renormalise(&mut alpha);
+    }
+    Err(GameError::Bargaining(max_passes))
+}

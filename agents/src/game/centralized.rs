@@ -1,0 +1,198 @@
+//! The central unit of the centralized game schemes (thesis §3.2.2–§3.2.3, Problems 3.2, 3.3, 4.2, 4.3).
+//!
+//! It holds every vehicle's measurement, forms E = (W ⊗ I_6) δX over the complete graph [3.5] and applies
+//! δu_i = −K̄_i E [3.12] / [3.17], u_i = u^*/Γ̂_i + δu_i. The gains come from
+//!
+//! * non-cooperative: the N coupled AREs [3.13]–[3.14] (Theorem 2.2), by [`solve_nash`];
+//! * cooperative: the Pareto DARE [3.18]–[3.19] at the Nash-bargaining weights of Algorithm 3.1, with the
+//!   non-cooperative costs as threat point (Remark 3.4).
+//!
+//! At t_f + t_d every vehicle's Γ̂ reaches the central unit and the design is recomputed with B̄_j Γ̂_j
+//! ([4.7]–[4.8] and [4.17]–[4.18]); bargaining then re-weights α.
+
+use super::bargaining::{Bargain, nash_bargaining};
+use super::coupled::{NashSolution, solve_nash};
+use super::lyapunov::expected_cost;
+use super::model::{VehicleBlocks, state_error, sub_game};
+use super::{GameParams, feed_forward};
+use crate::controller::{ControlError, ControlUnit, Controller, Decision, DesignReport, Observation};
+use crate::fdi::FaultEstimate;
+use crate::formation::{VirtualLeader, team_formation_error};
+use crate::scheme::TeamDesign;
+use auv_plant::{Input, State};
+use nalgebra::DMatrix;
+
+/// Which centralized game.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Mode {
+    /// Nash equilibrium of the N-player game (Problem 3.2 / 4.2).
+    NonCooperative,
+    /// Pareto-efficient control at the Nash-bargaining weights (Problem 3.3 / 4.3).
+    Cooperative,
+}
+
+/// A centralized design.
+#[derive(Debug, Clone)]
+pub struct CentralDesign {
+    /// K̄ = [K̄_1; …; K̄_N] (3N × 6N).
+    pub k: DMatrix<f64>,
+    /// The non-cooperative solution (also the cooperative game's threat point).
+    pub nash: NashSolution,
+    /// The bargaining outcome (cooperative only).
+    pub bargain: Option<Bargain>,
+    /// Riccati iterations (coupled recursion plus, cooperative, every DARE of the bargaining).
+    pub iterations: usize,
+    /// Spectral radius of the applied closed loop.
+    pub spectral_radius: f64,
+}
+
+/// Designs the centralized game on `design.graph` with effectiveness estimates `gamma` (one per vehicle).
+pub fn design(design: &TeamDesign, mode: Mode, gamma: &[[f64; 3]]) -> Result<CentralDesign, ControlError> {
+    let params: &GameParams = &design.control.game;
+    let blocks = VehicleBlocks::new(&design.model, params);
+    let all: Vec<usize> = (0..design.graph.len()).collect();
+    let game = sub_game(&blocks, &design.graph.w(), &all, gamma);
+    let opts = params.solver();
+    let nash = solve_nash(&game, &opts)
+        .map_err(|e| ControlError::Design(format!("centralized Nash game [3.13]–[3.14]: {e}")))?;
+    let stack = |k: &[DMatrix<f64>]| {
+        let mut out = DMatrix::zeros(3 * k.len(), game.a.nrows());
+        for (i, ki) in k.iter().enumerate() {
+            out.rows_mut(3 * i, 3).copy_from(ki);
+        }
+        out
+    };
+    match mode {
+        Mode::NonCooperative => Ok(CentralDesign {
+            k: stack(&nash.k),
+            iterations: nash.iterations,
+            spectral_radius: nash.spectral_radius,
+            nash,
+            bargain: None,
+        }),
+        Mode::Cooperative => {
+            let threat: Vec<f64> = nash.p.iter().map(expected_cost).collect();
+            let bargain = nash_bargaining(&game, &threat, &opts, 2000)
+                .map_err(|e| ControlError::Design(format!("cooperative game, Algorithm 3.1: {e}")))?;
+            Ok(CentralDesign {
+                k: stack(&bargain.solution.k),
+                iterations: nash.iterations + bargain.riccati_iterations,
+                spectral_radius: bargain.solution.spectral_radius,
+                nash,
+                bargain: Some(bargain),
+            })
+        }
+    }
+}
+
+/// The central unit.
+#[derive(Debug, Clone)]
+pub struct GameCentral {
+    mode: Mode,
+    design: TeamDesign,
+    leader: VirtualLeader,
+    gamma: Vec<[f64; 3]>,
+    current: CentralDesign,
+    report: DesignReport,
+}
+
+impl GameCentral {
+    /// Designs the nominal controller.
+    pub fn new(design: &TeamDesign, mode: Mode) -> Result<Self, ControlError> {
+        let gamma = vec![[1.0; 3]; design.graph.len()];
+        let current = self::design(design, mode, &gamma)?;
+        let report = DesignReport {
+            riccati_iterations: current.iterations,
+            predicted_spectral_radius: Some(current.spectral_radius),
+        };
+        Ok(Self {
+            mode,
+            design: design.clone(),
+            leader: VirtualLeader::new(design.model.clone(), design.leader_initial, design.u_star),
+            gamma,
+            current,
+            report,
+        })
+    }
+
+    /// The design in use.
+    pub fn current(&self) -> &CentralDesign {
+        &self.current
+    }
+
+    /// The bargaining weights α in use (cooperative only).
+    pub fn alpha(&self) -> Option<&[f64]> {
+        self.current.bargain.as_ref().map(|b| b.alpha.as_slice())
+    }
+
+    /// The Γ̂ the design uses.
+    pub fn gamma_hat(&self) -> &[[f64; 3]] {
+        &self.gamma
+    }
+}
+
+impl Controller for GameCentral {
+    fn unit(&self) -> ControlUnit {
+        ControlUnit::Central
+    }
+
+    fn step(&mut self, obs: &Observation<'_>) -> Result<Decision, ControlError> {
+        let ids = self.design.graph.ids().to_vec();
+        let mut dx: Vec<State> = Vec::with_capacity(ids.len());
+        for (i, id) in ids.iter().enumerate() {
+            let m = obs
+                .measurements
+                .iter()
+                .filter(|m| m.vehicle == *id)
+                .min_by_key(|m| m.age)
+                .ok_or(ControlError::MissingMeasurement(*id, obs.step))?;
+            // A measurement `age` steps old is compared with the reference of its own time and carried
+            // forward by the free error dynamics δx(k) ≈ A^age δx(k − age).
+            let sent = obs.step.saturating_sub(m.age);
+            let reference = self.design.formation.desired(i, &self.leader.at(sent));
+            let mut d = state_error(&m.state, &reference);
+            for _ in sent..obs.step {
+                d = self.design.model.a * d;
+            }
+            dx.push(d);
+        }
+        let e = team_formation_error(&self.design.graph, &dx);
+        let du = -(&self.current.k * e);
+        let commands = ids
+            .iter()
+            .enumerate()
+            .map(|(i, id)| {
+                let ff = feed_forward(&self.design.u_star, &self.gamma[i]);
+                (*id, ff + Input::new(du[3 * i], du[3 * i + 1], du[3 * i + 2]))
+            })
+            .collect();
+        Ok(Decision { commands, share: None, fallback: false })
+    }
+
+    fn design_report(&self) -> DesignReport {
+        self.report.clone()
+    }
+
+    fn on_fault_estimate(&mut self, estimate: &FaultEstimate) -> Result<(), ControlError> {
+        let Some(i) = self.design.graph.index_of(estimate.vehicle) else {
+            return Ok(());
+        };
+        if self.gamma[i] == estimate.gamma_hat {
+            return Ok(());
+        }
+        let mut gamma = self.gamma.clone();
+        gamma[i] = estimate.gamma_hat;
+        // Problems 4.2 / 4.3: the whole design with B̄_j Γ̂_j (bargaining re-weights α).
+        let current = design(&self.design, self.mode, &gamma)?;
+        self.report.riccati_iterations += current.iterations;
+        self.report.predicted_spectral_radius = Some(current.spectral_radius);
+        self.current = current;
+        self.gamma = gamma;
+        Ok(())
+    }
+}
+
+/// The scheme's one control unit.
+pub fn build(design: &TeamDesign, mode: Mode) -> Result<Vec<Box<dyn Controller>>, ControlError> {
+    Ok(vec![Box::new(GameCentral::new(design, mode)?)])
+}

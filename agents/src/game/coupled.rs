@@ -1,0 +1,300 @@
+//! N-player discrete linear-quadratic dynamic games and their feedback Nash equilibria (thesis §2.5.2).
+//!
+//! ```text
+//! x(k+1) = A x(k) + Σ_i B_i u_i(k)                                                      [2.40]
+//! J_i = Σ_k x(k)ᵀ Q_i x(k) + u_i(k)ᵀ R_i u_i(k)                                         [2.41]
+//! (B_iᵀ P_i B_i + R_i) K_i + B_iᵀ P_i Σ_{j≠i} B_j K_j = B_iᵀ P_i A                      [2.48]
+//! P_i = (A − Σ_j B_j K_j)ᵀ P_i (A − Σ_j B_j K_j) + Q_i + K_iᵀ R_i K_i,  u_i = −K_i x     [2.49], [2.50]
+//! ```
+//!
+//! Two solvers, neither needing a stabilising start:
+//!
+//! * [`solve_nash`] — the backward coupled-Riccati recursion: start from P_i = Q_i (the one-stage game), solve the
+//!   linear gain equations [2.48] for all K_i at once, update every P_i by [2.49], repeat until the P_i stop
+//!   changing. This is the feedback Nash equilibrium of the finite-horizon game with the horizon growing, so
+//!   each iterate is a meaningful game solution; its fixed point solves Theorem 2.2's equations.
+//! * [`solve_nash_best_response`] — Jacobi best responses: every player solves the single DARE of
+//!   (A − Σ_{j≠i} B_j K_j, B_i, Q_i, R_i) with the others' last gains fixed, from a given start (e.g. each
+//!   player's own-error LQR gain). This is the iteration the semi-decentralized protocol distributes.
+//!
+//! Both report the iteration count (t_Iter of Tables 3.7–3.8) and check the result stabilises A − Σ B_j K_j.
+
+use super::lyapunov::dlyap;
+use crate::riccati::{self, SolveError, spectral_radius};
+use nalgebra::DMatrix;
+use serde::Serialize;
+
+/// Why a game could not be solved.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum GameError {
+    /// Matrices of incompatible sizes.
+    #[error("game dimension mismatch: {0}")]
+    Dimensions(String),
+    /// A player's R_i is not positive definite.
+    #[error("R of player {0} is not positive definite")]
+    RNotPositiveDefinite(usize),
+    /// The linear gain equations [2.48] are singular.
+    #[error("the gain equations [2.48] are singular at iteration {0}")]
+    Singular(usize),
+    /// No fixed point within the iteration budget (or the iterates blew up).
+    #[error(
+        "coupled Riccati iteration did not converge in {iterations} iterations (relative change {change:.3e}); raise control.game.max_iter or check stabilisability/detectability"
+    )]
+    NotConverged {
+        /// Iterations run.
+        iterations: usize,
+        /// Last relative change.
+        change: f64,
+    },
+    /// The fixed point does not stabilise the closed loop.
+    #[error("the game solution is not stabilising: spectral radius of A − Σ B_j K_j is {0}")]
+    NotStabilising(f64),
+    /// A player's best-response DARE failed.
+    #[error("best response of player {player}: {source}")]
+    BestResponse {
+        /// Player index.
+        player: usize,
+        /// The DARE's failure.
+        source: SolveError,
+    },
+    /// The cooperative game's DARE [3.19] failed.
+    #[error("Pareto DARE [3.19]: {0}")]
+    Pareto(SolveError),
+    /// Algorithm 3.1 did not terminate.
+    #[error("Nash bargaining (Algorithm 3.1) did not terminate in {0} iterations")]
+    Bargaining(usize),
+}
+
+/// Iteration controls.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct SolverOptions {
+    /// Relative change of the iterates at which the iteration stops.
+    pub tolerance: f64,
+    /// Iteration budget.
+    pub max_iter: usize,
+}
+
+impl Default for SolverOptions {
+    fn default() -> Self {
+        Self { tolerance: 1e-10, max_iter: 5000 }
+    }
+}
+
+/// An N-player LQ game [2.40]–[2.41].
+#[derive(Debug, Clone, PartialEq)]
+pub struct LqGame {
+    /// A (n × n).
+    pub a: DMatrix<f64>,
+    /// B_i (n × m_i) of every player.
+    pub b: Vec<DMatrix<f64>>,
+    /// Q_i ⪰ 0 (n × n).
+    pub q: Vec<DMatrix<f64>>,
+    /// R_i ≻ 0 (m_i × m_i).
+    pub r: Vec<DMatrix<f64>>,
+}
+
+/// A feedback Nash equilibrium.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct NashSolution {
+    /// K_i of every player (u_i = −K_i x).
+    pub k: Vec<DMatrix<f64>>,
+    /// P_i of every player.
+    pub p: Vec<DMatrix<f64>>,
+    /// Iterations used (t_Iter).
+    pub iterations: usize,
+    /// Spectral radius of A − Σ B_j K_j.
+    pub spectral_radius: f64,
+}
+
+impl LqGame {
+    /// Number of players.
+    pub fn players(&self) -> usize {
+        self.b.len()
+    }
+
+    /// Checks sizes and R_i ≻ 0.
+    pub fn validate(&self) -> Result<(), GameError> {
+        let n = self.a.nrows();
+        let np = self.players();
+        if self.a.ncols() != n || np == 0 || self.q.len() != np || self.r.len() != np {
+            return Err(GameError::Dimensions(format!(
+                "A {:?}, {} B, {} Q, {} R",
+                self.a.shape(),
+                np,
+                self.q.len(),
+                self.r.len()
+            )));
+        }
+        for i in 0..np {
+            let m = self.b[i].ncols();
+            if self.b[i].nrows() != n || self.q[i].shape() != (n, n) || self.r[i].shape() != (m, m) {
+                return Err(GameError::Dimensions(format!(
+                    "player {i}: B {:?}, Q {:?}, R {:?} with n = {n}",
+                    self.b[i].shape(),
+                    self.q[i].shape(),
+                    self.r[i].shape()
+                )));
+            }
+            if self.r[i].clone().cholesky().is_none() {
+                return Err(GameError::RNotPositiveDefinite(i));
+            }
+        }
+        Ok(())
+    }
+
+    /// A − Σ_{j ∉ skip} B_j K_j.
+    pub fn closed_loop_without(&self, k: &[DMatrix<f64>], skip: Option<usize>) -> DMatrix<f64> {
+        let mut acl = self.a.clone();
+        for (j, (b, kj)) in self.b.iter().zip(k).enumerate() {
+            if Some(j) != skip {
+                acl -= b * kj;
+            }
+        }
+        acl
+    }
+
+    /// A − Σ_j B_j K_j.
+    pub fn closed_loop(&self, k: &[DMatrix<f64>]) -> DMatrix<f64> {
+        self.closed_loop_without(k, None)
+    }
+
+    /// The stacked linear system of [2.48]: block (i, j) = B_iᵀ P_i B_j + δ_ij R_i, right side B_iᵀ P_i A.
+    fn gain_system(&self, p: &[DMatrix<f64>]) -> (DMatrix<f64>, DMatrix<f64>, Vec<usize>) {
+        let offs: Vec<usize> = self
+            .b
+            .iter()
+            .scan(0, |s, b| {
+                let o = *s;
+                *s += b.ncols();
+                Some(o)
+            })
+            .collect();
+        let mt: usize = self.b.iter().map(|b| b.ncols()).sum();
+        let n = self.a.nrows();
+        let mut m = DMatrix::zeros(mt, mt);
+        let mut rhs = DMatrix::zeros(mt, n);
+        for i in 0..self.players() {
+            let btp = self.b[i].transpose() * &p[i];
+            for j in 0..self.players() {
+                let mut blk = &btp * &self.b[j];
+                if i == j {
+                    blk += &self.r[i];
+                }
+                m.view_mut((offs[i], offs[j]), (self.b[i].ncols(), self.b[j].ncols())).copy_from(&blk);
+            }
+            rhs.view_mut((offs[i], 0), (self.b[i].ncols(), n)).copy_from(&(btp * &self.a));
+        }
+        (m, rhs, offs)
+    }
+
+    /// Solves [2.48] for every K_i given the P_i (None if the system is singular).
+    pub fn gains_from(&self, p: &[DMatrix<f64>]) -> Option<Vec<DMatrix<f64>>> {
+        let (m, rhs, offs) = self.gain_system(p);
+        let k = m.lu().solve(&rhs)?;
+        if k.iter().any(|v| !v.is_finite()) {
+            return None;
+        }
+        Some(self.b.iter().zip(offs).map(|(b, o)| k.rows(o, b.ncols()).into_owned()).collect())
+    }
+
+    /// Relative residuals of [2.48] (‖M K − rhs‖ / max(1, ‖rhs‖)) and [2.49] (max_i ‖…‖ / max(1, ‖P_i‖)).
+    pub fn residuals(&self, k: &[DMatrix<f64>], p: &[DMatrix<f64>]) -> (f64, f64) {
+        let (m, rhs, offs) = self.gain_system(p);
+        let mut stacked = DMatrix::zeros(rhs.nrows(), rhs.ncols());
+        for (kj, o) in k.iter().zip(&offs) {
+            stacked.view_mut((*o, 0), kj.shape()).copy_from(kj);
+        }
+        let r48 = (&m * stacked - &rhs).abs().max() / rhs.abs().max().max(1.0);
+        let acl = self.closed_loop(k);
+        let r49 = (0..self.players())
+            .map(|i| {
+                let res = acl.transpose() * &p[i] * &acl + &self.q[i] + k[i].transpose() * &self.r[i] * &k[i] - &p[i];
+                res.abs().max() / p[i].abs().max().max(1.0)
+            })
+            .fold(0.0, f64::max);
+        (r48, r49)
+    }
+
+    /// P_i of fixed strategies K (the Lyapunov reading of [2.49]); its trace is the expected cost of player i.
+    pub fn cost_matrix(&self, i: usize, k: &[DMatrix<f64>]) -> Result<DMatrix<f64>, GameError> {
+        let s = &self.q[i] + k[i].transpose() * &self.r[i] * &k[i];
+        dlyap(&self.closed_loop(k), &s)
+    }
+
+    /// Player i's best response to the others' gains: the DARE of (A − Σ_{j≠i} B_j K_j, B_i, Q_i, R_i).
+    pub fn best_response(
+        &self,
+        i: usize,
+        k: &[DMatrix<f64>],
+        opts: &SolverOptions,
+    ) -> Result<riccati::DareSolution, GameError> {
+        let a_i = self.closed_loop_without(k, Some(i));
+        riccati::dare(&a_i, &self.b[i], &self.q[i], &self.r[i], opts.tolerance.min(1e-12), 200)
+            .map_err(|source| GameError::BestResponse { player: i, source })
+    }
+}
+
+fn rel_change(new: &[DMatrix<f64>], old: &[DMatrix<f64>]) -> f64 {
+    new.iter().zip(old).map(|(a, b)| (a - b).abs().max() / a.abs().max().max(f64::MIN_POSITIVE)).fold(0.0, f64::max)
+}
+
+/// Feedback Nash equilibrium by the backward coupled-Riccati recursion from P_i = Q_i.
+pub fn solve_nash(game: &LqGame, opts: &SolverOptions) -> Result<NashSolution, GameError> {
+    game.validate()?;
+    let mut p = game.q.clone();
+    let mut change = f64::INFINITY;
+    for it in 1..=opts.max_iter {
+        let k = game.gains_from(&p).ok_or(GameError::Singular(it))?;
+        let acl = game.closed_loop(&k);
+        let next: Vec<DMatrix<f64>> = (0..game.players())
+            .map(|i| {
+                let pi = acl.transpose() * &p[i] * &acl + &game.q[i] + k[i].transpose() * &game.r[i] * &k[i];
+                (&pi + pi.transpose()) * 0.5
+            })
+            .collect();
+        change = rel_change(&next, &p);
+        if next.iter().any(|m| m.iter().any(|v| !v.is_finite())) {
+            return Err(GameError::NotConverged { iterations: it, change: f64::INFINITY });
+        }
+        p = next;
+        if change <= opts.tolerance {
+            let k = game.gains_from(&p).ok_or(GameError::Singular(it))?;
+            let rho = spectral_radius(&game.closed_loop(&k));
+            if rho >= 1.0 || rho.is_nan() {
+                return Err(GameError::NotStabilising(rho));
+            }
+            return Ok(NashSolution { k, p, iterations: it, spectral_radius: rho });
+        }
+    }
+    Err(GameError::NotConverged { iterations: opts.max_iter, change })
+}
+
+/// Feedback Nash equilibrium by Jacobi best-response DAREs from `initial` gains (one per player).
+/// `iterations` counts rounds; the DAREs' own doubling steps are not included.
+pub fn solve_nash_best_response(
+    game: &LqGame,
+    initial: Vec<DMatrix<f64>>,
+    opts: &SolverOptions,
+) -> Result<NashSolution, GameError> {
+    game.validate()?;
+    if initial.len() != game.players() {
+        return Err(GameError::Dimensions(format!("{} initial gains for {} players", initial.len(), game.players())));
+    }
+    let mut k = initial;
+    let mut change = f64::INFINITY;
+    for it in 1..=opts.max_iter {
+        let sols = (0..game.players()).map(|i| game.best_response(i, &k, opts)).collect::<Result<Vec<_>, _>>()?;
+        let next: Vec<DMatrix<f64>> = sols.iter().map(|s| s.k.clone()).collect();
+        change = rel_change(&next, &k);
+        k = next;
+        if change <= opts.tolerance {
+            let rho = spectral_radius(&game.closed_loop(&k));
+            if rho >= 1.0 || rho.is_nan() {
+                return Err(GameError::NotStabilising(rho));
+            }
+            let p = (0..game.players()).map(|i| game.cost_matrix(i, &k)).collect::<Result<Vec<_>, _>>()?;
+            return Ok(NashSolution { k, p, iterations: it, spectral_radius: rho });
+        }
+    }
+    Err(GameError::NotConverged { iterations: opts.max_iter, change })
+}

@@ -1,0 +1,143 @@
+//! Decentralized game agents (thesis §3.4.2, Problem 3.7; accommodated: Problem 4.7, [4.42]–[4.43]).
+//!
+//! Agent i alone solves the |N̄_i| coupled AREs [3.37]–[3.38] of the game among its closed neighbourhood on
+//! the augmented model [3.31] (player j ∈ N̄_i penalising its own block z_j, [3.34]) and applies only its own
+//! gain: δu_i = −K_ii ē_i [3.36]. Only states are exchanged (`Share::state`), so agent i forms the blocks of
+//! ē_i from the states it holds: e_m ≈ Σ_{l∈N̄_i} w_ml δx_l, the agents outside N̄_i taken at steady state
+//! (δx_l = 0), as [3.31] assumes. Neighbours' states of age a are compared with the reference of their time
+//! and carried forward by A^a. After a fault only its own Γ̂_i enters, B_ii Γ̂_i (Problem 4.7).
+
+use super::coupled::{NashSolution, solve_nash};
+use super::feed_forward;
+use super::model::{VehicleBlocks, state_error, sub_game, team_closed_loop};
+use crate::controller::{ControlError, ControlUnit, Controller, Decision, DesignReport, Observation, Share};
+use crate::fdi::FaultEstimate;
+use crate::formation::VirtualLeader;
+use crate::riccati::spectral_radius;
+use crate::scheme::TeamDesign;
+use auv_plant::{Input, State, VehicleId};
+use nalgebra::DVector;
+
+/// Agent i's local game [3.37]–[3.38] with own estimate Γ̂_i (neighbours nominal).
+pub fn local_game(design: &TeamDesign, i: usize, gamma_own: [f64; 3]) -> Result<NashSolution, ControlError> {
+    let params = &design.control.game;
+    let blocks = VehicleBlocks::new(&design.model, params);
+    let members = design.graph.closed_neighbourhood(i);
+    let mut gamma = vec![[1.0; 3]; members.len()];
+    gamma[0] = gamma_own;
+    let game = sub_game(&blocks, &design.graph.w(), &members, &gamma);
+    solve_nash(&game, &params.solver())
+        .map_err(|e| ControlError::Design(format!("decentralized game of vehicle {}: {e}", design.graph.ids()[i])))
+}
+
+/// One vehicle's controller.
+#[derive(Debug, Clone)]
+pub struct DecAgent {
+    id: VehicleId,
+    index: usize,
+    members: Vec<usize>,
+    design: TeamDesign,
+    leader: VirtualLeader,
+    solution: NashSolution,
+    gamma_own: [f64; 3],
+    report: DesignReport,
+}
+
+impl DecAgent {
+    /// The local game solution in use.
+    pub fn solution(&self) -> &NashSolution {
+        &self.solution
+    }
+}
+
+/// One agent per vehicle; the predicted spectral radius is that of the team closed loop with every own gain.
+pub fn build(design: &TeamDesign) -> Result<Vec<Box<dyn Controller>>, ControlError> {
+    let n = design.graph.len();
+    let sols = (0..n).map(|i| local_game(design, i, [1.0; 3])).collect::<Result<Vec<_>, _>>()?;
+    let blocks = VehicleBlocks::new(&design.model, &design.control.game);
+    let gains: Vec<_> =
+        sols.iter().enumerate().map(|(i, s)| (design.graph.closed_neighbourhood(i), s.k[0].clone())).collect();
+    let rho = spectral_radius(&team_closed_loop(&blocks, &design.graph.w(), &gains, &vec![[1.0; 3]; n]));
+    Ok(sols
+        .into_iter()
+        .enumerate()
+        .map(|(index, solution)| {
+            Box::new(DecAgent {
+                id: design.graph.ids()[index],
+                index,
+                members: design.graph.closed_neighbourhood(index),
+                design: design.clone(),
+                leader: VirtualLeader::new(design.model.clone(), design.leader_initial, design.u_star),
+                report: DesignReport { riccati_iterations: solution.iterations, predicted_spectral_radius: Some(rho) },
+                solution,
+                gamma_own: [1.0; 3],
+            }) as Box<dyn Controller>
+        })
+        .collect())
+}
+
+impl Controller for DecAgent {
+    fn unit(&self) -> ControlUnit {
+        ControlUnit::Agent(self.id)
+    }
+
+    fn step(&mut self, obs: &Observation<'_>) -> Result<Decision, ControlError> {
+        let m = obs
+            .measurements
+            .iter()
+            .filter(|m| m.vehicle == self.id)
+            .min_by_key(|m| m.age)
+            .ok_or(ControlError::MissingMeasurement(self.id, obs.step))?;
+        let mut fallback = false;
+        // δx_l for l ∈ N̄_i (own fresh, neighbours from their shared states).
+        let mut dx: Vec<State> = Vec::with_capacity(self.members.len());
+        for (p, &l) in self.members.iter().enumerate() {
+            if p == 0 {
+                dx.push(state_error(&m.state, &self.design.formation.desired(l, &self.leader.at(obs.step))));
+                continue;
+            }
+            let id = self.design.graph.ids()[l];
+            let got = obs.received.iter().filter(|r| r.from == id).min_by_key(|r| r.age).and_then(|r| {
+                let sent = obs.step.saturating_sub(r.age);
+                let mut d =
+                    state_error(&State::from(r.share.state?), &self.design.formation.desired(l, &self.leader.at(sent)));
+                for _ in 0..r.age {
+                    d = self.design.model.a * d;
+                }
+                Some(d)
+            });
+            dx.push(got.unwrap_or_else(|| {
+                fallback = true;
+                State::zeros()
+            }));
+        }
+        let w = self.design.graph.w();
+        let mut e_bar = DVector::zeros(6 * self.members.len());
+        for (p, &mrow) in self.members.iter().enumerate() {
+            let mut e = State::zeros();
+            for (q, &l) in self.members.iter().enumerate() {
+                e += dx[q] * w[(mrow, l)];
+            }
+            e_bar.rows_mut(6 * p, 6).copy_from(&e);
+        }
+        let du = -(&self.solution.k[0] * e_bar);
+        let u = feed_forward(&self.design.u_star, &self.gamma_own) + Input::new(du[0], du[1], du[2]);
+        let share = Share { state: Some(m.state.into()), ..Share::default() };
+        Ok(Decision { commands: vec![(self.id, u)], share: Some(share), fallback })
+    }
+
+    fn design_report(&self) -> DesignReport {
+        self.report.clone()
+    }
+
+    fn on_fault_estimate(&mut self, estimate: &FaultEstimate) -> Result<(), ControlError> {
+        if estimate.vehicle != self.id || estimate.gamma_hat == self.gamma_own {
+            return Ok(()); // decentralized information: only its own FDI
+        }
+        let solution = local_game(&self.design, self.index, estimate.gamma_hat)?;
+        self.report.riccati_iterations += solution.iterations;
+        self.solution = solution;
+        self.gamma_own = estimate.gamma_hat;
+        Ok(())
+    }
+}

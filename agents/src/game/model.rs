@@ -1,0 +1,112 @@
+//! The games' error models, built from the vehicle model (A, B), the graph's W = ℒ + G and the weights.
+//!
+//! * Centralized [3.6], [3.11b]: E(k+1) = Ā E(k) + Σ_j B̄_j δu_j(k), Ā = I_N ⊗ A, B̄_j = (W e_j) ⊗ B, and player
+//!   i's output weight C̄ᵀ Q̄_i C̄ = (e_i e_iᵀ) ⊗ CᵀQ_iC [3.10].
+//! * Neighbourhood of agent i [3.27], [3.31]: ē_i = [e_i; e_j, j ∈ N_i], A_i = I_{|N̄_i|} ⊗ A,
+//!   B_in = [w_in B; w_jn B; …] for n ∈ N̄_i (non-neighbours assumed at steady state), player n's output weight
+//!   on its own block (Q_ii of [3.30] for n = i, Q_ij of [3.34] in general).
+//!
+//! After a fault, B̄_j and B_in are replaced by B̄_j Γ̂_j and B_in Γ̂_n (Problems 4.2, 4.3, 4.5, 4.7).
+
+use super::GameParams;
+use super::coupled::LqGame;
+use auv_plant::{Discretization, State, model};
+use nalgebra::{DMatrix, DVector};
+
+/// The per-vehicle matrices every game model is assembled from.
+#[derive(Debug, Clone, PartialEq)]
+pub struct VehicleBlocks {
+    /// A (6 × 6).
+    pub a: DMatrix<f64>,
+    /// B (6 × 3).
+    pub b: DMatrix<f64>,
+    /// CᵀQC (6 × 6).
+    pub cqc: DMatrix<f64>,
+    /// R (3 × 3).
+    pub r: DMatrix<f64>,
+}
+
+impl VehicleBlocks {
+    /// From the prediction model and the game weights.
+    pub fn new(model: &Discretization, params: &GameParams) -> Self {
+        let c = model::output_matrix();
+        let q = nalgebra::Matrix3::from_diagonal(&params.q.into());
+        let cqc = c.transpose() * q * c;
+        Self {
+            a: DMatrix::from_column_slice(6, 6, model.a.as_slice()),
+            b: DMatrix::from_column_slice(6, 3, model.b.as_slice()),
+            cqc: DMatrix::from_column_slice(6, 6, cqc.as_slice()),
+            r: DMatrix::from_diagonal(&DVector::from_column_slice(&params.r)),
+        }
+    }
+
+    /// B Γ̂.
+    pub fn b_gamma(&self, gamma: &[f64; 3]) -> DMatrix<f64> {
+        &self.b * DMatrix::from_diagonal(&DVector::from_column_slice(gamma))
+    }
+
+    /// The own-error LQR gain of a vehicle with W-diagonal w_ii: the DARE of (A, w_ii B Γ̂, CᵀQC, R); the
+    /// starting point of the semi-decentralized protocol.
+    pub fn own_error_lqr(&self, w_ii: f64, gamma: &[f64; 3]) -> Result<crate::DareSolution, crate::SolveError> {
+        crate::riccati::dare(&self.a, &(self.b_gamma(gamma) * w_ii), &self.cqc, &self.r, 1e-12, 200)
+    }
+}
+
+/// The sub-game on the members `idx` (team indices) of W: state [e_m; m ∈ idx], players `idx`, player p's
+/// output weight on block p, B Γ̂_n with Γ̂ given per member. With idx = all vehicles this is the centralized
+/// game [3.11]; with idx = N̄_i it is the neighbourhood model [3.27] / [3.31].
+pub fn sub_game(blocks: &VehicleBlocks, w: &DMatrix<f64>, idx: &[usize], gamma: &[[f64; 3]]) -> LqGame {
+    let nm = idx.len();
+    let a = DMatrix::<f64>::identity(nm, nm).kronecker(&blocks.a);
+    let mut b = Vec::with_capacity(nm);
+    let mut q = Vec::with_capacity(nm);
+    for (p, &n) in idx.iter().enumerate() {
+        let col = DMatrix::from_fn(nm, 1, |r, _| w[(idx[r], n)]);
+        b.push(col.kronecker(&blocks.b_gamma(&gamma[p])));
+        let mut sel = DMatrix::zeros(nm, nm);
+        sel[(p, p)] = 1.0;
+        q.push(sel.kronecker(&blocks.cqc));
+    }
+    LqGame { a, b, q, r: vec![blocks.r.clone(); nm] }
+}
+
+/// Re-arranges a neighbour's gain K_j (columns on ē_j, the blocks of `from`) onto the blocks of `to` [3.29]:
+/// blocks of `to` that `from` lacks get zero columns, blocks of `from` outside `to` are dropped (those agents
+/// are outside the neighbourhood model and assumed at steady state).
+pub fn rearrange<T: PartialEq>(k: &DMatrix<f64>, from: &[T], to: &[T]) -> DMatrix<f64> {
+    let mut out = DMatrix::zeros(k.nrows(), 6 * to.len());
+    for (p, t) in to.iter().enumerate() {
+        if let Some(q) = from.iter().position(|f| f == t) {
+            out.columns_mut(6 * p, 6).copy_from(&k.columns(6 * q, 6));
+        }
+    }
+    out
+}
+
+/// The team closed loop Ā − (W ⊗ B Γ) K_team when agent i applies δu_i = −K_i ē_i with ē_i the blocks `members[i]`
+/// of E; its spectral radius is what a distributed design predicts.
+pub fn team_closed_loop(
+    blocks: &VehicleBlocks,
+    w: &DMatrix<f64>,
+    gains: &[(Vec<usize>, DMatrix<f64>)],
+    gamma: &[[f64; 3]],
+) -> DMatrix<f64> {
+    let n = w.nrows();
+    let all: Vec<usize> = (0..n).collect();
+    let game = sub_game(blocks, w, &all, gamma);
+    let k: Vec<DMatrix<f64>> = gains.iter().map(|(m, k)| rearrange(k, m, &all)).collect();
+    game.closed_loop(&k)
+}
+
+/// δx = x − x^* with the heading error wrapped to (−π, π].
+pub fn state_error(x: &State, reference: &State) -> State {
+    let mut d = x - reference;
+    d[2] = wrap(d[2]);
+    d
+}
+
+/// An angle wrapped to (−π, π].
+pub fn wrap(a: f64) -> f64 {
+    let w = (a + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
+    if w == -std::f64::consts::PI { std::f64::consts::PI } else { w }
+}

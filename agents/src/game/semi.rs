@@ -1,0 +1,198 @@
+//! Semi-decentralized game agents (thesis §3.3.2, Problem 3.5; accommodated: Problem 4.5, [4.30]–[4.31]).
+//!
+//! Agent i applies δu_i = −K_i ē_i [3.28], ē_i = [e_i; e_j, j ∈ N_i], u_i = u^*/Γ̂_i + δu_i. It measures its
+//! own state; from each neighbour's [`Share`] (one step old on an ideal link) it takes the state x_j (for e_i
+//! [3.20]), the formation error e_j the neighbour computed (for ē_i), the estimate Γ̂_j and, while the
+//! neighbour's protocol is active, its gain message. Messages of age a are brought to step k by the free
+//! error dynamics (δx(k) ≈ A^a δx(k − a)); a missing neighbour block is taken as 0 and the step is counted
+//! as a fallback (step 0, before the first shares arrive).
+//!
+//! Gains: designed before the mission by running the [`GainExchange`] protocol to its fixed point over the
+//! graph's links ([`design_exchange`]); online, every agent keeps its protocol state and, whenever it is
+//! active, runs one Jacobi round per control step on the gain messages carried in `Share::gains`. A fault
+//! estimate (own FDI, or a neighbour's changed `Share::gamma_hat`) changes the agent's model B_in Γ̂_n and
+//! re-activates it; the new local Nash equilibrium [4.30]–[4.31] is then reached over the following steps,
+//! with each agent applying its latest best response meanwhile. Once settled (and its neighbours too) an
+//! agent stops sending gains.
+
+use super::coupled::GameError;
+use super::exchange::{ExchangeStats, GainExchange, GainMessage, neighbour_delivery, run_exchange};
+use super::feed_forward;
+use super::model::{VehicleBlocks, state_error, team_closed_loop};
+use crate::controller::{ControlError, ControlUnit, Controller, Decision, DesignReport, Observation, Received, Share};
+use crate::fdi::FaultEstimate;
+use crate::formation::VirtualLeader;
+use crate::riccati::spectral_radius;
+use crate::scheme::TeamDesign;
+use auv_plant::{Input, State, VehicleId};
+use nalgebra::DVector;
+
+/// The design-time result of the protocol.
+#[derive(Debug, Clone)]
+pub struct ExchangeDesign {
+    /// Every agent's protocol state at the fixed point (team order).
+    pub agents: Vec<GainExchange>,
+    /// Rounds, messages, bytes.
+    pub stats: ExchangeStats,
+    /// Spectral radius of the team closed loop with every agent's gain.
+    pub spectral_radius: f64,
+}
+
+/// Runs the gain-exchange protocol over the graph's ideal links from the own-error LQR gains.
+pub fn design_exchange(design: &TeamDesign) -> Result<ExchangeDesign, ControlError> {
+    let params = &design.control.game;
+    let blocks = VehicleBlocks::new(&design.model, params);
+    let graph = &design.graph;
+    let mut agents = (0..graph.len())
+        .map(|i| GainExchange::new(graph, i, blocks.clone(), [1.0; 3], params.solver(), params.exchange_tolerance))
+        .collect::<Result<Vec<_>, GameError>>()
+        .map_err(|e| ControlError::Design(format!("semi-decentralized game, start gains: {e}")))?;
+    let stats = run_exchange(&mut agents, neighbour_delivery(graph), params.exchange_max_rounds)
+        .map_err(|e| ControlError::Design(format!("semi-decentralized gain exchange [3.29]: {e}")))?;
+    let gains: Vec<_> = agents
+        .iter()
+        .map(|a| (a.members().iter().filter_map(|m| graph.index_of(*m)).collect::<Vec<_>>(), a.gain().clone()))
+        .collect();
+    let rho = spectral_radius(&team_closed_loop(&blocks, &graph.w(), &gains, &vec![[1.0; 3]; graph.len()]));
+    Ok(ExchangeDesign { agents, stats, spectral_radius: rho })
+}
+
+/// One vehicle's controller.
+#[derive(Debug, Clone)]
+pub struct SemiAgent {
+    id: VehicleId,
+    index: usize,
+    design: TeamDesign,
+    leader: VirtualLeader,
+    exchange: GainExchange,
+    gamma_own: [f64; 3],
+    report: DesignReport,
+}
+
+impl SemiAgent {
+    /// The agent's protocol state.
+    pub fn exchange(&self) -> &GainExchange {
+        &self.exchange
+    }
+
+    fn delta_x_of(&mut self, r: &Received, step: u64) -> Option<State> {
+        let j = self.design.graph.index_of(r.from)?;
+        let x = State::from(r.share.state?);
+        let sent = step.saturating_sub(r.age);
+        let mut d = state_error(&x, &self.design.formation.desired(j, &self.leader.at(sent)));
+        for _ in 0..r.age {
+            d = self.design.model.a * d;
+        }
+        Some(d)
+    }
+}
+
+/// One agent per vehicle, with the gains of the design-time protocol.
+pub fn build(design: &TeamDesign) -> Result<Vec<Box<dyn Controller>>, ControlError> {
+    let ex = design_exchange(design)?;
+    let rho = ex.spectral_radius;
+    Ok(ex
+        .agents
+        .into_iter()
+        .enumerate()
+        .map(|(index, exchange)| {
+            Box::new(SemiAgent {
+                id: design.graph.ids()[index],
+                index,
+                design: design.clone(),
+                leader: VirtualLeader::new(design.model.clone(), design.leader_initial, design.u_star),
+                report: DesignReport {
+                    riccati_iterations: exchange.dare_iterations(),
+                    predicted_spectral_radius: Some(rho),
+                },
+                exchange,
+                gamma_own: [1.0; 3],
+            }) as Box<dyn Controller>
+        })
+        .collect())
+}
+
+impl Controller for SemiAgent {
+    fn unit(&self) -> ControlUnit {
+        ControlUnit::Agent(self.id)
+    }
+
+    fn step(&mut self, obs: &Observation<'_>) -> Result<Decision, ControlError> {
+        let m = obs
+            .measurements
+            .iter()
+            .filter(|m| m.vehicle == self.id)
+            .min_by_key(|m| m.age)
+            .ok_or(ControlError::MissingMeasurement(self.id, obs.step))?;
+        let reference = self.design.formation.desired(self.index, &self.leader.at(obs.step));
+        let dx_own = state_error(&m.state, &reference);
+
+        // The protocol: neighbours' estimates and gain messages, one round while active.
+        for r in obs.received {
+            if let Some(g) = r.share.gamma_hat {
+                self.exchange.set_gamma(r.from, g);
+            }
+        }
+        let msgs: Vec<GainMessage> = obs.received.iter().filter_map(|r| r.share.gains.clone()).collect();
+        if !msgs.is_empty() || !self.exchange.is_quiet() {
+            let before = self.exchange.dare_iterations();
+            self.exchange
+                .receive(&msgs)
+                .map_err(|e| ControlError::Solve { step: obs.step, reason: format!("gain exchange round: {e}") })?;
+            self.report.riccati_iterations += self.exchange.dare_iterations() - before;
+        }
+
+        // e_i [3.20] from own and neighbours' states; ē_i from the neighbours' shared errors.
+        let w = self.design.graph.w();
+        let members = self.exchange.members().to_vec();
+        let mut fallback = false;
+        let mut e_own = dx_own * w[(self.index, self.index)];
+        let mut e_bar = DVector::zeros(6 * members.len());
+        for (p, id) in members.iter().enumerate().skip(1) {
+            let r = obs.received.iter().filter(|r| r.from == *id).min_by_key(|r| r.age).cloned();
+            let j = self.design.graph.index_of(*id).unwrap_or(self.index);
+            match r.as_ref().and_then(|r| self.delta_x_of(r, obs.step)) {
+                Some(dx) => e_own += dx * w[(self.index, j)],
+                None => fallback = true,
+            }
+            match r.as_ref().and_then(|r| r.share.error.map(|e| (r.age, State::from(e)))) {
+                Some((age, mut e)) => {
+                    for _ in 0..age {
+                        e = self.design.model.a * e;
+                    }
+                    e_bar.rows_mut(6 * p, 6).copy_from(&e);
+                }
+                None => fallback = true,
+            }
+        }
+        e_bar.rows_mut(0, 6).copy_from(&e_own);
+        let du = -(self.exchange.gain() * e_bar);
+        let u = feed_forward(&self.design.u_star, &self.gamma_own) + Input::new(du[0], du[1], du[2]);
+        let share = Share {
+            state: Some(m.state.into()),
+            gamma_hat: Some(self.gamma_own),
+            error: Some(e_own.into()),
+            gains: (!self.exchange.is_quiet()).then(|| self.exchange.outgoing()),
+            ..Share::default()
+        };
+        Ok(Decision { commands: vec![(self.id, u)], share: Some(share), fallback })
+    }
+
+    fn design_report(&self) -> DesignReport {
+        self.report.clone()
+    }
+
+    fn on_fault_estimate(&mut self, estimate: &FaultEstimate) -> Result<(), ControlError> {
+        if estimate.vehicle != self.id {
+            return Ok(()); // neighbours' estimates arrive through Share::gamma_hat
+        }
+        self.gamma_own = estimate.gamma_hat;
+        if self.exchange.set_gamma(self.id, estimate.gamma_hat) {
+            // Own best response to the gains last heard, at once; the neighbours follow over the links.
+            let before = self.exchange.dare_iterations();
+            self.exchange.receive(&[]).map_err(|e| ControlError::Design(format!("accommodated gain [4.30]: {e}")))?;
+            self.report.riccati_iterations += self.exchange.dare_iterations() - before;
+        }
+        Ok(())
+    }
+}
