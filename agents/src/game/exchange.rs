@@ -148,6 +148,12 @@ impl GainExchange {
         self.calm > LINGER_ROUNDS
     }
 
+    /// The round loop has detected global convergence (every agent converged in the same round): the agent
+    /// falls quiet at once instead of lingering.
+    pub fn conclude(&mut self) {
+        self.calm = self.calm.max(LINGER_ROUNDS + 1);
+    }
+
     /// The message of this round.
     pub fn outgoing(&self) -> GainMessage {
         GainMessage {
@@ -253,6 +259,7 @@ where
         }
         stats.rounds = round;
         if all {
+            agents.iter_mut().for_each(GainExchange::conclude);
             return Ok(stats);
         }
     }
