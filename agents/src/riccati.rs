@@ -56,9 +56,32 @@ pub struct DareSolution {
     pub spectral_radius: f64,
 }
 
-/// Spectral radius of a square matrix.
+/// Spectral radius of a square matrix (∞ for a non-finite one).
+///
+/// `complex_eigenvalues` iterates its Schur decomposition without a bound and can hang on badly scaled
+/// matrices (seen on A − BK of a DARE that diverged), so the Schur iteration is bounded here; when it does
+/// not converge the radius is estimated by Gelfand's formula ‖M^(2^j)‖^(1/2^j), with rescaling.
 pub fn spectral_radius(m: &DMatrix<f64>) -> f64 {
-    m.complex_eigenvalues().iter().map(|z| z.norm()).fold(0.0, f64::max)
+    if m.iter().any(|v| !v.is_finite()) {
+        return f64::INFINITY;
+    }
+    if let Some(schur) = nalgebra::linalg::Schur::try_new(m.clone(), f64::EPSILON, 200 * m.nrows().max(1)) {
+        return schur.complex_eigenvalues().iter().map(|z| z.norm()).fold(0.0, f64::max);
+    }
+    // M^(2^j) = e^(log_s) · p, with p kept at unit norm.
+    let (mut p, mut log_s) = (m.clone(), 0.0f64);
+    let mut estimate = f64::INFINITY;
+    for j in 0..30 {
+        let norm = p.norm();
+        if norm == 0.0 {
+            return 0.0;
+        }
+        estimate = ((log_s + norm.ln()) / f64::powi(2.0, j)).exp();
+        p /= norm;
+        log_s = 2.0 * (log_s + norm.ln());
+        p = &p * &p;
+    }
+    estimate
 }
 
 /// The DARE residual ‖AᵀPA − AᵀPB(R + BᵀPB)⁻¹BᵀPA + Q − P‖_max / max(1, ‖P‖_max).

@@ -41,31 +41,275 @@ fn m1(v: f64) -> DMatrix<f64> {
     DMatrix::from_element(1, 1, v)
 }
 
+fn rel(a: &DMatrix<f64>, b: &DMatrix<f64>) -> f64 {
+    (a - b).abs().max() / a.abs().max().max(1e-300)
+}
+
+/// Player i's expected cost of strategies k, +∞ when they do not stabilise.
+fn cost(game: &LqGame, i: usize, k: &[DMatrix<f64>]) -> f64 {
+    game.cost_matrix(i, k).map(|p| expected_cost(&p)).unwrap_or(f64::INFINITY)
+}
+
+/// Deterministic pseudo-random perturbation directions.
+fn direction(rows: usize, cols: usize, seed: u64) -> DMatrix<f64> {
+    let mut s = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+    DMatrix::from_fn(rows, cols, |_, _| {
+        s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        ((s >> 11) as f64 / (1u64 << 53) as f64) - 0.5
+    })
+}
+
 #[test]
-fn explore() {
+fn centralized_nash_satisfies_2_48_and_2_49() {
     let g = centralized_game(5, &[[1.0; 3]; 5]);
-    let t = std::time::Instant::now();
-    let s = solve_nash(&g, &SolverOptions::default()).unwrap();
-    eprintln!(
-        "nash iters {} rho {} {:?} res {:?}",
-        s.iterations,
-        s.spectral_radius,
-        t.elapsed(),
-        g.residuals(&s.k, &s.p)
+    let opts = SolverOptions::default();
+    let s = solve_nash(&g, &opts).unwrap();
+    let (r48, r49) = g.residuals(&s.k, &s.p);
+    assert!(r48 < opts.tolerance && r49 < opts.tolerance, "residuals {r48:e}, {r49:e}");
+    assert!(s.spectral_radius < 1.0);
+    assert!(s.iterations > 10 && s.iterations < opts.max_iter, "{} iterations", s.iterations);
+    assert_eq!(s.k[0].shape(), (3, 30));
+}
+
+#[test]
+fn nash_property_checked_independently() {
+    // A faulty team so that the players are not all alike.
+    let mut gamma = [[1.0; 3]; 5];
+    gamma[1] = [0.6, 1.0, 1.0];
+    let g = centralized_game(5, &gamma);
+    let opts = SolverOptions::default();
+    let s = solve_nash(&g, &opts).unwrap();
+    for i in 0..g.players() {
+        // Best response (one DARE with the others fixed) reproduces K_i ...
+        let br = g.best_response(i, &s.k, &opts).unwrap();
+        assert!(rel(&br.k, &s.k[i]) < 1e-6, "player {i}: best response differs by {:e}", rel(&br.k, &s.k[i]));
+        // ... and no unilateral deviation lowers J_i [2.47].
+        let j0 = cost(&g, i, &s.k);
+        assert!((j0 - br.p.trace()).abs() / j0 < 1e-6);
+        for seed in 0..6 {
+            for h in [1e-3, -1e-3, 1e-2] {
+                let mut k = s.k.clone();
+                k[i] += direction(3, 30, seed + 10 * i as u64) * (h * s.k[i].abs().max());
+                assert!(cost(&g, i, &k) >= j0 * (1.0 - 1e-9), "player {i} gains by deviating");
+            }
+        }
+    }
+}
+
+/// The symmetric 2-player scalar game x⁺ = x + u₁ + u₂, q_i = r_i = 1 by hand: with k₁ = k₂ = k, p₁ = p₂ = p,
+/// [2.48] gives k = p/(2p + 1) and [2.49] reduces to 4p³ − p² − 4p − 1 = 0.
+#[test]
+fn two_player_scalar_game_by_hand_and_by_best_response() {
+    let f = |p: f64| 4.0 * p.powi(3) - p * p - 4.0 * p - 1.0;
+    let (mut lo, mut hi) = (1.0, 2.0);
+    for _ in 0..200 {
+        let mid = 0.5 * (lo + hi);
+        if f(mid) > 0.0 { hi = mid } else { lo = mid }
+    }
+    let p = 0.5 * (lo + hi);
+    let k = p / (2.0 * p + 1.0);
+    let g = LqGame { a: m1(1.0), b: vec![m1(1.0), m1(1.0)], q: vec![m1(1.0), m1(1.0)], r: vec![m1(1.0), m1(1.0)] };
+    let opts = SolverOptions { tolerance: 1e-13, max_iter: 1000 };
+    let s = solve_nash(&g, &opts).unwrap();
+    for i in 0..2 {
+        assert!((s.p[i][(0, 0)] - p).abs() < 1e-10, "{} vs {p}", s.p[i][(0, 0)]);
+        assert!((s.k[i][(0, 0)] - k).abs() < 1e-10);
+    }
+    let br = solve_nash_best_response(&g, vec![m1(0.0), m1(0.0)], &opts).unwrap();
+    assert!((br.k[0][(0, 0)] - k).abs() < 1e-9 && (br.k[1][(0, 0)] - k).abs() < 1e-9);
+
+    // An asymmetric scalar game: the two algorithms agree.
+    let g = LqGame { a: m1(1.2), b: vec![m1(1.0), m1(0.5)], q: vec![m1(2.0), m1(0.5)], r: vec![m1(1.0), m1(3.0)] };
+    let a = solve_nash(&g, &opts).unwrap();
+    let b = solve_nash_best_response(&g, vec![m1(0.5), m1(0.5)], &opts).unwrap();
+    for i in 0..2 {
+        assert!((a.k[i][(0, 0)] - b.k[i][(0, 0)]).abs() < 1e-8, "player {i}: {} vs {}", a.k[i], b.k[i]);
+        assert!((a.p[i][(0, 0)] - b.p[i][(0, 0)]).abs() < 1e-7);
+    }
+    let (r48, r49) = g.residuals(&a.k, &a.p);
+    assert!(r48 < 1e-12 && r49 < 1e-12);
+}
+
+#[test]
+fn failures_are_typed() {
+    let g = centralized_game(3, &[[1.0; 3]; 3]);
+    let e = solve_nash(&g, &SolverOptions { tolerance: 1e-10, max_iter: 3 }).unwrap_err();
+    assert!(matches!(e, GameError::NotConverged { iterations: 3, .. }), "{e}");
+    // Unstable and uncontrollable: the recursion blows up.
+    let bad = LqGame { a: m1(2.0), b: vec![m1(0.0), m1(0.0)], q: vec![m1(1.0), m1(1.0)], r: vec![m1(1.0), m1(1.0)] };
+    assert!(matches!(solve_nash(&bad, &SolverOptions::default()), Err(GameError::NotConverged { .. })));
+    // Nobody cares about x (Q_i = 0): P_i = 0, K_i = 0 is the fixed point, and it does not stabilise a = 2.
+    let idle = LqGame { a: m1(2.0), b: vec![m1(1.0), m1(1.0)], q: vec![m1(0.0), m1(0.0)], r: vec![m1(1.0), m1(1.0)] };
+    assert!(
+        matches!(solve_nash(&idle, &SolverOptions::default()), Err(GameError::NotStabilising(r)) if (r - 2.0).abs() < 1e-12)
     );
-    let ex = design_exchange(&thesis_design(5, &Topology::Ring)).unwrap();
-    eprintln!("exchange {:?} rho {}", ex.stats, ex.spectral_radius);
+    let neg = LqGame { r: vec![m1(1.0), m1(-1.0)], ..bad.clone() };
+    assert_eq!(solve_nash(&neg, &SolverOptions::default()), Err(GameError::RNotPositiveDefinite(1)));
+    let dims = LqGame { q: vec![m1(1.0)], ..bad };
+    assert!(matches!(solve_nash(&dims, &SolverOptions::default()), Err(GameError::Dimensions(_))));
+}
+
+#[test]
+fn pareto_solution_minimises_the_weighted_cost() {
+    let mut gamma = [[1.0; 3]; 4];
+    gamma[2] = [0.7, 1.0, 0.9];
+    let g = centralized_game(4, &gamma);
+    let alpha = [0.3, 0.2, 0.15, 0.35];
+    let s = pareto(&g, &alpha, &SolverOptions::default()).unwrap();
+    let jc = |k: &[DMatrix<f64>]| (0..4).map(|i| alpha[i] * cost(&g, i, k)).sum::<f64>();
+    let best = jc(&s.k);
+    // Σ α_i J_i = tr P̄(α) [3.19].
+    assert!((best - s.p.trace()).abs() / best < 1e-8, "{best} vs {}", s.p.trace());
+    for seed in 0..8 {
+        for h in [1e-3, -1e-3, 1e-2] {
+            let mut k = s.k.clone();
+            for (i, ki) in k.iter_mut().enumerate() {
+                *ki += direction(3, 24, seed * 7 + i as u64) * (h * s.k[i].abs().max());
+            }
+            assert!(jc(&k) >= best * (1.0 - 1e-9));
+        }
+    }
+    // Each player's Pareto gain satisfies [3.18] with P̄(α).
+    for (i, ai) in alpha.iter().enumerate() {
+        let others = g.closed_loop_without(&s.k, Some(i));
+        let bt = g.b[i].transpose() * &s.p;
+        let ki = (&g.r[i] * *ai + &bt * &g.b[i]).lu().solve(&(bt * others)).unwrap();
+        assert!(rel(&ki, &s.k[i]) < 1e-7, "[3.18] for player {i}: {:e}", rel(&ki, &s.k[i]));
+    }
+}
+
+#[test]
+fn algorithm_3_1_terminates_by_its_rule_and_down_weights_the_faulty_agent() {
+    let opts = SolverOptions::default();
+    // Nominal, complete graph: symmetric players, α = 1/N.
+    let g = centralized_game(5, &[[1.0; 3]; 5]);
+    let threat: Vec<f64> = solve_nash(&g, &opts).unwrap().p.iter().map(expected_cost).collect();
+    let b = nash_bargaining(&g, &threat, &opts, 500).unwrap();
+    assert!(b.alpha.iter().all(|a| (a - 0.2).abs() < 1e-9), "{:?}", b.alpha);
+    // A fault on vehicle 2.
+    let mut gamma = [[1.0; 3]; 5];
+    gamma[1] = [0.6, 1.0, 1.0];
+    let g = centralized_game(5, &gamma);
+    let threat: Vec<f64> = solve_nash(&g, &opts).unwrap().p.iter().map(expected_cost).collect();
+    let b = nash_bargaining(&g, &threat, &opts, 500).unwrap();
+    // Line 6's rule at the last pass: everyone gains from cooperating, and α̂ is within 0.01 of α⁰.
+    assert!(b.costs_tested.iter().zip(&threat).all(|(j, d)| j <= d));
+    let hat = alpha_hat(&threat, &b.costs_tested).unwrap();
+    assert!(hat.iter().zip(&b.alpha_tested).all(|(h, a)| (h - a).abs() < 0.01));
+    assert!((b.alpha.iter().sum::<f64>() - 1.0).abs() < 1e-12);
+    let min = b.alpha.iter().copied().fold(f64::INFINITY, f64::min);
+    assert_eq!(b.alpha[1], min, "faulty agent should get the lowest weight: {:?}", b.alpha);
+    // [2.46] holds approximately at the N-solution: α_i (J_i^d − J_i) nearly equal.
+    let prod: Vec<f64> = (0..5).map(|i| b.alpha_tested[i] * (threat[i] - b.costs_tested[i])).collect();
+    let (lo, hi) = prod.iter().fold((f64::INFINITY, 0.0f64), |(l, h), v| (l.min(*v), h.max(*v)));
+    assert!(hi / lo < 1.2, "{prod:?}");
+}
+
+#[test]
+fn gain_exchange_reaches_a_local_nash_fixed_point() {
     let d = thesis_design(5, &Topology::Ring);
-    let l = super::decentralized::local_game(&d, 0, [1.0; 3]).unwrap();
-    eprintln!("dec iters {} rho {}", l.iterations, l.spectral_radius);
-    let mut gam = [[1.0; 3]; 5];
-    gam[1] = [0.6, 1.0, 1.0];
-    let dc = thesis_design(5, &Topology::Complete);
-    let c = centralized::design(&dc, Mode::Cooperative, &gam).unwrap();
-    eprintln!(
-        "coop alpha {:?} iters {} rho {}",
-        c.bargain.as_ref().unwrap().alpha,
-        c.bargain.as_ref().unwrap().iterations,
-        c.spectral_radius
-    );
+    let ex = design_exchange(&d).unwrap();
+    assert!(ex.stats.rounds > 3 && ex.stats.rounds < 30, "{:?}", ex.stats);
+    assert!(ex.spectral_radius < 1.0, "{}", ex.spectral_radius);
+    assert_eq!(ex.stats.messages, 2 * 5 * ex.stats.rounds);
+    assert_eq!(ex.stats.bytes, ex.stats.messages * ex.agents[0].outgoing().encoded_size());
+    // Each agent's gain is its best response [3.29]–[3.30] to its neighbours' re-arranged gains.
+    let msgs: Vec<_> = ex.agents.iter().map(|a| a.outgoing()).collect();
+    let mut deliver = neighbour_delivery(&d.graph);
+    let inboxes = deliver(&msgs);
+    for (mut a, inbox) in ex.agents.clone().into_iter().zip(inboxes) {
+        let k0 = a.gain().clone();
+        a.receive(&inbox).unwrap();
+        assert!(rel(a.gain(), &k0) < 1e-5, "not a fixed point: {:e}", rel(a.gain(), &k0));
+    }
+}
+
+#[test]
+fn best_response_from_zero_neighbour_gains_has_no_solution() {
+    // The prototype's finding: with K̂_j = 0 the neighbours' unit-circle modes are undetectable from z_i.
+    let d = thesis_design(5, &Topology::Ring);
+    let blocks = VehicleBlocks::new(&d.model, &d.control.game);
+    let g = sub_game(&blocks, &d.graph.w(), &d.graph.closed_neighbourhood(0), &[[1.0; 3]; 3]);
+    let zeros = vec![DMatrix::zeros(3, 18); 3];
+    assert!(g.best_response(0, &zeros, &SolverOptions::default()).is_err());
+}
+
+#[test]
+fn gain_exchange_survives_a_lossy_link() {
+    // Drop every message from vehicle 3 on odd rounds: the protocol still converges, just later.
+    let d = thesis_design(5, &Topology::Ring);
+    let blocks = VehicleBlocks::new(&d.model, &d.control.game);
+    let p = d.control.game;
+    let mut agents: Vec<GainExchange> = (0..5)
+        .map(|i| GainExchange::new(&d.graph, i, blocks.clone(), [1.0; 3], p.solver(), p.exchange_tolerance).unwrap())
+        .collect();
+    let mut ideal = neighbour_delivery(&d.graph);
+    let mut round = 0;
+    let three = VehicleId::new(3).unwrap();
+    let stats = run_exchange(
+        &mut agents,
+        |out| {
+            round += 1;
+            ideal(out)
+                .into_iter()
+                .map(|inbox| inbox.into_iter().filter(|m| round % 2 == 0 || m.from != three).collect())
+                .collect()
+        },
+        200,
+    )
+    .unwrap();
+    let ideal_rounds = design_exchange(&d).unwrap().stats.rounds;
+    assert!(stats.rounds >= ideal_rounds, "{} vs {ideal_rounds}", stats.rounds);
+}
+
+#[test]
+fn params_parse_default_and_validate() {
+    let p: GameParams = toml_like_default();
+    assert_eq!(p, GameParams::default());
+    assert_eq!(p.r, [10.0; 3]);
+    assert!(p.validate().is_ok());
+    let bad = GameParams { r: [10.0, 0.0, 10.0], ..p };
+    assert!(bad.validate().unwrap_err().starts_with("control.game.r"));
+    let bad = GameParams { tolerance: 0.0, ..p };
+    assert!(bad.validate().unwrap_err().starts_with("control.game.tolerance"));
+    let bad = GameParams { max_iter: 0, ..p };
+    assert!(bad.validate().unwrap_err().starts_with("control.game.max_iter"));
+}
+
+fn toml_like_default() -> GameParams {
+    // Missing fields take the defaults (container-level #[serde(default)]); unknown fields are rejected.
+    let v = serde::de::value::MapDeserializer::<_, serde::de::value::Error>::new(std::iter::empty::<(&str, f64)>());
+    let p = <GameParams as serde::Deserialize>::deserialize(v).unwrap();
+    let unknown = serde::de::value::MapDeserializer::<_, serde::de::value::Error>::new([("qq", 1.0)].into_iter());
+    assert!(<GameParams as serde::Deserialize>::deserialize(unknown).is_err());
+    p
+}
+
+#[test]
+fn decentralized_local_game_is_a_nash_equilibrium_of_3_37_3_38() {
+    let d = thesis_design(5, &Topology::Ring);
+    let blocks = VehicleBlocks::new(&d.model, &d.control.game);
+    let g = sub_game(&blocks, &d.graph.w(), &d.graph.closed_neighbourhood(2), &[[1.0; 3]; 3]);
+    let s = super::decentralized::local_game(&d, 2, [1.0; 3]).unwrap();
+    let (r48, r49) = g.residuals(&s.k, &s.p);
+    assert!(r48 < 1e-10 && r49 < 1e-10);
+    for i in 0..3 {
+        assert!(rel(&g.best_response(i, &s.k, &SolverOptions::default()).unwrap().k, &s.k[i]) < 1e-6);
+    }
+    let _ = riccati::spectral_radius(&g.closed_loop(&s.k));
+}
+
+#[test]
+fn central_unit_redesigns_on_fault_estimates() {
+    use crate::controller::Controller;
+    let d = thesis_design(5, &Topology::Complete);
+    let mut c = centralized::GameCentral::new(&d, Mode::Cooperative).unwrap();
+    assert!(c.alpha().unwrap().iter().all(|a| (a - 0.2).abs() < 1e-9));
+    let before = c.design_report().riccati_iterations;
+    let est = crate::fdi::FaultEstimate { vehicle: VehicleId::new(2).unwrap(), gamma_hat: [0.64, 1.0, 1.0] };
+    c.on_fault_estimate(&est).unwrap();
+    assert!(c.design_report().riccati_iterations > before);
+    assert_eq!(c.gamma_hat()[1], [0.64, 1.0, 1.0]);
+    let alpha = c.alpha().unwrap();
+    assert!(alpha[1] < 0.2 && alpha[0] > 0.2, "{alpha:?}");
 }

@@ -1,0 +1,141 @@
+//! Solve times of the dynamic-game designs and the per-step cost of applying their gains.
+//!
+//! `cargo bench -p auv-agents --bench game -- --warm-up-time 1 --measurement-time 3`
+//! The iteration counts (t_Iter) are printed once before the timings.
+
+use auv_agents::controller::{Controller, MeasuredState, Observation, Received, Share};
+use auv_agents::game::bargaining::nash_bargaining;
+use auv_agents::game::lyapunov::expected_cost;
+use auv_agents::game::model::{VehicleBlocks, sub_game};
+use auv_agents::game::semi::design_exchange;
+use auv_agents::game::{decentralized, solve_nash};
+use auv_agents::scheme::ControlConfig;
+use auv_agents::{Formation, FormationGraph, SchemeKind, TeamDesign, Topology};
+use auv_plant::{Input, OperatingPoint, State, VehicleId, VehicleParams, zoh};
+use criterion::{Criterion, criterion_group, criterion_main};
+use nalgebra::Vector3;
+use std::hint::black_box;
+
+fn design(n: usize, topology: &Topology) -> TeamDesign {
+    let ids: Vec<VehicleId> = (1..=n as i64).filter_map(|i| VehicleId::new(i).ok()).collect();
+    let graph = FormationGraph::new(&ids, topology, &vec![1.0; n]).expect("valid graph");
+    TeamDesign {
+        graph,
+        formation: Formation::from_offsets((0..n).map(|i| Vector3::new(0.0, 2.0 * i as f64, 0.0)).collect()),
+        model: zoh(&VehicleParams::default(), &OperatingPoint::default(), 0.2),
+        leader_initial: State::new(0.0, 0.0, 0.0, 1.0, 0.0, 0.0),
+        u_star: Input::new(170.0, 0.0, 0.0),
+        vehicle: VehicleParams::default(),
+        control: ControlConfig::default(),
+    }
+}
+
+fn central_game(n: usize) -> auv_agents::game::LqGame {
+    let d = design(n, &Topology::Complete);
+    let blocks = VehicleBlocks::new(&d.model, &d.control.game);
+    sub_game(&blocks, &d.graph.w(), &(0..n).collect::<Vec<_>>(), &vec![[1.0; 3]; n])
+}
+
+fn report_iterations() {
+    let opts = ControlConfig::default().game.solver();
+    for n in [2, 5, 10] {
+        let s = solve_nash(&central_game(n), &opts).expect("Nash");
+        eprintln!("t_Iter centralized Nash, {n} players: {} iterations, ρ = {:.4}", s.iterations, s.spectral_radius);
+    }
+    let g = central_game(5);
+    let threat: Vec<f64> = solve_nash(&g, &opts).expect("Nash").p.iter().map(expected_cost).collect();
+    let b = nash_bargaining(&g, &threat, &opts, 2000).expect("bargaining");
+    eprintln!(
+        "Algorithm 3.1, 5 players nominal: {} passes, {} DARE iterations, α = {:?}",
+        b.iterations, b.riccati_iterations, b.alpha
+    );
+    let d = design(5, &Topology::Ring);
+    let l = decentralized::local_game(&d, 0, [1.0; 3]).expect("local game");
+    eprintln!(
+        "t_Iter decentralized local game (3 players, 18 states): {} iterations, ρ = {:.4}",
+        l.iterations, l.spectral_radius
+    );
+    let ex = design_exchange(&d).expect("exchange");
+    let dare: usize = ex.agents.iter().map(|a| a.dare_iterations()).sum();
+    eprintln!(
+        "semi gain exchange, 5-ring: {} rounds, {} messages, {} bytes, {} DARE doublings in all, team ρ = {:.4}",
+        ex.stats.rounds, ex.stats.messages, ex.stats.bytes, dare, ex.spectral_radius
+    );
+}
+
+fn bench_solves(c: &mut Criterion) {
+    report_iterations();
+    let opts = ControlConfig::default().game.solver();
+    let mut g = c.benchmark_group("coupled_riccati");
+    for n in [2, 5, 10] {
+        let game = central_game(n);
+        g.bench_function(format!("centralized_nash_{n}_players"), |b| b.iter(|| solve_nash(black_box(&game), &opts)));
+    }
+    let d = design(5, &Topology::Ring);
+    g.bench_function("decentralized_local_game_per_neighbourhood", |b| {
+        b.iter(|| decentralized::local_game(black_box(&d), 0, [1.0; 3]))
+    });
+    g.bench_function("semi_exchange_5_ring_all_rounds", |b| b.iter(|| design_exchange(black_box(&d))));
+    let ex = design_exchange(&d).expect("exchange");
+    let msgs: Vec<_> = ex.agents.iter().map(|a| a.outgoing()).collect();
+    let inbox: Vec<_> = msgs.iter().filter(|m| m.from.get() == 2 || m.from.get() == 5).cloned().collect();
+    g.bench_function("semi_exchange_one_round_per_neighbourhood", |b| {
+        b.iter_batched(|| ex.agents[0].clone(), |mut a| a.receive(black_box(&inbox)), criterion::BatchSize::SmallInput)
+    });
+    let game = central_game(5);
+    let threat: Vec<f64> = solve_nash(&game, &opts).expect("Nash").p.iter().map(expected_cost).collect();
+    g.sample_size(10);
+    g.bench_function("cooperative_bargaining_5_players", |b| {
+        b.iter(|| nash_bargaining(black_box(&game), &threat, &opts, 2000))
+    });
+    g.finish();
+}
+
+fn bench_steps(c: &mut Criterion) {
+    let mut g = c.benchmark_group("apply_gains_per_step");
+    for (scheme, topo) in [
+        (SchemeKind::GameCentralized, Topology::Complete),
+        (SchemeKind::GameSemi, Topology::Ring),
+        (SchemeKind::GameDecentralized, Topology::Ring),
+    ] {
+        let d = design(5, &topo);
+        let mut units = scheme.build(&d).expect("build");
+        let ids = d.graph.ids().to_vec();
+        let states: Vec<MeasuredState> = ids
+            .iter()
+            .enumerate()
+            .map(|(i, id)| MeasuredState {
+                vehicle: *id,
+                age: 0,
+                state: State::new(0.3, 2.0 * i as f64 + 0.2, 0.1, 0.0, 0.0, 0.0),
+            })
+            .collect();
+        let received: Vec<Received> = ids[1..]
+            .iter()
+            .enumerate()
+            .map(|(j, id)| Received {
+                from: *id,
+                age: 1,
+                share: Share {
+                    state: Some(states[j + 1].state.into()),
+                    error: Some([0.1; 6]),
+                    gamma_hat: Some([1.0; 3]),
+                    ..Share::default()
+                },
+            })
+            .collect();
+        let unit: &mut Box<dyn Controller> = &mut units[0];
+        let own: Vec<MeasuredState> = if scheme.is_centralized() { states.clone() } else { vec![states[0]] };
+        let mut k = 10;
+        g.bench_function(scheme.name(), |b| {
+            b.iter(|| {
+                k += 1;
+                unit.step(&Observation { step: k, measurements: black_box(&own), received: &received })
+            })
+        });
+    }
+    g.finish();
+}
+
+criterion_group!(benches, bench_solves, bench_steps);
+criterion_main!(benches);
