@@ -313,3 +313,19 @@ fn central_unit_redesigns_on_fault_estimates() {
     let alpha = c.alpha().unwrap();
     assert!(alpha[1] < 0.2 && alpha[0] > 0.2, "{alpha:?}");
 }
+
+#[test]
+fn bargaining_weights_after_faults_on_2_4_5() {
+    // Table 4.13's case: 40 / 20 / 40 % LOE on the X axes of AUVs 2, 4, 5 with a 7 % FDI error.
+    let d = thesis_design(5, &Topology::Complete);
+    let mut gamma = [[1.0; 3]; 5];
+    for (i, loss) in [(1, 0.4), (3, 0.2), (4, 0.4)] {
+        gamma[i][0] = (1.0 - loss) * 1.07;
+    }
+    let c = centralized::design(&d, Mode::Cooperative, &gamma).unwrap();
+    let b = c.bargain.unwrap();
+    eprintln!("α after faults on 2, 4, 5: {:?} ({} passes)", b.alpha, b.iterations);
+    // The faulty agents get lower weights than the healthy ones, the worst faults the lowest.
+    assert!(b.alpha[1] < b.alpha[3] && b.alpha[3] < b.alpha[0], "{:?}", b.alpha);
+    assert!((b.alpha[1] - b.alpha[4]).abs() < 1e-6 && (b.alpha[0] - b.alpha[2]).abs() < 1e-6);
+}
