@@ -13,7 +13,7 @@
 use super::bargaining::{Bargain, nash_bargaining};
 use super::coupled::{NashSolution, solve_nash};
 use super::lyapunov::expected_cost;
-use super::model::{VehicleBlocks, state_error, sub_game};
+use super::model::{LeaderTrack, VehicleBlocks, state_error, sub_game};
 use super::{GameParams, feed_forward};
 use crate::controller::{ControlError, ControlUnit, Controller, Decision, DesignReport, Observation};
 use crate::fdi::FaultEstimate;
@@ -90,7 +90,7 @@ pub fn design(design: &TeamDesign, mode: Mode, gamma: &[[f64; 3]]) -> Result<Cen
 pub struct GameCentral {
     mode: Mode,
     design: TeamDesign,
-    leader: VirtualLeader,
+    leader: LeaderTrack,
     gamma: Vec<[f64; 3]>,
     current: CentralDesign,
     report: DesignReport,
@@ -108,7 +108,7 @@ impl GameCentral {
         Ok(Self {
             mode,
             design: design.clone(),
-            leader: VirtualLeader::new(design.model.clone(), design.leader_initial, design.u_star),
+            leader: LeaderTrack::new(VirtualLeader::new(design.model.clone(), design.leader_initial, design.u_star)),
             gamma,
             current,
             report,

@@ -9,7 +9,7 @@
 
 use super::coupled::{NashSolution, solve_nash};
 use super::feed_forward;
-use super::model::{VehicleBlocks, state_error, sub_game, team_closed_loop};
+use super::model::{LeaderTrack, VehicleBlocks, state_error, sub_game, team_closed_loop};
 use crate::controller::{ControlError, ControlUnit, Controller, Decision, DesignReport, Observation, Share};
 use crate::fdi::FaultEstimate;
 use crate::formation::VirtualLeader;
@@ -37,7 +37,7 @@ pub struct DecAgent {
     index: usize,
     members: Vec<usize>,
     design: TeamDesign,
-    leader: VirtualLeader,
+    leader: LeaderTrack,
     solution: NashSolution,
     gamma_own: [f64; 3],
     report: DesignReport,
@@ -67,7 +67,11 @@ pub fn build(design: &TeamDesign) -> Result<Vec<Box<dyn Controller>>, ControlErr
                 index,
                 members: design.graph.closed_neighbourhood(index),
                 design: design.clone(),
-                leader: VirtualLeader::new(design.model.clone(), design.leader_initial, design.u_star),
+                leader: LeaderTrack::new(VirtualLeader::new(
+                    design.model.clone(),
+                    design.leader_initial,
+                    design.u_star,
+                )),
                 report: DesignReport { riccati_iterations: solution.iterations, predicted_spectral_radius: Some(rho) },
                 solution,
                 gamma_own: [1.0; 3],

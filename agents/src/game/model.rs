@@ -110,3 +110,40 @@ pub fn wrap(a: f64) -> f64 {
     let w = (a + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
     if w == -std::f64::consts::PI { std::f64::consts::PI } else { w }
 }
+
+/// The virtual leader [3.2] queried at the current step and at the (few steps older) send times of neighbour
+/// messages: keeps the last [`LeaderTrack::KEEP`] states so that lagged queries do not restart the recursion.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LeaderTrack {
+    leader: crate::formation::VirtualLeader,
+    recent: std::collections::VecDeque<(u64, State)>,
+}
+
+impl LeaderTrack {
+    /// States kept.
+    pub const KEEP: usize = 64;
+
+    /// Tracks `leader`.
+    pub fn new(leader: crate::formation::VirtualLeader) -> Self {
+        Self { leader, recent: std::collections::VecDeque::with_capacity(Self::KEEP) }
+    }
+
+    /// x^*(k).
+    pub fn at(&mut self, k: u64) -> State {
+        if let Some((_, x)) = self.recent.iter().find(|(s, _)| *s == k) {
+            return *x;
+        }
+        let newest = self.recent.back().map(|(s, _)| *s);
+        if newest.is_none_or(|n| k > n) {
+            let x = self.leader.at(k);
+            if self.recent.len() == Self::KEEP {
+                self.recent.pop_front();
+            }
+            self.recent.push_back((k, x));
+            x
+        } else {
+            // Older than everything kept: recompute without disturbing the forward cache.
+            self.leader.clone().at(k)
+        }
+    }
+}

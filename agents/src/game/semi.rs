@@ -18,7 +18,7 @@
 use super::coupled::GameError;
 use super::exchange::{ExchangeStats, GainExchange, GainMessage, neighbour_delivery, run_exchange};
 use super::feed_forward;
-use super::model::{VehicleBlocks, state_error, team_closed_loop};
+use super::model::{LeaderTrack, VehicleBlocks, state_error, team_closed_loop};
 use crate::controller::{ControlError, ControlUnit, Controller, Decision, DesignReport, Observation, Received, Share};
 use crate::fdi::FaultEstimate;
 use crate::formation::VirtualLeader;
@@ -63,7 +63,7 @@ pub struct SemiAgent {
     id: VehicleId,
     index: usize,
     design: TeamDesign,
-    leader: VirtualLeader,
+    leader: LeaderTrack,
     exchange: GainExchange,
     gamma_own: [f64; 3],
     report: DesignReport,
@@ -100,7 +100,11 @@ pub fn build(design: &TeamDesign) -> Result<Vec<Box<dyn Controller>>, ControlErr
                 id: design.graph.ids()[index],
                 index,
                 design: design.clone(),
-                leader: VirtualLeader::new(design.model.clone(), design.leader_initial, design.u_star),
+                leader: LeaderTrack::new(VirtualLeader::new(
+                    design.model.clone(),
+                    design.leader_initial,
+                    design.u_star,
+                )),
                 report: DesignReport {
                     riccati_iterations: exchange.dare_iterations(),
                     predicted_spectral_radius: Some(rho),
