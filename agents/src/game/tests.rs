@@ -329,3 +329,30 @@ fn bargaining_weights_after_faults_on_2_4_5() {
     assert!(b.alpha[1] < b.alpha[3] && b.alpha[3] < b.alpha[0], "{:?}", b.alpha);
     assert!((b.alpha[1] - b.alpha[4]).abs() < 1e-6 && (b.alpha[0] - b.alpha[2]).abs() < 1e-6);
 }
+
+#[test]
+fn exchange_reconverges_after_a_fault_to_the_accommodated_equilibrium() {
+    // Warm: the nominal fixed point, then AUV 2's FDI reports Γ̂; only agent 2 is told, its neighbours learn
+    // Γ̂_2 from its messages. Cold: the protocol from the own-error LQR gains with Γ̂_2 from the start.
+    let d = thesis_design(5, &Topology::Ring);
+    let blocks = VehicleBlocks::new(&d.model, &d.control.game);
+    let p = d.control.game;
+    let (v2, g2) = (VehicleId::new(2).unwrap(), [0.642, 1.0, 1.0]);
+    let mut warm = design_exchange(&d).unwrap().agents;
+    assert!(warm[1].set_gamma(v2, g2));
+    let stats = run_exchange(&mut warm, neighbour_delivery(&d.graph), 200).unwrap();
+    let mut cold: Vec<GainExchange> = (0..5)
+        .map(|i| {
+            let g = if i == 1 { g2 } else { [1.0; 3] };
+            GainExchange::new(&d.graph, i, blocks.clone(), g, p.solver(), p.exchange_tolerance).unwrap()
+        })
+        .collect();
+    run_exchange(&mut cold, neighbour_delivery(&d.graph), 200).unwrap();
+    for (w, c) in warm.iter().zip(&cold) {
+        assert!(rel(w.gain(), c.gain()) < 1e-4, "{}: {:e}", w.members()[0], rel(w.gain(), c.gain()));
+        if let Some(pos) = w.members().iter().position(|m| *m == v2) {
+            assert_eq!(w.gamma()[pos], g2, "{} does not know Γ̂_2", w.members()[0]);
+        }
+    }
+    assert!(stats.rounds > 1 && stats.rounds < 50, "{stats:?}");
+}
