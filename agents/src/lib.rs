@@ -17,11 +17,13 @@
 //! | [`riccati`] | [2.40]–[2.41] | discrete algebraic Riccati equation by the structured doubling algorithm |
 //! | [`lqr`] | — | the baseline: each vehicle an infinite-horizon LQR on its own tracking error |
 //! | [`mpc`] | §2.4, Problems 3.1, 3.4, 3.6 | centralized, semi-decentralized and decentralized MPC (Clarabel QPs) |
+//! | [`game`] | §2.5, §3.2.2–§3.4.2, ch. 4 | the dynamic-game schemes: coupled Riccati, Nash, Pareto + bargaining, gain exchange |
 //! | [`scheme`] | — | the registry of schemes and the team-level design inputs |
 
 pub mod controller;
 pub mod fdi;
 pub mod formation;
+pub mod game;
 pub mod graph;
 pub mod lqr;
 pub mod mpc;

@@ -2,6 +2,7 @@
 
 use crate::controller::{ControlError, Controller};
 use crate::formation::Formation;
+use crate::game;
 use crate::graph::FormationGraph;
 use crate::lqr::{self, LqrParams};
 use crate::mpc::{self, MpcParams};
@@ -65,13 +66,17 @@ pub struct ControlConfig {
     /// The MPC schemes (chapter 3).
     #[serde(default)]
     pub mpc: MpcParams,
+    /// The dynamic-game schemes.
+    #[serde(default)]
+    pub game: crate::game::GameParams,
 }
 
 impl ControlConfig {
     /// Validates every family's parameters.
     pub fn validate(&self) -> Result<(), String> {
         self.lqr.validate()?;
-        self.mpc.validate()
+        self.mpc.validate()?;
+        self.game.validate()
     }
 }
 
@@ -106,12 +111,28 @@ pub enum SchemeKind {
     MpcSemi,
     /// Decentralized MPC, Problem 3.6: own QP over the closed neighbourhood's inputs, states exchanged.
     MpcDecentralized,
+    /// Centralized non-cooperative Nash game over the complete graph [3.10]–[3.14] / Problem 4.2.
+    GameCentralized,
+    /// Centralized cooperative game: Pareto control with Nash bargaining, Algorithm 3.1 / Problem 4.3.
+    GameCooperative,
+    /// Semi-decentralized local Nash game, gains exchanged with neighbours [3.25]–[3.30] / Problem 4.5.
+    GameSemi,
+    /// Decentralized game: |N̄_i| local coupled AREs, states exchanged [3.34]–[3.38] / Problem 4.7.
+    GameDecentralized,
 }
 
 impl SchemeKind {
     /// Every scheme, in the order `auvtb schemes` lists them.
-    pub const ALL: &'static [SchemeKind] =
-        &[SchemeKind::Lqr, SchemeKind::MpcCentralized, SchemeKind::MpcSemi, SchemeKind::MpcDecentralized];
+    pub const ALL: &'static [SchemeKind] = &[
+        SchemeKind::Lqr,
+        SchemeKind::MpcCentralized,
+        SchemeKind::MpcSemi,
+        SchemeKind::MpcDecentralized,
+        SchemeKind::GameCentralized,
+        SchemeKind::GameCooperative,
+        SchemeKind::GameSemi,
+        SchemeKind::GameDecentralized,
+    ];
 
     /// Command-line and config name.
     pub fn name(self) -> &'static str {
@@ -120,6 +141,10 @@ impl SchemeKind {
             SchemeKind::MpcCentralized => "mpc-centralized",
             SchemeKind::MpcSemi => "mpc-semi",
             SchemeKind::MpcDecentralized => "mpc-decentralized",
+            SchemeKind::GameCentralized => "game-centralized",
+            SchemeKind::GameCooperative => "game-cooperative",
+            SchemeKind::GameSemi => "game-semi",
+            SchemeKind::GameDecentralized => "game-decentralized",
         }
     }
 
@@ -138,12 +163,24 @@ impl SchemeKind {
             SchemeKind::MpcDecentralized => {
                 "decentralized MPC (Problem 3.6): own QP over the closed neighbourhood's inputs; only states shared"
             }
+            SchemeKind::GameCentralized => {
+                "centralized non-cooperative Nash game: N coupled AREs on the team error over the complete graph [3.13]–[3.14]"
+            }
+            SchemeKind::GameCooperative => {
+                "centralized cooperative game: Pareto-efficient control at Nash-bargaining weights α (Algorithm 3.1)"
+            }
+            SchemeKind::GameSemi => {
+                "semi-decentralized local Nash game: gains exchanged with neighbours to a fixed point [3.29]–[3.30]"
+            }
+            SchemeKind::GameDecentralized => {
+                "decentralized game: |N̄_i| local coupled AREs solved alone, only states exchanged [3.36]–[3.38]"
+            }
         }
     }
 
     /// Whether it runs on a central unit (and so over the complete graph).
     pub fn is_centralized(self) -> bool {
-        matches!(self, SchemeKind::MpcCentralized)
+        matches!(self, SchemeKind::MpcCentralized | SchemeKind::GameCentralized | SchemeKind::GameCooperative)
     }
 
     /// Builds the scheme's control units.
@@ -153,6 +190,10 @@ impl SchemeKind {
             SchemeKind::MpcCentralized => mpc::centralized::build(design),
             SchemeKind::MpcSemi => mpc::semi::build(design),
             SchemeKind::MpcDecentralized => mpc::decentralized::build(design),
+            SchemeKind::GameCentralized => game::centralized::build(design, game::centralized::Mode::NonCooperative),
+            SchemeKind::GameCooperative => game::centralized::build(design, game::centralized::Mode::Cooperative),
+            SchemeKind::GameSemi => game::semi::build(design),
+            SchemeKind::GameDecentralized => game::decentralized::build(design),
         }
     }
 }

@@ -113,7 +113,7 @@ impl Controller for DecentralizedMpc {
             self.knowledge.observe_plan(j, k, plan);
         }
         let state = self.knowledge.state_estimate(self.index, k);
-        let share = Share { state: Some(state.into()), plan: Vec::new(), gamma_hat: None };
+        let share = Share { state: Some(state.into()), ..Share::default() };
         Ok(Decision {
             commands: vec![(self.id, self.knowledge.u_star() + own_first)],
             share: Some(share),

@@ -104,6 +104,7 @@ impl Controller for SemiDecentralizedMpc {
             state: Some(state.into()),
             plan: plan.iter().map(|u| [u[0], u[1], u[2]]).collect(),
             gamma_hat: None,
+            ..Share::default()
         };
         self.knowledge.observe_plan(self.index, k, plan);
         Ok(Decision { commands: vec![(self.id, u)], share: Some(share), fallback: sol.fallback })
