@@ -9,7 +9,10 @@ use std::hint::black_box;
 fn scaled(n: usize) -> String {
     // n vehicles on a line across track, 2 m apart, pairs along the ring.
     let mut s = DEFAULT_SCENARIO.split("[[team.vehicles]]").next().unwrap_or_default().to_string();
-    s = s.replace("leader_gains = [1.0, 1.0, 1.0, 1.0, 1.0]", &format!("leader_gains = [{}]", vec!["1.0"; n].join(", ")));
+    s = s.replace(
+        "leader_gains = [1.0, 1.0, 1.0, 1.0, 1.0]",
+        &format!("leader_gains = [{}]", vec!["1.0"; n].join(", ")),
+    );
     for i in 1..=n {
         s.push_str(&format!("[[team.vehicles]]\nid = {i}\ninitial = [0.2, 0.3, 0.1, 0.0, 0.0, 0.0]\n"));
     }

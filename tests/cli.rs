@@ -33,10 +33,20 @@ fn default_run_prints_the_table_and_writes_results() {
         assert!(stdout.contains(word), "table lacks {word}:\n{stdout}");
     }
     let run = d.join("results/ch3-nominal-lqr-s1");
-    for f in ["metrics.json", "trajectories.csv", "report.md", "error_x.svg", "error_y.svg", "error_psi.svg", "error_surge.svg", "thrust_x.svg"] {
+    for f in [
+        "metrics.json",
+        "trajectories.csv",
+        "report.md",
+        "error_x.svg",
+        "error_y.svg",
+        "error_psi.svg",
+        "error_surge.svg",
+        "thrust_x.svg",
+    ] {
         assert!(run.join(f).is_file(), "missing {f}");
     }
-    let m: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(run.join("metrics.json")).unwrap()).unwrap();
+    let m: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(run.join("metrics.json")).unwrap()).unwrap();
     assert_eq!(m["status"], "completed");
     let jx = m["metrics"]["j_x"].as_f64().unwrap();
     assert!(jx > 0.1 && jx < 10.0, "J_x = {jx}");
@@ -61,7 +71,8 @@ fn same_seed_is_byte_identical_other_seed_differs() {
     assert_eq!(a, b);
     assert_ne!(hash(&a), hash(&c));
     // The initial state is the same; the noise (and so the commands) is not.
-    let first = |t: &[u8]| String::from_utf8_lossy(t).lines().nth(1).unwrap().split(',').take(8).collect::<Vec<_>>().join(",");
+    let first =
+        |t: &[u8]| String::from_utf8_lossy(t).lines().nth(1).unwrap().split(',').take(8).collect::<Vec<_>>().join(",");
     assert_eq!(first(&a), first(&c));
 }
 
@@ -78,11 +89,16 @@ fn json_flag_prints_metrics_json() {
 #[test]
 fn model_json_matches_an_independent_zoh() {
     let d = scratch("model");
-    let out = auvtb(&["model", "--json", "--config", repo().join("configs/thesis/ch3-nominal.toml").to_str().unwrap()], &d);
+    let out =
+        auvtb(&["model", "--json", "--config", repo().join("configs/thesis/ch3-nominal.toml").to_str().unwrap()], &d);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     let get = |k: &str| -> Vec<Vec<f64>> {
-        v[k].as_array().unwrap().iter().map(|r| r.as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect()).collect()
+        v[k].as_array()
+            .unwrap()
+            .iter()
+            .map(|r| r.as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect())
+            .collect()
     };
     // Independent model at rest: ẋ = [u, v, r, −d/m ν + τ/m]. A and B in closed form:
     // velocity i decays as e^{−a_i T}, a_i = d_i/m_i; position integrates it.
@@ -119,7 +135,11 @@ fn broken_configs_exit_nonzero_with_one_line() {
     let base = std::fs::read_to_string(repo().join("configs/thesis/ch3-nominal.toml")).unwrap();
     let cases = [
         ("ts", base.replace("ts = 0.2", "ts = 0.0"), "model.ts"),
-        ("graph", base.replace("topology = \"ring\"", "topology = { edges = [[1, 2], [2, 3], [4, 5]] }"), "not connected"),
+        (
+            "graph",
+            base.replace("topology = \"ring\"", "topology = { edges = [[1, 2], [2, 3], [4, 5]] }"),
+            "not connected",
+        ),
         ("dup", base.replace("id = 2", "id = 1"), "duplicate"),
         ("scheme", base.replace("scheme = \"lqr\"", "scheme = \"nope\""), "unknown scheme"),
         ("offsets", base.replace("offset = [0.0, -6.0, 0.0]", "offset = [0.0, -5.0, 0.0]"), "do not close"),
@@ -150,7 +170,8 @@ fn broken_configs_exit_nonzero_with_one_line() {
 #[test]
 fn every_thesis_config_runs() {
     let d = scratch("all");
-    let mut dir: Vec<_> = std::fs::read_dir(repo().join("configs/thesis")).unwrap().map(|e| e.unwrap().path()).collect();
+    let mut dir: Vec<_> =
+        std::fs::read_dir(repo().join("configs/thesis")).unwrap().map(|e| e.unwrap().path()).collect();
     dir.sort();
     assert!(dir.len() >= 9);
     for p in dir {

@@ -15,6 +15,7 @@
 //! | [`controller`] | — | the interface between a scheme and the runtime |
 //! | [`fdi`] | chapter 4 | emulated FDI: Γ̂ at t_f + t_d with an estimation error |
 //! | [`riccati`] | [2.40]–[2.41] | discrete algebraic Riccati equation by the structured doubling algorithm |
+//! | [`link`] | — | acoustic-modem channel engine: airtime, propagation, half-duplex, collisions, TDMA, loss, outages |
 //! | [`lqr`] | — | the baseline: each vehicle an infinite-horizon LQR on its own tracking error |
 //! | [`scheme`] | — | the registry of schemes and the team-level design inputs |
 
@@ -22,6 +23,7 @@ pub mod controller;
 pub mod fdi;
 pub mod formation;
 pub mod graph;
+pub mod link;
 pub mod lqr;
 pub mod riccati;
 pub mod scheme;
@@ -29,5 +31,6 @@ pub mod scheme;
 pub use controller::{ControlError, ControlUnit, Controller, Decision, MeasuredState, Observation, Received, Share};
 pub use formation::{Formation, FormationError, VirtualLeader};
 pub use graph::{FormationGraph, GraphError, Topology};
+pub use link::{AcousticChannel, Delivery, LinkProfile, LinkStats};
 pub use riccati::{DareSolution, SolveError};
 pub use scheme::{SchemeKind, TeamDesign, Weights};
