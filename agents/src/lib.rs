@@ -15,6 +15,7 @@
 //! | [`controller`] | — | the interface between a scheme and the runtime |
 //! | [`fdi`] | chapter 4 | emulated FDI: Γ̂ at t_f + t_d with an estimation error |
 //! | [`riccati`] | [2.40]–[2.41] | discrete algebraic Riccati equation by the structured doubling algorithm |
+//! | [`link`] | — | acoustic-modem channel engine: airtime, propagation, half-duplex, collisions, TDMA, loss, outages |
 //! | [`lqr`] | — | the baseline: each vehicle an infinite-horizon LQR on its own tracking error |
 //! | [`mpc`] | §2.4, Problems 3.1, 3.4, 3.6 | centralized, semi-decentralized and decentralized MPC (Clarabel QPs) |
 //! | [`game`] | §2.5, §3.2.2–§3.4.2, ch. 4 | the dynamic-game schemes: coupled Riccati, Nash, Pareto + bargaining, gain exchange |
@@ -25,6 +26,7 @@ pub mod fdi;
 pub mod formation;
 pub mod game;
 pub mod graph;
+pub mod link;
 pub mod lqr;
 pub mod mpc;
 pub mod riccati;
@@ -33,5 +35,6 @@ pub mod scheme;
 pub use controller::{ControlError, ControlUnit, Controller, Decision, MeasuredState, Observation, Received, Share};
 pub use formation::{Formation, FormationError, VirtualLeader};
 pub use graph::{FormationGraph, GraphError, Topology};
+pub use link::{AcousticChannel, Delivery, LinkProfile, LinkStats};
 pub use riccati::{DareSolution, SolveError};
 pub use scheme::{SchemeKind, TeamDesign, Weights};
