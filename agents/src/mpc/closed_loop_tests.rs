@@ -272,7 +272,7 @@ fn missing_and_stale_data_degrade_but_never_panic() {
         let share = d.share.clone().unwrap();
         assert_eq!(share.state, Some(x0[0].into()));
         assert_eq!(share.plan.len(), if kind == SchemeKind::MpcSemi { 9 } else { 0 });
-        let bad = Share { state: Some([f64::NAN; 6]), plan: vec![[f64::INFINITY; 3]], gamma_hat: None };
+        let bad = Share { state: Some([f64::NAN; 6]), plan: vec![[f64::INFINITY; 3]], ..Share::default() };
         let received = [
             Received { from: ids[1], age: 7, share: share.clone() },
             Received { from: ids[4], age: 1, share: bad },

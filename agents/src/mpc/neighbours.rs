@@ -229,7 +229,7 @@ mod tests {
         let r = Received {
             from: VehicleId::new(2).unwrap(),
             age: 2,
-            share: Share { state: Some(x10.into()), plan: plan.clone(), gamma_hat: None },
+            share: Share { state: Some(x10.into()), plan: plan.clone(), ..Share::default() },
         };
         kn.observe_shares(12, &[r], true);
         let got = kn.delta_x(1, 12);
