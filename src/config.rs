@@ -319,6 +319,37 @@ impl Default for FdiSection {
     }
 }
 
+/// `[links]`: the acoustic links between vehicles.
+///
+/// ```toml
+/// [links]
+/// profile = "evologics-s2c-im"   # ideal | evologics-s2c-im | whoi-umodem-fsk | wl-m64 | path/to/profile.toml
+/// max_age = 5.0                  # s: older neighbour data counts as absent
+/// ```
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LinksSection {
+    /// Built-in profile name or a profile file (configs/links/).
+    #[serde(default = "default_profile")]
+    pub profile: String,
+    /// Neighbour data older than this [s] counts as absent.
+    #[serde(default = "default_max_age")]
+    pub max_age: f64,
+}
+
+fn default_profile() -> String {
+    "ideal".into()
+}
+fn default_max_age() -> f64 {
+    5.0
+}
+
+impl Default for LinksSection {
+    fn default() -> Self {
+        Self { profile: default_profile(), max_age: default_max_age() }
+    }
+}
+
 /// `[metrics]`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
 #[serde(deny_unknown_fields)]
@@ -362,6 +393,9 @@ pub struct Scenario {
     /// `[fdi]`.
     #[serde(default)]
     pub fdi: FdiSection,
+    /// `[links]`.
+    #[serde(default)]
+    pub links: LinksSection,
     /// `[metrics]`.
     #[serde(default)]
     pub metrics: MetricsSection,
@@ -408,6 +442,10 @@ pub struct Resolved {
     pub faults: Vec<ActuatorFault>,
     /// Number of control steps.
     pub steps: u64,
+    /// The acoustic link profile.
+    pub link_profile: auv_agents::link::LinkProfile,
+    /// Neighbour data older than this many steps counts as absent.
+    pub max_age_steps: u64,
 }
 
 impl Scenario {
@@ -563,6 +601,15 @@ impl Scenario {
             return Err(err("metrics.band.floor", "must be ≥ 0"));
         }
         let window = MetricsWindow { t0, t1, states: self.metrics.states, band };
+        let link_profile = crate::links::load_profile(&self.links.profile).map_err(|m| err("links.profile", m))?;
+        let max_age = self.links.max_age;
+        if !(max_age.is_finite() && max_age >= ts) {
+            return Err(err("links.max_age", format!("{max_age}: must be at least one sampling time ({ts} s)")));
+        }
+        let max_age_steps = (max_age / ts + 1e-9).floor() as u64;
+        // The channel checks that overrides, outages and TDMA slots name vehicles of this team.
+        auv_agents::link::AcousticChannel::new(link_profile.clone(), &ids, s.seed)
+            .map_err(|e| err("links.profile", e.to_string()))?;
         let model = zoh(&self.vehicle, op, ts);
         let plant = PlantConfig {
             vehicle: self.vehicle.clone(),
@@ -588,7 +635,19 @@ impl Scenario {
         };
         let initial = t.vehicles.iter().map(|v| State::from(v.initial)).collect();
         let steps = (s.duration / ts + 1e-9).floor() as u64;
-        Ok(Resolved { scheme, ids, initial, plant, design, window, faults, steps, scenario: self })
+        Ok(Resolved {
+            scheme,
+            ids,
+            initial,
+            plant,
+            design,
+            window,
+            faults,
+            steps,
+            link_profile,
+            max_age_steps,
+            scenario: self,
+        })
     }
 }
 

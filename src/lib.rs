@@ -6,6 +6,7 @@
 //! | module | what |
 //! |---|---|
 //! | [`config`] | scenario TOML: typed sections with the thesis's defaults, validation naming field and fix |
+//! | [`links`] | the acoustic link layer of a run: channel engine, ground-truth distances, link figures |
 //! | [`runner`] | the in-process lockstep loop: plant, control units, ideal links, FDI delivery |
 //! | [`output`] | `results/<run>/`: metrics.json, trajectories.csv, report.md, written atomically |
 //! | [`net`] | the Zenoh runtime: plant server, control units, embedded launcher |
@@ -13,6 +14,7 @@
 //! | [`thesis`] | the thesis's published numbers, for side-by-side reports |
 
 pub mod config;
+pub mod links;
 pub mod net;
 pub mod output;
 pub mod plots;

@@ -68,6 +68,8 @@ pub struct MetricsDoc<'a> {
     pub transport: &'static str,
     /// Network figures of a Zenoh run.
     pub network: Option<&'a crate::net::plant_server::NetStats>,
+    /// Acoustic link figures: per directed link offered / delivered / dropped by reason, bytes on air.
+    pub links: Option<&'a crate::links::LinkReport>,
 }
 
 /// A thesis row in JSON.
@@ -134,6 +136,7 @@ pub fn metrics_json(r: &Resolved, out: &RunOutput) -> String {
         thesis: thesis_row(r, out).map(ThesisJson::from),
         transport: if out.network.is_some() { "zenoh" } else { "in-process-direct" },
         network: out.network.as_ref(),
+        links: out.links.as_ref(),
     };
     serde_json::to_string_pretty(&doc).unwrap_or_else(|e| format!("{{\"error\": \"{e}\"}}"))
 }
@@ -193,6 +196,28 @@ pub fn metric_rows(m: &Metrics, stats: &RunStats, th: Option<&ThesisRow>) -> Vec
     rows
 }
 
+/// One line on the acoustic links.
+pub fn link_line(l: &crate::links::LinkReport) -> String {
+    let t = &l.totals;
+    let d = &t.dropped;
+    format!(
+        "links ({}): offered {} · delivered {} · dropped {} (too large {}, queue {}, loss {}, collision {}, range {}, outage {}, half-duplex {}) · {} B on air · largest share {} B",
+        l.profile,
+        t.offered,
+        t.delivered,
+        d.total(),
+        d.too_large,
+        d.queue_full,
+        d.loss,
+        d.collision,
+        d.out_of_range,
+        d.outage,
+        d.half_duplex,
+        t.bytes_on_air,
+        l.largest_share_bytes
+    )
+}
+
 /// The metric table for the terminal.
 pub fn metric_table(r: &Resolved, out: &RunOutput) -> String {
     let mut s = String::new();
@@ -215,9 +240,16 @@ pub fn metric_table(r: &Resolved, out: &RunOutput) -> String {
             }
             let _ = writeln!(
                 s,
-                "fallbacks {} · held commands {} · failed unit steps {} · messages {}",
-                out.stats.fallbacks, out.stats.held_commands, out.stats.failed_steps, out.stats.messages_offered
+                "fallbacks {} · held commands {} · failed unit steps {} · messages {} · absent neighbour-steps {}",
+                out.stats.fallbacks,
+                out.stats.held_commands,
+                out.stats.failed_steps,
+                out.stats.messages_offered,
+                out.stats.absent_neighbour_steps
             );
+            if let Some(l) = &out.links {
+                let _ = writeln!(s, "{}", link_line(l));
+            }
         }
         (None, Some(e)) => {
             let _ = writeln!(s, "run stopped: {e}");
@@ -264,6 +296,9 @@ pub fn report_md(r: &Resolved, out: &RunOutput) -> String {
                 out.stats.messages_offered,
                 out.stats.fdi_deliveries
             );
+            if let Some(l) = &out.links {
+                let _ = writeln!(s, "\n{}", link_line(l));
+            }
             if th.is_none() {
                 let _ = writeln!(s, "\nThe thesis has no row for this scheme in this scenario.");
             }

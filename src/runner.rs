@@ -10,6 +10,7 @@
 //! the same trajectories for the same scenario and seed.
 
 use crate::config::Resolved;
+use crate::links::LinkLayer;
 use auv_agents::controller::{ControlUnit, Controller, MeasuredState, Observation, Received, Share};
 use auv_agents::fdi::{FaultEstimate, FdiEmulator};
 use auv_agents::{FormationGraph, SchemeKind, VirtualLeader};
@@ -61,6 +62,8 @@ pub struct RunStats {
     pub messages_offered: u64,
     /// FDI reports delivered to controllers.
     pub fdi_deliveries: u64,
+    /// Neighbour-steps without usable data (lost, late beyond `links.max_age`, or never sent).
+    pub absent_neighbour_steps: u64,
     /// Wall time of the whole run [s].
     pub wall_time: f64,
 }
@@ -84,6 +87,8 @@ pub struct RunOutput {
     pub first_control_error: Option<String>,
     /// Network figures, when the run went over Zenoh.
     pub network: Option<crate::net::plant_server::NetStats>,
+    /// Acoustic link figures.
+    pub links: Option<crate::links::LinkReport>,
 }
 
 /// The plant's half of the lockstep loop.
@@ -204,6 +209,7 @@ impl PlantLoop {
             failure: self.failure,
             first_control_error,
             network: None,
+            links: None,
         })
     }
 }
@@ -236,6 +242,8 @@ pub struct UnitTotals {
     pub riccati_iterations: usize,
     /// Largest predicted spectral radius.
     pub predicted_spectral_radius: Option<f64>,
+    /// Neighbour-steps without usable data (never received, or older than `links.max_age`).
+    pub absent_neighbour_steps: u64,
 }
 
 impl UnitTotals {
@@ -247,6 +255,7 @@ impl UnitTotals {
         self.messages_offered += o.messages_offered;
         self.fdi_deliveries += o.fdi_deliveries;
         self.riccati_iterations += o.riccati_iterations;
+        self.absent_neighbour_steps += o.absent_neighbour_steps;
         self.predicted_spectral_radius = match (self.predicted_spectral_radius, o.predicted_spectral_radius) {
             (Some(a), Some(b)) => Some(a.max(b)),
             (a, b) => a.or(b),
@@ -266,6 +275,7 @@ impl UnitTotals {
         stats.messages_offered = self.messages_offered;
         stats.fdi_deliveries = self.fdi_deliveries;
         stats.riccati_iterations = self.riccati_iterations;
+        stats.absent_neighbour_steps = self.absent_neighbour_steps;
         stats.predicted_spectral_radius = self.predicted_spectral_radius;
     }
 }
@@ -276,6 +286,7 @@ pub struct UnitDriver {
     fdi: Option<FdiEmulator>,
     ids: Vec<VehicleId>,
     ts: f64,
+    max_age: u64,
     t_prev: Option<f64>,
     /// This unit's statistics.
     pub totals: UnitTotals,
@@ -294,6 +305,7 @@ impl UnitDriver {
             fdi,
             ids: r.ids.clone(),
             ts: r.plant.ts,
+            max_age: r.max_age_steps,
             t_prev: None,
             totals: UnitTotals {
                 riccati_iterations: report.riccati_iterations,
@@ -309,9 +321,10 @@ impl UnitDriver {
         self.controller.unit()
     }
 
-    /// The measurements and shares this unit gets at step k, chosen from the team's.
+    /// The measurements and neighbour shares this unit uses at step k: `shares` is what has reached it
+    /// (sender → (send step, share)); shares older than the scenario's `links.max_age` count as absent.
     pub fn inputs(
-        &self,
+        &mut self,
         graph: &FormationGraph,
         k: u64,
         measured: &[MeasuredState],
@@ -321,17 +334,20 @@ impl UnitDriver {
             ControlUnit::Central => (measured.to_vec(), Vec::new()),
             ControlUnit::Agent(id) => {
                 let i = graph.index_of(id).unwrap_or(0);
-                let received = graph
-                    .neighbours(i)
-                    .into_iter()
-                    .filter_map(|j| {
-                        shares.get(&graph.ids()[j]).map(|(sent, share)| Received {
-                            from: graph.ids()[j],
-                            age: k.saturating_sub(*sent),
-                            share: share.clone(),
+                let neighbours = graph.neighbours(i);
+                let received: Vec<Received> = neighbours
+                    .iter()
+                    .filter_map(|&j| {
+                        let from = graph.ids()[j];
+                        shares.get(&from).and_then(|(sent, share)| {
+                            let age = k.saturating_sub(*sent);
+                            (age <= self.max_age).then(|| Received { from, age, share: share.clone() })
                         })
                     })
                     .collect();
+                if k > 0 {
+                    self.totals.absent_neighbour_steps += (neighbours.len() - received.len()) as u64;
+                }
                 (measured.iter().filter(|m| m.vehicle == id).copied().collect(), received)
             }
         }
@@ -387,19 +403,36 @@ impl UnitDriver {
     }
 }
 
-/// Runs the resolved scenario in one process with ideal links (the `--in-process-direct` path).
+/// Runs the resolved scenario in one process (the `--in-process-direct` path), with the scenario's link
+/// profile between the agents.
 pub fn run(r: &Resolved) -> Result<RunOutput, RunError> {
     let mut plant = PlantLoop::new(r)?;
     let mut units: Vec<UnitDriver> = r.scheme.build(&r.design)?.into_iter().map(|c| UnitDriver::new(c, r)).collect();
     let graph = &r.design.graph;
-    let mut shares: BTreeMap<VehicleId, (u64, Share)> = BTreeMap::new();
+    let team = auv_plant::wire::TeamId::new("t1").map_err(|e| RunError::Runtime(e.to_string()))?;
+    let mut link =
+        LinkLayer::new(r.link_profile.clone(), &r.ids, r.plant.seed, r.plant.ts, team).map_err(RunError::Runtime)?;
+    // What has reached each receiver: dst → src → (send step, share).
+    let mut inbox: BTreeMap<VehicleId, BTreeMap<VehicleId, (u64, Share)>> = BTreeMap::new();
     while plant.running() {
         let k = plant.step_index();
+        link.set_positions(k, r.ids.iter().zip(plant.truth()).map(|(id, x)| (*id, (x[0], x[1]))));
+        for a in link.receive(k) {
+            let slot = inbox.entry(a.dst).or_default();
+            if slot.get(&a.src).is_none_or(|(sent, _)| *sent <= a.sent_step) {
+                slot.insert(a.src, (a.sent_step, a.share));
+            }
+        }
         let measured = plant.measurements();
         let mut fresh: Vec<Option<Input>> = vec![None; r.ids.len()];
         let mut sent = Vec::new();
+        let empty = BTreeMap::new();
         for u in units.iter_mut() {
-            let (own, received) = u.inputs(graph, k, &measured, &shares);
+            let mine = match u.unit() {
+                ControlUnit::Agent(id) => inbox.get(&id).unwrap_or(&empty),
+                ControlUnit::Central => &empty,
+            };
+            let (own, received) = u.inputs(graph, k, &measured, mine);
             let out = u.step(k, &own, &received);
             for (id, cmd) in out.commands {
                 if let Some(i) = graph.index_of(id) {
@@ -410,8 +443,9 @@ pub fn run(r: &Resolved) -> Result<RunOutput, RunError> {
                 sent.push((id, s));
             }
         }
+        sent.sort_by_key(|(id, _)| *id);
         for (id, s) in sent {
-            shares.insert(id, (k, s));
+            let _ = link.transmit(k, id, s);
         }
         plant.apply(&fresh);
     }
@@ -423,5 +457,7 @@ pub fn run(r: &Resolved) -> Result<RunOutput, RunError> {
             first_error.clone_from(&u.first_error);
         }
     }
-    plant.finish(r.scheme, totals, first_error)
+    let mut out = plant.finish(r.scheme, totals, first_error)?;
+    out.links = Some(link.report(None));
+    Ok(out)
 }

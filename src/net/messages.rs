@@ -54,12 +54,16 @@ pub struct SummaryMsg {
     pub riccati_iterations: u64,
     /// Predicted spectral radius.
     pub predicted_spectral_radius: Option<f64>,
-    /// Neighbour shares that did not arrive within the barrier timeout.
+    /// Neighbour-steps without usable data.
     pub absent_neighbours: u64,
+    /// Steps on which some agent's transmission did not arrive within the barrier timeout.
+    pub silent_steps: u64,
     /// Messages rejected by strict decoding.
     pub rejected: u64,
     /// First error, if any.
     pub first_error: Option<String>,
+    /// The links into this unit's vehicle.
+    pub links: Option<crate::links::LinkReport>,
 }
 
 impl Schema for SummaryMsg {

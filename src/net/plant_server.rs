@@ -40,8 +40,8 @@ pub struct NetStats {
     pub late_commands: u64,
     /// Messages the plant rejected by strict decoding.
     pub rejected: u64,
-    /// Neighbour transmissions the units waited for in vain.
-    pub absent_neighbours: u64,
+    /// Steps on which a unit waited in vain for some agent's transmission (barrier timeout).
+    pub silent_steps: u64,
     /// Units whose summary never arrived.
     pub missing_summaries: u64,
 }
@@ -147,6 +147,7 @@ pub async fn serve(session: &zenoh::Session, r: &Resolved, opts: &NetOptions) ->
     let mut totals = UnitTotals::default();
     let mut first_error = None;
     let mut got: BTreeSet<String> = BTreeSet::new();
+    let mut link_parts = Vec::new();
     let deadline = Instant::now() + opts.barrier_timeout;
     while got.len() < expected.len() {
         let Ok(Ok(sample)) = timeout_at(deadline, sum_sub.recv_async()).await else { break };
@@ -163,8 +164,10 @@ pub async fn serve(session: &zenoh::Session, r: &Resolved, opts: &NetOptions) ->
                         fdi_deliveries: s.fdi_deliveries,
                         riccati_iterations: s.riccati_iterations as usize,
                         predicted_spectral_radius: s.predicted_spectral_radius,
+                        absent_neighbour_steps: s.absent_neighbours,
                     });
-                    stats.absent_neighbours += s.absent_neighbours;
+                    stats.silent_steps += s.silent_steps;
+                    link_parts.extend(s.links);
                     stats.rejected += s.rejected;
                     if first_error.is_none() {
                         first_error = s.first_error;
@@ -175,6 +178,7 @@ pub async fn serve(session: &zenoh::Session, r: &Resolved, opts: &NetOptions) ->
         }
     }
     stats.missing_summaries = (expected.len() - got.len()) as u64;
-    let out = plant.finish(r.scheme, totals, first_error).map_err(|e: RunError| anyhow!("{e}"))?;
+    let mut out = plant.finish(r.scheme, totals, first_error).map_err(|e: RunError| anyhow!("{e}"))?;
+    out.links = crate::links::LinkReport::merge(link_parts);
     Ok((out, stats))
 }

@@ -1,19 +1,86 @@
 //! A control unit over Zenoh: an agent (one vehicle) or the central unit (the whole team).
 //!
-//! Step k: wait for the measurement(s) of step k and for every neighbour's transmission of step k−1 (a
-//! neighbour that has not transmitted within the barrier timeout counts as absent for that step), step the
-//! controller, then transmit the share on `link/<id>/tx` and publish the command(s).
+//! Step k: wait for the plant's ground truth and measurement(s) of step k and for every agent's modem
+//! transmission of step k−1 (an agent silent past the barrier timeout is treated as not having
+//! transmitted), feed the transmissions to this unit's copy of the acoustic channel, take the shares that
+//! reached this vehicle by k·T_s, step the controller, then transmit on `link/<id>/tx` and publish the
+//! command(s). Every agent's copy of the channel sees the same transmissions in the same order, so the
+//! distributed run reproduces the in-process one.
 
 use super::messages::{SummaryMsg, TxMsg};
 use super::{NetOptions, header};
 use crate::config::Resolved;
+use crate::links::LinkLayer;
 use crate::runner::UnitDriver;
 use anyhow::{Result, anyhow};
 use auv_agents::controller::{ControlUnit, MeasuredState, Share};
-use auv_plant::wire::{self, ClockMsg, CommandMsg, MeasurementMsg, keys};
+use auv_plant::wire::{self, ClockMsg, CommandMsg, MeasurementMsg, TruthMsg, keys};
 use auv_plant::{State, VehicleId};
 use std::collections::{BTreeMap, HashMap};
 use tokio::time::{Instant, timeout_at};
+
+/// What the unit has buffered for coming steps.
+#[derive(Default)]
+struct Inbox {
+    meas: BTreeMap<u64, HashMap<VehicleId, State>>,
+    truth: BTreeMap<u64, Vec<(VehicleId, (f64, f64))>>,
+    tx: BTreeMap<u64, BTreeMap<VehicleId, Option<Share>>>,
+    rejected: u64,
+    stop_at: Option<u64>,
+}
+
+fn vehicle_at(key: &str, pos: usize) -> Option<VehicleId> {
+    key.split('/').nth(pos).and_then(|s| s.parse::<VehicleId>().ok())
+}
+
+impl Inbox {
+    fn plant_sample(&mut self, team: &wire::TeamId, key: &str, bytes: &[u8], k: u64) {
+        if key.ends_with("/clock") {
+            if let Ok((h, c)) = wire::decode::<ClockMsg>(bytes, team, Some(0))
+                && c.last
+                && h.k < k
+            {
+                self.stop_at = Some(h.k);
+            }
+        } else if key.ends_with("/truth") {
+            match wire::decode::<TruthMsg>(bytes, team, Some(0)) {
+                Ok((h, t)) if h.k >= k => {
+                    let xy = t
+                        .ids
+                        .iter()
+                        .enumerate()
+                        .filter_map(|(i, id)| {
+                            VehicleId::new(i64::from(*id)).ok().map(|v| (v, (t.xy[2 * i], t.xy[2 * i + 1])))
+                        })
+                        .collect();
+                    self.truth.insert(h.k, xy);
+                }
+                Ok(_) => {}
+                Err(_) => self.rejected += 1,
+            }
+        } else if key.ends_with("/measurement") {
+            let Some(id) = vehicle_at(key, 3) else { return };
+            match wire::decode::<MeasurementMsg>(bytes, team, Some(0)) {
+                Ok((h, m)) if h.k >= k => {
+                    self.meas.entry(h.k).or_default().insert(id, State::from_column_slice(&m.x));
+                }
+                Ok(_) => {}
+                Err(_) => self.rejected += 1,
+            }
+        }
+    }
+
+    fn tx_sample(&mut self, team: &wire::TeamId, key: &str, bytes: &[u8], k: u64) {
+        let Some(src) = vehicle_at(key, 3) else { return };
+        match wire::decode::<TxMsg>(bytes, team, Some(src.get())) {
+            Ok((h, tx)) if h.k + 1 >= k => {
+                self.tx.entry(h.k).or_default().insert(src, tx.share);
+            }
+            Ok(_) => {}
+            Err(_) => self.rejected += 1,
+        }
+    }
+}
 
 /// Runs one unit to the end of the scenario and sends its summary.
 pub async fn run_unit(session: &zenoh::Session, r: &Resolved, mut driver: UnitDriver, opts: &NetOptions) -> Result<()> {
@@ -25,105 +92,73 @@ pub async fn run_unit(session: &zenoh::Session, r: &Resolved, mut driver: UnitDr
         ControlUnit::Agent(id) => ("agent", id.get(), vec![id]),
         ControlUnit::Central => ("central", 0, r.ids.clone()),
     };
-    let neighbours: Vec<VehicleId> = match driver.unit() {
-        ControlUnit::Agent(id) => graph
-            .index_of(id)
-            .map(|i| graph.neighbours(i).into_iter().map(|j| graph.ids()[j]).collect())
-            .unwrap_or_default(),
+    // Agents of a distributed scheme all transmit every step; the central unit has no modem peers.
+    let transmitters: Vec<VehicleId> = match driver.unit() {
+        ControlUnit::Agent(_) => r.ids.clone(),
         ControlUnit::Central => Vec::new(),
     };
-    let meas_sub = session.declare_subscriber(format!("auvtb/{team}/plant/**")).await.map_err(zerr)?;
+    let plant_sub = session.declare_subscriber(format!("auvtb/{team}/plant/**")).await.map_err(zerr)?;
     let tx_sub = session.declare_subscriber(keys::link_tx_any(team)).await.map_err(zerr)?;
     let _token = session.liveliness().declare_token(keys::alive(team, role, my_id)).await.map_err(zerr)?;
-
-    let mut pending_meas: BTreeMap<u64, HashMap<VehicleId, State>> = BTreeMap::new();
-    let mut pending_tx: BTreeMap<u64, HashMap<VehicleId, Option<Share>>> = BTreeMap::new();
+    let mut link =
+        LinkLayer::new(r.link_profile.clone(), &r.ids, r.plant.seed, ts, team.clone()).map_err(|e| anyhow!(e))?;
+    let mut inbox = Inbox::default();
     let mut shares: BTreeMap<VehicleId, (u64, Share)> = BTreeMap::new();
-    let mut rejected = 0u64;
-    let mut absent = 0u64;
-    let mut seq = 0u64;
+    let mut silent = 0u64;
 
-    let mut stopped_at = None;
-    'steps: for k in 0..r.steps {
-        let deadline = Instant::now() + opts.barrier_timeout;
-        // 1. measurements of step k.
+    for k in 0..r.steps {
+        // 1. ground truth and measurements of step k (the plant publishes them only after step k−1's
+        //    commands, so no deadline but the startup one: the plant may still be waiting for peers).
+        let wait_until = Instant::now() + opts.startup_timeout + opts.barrier_timeout;
         loop {
-            if pending_meas.get(&k).is_some_and(|m| watched.iter().all(|v| m.contains_key(v))) {
+            if inbox.stop_at.is_some_and(|s| s < k) {
                 break;
             }
-            let Ok(Ok(sample)) =
-                timeout_at(deadline.max(Instant::now()) + opts.startup_timeout, meas_sub.recv_async()).await
-            else {
-                return Err(anyhow!(
-                    "{role} {my_id}: no measurement for step {k} from the plant; is `auvtb plant` running?"
-                ));
+            let have_meas = inbox.meas.get(&k).is_some_and(|m| watched.iter().all(|v| m.contains_key(v)));
+            if have_meas && inbox.truth.contains_key(&k) {
+                break;
+            }
+            let Ok(Ok(sample)) = timeout_at(wait_until, plant_sub.recv_async()).await else {
+                return Err(anyhow!("{role} {my_id}: nothing from the plant for step {k}; is `auvtb plant` running?"));
             };
-            let key = sample.key_expr().as_str().to_string();
-            if key.ends_with("/clock") {
-                // The plant stops early (divergence) by announcing its last step.
-                if let Ok((h, c)) = wire::decode::<ClockMsg>(&sample.payload().to_bytes(), team, Some(0))
-                    && c.last
-                    && h.k <= k
-                {
-                    stopped_at = Some(h.k);
-                    break 'steps;
-                }
-                continue;
-            }
-            if !key.ends_with("/measurement") {
-                continue;
-            }
-            let id = key.split('/').nth(3).and_then(|s| s.parse::<VehicleId>().ok());
-            let Some(id) = id.filter(|v| watched.contains(v)) else { continue };
-            match wire::decode::<MeasurementMsg>(&sample.payload().to_bytes(), team, Some(0)) {
-                Ok((h, m)) if h.k >= k => {
-                    let x = State::from_column_slice(&m.x);
-                    pending_meas.entry(h.k).or_default().insert(id, x);
-                }
-                Ok(_) => {}
-                Err(_) => rejected += 1,
-            }
+            inbox.plant_sample(team, sample.key_expr().as_str(), &sample.payload().to_bytes(), k);
         }
-        // 2. neighbours' transmissions of step k − 1.
-        if k > 0 && !neighbours.is_empty() {
-            loop {
-                if pending_tx.get(&(k - 1)).is_some_and(|m| neighbours.iter().all(|v| m.contains_key(v))) {
-                    break;
-                }
+        if inbox.stop_at.is_some_and(|s| s < k) {
+            break;
+        }
+        // 2. every agent's transmission of step k − 1.
+        if k > 0 && !transmitters.is_empty() {
+            let deadline = Instant::now() + opts.barrier_timeout;
+            while !inbox.tx.get(&(k - 1)).is_some_and(|m| transmitters.iter().all(|v| m.contains_key(v))) {
                 match timeout_at(deadline, tx_sub.recv_async()).await {
                     Ok(Ok(sample)) => {
-                        let key = sample.key_expr().as_str().to_string();
-                        let Some(src) = key.split('/').nth(3).and_then(|s| s.parse::<VehicleId>().ok()) else {
-                            continue;
-                        };
-                        if !neighbours.contains(&src) {
-                            continue;
-                        }
-                        match wire::decode::<TxMsg>(&sample.payload().to_bytes(), team, Some(src.get())) {
-                            Ok((h, tx)) if h.k + 1 >= k => {
-                                pending_tx.entry(h.k).or_default().insert(src, tx.share);
-                            }
-                            Ok(_) => {}
-                            Err(_) => rejected += 1,
-                        }
+                        inbox.tx_sample(team, sample.key_expr().as_str(), &sample.payload().to_bytes(), k)
                     }
                     _ => {
-                        let got = pending_tx.get(&(k - 1)).map(|m| m.len()).unwrap_or(0);
-                        absent += (neighbours.len() - got.min(neighbours.len())) as u64;
+                        silent += 1;
                         break;
                     }
                 }
             }
-            if let Some(txs) = pending_tx.remove(&(k - 1)) {
-                for (src, share) in txs {
-                    if let Some(s) = share {
-                        shares.insert(src, (k - 1, s));
-                    }
+            let txs = inbox.tx.remove(&(k - 1)).unwrap_or_default();
+            for (src, share) in txs {
+                if let Some(s) = share {
+                    let _ = link.transmit(k - 1, src, s);
                 }
             }
-            pending_tx.retain(|step, _| *step + 1 >= k);
+            inbox.tx.retain(|step, _| *step + 1 >= k);
         }
-        let meas = pending_meas.remove(&k).unwrap_or_default();
+        if let Some(xy) = inbox.truth.remove(&k) {
+            link.set_positions(k, xy);
+        }
+        if let ControlUnit::Agent(me) = driver.unit() {
+            for a in link.receive(k).into_iter().filter(|a| a.dst == me) {
+                if shares.get(&a.src).is_none_or(|(sent, _)| *sent <= a.sent_step) {
+                    shares.insert(a.src, (a.sent_step, a.share));
+                }
+            }
+        }
+        let meas = inbox.meas.remove(&k).unwrap_or_default();
         let measured: Vec<MeasuredState> = watched
             .iter()
             .filter_map(|v| meas.get(v).map(|x| MeasuredState { vehicle: *v, age: 0, state: *x }))
@@ -132,18 +167,20 @@ pub async fn run_unit(session: &zenoh::Session, r: &Resolved, mut driver: UnitDr
         let out = driver.step(k, &own, &received);
         // 3. transmit, then command.
         if let ControlUnit::Agent(id) = driver.unit() {
-            let bytes = wire::encode(header(team, id.get(), seq, k, ts), &TxMsg { share: out.share });
+            let bytes = wire::encode(header(team, id.get(), k, k, ts), &TxMsg { share: out.share });
             session.put(keys::link_tx(team, id), bytes).await.map_err(zerr)?;
         }
         for (id, tau) in out.commands {
             let msg = CommandMsg { id: id.get(), tau: vec![tau[0], tau[1], tau[2]] };
-            let bytes = wire::encode(header(team, my_id, seq, k, ts), &msg);
+            let bytes = wire::encode(header(team, my_id, k, k, ts), &msg);
             session.put(keys::command(team, role, id), bytes).await.map_err(zerr)?;
         }
-        seq += 1;
     }
-    let _ = stopped_at;
     let t = &driver.totals;
+    let links = match driver.unit() {
+        ControlUnit::Agent(me) => Some(link.report(Some(me))),
+        ControlUnit::Central => None,
+    };
     let summary = SummaryMsg {
         solve_times: t.solve_times.clone(),
         fallbacks: t.fallbacks,
@@ -152,11 +189,13 @@ pub async fn run_unit(session: &zenoh::Session, r: &Resolved, mut driver: UnitDr
         fdi_deliveries: t.fdi_deliveries,
         riccati_iterations: t.riccati_iterations as u64,
         predicted_spectral_radius: t.predicted_spectral_radius,
-        absent_neighbours: absent,
-        rejected,
+        absent_neighbours: t.absent_neighbour_steps,
+        silent_steps: silent,
+        rejected: inbox.rejected,
         first_error: driver.first_error.clone(),
+        links,
     };
-    let bytes = wire::encode(header(team, my_id, seq, r.steps, ts), &summary);
+    let bytes = wire::encode(header(team, my_id, r.steps, r.steps, ts), &summary);
     session.put(format!("auvtb/{team}/{role}/{my_id}/summary"), bytes).await.map_err(zerr)?;
     Ok(())
 }

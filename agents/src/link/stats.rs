@@ -1,7 +1,7 @@
 //! What the channel did: per directed link and per modem.
 
 use auv_plant::VehicleId;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// Why a packet did not reach a receiver.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize)]
@@ -37,7 +37,7 @@ impl DropReason {
 }
 
 /// Drop counts by reason.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 pub struct DropCounts {
     /// [`DropReason::TooLarge`].
     pub too_large: u64,
@@ -87,7 +87,7 @@ impl DropCounts {
 
 /// Counters of one directed link `src → dst`. Every message the sender offers counts once on each of its
 /// links (a transmission is a broadcast), so per link `offered = delivered + dropped.total() + in_flight()`.
-#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct LinkStats {
     /// Messages offered by the sender.
     pub offered: u64,
