@@ -19,11 +19,14 @@ use auv_plant::{State, VehicleId};
 use std::collections::{BTreeMap, HashMap};
 use tokio::time::{Instant, timeout_at};
 
+/// Horizontal positions of the team at one step.
+type Positions = Vec<(VehicleId, (f64, f64))>;
+
 /// What the unit has buffered for coming steps.
 #[derive(Default)]
 struct Inbox {
     meas: BTreeMap<u64, HashMap<VehicleId, State>>,
-    truth: BTreeMap<u64, Vec<(VehicleId, (f64, f64))>>,
+    truth: BTreeMap<u64, Positions>,
     tx: BTreeMap<u64, BTreeMap<VehicleId, Option<Share>>>,
     rejected: u64,
     stop_at: Option<u64>,
