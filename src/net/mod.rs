@@ -51,8 +51,10 @@ fn set(cfg: &mut zenoh::Config, key: &str, value: &str) -> Result<()> {
 }
 
 /// The testbed's defaults on top of a zenoh config: no multicast scouting, no scouting delay,
-/// timestamping on.
+/// timestamping on, and clients that keep retrying their router for 30 s (roles may start in any order).
 pub fn apply_defaults(cfg: &mut zenoh::Config) -> Result<()> {
+    set(cfg, "connect/timeout_ms", "{ router: -1, peer: -1, client: 30000 }")?;
+    set(cfg, "connect/retry", "{ period_init_ms: 100, period_max_ms: 1000, period_increase_factor: 2 }")?;
     set(cfg, "scouting/multicast/enabled", "false")?;
     set(cfg, "scouting/delay", "0")?;
     set(cfg, "timestamping/enabled", "true")?;

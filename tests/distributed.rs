@@ -1,0 +1,180 @@
+//! End-to-end tests of the distributed runtime: real `auvtb` processes (router, plant, agents or the
+//! central unit) over real Zenoh sessions on loopback, checked against the in-process run.
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+
+struct Guard(Vec<Child>);
+
+impl Drop for Guard {
+    fn drop(&mut self) {
+        for c in &mut self.0 {
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+    }
+}
+
+fn bin() -> &'static str {
+    env!("CARGO_BIN_EXE_auvtb")
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("auvtb-dist-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn free_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port()
+}
+
+fn client_config(dir: &Path, port: u16) -> PathBuf {
+    let p = dir.join("client.json5");
+    std::fs::write(
+        &p,
+        format!(
+            "{{ mode: \"client\", connect: {{ endpoints: [\"tcp/127.0.0.1:{port}\"], timeout_ms: 30000, retry: {{ period_init_ms: 100, period_max_ms: 1000 }} }}, scouting: {{ multicast: {{ enabled: false }}, delay: 0 }} }}"
+        ),
+    )
+    .unwrap();
+    p
+}
+
+/// One distributed run at a time: each starts seven processes, and a loaded machine must not push a unit
+/// past its barrier (which would be a legitimate, but non-deterministic, absence).
+static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+/// Runs `scheme` distributed over separate processes and returns (distributed, in-process) trajectories.
+fn distributed_vs_direct(name: &str, scheme: &str, extra: &[&str]) -> (Vec<u8>, Vec<u8>, serde_json::Value) {
+    let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let extra: Vec<&str> = extra.iter().copied().collect();
+    let net_extra: Vec<&str> = extra.iter().copied().chain(["--barrier-timeout", "60"]).collect();
+    let d = scratch(name);
+    let port = free_port();
+    let cfg = client_config(&d, port);
+    let cfg = cfg.to_str().unwrap();
+    let mut guard = Guard(Vec::new());
+    guard.0.push(
+        Command::new(bin())
+            .args(["router", "--listen", &format!("tcp/127.0.0.1:{port}")])
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap(),
+    );
+    let centralized = scheme.ends_with("-centralized") || scheme == "game-cooperative";
+    if centralized {
+        let mut a = vec!["central", "--scheme", scheme, "--zenoh", cfg];
+        a.extend_from_slice(&net_extra);
+        guard.0.push(Command::new(bin()).args(&a).spawn().unwrap());
+    } else {
+        for id in 1..=5 {
+            let id = id.to_string();
+            let mut a = vec!["agent", "--id", &id, "--scheme", scheme, "--zenoh", cfg];
+            a.extend_from_slice(&net_extra);
+            guard.0.push(Command::new(bin()).args(&a).spawn().unwrap());
+        }
+    }
+    let out_dist = d.join("dist");
+    let mut a = vec!["plant", "--scheme", scheme, "--zenoh", cfg, "--json", "--out", out_dist.to_str().unwrap()];
+    a.extend_from_slice(&net_extra);
+    let plant = Command::new(bin()).args(&a).output().unwrap();
+    assert!(plant.status.success(), "plant failed: {}", String::from_utf8_lossy(&plant.stderr));
+    let metrics: serde_json::Value = serde_json::from_slice(&plant.stdout).unwrap();
+    assert_eq!(metrics["network"]["silent_steps"], 0, "a unit hit its barrier: {}", metrics["network"]);
+    let out_direct = d.join("direct");
+    let mut a = vec!["run", "--in-process-direct", "--scheme", scheme, "--out", out_direct.to_str().unwrap()];
+    a.extend_from_slice(&extra);
+    let direct = Command::new(bin()).args(&a).output().unwrap();
+    assert!(direct.status.success(), "{}", String::from_utf8_lossy(&direct.stderr));
+    (
+        std::fs::read(out_dist.join("trajectories.csv")).unwrap(),
+        std::fs::read(out_direct.join("trajectories.csv")).unwrap(),
+        metrics,
+    )
+}
+
+#[test]
+fn separate_processes_reproduce_the_in_process_run_semi_mpc() {
+    let (dist, direct, m) = distributed_vs_direct("semi", "mpc-semi", &[]);
+    assert_eq!(dist, direct, "distributed and in-process trajectories differ");
+    assert_eq!(m["transport"], "zenoh");
+    assert_eq!(m["status"], "completed");
+    assert_eq!(m["network"]["missing_summaries"], 0);
+    assert_eq!(m["stats"]["held_commands"], 0);
+    // Five agents, 200 steps, each sharing every step.
+    assert_eq!(m["stats"]["messages_offered"], 1000);
+}
+
+#[test]
+fn separate_processes_reproduce_the_in_process_run_central_game() {
+    let (dist, direct, m) = distributed_vs_direct("central", "game-centralized", &[]);
+    assert_eq!(dist, direct);
+    assert_eq!(m["stats"]["held_commands"], 0);
+}
+
+#[test]
+fn over_a_lossy_link_too() {
+    // A modem that fits the shares but loses 30 % of them and takes 0.5 s per packet: received data ages,
+    // some neighbours go absent; distributed and in-process runs must still agree packet for packet.
+    let d = scratch("lossy-cfg");
+    let profile = d.join("lossy-profile.toml");
+    std::fs::write(
+        &profile,
+        "name = \"lossy-test\"\nmax_payload = 512\nairtime = { preamble_s = 0.1, bitrate_bps = 10000.0 }\n\
+         propagation = { model = \"distance\" }\nhalf_duplex = false\ncollisions = \"none\"\n[loss]\nbernoulli = 0.3\n",
+    )
+    .unwrap();
+    let base = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/thesis/ch3-nominal.toml"))
+        .unwrap()
+        .replace(
+            "[metrics]",
+            &format!("[links]\nprofile = {:?}\nmax_age = 1.0\n\n[metrics]", profile.to_str().unwrap()),
+        );
+    let p = d.join("lossy.toml");
+    std::fs::write(&p, base).unwrap();
+    let (dist, direct, m) = distributed_vs_direct("lossy", "mpc-semi", &["--config", p.to_str().unwrap()]);
+    assert_eq!(dist, direct, "distributed and in-process trajectories differ");
+    assert_eq!(m["links"]["profile"], "lossy-test");
+    let t = &m["links"]["totals"];
+    let (offered, delivered, lost) =
+        (t["offered"].as_u64().unwrap(), t["delivered"].as_u64().unwrap(), t["dropped"]["loss"].as_u64().unwrap());
+    assert!(delivered > 0 && lost > 0, "{t}");
+    // Of the packets that went on air (the rest waited in, or fell out of, the sender's queue), 30 % are lost.
+    let rate = lost as f64 / (lost + delivered) as f64;
+    assert!((rate - 0.3).abs() < 0.06, "loss rate {rate} of {offered} offered");
+    assert_eq!(m["status"], "completed");
+}
+
+#[test]
+fn the_plant_names_missing_agents() {
+    let d = scratch("missing");
+    let port = free_port();
+    let cfg = client_config(&d, port);
+    let mut guard = Guard(Vec::new());
+    guard.0.push(
+        Command::new(bin())
+            .args(["router", "--listen", &format!("tcp/127.0.0.1:{port}")])
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap(),
+    );
+    guard.0.push(Command::new(bin()).args(["agent", "--id", "1", "--zenoh", cfg.to_str().unwrap()]).spawn().unwrap());
+    let out = Command::new(bin())
+        .args([
+            "plant",
+            "--zenoh",
+            cfg.to_str().unwrap(),
+            "--startup-timeout",
+            "3",
+            "--out",
+            d.join("o").to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(err.trim_end().lines().count(), 1, "{err}");
+    assert!(err.contains("agent 2") && err.contains("agent 5") && !err.contains("agent 1,"), "{err}");
+}
