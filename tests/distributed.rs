@@ -49,7 +49,7 @@ static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
 /// Runs `scheme` distributed over separate processes and returns (distributed, in-process) trajectories.
 fn distributed_vs_direct(name: &str, scheme: &str, extra: &[&str]) -> (Vec<u8>, Vec<u8>, serde_json::Value) {
     let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
-    let extra: Vec<&str> = extra.iter().copied().collect();
+    let extra: Vec<&str> = extra.to_vec();
     let net_extra: Vec<&str> = extra.iter().copied().chain(["--barrier-timeout", "60"]).collect();
     let d = scratch(name);
     let port = free_port();
