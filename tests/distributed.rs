@@ -178,3 +178,142 @@ fn the_plant_names_missing_agents() {
     assert_eq!(err.trim_end().lines().count(), 1, "{err}");
     assert!(err.contains("agent 2") && err.contains("agent 5") && !err.contains("agent 1,"), "{err}");
 }
+
+/// A Python eclipse-zenoh client reads and writes the wire format of the Rust processes. Skipped (with a
+/// message) when the Python packages are missing, unless AUVTB_REQUIRE_PYTHON is set (the test script sets it
+/// after installing them).
+#[test]
+fn python_client_interoperates() {
+    let have = Command::new("python3").args(["-c", "import zenoh, cbor2"]).status().is_ok_and(|s| s.success());
+    if !have {
+        assert!(std::env::var_os("AUVTB_REQUIRE_PYTHON").is_none(), "python3 with eclipse-zenoh and cbor2 is required");
+        eprintln!("skipped: python3 with eclipse-zenoh and cbor2 not found (pip install eclipse-zenoh cbor2)");
+        return;
+    }
+    let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let d = scratch("python");
+    let port = free_port();
+    let cfg = client_config(&d, port);
+    let cfg = cfg.to_str().unwrap();
+    let endpoint = format!("tcp/127.0.0.1:{port}");
+    let mut guard = Guard(Vec::new());
+    guard.0.push(Command::new(bin()).args(["router", "--listen", &endpoint]).stderr(Stdio::null()).spawn().unwrap());
+    std::thread::sleep(std::time::Duration::from_millis(500));
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/interop/monitor.py");
+    let py = Command::new("python3").arg(&script).args([&endpoint, "120"]).stdout(Stdio::piped()).spawn().unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(1500));
+    for id in 1..=5 {
+        let id = id.to_string();
+        guard.0.push(
+            Command::new(bin())
+                .args(["agent", "--id", &id, "--zenoh", cfg, "--barrier-timeout", "60"])
+                .spawn()
+                .unwrap(),
+        );
+    }
+    let out_dir = d.join("dist");
+    let plant = Command::new(bin())
+        .args(["plant", "--zenoh", cfg, "--barrier-timeout", "60", "--json", "--out", out_dir.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(plant.status.success(), "{}", String::from_utf8_lossy(&plant.stderr));
+    let m: serde_json::Value = serde_json::from_slice(&plant.stdout).unwrap();
+    let py = py.wait_with_output().unwrap();
+    let report: serde_json::Value = serde_json::from_slice(&py.stdout).expect("monitor prints JSON");
+    assert_eq!(report["errors"].as_array().unwrap().len(), 0, "Python could not decode: {report}");
+    assert_eq!(report["sent"], true);
+    assert_eq!(report["seen"]["measurement"], 1000, "{report}");
+    // 1000 commands of the agents and the probe's own late one (its wrong-team probe is not counted).
+    assert_eq!(report["seen"]["command"].as_u64().unwrap(), 1000 + 1, "{report}");
+    // The Rust plant rejected the wrong team and decoded the late command as late.
+    assert!(m["network"]["rejected"].as_u64().unwrap() >= 1, "{}", m["network"]);
+    assert!(m["network"]["late_commands"].as_u64().unwrap() >= 1, "{}", m["network"]);
+    assert_eq!(m["stats"]["held_commands"], 0);
+}
+
+/// Router, plant and agents in three network namespaces joined by veth pairs, as on three machines. Needs
+/// root and iproute2; skipped otherwise (unless AUVTB_REQUIRE_NETNS is set).
+#[test]
+fn across_network_namespaces() {
+    let ok = Command::new("ip").args(["netns", "add", "auvtb-probe"]).status().is_ok_and(|s| s.success());
+    let _ = Command::new("ip").args(["netns", "del", "auvtb-probe"]).status();
+    if !ok {
+        assert!(std::env::var_os("AUVTB_REQUIRE_NETNS").is_none(), "network namespaces are required");
+        eprintln!("skipped: cannot create network namespaces (needs root and iproute2)");
+        return;
+    }
+    let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let tag = std::process::id() % 10000;
+    let (nr, np, na) = (format!("auvtb{tag}r"), format!("auvtb{tag}p"), format!("auvtb{tag}a"));
+    struct Netns(Vec<String>);
+    impl Drop for Netns {
+        fn drop(&mut self) {
+            for n in &self.0 {
+                let _ = Command::new("ip").args(["netns", "del", n]).status();
+            }
+        }
+    }
+    let _ns = Netns(vec![nr.clone(), np.clone(), na.clone()]);
+    let sh = |cmd: &str| {
+        let st = Command::new("sh").args(["-c", cmd]).status().unwrap();
+        assert!(st.success(), "{cmd}");
+    };
+    for n in [&nr, &np, &na] {
+        sh(&format!("ip netns add {n} && ip -n {n} link set lo up"));
+    }
+    // The test hosts' own link addresses: vessel (router) 10.213.1.1 / 10.213.2.1, plant 10.213.1.2,
+    // vehicles 10.213.2.2. Nothing leaves the namespaces.
+    for (peer, net) in [(&np, 1), (&na, 2)] {
+        let (a, b) = (format!("v{tag}r{net}"), format!("v{tag}x{net}"));
+        sh(&format!("ip link add {a} netns {nr} type veth peer name {b} netns {peer}"));
+        sh(&format!("ip -n {nr} addr add 10.213.{net}.1/30 dev {a} && ip -n {nr} link set {a} up"));
+        sh(&format!("ip -n {peer} addr add 10.213.{net}.2/30 dev {b} && ip -n {peer} link set {b} up"));
+    }
+    let d = scratch("netns");
+    let client = |net: u8, name: &str| {
+        let p = d.join(name);
+        std::fs::write(
+            &p,
+            format!(
+                "{{ mode: \"client\", connect: {{ endpoints: [\"tcp/10.213.{net}.1:7447\"], timeout_ms: 30000, retry: {{ period_init_ms: 100, period_max_ms: 1000 }} }}, scouting: {{ multicast: {{ enabled: false }} }} }}"
+            ),
+        )
+        .unwrap();
+        p.to_str().unwrap().to_string()
+    };
+    let (pc, ac) = (client(1, "plant.json5"), client(2, "agents.json5"));
+    let mut guard = Guard(Vec::new());
+    guard.0.push(
+        Command::new("ip")
+            .args(["netns", "exec", &nr, bin(), "router", "--listen", "tcp/0.0.0.0:7447"])
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap(),
+    );
+    for id in 1..=5 {
+        let id = id.to_string();
+        guard.0.push(
+            Command::new("ip")
+                .args(["netns", "exec", &na, bin(), "agent", "--id", &id, "--scheme", "game-semi", "--zenoh", &ac])
+                .args(["--barrier-timeout", "60"])
+                .spawn()
+                .unwrap(),
+        );
+    }
+    let out_dist = d.join("dist");
+    let plant = Command::new("ip")
+        .args(["netns", "exec", &np, bin(), "plant", "--scheme", "game-semi", "--zenoh", &pc, "--json"])
+        .args(["--barrier-timeout", "60", "--out", out_dist.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(plant.status.success(), "{}", String::from_utf8_lossy(&plant.stderr));
+    let out_direct = d.join("direct");
+    let direct = Command::new(bin())
+        .args(["run", "--in-process-direct", "--scheme", "game-semi", "--out", out_direct.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(direct.status.success());
+    let a = std::fs::read(out_dist.join("trajectories.csv")).unwrap();
+    let b = std::fs::read(out_direct.join("trajectories.csv")).unwrap();
+    assert!(a == b, "trajectories across namespaces differ from the in-process run");
+}

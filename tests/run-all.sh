@@ -1,9 +1,21 @@
 #!/usr/bin/env bash
-# The whole test suite: every crate's unit tests, the end-to-end CLI tests and the doc tests.
-# Usage: tests/run-all.sh            (from anywhere; needs only cargo)
+# The whole test suite: every crate's unit tests, the end-to-end CLI tests, the distributed tests (real
+# processes over Zenoh, network namespaces, a Python eclipse-zenoh client) and the doc tests.
+# Usage: tests/run-all.sh            (from anywhere; installs what it needs on a fresh machine)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 # Builds are reused across clones and CI runs; override CARGO_TARGET_DIR to put them elsewhere.
 export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-$HOME/.cache/auv-testbed/target}"
+
+# Python wire-interop client (PyPI) and iproute2 for the network-namespace test.
+if ! python3 -c "import zenoh, cbor2" 2>/dev/null; then
+  echo "== installing eclipse-zenoh and cbor2 (PyPI)"
+  python3 -m pip install --quiet --disable-pip-version-check "eclipse-zenoh==1.10.*" cbor2
+fi
+export AUVTB_REQUIRE_PYTHON=1
+if command -v ip >/dev/null 2>&1 || { command -v apt-get >/dev/null && apt-get install -y -qq iproute2 >/dev/null; }; then
+  [ "$(id -u)" = 0 ] && export AUVTB_REQUIRE_NETNS=1
+fi
+
 echo "== cargo test --workspace (target dir $CARGO_TARGET_DIR)"
 cargo test --workspace --locked
