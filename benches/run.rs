@@ -31,7 +31,21 @@ fn full_run(c: &mut Criterion) {
     g.bench_function("lqr_5_vehicles", |b| b.iter(|| black_box(runner::run(&five).expect("runs"))));
     let twenty = Scenario::parse(&scaled(20)).and_then(|s| s.resolve(None)).expect("scaled scenario");
     g.bench_function("lqr_20_vehicles", |b| b.iter(|| black_box(runner::run(&twenty).expect("runs"))));
+    for scheme in ["mpc-semi", "game-semi"] {
+        let r = Scenario::parse(DEFAULT_SCENARIO)
+            .and_then(|s| s.resolve(Some(scheme.parse().expect("scheme"))))
+            .expect("default scenario");
+        g.bench_function(format!("{scheme}_5_vehicles"), |b| b.iter(|| black_box(runner::run(&r).expect("runs"))));
+    }
     g.finish();
+    let mut z = c.benchmark_group("full_run_40s_over_zenoh");
+    z.sample_size(10);
+    let rt = tokio::runtime::Builder::new_multi_thread().enable_all().build().expect("tokio");
+    let opts = auv_testbed::net::NetOptions::default();
+    z.bench_function("lqr_5_vehicles_embedded_router", |b| {
+        b.iter(|| black_box(rt.block_on(auv_testbed::net::embedded::run(&five, &opts)).expect("runs")))
+    });
+    z.finish();
 }
 
 criterion_group!(benches, full_run);

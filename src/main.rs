@@ -51,6 +51,10 @@ struct NetArgs {
     /// How long the plant waits for every unit to appear [s].
     #[arg(long, default_value_t = 30.0)]
     startup_timeout: f64,
+    /// Real-time mode (plant only): tick on the wall clock every T_s; late commands are deadline misses.
+    /// Give the agents a --barrier-timeout below T_s so that a silent neighbour cannot stall them.
+    #[arg(long)]
+    realtime: bool,
 }
 
 #[derive(Subcommand)]
@@ -203,7 +207,7 @@ struct RunArgs {
     team: String,
 }
 
-fn net_options(team: &str, barrier: f64, startup: f64) -> Result<NetOptions> {
+fn net_options(team: &str, barrier: f64, startup: f64, realtime: bool) -> Result<NetOptions> {
     let team = TeamId::new(team).map_err(|e| anyhow!("--team: {e}"))?;
     let secs = |name: &str, v: f64| {
         if v.is_finite() && v > 0.0 && v < 1e6 {
@@ -216,6 +220,7 @@ fn net_options(team: &str, barrier: f64, startup: f64) -> Result<NetOptions> {
         team,
         barrier_timeout: secs("barrier-timeout", barrier)?,
         startup_timeout: secs("startup-timeout", startup)?,
+        realtime,
     })
 }
 
@@ -249,7 +254,7 @@ fn default_dir(r: &Resolved) -> PathBuf {
 
 fn cmd_net_role(role: &str, id: Option<String>, net: NetArgs) -> Result<bool> {
     let r = resolve(load(&net.config)?, &net.config, net.scheme.clone(), net.seed)?;
-    let opts = net_options(&net.team, net.barrier_timeout, net.startup_timeout)?;
+    let opts = net_options(&net.team, net.barrier_timeout, net.startup_timeout, net.realtime)?;
     let cfg = auv_testbed::net::role_config(net.zenoh.as_deref())?;
     let rt = runtime()?;
     rt.block_on(async {
@@ -287,7 +292,7 @@ fn cmd_net_role(role: &str, id: Option<String>, net: NetArgs) -> Result<bool> {
 
 fn cmd_plant(net: NetArgs, out: Option<PathBuf>, json: bool) -> Result<bool> {
     let r = resolve(load(&net.config)?, &net.config, net.scheme.clone(), net.seed)?;
-    let opts = net_options(&net.team, net.barrier_timeout, net.startup_timeout)?;
+    let opts = net_options(&net.team, net.barrier_timeout, net.startup_timeout, net.realtime)?;
     let cfg = auv_testbed::net::role_config(net.zenoh.as_deref())?;
     let rt = runtime()?;
     let result = rt.block_on(async {
@@ -334,7 +339,7 @@ fn cmd_run(a: RunArgs) -> Result<bool> {
     let result = if direct {
         runner::run(&r).map_err(|e| anyhow!("{e}"))?
     } else {
-        let opts = net_options(&team, 10.0, 30.0)?;
+        let opts = net_options(&team, 10.0, 30.0, false)?;
         runtime()?.block_on(async {
             let (mut out, stats) = auv_testbed::net::embedded::run(&r, &opts).await?;
             out.network = Some(stats);

@@ -317,3 +317,41 @@ fn across_network_namespaces() {
     let b = std::fs::read(out_direct.join("trajectories.csv")).unwrap();
     assert!(a == b, "trajectories across namespaces differ from the in-process run");
 }
+
+#[test]
+fn real_time_mode_ticks_on_the_wall_clock() {
+    let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let d = scratch("realtime");
+    let cfg_text =
+        std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/thesis/ch3-nominal.toml"))
+            .unwrap()
+            .replace("duration = 40.0", "duration = 3.0")
+            .replace("window = [0.0, 40.0]", "window = [0.0, 3.0]");
+    let scenario = d.join("short.toml");
+    std::fs::write(&scenario, cfg_text).unwrap();
+    let scenario = scenario.to_str().unwrap();
+    let port = free_port();
+    let cfg = client_config(&d, port);
+    let cfg = cfg.to_str().unwrap();
+    let mut guard = Guard(Vec::new());
+    let endpoint = format!("tcp/127.0.0.1:{port}");
+    guard.0.push(Command::new(bin()).args(["router", "--listen", &endpoint]).stderr(Stdio::null()).spawn().unwrap());
+    for id in 1..=5 {
+        let id = id.to_string();
+        let a = ["agent", "--id", &id, "--config", scenario, "--zenoh", cfg, "--barrier-timeout", "0.1"];
+        guard.0.push(Command::new(bin()).args(a).spawn().unwrap());
+    }
+    let started = std::time::Instant::now();
+    let out = Command::new(bin())
+        .args(["plant", "--realtime", "--config", scenario, "--zenoh", cfg, "--json"])
+        .args(["--out", d.join("o").to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    // 15 ticks of 0.2 s cannot take less than 3 s of wall time (a lower bound, not a performance assert).
+    assert!(started.elapsed().as_secs_f64() >= 2.9);
+    let m: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(m["stats"]["steps"], 15);
+    let misses = m["network"]["deadline_misses"].as_u64().unwrap();
+    assert_eq!(misses, m["stats"]["held_commands"].as_u64().unwrap());
+}

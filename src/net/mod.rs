@@ -24,6 +24,9 @@ pub struct NetOptions {
     pub barrier_timeout: Duration,
     /// How long the plant waits for every expected role to appear.
     pub startup_timeout: Duration,
+    /// Real-time mode: the plant ticks on the wall clock every T_s and a command that misses its tick is a
+    /// deadline miss (the previous command is held); lockstep otherwise.
+    pub realtime: bool,
 }
 
 impl Default for NetOptions {
@@ -32,6 +35,7 @@ impl Default for NetOptions {
             team: TeamId::new("t1").unwrap_or_else(|_| unreachable_team()),
             barrier_timeout: Duration::from_secs(5),
             startup_timeout: Duration::from_secs(20),
+            realtime: false,
         }
     }
 }

@@ -44,6 +44,10 @@ pub struct NetStats {
     pub silent_steps: u64,
     /// Units whose summary never arrived.
     pub missing_summaries: u64,
+    /// Real-time mode: vehicle commands that missed their tick (held).
+    pub deadline_misses: u64,
+    /// Real-time mode: ticks on which the plant itself overran T_s.
+    pub overruns: u64,
 }
 
 /// Serves the scenario to its end and returns the run's output.
@@ -90,6 +94,8 @@ pub async fn serve(session: &zenoh::Session, r: &Resolved, opts: &NetOptions) ->
     let n = r.ids.len();
     let index: BTreeMap<VehicleId, usize> = r.ids.iter().enumerate().map(|(i, id)| (*id, i)).collect();
     let mut seq = 0u64;
+    let tick_len = std::time::Duration::from_secs_f64(ts);
+    let mut tick = Instant::now();
     while plant.running() {
         let k = plant.step_index();
         let truth = plant.truth();
@@ -108,7 +114,7 @@ pub async fn serve(session: &zenoh::Session, r: &Resolved, opts: &NetOptions) ->
             .map_err(zerr)?;
         seq += 1;
         let mut fresh: Vec<Option<Input>> = vec![None; n];
-        let deadline = Instant::now() + opts.barrier_timeout;
+        let deadline = if opts.realtime { tick + tick_len } else { Instant::now() + opts.barrier_timeout };
         while fresh.iter().any(Option::is_none) {
             let Ok(Ok(sample)) = timeout_at(deadline, cmd_sub.recv_async()).await else { break };
             let key = sample.key_expr().as_str().to_string();
@@ -135,7 +141,19 @@ pub async fn serve(session: &zenoh::Session, r: &Resolved, opts: &NetOptions) ->
                 _ => stats.rejected += 1,
             }
         }
+        if opts.realtime {
+            stats.deadline_misses += fresh.iter().filter(|f| f.is_none()).count() as u64;
+        }
         plant.apply(&fresh);
+        if opts.realtime {
+            tick += tick_len;
+            if Instant::now() > tick {
+                stats.overruns += 1;
+                tick = Instant::now();
+            } else {
+                tokio::time::sleep_until(tick).await;
+            }
+        }
         if !plant.running() && !last {
             // Stopped early (divergence): tell every unit.
             let bytes = wire::encode(header(team, 0, seq, plant.step_index(), ts), &ClockMsg { last: true });
