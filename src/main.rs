@@ -42,6 +42,9 @@ struct NetArgs {
     /// Zenoh config (JSON5); default $ZENOH_CONFIG, else a client of tcp/127.0.0.1:7447.
     #[arg(long)]
     zenoh: Option<PathBuf>,
+    /// Acoustic link profile, overriding the config's (every role must use the same).
+    #[arg(long)]
+    links: Option<String>,
     /// Team id used in every Zenoh key.
     #[arg(long, default_value = "t1")]
     team: String,
@@ -82,6 +85,9 @@ enum Command {
         /// Run plant and controllers in one loop without Zenoh (tests, benchmarks).
         #[arg(long)]
         in_process_direct: bool,
+        /// Acoustic link profile, overriding the config's (ideal, evologics-s2c-im, whoi-umodem-fsk, wl-m64, or a file).
+        #[arg(long)]
+        links: Option<String>,
         /// Team id used in every Zenoh key.
         #[arg(long, default_value = "t1")]
         team: String,
@@ -139,7 +145,20 @@ fn load(config: &Option<PathBuf>) -> Result<Scenario> {
     }
 }
 
-fn resolve(mut sc: Scenario, config: &Option<PathBuf>, scheme: Option<String>, seed: Option<u64>) -> Result<Resolved> {
+fn resolve(sc: Scenario, config: &Option<PathBuf>, scheme: Option<String>, seed: Option<u64>) -> Result<Resolved> {
+    resolve_with_links(sc, config, scheme, seed, None)
+}
+
+fn resolve_with_links(
+    mut sc: Scenario,
+    config: &Option<PathBuf>,
+    scheme: Option<String>,
+    seed: Option<u64>,
+    links: Option<String>,
+) -> Result<Resolved> {
+    if let Some(l) = links {
+        sc.links.profile = l;
+    }
     let name = config.as_ref().map(|p| p.display().to_string()).unwrap_or_else(|| "embedded default".into());
     if let Some(s) = seed {
         sc.scenario.seed = s;
@@ -205,6 +224,7 @@ struct RunArgs {
     json: bool,
     direct: bool,
     team: String,
+    links: Option<String>,
 }
 
 fn net_options(team: &str, barrier: f64, startup: f64, realtime: bool) -> Result<NetOptions> {
@@ -253,7 +273,7 @@ fn default_dir(r: &Resolved) -> PathBuf {
 }
 
 fn cmd_net_role(role: &str, id: Option<String>, net: NetArgs) -> Result<bool> {
-    let r = resolve(load(&net.config)?, &net.config, net.scheme.clone(), net.seed)?;
+    let r = resolve_with_links(load(&net.config)?, &net.config, net.scheme.clone(), net.seed, net.links.clone())?;
     let opts = net_options(&net.team, net.barrier_timeout, net.startup_timeout, net.realtime)?;
     let cfg = auv_testbed::net::role_config(net.zenoh.as_deref())?;
     let rt = runtime()?;
@@ -291,7 +311,7 @@ fn cmd_net_role(role: &str, id: Option<String>, net: NetArgs) -> Result<bool> {
 }
 
 fn cmd_plant(net: NetArgs, out: Option<PathBuf>, json: bool) -> Result<bool> {
-    let r = resolve(load(&net.config)?, &net.config, net.scheme.clone(), net.seed)?;
+    let r = resolve_with_links(load(&net.config)?, &net.config, net.scheme.clone(), net.seed, net.links.clone())?;
     let opts = net_options(&net.team, net.barrier_timeout, net.startup_timeout, net.realtime)?;
     let cfg = auv_testbed::net::role_config(net.zenoh.as_deref())?;
     let rt = runtime()?;
@@ -327,7 +347,7 @@ fn cmd_router(listen: String, zenoh_cfg: Option<PathBuf>) -> Result<bool> {
 }
 
 fn cmd_run(a: RunArgs) -> Result<bool> {
-    let RunArgs { config, scheme, seed, plant, out, json, direct, team } = a;
+    let RunArgs { config, scheme, seed, plant, out, json, direct, team, links } = a;
     let mut sc = load(&config)?;
     if let Some(p) = plant {
         sc.plant.model = match p {
@@ -335,7 +355,7 @@ fn cmd_run(a: RunArgs) -> Result<bool> {
             PlantArg::Linear => PlantModel::Linear,
         };
     }
-    let r = resolve(sc, &config, scheme, seed)?;
+    let r = resolve_with_links(sc, &config, scheme, seed, links)?;
     let result = if direct {
         runner::run(&r).map_err(|e| anyhow!("{e}"))?
     } else {
@@ -373,9 +393,10 @@ fn main() -> ExitCode {
         json: false,
         in_process_direct: false,
         team: "t1".into(),
+        links: None,
     }) {
-        Command::Run { config, scheme, seed, plant, out, json, in_process_direct, team } => {
-            cmd_run(RunArgs { config, scheme, seed, plant, out, json, direct: in_process_direct, team })
+        Command::Run { config, scheme, seed, plant, out, json, in_process_direct, team, links } => {
+            cmd_run(RunArgs { config, scheme, seed, plant, out, json, direct: in_process_direct, team, links })
         }
         Command::Plant { net, out, json } => cmd_plant(net, out, json),
         Command::Agent { id, net } => cmd_net_role("agent", Some(id), net),

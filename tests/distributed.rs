@@ -355,3 +355,56 @@ fn real_time_mode_ticks_on_the_wall_clock() {
     let misses = m["network"]["deadline_misses"].as_u64().unwrap();
     assert_eq!(misses, m["stats"]["held_commands"].as_u64().unwrap());
 }
+
+#[test]
+fn a_killed_and_restarted_agent_is_survived_and_reported() {
+    let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let d = scratch("restart");
+    let cfg_text =
+        std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/thesis/ch3-nominal.toml"))
+            .unwrap()
+            .replace("duration = 40.0", "duration = 8.0")
+            .replace("window = [0.0, 40.0]", "window = [0.0, 8.0]");
+    let scenario = d.join("short.toml");
+    std::fs::write(&scenario, cfg_text).unwrap();
+    let scenario = scenario.to_str().unwrap().to_string();
+    let port = free_port();
+    let cfg = client_config(&d, port);
+    let cfg = cfg.to_str().unwrap().to_string();
+    let endpoint = format!("tcp/127.0.0.1:{port}");
+    let mut guard = Guard(Vec::new());
+    guard.0.push(Command::new(bin()).args(["router", "--listen", &endpoint]).stderr(Stdio::null()).spawn().unwrap());
+    let agent = |id: &str| {
+        Command::new(bin())
+            .args(["agent", "--id", id, "--scheme", "mpc-semi", "--config", &scenario, "--zenoh", &cfg])
+            .args(["--barrier-timeout", "0.1"])
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap()
+    };
+    for id in ["1", "2", "4", "5"] {
+        guard.0.push(agent(id));
+    }
+    let mut third = agent("3");
+    let plant = Command::new(bin())
+        .args(["plant", "--realtime", "--scheme", "mpc-semi", "--config", &scenario, "--zenoh", &cfg, "--json"])
+        .args(["--out", d.join("o").to_str().unwrap()])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Kill vehicle 3's agent about 2 s into the 8 s run and start it again 2 s later.
+    std::thread::sleep(std::time::Duration::from_millis(3000));
+    let _ = third.kill();
+    let _ = third.wait();
+    std::thread::sleep(std::time::Duration::from_millis(2000));
+    guard.0.push(agent("3"));
+    let out = plant.wait_with_output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let m: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(m["status"], "completed");
+    let misses = m["network"]["deadline_misses"].as_u64().unwrap();
+    // Vehicle 3 was silent for about 10 of the 40 ticks: its commands were held and counted, and it rejoined.
+    assert!(misses >= 3 && misses < 35, "deadline misses {misses}: {}", m["network"]);
+    assert!(m["metrics"]["j_x"].as_f64().unwrap().is_finite());
+}

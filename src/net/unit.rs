@@ -109,7 +109,9 @@ pub async fn run_unit(session: &zenoh::Session, r: &Resolved, mut driver: UnitDr
     let mut shares: BTreeMap<VehicleId, (u64, Share)> = BTreeMap::new();
     let mut silent = 0u64;
 
-    for k in 0..r.steps {
+    let mut k = 0u64;
+    let mut joined = false;
+    while k < r.steps {
         // 1. ground truth and measurements of step k (the plant publishes them only after step k−1's
         //    commands, so no deadline but the startup one: the plant may still be waiting for peers).
         let wait_until = Instant::now() + opts.startup_timeout + opts.barrier_timeout;
@@ -125,7 +127,15 @@ pub async fn run_unit(session: &zenoh::Session, r: &Resolved, mut driver: UnitDr
                 return Err(anyhow!("{role} {my_id}: nothing from the plant for step {k}; is `auvtb plant` running?"));
             };
             inbox.plant_sample(team, sample.key_expr().as_str(), &sample.payload().to_bytes(), k);
+            // A unit started (or restarted) mid-run joins at the plant's current step.
+            if !joined
+                && let Some(first) = inbox.meas.keys().next().copied()
+                && first > k
+            {
+                k = first;
+            }
         }
+        joined = true;
         if inbox.stop_at.is_some_and(|s| s < k) {
             break;
         }
@@ -178,6 +188,7 @@ pub async fn run_unit(session: &zenoh::Session, r: &Resolved, mut driver: UnitDr
             let bytes = wire::encode(header(team, my_id, k, k, ts), &msg);
             session.put(keys::command(team, role, id), bytes).await.map_err(zerr)?;
         }
+        k += 1;
     }
     let t = &driver.totals;
     let links = match driver.unit() {
