@@ -405,6 +405,6 @@ fn a_killed_and_restarted_agent_is_survived_and_reported() {
     assert_eq!(m["status"], "completed");
     let misses = m["network"]["deadline_misses"].as_u64().unwrap();
     // Vehicle 3 was silent for about 10 of the 40 ticks: its commands were held and counted, and it rejoined.
-    assert!(misses >= 3 && misses < 35, "deadline misses {misses}: {}", m["network"]);
+    assert!((3..35).contains(&misses), "deadline misses {misses}: {}", m["network"]);
     assert!(m["metrics"]["j_x"].as_f64().unwrap().is_finite());
 }
