@@ -10,11 +10,13 @@
 //! | [`output`] | `results/<run>/`: metrics.json, trajectories.csv, report.md, written atomically |
 //! | [`net`] | the Zenoh runtime: plant server, control units, embedded launcher |
 //! | [`plots`] | the thesis's figure set as SVG |
+//! | [`report`] | `auvtb report thesis`: every thesis table re-run, the claims C1–C15 evaluated |
 //! | [`thesis`] | the thesis's published numbers, for side-by-side reports |
 
 pub mod config;
 pub mod net;
 pub mod output;
 pub mod plots;
+pub mod report;
 pub mod runner;
 pub mod thesis;

@@ -8,7 +8,7 @@ use auv_plant::VehicleId;
 use auv_plant::wire::TeamId;
 use auv_testbed::config::{DEFAULT_SCENARIO, Resolved, Scenario};
 use auv_testbed::net::NetOptions;
-use auv_testbed::{output, runner};
+use auv_testbed::{output, report, runner};
 use clap::{Parser, Subcommand, ValueEnum};
 use nalgebra::{DMatrix, Dyn};
 use std::path::PathBuf;
@@ -126,6 +126,40 @@ enum Command {
     },
     /// List the available schemes.
     Schemes,
+    /// Reproduce a document's results: `auvtb report thesis` re-runs every thesis table and evaluates its claims.
+    Report {
+        #[command(subcommand)]
+        what: ReportCommand,
+    },
+}
+
+#[derive(Subcommand)]
+enum ReportCommand {
+    /// Run the scenarios behind Tables 3.6–3.8 and 4.1–4.13, print ours beside the thesis's, evaluate C1–C15.
+    Thesis {
+        /// Plant model(s) to run on.
+        #[arg(long, value_enum, default_value = "both")]
+        plant: ReportPlant,
+        /// Output directory for report.md and report.json.
+        #[arg(long, default_value = "results/thesis")]
+        out: PathBuf,
+        /// Print report.json to stdout instead of the compact text.
+        #[arg(long)]
+        json: bool,
+        /// Skip C12's FDI-error sweep (C12 is then "not evaluated").
+        #[arg(long)]
+        quick: bool,
+        /// Worker threads.
+        #[arg(long, default_value_t = 2)]
+        threads: usize,
+    },
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum ReportPlant {
+    Nonlinear,
+    Linear,
+    Both,
 }
 
 fn load(config: &Option<PathBuf>) -> Result<Scenario> {
@@ -344,6 +378,28 @@ fn cmd_run(a: RunArgs) -> Result<bool> {
     finish_run(&r, &result, out, json)
 }
 
+fn cmd_report(plant: ReportPlant, out: PathBuf, json: bool, quick: bool, threads: usize) -> Result<bool> {
+    if !(1..=64).contains(&threads) {
+        return Err(anyhow!("--threads {threads}: give 1 to 64"));
+    }
+    let plants = match plant {
+        ReportPlant::Nonlinear => vec![PlantModel::Nonlinear],
+        ReportPlant::Linear => vec![PlantModel::Linear],
+        ReportPlant::Both => vec![PlantModel::Nonlinear, PlantModel::Linear],
+    };
+    let opts = report::ReportOptions { plants, quick, threads };
+    let doc = report::build(&opts).map_err(|e| anyhow!("{e}"))?;
+    let written = report::write(&out, &doc).with_context(|| format!("writing {}", out.display()))?;
+    if json {
+        println!("{}", report::to_json(&doc).map_err(|e| anyhow!("{e}"))?);
+    } else {
+        print!("{}", report::compact(&doc));
+        let names: Vec<String> = written.iter().map(|p| p.display().to_string()).collect();
+        println!("report: {}", names.join(", "));
+    }
+    Ok(true)
+}
+
 fn main() -> ExitCode {
     let cli = match Cli::try_parse() {
         Ok(c) => c,
@@ -377,6 +433,9 @@ fn main() -> ExitCode {
         Command::Central { net } => cmd_net_role("central", None, net),
         Command::Router { listen, zenoh } => cmd_router(listen, zenoh),
         Command::Model { config, json } => cmd_model(config, json).map(|()| true),
+        Command::Report { what: ReportCommand::Thesis { plant, out, json, quick, threads } } => {
+            cmd_report(plant, out, json, quick, threads)
+        }
         Command::Schemes => {
             for k in SchemeKind::ALL {
                 println!("{:<20} {}", k.name(), k.description());

@@ -1,0 +1,1311 @@
+//! `auvtb report thesis`: runs the scenarios behind the thesis's Tables 3.6–3.8 and 4.1–4.13 on each plant
+//! model, prints our numbers beside the thesis's and evaluates the claims C1–C15 of `THESIS_CLAIMS.md`.
+//!
+//! Every run goes through the fast in-process path ([`runner::run`]); identical runs (the same scenario,
+//! scheme, plant and FDI error) are run once and shared between tables. A diverged run has no metrics: the
+//! tables print "diverged", and the claims count its costs as +∞ (it violates every specification and is
+//! the worst in every ordering), saying so in the deciding numbers.
+
+use crate::config::{Resolved, Scenario};
+use crate::output::{self, OutputError};
+use crate::runner::{self, RunOutput, RunStats};
+use crate::thesis::{self, Measure, ThesisTable};
+use auv_agents::SchemeKind;
+use auv_agents::controller::Controller;
+use auv_agents::fdi::{FaultEstimate, FdiEmulator};
+use auv_agents::game::centralized::{GameCentral, Mode};
+use auv_plant::PlantModel;
+use auv_plant::metrics::Metrics;
+use serde::Serialize;
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+/// The thesis scenario files, embedded so that the report runs from any directory.
+pub const THESIS_CONFIGS: &[(&str, &str)] = &[
+    ("ch3-nominal.toml", include_str!("../configs/thesis/ch3-nominal.toml")),
+    ("ch4-loe5-norecovery.toml", include_str!("../configs/thesis/ch4-loe5-norecovery.toml")),
+    ("ch4-loe20-fdi20.toml", include_str!("../configs/thesis/ch4-loe20-fdi20.toml")),
+    ("ch4-loe40-fdi7.toml", include_str!("../configs/thesis/ch4-loe40-fdi7.toml")),
+    ("ch4-loe40-fdi7-td2.toml", include_str!("../configs/thesis/ch4-loe40-fdi7-td2.toml")),
+    ("ch4-loe40-fdi7-td6.toml", include_str!("../configs/thesis/ch4-loe40-fdi7-td6.toml")),
+    ("ch4-multi-2-4.toml", include_str!("../configs/thesis/ch4-multi-2-4.toml")),
+    ("ch4-multi-2-4-5.toml", include_str!("../configs/thesis/ch4-multi-2-4-5.toml")),
+];
+
+/// The degraded steady-state specification of chapter 4: J_x^s ≤ 0.2.
+pub const DEGRADED_SPEC: f64 = 0.2;
+/// The nominal steady-state specification of chapter 3: J_x^s ≤ 0.1.
+pub const NOMINAL_SPEC: f64 = 0.1;
+/// The FDI-error range C12's sweep covers.
+pub const SWEEP_RANGE: [f64; 2] = [0.0, 0.95];
+/// Grid step of C12's upward scan before bisection.
+pub const SWEEP_GRID: f64 = 0.05;
+/// Bisection tolerance of C12's sweep.
+pub const SWEEP_TOL: f64 = 0.005;
+
+/// Why the report could not be produced.
+#[derive(Debug, thiserror::Error)]
+pub enum ReportError {
+    /// An embedded scenario did not parse or resolve.
+    #[error("scenario {config}: {message}")]
+    Scenario {
+        /// The scenario file.
+        config: String,
+        /// The cause.
+        message: String,
+    },
+    /// A result file could not be written.
+    #[error(transparent)]
+    Output(#[from] OutputError),
+    /// The output directory could not be created.
+    #[error("cannot create {path}: {source}")]
+    Dir {
+        /// The directory.
+        path: PathBuf,
+        /// The cause.
+        source: std::io::Error,
+    },
+    /// JSON encoding failed.
+    #[error("report.json: {0}")]
+    Json(#[from] serde_json::Error),
+}
+
+/// What to run.
+#[derive(Debug, Clone)]
+pub struct ReportOptions {
+    /// Plant models, in report order.
+    pub plants: Vec<PlantModel>,
+    /// Skip C12's FDI-error sweep (C12 is then "not evaluated").
+    pub quick: bool,
+    /// Worker threads (1 = sequential).
+    pub threads: usize,
+}
+
+impl Default for ReportOptions {
+    fn default() -> Self {
+        Self { plants: vec![PlantModel::Nonlinear, PlantModel::Linear], quick: false, threads: 2 }
+    }
+}
+
+/// A claim's verdict.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Verdict {
+    /// The numbers bear the claim out.
+    Holds,
+    /// They do not.
+    DoesNotHold,
+    /// The project cannot decide it (a figure is missing); the detail says which.
+    NotEvaluated,
+}
+
+impl Verdict {
+    /// Text used in the report.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Verdict::Holds => "holds",
+            Verdict::DoesNotHold => "does-not-hold",
+            Verdict::NotEvaluated => "not-evaluated",
+        }
+    }
+
+    fn of(ok: bool) -> Self {
+        if ok { Verdict::Holds } else { Verdict::DoesNotHold }
+    }
+}
+
+/// How one run ended.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(rename_all = "kebab-case", tag = "status", content = "reason")]
+pub enum RunStatus {
+    /// Ran to the end.
+    Completed,
+    /// The plant diverged.
+    Diverged(String),
+    /// The run could not start (design failure).
+    Failed(String),
+}
+
+/// One run's result, as the report uses it.
+#[derive(Debug, Clone, Serialize)]
+pub struct RunSummary {
+    /// Scenario file.
+    pub config: String,
+    /// Scheme.
+    pub scheme: String,
+    /// Plant model.
+    pub plant: PlantModel,
+    /// FDI error override, if any.
+    pub fdi_error: Option<f64>,
+    /// How it ended.
+    pub status: RunStatus,
+    /// The measures (completed runs).
+    pub metrics: Option<Metrics>,
+    /// Run statistics.
+    pub stats: Option<RunStats>,
+    /// First controller error, if any.
+    pub control_error: Option<String>,
+    /// The cost the design predicted for the post-fault window, if the scheme reports one (C15's hook).
+    pub predicted_cost: Option<f64>,
+}
+
+impl RunSummary {
+    /// Our value of `m`; `None` if the run has none (diverged, unsettled).
+    pub fn value(&self, m: Measure) -> Option<f64> {
+        let stats = self.stats.as_ref();
+        let met = self.metrics.as_ref();
+        match m {
+            Measure::JX => met.map(|x| x.j_x),
+            Measure::JXt => met.map(|x| x.j_xt),
+            Measure::JXS => met.map(|x| x.j_x_s),
+            Measure::JXtS => met.map(|x| x.j_xt_s),
+            Measure::JU => met.map(|x| x.j_u),
+            Measure::JTotal => met.map(|x| x.j_total),
+            Measure::Ts => met.and_then(|x| x.t_s),
+            Measure::TsFormation => met.and_then(|x| x.t_s_formation),
+            Measure::TSolve => stats.map(|s| s.t_solve_mean),
+            Measure::TIter => stats.map(|s| s.riccati_iterations as f64),
+        }
+    }
+
+    /// A cost for orderings and specifications: +∞ when the run diverged or failed.
+    pub fn cost(&self, m: Measure) -> f64 {
+        self.value(m).unwrap_or(f64::INFINITY)
+    }
+
+    /// Whether the run completed.
+    pub fn completed(&self) -> bool {
+        self.status == RunStatus::Completed
+    }
+}
+
+/// Which run.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunKey {
+    /// Scenario file name (one of [`THESIS_CONFIGS`]).
+    pub config: &'static str,
+    /// Scheme.
+    pub scheme: SchemeKind,
+    /// Plant model.
+    pub plant: PlantModel,
+    /// `fdi.error` override.
+    pub fdi_error: Option<f64>,
+}
+
+impl RunKey {
+    fn id(&self) -> String {
+        let e = self.fdi_error.map(|e| format!("@{e:.6}")).unwrap_or_default();
+        format!("{}|{}|{}{e}", self.config, self.scheme.name(), plant_name(self.plant))
+    }
+}
+
+/// "nonlinear" or "linear".
+pub fn plant_name(p: PlantModel) -> &'static str {
+    match p {
+        PlantModel::Nonlinear => "nonlinear",
+        PlantModel::Linear => "linear",
+    }
+}
+
+fn config_text(config: &str) -> Result<&'static str, ReportError> {
+    THESIS_CONFIGS.iter().find(|(n, _)| *n == config).map(|(_, t)| *t).ok_or_else(|| ReportError::Scenario {
+        config: config.to_string(),
+        message: "not an embedded thesis scenario".into(),
+    })
+}
+
+fn scheme_of(name: &str) -> Result<SchemeKind, ReportError> {
+    name.parse::<SchemeKind>().map_err(|e| ReportError::Scenario { config: String::new(), message: format!("{e}") })
+}
+
+/// The resolved scenario of `key`.
+pub fn resolve(key: &RunKey) -> Result<Resolved, ReportError> {
+    let scen = |message: String| ReportError::Scenario { config: key.config.to_string(), message };
+    let mut sc = Scenario::parse(config_text(key.config)?).map_err(|e| scen(e.to_string()))?;
+    sc.plant.model = key.plant;
+    if let Some(e) = key.fdi_error {
+        sc.fdi.error = e;
+    }
+    sc.resolve(Some(key.scheme)).map_err(|e| scen(e.to_string()))
+}
+
+/// Hook for C15: the post-fault cost the scheme's design predicts (performance indices [4.14], [4.24],
+/// [4.37], [4.49]). Neither [`RunOutput`], [`RunStats`] nor the agents' `DesignReport` carries such a figure
+/// yet, so this returns `None`; when a scheme reports it, read it here and C15 is evaluated.
+pub fn predicted_post_fault_cost(out: &RunOutput) -> Option<f64> {
+    let _ = out;
+    None
+}
+
+/// Runs one scenario.
+pub fn run_key(key: &RunKey) -> Result<RunSummary, ReportError> {
+    let r = resolve(key)?;
+    let mut s = RunSummary {
+        config: key.config.to_string(),
+        scheme: key.scheme.name().to_string(),
+        plant: key.plant,
+        fdi_error: key.fdi_error,
+        status: RunStatus::Completed,
+        metrics: None,
+        stats: None,
+        control_error: None,
+        predicted_cost: None,
+    };
+    match runner::run(&r) {
+        Ok(out) => {
+            s.predicted_cost = predicted_post_fault_cost(&out);
+            s.status = match &out.failure {
+                Some(e) => RunStatus::Diverged(e.to_string()),
+                None => RunStatus::Completed,
+            };
+            s.metrics = out.metrics;
+            s.stats = Some(out.stats);
+            s.control_error = out.first_control_error;
+        }
+        Err(e) => s.status = RunStatus::Failed(e.to_string()),
+    }
+    Ok(s)
+}
+
+/// Maps `f` over `items` on `threads` scoped worker threads, keeping the order.
+pub fn par_map<T: Sync, R: Send>(items: &[T], threads: usize, f: impl Fn(&T) -> R + Sync) -> Vec<R> {
+    let next = AtomicUsize::new(0);
+    let slots: Mutex<Vec<Option<R>>> = Mutex::new((0..items.len()).map(|_| None).collect());
+    std::thread::scope(|scope| {
+        for _ in 0..threads.clamp(1, items.len().max(1)) {
+            scope.spawn(|| {
+                loop {
+                    let i = next.fetch_add(1, Ordering::Relaxed);
+                    let Some(item) = items.get(i) else { break };
+                    let r = f(item);
+                    if let Ok(mut g) = slots.lock() {
+                        g[i] = Some(r);
+                    }
+                }
+            });
+        }
+    });
+    slots.into_inner().unwrap_or_else(|p| p.into_inner()).into_iter().flatten().collect()
+}
+
+/// Where an upward scan of a pass/fail property first fails.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[serde(rename_all = "kebab-case", tag = "kind")]
+pub enum Boundary {
+    /// The property fails already at the start of the range.
+    FailsAtStart {
+        /// Start of the range.
+        lo: f64,
+    },
+    /// The property holds over the whole range.
+    HoldsThroughout {
+        /// End of the range.
+        hi: f64,
+    },
+    /// The property holds up to `pass` and first fails at `fail` (|fail − pass| ≤ tolerance).
+    Between {
+        /// Largest value found to pass.
+        pass: f64,
+        /// Smallest value found to fail above it.
+        fail: f64,
+    },
+}
+
+impl Boundary {
+    /// The largest passing value, if any.
+    pub fn largest_pass(&self) -> Option<f64> {
+        match *self {
+            Boundary::FailsAtStart { .. } => None,
+            Boundary::HoldsThroughout { hi } => Some(hi),
+            Boundary::Between { pass, .. } => Some(pass),
+        }
+    }
+}
+
+/// Finds where `passes` first fails scanning upward from `lo` to `hi`: a grid scan with step `grid` locates
+/// the first failing grid point, then bisection narrows [last pass, first fail] to `tol`. The upward scan
+/// matters when the property is not monotone (e.g. Γ̂ = Γ(1 + ε) clamped at 1 makes every ε beyond the clamp
+/// the same run): the boundary reported is always the first failure above a passing value.
+pub fn first_failure(lo: f64, hi: f64, grid: f64, tol: f64, mut passes: impl FnMut(f64) -> bool) -> Boundary {
+    if !passes(lo) {
+        return Boundary::FailsAtStart { lo };
+    }
+    let step = if grid > 0.0 && grid.is_finite() { grid } else { hi - lo };
+    let mut pass = lo;
+    let mut fail = None;
+    let mut k = 1.0;
+    while fail.is_none() {
+        let x = (lo + k * step).min(hi);
+        if passes(x) {
+            pass = x;
+            if x >= hi {
+                return Boundary::HoldsThroughout { hi };
+            }
+        } else {
+            fail = Some(x);
+        }
+        k += 1.0;
+    }
+    let mut fail = fail.unwrap_or(hi);
+    while fail - pass > tol {
+        let mid = 0.5 * (pass + fail);
+        if passes(mid) {
+            pass = mid;
+        } else {
+            fail = mid;
+        }
+    }
+    Boundary::Between { pass, fail }
+}
+
+/// One C12 sweep: a scheme on a scenario, the largest FDI error meeting J_x^s ≤ 0.2.
+#[derive(Debug, Clone, Serialize)]
+pub struct Sweep {
+    /// Plant model.
+    pub plant: PlantModel,
+    /// Scenario file.
+    pub config: String,
+    /// LOE of the fault.
+    pub loe: f64,
+    /// Scheme.
+    pub scheme: String,
+    /// Where the spec first fails.
+    pub boundary: Boundary,
+    /// Upper end actually scanned: min(0.95, 1/Γ − 1), beyond which Γ̂ = Γ(1 + ε) is clamped at 1.
+    pub scanned_to: f64,
+    /// The thesis's value.
+    pub thesis: f64,
+    /// Runs made.
+    pub runs: usize,
+}
+
+/// A column of one of our tables.
+#[derive(Debug, Clone, Serialize)]
+pub struct ColumnResult {
+    /// Heading.
+    pub label: String,
+    /// Scheme.
+    pub scheme: String,
+    /// Scenario file.
+    pub config: String,
+    /// How the run ended.
+    pub status: RunStatus,
+    /// Ours, per measure.
+    pub ours: BTreeMap<&'static str, Option<f64>>,
+    /// The thesis's, per measure (`None` for the extra `lqr` columns).
+    pub thesis: BTreeMap<&'static str, Option<f64>>,
+}
+
+/// One table on one plant.
+#[derive(Debug, Clone, Serialize)]
+pub struct TableResult {
+    /// Thesis table id.
+    pub id: &'static str,
+    /// Caption.
+    pub caption: &'static str,
+    /// Plant model.
+    pub plant: PlantModel,
+    /// Columns: the thesis's, then the `lqr` baseline per scenario.
+    pub columns: Vec<ColumnResult>,
+}
+
+/// One claim on one plant.
+#[derive(Debug, Clone, Serialize)]
+pub struct ClaimResult {
+    /// "C1" … "C15".
+    pub id: &'static str,
+    /// Plant model.
+    pub plant: PlantModel,
+    /// The claim, shortly.
+    pub statement: &'static str,
+    /// Verdict.
+    pub verdict: Verdict,
+    /// The deciding numbers, in words.
+    pub detail: String,
+    /// The deciding numbers by name (`null` = not available, e.g. diverged).
+    pub numbers: BTreeMap<String, Option<f64>>,
+}
+
+/// The whole report.
+#[derive(Debug, Clone, Serialize)]
+pub struct Report {
+    /// Plant models covered.
+    pub plants: Vec<PlantModel>,
+    /// Whether C12's sweep was skipped.
+    pub quick: bool,
+    /// Tables.
+    pub tables: Vec<TableResult>,
+    /// Claims per plant.
+    pub claims: Vec<ClaimResult>,
+    /// C12's sweeps.
+    pub sweeps: Vec<Sweep>,
+    /// The cooperative bargaining weights α after the Table 4.13 faults (C14), when computed.
+    pub alpha: Option<Vec<f64>>,
+    /// Runs made (distinct).
+    pub runs: usize,
+    /// Runs that diverged or failed.
+    pub diverged: usize,
+}
+
+/// The runs behind every table for one plant, without repeats.
+fn table_keys(plant: PlantModel) -> Result<Vec<RunKey>, ReportError> {
+    let mut keys: Vec<RunKey> = Vec::new();
+    let mut push = |k: RunKey| {
+        if !keys.contains(&k) {
+            keys.push(k);
+        }
+    };
+    for t in thesis::TABLES {
+        for c in t.columns {
+            push(RunKey { config: c.config, scheme: scheme_of(c.scheme)?, plant, fdi_error: None });
+        }
+        for cfg in t.configs() {
+            push(RunKey { config: cfg, scheme: SchemeKind::Lqr, plant, fdi_error: None });
+        }
+    }
+    Ok(keys)
+}
+
+struct Runs(BTreeMap<String, RunSummary>);
+
+impl Runs {
+    fn get(&self, config: &str, scheme: &str, plant: PlantModel) -> Option<&RunSummary> {
+        self.0.get(&format!("{config}|{scheme}|{}", plant_name(plant)))
+    }
+}
+
+fn measure_map(f: impl Fn(Measure) -> Option<f64>) -> BTreeMap<&'static str, Option<f64>> {
+    Measure::ALL.iter().map(|m| (m.label(), f(*m))).collect()
+}
+
+fn table_result(t: &ThesisTable, plant: PlantModel, runs: &Runs) -> TableResult {
+    let mut columns = Vec::new();
+    let missing = RunStatus::Failed("not run".into());
+    for c in t.columns {
+        let run = runs.get(c.config, c.scheme, plant);
+        columns.push(ColumnResult {
+            label: c.label.to_string(),
+            scheme: c.scheme.to_string(),
+            config: c.config.to_string(),
+            status: run.map(|r| r.status.clone()).unwrap_or_else(|| missing.clone()),
+            ours: measure_map(|m| run.and_then(|r| r.value(m))),
+            thesis: measure_map(|m| c.values[m.index()]),
+        });
+    }
+    let configs = t.configs();
+    for cfg in &configs {
+        let run = runs.get(cfg, "lqr", plant);
+        let label = if configs.len() > 1 { format!("lqr ({})", cfg.trim_end_matches(".toml")) } else { "lqr".into() };
+        columns.push(ColumnResult {
+            label,
+            scheme: "lqr".into(),
+            config: cfg.to_string(),
+            status: run.map(|r| r.status.clone()).unwrap_or_else(|| missing.clone()),
+            ours: measure_map(|m| run.and_then(|r| r.value(m))),
+            thesis: measure_map(|_| None),
+        });
+    }
+    TableResult { id: t.id, caption: t.caption, plant, columns }
+}
+
+/// Formats a number the way the tables do: three significant digits, scientific outside [1e-3, 1e4).
+pub fn fmt_num(v: Option<f64>) -> String {
+    match v {
+        None => "—".into(),
+        Some(x) if !x.is_finite() => "∞".into(),
+        Some(x) if x == 0.0 => "0".into(),
+        Some(x) if x.abs() >= 1e4 || x.abs() < 1e-3 => format!("{x:.2e}"),
+        Some(x) if x.abs() >= 100.0 => format!("{x:.0}"),
+        Some(x) if x.abs() >= 10.0 => format!("{x:.1}"),
+        Some(x) if x.abs() >= 1.0 => format!("{x:.2}"),
+        Some(x) => format!("{x:.3}"),
+    }
+}
+
+fn fc(x: f64) -> String {
+    fmt_num(Some(x))
+}
+
+struct Claims<'a> {
+    runs: &'a Runs,
+    plant: PlantModel,
+    out: Vec<ClaimResult>,
+}
+
+impl Claims<'_> {
+    fn run(&self, config: &str, scheme: &str) -> Option<&RunSummary> {
+        self.runs.get(config, scheme, self.plant)
+    }
+
+    /// Our cost (∞ if diverged or missing) and its name for the numbers map.
+    fn cost(&self, config: &str, scheme: &str, m: Measure, nums: &mut BTreeMap<String, Option<f64>>) -> f64 {
+        let run = self.run(config, scheme);
+        let v = run.and_then(|r| r.value(m));
+        let short = config.trim_end_matches(".toml");
+        nums.insert(format!("{scheme} {} ({short})", m.label()), v);
+        v.unwrap_or(f64::INFINITY)
+    }
+
+    fn push(&mut self, id: &'static str, statement: &'static str, verdict: Verdict, detail: String, numbers: Nums) {
+        self.out.push(ClaimResult { id, plant: self.plant, statement, verdict, detail, numbers });
+    }
+
+    fn diverged_note(&self, config: &str, schemes: &[&str]) -> String {
+        let d: Vec<&str> =
+            schemes.iter().copied().filter(|s| self.run(config, s).is_none_or(|r| !r.completed())).collect();
+        if d.is_empty() { String::new() } else { format!(" (diverged, counted as ∞: {})", d.join(", ")) }
+    }
+}
+
+type Nums = BTreeMap<String, Option<f64>>;
+
+const NOMINAL: &str = "ch3-nominal.toml";
+const LOE5: &str = "ch4-loe5-norecovery.toml";
+const LOE20: &str = "ch4-loe20-fdi20.toml";
+const LOE40: &str = "ch4-loe40-fdi7.toml";
+const LOE40_TD2: &str = "ch4-loe40-fdi7-td2.toml";
+const LOE40_TD6: &str = "ch4-loe40-fdi7-td6.toml";
+const MULTI_24: &str = "ch4-multi-2-4.toml";
+const MULTI_245: &str = "ch4-multi-2-4-5.toml";
+
+const MPC: [&str; 3] = ["mpc-centralized", "mpc-semi", "mpc-decentralized"];
+const GAME: [&str; 3] = ["game-centralized", "game-semi", "game-decentralized"];
+
+fn ordering_claim(c: &mut Claims<'_>, id: &'static str, statement: &'static str, family: &str, schemes: [&str; 3]) {
+    let mut nums = Nums::new();
+    let mut parts = Vec::new();
+    let mut ok = true;
+    for m in [Measure::JX, Measure::JXt] {
+        let v: Vec<f64> = schemes.iter().map(|s| c.cost(NOMINAL, s, m, &mut nums)).collect();
+        let holds = v[0] < v[1] && v[1] < v[2];
+        ok &= holds;
+        parts.push(format!(
+            "{family} {}: {} < {} < {} {}",
+            m.label(),
+            fc(v[0]),
+            fc(v[1]),
+            fc(v[2]),
+            if holds { "holds" } else { "does not hold" }
+        ));
+    }
+    let detail = format!("{}{}", parts.join("; "), c.diverged_note(NOMINAL, &schemes));
+    c.push(id, statement, Verdict::of(ok), detail, nums);
+}
+
+fn spec_line(c: &Claims<'_>, config: &str, schemes: &[&str], nums: &mut Nums) -> Vec<(String, f64)> {
+    schemes.iter().map(|s| (s.to_string(), c.cost(config, s, Measure::JXS, nums))).collect()
+}
+
+fn fmt_spec(v: &[(String, f64)]) -> String {
+    v.iter().map(|(s, x)| format!("{s} {}", fc(*x))).collect::<Vec<_>>().join(", ")
+}
+
+/// C8–C10: centralized and semi meet J_x^s ≤ 0.2, decentralized MPC violates it.
+fn fault_spec_claim(c: &mut Claims<'_>, id: &'static str, statement: &'static str, config: &str, with_game: bool) {
+    let mut nums = Nums::new();
+    let mpc = spec_line(c, config, &MPC, &mut nums);
+    let meet_mpc = mpc[0].1 <= DEGRADED_SPEC && mpc[1].1 <= DEGRADED_SPEC;
+    let dec_violates = mpc[2].1 > DEGRADED_SPEC;
+    let game = spec_line(c, config, &GAME, &mut nums);
+    let meet_game = game[0].1 <= DEGRADED_SPEC && game[1].1 <= DEGRADED_SPEC;
+    let ok = meet_mpc && dec_violates && (!with_game || meet_game);
+    let mut detail = format!(
+        "J_x^s (spec ≤ {DEGRADED_SPEC}): {}; centralized/semi meet it: {}; decentralized MPC violates it: {}",
+        fmt_spec(&mpc),
+        yes(meet_mpc),
+        yes(dec_violates)
+    );
+    let _ = write!(
+        detail,
+        ". Game{}: {}; centralized/semi meet it: {} (the thesis's own game-decentralized J_x^s is 0.13, within the spec)",
+        if with_game { " (decides too)" } else { " (for information)" },
+        fmt_spec(&game),
+        yes(meet_game)
+    );
+    let mut all: Vec<&str> = MPC.to_vec();
+    all.extend(GAME);
+    detail.push_str(&c.diverged_note(config, &all));
+    c.push(id, statement, Verdict::of(ok), detail, nums);
+}
+
+fn yes(b: bool) -> &'static str {
+    if b { "yes" } else { "no" }
+}
+
+fn evaluate_claims(
+    runs: &Runs,
+    plant: PlantModel,
+    sweeps: &[Sweep],
+    quick: bool,
+    alpha: &AlphaOutcome,
+) -> Vec<ClaimResult> {
+    let mut c = Claims { runs, plant, out: Vec::new() };
+    ordering_claim(&mut c, "C1", "MPC: J_x and J_x̃ order centralized < semi < decentralized (Table 3.6)", "MPC", MPC);
+
+    {
+        let mut nums = Nums::new();
+        let jc = c.cost(NOMINAL, MPC[0], Measure::JX, &mut nums);
+        let js = c.cost(NOMINAL, MPC[1], Measure::JX, &mut nums);
+        let uc = c.cost(NOMINAL, MPC[0], Measure::JU, &mut nums);
+        let us = c.cost(NOMINAL, MPC[1], Measure::JU, &mut nums);
+        let within = js <= 1.05 * jc;
+        let lower_u = us < uc;
+        let rel = (js / jc - 1.0) * 100.0;
+        nums.insert("semi/centralized J_x − 1 [%]".into(), rel.is_finite().then_some(rel));
+        let detail = format!(
+            "semi J_x {} vs centralized {} ({:+.1} %, limit +5 %): {}; J_u semi {} < centralized {}: {}{}",
+            fc(js),
+            fc(jc),
+            rel,
+            yes(within),
+            fc(us),
+            fc(uc),
+            yes(lower_u),
+            c.diverged_note(NOMINAL, &MPC[..2])
+        );
+        c.push(
+            "C2",
+            "MPC: semi J_x within 5 % of centralized, with lower J_u",
+            Verdict::of(within && lower_u),
+            detail,
+            nums,
+        );
+    }
+
+    {
+        let mut nums = Nums::new();
+        let v = spec_line(&c, NOMINAL, &MPC, &mut nums);
+        let semi_ok = v[1].1 <= NOMINAL_SPEC;
+        let dec_worst = v[2].1 >= v[0].1 && v[2].1 >= v[1].1;
+        let detail = format!(
+            "J_x^s: {}; semi ≤ {NOMINAL_SPEC}: {}; decentralized the worst: {}{}",
+            fmt_spec(&v),
+            yes(semi_ok),
+            yes(dec_worst),
+            c.diverged_note(NOMINAL, &MPC)
+        );
+        c.push(
+            "C3",
+            "MPC: semi J_x^s ≤ 0.1; decentralized J_x^s the worst",
+            Verdict::of(semi_ok && dec_worst),
+            detail,
+            nums,
+        );
+    }
+
+    ordering_claim(
+        &mut c,
+        "C4",
+        "Game: J_x and J_x̃ order centralized < semi < decentralized (Table 3.7)",
+        "game",
+        GAME,
+    );
+
+    {
+        let mut nums = Nums::new();
+        let v: Vec<f64> = GAME.iter().map(|s| c.cost(NOMINAL, s, Measure::JU, &mut nums)).collect();
+        let ok = v[2] < v[1] && v[1] < v[0];
+        let detail = format!(
+            "game J_u: decentralized {} < semi {} < centralized {}: {}{}",
+            fc(v[2]),
+            fc(v[1]),
+            fc(v[0]),
+            yes(ok),
+            c.diverged_note(NOMINAL, &GAME)
+        );
+        c.push("C5", "Game: J_u orders decentralized < semi < centralized", Verdict::of(ok), detail, nums);
+    }
+
+    {
+        let mut nums = Nums::new();
+        let (nc, co) = ("game-centralized", "game-cooperative");
+        let xt = (c.cost(NOMINAL, nc, Measure::JXt, &mut nums), c.cost(NOMINAL, co, Measure::JXt, &mut nums));
+        let tot = (c.cost(NOMINAL, nc, Measure::JTotal, &mut nums), c.cost(NOMINAL, co, Measure::JTotal, &mut nums));
+        let x = (c.cost(NOMINAL, nc, Measure::JX, &mut nums), c.cost(NOMINAL, co, Measure::JX, &mut nums));
+        let (a, b, d) = (xt.1 < xt.0, tot.1 < tot.0, x.1 > x.0);
+        let detail = format!(
+            "cooperative vs non-cooperative: J_x̃ {} < {}: {}; J_total {} < {}: {}; J_x {} > {}: {}{}",
+            fc(xt.1),
+            fc(xt.0),
+            yes(a),
+            fc(tot.1),
+            fc(tot.0),
+            yes(b),
+            fc(x.1),
+            fc(x.0),
+            yes(d),
+            c.diverged_note(NOMINAL, &[nc, co])
+        );
+        c.push(
+            "C6",
+            "Cooperative centralized game: lower J_x̃ and J_total, higher J_x than non-cooperative (Table 3.8)",
+            Verdict::of(a && b && d),
+            detail,
+            nums,
+        );
+    }
+
+    {
+        let mut nums = Nums::new();
+        let tc = c.run(NOMINAL, MPC[0]).and_then(|r| r.value(Measure::TSolve));
+        let ts = c.run(NOMINAL, MPC[1]).and_then(|r| r.value(Measure::TSolve));
+        nums.insert("mpc-centralized t_solve [s]".into(), tc);
+        nums.insert("mpc-semi t_solve [s] (one agent)".into(), ts);
+        match (tc, ts) {
+            (Some(tc), Some(ts)) if ts > 0.0 => {
+                let ratio = tc / ts;
+                nums.insert("ratio".into(), Some(ratio));
+                let detail = format!(
+                    "mean solve per unit step: centralized {:.3} ms vs semi {:.3} ms (one agent's QP; the team's 5 agents \
+                     together {:.3} ms): {:.1}× (thesis 0.53 s vs 0.06 s ≈ 9×; \"much faster\" taken as ≥ 2×)",
+                    tc * 1e3,
+                    ts * 1e3,
+                    5.0 * ts * 1e3,
+                    ratio
+                );
+                c.push(
+                    "C7",
+                    "Semi MPC solves per step much faster than centralized",
+                    Verdict::of(ratio >= 2.0),
+                    detail,
+                    nums,
+                );
+            }
+            _ => c.push(
+                "C7",
+                "Semi MPC solves per step much faster than centralized",
+                Verdict::NotEvaluated,
+                "not evaluated: no solve times (a run failed to start)".into(),
+                nums,
+            ),
+        }
+    }
+
+    fault_spec_claim(
+        &mut c,
+        "C8",
+        "5 % LOE, no recovery: centralized and semi meet J_x^s ≤ 0.2, decentralized MPC violates it (Table 4.1)",
+        LOE5,
+        false,
+    );
+    fault_spec_claim(
+        &mut c,
+        "C9",
+        "20 % LOE, 20 % FDI error: centralized and semi accommodation meet the spec, decentralized MPC violates it (Table 4.2)",
+        LOE20,
+        false,
+    );
+    fault_spec_claim(&mut c, "C10", "40 % LOE, 7 % FDI error: as C9 (Tables 4.3, 4.9)", LOE40, true);
+
+    {
+        let mut nums = Nums::new();
+        let mut parts = Vec::new();
+        let mut ok = true;
+        for scheme in ["mpc-semi", "game-semi"] {
+            let cfgs = [LOE40_TD2, LOE40, LOE40_TD6];
+            let tot: Vec<f64> = cfgs.iter().map(|f| c.cost(f, scheme, Measure::JTotal, &mut nums)).collect();
+            let xs: Vec<f64> = cfgs.iter().map(|f| c.cost(f, scheme, Measure::JXS, &mut nums)).collect();
+            let grows = tot[0] < tot[1] && tot[1] < tot[2];
+            let (lo, hi) = xs.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| (a.min(*x), b.max(*x)));
+            let same = hi.is_finite() && hi - lo <= 0.1 * hi;
+            ok &= grows && same;
+            parts.push(format!(
+                "{scheme}: J_total t_d = 2/4/6 s: {} < {} < {}: {}; J_x^s {} / {} / {} the same (spread ≤ 10 %): {}{}",
+                fc(tot[0]),
+                fc(tot[1]),
+                fc(tot[2]),
+                yes(grows),
+                fc(xs[0]),
+                fc(xs[1]),
+                fc(xs[2]),
+                yes(same),
+                c.diverged_note(LOE40_TD2, &[scheme])
+            ));
+        }
+        c.push(
+            "C11",
+            "FDI delay 2/4/6 s: J_total grows with t_d, J_x^s stays the same (Tables 4.4, 4.10)",
+            Verdict::of(ok),
+            parts.join("; "),
+            nums,
+        );
+    }
+
+    {
+        let statement = "Largest FDI error meeting J_x^s ≤ 0.2 is smaller for semi than for centralized (sweep)";
+        let mine: Vec<&Sweep> = sweeps.iter().filter(|s| s.plant == plant).collect();
+        if quick || mine.is_empty() {
+            c.push(
+                "C12",
+                statement,
+                Verdict::NotEvaluated,
+                "not evaluated: the FDI-error sweep was skipped (--quick)".into(),
+                Nums::new(),
+            );
+        } else {
+            let mut nums = Nums::new();
+            let mut parts = Vec::new();
+            let mut ok = true;
+            for (loe, cfg) in [(0.2, LOE20), (0.4, LOE40)] {
+                for (family, cen, semi) in
+                    [("MPC", "mpc-centralized", "mpc-semi"), ("game", "game-centralized", "game-semi")]
+                {
+                    let find = |s: &str| mine.iter().find(|w| w.config == cfg && w.scheme == s);
+                    let (Some(a), Some(b)) = (find(cen), find(semi)) else { continue };
+                    let ea = a.boundary.largest_pass();
+                    let eb = b.boundary.largest_pass();
+                    nums.insert(format!("{cen} ε_max ({}% LOE)", loe * 100.0), ea);
+                    nums.insert(format!("{semi} ε_max ({}% LOE)", loe * 100.0), eb);
+                    let smaller = matches!((ea, eb), (Some(x), Some(y)) if y < x) || (ea.is_some() && eb.is_none());
+                    ok &= smaller;
+                    parts.push(format!(
+                        "{}% LOE {family}: semi {} vs centralized {} (thesis {:.0} % vs {:.0} %): {}",
+                        loe * 100.0,
+                        describe(&b.boundary, b.scanned_to),
+                        describe(&a.boundary, a.scanned_to),
+                        b.thesis * 100.0,
+                        a.thesis * 100.0,
+                        yes(smaller)
+                    ));
+                }
+            }
+            c.push("C12", statement, Verdict::of(ok), parts.join("; "), nums);
+        }
+    }
+
+    {
+        let mut nums = Nums::new();
+        let schemes = ["mpc-centralized", "mpc-semi", "game-centralized", "game-semi"];
+        let a = spec_line(&c, MULTI_24, &schemes, &mut nums);
+        let b = spec_line(&c, MULTI_245, &schemes, &mut nums);
+        let ok = a.iter().chain(&b).all(|(_, x)| *x <= DEGRADED_SPEC);
+        let detail = format!(
+            "J_x^s (spec ≤ {DEGRADED_SPEC}): faults on 2, 4: {}; faults on 2, 4, 5: {}{}{}",
+            fmt_spec(&a),
+            fmt_spec(&b),
+            c.diverged_note(MULTI_24, &schemes),
+            c.diverged_note(MULTI_245, &schemes)
+        );
+        c.push(
+            "C13",
+            "Multiple faulty agents: centralized and semi meet the spec (Tables 4.5, 4.6, 4.11, 4.12)",
+            Verdict::of(ok),
+            detail,
+            nums,
+        );
+    }
+
+    {
+        let statement =
+            "Cooperative accommodation with bargaining gives the faulty agents (2, 4, 5) lower α (Table 4.13)";
+        match alpha {
+            AlphaOutcome::Computed(a) => {
+                let mut nums = Nums::new();
+                for (i, (x, t)) in a.iter().zip(thesis::ALPHA_4_13).enumerate() {
+                    nums.insert(format!("α_{} ours", i + 1), Some(*x));
+                    nums.insert(format!("α_{} thesis", i + 1), Some(t));
+                }
+                let healthy_min = [0usize, 2].iter().filter_map(|i| a.get(*i)).copied().fold(f64::INFINITY, f64::min);
+                let faulty_max =
+                    [1usize, 3, 4].iter().filter_map(|i| a.get(*i)).copied().fold(f64::NEG_INFINITY, f64::max);
+                let ok = a.len() == 5 && faulty_max < healthy_min;
+                let detail = format!(
+                    "α = [{}] (thesis [{}]); largest faulty-agent weight {} < smallest healthy weight {}: {} \
+                     (α is a property of the design, the same on both plants; computed by replaying the scenario's \
+                     FDI reports into the cooperative design, since RunOutput does not report α)",
+                    a.iter().map(|x| format!("{x:.4}")).collect::<Vec<_>>().join(", "),
+                    thesis::ALPHA_4_13.iter().map(|x| format!("{x:.4}")).collect::<Vec<_>>().join(", "),
+                    fc(faulty_max),
+                    fc(healthy_min),
+                    yes(ok)
+                );
+                c.push("C14", statement, Verdict::of(ok), detail, nums);
+            }
+            AlphaOutcome::Unavailable(why) => c.push(
+                "C14",
+                statement,
+                Verdict::NotEvaluated,
+                format!("not evaluated: α not reported ({why})"),
+                Nums::new(),
+            ),
+        }
+    }
+
+    {
+        let statement = "The performance index predicts the post-fault cost's growth with FDI error and delay";
+        let mut nums = Nums::new();
+        let cfgs = [LOE40_TD2, LOE40, LOE40_TD6];
+        let pred: Vec<Option<f64>> = cfgs.iter().map(|f| c.run(f, "mpc-semi").and_then(|r| r.predicted_cost)).collect();
+        if pred.iter().all(Option::is_some) {
+            let p: Vec<f64> = pred.iter().flatten().copied().collect();
+            let sim: Vec<f64> = cfgs.iter().map(|f| c.cost(f, "mpc-semi", Measure::JTotal, &mut nums)).collect();
+            for (f, v) in cfgs.iter().zip(&p) {
+                nums.insert(format!("mpc-semi predicted ({})", f.trim_end_matches(".toml")), Some(*v));
+            }
+            let ok = (p[0] < p[1]) == (sim[0] < sim[1]) && (p[1] < p[2]) == (sim[1] < sim[2]);
+            let detail = format!(
+                "mpc-semi t_d = 2/4/6 s: predicted {} / {} / {} vs simulated J_total {} / {} / {}: growth agrees: {}",
+                fc(p[0]),
+                fc(p[1]),
+                fc(p[2]),
+                fc(sim[0]),
+                fc(sim[1]),
+                fc(sim[2]),
+                yes(ok)
+            );
+            c.push("C15", statement, Verdict::of(ok), detail, nums);
+        } else {
+            c.push(
+                "C15",
+                statement,
+                Verdict::NotEvaluated,
+                "not evaluated: no predicted-cost figure is reported (RunOutput, RunStats and DesignReport carry none; \
+                 hook: report::predicted_post_fault_cost)"
+                    .into(),
+                nums,
+            );
+        }
+    }
+    c.out
+}
+
+fn describe(b: &Boundary, scanned_to: f64) -> String {
+    match *b {
+        Boundary::FailsAtStart { .. } => "fails already at ε = 0".into(),
+        Boundary::HoldsThroughout { .. } => {
+            format!("≥ {:.1} % (meets the spec up to the clamp at ε = {:.3})", scanned_to * 100.0, scanned_to)
+        }
+        Boundary::Between { pass, fail } => format!("{:.1} % (fails at {:.1} %)", pass * 100.0, fail * 100.0),
+    }
+}
+
+/// C14's figure: the cooperative design's α, or why it is not available.
+#[derive(Debug, Clone)]
+pub enum AlphaOutcome {
+    /// α.
+    Computed(Vec<f64>),
+    /// Why not.
+    Unavailable(String),
+}
+
+/// Hook for C14: the cooperative centralized design's bargaining weights α after the FDI reports of the Table
+/// 4.13 scenario (40 / 20 / 40 % LOE on 2, 4, 5, 7 % error). [`RunOutput`] does not report α, so the
+/// scenario's FDI reports are replayed into a stand-alone cooperative design and its α read back.
+pub fn cooperative_alpha() -> AlphaOutcome {
+    let key = RunKey {
+        config: MULTI_245,
+        scheme: SchemeKind::GameCooperative,
+        plant: PlantModel::Nonlinear,
+        fdi_error: None,
+    };
+    let r = match resolve(&key) {
+        Ok(r) => r,
+        Err(e) => return AlphaOutcome::Unavailable(e.to_string()),
+    };
+    let mut design = match GameCentral::new(&r.design, Mode::Cooperative) {
+        Ok(d) => d,
+        Err(e) => return AlphaOutcome::Unavailable(format!("cooperative design: {e}")),
+    };
+    let fdi = FdiEmulator::new(&r.faults, r.scenario.fdi.delay, r.scenario.fdi.error);
+    for rep in fdi.reports() {
+        let Some(vehicle) = r.ids.get(rep.vehicle).copied() else { continue };
+        if let Err(e) = design.on_fault_estimate(&FaultEstimate { vehicle, gamma_hat: rep.gamma_hat }) {
+            return AlphaOutcome::Unavailable(format!("cooperative redesign: {e}"));
+        }
+    }
+    match design.alpha() {
+        Some(a) => AlphaOutcome::Computed(a.to_vec()),
+        None => AlphaOutcome::Unavailable("the cooperative design has no bargaining weights".into()),
+    }
+}
+
+/// The sweeps C12 needs on `plant`: (scenario, LOE, scheme, the thesis's value).
+fn sweep_jobs(plant: PlantModel) -> Vec<(PlantModel, &'static str, f64, SchemeKind, f64)> {
+    let mut v = Vec::new();
+    for (loe, cen, semi) in thesis::MAX_FDI_ERROR {
+        let cfg = if loe < 0.3 { LOE20 } else { LOE40 };
+        for (s, th) in [
+            (SchemeKind::MpcCentralized, cen),
+            (SchemeKind::MpcSemi, semi),
+            (SchemeKind::GameCentralized, cen),
+            (SchemeKind::GameSemi, semi),
+        ] {
+            v.push((plant, cfg, loe, s, th));
+        }
+    }
+    v
+}
+
+fn run_sweep(plant: PlantModel, config: &'static str, loe: f64, scheme: SchemeKind, thesis: f64) -> Sweep {
+    // Γ̂ = Γ(1 + ε) is clamped at 1: every ε ≥ 1/Γ − 1 is the same run (no accommodation of the X axis).
+    let clamp = 1.0 / (1.0 - loe) - 1.0;
+    let hi = SWEEP_RANGE[1].min(clamp);
+    let mut runs = 0;
+    let boundary = first_failure(SWEEP_RANGE[0], hi, SWEEP_GRID, SWEEP_TOL, |e| {
+        runs += 1;
+        let key = RunKey { config, scheme, plant, fdi_error: Some(e) };
+        run_key(&key).map(|r| r.cost(Measure::JXS) <= DEGRADED_SPEC).unwrap_or(false)
+    });
+    Sweep {
+        plant,
+        config: config.to_string(),
+        loe,
+        scheme: scheme.name().to_string(),
+        boundary,
+        scanned_to: hi,
+        thesis,
+        runs,
+    }
+}
+
+/// Runs everything and evaluates the claims.
+pub fn build(opts: &ReportOptions) -> Result<Report, ReportError> {
+    let mut keys = Vec::new();
+    for p in &opts.plants {
+        keys.extend(table_keys(*p)?);
+    }
+    let results = par_map(&keys, opts.threads, run_key);
+    let mut map = BTreeMap::new();
+    for (k, r) in keys.iter().zip(results) {
+        map.insert(k.id(), r?);
+    }
+    let runs = Runs(map);
+    let sweeps = if opts.quick {
+        Vec::new()
+    } else {
+        let jobs: Vec<_> = opts.plants.iter().flat_map(|p| sweep_jobs(*p)).collect();
+        par_map(&jobs, opts.threads, |(p, c, l, s, t)| run_sweep(*p, c, *l, *s, *t))
+    };
+    let alpha = cooperative_alpha();
+    let mut tables = Vec::new();
+    let mut claims = Vec::new();
+    for p in &opts.plants {
+        for t in thesis::TABLES {
+            tables.push(table_result(t, *p, &runs));
+        }
+        claims.extend(evaluate_claims(&runs, *p, &sweeps, opts.quick, &alpha));
+    }
+    let diverged = runs.0.values().filter(|r| !r.completed()).count();
+    Ok(Report {
+        plants: opts.plants.clone(),
+        quick: opts.quick,
+        tables,
+        claims,
+        sweeps,
+        alpha: match alpha {
+            AlphaOutcome::Computed(a) => Some(a),
+            AlphaOutcome::Unavailable(_) => None,
+        },
+        runs: runs.0.len(),
+        diverged,
+    })
+}
+
+fn status_cell(s: &RunStatus) -> &'static str {
+    match s {
+        RunStatus::Completed => "",
+        RunStatus::Diverged(_) => " **diverged**",
+        RunStatus::Failed(_) => " **failed**",
+    }
+}
+
+/// The report as markdown.
+pub fn markdown(r: &Report) -> String {
+    let mut s = String::new();
+    let _ = writeln!(s, "# Thesis reproduction report\n");
+    let _ = writeln!(
+        s,
+        "Generated by `auvtb report thesis`. Each table prints our value beside the thesis's (`ours / thesis`; \
+         — where either has none). The `lqr` columns are the project's baseline, not in the thesis. Chapter-4 \
+         metrics are taken after t_f = 40 s. {} distinct runs, {} diverged or failed.\n",
+        r.runs, r.diverged
+    );
+    for p in &r.plants {
+        let _ = writeln!(s, "## {} plant\n", plant_name(*p));
+        for t in r.tables.iter().filter(|t| t.plant == *p) {
+            let _ = writeln!(s, "### Table {}: {}\n", t.id, t.caption);
+            let _ = write!(s, "| measure |");
+            for c in &t.columns {
+                let _ = write!(s, " {} ({}){} |", c.label, c.scheme, status_cell(&c.status));
+            }
+            let _ = write!(s, "\n|---|");
+            for _ in &t.columns {
+                let _ = write!(s, "---|");
+            }
+            s.push('\n');
+            for m in Measure::ALL {
+                let _ = write!(s, "| {} |", m.label());
+                for c in &t.columns {
+                    let ours = c.ours.get(m.label()).copied().flatten();
+                    let th = c.thesis.get(m.label()).copied().flatten();
+                    let cell = if c.scheme == "lqr" {
+                        fmt_num(ours)
+                    } else if !matches!(c.status, RunStatus::Completed) && m.index() < 8 {
+                        format!("diverged / {}", fmt_num(th))
+                    } else {
+                        format!("{} / {}", fmt_num(ours), fmt_num(th))
+                    };
+                    let _ = write!(s, " {cell} |");
+                }
+                s.push('\n');
+            }
+            for c in &t.columns {
+                if let RunStatus::Diverged(e) | RunStatus::Failed(e) = &c.status {
+                    let _ = writeln!(s, "\n{} ({}): {e}", c.label, c.scheme);
+                }
+            }
+            s.push('\n');
+        }
+        let _ = writeln!(s, "### Claims ({} plant)\n", plant_name(*p));
+        let _ = writeln!(s, "| claim | verdict | deciding numbers |\n|---|---|---|");
+        for c in r.claims.iter().filter(|c| c.plant == *p) {
+            let _ = writeln!(
+                s,
+                "| {} {} | **{}** | {} |",
+                c.id,
+                c.statement,
+                c.verdict.as_str(),
+                c.detail.replace('|', "\\|")
+            );
+        }
+        s.push('\n');
+    }
+    if !r.sweeps.is_empty() {
+        let _ = writeln!(s, "## C12 sweeps (largest FDI error with J_x^s ≤ {DEGRADED_SPEC})\n");
+        let _ = writeln!(s, "| plant | LOE | scheme | ours | thesis | runs |\n|---|---|---|---|---|---|");
+        for w in &r.sweeps {
+            let _ = writeln!(
+                s,
+                "| {} | {:.0} % | {} | {} | {:.0} % | {} |",
+                plant_name(w.plant),
+                w.loe * 100.0,
+                w.scheme,
+                describe(&w.boundary, w.scanned_to),
+                w.thesis * 100.0,
+                w.runs
+            );
+        }
+        s.push('\n');
+    }
+    s
+}
+
+/// A compact text version for the terminal.
+pub fn compact(r: &Report) -> String {
+    let mut s = String::new();
+    let short = [Measure::JX, Measure::JXt, Measure::JXS, Measure::JU, Measure::JTotal];
+    for p in &r.plants {
+        let _ = writeln!(s, "== {} plant ==", plant_name(*p));
+        for t in r.tables.iter().filter(|t| t.plant == *p) {
+            let _ = writeln!(s, "Table {} — {}  (ours/thesis)", t.id, t.caption);
+            for c in &t.columns {
+                let cells: Vec<String> = short
+                    .iter()
+                    .map(|m| {
+                        let ours = c.ours.get(m.label()).copied().flatten();
+                        let th = c.thesis.get(m.label()).copied().flatten();
+                        if c.scheme == "lqr" {
+                            format!("{} {}", m.label(), fmt_num(ours))
+                        } else {
+                            format!("{} {}/{}", m.label(), fmt_num(ours), fmt_num(th))
+                        }
+                    })
+                    .collect();
+                let mark = if matches!(c.status, RunStatus::Completed) { "" } else { " [DIVERGED]" };
+                let _ = writeln!(s, "  {:<34} {}{mark}", format!("{} ({})", c.label, c.scheme), cells.join("  "));
+            }
+        }
+        let _ = writeln!(s, "-- claims ({} plant) --", plant_name(*p));
+        for c in r.claims.iter().filter(|c| c.plant == *p) {
+            let _ = writeln!(s, "  {:<4} {:<14} {}", c.id, c.verdict.as_str(), c.detail);
+        }
+    }
+    let _ = writeln!(s, "{} distinct runs, {} diverged or failed", r.runs, r.diverged);
+    s
+}
+
+/// Writes `report.md` and `report.json` into `dir` (atomically); returns the paths.
+pub fn write(dir: &Path, r: &Report) -> Result<Vec<PathBuf>, ReportError> {
+    std::fs::create_dir_all(dir).map_err(|source| ReportError::Dir { path: dir.to_path_buf(), source })?;
+    let md = dir.join("report.md");
+    let json = dir.join("report.json");
+    output::write_atomic(&md, markdown(r).as_bytes())?;
+    output::write_atomic(&json, to_json(r)?.as_bytes())?;
+    Ok(vec![md, json])
+}
+
+/// report.json's text.
+pub fn to_json(r: &Report) -> Result<String, ReportError> {
+    Ok(serde_json::to_string_pretty(r)?)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn bisection_finds_a_known_threshold() {
+        let threshold = 0.3137;
+        let mut calls = 0;
+        let b = first_failure(0.0, 0.95, SWEEP_GRID, 1e-3, |x| {
+            calls += 1;
+            x <= threshold
+        });
+        let Boundary::Between { pass, fail } = b else { panic!("{b:?}") };
+        assert!(pass <= threshold && fail > threshold && fail - pass <= 1e-3, "{pass} {fail}");
+        assert!(calls < 20, "{calls} evaluations");
+    }
+
+    #[test]
+    fn bisection_edges() {
+        assert_eq!(first_failure(0.0, 0.95, 0.05, 1e-3, |_| true), Boundary::HoldsThroughout { hi: 0.95 });
+        assert_eq!(first_failure(0.0, 0.95, 0.05, 1e-3, |_| false), Boundary::FailsAtStart { lo: 0.0 });
+        // Not monotone: fails on (0.2, 0.4) and passes again above; the first failure is reported.
+        let b = first_failure(0.0, 0.95, 0.05, 1e-3, |x| !(0.2..0.4).contains(&x) || x < 0.2);
+        let Boundary::Between { pass, fail } = b else { panic!("{b:?}") };
+        assert!(pass < 0.2 + 1e-9 && fail >= 0.2 && fail - pass <= 1e-3, "{pass} {fail}");
+    }
+
+    #[test]
+    fn chapter_4_tables_are_all_present() {
+        for i in 1..=13 {
+            let id = format!("4.{i}");
+            let t = thesis::table(&id).unwrap_or_else(|| panic!("table {id} missing"));
+            assert!(t.columns.len() >= 2, "table {id}");
+            for c in t.columns {
+                assert!(THESIS_CONFIGS.iter().any(|(n, _)| *n == c.config), "{id}: {}", c.config);
+                assert!(c.scheme.parse::<SchemeKind>().is_ok(), "{id}: {}", c.scheme);
+                assert!(c.values[..8].iter().filter(|v| v.is_some()).count() >= 7, "{id}: {:?}", c.values);
+            }
+        }
+        for id in ["3.6", "3.7", "3.8"] {
+            assert!(thesis::table(id).is_some());
+        }
+        assert_eq!(thesis::table("4.1").map(|t| t.columns[2].values[Measure::JXS.index()]), Some(Some(1.74)));
+        assert_eq!(thesis::table("4.13").map(|t| t.columns[1].values[Measure::JXS.index()]), Some(Some(0.19)));
+    }
+
+    #[test]
+    fn every_embedded_config_resolves_for_every_table_scheme() {
+        for t in thesis::TABLES {
+            for c in t.columns {
+                let key = RunKey {
+                    config: c.config,
+                    scheme: c.scheme.parse().unwrap_or(SchemeKind::Lqr),
+                    plant: PlantModel::Linear,
+                    fdi_error: None,
+                };
+                assert!(resolve(&key).is_ok(), "{} {}", c.config, c.scheme);
+            }
+        }
+    }
+
+    #[test]
+    fn par_map_keeps_order() {
+        let v: Vec<u32> = (0..17).collect();
+        assert_eq!(par_map(&v, 3, |x| x * 2), v.iter().map(|x| x * 2).collect::<Vec<_>>());
+    }
+}
