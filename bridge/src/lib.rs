@@ -3,5 +3,10 @@
 //! The CAN side of the hardware-in-the-loop testbed: thruster allocation, the DBC-described wire codec,
 //! SocketCAN I/O with its safety watchdog, and simulated thruster ECUs (ARCHITECTURE §7).
 //!
-//! This crate is where the CAN bridge lands; it depends only on `auv-plant` for the vehicle's input
-//! vector and limits. Nothing is exported yet.
+//! - [`allocation`]: τ ↦ per-thruster thrust (pseudo-inverse, null space, uniform scaling) and back.
+//! - [`codec`]: the VESC CAN protocol described by a DBC file; candump log lines.
+
+pub mod allocation;
+pub mod codec;
+
+pub use allocation::{Allocated, LayoutError, ThrusterAllocation, ThrusterLayout, ThrusterSpec};
