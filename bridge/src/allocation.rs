@@ -319,10 +319,7 @@ mod tests {
             thruster: (0..4).map(|_| ThrusterSpec { x: 0.0, y: 0.0, angle_deg: 0.0, min: -1.0, max: 1.0 }).collect(),
         };
         assert!(matches!(ThrusterAllocation::new(parallel), Err(LayoutError::RankDeficient { .. })));
-        assert!(matches!(
-            ThrusterAllocation::new(ThrusterLayout { thruster: vec![] }),
-            Err(LayoutError::TooFew(0))
-        ));
+        assert!(matches!(ThrusterAllocation::new(ThrusterLayout { thruster: vec![] }), Err(LayoutError::TooFew(0))));
     }
 
     #[test]
