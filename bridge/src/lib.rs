@@ -6,9 +6,13 @@
 //! - [`allocation`]: τ ↦ per-thruster thrust (pseudo-inverse, null space, uniform scaling) and back.
 //! - [`codec`]: the VESC CAN protocol described by a DBC file; candump log lines.
 //! - [`curve`]: per-thruster thrust ↔ command curves.
+//! - [`safety`]: command freshness / engagement gate and feedback health (pure, time passed in).
+//! - [`ecu_sim`]: a simulated thruster ECU (lag, 500 ms watchdog, faults).
 
 pub mod allocation;
 pub mod codec;
 pub mod curve;
+pub mod ecu_sim;
+pub mod safety;
 
 pub use allocation::{Allocated, LayoutError, ThrusterAllocation, ThrusterLayout, ThrusterSpec};
