@@ -1,0 +1,384 @@
+//! SocketCAN I/O (`socketcan` 4 with tokio) and the two runtime loops: the bridge (thrust commands out,
+//! feedback in, safety gate) and the ECU simulator (one simulated VESC per node).
+//!
+//! Every frame sent or received is written to an optional candump-format log (`(sec.usec) iface ID#DATA`,
+//! wall-clock time), the format `candump -l` writes and `canplayer` reads.
+
+use std::io::Write;
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, SystemTime, UNIX_EPOCH};
+
+use nalgebra::Vector3;
+use socketcan::{CanFrame, EmbeddedFrame, ExtendedId, Frame as _, Id, SocketOptions, StandardId, id::ERR_MASK_ALL};
+use tokio::sync::{mpsc, watch};
+
+use crate::allocation::ThrusterAllocation;
+use crate::codec::{Command, DecodeStats, Frame, Message, VescCodec, candump_line};
+use crate::curve::ThrustCurve;
+use crate::ecu_sim::{EcuFault, EcuSim};
+use crate::safety::{CommandGate, FeedbackHealth, Health, SafetyConfig, ZeroReason};
+
+/// Wall-clock time in µs since the Unix epoch (0 if the clock is before 1970).
+pub fn now_us() -> u64 {
+    SystemTime::now().duration_since(UNIX_EPOCH).map_or(0, |d| d.as_micros() as u64)
+}
+
+/// A shared candump log sink.
+#[derive(Clone)]
+pub struct CandumpLog(Arc<Mutex<Box<dyn Write + Send>>>);
+
+impl std::fmt::Debug for CandumpLog {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("CandumpLog")
+    }
+}
+
+impl CandumpLog {
+    /// Logs to any writer (a file, a Vec behind a pipe…).
+    pub fn new(w: Box<dyn Write + Send>) -> Self {
+        Self(Arc::new(Mutex::new(w)))
+    }
+
+    /// Creates (truncates) a log file.
+    pub fn create(path: &std::path::Path) -> std::io::Result<Self> {
+        Ok(Self::new(Box::new(std::io::BufWriter::new(std::fs::File::create(path)?))))
+    }
+
+    /// Appends one line; a failing log never stops the bus.
+    pub fn write(&self, t_us: u64, iface: &str, frame: &Frame) {
+        if let Ok(mut w) = self.0.lock() {
+            let _ = writeln!(w, "{}", candump_line(t_us, iface, frame));
+        }
+    }
+
+    /// Flushes buffered lines.
+    pub fn flush(&self) {
+        if let Ok(mut w) = self.0.lock() {
+            let _ = w.flush();
+        }
+    }
+}
+
+fn to_socketcan(f: &Frame) -> Option<CanFrame> {
+    let id =
+        if f.extended { Id::Extended(ExtendedId::new(f.id)?) } else { Id::Standard(StandardId::new(f.id as u16)?) };
+    if f.rtr { CanFrame::new_remote(id, usize::from(f.len)) } else { CanFrame::new(id, f.payload()) }
+}
+
+fn from_socketcan(f: &CanFrame) -> Frame {
+    let mut data = [0u8; 8];
+    let payload = f.data();
+    let len = payload.len().min(8);
+    data[..len].copy_from_slice(&payload[..len]);
+    let (id, error) = match f {
+        CanFrame::Error(e) => (e.error_bits(), true),
+        _ => (f.raw_id(), false),
+    };
+    Frame {
+        id,
+        extended: f.is_extended() || error,
+        rtr: matches!(f, CanFrame::Remote(_)),
+        error,
+        len: if matches!(f, CanFrame::Remote(_)) { f.dlc().min(8) as u8 } else { len as u8 },
+        data,
+    }
+}
+
+/// One CAN interface, opened with error frames enabled.
+#[derive(Debug)]
+pub struct CanBus {
+    sock: socketcan::tokio::CanSocket,
+    iface: String,
+    log: Option<CandumpLog>,
+}
+
+impl CanBus {
+    /// Opens `iface` (e.g. `can0`, `vcan0`) and subscribes to every error class.
+    pub fn open(iface: &str, log: Option<CandumpLog>) -> std::io::Result<Self> {
+        let sock = socketcan::tokio::CanSocket::open(iface)
+            .map_err(|e| std::io::Error::new(e.kind(), format!("opening CAN interface {iface}: {e}")))?;
+        sock.set_error_filter(ERR_MASK_ALL)?;
+        Ok(Self { sock, iface: iface.to_string(), log })
+    }
+
+    /// The interface name.
+    pub fn iface(&self) -> &str {
+        &self.iface
+    }
+
+    /// Sends one frame (logged).
+    pub async fn send(&self, f: &Frame) -> std::io::Result<()> {
+        let cf = to_socketcan(f).ok_or_else(|| std::io::Error::other(format!("frame id {:#x} out of range", f.id)))?;
+        self.sock.write_frame(cf).await?;
+        if let Some(l) = &self.log {
+            l.write(now_us(), &self.iface, f);
+        }
+        Ok(())
+    }
+
+    /// Receives one frame (logged).
+    pub async fn recv(&self) -> std::io::Result<Frame> {
+        let cf = self.sock.read_frame().await?;
+        let f = from_socketcan(&cf);
+        if let Some(l) = &self.log {
+            l.write(now_us(), &self.iface, &f);
+        }
+        Ok(f)
+    }
+
+    /// Flushes the log.
+    pub fn flush_log(&self) {
+        if let Some(l) = &self.log {
+            l.flush();
+        }
+    }
+}
+
+/// CAN_ERR_BUSOFF: the bus-off class bit of an error frame's id (linux/can/error.h).
+pub const CAN_ERR_BUSOFF: u32 = 0x40;
+
+/// Input to the bridge loop.
+#[derive(Debug, Clone, PartialEq)]
+pub enum BridgeInput {
+    /// A per-thruster thrust command, stamped by its sender (µs, [`now_us`] clock).
+    Thrust {
+        /// Sender's stamp.
+        stamp_us: u64,
+        /// Vehicle engaged.
+        engaged: bool,
+        /// Thrust per thruster [N].
+        thrust: Vec<f64>,
+    },
+    /// A τ command, allocated by the bridge (needs an allocation in the config).
+    Tau {
+        /// Sender's stamp.
+        stamp_us: u64,
+        /// Vehicle engaged.
+        engaged: bool,
+        /// τ = [τu, τv, τr].
+        tau: [f64; 3],
+    },
+}
+
+/// Bridge configuration.
+#[derive(Debug, Clone)]
+pub struct BridgeConfig {
+    /// One curve per thruster, in thruster order.
+    pub curves: Vec<ThrustCurve>,
+    /// Timing of the safety gate and feedback health.
+    pub safety: SafetyConfig,
+    /// Command period (also the rate of the zeros sent when commands stop).
+    pub period: Duration,
+    /// Allocation for τ commands and the achieved τ (must have as many thrusters as curves).
+    pub allocation: Option<ThrusterAllocation>,
+}
+
+/// What the bridge publishes after every period.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct BridgeReport {
+    /// Time of the report [µs].
+    pub t_us: u64,
+    /// Thrust sent in the last period [N].
+    pub commanded: Vec<f64>,
+    /// Last thrust reported by each ECU [N] (0 before any feedback).
+    pub measured: Vec<f64>,
+    /// τ achieved by the measured thrusts (with an allocation).
+    pub achieved_tau: Option<[f64; 3]>,
+    /// Feedback health per thruster.
+    pub health: Vec<Health>,
+    /// Why the output is zero, if it is.
+    pub zeroed: Option<ZeroReason>,
+    /// Commands accepted / dropped by the gate.
+    pub commands_accepted: u64,
+    /// Stale or out-of-order commands dropped.
+    pub commands_dropped: u64,
+    /// Error frames seen.
+    pub error_frames: u64,
+    /// A bus-off was reported (cleared when feedback arrives again).
+    pub bus_off: bool,
+    /// Decoder counters.
+    pub decode: DecodeStats,
+    /// Frames the codec could not encode (values out of range).
+    pub encode_errors: u64,
+}
+
+/// Runs the bridge until `inputs` closes, then sends zeros to every thruster and returns the last report.
+/// Reports go to `reports` after every period.
+pub async fn run_bridge(
+    bus: CanBus,
+    codec: Arc<VescCodec>,
+    cfg: BridgeConfig,
+    mut inputs: mpsc::Receiver<BridgeInput>,
+    reports: watch::Sender<BridgeReport>,
+) -> std::io::Result<BridgeReport> {
+    let n = cfg.curves.len();
+    let mut gate = CommandGate::new(cfg.safety, n);
+    let mut health = FeedbackHealth::new(cfg.safety, n);
+    let mut report = BridgeReport { measured: vec![0.0; n], ..Default::default() };
+    let mut tick = tokio::time::interval(cfg.period);
+    tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
+    loop {
+        tokio::select! {
+            input = inputs.recv() => match input {
+                Some(BridgeInput::Thrust { stamp_us, engaged, thrust }) => {
+                    gate.on_command(now_us(), stamp_us, engaged, &thrust);
+                }
+                Some(BridgeInput::Tau { stamp_us, engaged, tau }) => {
+                    let thrust = cfg.allocation.as_ref().map(|a| a.allocate(&Vector3::from(tau)).thrust);
+                    // Without an allocation a τ command cannot be honoured: it counts as dropped.
+                    match thrust {
+                        Some(t) => { gate.on_command(now_us(), stamp_us, engaged, &t); }
+                        None => gate.dropped += 1,
+                    }
+                }
+                None => break,
+            },
+            _ = tick.tick() => {
+                let now = now_us();
+                let out = gate.output(now);
+                for (curve, f) in cfg.curves.iter().zip(&out.thrust) {
+                    send_command(&bus, &codec, curve, &curve.command(*f), &mut report).await?;
+                }
+                report.t_us = now;
+                report.commanded = out.thrust;
+                report.zeroed = out.zeroed;
+                report.health = health.all(now);
+                report.commands_accepted = gate.accepted;
+                report.commands_dropped = gate.dropped;
+                report.decode = codec.stats();
+                report.achieved_tau = cfg.allocation.as_ref().map(|a| a.achieved(&report.measured).into());
+                reports.send_replace(report.clone());
+            }
+            frame = bus.recv() => {
+                let f = frame?;
+                if f.error {
+                    report.error_frames += 1;
+                    report.bus_off |= f.id & CAN_ERR_BUSOFF != 0;
+                    continue;
+                }
+                if let Ok((node, Message::Feedback(fb))) = codec.decode(&f)
+                    && let Some(i) = cfg.curves.iter().position(|c| c.node == node)
+                    && let Some(t) = cfg.curves[i].thrust_from_feedback(&fb)
+                {
+                    report.measured[i] = t;
+                    health.on_feedback(i, now_us());
+                    report.bus_off = false;
+                }
+            }
+        }
+    }
+    // Clean shutdown: zeros to every thruster.
+    for curve in &cfg.curves {
+        send_command(&bus, &codec, curve, &curve.command(0.0), &mut report).await?;
+    }
+    report.commanded = vec![0.0; n];
+    report.zeroed = Some(ZeroReason::NoCommand);
+    bus.flush_log();
+    reports.send_replace(report.clone());
+    Ok(report)
+}
+
+async fn send_command(
+    bus: &CanBus,
+    codec: &VescCodec,
+    curve: &ThrustCurve,
+    c: &Command,
+    report: &mut BridgeReport,
+) -> std::io::Result<()> {
+    match codec.encode_command(curve.node, c) {
+        Ok(f) => bus.send(&f).await,
+        Err(_) => {
+            report.encode_errors += 1;
+            Ok(())
+        }
+    }
+}
+
+/// Control of a running ECU simulator.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum EcuControl {
+    /// Injects (or clears) a fault on a node.
+    SetFault {
+        /// Node id.
+        node: u8,
+        /// The fault.
+        fault: EcuFault,
+    },
+}
+
+/// A snapshot of one simulated ECU.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EcuSnapshot {
+    /// Node id.
+    pub node: u8,
+    /// Thrust commanded by the last command [N].
+    pub target: f64,
+    /// Thrust produced [N].
+    pub thrust: f64,
+    /// Commands received.
+    pub commands: u64,
+    /// Watchdog trips.
+    pub watchdog_trips: u64,
+}
+
+/// Runs simulated ECUs on a bus until `control` closes; STATUS every `period`, STATUS_5 every tenth.
+pub async fn run_ecu_sim(
+    bus: CanBus,
+    codec: Arc<VescCodec>,
+    mut ecus: Vec<EcuSim>,
+    period: Duration,
+    mut control: mpsc::Receiver<EcuControl>,
+    snapshots: watch::Sender<Vec<EcuSnapshot>>,
+) -> std::io::Result<Vec<EcuSnapshot>> {
+    let mut tick = tokio::time::interval(period);
+    tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
+    let mut k: u64 = 0;
+    let snap = |ecus: &[EcuSim]| -> Vec<EcuSnapshot> {
+        ecus.iter()
+            .map(|e| EcuSnapshot {
+                node: e.node(),
+                target: e.target(),
+                thrust: e.thrust(),
+                commands: e.commands,
+                watchdog_trips: e.watchdog_trips,
+            })
+            .collect()
+    };
+    loop {
+        tokio::select! {
+            c = control.recv() => match c {
+                Some(EcuControl::SetFault { node, fault }) => {
+                    for e in ecus.iter_mut().filter(|e| e.node() == node) {
+                        e.set_fault(fault);
+                    }
+                }
+                None => break,
+            },
+            _ = tick.tick() => {
+                let now = now_us();
+                k += 1;
+                for e in ecus.iter_mut() {
+                    e.step(now);
+                    let fbs = [e.status(), if k.is_multiple_of(10) { e.status5() } else { None }];
+                    for fb in fbs.into_iter().flatten() {
+                        if let Ok(f) = codec.encode_feedback(e.node(), &fb) {
+                            bus.send(&f).await?;
+                        }
+                    }
+                }
+                snapshots.send_replace(snap(&ecus));
+            }
+            frame = bus.recv() => {
+                let f = frame?;
+                if let Ok((node, Message::Command(c))) = codec.decode(&f) {
+                    let now = now_us();
+                    for e in ecus.iter_mut().filter(|e| e.node() == node) {
+                        e.on_command(now, &c);
+                    }
+                }
+            }
+        }
+    }
+    bus.flush_log();
+    Ok(snap(&ecus))
+}
