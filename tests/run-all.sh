@@ -7,3 +7,8 @@ cd "$(dirname "$0")/.."
 export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-$HOME/.cache/auv-testbed/target}"
 echo "== cargo test --workspace (target dir $CARGO_TARGET_DIR)"
 cargo test --workspace --locked
+# The CAN bus suite on vcan: directly where the host has vcan, otherwise in a QEMU guest (tests/vcan/).
+if [ -x tests/vcan/run-in-qemu.sh ]; then
+    echo "== CAN bus suite on vcan"
+    tests/vcan/run-in-qemu.sh
+fi

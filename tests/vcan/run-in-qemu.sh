@@ -1,0 +1,158 @@
+#!/usr/bin/env bash
+# Runs the CAN bus test (bridge/tests/vcan.rs) on a vcan interface.
+#
+# Where the host kernel has vcan it runs directly. Otherwise (CI machines have no AF_CAN at all) it boots
+# Debian's stock kernel in QEMU (TCG) with an initramfs holding busybox, the host-built test binary with the
+# shared libraries `ldd` lists, and the can, can-raw, can-dev, vcan modules; /init creates vcan0, runs the
+# test and prints a verdict line on the serial console, which this script reads back.
+#
+# Fails if the suite failed or did not run. Installs what it needs with apt-get (qemu-system-x86,
+# busybox-static, cpio; the kernel with `apt-get download`) into ~/.cache/auv-testbed/qemu.
+# Environment: CARGO_TARGET_DIR, AUVTB_QEMU_CACHE (cache dir), AUVTB_QEMU_TIMEOUT (seconds, default 300),
+# AUVTB_VCAN_MODE=qemu|host|auto (default auto).
+set -euo pipefail
+cd "$(dirname "$0")/../.."
+export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-$HOME/.cache/auv-testbed/target}"
+CACHE="${AUVTB_QEMU_CACHE:-$HOME/.cache/auv-testbed/qemu}"
+TIMEOUT="${AUVTB_QEMU_TIMEOUT:-300}"
+MODE="${AUVTB_VCAN_MODE:-auto}"
+VERDICT="AUVTB-VCAN-RESULT"
+t0=$(date +%s)
+
+say() { echo "== vcan: $*"; }
+die() { echo "vcan: error: $*" >&2; exit 1; }
+
+say "building the vcan test binary"
+json=$(cargo test -p auv-bridge --test vcan --no-run --locked --message-format=json)
+bin=$(printf '%s\n' "$json" | grep '"reason":"compiler-artifact"' | grep '"name":"vcan"' |
+    sed -n 's/.*"executable":"\([^"]*\)".*/\1/p' | tail -n 1)
+[ -n "$bin" ] && [ -x "$bin" ] || die "cannot find the vcan test executable in cargo's output"
+say "test binary: $bin"
+
+host_vcan() {
+    [ "$(id -u)" = 0 ] || return 1
+    command -v ip >/dev/null || return 1
+    if ! ip link show vcan0 >/dev/null 2>&1; then
+        modprobe vcan 2>/dev/null || true
+        ip link add dev vcan0 type vcan 2>/dev/null || return 1
+    fi
+    ip link set vcan0 up 2>/dev/null || return 1
+}
+
+if [ "$MODE" != qemu ] && host_vcan; then
+    say "host has vcan0: running directly"
+    AUVTB_VCAN=vcan0 "$bin" --nocapture --test-threads=1
+    say "PASS (host vcan, $(($(date +%s) - t0)) s)"
+    exit 0
+fi
+[ "$MODE" = host ] && die "AUVTB_VCAN_MODE=host but the host has no vcan"
+
+# --- tools ---
+SUDO=""
+[ "$(id -u)" = 0 ] || SUDO="sudo"
+need=()
+command -v qemu-system-x86_64 >/dev/null || need+=(qemu-system-x86)
+dpkg -s busybox-static >/dev/null 2>&1 || need+=(busybox-static)
+command -v cpio >/dev/null || need+=(cpio)
+APT_UPDATED=""
+apt_update() { [ -n "$APT_UPDATED" ] || { $SUDO apt-get update -qq; APT_UPDATED=1; }; }
+if [ ${#need[@]} -gt 0 ]; then
+    say "installing ${need[*]}"
+    apt_update
+    DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq --no-install-recommends "${need[@]}" >/dev/null
+fi
+BUSYBOX=/bin/busybox
+if ldd "$BUSYBOX" >/dev/null 2>&1; then die "$BUSYBOX is dynamically linked (install busybox-static)"; fi
+
+# --- kernel ---
+mkdir -p "$CACHE"
+kpkg=$(apt-cache depends linux-image-amd64 2>/dev/null | sed -n 's/^ *Depends: \(linux-image-[^ ]*-amd64\)$/\1/p' | head -n 1)
+if [ -z "$kpkg" ]; then
+    apt_update
+    kpkg=$(apt-cache depends linux-image-amd64 | sed -n 's/^ *Depends: \(linux-image-[^ ]*-amd64\)$/\1/p' | head -n 1)
+fi
+[ -n "$kpkg" ] || die "cannot resolve the kernel package from linux-image-amd64"
+kdir="$CACHE/$kpkg"
+if [ ! -d "$kdir/boot" ]; then
+    deb=$(ls "$CACHE"/"$kpkg"_*.deb 2>/dev/null | head -n 1 || true)
+    if [ -z "$deb" ]; then
+        say "downloading $kpkg"
+        (cd "$CACHE" && apt-get download "$kpkg" 2>&1 | grep -v "^W: Download is performed unsandboxed" || true)
+        deb=$(ls "$CACHE"/"$kpkg"_*.deb 2>/dev/null | head -n 1 || true)
+        [ -n "$deb" ] || die "apt-get download $kpkg failed"
+    fi
+    rm -rf "$kdir.tmp" && dpkg-deb -x "$deb" "$kdir.tmp" && mv "$kdir.tmp" "$kdir"
+fi
+vmlinuz=$(ls "$kdir"/boot/vmlinuz-* | head -n 1)
+moddir=$(ls -d "$kdir"/lib/modules/*/kernel 2>/dev/null || ls -d "$kdir"/usr/lib/modules/*/kernel)
+say "kernel $(basename "$vmlinuz")"
+
+# --- initramfs ---
+work=$(mktemp -d)
+trap 'rm -rf "$work"' EXIT
+root="$work/root"
+mkdir -p "$root"/{bin,dev,proc,sys,tmp,mod}
+cp "$BUSYBOX" "$root/bin/busybox"
+for m in net/can/can net/can/can-raw drivers/net/can/dev/can-dev drivers/net/can/vcan; do
+    name=$(basename "$m")
+    if [ -f "$moddir/$m.ko" ]; then
+        cp "$moddir/$m.ko" "$root/mod/$name.ko"
+    elif [ -f "$moddir/$m.ko.xz" ]; then
+        xz -dc "$moddir/$m.ko.xz" >"$root/mod/$name.ko"
+    elif [ -f "$moddir/$m.ko.zst" ]; then
+        zstd -qdc "$moddir/$m.ko.zst" >"$root/mod/$name.ko"
+    else
+        die "module $m not found in $moddir"
+    fi
+done
+cp "$bin" "$root/bin/vcan-test"
+# The shared libraries the test binary needs, at the same paths (the dynamic loader included).
+for lib in $(ldd "$bin" | grep -o '/[^ ]*'); do
+    cp -L --parents "$lib" "$root/"
+done
+cat >"$root/init" <<EOF
+#!/bin/busybox sh
+/bin/busybox --install -s /bin
+export PATH=/bin
+mount -t proc proc /proc
+mount -t sysfs sys /sys
+mount -t devtmpfs dev /dev
+ok=1
+for m in can can-raw can-dev vcan; do insmod /mod/\$m.ko || { echo "insmod \$m failed"; ok=0; }; done
+ip link set lo up
+ip link add dev vcan0 type vcan && ip link set vcan0 up || { echo "cannot create vcan0"; ok=0; }
+if [ \$ok = 1 ]; then
+    cd /tmp
+    if AUVTB_VCAN=vcan0 AUVTB_CANDUMP_LOG=/tmp/candump.log RUST_BACKTRACE=1 /bin/vcan-test --nocapture --test-threads=1; then
+        echo "candump log (first lines):"; head -n 5 /tmp/candump.log
+        echo "$VERDICT: PASS"
+    else
+        echo "$VERDICT: FAIL"
+    fi
+else
+    echo "$VERDICT: FAIL"
+fi
+poweroff -f
+EOF
+chmod +x "$root/init"
+(cd "$root" && find . | cpio -o -H newc --quiet | gzip -1) >"$work/initrd.gz"
+say "initramfs $(du -h "$work/initrd.gz" | cut -f1); booting QEMU (TCG, timeout ${TIMEOUT} s)"
+
+out="$work/console.txt"
+tq=$(date +%s)
+set +e
+timeout "$TIMEOUT" qemu-system-x86_64 -accel tcg -smp 2 -m 1024 -nographic -no-reboot \
+    -kernel "$vmlinuz" -initrd "$work/initrd.gz" -append "console=ttyS0 quiet panic=-1" </dev/null >"$out" 2>&1
+qrc=$?
+set -e
+# The console, without the firmware's screen-control noise.
+sed -e 's/\x1b\[[0-9;?]*[a-zA-Z]//g' -e 's/\x1bc//g' "$out" | tr -d '\r' | grep -v -e '^SeaBIOS' -e '^iPXE' -e '^Press Ctrl-B' -e '^Booting from' -e '^$' || true
+say "QEMU exited with $qrc after $(($(date +%s) - tq)) s (total $(($(date +%s) - t0)) s)"
+if grep -q "$VERDICT: PASS" "$out"; then
+    say "PASS"
+    exit 0
+elif grep -q "$VERDICT: FAIL" "$out"; then
+    die "the vcan suite failed in the QEMU guest"
+else
+    die "the vcan suite did not run (no verdict on the console; QEMU exit $qrc)"
+fi
