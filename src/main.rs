@@ -1,5 +1,7 @@
 //! `auvtb`: the testbed's one-command launcher.
 
+mod can_cmd;
+
 use anyhow::{Context, Result, anyhow};
 use auv_agents::SchemeKind;
 use auv_agents::controller::ControlUnit;
@@ -126,6 +128,54 @@ enum Command {
     },
     /// List the available schemes.
     Schemes,
+    /// Bridge one vehicle's Zenoh commands to its thruster ECUs on a CAN interface (zeros unless --engaged).
+    Bridge {
+        /// Vehicle id whose commands are bridged.
+        #[arg(long)]
+        vehicle: u16,
+        /// SocketCAN interface.
+        #[arg(long, default_value = "can0")]
+        iface: String,
+        /// DBC file of the wire format (default: the built-in configs/can/vesc.dbc).
+        #[arg(long)]
+        dbc: Option<PathBuf>,
+        /// Bridge config (thruster layout, curves, safety timing; default: four vectored thrusters, nodes 1-4).
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// candump-format log of every frame.
+        #[arg(long)]
+        log: Option<PathBuf>,
+        /// The vehicle is engaged: commands drive the thrusters (otherwise zeros are sent).
+        #[arg(long)]
+        engaged: bool,
+        /// Team id used in every Zenoh key.
+        #[arg(long, default_value = "t1")]
+        team: String,
+        /// Zenoh config (JSON5); default $ZENOH_CONFIG, else a client of tcp/127.0.0.1:7447.
+        #[arg(long)]
+        zenoh: Option<PathBuf>,
+    },
+    /// Simulated VESC thruster ECUs on a CAN interface (first-order lag, 500 ms watchdog, faults).
+    EcuSim {
+        /// SocketCAN interface.
+        #[arg(long, default_value = "can0")]
+        iface: String,
+        /// Node ids to simulate (each needs a [[curve]] in the bridge config).
+        #[arg(long, value_delimiter = ',', default_value = "1,2,3,4")]
+        nodes: Vec<u8>,
+        /// Inject a fault: NODE=loe:FRACTION, NODE=stuck:THRUST or NODE=dead (repeatable).
+        #[arg(long)]
+        fault: Vec<String>,
+        /// Bridge config with the nodes' curves (default: as `auvtb bridge`).
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// DBC file (default: the built-in VESC profile).
+        #[arg(long)]
+        dbc: Option<PathBuf>,
+        /// candump-format log of every frame.
+        #[arg(long)]
+        log: Option<PathBuf>,
+    },
 }
 
 fn load(config: &Option<PathBuf>) -> Result<Scenario> {
@@ -377,6 +427,12 @@ fn main() -> ExitCode {
         Command::Central { net } => cmd_net_role("central", None, net),
         Command::Router { listen, zenoh } => cmd_router(listen, zenoh),
         Command::Model { config, json } => cmd_model(config, json).map(|()| true),
+        Command::Bridge { vehicle, iface, dbc, config, log, engaged, team, zenoh } => runtime().and_then(|rt| {
+            can_cmd::cmd_bridge(can_cmd::BridgeArgs { vehicle, iface, dbc, config, log, engaged, team, zenoh }, &rt)
+        }),
+        Command::EcuSim { iface, nodes, fault, config, dbc, log } => runtime().and_then(|rt| {
+            can_cmd::cmd_ecu_sim(&iface, &nodes, &fault, config.as_deref(), dbc.as_deref(), log.as_deref(), &rt)
+        }),
         Command::Schemes => {
             for k in SchemeKind::ALL {
                 println!("{:<20} {}", k.name(), k.description());
