@@ -19,3 +19,8 @@ fi
 
 echo "== cargo test --workspace (target dir $CARGO_TARGET_DIR)"
 cargo test --workspace --locked
+# The CAN bus suite on vcan: directly where the host has vcan, otherwise in a QEMU guest (tests/vcan/).
+if [ -x tests/vcan/run-in-qemu.sh ]; then
+    echo "== CAN bus suite on vcan"
+    tests/vcan/run-in-qemu.sh
+fi
