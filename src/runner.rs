@@ -274,6 +274,7 @@ impl UnitTotals {
 pub struct UnitDriver {
     controller: Box<dyn Controller>,
     fdi: Option<FdiEmulator>,
+    fdi_delay: f64,
     ids: Vec<VehicleId>,
     ts: f64,
     t_prev: Option<f64>,
@@ -292,6 +293,7 @@ impl UnitDriver {
         Self {
             controller,
             fdi,
+            fdi_delay: r.scenario.fdi.delay,
             ids: r.ids.clone(),
             ts: r.plant.ts,
             t_prev: None,
@@ -350,7 +352,7 @@ impl UnitDriver {
                     ControlUnit::Agent(id) => id == vehicle,
                 };
                 if relevant {
-                    let est = FaultEstimate { vehicle, gamma_hat: rep.gamma_hat };
+                    let est = FaultEstimate { vehicle, gamma_hat: rep.gamma_hat, delay: Some(self.fdi_delay) };
                     match self.controller.on_fault_estimate(&est) {
                         Ok(()) => self.totals.fdi_deliveries += 1,
                         Err(e) => {

@@ -106,6 +106,22 @@ pub struct DesignReport {
     pub riccati_iterations: usize,
     /// Spectral radius of the closed loop the design predicts, when it has one.
     pub predicted_spectral_radius: Option<f64>,
+    /// Bargaining weights α_i of the cooperative game (Algorithm 3.1; after a fault, of the re-bargaining).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub alpha: Option<Vec<f64>>,
+    /// Online redesigns after FDI estimates (chapter 4).
+    #[serde(skip_serializing_if = "is_zero")]
+    pub redesigns: usize,
+    /// Riccati iterations of those redesigns (already included in `riccati_iterations`).
+    #[serde(skip_serializing_if = "is_zero")]
+    pub redesign_iterations: usize,
+    /// The predicted post-fault performance index [4.14]/[4.24]/[4.37]/[4.49] of the last redesign.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub predicted_cost: Option<crate::game::index::PredictedCost>,
+}
+
+fn is_zero(n: &usize) -> bool {
+    *n == 0
 }
 
 /// A formation-control scheme's controller for one control unit.

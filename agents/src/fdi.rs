@@ -78,6 +78,9 @@ pub struct FaultEstimate {
     pub vehicle: VehicleId,
     /// Γ̂ of its three axes.
     pub gamma_hat: [f64; 3],
+    /// The detection delay t_d behind this estimate (seconds from the fault), when the FDI knows it; the
+    /// game schemes use it for the predicted cost [4.14]/[4.24]/[4.37]/[4.49].
+    pub delay: Option<f64>,
 }
 
 #[cfg(test)]

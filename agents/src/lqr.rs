@@ -68,8 +68,11 @@ pub struct LqrAgent {
 /// One `LqrAgent` per vehicle.
 pub fn build(design: &TeamDesign) -> Result<Vec<Box<dyn Controller>>, ControlError> {
     let (k, sol) = design_gain(design, &[1.0; 3])?;
-    let report =
-        DesignReport { riccati_iterations: sol.iterations, predicted_spectral_radius: Some(sol.spectral_radius) };
+    let report = DesignReport {
+        riccati_iterations: sol.iterations,
+        predicted_spectral_radius: Some(sol.spectral_radius),
+        ..DesignReport::default()
+    };
     Ok(design
         .graph
         .ids()

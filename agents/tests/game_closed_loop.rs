@@ -181,7 +181,8 @@ fn other_team_sizes_and_topologies() {
 fn accommodation_after_a_loss_of_effectiveness() {
     // 40 % LOE on AUV 2's X axis at t_f = 10 s, Γ̂ reported at t_f + t_d = 14 s with a 7 % error.
     let fault = ActuatorFault { vehicle: 1, axis: Axis::X, t_f: 10.0, kind: FaultKind::Loe { loss: 0.4 } };
-    let est = FaultEstimate { vehicle: VehicleId::new(2).unwrap(), gamma_hat: [0.6 * 1.07, 1.0, 1.0] };
+    let est =
+        FaultEstimate { vehicle: VehicleId::new(2).unwrap(), gamma_hat: [0.6 * 1.07, 1.0, 1.0], delay: Some(4.0) };
     for scheme in GAMES {
         let d = design(scheme, 5, &Topology::Ring);
         let out = run(scheme, &d, PlantModel::Nonlinear, 250, vec![fault], Some((70, vec![est])));

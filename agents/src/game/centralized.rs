@@ -12,6 +12,7 @@
 
 use super::bargaining::{Bargain, nash_bargaining};
 use super::coupled::{NashSolution, solve_nash};
+use super::index::{ErrorHistory, IndexInputs, PredictedCost, delay_steps, predicted_cost};
 use super::lyapunov::expected_cost;
 use super::model::{LeaderTrack, VehicleBlocks, state_error, sub_game};
 use super::{GameParams, feed_forward};
@@ -20,7 +21,7 @@ use crate::fdi::FaultEstimate;
 use crate::formation::{VirtualLeader, team_formation_error};
 use crate::scheme::TeamDesign;
 use auv_plant::{Input, State};
-use nalgebra::DMatrix;
+use nalgebra::{DMatrix, DVector};
 
 /// Which centralized game.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -94,6 +95,12 @@ pub struct GameCentral {
     gamma: Vec<[f64; 3]>,
     current: CentralDesign,
     report: DesignReport,
+    history: ErrorHistory,
+}
+
+/// Row blocks K̄_i of a stacked gain.
+fn split_gain(k: &DMatrix<f64>) -> Vec<DMatrix<f64>> {
+    (0..k.nrows() / 3).map(|i| k.rows(3 * i, 3).into_owned()).collect()
 }
 
 impl GameCentral {
@@ -104,6 +111,8 @@ impl GameCentral {
         let report = DesignReport {
             riccati_iterations: current.iterations,
             predicted_spectral_radius: Some(current.spectral_radius),
+            alpha: current.bargain.as_ref().map(|b| b.alpha.clone()),
+            ..DesignReport::default()
         };
         Ok(Self {
             mode,
@@ -112,7 +121,40 @@ impl GameCentral {
             gamma,
             current,
             report,
+            history: ErrorHistory::default(),
         })
+    }
+
+    /// The predicted post-fault cost [4.14] (summed over the agents; non-cooperative) or [4.24] (the
+    /// team's α^*-weighted cost; cooperative) of switching from `nominal` to `accommodated` with the
+    /// estimates `gamma_hat`, true effectiveness `gamma`, from E(f) with a delay of `d` steps.
+    pub fn performance_index(
+        &self,
+        nominal: &CentralDesign,
+        accommodated: &CentralDesign,
+        gamma: &[[f64; 3]],
+        gamma_hat: &[[f64; 3]],
+        e_f: &DVector<f64>,
+        d: u64,
+    ) -> Result<PredictedCost, ControlError> {
+        let blocks = VehicleBlocks::new(&self.design.model, &self.design.control.game);
+        let all: Vec<usize> = (0..self.design.graph.len()).collect();
+        let game = sub_game(&blocks, &self.design.graph.w(), &all, &vec![[1.0; 3]; all.len()]);
+        let weights = match &accommodated.bargain {
+            Some(b) => b.alpha.clone(),
+            None => vec![1.0; all.len()],
+        };
+        let (kn, ka) = (split_gain(&nominal.k), split_gain(&accommodated.k));
+        let inputs = IndexInputs {
+            game: &game,
+            weights: &weights,
+            k_nominal: &kn,
+            k_accommodated: &ka,
+            gamma,
+            gamma_hat,
+            u_star: [self.design.u_star[0], self.design.u_star[1], self.design.u_star[2]],
+        };
+        predicted_cost(&inputs, e_f, d).map_err(|e| ControlError::Design(format!("performance index: {e}")))
     }
 
     /// The design in use.
@@ -157,7 +199,8 @@ impl Controller for GameCentral {
             dx.push(d);
         }
         let e = team_formation_error(&self.design.graph, &dx);
-        let du = -(&self.current.k * e);
+        let du = -(&self.current.k * &e);
+        self.history.push(obs.step, e);
         let commands = ids
             .iter()
             .enumerate()
@@ -184,8 +227,19 @@ impl Controller for GameCentral {
         gamma[i] = estimate.gamma_hat;
         // Problems 4.2 / 4.3: the whole design with B̄_j Γ̂_j (bargaining re-weights α).
         let current = design(&self.design, self.mode, &gamma)?;
+        // [4.14]/[4.24] at the moment the estimate arrives, with Γ := Γ̂ (the true Γ is unknown here).
+        let d = delay_steps(estimate.delay, self.design.model.ts);
+        let now = self.history.next_step();
+        let e_f = self.history.at(now.saturating_sub(d)).cloned();
+        if let Some(e_f) = e_f {
+            self.report.predicted_cost =
+                Some(self.performance_index(&self.current, &current, &gamma, &gamma, &e_f, d)?);
+        }
         self.report.riccati_iterations += current.iterations;
+        self.report.redesigns += 1;
+        self.report.redesign_iterations += current.iterations;
         self.report.predicted_spectral_radius = Some(current.spectral_radius);
+        self.report.alpha = current.bargain.as_ref().map(|b| b.alpha.clone());
         self.current = current;
         self.gamma = gamma;
         Ok(())

@@ -9,6 +9,7 @@
 
 use super::coupled::{NashSolution, solve_nash};
 use super::feed_forward;
+use super::index::{ErrorHistory, IndexInputs, PredictedCost, delay_steps, predicted_cost};
 use super::model::{LeaderTrack, VehicleBlocks, state_error, sub_game, team_closed_loop};
 use crate::controller::{ControlError, ControlUnit, Controller, Decision, DesignReport, Observation, Share};
 use crate::fdi::FaultEstimate;
@@ -41,12 +42,44 @@ pub struct DecAgent {
     solution: NashSolution,
     gamma_own: [f64; 3],
     report: DesignReport,
+    history: ErrorHistory,
 }
 
 impl DecAgent {
     /// The local game solution in use.
     pub fn solution(&self) -> &NashSolution {
         &self.solution
+    }
+
+    fn local_gammas(&self, own: [f64; 3]) -> Vec<[f64; 3]> {
+        (0..self.members.len()).map(|p| if p == 0 { own } else { [1.0; 3] }).collect()
+    }
+
+    /// The predicted post-fault cost [4.49] of agent i (player 0 of its neighbourhood game) when switching
+    /// from `nominal` to `accommodated`, with true effectiveness `gamma` and estimates `gamma_hat` per
+    /// member of N̄_i, from ē_i(f) with a delay of `d` steps.
+    pub fn performance_index(
+        &self,
+        nominal: &NashSolution,
+        accommodated: &NashSolution,
+        gamma: &[[f64; 3]],
+        gamma_hat: &[[f64; 3]],
+        e_f: &DVector<f64>,
+        d: u64,
+    ) -> Result<PredictedCost, ControlError> {
+        let blocks = VehicleBlocks::new(&self.design.model, &self.design.control.game);
+        let game = sub_game(&blocks, &self.design.graph.w(), &self.members, &vec![[1.0; 3]; self.members.len()]);
+        let weights: Vec<f64> = (0..self.members.len()).map(|p| if p == 0 { 1.0 } else { 0.0 }).collect();
+        let inputs = IndexInputs {
+            game: &game,
+            weights: &weights,
+            k_nominal: &nominal.k,
+            k_accommodated: &accommodated.k,
+            gamma,
+            gamma_hat,
+            u_star: [self.design.u_star[0], self.design.u_star[1], self.design.u_star[2]],
+        };
+        predicted_cost(&inputs, e_f, d).map_err(|e| ControlError::Design(format!("performance index [4.49]: {e}")))
     }
 }
 
@@ -72,9 +105,14 @@ pub fn build(design: &TeamDesign) -> Result<Vec<Box<dyn Controller>>, ControlErr
                     design.leader_initial,
                     design.u_star,
                 )),
-                report: DesignReport { riccati_iterations: solution.iterations, predicted_spectral_radius: Some(rho) },
+                report: DesignReport {
+                    riccati_iterations: solution.iterations,
+                    predicted_spectral_radius: Some(rho),
+                    ..DesignReport::default()
+                },
                 solution,
                 gamma_own: [1.0; 3],
+                history: ErrorHistory::default(),
             }) as Box<dyn Controller>
         })
         .collect())
@@ -124,7 +162,8 @@ impl Controller for DecAgent {
             }
             e_bar.rows_mut(6 * p, 6).copy_from(&e);
         }
-        let du = -(&self.solution.k[0] * e_bar);
+        let du = -(&self.solution.k[0] * &e_bar);
+        self.history.push(obs.step, e_bar);
         let u = feed_forward(&self.design.u_star, &self.gamma_own) + Input::new(du[0], du[1], du[2]);
         let share = Share { state: Some(m.state.into()), ..Share::default() };
         Ok(Decision { commands: vec![(self.id, u)], share: Some(share), fallback })
@@ -139,7 +178,16 @@ impl Controller for DecAgent {
             return Ok(()); // decentralized information: only its own FDI
         }
         let solution = local_game(&self.design, self.index, estimate.gamma_hat)?;
+        // [4.49] at the moment the estimate arrives, with Γ := Γ̂ (the true Γ is unknown here).
+        let d = delay_steps(estimate.delay, self.design.model.ts);
+        let now = self.history.next_step();
+        if let Some(e_f) = self.history.at(now.saturating_sub(d)).cloned() {
+            let g = self.local_gammas(estimate.gamma_hat);
+            self.report.predicted_cost = Some(self.performance_index(&self.solution, &solution, &g, &g, &e_f, d)?);
+        }
         self.report.riccati_iterations += solution.iterations;
+        self.report.redesigns += 1;
+        self.report.redesign_iterations += solution.iterations;
         self.solution = solution;
         self.gamma_own = estimate.gamma_hat;
         Ok(())

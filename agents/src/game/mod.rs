@@ -6,6 +6,7 @@
 //! | [`coupled`] | [2.40]–[2.50], Theorem 2.2 | N-player LQ games, coupled Riccati equations, Nash equilibria |
 //! | [`lyapunov`] | [2.49] with fixed gains | costs of fixed strategies |
 //! | [`model`] | [3.6], [3.11b], [3.27], [3.31] | team and neighbourhood error models, gain re-arrangement [3.29] |
+//! | [`index`] | [4.9]–[4.14], [4.19]–[4.24], [4.37], [4.49] | predicted post-fault cost under FDI delay and error |
 //! | [`bargaining`] | [3.15]–[3.19], Algorithm 3.1 | Pareto-efficient control and Nash bargaining |
 //! | [`centralized`] | Problems 3.2, 3.3, 4.2, 4.3 | the central unit: non-cooperative Nash or cooperative Pareto |
 //! | [`exchange`] | [3.29] | the semi-decentralized gain-exchange protocol (message-passing state machine) |
@@ -19,6 +20,7 @@ pub mod centralized;
 pub mod coupled;
 pub mod decentralized;
 pub mod exchange;
+pub mod index;
 pub mod lyapunov;
 pub mod model;
 pub mod semi;

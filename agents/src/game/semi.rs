@@ -108,6 +108,7 @@ pub fn build(design: &TeamDesign) -> Result<Vec<Box<dyn Controller>>, ControlErr
                 report: DesignReport {
                     riccati_iterations: exchange.dare_iterations(),
                     predicted_spectral_radius: Some(rho),
+                    ..DesignReport::default()
                 },
                 exchange,
                 gamma_own: [1.0; 3],
@@ -143,7 +144,9 @@ impl Controller for SemiAgent {
             self.exchange
                 .receive(&msgs)
                 .map_err(|e| ControlError::Solve { step: obs.step, reason: format!("gain exchange round: {e}") })?;
-            self.report.riccati_iterations += self.exchange.dare_iterations() - before;
+            let used = self.exchange.dare_iterations() - before;
+            self.report.riccati_iterations += used;
+            self.report.redesign_iterations += used; // online rounds only run after a fault estimate
         }
 
         // e_i [3.20] from own and neighbours' states; ē_i from the neighbours' shared errors.
@@ -195,7 +198,10 @@ impl Controller for SemiAgent {
             // Own best response to the gains last heard, at once; the neighbours follow over the links.
             let before = self.exchange.dare_iterations();
             self.exchange.receive(&[]).map_err(|e| ControlError::Design(format!("accommodated gain [4.30]: {e}")))?;
-            self.report.riccati_iterations += self.exchange.dare_iterations() - before;
+            let used = self.exchange.dare_iterations() - before;
+            self.report.riccati_iterations += used;
+            self.report.redesigns += 1;
+            self.report.redesign_iterations += used;
         }
         Ok(())
     }

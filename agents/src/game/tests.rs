@@ -306,7 +306,11 @@ fn central_unit_redesigns_on_fault_estimates() {
     let mut c = centralized::GameCentral::new(&d, Mode::Cooperative).unwrap();
     assert!(c.alpha().unwrap().iter().all(|a| (a - 0.2).abs() < 1e-9));
     let before = c.design_report().riccati_iterations;
-    let est = crate::fdi::FaultEstimate { vehicle: VehicleId::new(2).unwrap(), gamma_hat: [0.64, 1.0, 1.0] };
+    let est = crate::fdi::FaultEstimate {
+        vehicle: VehicleId::new(2).unwrap(),
+        gamma_hat: [0.64, 1.0, 1.0],
+        delay: Some(4.0),
+    };
     c.on_fault_estimate(&est).unwrap();
     assert!(c.design_report().riccati_iterations > before);
     assert_eq!(c.gamma_hat()[1], [0.64, 1.0, 1.0]);
@@ -355,4 +359,66 @@ fn exchange_reconverges_after_a_fault_to_the_accommodated_equilibrium() {
         }
     }
     assert!(stats.rounds > 1 && stats.rounds < 50, "{stats:?}");
+}
+
+#[test]
+fn report_shows_alpha_and_redesign_iterations_after_a_fault() {
+    use crate::controller::Controller;
+    let d = thesis_design(5, &Topology::Complete);
+    let mut c = centralized::GameCentral::new(&d, Mode::Cooperative).unwrap();
+    let r0 = c.design_report();
+    assert_eq!(r0.alpha.as_deref().map(<[f64]>::len), Some(5));
+    assert_eq!((r0.redesigns, r0.redesign_iterations, r0.predicted_cost.is_none()), (0, 0, true));
+    // A few settled steps so the unit has an error history, then the estimate (t_d = 4 s = 20 steps).
+    let ids = d.graph.ids().to_vec();
+    let mut leader = crate::formation::VirtualLeader::new(d.model.clone(), d.leader_initial, d.u_star);
+    for k in 0..30u64 {
+        let xs = leader.at(k);
+        let meas: Vec<_> = (0..5)
+            .map(|i| crate::controller::MeasuredState { vehicle: ids[i], age: 0, state: d.formation.desired(i, &xs) })
+            .collect();
+        c.step(&crate::controller::Observation { step: k, measurements: &meas, received: &[] }).unwrap();
+    }
+    let est = crate::fdi::FaultEstimate { vehicle: ids[1], gamma_hat: [0.642, 1.0, 1.0], delay: Some(4.0) };
+    c.on_fault_estimate(&est).unwrap();
+    let r = c.design_report();
+    assert_eq!(r.redesigns, 1);
+    assert!(r.redesign_iterations > 0 && r.riccati_iterations == r0.riccati_iterations + r.redesign_iterations);
+    let alpha = r.alpha.unwrap();
+    assert!(alpha[1] < 0.2 && alpha[0] > 0.2, "{alpha:?}");
+    let pc = r.predicted_cost.unwrap();
+    eprintln!("cooperative, settled team, 40 % LOE, t_d = 4 s: {pc:?}");
+    assert_eq!(pc.delay_steps, 20);
+    assert!(pc.gamma_assumed && pc.estimation == 0.0 && pc.delay > 0.0 && pc.nominal > 0.0);
+}
+
+/// C15: the predicted index [4.14] / [4.24] grows with the FDI delay and with |ε| (ε = Γ − Γ̂ < 0: the
+/// emulator's Γ̂ = Γ (1 + error) over-estimates).
+#[test]
+fn performance_index_grows_with_the_fdi_delay_and_error() {
+    let d = thesis_design(5, &Topology::Complete);
+    for mode in [Mode::NonCooperative, Mode::Cooperative] {
+        let c = centralized::GameCentral::new(&d, mode).unwrap();
+        let nominal = centralized::design(&d, mode, &[[1.0; 3]; 5]).unwrap();
+        let mut gamma = [[1.0; 3]; 5];
+        gamma[1][0] = 0.6;
+        let e_f = nalgebra::DVector::from_fn(30, |i, _| if i % 6 < 3 { 0.01 } else { 0.0 });
+        let mut by_error = Vec::new();
+        for err in [0.0, 0.07, 0.2] {
+            let mut hat = gamma;
+            hat[1][0] = 0.6 * (1.0 + err);
+            let acc = centralized::design(&d, mode, &hat).unwrap();
+            let by_delay: Vec<f64> = [0, 10, 20, 30]
+                .iter()
+                .map(|&steps| c.performance_index(&nominal, &acc, &gamma, &hat, &e_f, steps).unwrap().total)
+                .collect();
+            eprintln!("{mode:?} error {err}: index by t_d = 0/2/4/6 s: {by_delay:?}");
+            assert!(by_delay.windows(2).all(|w| w[1] > w[0]), "{mode:?} error {err}: {by_delay:?}");
+            let pc = c.performance_index(&nominal, &acc, &gamma, &hat, &e_f, 20).unwrap();
+            assert!(pc.estimation >= 0.0 && (err == 0.0) == (pc.estimation == 0.0), "{pc:?}");
+            by_error.push(pc.total);
+        }
+        eprintln!("{mode:?} t_d = 4 s: index by error 0/7/20 %: {by_error:?}");
+        assert!(by_error.windows(2).all(|w| w[1] > w[0]), "{mode:?}: {by_error:?}");
+    }
 }

@@ -3,10 +3,18 @@
 //! E(k+1) = Ā E(k) + B̄ δU(k), Ā = I_N ⊗ A, B̄ = W ⊗ B, Z = (I_N ⊗ C) E [3.6]; the cost [3.9a] sums every
 //! agent's output and input penalties [3.8]; bounds [3.9d], held inputs [3.9e], terminal [3.9f] per
 //! `[control.mpc].terminal`. The central unit measures every vehicle and commands every vehicle.
+//!
+//! Fault accommodation, Problem 4.1: the central unit hears every FDI report. When Γ̂_j arrives it rebuilds
+//! the QP once on B̄^f = [w_ij B Γ̂_j] (every Γ̂ it knows), with the input errors δu_j = u_j − u^*/Γ̂_j [4.2],
+//! their shifted bounds δU^f [4.4d] and the terminal cost of the new model, and commands u_j = u^*/Γ̂_j + δu_j.
 
 use super::neighbours::TeamKnowledge;
-use super::{ErrorModel, MpcQp, check_design, formation_qp, kron_eye, solve_error, vehicle_matrices};
+use super::{
+    ErrorModel, MpcQp, NOMINAL, check_design, checked_gamma, faulty_b, feed_forward, formation_qp_faulty, kron_eye,
+    solve_error, vehicle_matrices,
+};
 use crate::controller::{ControlError, ControlUnit, Controller, Decision, DesignReport, Observation};
+use crate::fdi::FaultEstimate;
 use crate::formation::VirtualLeader;
 use crate::graph::{FormationGraph, Topology};
 use crate::scheme::TeamDesign;
@@ -21,6 +29,25 @@ pub struct CentralizedMpc {
     knowledge: TeamKnowledge,
     qp: MpcQp,
     report: DesignReport,
+    design: TeamDesign,
+    /// Γ̂_j of every vehicle (1 until its FDI report arrives).
+    gammas: Vec<[f64; 3]>,
+}
+
+/// The team error model of Problem 3.1 / 4.1: Ā = I ⊗ A, B̄ = [w_ij B Γ̂_j].
+fn team_model(design: &TeamDesign, w: &DMatrix<f64>, gammas: &[[f64; 3]]) -> ErrorModel {
+    let n = gammas.len();
+    let (a, b, _) = vehicle_matrices(design);
+    let mut bbar = DMatrix::zeros(6 * n, 3 * n);
+    for (j, g) in gammas.iter().enumerate() {
+        let bj = faulty_b(&b, g);
+        for i in 0..n {
+            if w[(i, j)] != 0.0 {
+                bbar.view_mut((6 * i, 3 * j), (6, 3)).copy_from(&(&bj * w[(i, j)]));
+            }
+        }
+    }
+    ErrorModel { a: kron_eye(n, &a), b: bbar, blocks: n, inputs: n }
 }
 
 impl CentralizedMpc {
@@ -33,17 +60,8 @@ impl CentralizedMpc {
             .map_err(|e| ControlError::Design(format!("complete graph: {e}")))?;
         let n = graph.len();
         let w = graph.w();
-        let (a, b, _) = vehicle_matrices(design);
-        let mut bbar = DMatrix::zeros(6 * n, 3 * n);
-        for i in 0..n {
-            for j in 0..n {
-                if w[(i, j)] != 0.0 {
-                    bbar.view_mut((6 * i, 3 * j), (6, 3)).copy_from(&(&b * w[(i, j)]));
-                }
-            }
-        }
-        let model = ErrorModel { a: kron_eye(n, &a), b: bbar, blocks: n, inputs: n };
-        let (qp, iterations) = formation_qp(design, &model)?;
+        let gammas = vec![NOMINAL; n];
+        let (qp, iterations) = formation_qp_faulty(design, &team_model(design, &w, &gammas), &gammas)?;
         let knowledge = TeamKnowledge::new(
             &graph,
             design.model.clone(),
@@ -55,8 +73,20 @@ impl CentralizedMpc {
             w,
             knowledge,
             qp,
-            report: DesignReport { riccati_iterations: iterations, predicted_spectral_radius: None },
+            report: DesignReport { riccati_iterations: iterations, ..DesignReport::default() },
+            design: design.clone(),
+            gammas,
         })
+    }
+
+    /// The Γ̂ the unit currently designs with, per vehicle index.
+    pub fn gamma_hat(&self) -> &[[f64; 3]] {
+        &self.gammas
+    }
+
+    /// The QP (its prediction carries B̄^f after a redesign).
+    pub fn qp(&self) -> &MpcQp {
+        &self.qp
     }
 }
 
@@ -89,7 +119,8 @@ impl Controller for CentralizedMpc {
         for (j, id) in self.graph.ids().iter().enumerate() {
             let plan: Vec<Input> =
                 sol.sequence.iter().map(|v| Input::new(v[3 * j], v[3 * j + 1], v[3 * j + 2])).collect();
-            commands.push((*id, u_star + plan.first().copied().unwrap_or_default()));
+            let ff = feed_forward(u_star, &self.gammas[j]);
+            commands.push((*id, ff + plan.first().copied().unwrap_or_default()));
             self.knowledge.observe_plan(j, k, plan);
         }
         Ok(Decision { commands, share: None, fallback: sol.fallback })
@@ -97,5 +128,21 @@ impl Controller for CentralizedMpc {
 
     fn design_report(&self) -> DesignReport {
         self.report.clone()
+    }
+
+    fn on_fault_estimate(&mut self, estimate: &FaultEstimate) -> Result<(), ControlError> {
+        let Some(j) = self.graph.index_of(estimate.vehicle) else { return Ok(()) };
+        let g = checked_gamma(&estimate.gamma_hat)?;
+        if self.gammas[j] == g {
+            return Ok(());
+        }
+        let mut gammas = self.gammas.clone();
+        gammas[j] = g;
+        let (qp, iterations) = formation_qp_faulty(&self.design, &team_model(&self.design, &self.w, &gammas), &gammas)?;
+        self.qp = qp;
+        self.gammas = gammas;
+        self.knowledge.set_gamma(j, g);
+        self.report.riccati_iterations += iterations;
+        Ok(())
     }
 }

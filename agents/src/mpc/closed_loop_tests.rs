@@ -71,11 +71,25 @@ fn pose_error(x: &State, r: &State) -> f64 {
 /// Runs `kind` for `steps` steps: each agent sees its own measurement (age 0) and its neighbours' shares of
 /// the previous step (age 1); the central unit sees every measurement.
 pub(crate) fn run(kind: SchemeKind, mpc: MpcParams, plant: PlantModel, steps: usize) -> Outcome {
+    run_scenario(kind, mpc, plant, steps, &Faulty::default())
+}
+
+/// Chapter 4: plant faults, and FDI estimates delivered before step `at` as `src/runner.rs` does (the
+/// central unit hears every estimate, an agent only its own vehicle's), metrics over `window`.
+#[derive(Debug, Clone, Default)]
+pub(crate) struct Faulty {
+    pub faults: Vec<auv_plant::ActuatorFault>,
+    pub fdi: Option<(u64, Vec<crate::fdi::FaultEstimate>)>,
+    pub window: Option<(f64, f64)>,
+}
+
+pub(crate) fn run_scenario(kind: SchemeKind, mpc: MpcParams, plant: PlantModel, steps: usize, f: &Faulty) -> Outcome {
     let n = 5;
     let design = thesis_design(n, mpc);
     let ids = design.graph.ids().to_vec();
     let mut units: Vec<Box<dyn Controller>> = kind.build(&design).unwrap();
-    let mut sim = TeamSim::new(PlantConfig { model: plant, ..PlantConfig::thesis(7) }, table_3_2(n)).unwrap();
+    let cfg = PlantConfig { model: plant, faults: f.faults.clone(), ..PlantConfig::thesis(7) };
+    let mut sim = TeamSim::new(cfg, table_3_2(n)).unwrap();
     let mut leader = VirtualLeader::new(design.model.clone(), design.leader_initial, design.u_star);
     let mut shares: Vec<(usize, Share)> = Vec::new();
     let mut rec = Recording { u_star: design.u_star, samples: Vec::new() };
@@ -83,6 +97,21 @@ pub(crate) fn run(kind: SchemeKind, mpc: MpcParams, plant: PlantModel, steps: us
     let mut diverged = None;
     let mut steps_run = 0;
     for k in 0..steps as u64 {
+        if let Some((at, estimates)) = &f.fdi
+            && *at == k
+        {
+            for e in estimates {
+                for unit in units.iter_mut() {
+                    let relevant = match unit.unit() {
+                        ControlUnit::Central => true,
+                        ControlUnit::Agent(id) => id == e.vehicle,
+                    };
+                    if relevant {
+                        unit.on_fault_estimate(e).unwrap_or_else(|err| panic!("{kind} redesign: {err}"));
+                    }
+                }
+            }
+        }
         let measurements: Vec<MeasuredState> = sim
             .measurements()
             .iter()
@@ -135,7 +164,12 @@ pub(crate) fn run(kind: SchemeKind, mpc: MpcParams, plant: PlantModel, steps: us
     let metrics = if diverged.is_none() {
         Metrics::compute(
             &rec,
-            &MetricsWindow { t0: 0.0, t1: 40.0, states: Default::default(), band: Default::default() },
+            &MetricsWindow {
+                t0: f.window.map_or(0.0, |w| w.0),
+                t1: f.window.map_or(40.0, |w| w.1),
+                states: Default::default(),
+                band: Default::default(),
+            },
         )
         .ok()
     } else {
@@ -284,4 +318,145 @@ fn missing_and_stale_data_degrade_but_never_panic() {
             assert!(u.abs() <= lim + 1e-9);
         }
     }
+}
+
+/// Scenario 3 of chapter 4 (configs/thesis/ch4-loe40-fdi7.toml): 40 % LOE on vehicle 2's X axis at
+/// t_f = 40 s, Γ̂ = 0.6 · 1.07 reported at t_f + t_d = 44 s (step 220), 600 steps, metrics over [40, 120] s.
+pub(crate) fn loe40(accommodate: bool) -> Faulty {
+    use auv_plant::{ActuatorFault, Axis, FaultKind};
+    let fault = ActuatorFault { vehicle: 1, axis: Axis::X, t_f: 40.0, kind: FaultKind::Loe { loss: 0.4 } };
+    let est = crate::fdi::FaultEstimate {
+        vehicle: VehicleId::new(2).unwrap(),
+        gamma_hat: [0.6 * 1.07, 1.0, 1.0],
+        delay: Some(4.0),
+    };
+    Faulty { faults: vec![fault], fdi: accommodate.then(|| (220, vec![est])), window: Some((40.0, 120.0)) }
+}
+
+#[test]
+fn accommodation_after_a_40_percent_loe_does_not_lose_to_no_recovery() {
+    let mpc = MpcParams::default();
+    for kind in SCHEMES {
+        let without = run_scenario(kind, mpc, PlantModel::Nonlinear, 600, &loe40(false));
+        let with = run_scenario(kind, mpc, PlantModel::Nonlinear, 600, &loe40(true));
+        eprintln!("no recovery: {}", describe(kind, &mpc, PlantModel::Nonlinear, &without));
+        eprintln!("accommodated: {}", describe(kind, &mpc, PlantModel::Nonlinear, &with));
+        assert!(with.diverged.is_none(), "{kind}: {:?}", with.diverged);
+        assert!(with.final_pose_error < 0.5, "{kind}: final Σ‖pose error‖ {}", with.final_pose_error);
+        let (w, wo) = (with.metrics.as_ref().unwrap(), without.metrics.as_ref().unwrap());
+        assert!(w.j_x_s <= wo.j_x_s + 1e-9, "{kind}: J_x^s accommodated {} > no recovery {}", w.j_x_s, wo.j_x_s);
+        assert_eq!(with.fallbacks, 0);
+    }
+}
+
+/// The numbers of `agents/MPC_NOTES.md` (chapter 4) on both plants:
+/// `cargo test -p auv-agents --release --lib accommodation_survey -- --ignored --nocapture`.
+#[test]
+#[ignore = "survey for MPC_NOTES.md"]
+fn accommodation_survey() {
+    let mpc = MpcParams::default();
+    for kind in SCHEMES {
+        for plant in [PlantModel::Nonlinear, PlantModel::Linear] {
+            for acc in [false, true] {
+                let o = run_scenario(kind, mpc, plant, 600, &loe40(acc));
+                let m = o.metrics.as_ref();
+                eprintln!(
+                    "{kind:<18} {plant:?} accommodate={acc}: J_x={:.4} J_x^s={:.4} J_u={:.4e} J_total={:.3} final={:.4}",
+                    m.map_or(f64::NAN, |m| m.j_x),
+                    m.map_or(f64::NAN, |m| m.j_x_s),
+                    m.map_or(f64::NAN, |m| m.j_u),
+                    m.map_or(f64::NAN, |m| m.j_total),
+                    o.final_pose_error
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn redesigned_prediction_uses_b_gamma_hat() {
+    use super::{CentralizedMpc, DecentralizedMpc, SemiDecentralizedMpc};
+    use crate::fdi::FaultEstimate;
+    use nalgebra::{DMatrix, DVector};
+    let design = thesis_design(5, MpcParams::default());
+    let ids = design.graph.ids().to_vec();
+    let g_hat = [0.642, 0.9, 1.0];
+    let est = FaultEstimate { vehicle: ids[1], gamma_hat: g_hat, delay: Some(4.0) };
+    let a = DMatrix::from_column_slice(6, 6, design.model.a.as_slice());
+    let b = DMatrix::from_column_slice(6, 3, design.model.b.as_slice());
+    let b_hat = &b * DMatrix::from_diagonal(&DVector::from_column_slice(&g_hat));
+    // Oracle: step e(h+1) = A_s e(h) + B_s v (v held after N_c) and compare with f + Γ U.
+    let check = |pred: &super::prediction::Prediction, a_s: &DMatrix<f64>, b_s: &DMatrix<f64>, what: &str| {
+        let e0 = DVector::from_fn(a_s.nrows(), |i, _| 0.2 * ((i as f64) * 0.7).cos());
+        let u = DVector::from_fn(pred.m() * pred.nc(), |i, _| 30.0 * ((i as f64) * 1.3).sin());
+        let got = pred.free_response(&e0, &[]) + pred.gamma() * &u;
+        let mut e = e0.clone();
+        for h in 0..pred.np() {
+            let v = u.rows(h.min(pred.nc() - 1) * pred.m(), pred.m()).into_owned();
+            e = a_s * &e + b_s * v;
+            let err = (&e - got.rows(h * e.len(), e.len())).abs().max();
+            assert!(err < 1e-9 * (1.0 + e.abs().max()), "{what}: h {h} mismatch {err}");
+        }
+    };
+    // Centralized: Ā = I ⊗ A, B̄ = [w_ij B Γ̂_j] on the complete graph.
+    let mut c = CentralizedMpc::new(&design).unwrap();
+    c.on_fault_estimate(&est).unwrap();
+    assert_eq!(c.gamma_hat()[1], g_hat);
+    let full = design.graph.with_topology(&Topology::Complete).unwrap();
+    let w = full.w();
+    let mut bbar = DMatrix::zeros(30, 15);
+    for i in 0..5 {
+        for j in 0..5 {
+            let bj = if j == 1 { &b_hat } else { &b };
+            bbar.view_mut((6 * i, 3 * j), (6, 3)).copy_from(&(bj * w[(i, j)]));
+        }
+    }
+    check(c.qp().prediction(), &super::kron_eye(5, &a), &bbar, "centralized");
+    assert!(c.design_report().riccati_iterations > 0);
+    // Semi: agent 2 predicts with w_22 B Γ̂_2; the others ignore an estimate of a vehicle not their own.
+    let w = design.graph.w();
+    let mut s = SemiDecentralizedMpc::new(&design, 1).unwrap();
+    s.on_fault_estimate(&est).unwrap();
+    check(s.qp().prediction(), &a, &(&b_hat * w[(1, 1)]), "semi");
+    let mut s0 = SemiDecentralizedMpc::new(&design, 0).unwrap();
+    s0.on_fault_estimate(&est).unwrap();
+    check(s0.qp().prediction(), &a, &(&b * w[(0, 0)]), "semi, neighbour's estimate");
+    // Decentralized: the own column of the stacked model is B Γ̂.
+    let mut d = DecentralizedMpc::new(&design, 1).unwrap();
+    d.on_fault_estimate(&est).unwrap();
+    assert_eq!(d.gamma_hat(), g_hat);
+    let closed = design.graph.closed_neighbourhood(1);
+    let mut bi = DMatrix::zeros(18, 9);
+    for (r, &j) in closed.iter().enumerate() {
+        for (cc, &nn) in closed.iter().enumerate() {
+            let bn = if cc == 0 { &b_hat } else { &b };
+            bi.view_mut((6 * r, 3 * cc), (6, 3)).copy_from(&(bn * w[(j, nn)]));
+        }
+    }
+    check(d.qp().prediction(), &super::kron_eye(3, &a), &bi, "decentralized");
+    // A malformed estimate is a typed error, not a panic.
+    let bad = FaultEstimate { vehicle: ids[1], gamma_hat: [f64::NAN, 1.0, 1.0], delay: None };
+    assert!(d.on_fault_estimate(&bad).is_err());
+}
+
+#[test]
+fn shifted_bounds_keep_the_command_inside_the_saturation_limits() {
+    use super::{SemiDecentralizedMpc, input_error_bounds_faulty};
+    use crate::fdi::FaultEstimate;
+    let design = thesis_design(5, MpcParams::default());
+    let ids = design.graph.ids().to_vec();
+    let g = [0.5, 1.0, 1.0];
+    // [4.4d]: δu ∈ [−τ_max − u*/Γ̂, τ_max − u*/Γ̂]: X axis [−400 − 340, 400 − 340].
+    let (lb, ub) = input_error_bounds_faulty(&design, &g);
+    assert!((lb[0] + 740.0).abs() < 1e-9 && (ub[0] - 60.0).abs() < 1e-9);
+    let mut s = SemiDecentralizedMpc::new(&design, 1).unwrap();
+    s.on_fault_estimate(&FaultEstimate { vehicle: ids[1], gamma_hat: g, delay: None }).unwrap();
+    // Far behind its slot: the MPC wants full forward thrust; the command saturates at τ_max, not beyond.
+    let mut x = table_3_2(5)[1];
+    x[0] -= 50.0;
+    let meas = [MeasuredState { vehicle: ids[1], age: 0, state: x }];
+    let d = s.step(&Observation { step: 0, measurements: &meas, received: &[] }).unwrap();
+    let u = d.commands[0].1;
+    assert!(u[0] <= 400.0 + 1e-6 && u[0] > 399.0, "u_x = {}", u[0]);
+    assert_eq!(d.share.unwrap().gamma_hat, Some(g));
 }

@@ -9,10 +9,19 @@
 //! be on their references (their δx and δu are zero in the neighbours' errors e_j), which is the scheme's
 //! model error. The agent's own estimates of its neighbours' inputs carry their (one step old) shared
 //! states forward to k.
+//!
+//! Fault accommodation, Problem 4.6: only the agent's own FDI report is used (nothing but states is
+//! exchanged, so the neighbours' Γ̂ stay unknown and are taken as 1). When Γ̂_i arrives the agent rebuilds
+//! its QP once with the own input column B_ii Γ̂_i in every block row, δu_i = u_i − u^*/Γ̂_i [4.2], its
+//! shifted bounds δU^f [4.4d] and the DARE terminal cost of the new stacked model.
 
 use super::neighbours::TeamKnowledge;
-use super::{ErrorModel, MpcQp, check_design, formation_qp, kron_eye, solve_error, vehicle_matrices};
+use super::{
+    ErrorModel, MpcQp, NOMINAL, check_design, checked_gamma, faulty_b, feed_forward, formation_qp_faulty, kron_eye,
+    solve_error, vehicle_matrices,
+};
 use crate::controller::{ControlError, ControlUnit, Controller, Decision, DesignReport, Observation, Share};
+use crate::fdi::FaultEstimate;
 use crate::formation::VirtualLeader;
 use crate::scheme::TeamDesign;
 use auv_plant::{Input, VehicleId};
@@ -31,6 +40,30 @@ pub struct DecentralizedMpc {
     knowledge: TeamKnowledge,
     qp: MpcQp,
     report: DesignReport,
+    design: TeamDesign,
+    /// Γ̂_i from the own FDI (1 until it reports).
+    gamma_hat: [f64; 3],
+}
+
+/// The stacked model [3.31] with the own input column scaled by Γ̂_i (neighbours nominal).
+fn stacked_model(design: &TeamDesign, w: &DMatrix<f64>, closed: &[usize], gamma_own: &[f64; 3]) -> ErrorModel {
+    let q = closed.len();
+    let (a, b, _) = vehicle_matrices(design);
+    let b_own = faulty_b(&b, gamma_own);
+    let mut bi = DMatrix::zeros(6 * q, 3 * q);
+    for (r, &j) in closed.iter().enumerate() {
+        for (c, &n) in closed.iter().enumerate() {
+            if w[(j, n)] != 0.0 {
+                let bn = if c == 0 { &b_own } else { &b };
+                bi.view_mut((6 * r, 3 * c), (6, 3)).copy_from(&(bn * w[(j, n)]));
+            }
+        }
+    }
+    ErrorModel { a: kron_eye(q, &a), b: bi, blocks: q, inputs: q }
+}
+
+fn block_gammas(q: usize, gamma_own: &[f64; 3]) -> Vec<[f64; 3]> {
+    (0..q).map(|c| if c == 0 { *gamma_own } else { NOMINAL }).collect()
 }
 
 impl DecentralizedMpc {
@@ -44,19 +77,13 @@ impl DecentralizedMpc {
             .ok_or_else(|| ControlError::Design(format!("agent index {index} outside a team of {}", graph.len())))?;
         let w = graph.w();
         let closed = graph.closed_neighbourhood(index);
-        let q = closed.len();
-        let (a, b, _) = vehicle_matrices(design);
-        let mut bi = DMatrix::zeros(6 * q, 3 * q);
-        for (r, &j) in closed.iter().enumerate() {
-            for (c, &n) in closed.iter().enumerate() {
-                if w[(j, n)] != 0.0 {
-                    bi.view_mut((6 * r, 3 * c), (6, 3)).copy_from(&(&b * w[(j, n)]));
-                }
-            }
+        if closed.first() != Some(&index) {
+            return Err(ControlError::Design(format!("closed neighbourhood of agent {index} does not start with it")));
         }
+        let q = closed.len();
         let enter = closed.iter().map(|&j| closed.iter().copied().filter(|&n| w[(j, n)] != 0.0).collect()).collect();
-        let model = ErrorModel { a: kron_eye(q, &a), b: bi, blocks: q, inputs: q };
-        let (qp, iterations) = formation_qp(design, &model)?;
+        let model = stacked_model(design, &w, &closed, &NOMINAL);
+        let (qp, iterations) = formation_qp_faulty(design, &model, &block_gammas(q, &NOMINAL))?;
         let knowledge = TeamKnowledge::new(
             graph,
             design.model.clone(),
@@ -71,8 +98,20 @@ impl DecentralizedMpc {
             w,
             knowledge,
             qp,
-            report: DesignReport { riccati_iterations: iterations, predicted_spectral_radius: None },
+            report: DesignReport { riccati_iterations: iterations, ..DesignReport::default() },
+            design: design.clone(),
+            gamma_hat: NOMINAL,
         })
+    }
+
+    /// The own Γ̂ the agent designs with.
+    pub fn gamma_hat(&self) -> [f64; 3] {
+        self.gamma_hat
+    }
+
+    /// The QP.
+    pub fn qp(&self) -> &MpcQp {
+        &self.qp
     }
 }
 
@@ -115,7 +154,7 @@ impl Controller for DecentralizedMpc {
         let state = self.knowledge.state_estimate(self.index, k);
         let share = Share { state: Some(state.into()), ..Share::default() };
         Ok(Decision {
-            commands: vec![(self.id, self.knowledge.u_star() + own_first)],
+            commands: vec![(self.id, feed_forward(self.knowledge.u_star(), &self.gamma_hat) + own_first)],
             share: Some(share),
             fallback: sol.fallback,
         })
@@ -123,5 +162,22 @@ impl Controller for DecentralizedMpc {
 
     fn design_report(&self) -> DesignReport {
         self.report.clone()
+    }
+
+    fn on_fault_estimate(&mut self, estimate: &FaultEstimate) -> Result<(), ControlError> {
+        if estimate.vehicle != self.id {
+            return Ok(()); // decentralized information: only its own FDI
+        }
+        let g = checked_gamma(&estimate.gamma_hat)?;
+        if self.gamma_hat == g {
+            return Ok(());
+        }
+        let model = stacked_model(&self.design, &self.w, &self.closed, &g);
+        let (qp, iterations) = formation_qp_faulty(&self.design, &model, &block_gammas(self.closed.len(), &g))?;
+        self.qp = qp;
+        self.gamma_hat = g;
+        self.knowledge.set_gamma(self.index, g);
+        self.report.riccati_iterations += iterations;
+        Ok(())
     }
 }

@@ -49,11 +49,47 @@ pub(crate) fn vehicle_matrices(design: &TeamDesign) -> (DMatrix<f64>, DMatrix<f6
 
 /// Input-error bounds from the saturation limits: δu ∈ [−τ_max − u^*, τ_max − u^*] (per vehicle, 3 entries).
 pub(crate) fn input_error_bounds(design: &TeamDesign) -> (DVector<f64>, DVector<f64>) {
+    input_error_bounds_faulty(design, &NOMINAL)
+}
+
+/// Γ = 1: the fault-free effectiveness.
+pub(crate) const NOMINAL: [f64; 3] = [1.0; 3];
+
+/// The shifted input-error bounds of a vehicle believed to have effectiveness Γ̂ ([4.4d], δU^f): with
+/// u = u^*/Γ̂ + δu [4.2] and |u| ≤ τ_max, δu ∈ [−τ_max − u^*/Γ̂, τ_max − u^*/Γ̂] (per axis; Γ̂ = 1 gives the
+/// nominal bounds).
+pub(crate) fn input_error_bounds_faulty(design: &TeamDesign, gamma_hat: &[f64; 3]) -> (DVector<f64>, DVector<f64>) {
     let t = &design.vehicle.tau_max;
-    let u = &design.u_star;
+    let u = feed_forward(design.u_star, gamma_hat);
     let lb = DVector::from_fn(3, |i, _| -t[i] - u[i]);
     let ub = DVector::from_fn(3, |i, _| t[i] - u[i]);
     (lb, ub)
+}
+
+/// The feed-forward u^*/Γ̂ of a vehicle with believed effectiveness Γ̂ [4.2].
+pub(crate) fn feed_forward(u_star: auv_plant::Input, gamma_hat: &[f64; 3]) -> auv_plant::Input {
+    u_star.component_div(&auv_plant::Input::from(*gamma_hat))
+}
+
+/// B · diag(Γ̂): the input matrix of a vehicle with effectiveness Γ̂ ([4.1], B_i^f).
+pub(crate) fn faulty_b(b: &DMatrix<f64>, gamma_hat: &[f64; 3]) -> DMatrix<f64> {
+    let mut out = b.clone();
+    for (c, g) in gamma_hat.iter().enumerate() {
+        out.column_mut(c).scale_mut(*g);
+    }
+    out
+}
+
+/// A validated FDI estimate: every Γ̂ finite and in [GAMMA_MIN, 1] (within rounding), else a design error.
+pub(crate) fn checked_gamma(gamma_hat: &[f64; 3]) -> Result<[f64; 3], ControlError> {
+    if gamma_hat.iter().all(|g| g.is_finite() && *g >= crate::fdi::GAMMA_MIN - 1e-12 && *g <= 1.0 + 1e-12) {
+        Ok(*gamma_hat)
+    } else {
+        Err(ControlError::Design(format!(
+            "FDI estimate Γ̂ = {gamma_hat:?} outside [{}, 1]: cannot redesign",
+            crate::fdi::GAMMA_MIN
+        )))
+    }
 }
 
 /// Block-diagonal I_n ⊗ M.
@@ -95,18 +131,43 @@ pub(crate) struct ErrorModel {
     pub inputs: usize,
 }
 
-/// Builds a scheme's QP from its error model and `[control.mpc]`: Q̄ = I ⊗ CᵀQC, R̄ = I ⊗ R, the input-error
-/// bounds of every input block and the configured terminal handling.
-pub(crate) fn formation_qp(design: &TeamDesign, model: &ErrorModel) -> Result<(MpcQp, usize), ControlError> {
+/// Builds a scheme's QP from its error model and `[control.mpc]`: Q̄ = I ⊗ CᵀQC, R̄ = I ⊗ R, the bounds and
+/// the configured terminal handling, for a model whose input blocks belong to vehicles with believed effectiveness
+/// `gammas[c]` (chapter 4, Problems 4.1/4.4/4.6): `model.b` must already carry B·diag(Γ̂) (the caller builds
+/// it with [`faulty_b`]), the bounds of block c are the shifted δU^f of [4.4d], and the terminal
+/// ingredients are recomputed for the model handed in (the DARE cost of (A, BΓ̂); Theorem 2.1's Ṽ_u, Π
+/// depend on A alone and are unchanged by the fault).
+pub(crate) fn formation_qp_faulty(
+    design: &TeamDesign,
+    model: &ErrorModel,
+    gammas: &[[f64; 3]],
+) -> Result<(MpcQp, usize), ControlError> {
+    if gammas.len() != model.inputs {
+        return Err(ControlError::Design(format!(
+            "{} effectiveness estimates for {} input blocks",
+            gammas.len(),
+            model.inputs
+        )));
+    }
     let p = &design.control.mpc;
     let (a1, _, c) = vehicle_matrices(design);
     let w = p.weights();
     let q1 = c.transpose() * DMatrix::from_diagonal(&DVector::from_column_slice(&w.q)) * &c;
     let q_state = kron_eye(model.blocks, &q1);
     let r = kron_eye(model.inputs, &w.r_matrix());
-    let (lb1, ub1) = input_error_bounds(design);
-    let lb = DVector::from_fn(3 * model.inputs, |i, _| lb1[i % 3]);
-    let ub = DVector::from_fn(3 * model.inputs, |i, _| ub1[i % 3]);
+    let mut lb = DVector::zeros(3 * model.inputs);
+    let mut ub = DVector::zeros(3 * model.inputs);
+    for (c, g) in gammas.iter().enumerate() {
+        let (l, u) = input_error_bounds_faulty(design, g);
+        if l.iter().zip(u.iter()).any(|(l, u)| !(l.is_finite() && u.is_finite() && l < u)) {
+            return Err(ControlError::Design(format!(
+                "u*/Γ̂ with Γ̂ = {g:?} lies outside the saturation limits ±{:?}: no admissible δu",
+                design.vehicle.tau_max
+            )));
+        }
+        lb.rows_mut(3 * c, 3).copy_from(&l);
+        ub.rows_mut(3 * c, 3).copy_from(&u);
+    }
     let terminal = match p.terminal {
         TerminalMode::Equality | TerminalMode::Soft => TerminalCost::theorem_2_1(&a1, &q1, model.blocks, true),
         TerminalMode::CostOnly => TerminalCost::theorem_2_1(&a1, &q1, model.blocks, false),

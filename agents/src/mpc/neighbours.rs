@@ -59,6 +59,8 @@ impl LeaderHistory {
 struct Track {
     state: Option<(u64, State)>,
     plan: Option<(u64, Vec<Input>)>,
+    /// The effectiveness Γ̂ this unit believes the vehicle has (None: nominal, Γ = 1).
+    gamma_hat: Option<[f64; 3]>,
 }
 
 impl Track {
@@ -147,6 +149,14 @@ impl TeamKnowledge {
         }
     }
 
+    /// Records the believed effectiveness Γ̂ of vehicle index `j` (chapter 4); the carry-forward of its stale
+    /// states then uses B Γ̂.
+    pub fn set_gamma(&mut self, j: usize, gamma_hat: [f64; 3]) {
+        if let Some(t) = self.tracks.get_mut(j) {
+            t.gamma_hat = Some(gamma_hat);
+        }
+    }
+
     /// Whether any state of vehicle index `j` has been seen.
     pub fn has_state(&self, j: usize) -> bool {
         self.tracks.get(j).is_some_and(|t| t.state.is_some())
@@ -161,8 +171,10 @@ impl TeamKnowledge {
         let mut dx = x - reference;
         dx[2] = wrap(dx[2]);
         let track = &self.tracks[j];
+        // δx(t+1) = A δx + B Γ̂ δu with δu = u − u^*/Γ̂ [4.2] (Γ̂ = 1 before any estimate).
+        let g = Input::from(track.gamma_hat.unwrap_or([1.0; 3]));
         for t in s..k {
-            dx = self.model.a * dx + self.model.b * track.plan_at(t);
+            dx = self.model.a * dx + self.model.b * track.plan_at(t).component_mul(&g);
         }
         dx[2] = wrap(dx[2]);
         dx
