@@ -284,6 +284,7 @@ impl UnitTotals {
 pub struct UnitDriver {
     controller: Box<dyn Controller>,
     fdi: Option<FdiEmulator>,
+    fdi_delay: f64,
     ids: Vec<VehicleId>,
     ts: f64,
     max_age: u64,
@@ -303,6 +304,7 @@ impl UnitDriver {
         Self {
             controller,
             fdi,
+            fdi_delay: r.scenario.fdi.delay,
             ids: r.ids.clone(),
             ts: r.plant.ts,
             max_age: r.max_age_steps,
@@ -366,7 +368,7 @@ impl UnitDriver {
                     ControlUnit::Agent(id) => id == vehicle,
                 };
                 if relevant {
-                    let est = FaultEstimate { vehicle, gamma_hat: rep.gamma_hat };
+                    let est = FaultEstimate { vehicle, gamma_hat: rep.gamma_hat, delay: Some(self.fdi_delay) };
                     match self.controller.on_fault_estimate(&est) {
                         Ok(()) => self.totals.fdi_deliveries += 1,
                         Err(e) => {
