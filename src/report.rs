@@ -516,7 +516,7 @@ pub fn fmt_num(v: Option<f64>) -> String {
     match v {
         None => "—".into(),
         Some(x) if !x.is_finite() => "∞".into(),
-        Some(x) if x == 0.0 => "0".into(),
+        Some(0.0) => "0".into(),
         Some(x) if x.abs() >= 1e4 || x.abs() < 1e-3 => format!("{x:.2e}"),
         Some(x) if x.abs() >= 100.0 => format!("{x:.0}"),
         Some(x) if x.abs() >= 10.0 => format!("{x:.1}"),
@@ -1012,7 +1012,11 @@ pub fn cooperative_alpha() -> AlphaOutcome {
     let fdi = FdiEmulator::new(&r.faults, r.scenario.fdi.delay, r.scenario.fdi.error);
     for rep in fdi.reports() {
         let Some(vehicle) = r.ids.get(rep.vehicle).copied() else { continue };
-        if let Err(e) = design.on_fault_estimate(&FaultEstimate { vehicle, gamma_hat: rep.gamma_hat }) {
+        if let Err(e) = design.on_fault_estimate(&FaultEstimate {
+            vehicle,
+            gamma_hat: rep.gamma_hat,
+            delay: Some(r.scenario.fdi.delay),
+        }) {
             return AlphaOutcome::Unavailable(format!("cooperative redesign: {e}"));
         }
     }
