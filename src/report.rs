@@ -158,12 +158,12 @@ impl RunSummary {
         let stats = self.stats.as_ref();
         let met = self.metrics.as_ref();
         match m {
-            Measure::JX => met.map(|x| x.j_x),
-            Measure::JXt => met.map(|x| x.j_xt),
-            Measure::JXS => met.map(|x| x.j_x_s),
-            Measure::JXtS => met.map(|x| x.j_xt_s),
-            Measure::JU => met.map(|x| x.j_u),
-            Measure::JTotal => met.map(|x| x.j_total),
+            Measure::Jx => met.map(|x| x.j_x),
+            Measure::Jxt => met.map(|x| x.j_xt),
+            Measure::JxS => met.map(|x| x.j_x_s),
+            Measure::JxtS => met.map(|x| x.j_xt_s),
+            Measure::Ju => met.map(|x| x.j_u),
+            Measure::Jtotal => met.map(|x| x.j_total),
             Measure::Ts => met.and_then(|x| x.t_s),
             Measure::TsFormation => met.and_then(|x| x.t_s_formation),
             Measure::TSolve => stats.map(|s| s.t_solve_mean),
@@ -291,21 +291,24 @@ pub fn par_map<T: Sync, R: Send>(items: &[T], threads: usize, f: impl Fn(&T) -> 
     slots.into_inner().unwrap_or_else(|p| p.into_inner()).into_iter().flatten().collect()
 }
 
-/// Where an upward scan of a pass/fail property first fails.
+/// Where a pass/fail property stops holding at the top of a range.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 #[serde(rename_all = "kebab-case", tag = "kind")]
 pub enum Boundary {
-    /// The property fails already at the start of the range.
-    FailsAtStart {
+    /// No grid point of the range passes.
+    NeverPasses {
         /// Start of the range.
         lo: f64,
-    },
-    /// The property holds over the whole range.
-    HoldsThroughout {
         /// End of the range.
         hi: f64,
     },
-    /// The property holds up to `pass` and first fails at `fail` (|fail − pass| ≤ tolerance).
+    /// The property holds at the top of the range.
+    HoldsAtTop {
+        /// End of the range.
+        hi: f64,
+    },
+    /// The property holds at `pass` and fails at `fail` just above it (|fail − pass| ≤ tolerance), and at
+    /// every grid point above.
     Between {
         /// Largest value found to pass.
         pass: f64,
@@ -318,47 +321,45 @@ impl Boundary {
     /// The largest passing value, if any.
     pub fn largest_pass(&self) -> Option<f64> {
         match *self {
-            Boundary::FailsAtStart { .. } => None,
-            Boundary::HoldsThroughout { hi } => Some(hi),
+            Boundary::NeverPasses { .. } => None,
+            Boundary::HoldsAtTop { hi } => Some(hi),
             Boundary::Between { pass, .. } => Some(pass),
         }
     }
 }
 
-/// Finds where `passes` first fails scanning upward from `lo` to `hi`: a grid scan with step `grid` locates
-/// the first failing grid point, then bisection narrows [last pass, first fail] to `tol`. The upward scan
-/// matters when the property is not monotone (e.g. Γ̂ = Γ(1 + ε) clamped at 1 makes every ε beyond the clamp
-/// the same run): the boundary reported is always the first failure above a passing value.
-pub fn first_failure(lo: f64, hi: f64, grid: f64, tol: f64, mut passes: impl FnMut(f64) -> bool) -> Boundary {
-    if !passes(lo) {
-        return Boundary::FailsAtStart { lo };
+/// The largest value in [lo, hi] at which `passes` holds: a grid scan with step `grid` downward from `hi`
+/// finds the highest passing grid point, then bisection narrows [pass, fail] to `tol`. The scan runs from
+/// the top because the property need not be monotone: with Γ̂ = Γ(1 + ε) the steady-state error can be
+/// worst at ε = 0 and best at a small positive ε, so an upward scan from 0 would stop at once; and with Γ̂
+/// clamped at 1 every ε beyond the clamp is the same run, so the caller passes the clamp as `hi`.
+pub fn largest_passing(lo: f64, hi: f64, grid: f64, tol: f64, mut passes: impl FnMut(f64) -> bool) -> Boundary {
+    if passes(hi) {
+        return Boundary::HoldsAtTop { hi };
     }
-    let step = if grid > 0.0 && grid.is_finite() { grid } else { hi - lo };
-    let mut pass = lo;
-    let mut fail = None;
+    let step = if grid > 0.0 && grid.is_finite() { grid } else { (hi - lo).max(tol) };
+    let mut fail = hi;
     let mut k = 1.0;
-    while fail.is_none() {
-        let x = (lo + k * step).min(hi);
+    loop {
+        let x = (hi - k * step).max(lo);
         if passes(x) {
-            pass = x;
-            if x >= hi {
-                return Boundary::HoldsThroughout { hi };
+            let mut pass = x;
+            while fail - pass > tol {
+                let mid = 0.5 * (pass + fail);
+                if passes(mid) {
+                    pass = mid;
+                } else {
+                    fail = mid;
+                }
             }
-        } else {
-            fail = Some(x);
+            return Boundary::Between { pass, fail };
         }
+        if x <= lo {
+            return Boundary::NeverPasses { lo, hi };
+        }
+        fail = x;
         k += 1.0;
     }
-    let mut fail = fail.unwrap_or(hi);
-    while fail - pass > tol {
-        let mid = 0.5 * (pass + fail);
-        if passes(mid) {
-            pass = mid;
-        } else {
-            fail = mid;
-        }
-    }
-    Boundary::Between { pass, fail }
 }
 
 /// One C12 sweep: a scheme on a scenario, the largest FDI error meeting J_x^s ≤ 0.2.
@@ -380,6 +381,22 @@ pub struct Sweep {
     pub thesis: f64,
     /// Runs made.
     pub runs: usize,
+    /// Every evaluation: (ε, J_x^s; ∞ if the run diverged), ascending in ε, ε = 0 included.
+    pub profile: Vec<(f64, f64)>,
+}
+
+impl Sweep {
+    /// J_x^s at ε = 0 (accurate FDI).
+    pub fn at_zero(&self) -> Option<f64> {
+        self.profile.iter().find(|(e, _)| *e == 0.0).map(|(_, j)| *j)
+    }
+
+    /// Whether J_x^s did not change over the sweep (the scheme ignores the FDI report).
+    pub fn flat(&self) -> bool {
+        let (lo, hi) =
+            self.profile.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), (_, j)| (a.min(*j), b.max(*j)));
+        self.profile.len() > 1 && hi.is_finite() && hi - lo <= 1e-9 * hi.abs()
+    }
 }
 
 /// A column of one of our tables.
@@ -578,7 +595,7 @@ fn ordering_claim(c: &mut Claims<'_>, id: &'static str, statement: &'static str,
     let mut nums = Nums::new();
     let mut parts = Vec::new();
     let mut ok = true;
-    for m in [Measure::JX, Measure::JXt] {
+    for m in [Measure::Jx, Measure::Jxt] {
         let v: Vec<f64> = schemes.iter().map(|s| c.cost(NOMINAL, s, m, &mut nums)).collect();
         let holds = v[0] < v[1] && v[1] < v[2];
         ok &= holds;
@@ -596,7 +613,7 @@ fn ordering_claim(c: &mut Claims<'_>, id: &'static str, statement: &'static str,
 }
 
 fn spec_line(c: &Claims<'_>, config: &str, schemes: &[&str], nums: &mut Nums) -> Vec<(String, f64)> {
-    schemes.iter().map(|s| (s.to_string(), c.cost(config, s, Measure::JXS, nums))).collect()
+    schemes.iter().map(|s| (s.to_string(), c.cost(config, s, Measure::JxS, nums))).collect()
 }
 
 fn fmt_spec(v: &[(String, f64)]) -> String {
@@ -647,10 +664,10 @@ fn evaluate_claims(
 
     {
         let mut nums = Nums::new();
-        let jc = c.cost(NOMINAL, MPC[0], Measure::JX, &mut nums);
-        let js = c.cost(NOMINAL, MPC[1], Measure::JX, &mut nums);
-        let uc = c.cost(NOMINAL, MPC[0], Measure::JU, &mut nums);
-        let us = c.cost(NOMINAL, MPC[1], Measure::JU, &mut nums);
+        let jc = c.cost(NOMINAL, MPC[0], Measure::Jx, &mut nums);
+        let js = c.cost(NOMINAL, MPC[1], Measure::Jx, &mut nums);
+        let uc = c.cost(NOMINAL, MPC[0], Measure::Ju, &mut nums);
+        let us = c.cost(NOMINAL, MPC[1], Measure::Ju, &mut nums);
         let within = js <= 1.05 * jc;
         let lower_u = us < uc;
         let rel = (js / jc - 1.0) * 100.0;
@@ -706,7 +723,7 @@ fn evaluate_claims(
 
     {
         let mut nums = Nums::new();
-        let v: Vec<f64> = GAME.iter().map(|s| c.cost(NOMINAL, s, Measure::JU, &mut nums)).collect();
+        let v: Vec<f64> = GAME.iter().map(|s| c.cost(NOMINAL, s, Measure::Ju, &mut nums)).collect();
         let ok = v[2] < v[1] && v[1] < v[0];
         let detail = format!(
             "game J_u: decentralized {} < semi {} < centralized {}: {}{}",
@@ -722,9 +739,9 @@ fn evaluate_claims(
     {
         let mut nums = Nums::new();
         let (nc, co) = ("game-centralized", "game-cooperative");
-        let xt = (c.cost(NOMINAL, nc, Measure::JXt, &mut nums), c.cost(NOMINAL, co, Measure::JXt, &mut nums));
-        let tot = (c.cost(NOMINAL, nc, Measure::JTotal, &mut nums), c.cost(NOMINAL, co, Measure::JTotal, &mut nums));
-        let x = (c.cost(NOMINAL, nc, Measure::JX, &mut nums), c.cost(NOMINAL, co, Measure::JX, &mut nums));
+        let xt = (c.cost(NOMINAL, nc, Measure::Jxt, &mut nums), c.cost(NOMINAL, co, Measure::Jxt, &mut nums));
+        let tot = (c.cost(NOMINAL, nc, Measure::Jtotal, &mut nums), c.cost(NOMINAL, co, Measure::Jtotal, &mut nums));
+        let x = (c.cost(NOMINAL, nc, Measure::Jx, &mut nums), c.cost(NOMINAL, co, Measure::Jx, &mut nums));
         let (a, b, d) = (xt.1 < xt.0, tot.1 < tot.0, x.1 > x.0);
         let detail = format!(
             "cooperative vs non-cooperative: J_x̃ {} < {}: {}; J_total {} < {}: {}; J_x {} > {}: {}{}",
@@ -806,14 +823,21 @@ fn evaluate_claims(
         let mut ok = true;
         for scheme in ["mpc-semi", "game-semi"] {
             let cfgs = [LOE40_TD2, LOE40, LOE40_TD6];
-            let tot: Vec<f64> = cfgs.iter().map(|f| c.cost(f, scheme, Measure::JTotal, &mut nums)).collect();
-            let xs: Vec<f64> = cfgs.iter().map(|f| c.cost(f, scheme, Measure::JXS, &mut nums)).collect();
+            let tot: Vec<f64> = cfgs.iter().map(|f| c.cost(f, scheme, Measure::Jtotal, &mut nums)).collect();
+            let xs: Vec<f64> = cfgs.iter().map(|f| c.cost(f, scheme, Measure::JxS, &mut nums)).collect();
             let grows = tot[0] < tot[1] && tot[1] < tot[2];
             let (lo, hi) = xs.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| (a.min(*x), b.max(*x)));
             let same = hi.is_finite() && hi - lo <= 0.1 * hi;
             ok &= grows && same;
+            let (tlo, thi) = tot.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| (a.min(*x), b.max(*x)));
+            let identical = thi.is_finite() && thi - tlo <= 1e-9 * thi.abs();
+            let note = if identical {
+                " (the three runs are identical after t_f: the scheme does not act on the FDI report, so t_d has no effect)"
+            } else {
+                ""
+            };
             parts.push(format!(
-                "{scheme}: J_total t_d = 2/4/6 s: {} < {} < {}: {}; J_x^s {} / {} / {} the same (spread ≤ 10 %): {}{}",
+                "{scheme}: J_total t_d = 2/4/6 s: {} < {} < {}: {}; J_x^s {} / {} / {} the same (spread ≤ 10 %): {}{}{}",
                 fc(tot[0]),
                 fc(tot[1]),
                 fc(tot[2]),
@@ -822,6 +846,7 @@ fn evaluate_claims(
                 fc(xs[1]),
                 fc(xs[2]),
                 yes(same),
+                note,
                 c.diverged_note(LOE40_TD2, &[scheme])
             ));
         }
@@ -864,8 +889,8 @@ fn evaluate_claims(
                     parts.push(format!(
                         "{}% LOE {family}: semi {} vs centralized {} (thesis {:.0} % vs {:.0} %): {}",
                         loe * 100.0,
-                        describe(&b.boundary, b.scanned_to),
-                        describe(&a.boundary, a.scanned_to),
+                        describe(b),
+                        describe(a),
                         b.thesis * 100.0,
                         a.thesis * 100.0,
                         yes(smaller)
@@ -941,7 +966,7 @@ fn evaluate_claims(
         let pred: Vec<Option<f64>> = cfgs.iter().map(|f| c.run(f, "mpc-semi").and_then(|r| r.predicted_cost)).collect();
         if pred.iter().all(Option::is_some) {
             let p: Vec<f64> = pred.iter().flatten().copied().collect();
-            let sim: Vec<f64> = cfgs.iter().map(|f| c.cost(f, "mpc-semi", Measure::JTotal, &mut nums)).collect();
+            let sim: Vec<f64> = cfgs.iter().map(|f| c.cost(f, "mpc-semi", Measure::Jtotal, &mut nums)).collect();
             for (f, v) in cfgs.iter().zip(&p) {
                 nums.insert(format!("mpc-semi predicted ({})", f.trim_end_matches(".toml")), Some(*v));
             }
@@ -972,14 +997,20 @@ fn evaluate_claims(
     c.out
 }
 
-fn describe(b: &Boundary, scanned_to: f64) -> String {
-    match *b {
-        Boundary::FailsAtStart { .. } => "fails already at ε = 0".into(),
-        Boundary::HoldsThroughout { .. } => {
-            format!("≥ {:.1} % (meets the spec up to the clamp at ε = {:.3})", scanned_to * 100.0, scanned_to)
+fn describe(w: &Sweep) -> String {
+    let mut d = match w.boundary {
+        Boundary::NeverPasses { .. } => "no ε in range meets the spec".to_string(),
+        Boundary::HoldsAtTop { .. } => {
+            format!("≥ {:.1} % (meets the spec up to the clamp Γ̂ = 1 at ε = {:.3})", w.scanned_to * 100.0, w.scanned_to)
         }
         Boundary::Between { pass, fail } => format!("{:.1} % (fails at {:.1} %)", pass * 100.0, fail * 100.0),
+    };
+    if w.flat() {
+        d.push_str(", J_x^s independent of ε: the scheme does not act on the FDI report");
+    } else if let Some(j0) = w.at_zero().filter(|j| *j > DEGRADED_SPEC) {
+        let _ = write!(d, ", and fails at ε = 0 too (J_x^s {}): accurate FDI is not the best case", fc(j0));
     }
+    d
 }
 
 /// C14's figure: the cooperative design's α, or why it is not available.
@@ -1043,12 +1074,19 @@ fn run_sweep(plant: PlantModel, config: &'static str, loe: f64, scheme: SchemeKi
     // Γ̂ = Γ(1 + ε) is clamped at 1: every ε ≥ 1/Γ − 1 is the same run (no accommodation of the X axis).
     let clamp = 1.0 / (1.0 - loe) - 1.0;
     let hi = SWEEP_RANGE[1].min(clamp);
-    let mut runs = 0;
-    let boundary = first_failure(SWEEP_RANGE[0], hi, SWEEP_GRID, SWEEP_TOL, |e| {
-        runs += 1;
+    let eval = |profile: &mut Vec<(f64, f64)>, e: f64| {
         let key = RunKey { config, scheme, plant, fdi_error: Some(e) };
-        run_key(&key).map(|r| r.cost(Measure::JXS) <= DEGRADED_SPEC).unwrap_or(false)
-    });
+        let j = run_key(&key).map(|r| r.cost(Measure::JxS)).unwrap_or(f64::INFINITY);
+        profile.push((e, j));
+        j
+    };
+    let mut profile: Vec<(f64, f64)> = Vec::new();
+    let boundary =
+        largest_passing(SWEEP_RANGE[0], hi, SWEEP_GRID, SWEEP_TOL, |e| eval(&mut profile, e) <= DEGRADED_SPEC);
+    if !profile.iter().any(|(e, _)| *e == SWEEP_RANGE[0]) {
+        eval(&mut profile, SWEEP_RANGE[0]);
+    }
+    profile.sort_by(|a, b| a.0.total_cmp(&b.0));
     Sweep {
         plant,
         config: config.to_string(),
@@ -1057,7 +1095,8 @@ fn run_sweep(plant: PlantModel, config: &'static str, loe: f64, scheme: SchemeKi
         boundary,
         scanned_to: hi,
         thesis,
-        runs,
+        runs: profile.len(),
+        profile,
     }
 }
 
@@ -1183,7 +1222,7 @@ pub fn markdown(r: &Report) -> String {
                 plant_name(w.plant),
                 w.loe * 100.0,
                 w.scheme,
-                describe(&w.boundary, w.scanned_to),
+                describe(w),
                 w.thesis * 100.0,
                 w.runs
             );
@@ -1196,7 +1235,7 @@ pub fn markdown(r: &Report) -> String {
 /// A compact text version for the terminal.
 pub fn compact(r: &Report) -> String {
     let mut s = String::new();
-    let short = [Measure::JX, Measure::JXt, Measure::JXS, Measure::JU, Measure::JTotal];
+    let short = [Measure::Jx, Measure::Jxt, Measure::JxS, Measure::Ju, Measure::Jtotal];
     for p in &r.plants {
         let _ = writeln!(s, "== {} plant ==", plant_name(*p));
         for t in r.tables.iter().filter(|t| t.plant == *p) {
@@ -1250,23 +1289,23 @@ mod tests {
     fn bisection_finds_a_known_threshold() {
         let threshold = 0.3137;
         let mut calls = 0;
-        let b = first_failure(0.0, 0.95, SWEEP_GRID, 1e-3, |x| {
+        let b = largest_passing(0.0, 0.95, SWEEP_GRID, 1e-3, |x| {
             calls += 1;
             x <= threshold
         });
         let Boundary::Between { pass, fail } = b else { panic!("{b:?}") };
         assert!(pass <= threshold && fail > threshold && fail - pass <= 1e-3, "{pass} {fail}");
-        assert!(calls < 20, "{calls} evaluations");
+        assert!(calls < 30, "{calls} evaluations");
     }
 
     #[test]
     fn bisection_edges() {
-        assert_eq!(first_failure(0.0, 0.95, 0.05, 1e-3, |_| true), Boundary::HoldsThroughout { hi: 0.95 });
-        assert_eq!(first_failure(0.0, 0.95, 0.05, 1e-3, |_| false), Boundary::FailsAtStart { lo: 0.0 });
-        // Not monotone: fails on (0.2, 0.4) and passes again above; the first failure is reported.
-        let b = first_failure(0.0, 0.95, 0.05, 1e-3, |x| !(0.2..0.4).contains(&x) || x < 0.2);
+        assert_eq!(largest_passing(0.0, 0.95, 0.05, 1e-3, |_| true), Boundary::HoldsAtTop { hi: 0.95 });
+        assert_eq!(largest_passing(0.0, 0.95, 0.05, 1e-3, |_| false), Boundary::NeverPasses { lo: 0.0, hi: 0.95 });
+        // Not monotone: fails at ε = 0, passes on [0.03, 0.12], fails above; the upper boundary is reported.
+        let b = largest_passing(0.0, 0.25, 0.05, 1e-3, |x| (0.03..=0.12).contains(&x));
         let Boundary::Between { pass, fail } = b else { panic!("{b:?}") };
-        assert!(pass < 0.2 + 1e-9 && fail >= 0.2 && fail - pass <= 1e-3, "{pass} {fail}");
+        assert!(pass <= 0.12 && fail > 0.12 && fail - pass <= 1e-3, "{pass} {fail}");
     }
 
     #[test]
@@ -1284,8 +1323,8 @@ mod tests {
         for id in ["3.6", "3.7", "3.8"] {
             assert!(thesis::table(id).is_some());
         }
-        assert_eq!(thesis::table("4.1").map(|t| t.columns[2].values[Measure::JXS.index()]), Some(Some(1.74)));
-        assert_eq!(thesis::table("4.13").map(|t| t.columns[1].values[Measure::JXS.index()]), Some(Some(0.19)));
+        assert_eq!(thesis::table("4.1").map(|t| t.columns[2].values[Measure::JxS.index()]), Some(Some(1.74)));
+        assert_eq!(thesis::table("4.13").map(|t| t.columns[1].values[Measure::JxS.index()]), Some(Some(0.19)));
     }
 
     #[test]

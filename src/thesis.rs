@@ -79,17 +79,17 @@ pub fn lookup(table: &str, scheme: &str) -> Option<&'static ThesisRow> {
 #[serde(rename_all = "snake_case")]
 pub enum Measure {
     /// J_x.
-    JX,
+    Jx,
     /// J_x̃.
-    JXt,
+    Jxt,
     /// J_x^s.
-    JXS,
+    JxS,
     /// J_x̃^s.
-    JXtS,
+    JxtS,
     /// J_u.
-    JU,
+    Ju,
     /// J_total.
-    JTotal,
+    Jtotal,
     /// t_s [s].
     Ts,
     /// t̃_s [s].
@@ -103,12 +103,12 @@ pub enum Measure {
 impl Measure {
     /// Every measure, in table order.
     pub const ALL: [Measure; 10] = [
-        Measure::JX,
-        Measure::JXt,
-        Measure::JXS,
-        Measure::JXtS,
-        Measure::JU,
-        Measure::JTotal,
+        Measure::Jx,
+        Measure::Jxt,
+        Measure::JxS,
+        Measure::JxtS,
+        Measure::Ju,
+        Measure::Jtotal,
         Measure::Ts,
         Measure::TsFormation,
         Measure::TSolve,
@@ -118,12 +118,12 @@ impl Measure {
     /// The thesis's symbol (markdown-friendly).
     pub fn label(self) -> &'static str {
         match self {
-            Measure::JX => "J_x",
-            Measure::JXt => "J_x̃",
-            Measure::JXS => "J_x^s",
-            Measure::JXtS => "J_x̃^s",
-            Measure::JU => "J_u",
-            Measure::JTotal => "J_total",
+            Measure::Jx => "J_x",
+            Measure::Jxt => "J_x̃",
+            Measure::JxS => "J_x^s",
+            Measure::JxtS => "J_x̃^s",
+            Measure::Ju => "J_u",
+            Measure::Jtotal => "J_total",
             Measure::Ts => "t_s",
             Measure::TsFormation => "t̃_s",
             Measure::TSolve => "t_solve",
