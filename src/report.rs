@@ -767,20 +767,27 @@ fn evaluate_claims(
 
     {
         let mut nums = Nums::new();
-        let tc = c.run(NOMINAL, MPC[0]).and_then(|r| r.value(Measure::TSolve));
-        let ts = c.run(NOMINAL, MPC[1]).and_then(|r| r.value(Measure::TSolve));
-        nums.insert("mpc-centralized t_solve [s]".into(), tc);
-        nums.insert("mpc-semi t_solve [s] (one agent)".into(), ts);
+        // The median is robust to the preemption a shared machine adds to single steps; the mean is printed too.
+        let median = |scheme: &str| c.run(NOMINAL, scheme).and_then(|r| r.stats.as_ref()).map(|s| s.t_solve_median);
+        let mean = |scheme: &str| c.run(NOMINAL, scheme).and_then(|r| r.value(Measure::TSolve));
+        let (tc, ts) = (median(MPC[0]), median(MPC[1]));
+        let (mc, ms) = (mean(MPC[0]), mean(MPC[1]));
+        nums.insert("mpc-centralized t_solve median [s]".into(), tc);
+        nums.insert("mpc-semi t_solve median [s] (one agent)".into(), ts);
+        nums.insert("mpc-centralized t_solve mean [s]".into(), mc);
+        nums.insert("mpc-semi t_solve mean [s] (one agent)".into(), ms);
         match (tc, ts) {
             (Some(tc), Some(ts)) if ts > 0.0 => {
                 let ratio = tc / ts;
-                nums.insert("ratio".into(), Some(ratio));
+                nums.insert("ratio (medians)".into(), Some(ratio));
                 let detail = format!(
-                    "mean solve per unit step: centralized {:.3} ms vs semi {:.3} ms (one agent's QP; the team's 5 agents \
-                     together {:.3} ms): {:.1}× (thesis 0.53 s vs 0.06 s ≈ 9×; \"much faster\" taken as ≥ 2×)",
+                    "median solve per unit step: centralized {:.3} ms vs semi {:.3} ms (one agent's QP; means {:.3} vs \
+                     {:.3} ms): {:.1}× (thesis 0.53 s vs 0.06 s ≈ 9×; \"much faster\" taken as ≥ 2×; wall-clock, so \
+                     it varies with machine load)",
                     tc * 1e3,
                     ts * 1e3,
-                    5.0 * ts * 1e3,
+                    mc.unwrap_or(f64::NAN) * 1e3,
+                    ms.unwrap_or(f64::NAN) * 1e3,
                     ratio
                 );
                 c.push(
