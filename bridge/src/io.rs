@@ -382,3 +382,31 @@ pub async fn run_ecu_sim(
     bus.flush_log();
     Ok(snap(&ecus))
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use socketcan::CanErrorFrame;
+
+    #[test]
+    fn frames_convert_both_ways() {
+        let f = Frame::extended(0x117, &[0, 0, 0xC7, 0x38]);
+        let cf = to_socketcan(&f).unwrap();
+        assert!(cf.is_extended());
+        assert_eq!(from_socketcan(&cf), f);
+        let std =
+            Frame { id: 0x123, extended: false, rtr: false, error: false, len: 2, data: [1, 2, 0, 0, 0, 0, 0, 0] };
+        assert_eq!(from_socketcan(&to_socketcan(&std).unwrap()), std);
+        let rtr = Frame { rtr: true, len: 4, data: [0; 8], ..std };
+        assert_eq!(from_socketcan(&to_socketcan(&rtr).unwrap()), rtr);
+        assert!(to_socketcan(&Frame { id: 0x800, ..std }).is_none());
+    }
+
+    #[test]
+    fn bus_off_error_frames_are_recognised() {
+        let e = CanFrame::Error(CanErrorFrame::new_error(CAN_ERR_BUSOFF, &[0; 8]).unwrap());
+        let f = from_socketcan(&e);
+        assert!(f.error && f.id & CAN_ERR_BUSOFF != 0);
+        assert_eq!(candump_line(0, "can0", &f), "(0.000000) can0 20000040#0000000000000000");
+    }
+}

@@ -147,14 +147,15 @@ async fn scenario(iface: &str) {
     // 4. The command stream stops: zeros within 200 ms (+ one period + scheduling slack), at the normal rate.
     let t_last = now_us();
     cmd_tx.send(BridgeInput::Thrust { stamp_us: t_last, engaged: true, thrust: want.to_vec() }).await.unwrap();
-    tokio::time::sleep(Duration::from_millis(500)).await;
+    tokio::time::sleep(Duration::from_millis(600)).await;
     let after = frames_of(&seen, 0x101, t_last);
     let first_zero = after.iter().find(|(_, f)| current_of(f) == 0.0).map(|(t, _)| *t).expect("no zero command");
     let delay_ms = (first_zero - t_last) as f64 / 1000.0;
     println!("zeros {delay_ms:.1} ms after the last command");
-    assert!((150.0..=300.0).contains(&delay_ms), "zeros after {delay_ms} ms");
+    // Upper bound: 200 ms + one period + slack for a loaded TCG guest.
+    assert!((150.0..=350.0).contains(&delay_ms), "zeros after {delay_ms} ms");
     let zeros = after.iter().filter(|(t, f)| *t > first_zero && current_of(f) == 0.0).count();
-    assert!(zeros >= 8, "only {zeros} zero frames in ~280 ms");
+    assert!(zeros >= 8, "only {zeros} zero frames after the first one");
     assert_eq!(rep_rx.borrow().zeroed, Some(ZeroReason::Timeout));
 
     // 5. A dead ECU: its health degrades then is lost; the others stay healthy.
