@@ -136,6 +136,25 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Print the gain matrices K and cost matrices P of lqr or a game scheme (as designed at start-up, or
+    /// accommodated to effectiveness estimates Γ̂).
+    Gains {
+        /// Scenario file (default: the embedded thesis scenario).
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// Scheme (default: the config's).
+        #[arg(long)]
+        scheme: Option<String>,
+        /// Design with an estimate: VEHICLE=G (all three axes) or VEHICLE=GU,GV,GR, each in (0, 1]; repeatable.
+        #[arg(long)]
+        gamma: Vec<String>,
+        /// Design with the estimates the config's FDI delivers (its faults, with the FDI error).
+        #[arg(long, conflicts_with = "gamma")]
+        estimated: bool,
+        /// Print JSON (matrices as arrays of rows).
+        #[arg(long)]
+        json: bool,
+    },
     /// List the available schemes.
     Schemes,
     /// Bridge one vehicle's Zenoh commands to its thruster ECUs on a CAN interface (zeros unless --engaged).
@@ -264,6 +283,88 @@ fn print_matrix(name: &str, m: &DMatrix<f64>) {
         let cells: Vec<String> = r.iter().map(|v| format!("{v:>14.6e}")).collect();
         println!("  [{}]", cells.join(" "));
     }
+}
+
+/// Parses `--gamma VEHICLE=G` or `VEHICLE=GU,GV,GR`.
+fn parse_gamma(s: &str) -> Result<(u16, [f64; 3])> {
+    let bad = || anyhow!("--gamma {s:?}: expected VEHICLE=G or VEHICLE=GU,GV,GR with each G in (0, 1], e.g. 2=0.6");
+    let (id, g) = s.split_once('=').ok_or_else(bad)?;
+    let id: u16 = id.trim().parse().map_err(|_| bad())?;
+    let v: Vec<f64> = g.split(',').map(|x| x.trim().parse::<f64>()).collect::<Result<_, _>>().map_err(|_| bad())?;
+    let g = match v[..] {
+        [a] => [a; 3],
+        [a, b, c] => [a, b, c],
+        _ => return Err(bad()),
+    };
+    if g.iter().any(|x| !(x.is_finite() && *x > 0.0 && *x <= 1.0)) {
+        return Err(bad());
+    }
+    Ok((id, g))
+}
+
+fn cmd_gains(
+    config: Option<PathBuf>,
+    scheme: Option<String>,
+    gamma: &[String],
+    estimated: bool,
+    json: bool,
+) -> Result<()> {
+    let r = resolve(load(&config)?, &config, scheme, None)?;
+    let ids: Vec<u16> = r.ids.iter().map(|v| v.get()).collect();
+    let mut g = vec![[1.0; 3]; ids.len()];
+    for spec in gamma {
+        let (id, v) = parse_gamma(spec)?;
+        let i = ids
+            .iter()
+            .position(|x| *x == id)
+            .ok_or_else(|| anyhow!("--gamma {spec:?}: vehicle {id} is not in the team {ids:?}"))?;
+        g[i] = v;
+    }
+    if estimated {
+        let fdi = auv_agents::fdi::FdiEmulator::new(&r.faults, r.scenario.fdi.delay, r.scenario.fdi.error);
+        for rep in fdi.reports() {
+            if let Some(slot) = g.get_mut(rep.vehicle) {
+                *slot = rep.gamma_hat;
+            }
+        }
+    }
+    let report =
+        auv_agents::gains::gains(r.scheme, &r.design, &g).map_err(|e| anyhow!("--scheme {}: {e}", r.scheme.name()))?;
+    if json {
+        println!("{}", serde_json::to_string_pretty(&report)?);
+        return Ok(());
+    }
+    println!("scheme {} · Γ̂ {:?}", r.scheme.name(), report.gamma_hat);
+    if let Some(rho) = report.team_spectral_radius {
+        println!("team closed-loop spectral radius {rho:.6}");
+    }
+    if let Some(x) = &report.exchange {
+        println!("gain exchange: {} rounds, {} messages, {} bytes", x.rounds, x.messages, x.bytes);
+    }
+    let to_m = |rows: &Vec<Vec<f64>>| DMatrix::from_fn(rows.len(), rows.first().map_or(0, Vec::len), |i, j| rows[i][j]);
+    for u in &report.units {
+        println!(
+            "\nunit {} · z = {} · members {:?} · t_Iter {}{}",
+            u.unit,
+            u.state,
+            u.members,
+            u.iterations,
+            u.spectral_radius.map(|r| format!(" · ρ {r:.6}")).unwrap_or_default()
+        );
+        if let Some(a) = &u.alpha {
+            println!("α = {a:.4?}");
+        }
+        for p in &u.players {
+            print_matrix(&format!("K_{}{}", p.vehicle, if p.applied { "" } else { " (not applied)" }), &to_m(&p.k));
+            if let Some(pm) = &p.p {
+                print_matrix(&format!("P_{}", p.vehicle), &to_m(pm));
+            }
+        }
+        if let Some(pt) = &u.p_team {
+            print_matrix("P̄(α)", &to_m(pt));
+        }
+    }
+    Ok(())
 }
 
 fn cmd_model(config: Option<PathBuf>, json: bool) -> Result<()> {
@@ -509,6 +610,9 @@ fn main() -> ExitCode {
         Command::Central { net } => cmd_net_role("central", None, net),
         Command::Router { listen, zenoh } => cmd_router(listen, zenoh),
         Command::Model { config, json } => cmd_model(config, json).map(|()| true),
+        Command::Gains { config, scheme, gamma, estimated, json } => {
+            cmd_gains(config, scheme, &gamma, estimated, json).map(|()| true)
+        }
         Command::Bridge { vehicle, iface, dbc, config, log, engaged, team, zenoh } => runtime().and_then(|rt| {
             can_cmd::cmd_bridge(can_cmd::BridgeArgs { vehicle, iface, dbc, config, log, engaged, team, zenoh }, &rt)
         }),

@@ -232,12 +232,10 @@ pub fn resolve(key: &RunKey) -> Result<Resolved, ReportError> {
     sc.resolve(Some(key.scheme)).map_err(|e| scen(e.to_string()))
 }
 
-/// Hook for C15: the post-fault cost the scheme's design predicts (performance indices [4.14], [4.24],
-/// [4.37], [4.49]). Neither [`RunOutput`], [`RunStats`] nor the agents' `DesignReport` carries such a figure
-/// yet, so this returns `None`; when a scheme reports it, read it here and C15 is evaluated.
+/// C15: the post-fault cost the scheme's designs predicted at their last redesign, summed over units
+/// (performance indices [4.14], [4.24], [4.37], [4.49]; `None` for schemes without an index).
 pub fn predicted_post_fault_cost(out: &RunOutput) -> Option<f64> {
-    let _ = out;
-    None
+    out.stats.predicted_cost
 }
 
 /// Runs one scenario.
@@ -970,23 +968,37 @@ fn evaluate_claims(
         let statement = "The performance index predicts the post-fault cost's growth with FDI error and delay";
         let mut nums = Nums::new();
         let cfgs = [LOE40_TD2, LOE40, LOE40_TD6];
-        let pred: Vec<Option<f64>> = cfgs.iter().map(|f| c.run(f, "mpc-semi").and_then(|r| r.predicted_cost)).collect();
+        let scheme = "game-semi";
+        let pred: Vec<Option<f64>> = cfgs.iter().map(|f| c.run(f, scheme).and_then(|r| r.predicted_cost)).collect();
         if pred.iter().all(Option::is_some) {
             let p: Vec<f64> = pred.iter().flatten().copied().collect();
-            let sim: Vec<f64> = cfgs.iter().map(|f| c.cost(f, "mpc-semi", Measure::Jtotal, &mut nums)).collect();
+            let sim: Vec<f64> = cfgs.iter().map(|f| c.cost(f, scheme, Measure::Jtotal, &mut nums)).collect();
             for (f, v) in cfgs.iter().zip(&p) {
-                nums.insert(format!("mpc-semi predicted ({})", f.trim_end_matches(".toml")), Some(*v));
+                nums.insert(format!("{scheme} predicted ({})", f.trim_end_matches(".toml")), Some(*v));
             }
+            let others: Vec<String> = ["game-centralized", "game-cooperative", "game-decentralized"]
+                .iter()
+                .filter_map(|s| {
+                    let r = c.run(LOE40, s)?;
+                    let v = r.predicted_cost?;
+                    nums.insert(format!("{s} predicted ({})", LOE40.trim_end_matches(".toml")), Some(v));
+                    Some(format!("{s} {} (J_total {})", fc(v), fc(r.cost(Measure::Jtotal))))
+                })
+                .collect();
             let ok = (p[0] < p[1]) == (sim[0] < sim[1]) && (p[1] < p[2]) == (sim[1] < sim[2]);
             let detail = format!(
-                "mpc-semi t_d = 2/4/6 s: predicted {} / {} / {} vs simulated J_total {} / {} / {}: growth agrees: {}",
+                "{scheme} [4.37], summed over agents, t_d = 2/4/6 s: predicted {} / {} / {} vs simulated J_total {} / {} / {}: \
+                 growth agrees: {}. At 40 % LOE, t_d = 4 s: {}. The run-time index takes Γ := Γ̂ (an agent cannot know \
+                 its estimation error), so its growth with ε is not observable in a run; that part is checked \
+                 analytically in auv-agents (game::tests, C15)",
                 fc(p[0]),
                 fc(p[1]),
                 fc(p[2]),
                 fc(sim[0]),
                 fc(sim[1]),
                 fc(sim[2]),
-                yes(ok)
+                yes(ok),
+                if others.is_empty() { "no other game scheme ran".to_string() } else { others.join(", ") }
             );
             c.push("C15", statement, Verdict::of(ok), detail, nums);
         } else {
@@ -994,9 +1006,7 @@ fn evaluate_claims(
                 "C15",
                 statement,
                 Verdict::NotEvaluated,
-                "not evaluated: no predicted-cost figure is reported (RunOutput, RunStats and DesignReport carry none; \
-                 hook: report::predicted_post_fault_cost)"
-                    .into(),
+                format!("not evaluated: {scheme} reported no predicted cost for one of the t_d = 2/4/6 s runs"),
                 nums,
             );
         }

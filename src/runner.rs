@@ -62,8 +62,20 @@ pub struct RunStats {
     pub messages_offered: u64,
     /// FDI reports delivered to controllers.
     pub fdi_deliveries: u64,
-    /// Neighbour-steps without usable data (lost, late beyond `links.max_age`, or never sent).
+    /// Neighbour-steps without usable data (lost, late beyond `links.max_age`, or never sent); counted only
+    /// for schemes whose agents share data.
     pub absent_neighbour_steps: u64,
+    /// Online redesigns after FDI estimates, summed over units.
+    pub redesigns: u64,
+    /// Riccati iterations of those redesigns (included in `riccati_iterations`).
+    pub redesign_iterations: usize,
+    /// The post-fault cost the designs predicted at their last redesign, summed over units (performance
+    /// indices [4.14], [4.24], [4.37], [4.49]; games only).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub predicted_cost: Option<f64>,
+    /// Bargaining weights α of the cooperative design in use at the end of the run (Algorithm 3.1).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub alpha: Option<Vec<f64>>,
     /// Wall time of the whole run [s].
     pub wall_time: f64,
 }
@@ -244,6 +256,14 @@ pub struct UnitTotals {
     pub predicted_spectral_radius: Option<f64>,
     /// Neighbour-steps without usable data (never received, or older than `links.max_age`).
     pub absent_neighbour_steps: u64,
+    /// Online redesigns.
+    pub redesigns: u64,
+    /// Riccati iterations of the redesigns.
+    pub redesign_iterations: usize,
+    /// Predicted post-fault cost of the last redesign (summed over units that report one).
+    pub predicted_cost: Option<f64>,
+    /// Bargaining weights α, from the unit that reports them.
+    pub alpha: Option<Vec<f64>>,
 }
 
 impl UnitTotals {
@@ -256,6 +276,15 @@ impl UnitTotals {
         self.fdi_deliveries += o.fdi_deliveries;
         self.riccati_iterations += o.riccati_iterations;
         self.absent_neighbour_steps += o.absent_neighbour_steps;
+        self.redesigns += o.redesigns;
+        self.redesign_iterations += o.redesign_iterations;
+        self.predicted_cost = match (self.predicted_cost, o.predicted_cost) {
+            (Some(a), Some(b)) => Some(a + b),
+            (a, b) => a.or(b),
+        };
+        if self.alpha.is_none() {
+            self.alpha.clone_from(&o.alpha);
+        }
         self.predicted_spectral_radius = match (self.predicted_spectral_radius, o.predicted_spectral_radius) {
             (Some(a), Some(b)) => Some(a.max(b)),
             (a, b) => a.or(b),
@@ -276,6 +305,10 @@ impl UnitTotals {
         stats.fdi_deliveries = self.fdi_deliveries;
         stats.riccati_iterations = self.riccati_iterations;
         stats.absent_neighbour_steps = self.absent_neighbour_steps;
+        stats.redesigns = self.redesigns;
+        stats.redesign_iterations = self.redesign_iterations;
+        stats.predicted_cost = self.predicted_cost;
+        stats.alpha = self.alpha;
         stats.predicted_spectral_radius = self.predicted_spectral_radius;
     }
 }
@@ -298,10 +331,9 @@ pub struct UnitDriver {
 impl UnitDriver {
     /// Wraps `controller`; FDI reports are delivered only when the scenario accommodates faults.
     pub fn new(controller: Box<dyn Controller>, r: &Resolved) -> Self {
-        let report = controller.design_report();
         let fdi =
             r.scenario.fdi.accommodate.then(|| FdiEmulator::new(&r.faults, r.scenario.fdi.delay, r.scenario.fdi.error));
-        Self {
+        let mut d = Self {
             controller,
             fdi,
             fdi_delay: r.scenario.fdi.delay,
@@ -309,13 +341,22 @@ impl UnitDriver {
             ts: r.plant.ts,
             max_age: r.max_age_steps,
             t_prev: None,
-            totals: UnitTotals {
-                riccati_iterations: report.riccati_iterations,
-                predicted_spectral_radius: report.predicted_spectral_radius,
-                ..UnitTotals::default()
-            },
+            totals: UnitTotals::default(),
             first_error: None,
-        }
+        };
+        d.read_design_report();
+        d
+    }
+
+    /// Copies the controller's design figures (initial design, then after every redesign) into the totals.
+    fn read_design_report(&mut self) {
+        let report = self.controller.design_report();
+        self.totals.riccati_iterations = report.riccati_iterations;
+        self.totals.predicted_spectral_radius = report.predicted_spectral_radius;
+        self.totals.redesigns = report.redesigns as u64;
+        self.totals.redesign_iterations = report.redesign_iterations;
+        self.totals.predicted_cost = report.predicted_cost.map(|p| p.total);
+        self.totals.alpha = report.alpha;
     }
 
     /// Where the unit runs.
@@ -347,7 +388,8 @@ impl UnitDriver {
                         })
                     })
                     .collect();
-                if k > 0 {
+                // A scheme whose agents share nothing (lqr) expects nothing: no absence to count.
+                if k > 0 && self.totals.messages_offered > 0 {
                     self.totals.absent_neighbour_steps += (neighbours.len() - received.len()) as u64;
                 }
                 (measured.iter().filter(|m| m.vehicle == id).copied().collect(), received)
@@ -383,6 +425,8 @@ impl UnitDriver {
         let started = Instant::now();
         let decision = self.controller.step(&obs);
         self.totals.solve_times.push(started.elapsed().as_secs_f64());
+        // Online protocol rounds (the semi-decentralized game) change the design figures inside steps.
+        self.read_design_report();
         match decision {
             Ok(d) => {
                 self.totals.fallbacks += u64::from(d.fallback);

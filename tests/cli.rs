@@ -188,3 +188,75 @@ fn schemes_lists_the_baseline() {
     assert!(out.status.success());
     assert!(String::from_utf8_lossy(&out.stdout).contains("lqr"));
 }
+
+fn json_of(out: &Output) -> serde_json::Value {
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    serde_json::from_slice(&out.stdout).expect("JSON on stdout")
+}
+
+fn matrix(v: &serde_json::Value) -> Vec<Vec<f64>> {
+    v.as_array().unwrap().iter().map(|r| r.as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect()).collect()
+}
+
+fn mul(a: &[Vec<f64>], b: &[Vec<f64>]) -> Vec<Vec<f64>> {
+    (0..a.len()).map(|i| (0..b[0].len()).map(|j| (0..b.len()).map(|k| a[i][k] * b[k][j]).sum()).collect()).collect()
+}
+
+fn transpose(a: &[Vec<f64>]) -> Vec<Vec<f64>> {
+    (0..a[0].len()).map(|j| a.iter().map(|r| r[j]).collect()).collect()
+}
+
+/// `auvtb gains --json` against an outside oracle: every LQR gain satisfies the DARE's gain equation
+/// (R + BᵀPB) K = BᵀPA with A, B from `auvtb model --json` and R = I from the config; every P is symmetric;
+/// the game reports have the documented shapes; bargaining weights sum to one and drop for the faulty
+/// vehicles when designed with the config's FDI estimates; MPC schemes are refused with one line.
+#[test]
+fn gains_json_satisfies_the_riccati_gain_equation() {
+    let d = scratch("gains");
+    let model = json_of(&auvtb(&["model", "--json"], &d));
+    let (a, b) = (matrix(&model["A"]), matrix(&model["B"]));
+    let lqr = json_of(&auvtb(&["gains", "--scheme", "lqr", "--json"], &d));
+    let units = lqr["units"].as_array().unwrap();
+    assert_eq!(units.len(), 5);
+    for u in units {
+        let p0 = &u["players"][0];
+        let (k, p) = (matrix(&p0["k"]), matrix(&p0["p"]));
+        let bt_p = mul(&transpose(&b), &p);
+        let mut lhs = mul(&bt_p, &b);
+        for (i, row) in lhs.iter_mut().enumerate() {
+            row[i] += 1.0; // R = I
+        }
+        let lhs = mul(&lhs, &k);
+        let rhs = mul(&bt_p, &a);
+        let scale = rhs.iter().flatten().fold(0.0f64, |m, x| m.max(x.abs()));
+        let res = lhs.iter().flatten().zip(rhs.iter().flatten()).fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
+        assert!(res <= 1e-8 * scale, "unit {}: gain-equation residual {res:e} (scale {scale:e})", u["unit"]);
+        let pt = transpose(&p);
+        let asym = p.iter().flatten().zip(pt.iter().flatten()).fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
+        assert!(asym <= 1e-9 * scale.max(1.0), "P not symmetric: {asym:e}");
+    }
+    let nash = json_of(&auvtb(&["gains", "--scheme", "game-centralized", "--json"], &d));
+    let players = nash["units"][0]["players"].as_array().unwrap();
+    assert_eq!(players.len(), 5);
+    for p in players {
+        assert_eq!((matrix(&p["k"]).len(), matrix(&p["k"])[0].len(), matrix(&p["p"]).len()), (3, 30, 30));
+    }
+    assert!(nash["team_spectral_radius"].as_f64().unwrap() < 1.0);
+    let cfg = repo().join("configs/thesis/ch4-multi-2-4-5.toml");
+    let coop = json_of(&auvtb(
+        &["gains", "--scheme", "game-cooperative", "--config", cfg.to_str().unwrap(), "--estimated", "--json"],
+        &d,
+    ));
+    let alpha: Vec<f64> = coop["units"][0]["alpha"].as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect();
+    assert!((alpha.iter().sum::<f64>() - 1.0).abs() < 1e-9, "{alpha:?}");
+    assert!(alpha[1].max(alpha[3]).max(alpha[4]) < alpha[0].min(alpha[2]), "faulty 2, 4, 5 weigh less: {alpha:?}");
+    let semi = json_of(&auvtb(&["gains", "--scheme", "game-semi", "--json"], &d));
+    assert!(semi["exchange"]["bytes"].as_u64().unwrap() > 0);
+    let dec = json_of(&auvtb(&["gains", "--scheme", "game-decentralized", "--gamma", "2=0.6", "--json"], &d));
+    assert_eq!(dec["gamma_hat"][1][0].as_f64(), Some(0.6));
+    let out = auvtb(&["gains", "--scheme", "mpc-semi"], &d);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success() && err.lines().count() == 1 && err.contains("no static gain"), "{err}");
+    let out = auvtb(&["gains", "--gamma", "2=1.5"], &d);
+    assert!(!out.status.success() && String::from_utf8_lossy(&out.stderr).contains("(0, 1]"));
+}

@@ -19,11 +19,13 @@
 //! | [`lqr`] | — | the baseline: each vehicle an infinite-horizon LQR on its own tracking error |
 //! | [`mpc`] | §2.4, Problems 3.1, 3.4, 3.6 | centralized, semi-decentralized and decentralized MPC (Clarabel QPs) |
 //! | [`game`] | §2.5, §3.2.2–§3.4.2, ch. 4 | the dynamic-game schemes: coupled Riccati, Nash, Pareto + bargaining, gain exchange |
+//! | [`gains`] | [2.48]–[2.49], [3.13]–[3.19], [3.28]–[3.38] | the static K and P of lqr and the game schemes, for `auvtb gains` |
 //! | [`scheme`] | — | the registry of schemes and the team-level design inputs |
 
 pub mod controller;
 pub mod fdi;
 pub mod formation;
+pub mod gains;
 pub mod game;
 pub mod graph;
 pub mod link;

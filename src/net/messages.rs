@@ -36,7 +36,7 @@ impl Schema for TxMsg {
     }
 }
 
-/// A unit's statistics at the end of a run (schema 7), merged by the plant into metrics.json.
+/// A unit's statistics at the end of a run (schema 8; 7 lacked the redesign figures), merged by the plant into metrics.json.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SummaryMsg {
@@ -56,6 +56,14 @@ pub struct SummaryMsg {
     pub predicted_spectral_radius: Option<f64>,
     /// Neighbour-steps without usable data.
     pub absent_neighbours: u64,
+    /// Online redesigns after FDI estimates.
+    pub redesigns: u64,
+    /// Riccati iterations of those redesigns.
+    pub redesign_iterations: u64,
+    /// Predicted post-fault cost of the last redesign.
+    pub predicted_cost: Option<f64>,
+    /// Bargaining weights α (cooperative game).
+    pub alpha: Option<Vec<f64>>,
     /// Steps on which some agent's transmission did not arrive within the barrier timeout.
     pub silent_steps: u64,
     /// Messages rejected by strict decoding.
@@ -67,8 +75,10 @@ pub struct SummaryMsg {
 }
 
 impl Schema for SummaryMsg {
-    const SCHEMA: u16 = 7;
+    const SCHEMA: u16 = 8;
     fn check(&self) -> Result<(), DecodeError> {
-        check_finite("solve_times", &self.solve_times)
+        check_finite("solve_times", &self.solve_times)?;
+        check_finite("predicted_cost", self.predicted_cost.as_slice())?;
+        check_finite("alpha", self.alpha.as_deref().unwrap_or(&[]))
     }
 }

@@ -183,6 +183,10 @@ pub async fn serve(session: &zenoh::Session, r: &Resolved, opts: &NetOptions) ->
                         riccati_iterations: s.riccati_iterations as usize,
                         predicted_spectral_radius: s.predicted_spectral_radius,
                         absent_neighbour_steps: s.absent_neighbours,
+                        redesigns: s.redesigns,
+                        redesign_iterations: s.redesign_iterations as usize,
+                        predicted_cost: s.predicted_cost,
+                        alpha: s.alpha,
                     });
                     stats.silent_steps += s.silent_steps;
                     link_parts.extend(s.links);

@@ -143,6 +143,29 @@ impl GainExchange {
         &self.gamma
     }
 
+    /// K̂ of every member of N̄_i as this agent holds them: its own gain, then each neighbour's last heard gain
+    /// re-arranged onto ē_i [3.29]. `None` until every neighbour has been heard.
+    pub fn local_gains(&self) -> Option<Vec<DMatrix<f64>>> {
+        let mut k_hat = Vec::with_capacity(self.members.len());
+        k_hat.push(self.k.clone());
+        for h in &self.heard[1..] {
+            let h = h.as_ref()?;
+            k_hat.push(rearrange(&h.gain, &h.neighbourhood, &self.members));
+        }
+        Some(k_hat)
+    }
+
+    /// The neighbourhood game on the augmented model [3.27] with effectiveness `gamma` per member.
+    pub fn local_game(&self, gamma: &[[f64; 3]]) -> super::coupled::LqGame {
+        let all: Vec<usize> = (0..self.members.len()).collect();
+        sub_game(&self.blocks, &self.w_local, &all, gamma)
+    }
+
+    /// The solver options of the best responses.
+    pub fn solver_options(&self) -> &SolverOptions {
+        &self.opts
+    }
+
     /// Settled, all neighbours reported settled, for at least [`LINGER_ROUNDS`] rounds: nothing to send.
     pub fn is_quiet(&self) -> bool {
         self.calm > LINGER_ROUNDS
@@ -204,16 +227,10 @@ impl GainExchange {
                 settled: m.settled,
             });
         }
-        let mut k_hat = Vec::with_capacity(self.members.len());
-        k_hat.push(self.k.clone());
-        for h in &self.heard[1..] {
-            match h {
-                Some(h) => k_hat.push(rearrange(&h.gain, &h.neighbourhood, &self.members)),
-                None => return Ok(false), // not every neighbour heard yet
-            }
-        }
-        let all: Vec<usize> = (0..self.members.len()).collect();
-        let game = sub_game(&self.blocks, &self.w_local, &all, &self.gamma);
+        let Some(k_hat) = self.local_gains() else {
+            return Ok(false); // not every neighbour heard yet
+        };
+        let game = self.local_game(&self.gamma);
         let sol = game.best_response(0, &k_hat, &self.opts)?;
         self.dare_iterations += sol.iterations;
         self.change = (&sol.k - &self.k).abs().max() / sol.k.abs().max().max(f64::MIN_POSITIVE);

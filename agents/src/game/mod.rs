@@ -101,4 +101,4 @@ pub(crate) fn feed_forward(u_star: &auv_plant::Input, gamma: &[f64; 3]) -> auv_p
 }
 
 #[cfg(test)]
-mod tests;
+pub(crate) mod tests;

@@ -14,10 +14,18 @@
 //! re-activates it; the new local Nash equilibrium [4.30]–[4.31] is then reached over the following steps,
 //! with each agent applying its latest best response meanwhile. Once settled (and its neighbours too) an
 //! agent stops sending gains.
+//!
+//! Performance index [4.37]: when its own estimate arrives the agent predicts its post-fault cost on the
+//! neighbourhood game, from ē_i(f) (t_d back in its own history), the gains it holds (nominal) and, for the
+//! accommodated gains, the Nash point of the neighbourhood game with Γ̂ reached from those gains by best
+//! responses ([4.30]–[4.31] solved locally: the gains the exchange is heading for, which the agent cannot
+//! know before its neighbours have answered). Γ := Γ̂ (the true Γ is unknown to the agent).
 
 use super::coupled::GameError;
+use super::coupled::solve_nash_best_response;
 use super::exchange::{ExchangeStats, GainExchange, GainMessage, neighbour_delivery, run_exchange};
 use super::feed_forward;
+use super::index::{ErrorHistory, IndexInputs, delay_steps, predicted_cost};
 use super::model::{LeaderTrack, VehicleBlocks, state_error, team_closed_loop};
 use crate::controller::{ControlError, ControlUnit, Controller, Decision, DesignReport, Observation, Received, Share};
 use crate::fdi::FaultEstimate;
@@ -40,11 +48,31 @@ pub struct ExchangeDesign {
 
 /// Runs the gain-exchange protocol over the graph's ideal links from the own-error LQR gains.
 pub fn design_exchange(design: &TeamDesign) -> Result<ExchangeDesign, ControlError> {
+    design_exchange_with(design, &vec![[1.0; 3]; design.graph.len()])
+}
+
+/// As [`design_exchange`], with effectiveness estimates Γ̂ per vehicle (team order) known to every agent of
+/// each neighbourhood (the accommodated fixed point [4.30]–[4.31]).
+pub fn design_exchange_with(design: &TeamDesign, gamma: &[[f64; 3]]) -> Result<ExchangeDesign, ControlError> {
     let params = &design.control.game;
     let blocks = VehicleBlocks::new(&design.model, params);
     let graph = &design.graph;
+    if gamma.len() != graph.len() {
+        return Err(ControlError::Design(format!(
+            "{} effectiveness estimates for {} vehicles",
+            gamma.len(),
+            graph.len()
+        )));
+    }
     let mut agents = (0..graph.len())
-        .map(|i| GainExchange::new(graph, i, blocks.clone(), [1.0; 3], params.solver(), params.exchange_tolerance))
+        .map(|i| {
+            let mut a =
+                GainExchange::new(graph, i, blocks.clone(), gamma[i], params.solver(), params.exchange_tolerance)?;
+            for j in graph.closed_neighbourhood(i).into_iter().skip(1) {
+                a.set_gamma(graph.ids()[j], gamma[j]);
+            }
+            Ok(a)
+        })
         .collect::<Result<Vec<_>, GameError>>()
         .map_err(|e| ControlError::Design(format!("semi-decentralized game, start gains: {e}")))?;
     let stats = run_exchange(&mut agents, neighbour_delivery(graph), params.exchange_max_rounds)
@@ -53,7 +81,7 @@ pub fn design_exchange(design: &TeamDesign) -> Result<ExchangeDesign, ControlErr
         .iter()
         .map(|a| (a.members().iter().filter_map(|m| graph.index_of(*m)).collect::<Vec<_>>(), a.gain().clone()))
         .collect();
-    let rho = spectral_radius(&team_closed_loop(&blocks, &graph.w(), &gains, &vec![[1.0; 3]; graph.len()]));
+    let rho = spectral_radius(&team_closed_loop(&blocks, &graph.w(), &gains, gamma));
     Ok(ExchangeDesign { agents, stats, spectral_radius: rho })
 }
 
@@ -67,12 +95,44 @@ pub struct SemiAgent {
     exchange: GainExchange,
     gamma_own: [f64; 3],
     report: DesignReport,
+    history: ErrorHistory,
 }
 
 impl SemiAgent {
     /// The agent's protocol state.
     pub fn exchange(&self) -> &GainExchange {
         &self.exchange
+    }
+
+    /// The predicted post-fault cost [4.37] of this agent (player 0 of its neighbourhood game) when its
+    /// estimates switch from nominal to the current Γ̂ of the members, with the members' gains `k_nominal`
+    /// applied during the detection delay; `None` before any error has been recorded.
+    pub fn performance_index(
+        &self,
+        k_nominal: &[nalgebra::DMatrix<f64>],
+        t_d: Option<f64>,
+    ) -> Result<Option<super::index::PredictedCost>, ControlError> {
+        let d = delay_steps(t_d, self.design.model.ts);
+        let now = self.history.next_step();
+        let Some(e_f) = self.history.at(now.saturating_sub(d)) else { return Ok(None) };
+        let gamma_hat = self.exchange.gamma().to_vec();
+        let nm = gamma_hat.len();
+        let err = |e: GameError| ControlError::Design(format!("performance index [4.37]: {e}"));
+        let hat = self.exchange.local_game(&gamma_hat);
+        let accommodated =
+            solve_nash_best_response(&hat, k_nominal.to_vec(), self.exchange.solver_options()).map_err(err)?;
+        let nominal_game = self.exchange.local_game(&vec![[1.0; 3]; nm]);
+        let weights: Vec<f64> = (0..nm).map(|p| if p == 0 { 1.0 } else { 0.0 }).collect();
+        let inputs = IndexInputs {
+            game: &nominal_game,
+            weights: &weights,
+            k_nominal,
+            k_accommodated: &accommodated.k,
+            gamma: &gamma_hat,
+            gamma_hat: &gamma_hat,
+            u_star: [self.design.u_star[0], self.design.u_star[1], self.design.u_star[2]],
+        };
+        predicted_cost(&inputs, e_f, d).map(Some).map_err(err)
     }
 
     fn delta_x_of(&mut self, r: &Received, step: u64) -> Option<State> {
@@ -112,6 +172,7 @@ pub fn build(design: &TeamDesign) -> Result<Vec<Box<dyn Controller>>, ControlErr
                 },
                 exchange,
                 gamma_own: [1.0; 3],
+                history: ErrorHistory::default(),
             }) as Box<dyn Controller>
         })
         .collect())
@@ -173,7 +234,8 @@ impl Controller for SemiAgent {
             }
         }
         e_bar.rows_mut(0, 6).copy_from(&e_own);
-        let du = -(self.exchange.gain() * e_bar);
+        let du = -(self.exchange.gain() * &e_bar);
+        self.history.push(obs.step, e_bar);
         let u = feed_forward(&self.design.u_star, &self.gamma_own) + Input::new(du[0], du[1], du[2]);
         let share = Share {
             state: Some(m.state.into()),
@@ -194,7 +256,11 @@ impl Controller for SemiAgent {
             return Ok(()); // neighbours' estimates arrive through Share::gamma_hat
         }
         self.gamma_own = estimate.gamma_hat;
+        let k_nominal = self.exchange.local_gains();
         if self.exchange.set_gamma(self.id, estimate.gamma_hat) {
+            if let Some(k_nominal) = k_nominal {
+                self.report.predicted_cost = self.performance_index(&k_nominal, estimate.delay)?;
+            }
             // Own best response to the gains last heard, at once; the neighbours follow over the links.
             let before = self.exchange.dare_iterations();
             self.exchange.receive(&[]).map_err(|e| ControlError::Design(format!("accommodated gain [4.30]: {e}")))?;

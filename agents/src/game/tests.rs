@@ -422,3 +422,49 @@ fn performance_index_grows_with_the_fdi_delay_and_error() {
         assert!(by_error.windows(2).all(|w| w[1] > w[0]), "{mode:?}: {by_error:?}");
     }
 }
+
+/// [4.37]: a semi-decentralized agent reports its predicted post-fault cost when its own estimate arrives,
+/// and the prediction grows with the detection delay (same error history, t_d = 2/4/6 s).
+#[test]
+fn semi_agent_reports_its_index_and_it_grows_with_the_delay() {
+    use crate::controller::{MeasuredState, Observation, Received};
+    let d = thesis_design(5, &Topology::Ring);
+    let ids = d.graph.ids().to_vec();
+    let mut by_delay = Vec::new();
+    for t_d in [2.0, 4.0, 6.0] {
+        let mut agents = semi::build(&d).unwrap();
+        assert_eq!(agents.len(), 5);
+        let mut leader = crate::formation::VirtualLeader::new(d.model.clone(), d.leader_initial, d.u_star);
+        let mut shares: Vec<Option<crate::controller::Share>> = vec![None; 5];
+        // 40 steps with a growing surge offset on every vehicle so the error history is not zero.
+        for k in 0..40u64 {
+            let xs = leader.at(k);
+            let mut next = vec![None; 5];
+            for (i, a) in agents.iter_mut().enumerate() {
+                let mut x = d.formation.desired(i, &xs);
+                x[0] += 0.05 * (k as f64) * (i as f64 + 1.0) / 5.0;
+                let meas = [MeasuredState { vehicle: ids[i], age: 0, state: x }];
+                let received: Vec<Received> = d
+                    .graph
+                    .neighbours(i)
+                    .iter()
+                    .filter_map(|&j| shares[j].clone().map(|share| Received { from: ids[j], age: 1, share }))
+                    .collect();
+                next[i] = a.step(&Observation { step: k, measurements: &meas, received: &received }).unwrap().share;
+            }
+            shares = next;
+        }
+        let est = crate::fdi::FaultEstimate { vehicle: ids[1], gamma_hat: [0.642, 1.0, 1.0], delay: Some(t_d) };
+        agents[1].on_fault_estimate(&est).unwrap();
+        let r = agents[1].design_report();
+        assert_eq!(r.redesigns, 1);
+        let pc = r.predicted_cost.expect("agent 2 predicts its post-fault cost");
+        assert_eq!(pc.delay_steps, (t_d / 0.2_f64).round() as u64);
+        assert!(pc.gamma_assumed && pc.total.is_finite() && pc.delay > 0.0 && pc.nominal > 0.0, "{pc:?}");
+        // Agents without a fault of their own predict nothing.
+        assert!(agents[0].design_report().predicted_cost.is_none());
+        by_delay.push(pc.total);
+    }
+    eprintln!("semi agent 2, 40 % LOE surge: [4.37] by t_d = 2/4/6 s: {by_delay:?}");
+    assert!(by_delay.windows(2).all(|w| w[1] > w[0]), "{by_delay:?}");
+}
