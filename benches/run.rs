@@ -1,5 +1,6 @@
 //! A full thesis scenario (5 vehicles, 40 s, 200 steps) in-process, end to end: plant, controllers,
-//! recording and metrics. Also the same scenario with 20 vehicles on a ring.
+//! recording and metrics. Also the same scenario with 20 vehicles on a ring, in-process and over the embedded
+//! Zenoh router (per-step latency = time / 200 steps).
 
 use auv_testbed::config::{DEFAULT_SCENARIO, Scenario};
 use auv_testbed::runner;
@@ -44,6 +45,16 @@ fn full_run(c: &mut Criterion) {
     let opts = auv_testbed::net::NetOptions::default();
     z.bench_function("lqr_5_vehicles_embedded_router", |b| {
         b.iter(|| black_box(rt.block_on(auv_testbed::net::embedded::run(&five, &opts)).expect("runs")))
+    });
+    // 20 agents, 22 sessions; the ring's semi-decentralized MPC exchanges a share per agent per step.
+    z.bench_function("lqr_20_vehicles_embedded_router", |b| {
+        b.iter(|| black_box(rt.block_on(auv_testbed::net::embedded::run(&twenty, &opts)).expect("runs")))
+    });
+    let twenty_semi = Scenario::parse(&scaled(20))
+        .and_then(|s| s.resolve(Some("mpc-semi".parse().expect("scheme"))))
+        .expect("scaled scenario");
+    z.bench_function("mpc_semi_20_vehicles_embedded_router", |b| {
+        b.iter(|| black_box(rt.block_on(auv_testbed::net::embedded::run(&twenty_semi, &opts)).expect("runs")))
     });
     z.finish();
 }

@@ -9,12 +9,14 @@
 //! | [`links`] | the acoustic link layer of a run: channel engine, ground-truth distances, link figures |
 //! | [`runner`] | the in-process lockstep loop: plant, control units, ideal links, FDI delivery |
 //! | [`output`] | `results/<run>/`: metrics.json, trajectories.csv, report.md, written atomically |
+//! | [`hil`] | hardware in the loop: the CAN bridge of a vehicle, simulated ECUs, fault injection into them |
 //! | [`net`] | the Zenoh runtime: plant server, control units, embedded launcher |
 //! | [`plots`] | the thesis's figure set as SVG |
 //! | [`report`] | `auvtb report thesis`: every thesis table re-run, the claims C1–C15 evaluated |
 //! | [`thesis`] | the thesis's published numbers, for side-by-side reports |
 
 pub mod config;
+pub mod hil;
 pub mod links;
 pub mod net;
 pub mod output;

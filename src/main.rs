@@ -1,7 +1,5 @@
 //! `auvtb`: the testbed's one-command launcher.
 
-mod can_cmd;
-
 use anyhow::{Context, Result, anyhow};
 use auv_agents::SchemeKind;
 use auv_agents::controller::ControlUnit;
@@ -60,6 +58,10 @@ struct NetArgs {
     /// Give the agents a --barrier-timeout below T_s so that a silent neighbour cannot stall them.
     #[arg(long)]
     realtime: bool,
+    /// Hardware in the loop (plant and units; implies --realtime at the plant): the plant integrates with
+    /// the thrust the bridges report, the units take fault estimates from that feedback.
+    #[arg(long)]
+    hil: bool,
 }
 
 #[derive(Subcommand)]
@@ -93,6 +95,17 @@ enum Command {
         /// Team id used in every Zenoh key.
         #[arg(long, default_value = "t1")]
         team: String,
+        /// Hardware in the loop on CAN: every vehicle's bridge and simulated ECUs on this interface (`{id}`
+        /// is replaced by the vehicle id, e.g. vcan{id}); runs in real time, the scenario's faults are
+        /// injected into the ECUs and found by the feedback FDI.
+        #[arg(long, conflicts_with = "in_process_direct")]
+        hil: Option<String>,
+        /// HIL: bridge config (thrusters, curves, safety timing; default: four vectored thrusters).
+        #[arg(long, requires = "hil")]
+        bridge_config: Option<PathBuf>,
+        /// HIL: directory for one candump log per vehicle bus.
+        #[arg(long, requires = "hil")]
+        can_log: Option<PathBuf>,
     },
     /// Serve the plant (the team's clock) over Zenoh; waits for every unit, then runs the scenario.
     Plant {
@@ -410,9 +423,12 @@ struct RunArgs {
     direct: bool,
     team: String,
     links: Option<String>,
+    hil: Option<String>,
+    bridge_config: Option<PathBuf>,
+    can_log: Option<PathBuf>,
 }
 
-fn net_options(team: &str, barrier: f64, startup: f64, realtime: bool) -> Result<NetOptions> {
+fn net_options(team: &str, barrier: f64, startup: f64, realtime: bool, hil: bool) -> Result<NetOptions> {
     let team = TeamId::new(team).map_err(|e| anyhow!("--team: {e}"))?;
     let secs = |name: &str, v: f64| {
         if v.is_finite() && v > 0.0 && v < 1e6 {
@@ -426,6 +442,8 @@ fn net_options(team: &str, barrier: f64, startup: f64, realtime: bool) -> Result
         barrier_timeout: secs("barrier-timeout", barrier)?,
         startup_timeout: secs("startup-timeout", startup)?,
         realtime,
+        hil,
+        feedback_fdi: auv_agents::fdi::FeedbackFdiConfig::default(),
     })
 }
 
@@ -459,7 +477,7 @@ fn default_dir(r: &Resolved) -> PathBuf {
 
 fn cmd_net_role(role: &str, id: Option<String>, net: NetArgs) -> Result<bool> {
     let r = resolve_with_links(load(&net.config)?, &net.config, net.scheme.clone(), net.seed, net.links.clone())?;
-    let opts = net_options(&net.team, net.barrier_timeout, net.startup_timeout, net.realtime)?;
+    let opts = net_options(&net.team, net.barrier_timeout, net.startup_timeout, net.realtime, net.hil)?;
     let cfg = auv_testbed::net::role_config(net.zenoh.as_deref())?;
     let rt = runtime()?;
     rt.block_on(async {
@@ -497,7 +515,7 @@ fn cmd_net_role(role: &str, id: Option<String>, net: NetArgs) -> Result<bool> {
 
 fn cmd_plant(net: NetArgs, out: Option<PathBuf>, json: bool) -> Result<bool> {
     let r = resolve_with_links(load(&net.config)?, &net.config, net.scheme.clone(), net.seed, net.links.clone())?;
-    let opts = net_options(&net.team, net.barrier_timeout, net.startup_timeout, net.realtime)?;
+    let opts = net_options(&net.team, net.barrier_timeout, net.startup_timeout, net.realtime, net.hil)?;
     let cfg = auv_testbed::net::role_config(net.zenoh.as_deref())?;
     let rt = runtime()?;
     let result = rt.block_on(async {
@@ -532,7 +550,7 @@ fn cmd_router(listen: String, zenoh_cfg: Option<PathBuf>) -> Result<bool> {
 }
 
 fn cmd_run(a: RunArgs) -> Result<bool> {
-    let RunArgs { config, scheme, seed, plant, out, json, direct, team, links } = a;
+    let RunArgs { config, scheme, seed, plant, out, json, direct, team, links, hil, bridge_config, can_log } = a;
     let mut sc = load(&config)?;
     if let Some(p) = plant {
         sc.plant.model = match p {
@@ -544,10 +562,22 @@ fn cmd_run(a: RunArgs) -> Result<bool> {
     let result = if direct {
         runner::run(&r).map_err(|e| anyhow!("{e}"))?
     } else {
-        let opts = net_options(&team, 10.0, 30.0, false)?;
+        let setup = match &hil {
+            Some(iface) => {
+                if let Some(d) = &can_log {
+                    std::fs::create_dir_all(d).with_context(|| format!("--can-log {}", d.display()))?;
+                }
+                Some(auv_testbed::hil::HilSetup::new(iface, bridge_config.as_deref(), None, can_log.clone())?)
+            }
+            None => None,
+        };
+        // HIL runs on the wall clock; a unit must not wait longer than a tick for a silent neighbour.
+        let barrier = if setup.is_some() { r.plant.ts.min(10.0) } else { 10.0 };
+        let opts = net_options(&team, barrier, 30.0, false, setup.is_some())?;
         runtime()?.block_on(async {
-            let (mut out, stats) = auv_testbed::net::embedded::run(&r, &opts).await?;
+            let (mut out, stats, hw) = auv_testbed::net::embedded::run_with(&r, &opts, setup.as_ref()).await?;
             out.network = Some(stats);
+            out.hil = setup.is_some().then_some(hw);
             Ok::<_, anyhow::Error>(out)
         })?
     };
@@ -601,10 +631,37 @@ fn main() -> ExitCode {
         in_process_direct: false,
         team: "t1".into(),
         links: None,
+        hil: None,
+        bridge_config: None,
+        can_log: None,
     }) {
-        Command::Run { config, scheme, seed, plant, out, json, in_process_direct, team, links } => {
-            cmd_run(RunArgs { config, scheme, seed, plant, out, json, direct: in_process_direct, team, links })
-        }
+        Command::Run {
+            config,
+            scheme,
+            seed,
+            plant,
+            out,
+            json,
+            in_process_direct,
+            team,
+            links,
+            hil,
+            bridge_config,
+            can_log,
+        } => cmd_run(RunArgs {
+            config,
+            scheme,
+            seed,
+            plant,
+            out,
+            json,
+            direct: in_process_direct,
+            team,
+            links,
+            hil,
+            bridge_config,
+            can_log,
+        }),
         Command::Plant { net, out, json } => cmd_plant(net, out, json),
         Command::Agent { id, net } => cmd_net_role("agent", Some(id), net),
         Command::Central { net } => cmd_net_role("central", None, net),
@@ -614,10 +671,21 @@ fn main() -> ExitCode {
             cmd_gains(config, scheme, &gamma, estimated, json).map(|()| true)
         }
         Command::Bridge { vehicle, iface, dbc, config, log, engaged, team, zenoh } => runtime().and_then(|rt| {
-            can_cmd::cmd_bridge(can_cmd::BridgeArgs { vehicle, iface, dbc, config, log, engaged, team, zenoh }, &rt)
+            auv_testbed::hil::cmd_bridge(
+                auv_testbed::hil::BridgeArgs { vehicle, iface, dbc, config, log, engaged, team, zenoh },
+                &rt,
+            )
         }),
         Command::EcuSim { iface, nodes, fault, config, dbc, log } => runtime().and_then(|rt| {
-            can_cmd::cmd_ecu_sim(&iface, &nodes, &fault, config.as_deref(), dbc.as_deref(), log.as_deref(), &rt)
+            auv_testbed::hil::cmd_ecu_sim(
+                &iface,
+                &nodes,
+                &fault,
+                config.as_deref(),
+                dbc.as_deref(),
+                log.as_deref(),
+                &rt,
+            )
         }),
         Command::Report { what: ReportCommand::Thesis { plant, out, json, quick, threads } } => {
             cmd_report(plant, out, json, quick, threads)

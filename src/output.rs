@@ -70,6 +70,9 @@ pub struct MetricsDoc<'a> {
     pub network: Option<&'a crate::net::plant_server::NetStats>,
     /// Acoustic link figures: per directed link offered / delivered / dropped by reason, bytes on air.
     pub links: Option<&'a crate::links::LinkReport>,
+    /// Hardware in the loop: each vehicle's bridge and ECUs.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub hil: Option<&'a Vec<crate::hil::HilVehicleReport>>,
 }
 
 /// A thesis row in JSON.
@@ -137,6 +140,7 @@ pub fn metrics_json(r: &Resolved, out: &RunOutput) -> String {
         transport: if out.network.is_some() { "zenoh" } else { "in-process-direct" },
         network: out.network.as_ref(),
         links: out.links.as_ref(),
+        hil: out.hil.as_ref(),
     };
     serde_json::to_string_pretty(&doc).unwrap_or_else(|e| format!("{{\"error\": \"{e}\"}}"))
 }

@@ -76,6 +76,9 @@ pub struct RunStats {
     /// Bargaining weights α of the cooperative design in use at the end of the run (Algorithm 3.1).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub alpha: Option<Vec<f64>>,
+    /// Every fault estimate delivered to a controller (emulated FDI, or feedback FDI in HIL runs).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub fdi_events: Vec<FdiEvent>,
     /// Wall time of the whole run [s].
     pub wall_time: f64,
 }
@@ -101,6 +104,8 @@ pub struct RunOutput {
     pub network: Option<crate::net::plant_server::NetStats>,
     /// Acoustic link figures.
     pub links: Option<crate::links::LinkReport>,
+    /// Hardware-in-the-loop figures, per vehicle.
+    pub hil: Option<Vec<crate::hil::HilVehicleReport>>,
 }
 
 /// The plant's half of the lockstep loop.
@@ -222,6 +227,7 @@ impl PlantLoop {
             first_control_error,
             network: None,
             links: None,
+            hil: None,
         })
     }
 }
@@ -235,6 +241,20 @@ pub struct UnitStep {
     pub share: Option<Share>,
     /// The step's error, if it failed (the vehicle then holds its previous command).
     pub error: Option<String>,
+}
+
+/// A fault estimate as a controller received it.
+#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FdiEvent {
+    /// Vehicle the estimate is of.
+    pub vehicle: u16,
+    /// Step before which it was delivered.
+    pub step: u64,
+    /// Γ̂.
+    pub gamma_hat: [f64; 3],
+    /// Detection delay behind it [s], when known.
+    pub delay: Option<f64>,
 }
 
 /// Per-unit statistics, summed over units by [`UnitTotals::add`].
@@ -264,6 +284,8 @@ pub struct UnitTotals {
     pub predicted_cost: Option<f64>,
     /// Bargaining weights α, from the unit that reports them.
     pub alpha: Option<Vec<f64>>,
+    /// Fault estimates delivered.
+    pub fdi_events: Vec<FdiEvent>,
 }
 
 impl UnitTotals {
@@ -285,6 +307,7 @@ impl UnitTotals {
         if self.alpha.is_none() {
             self.alpha.clone_from(&o.alpha);
         }
+        self.fdi_events.extend(o.fdi_events.iter().cloned());
         self.predicted_spectral_radius = match (self.predicted_spectral_radius, o.predicted_spectral_radius) {
             (Some(a), Some(b)) => Some(a.max(b)),
             (a, b) => a.or(b),
@@ -309,6 +332,8 @@ impl UnitTotals {
         stats.redesign_iterations = self.redesign_iterations;
         stats.predicted_cost = self.predicted_cost;
         stats.alpha = self.alpha;
+        self.fdi_events.sort_by(|a, b| a.step.cmp(&b.step).then(a.vehicle.cmp(&b.vehicle)));
+        stats.fdi_events = self.fdi_events;
         stats.predicted_spectral_radius = self.predicted_spectral_radius;
     }
 }
@@ -357,6 +382,30 @@ impl UnitDriver {
         self.totals.redesign_iterations = report.redesign_iterations;
         self.totals.predicted_cost = report.predicted_cost.map(|p| p.total);
         self.totals.alpha = report.alpha;
+    }
+
+    /// Turns the emulated FDI off: estimates come from outside through [`UnitDriver::deliver`] (the feedback
+    /// FDI of a hardware-in-the-loop run).
+    pub fn disable_emulated_fdi(&mut self) {
+        self.fdi = None;
+    }
+
+    /// Delivers a fault estimate to the controller before step k (online redesign) and records it.
+    pub fn deliver(&mut self, k: u64, est: &FaultEstimate) {
+        match self.controller.on_fault_estimate(est) {
+            Ok(()) => {
+                self.totals.fdi_deliveries += 1;
+                self.totals.fdi_events.push(FdiEvent {
+                    vehicle: est.vehicle.get(),
+                    step: k,
+                    gamma_hat: est.gamma_hat,
+                    delay: est.delay,
+                });
+            }
+            Err(e) => {
+                self.first_error.get_or_insert_with(|| format!("step {k}: FDI redesign: {e}"));
+            }
+        }
     }
 
     /// Where the unit runs.
@@ -411,12 +460,7 @@ impl UnitDriver {
                 };
                 if relevant {
                     let est = FaultEstimate { vehicle, gamma_hat: rep.gamma_hat, delay: Some(self.fdi_delay) };
-                    match self.controller.on_fault_estimate(&est) {
-                        Ok(()) => self.totals.fdi_deliveries += 1,
-                        Err(e) => {
-                            self.first_error.get_or_insert_with(|| format!("step {k}: FDI redesign: {e}"));
-                        }
-                    }
+                    self.deliver(k, &est);
                 }
             }
         }

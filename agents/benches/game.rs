@@ -38,7 +38,7 @@ fn central_game(n: usize) -> auv_agents::game::LqGame {
 
 fn report_iterations() {
     let opts = ControlConfig::default().game.solver();
-    for n in [2, 5, 10] {
+    for n in [2, 5, 10, 20] {
         let s = solve_nash(&central_game(n), &opts).expect("Nash");
         eprintln!("t_Iter centralized Nash, {n} players: {} iterations, ρ = {:.4}", s.iterations, s.spectral_radius);
     }
@@ -66,6 +66,13 @@ fn report_iterations() {
 fn bench_solves(c: &mut Criterion) {
     report_iterations();
     let opts = ControlConfig::default().game.solver();
+    {
+        let game = central_game(20);
+        let mut g20 = c.benchmark_group("coupled_riccati_20");
+        g20.sample_size(10);
+        g20.bench_function("centralized_nash_20_players", |b| b.iter(|| solve_nash(black_box(&game), &opts)));
+        g20.finish();
+    }
     let mut g = c.benchmark_group("coupled_riccati");
     for n in [2, 5, 10] {
         let game = central_game(n);

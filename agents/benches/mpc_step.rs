@@ -85,5 +85,24 @@ fn scaling(c: &mut Criterion) {
     }
 }
 
-criterion_group!(benches, schemes, scaling);
+/// N = 50 on a ring: the centralized QP has 150 variables and a 300-state prediction, so it gets its own
+/// group with few samples.
+fn scaling_50(c: &mut Criterion) {
+    for kind in [SchemeKind::MpcCentralized, SchemeKind::MpcSemi] {
+        let (mut unit, meas, received) = setup(kind, 50);
+        let mut k = 1u64;
+        let mut g = c.benchmark_group("mpc_step_scaling_50");
+        g.sample_size(10);
+        g.bench_function(BenchmarkId::new(kind.name(), 50), |b| {
+            b.iter(|| {
+                let obs = Observation { step: k, measurements: &meas, received: &received };
+                k += 1;
+                black_box(unit.step(black_box(&obs)).expect("step"))
+            })
+        });
+        g.finish();
+    }
+}
+
+criterion_group!(benches, schemes, scaling, scaling_50);
 criterion_main!(benches);

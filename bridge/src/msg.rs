@@ -1,12 +1,13 @@
 //! The bridge's Zenoh message: achieved thrust and per-thruster health, published on
-//! `auvtb/<team>/bridge/<id>/thrust` (schema 6, same CBOR envelope as every other message).
+//! `auvtb/<team>/bridge/<id>/thrust` (schema 9, same CBOR envelope as every other message; schema 6 lacked
+//! the commanded τ).
 
 use auv_plant::wire::{DecodeError, Schema, check_finite};
 use serde::{Deserialize, Serialize};
 
 use crate::safety::Health;
 
-/// Achieved thrust of one vehicle (bridge → plant in HIL mode, FDI, monitoring), schema 6.
+/// Achieved thrust of one vehicle (bridge → plant in HIL mode, FDI, monitoring), schema 9.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ThrustMsg {
@@ -14,6 +15,8 @@ pub struct ThrustMsg {
     pub id: u16,
     /// Achieved τ = T·f_measured [τu, τv, τr].
     pub tau: Vec<f64>,
+    /// Commanded τ = T·f_commanded, after allocation and saturation (what the thrusters were asked for).
+    pub tau_cmd: Vec<f64>,
     /// Measured thrust per thruster [N].
     pub f: Vec<f64>,
     /// Health per thruster: 0 healthy, 1 degraded, 2 lost.
@@ -36,11 +39,15 @@ impl ThrustMsg {
 }
 
 impl Schema for ThrustMsg {
-    const SCHEMA: u16 = 6;
+    const SCHEMA: u16 = 9;
     fn check(&self) -> Result<(), DecodeError> {
         if self.tau.len() != 3 {
             return Err(DecodeError::Size { field: "tau", got: self.tau.len(), expected: 3 });
         }
+        if self.tau_cmd.len() != 3 {
+            return Err(DecodeError::Size { field: "tau_cmd", got: self.tau_cmd.len(), expected: 3 });
+        }
+        check_finite("tau_cmd", &self.tau_cmd)?;
         if self.health.len() != self.f.len() {
             return Err(DecodeError::Size { field: "health", got: self.health.len(), expected: self.f.len() });
         }
@@ -64,6 +71,7 @@ mod tests {
         let m = ThrustMsg {
             id: 2,
             tau: vec![1.0, 2.0, 3.0],
+            tau_cmd: vec![1.5, 2.0, 3.0],
             f: vec![1.0; 4],
             health: vec![0, 1, 2, 0],
             zeroed: false,

@@ -29,8 +29,47 @@ fn config(mode: &str, endpoint: &str) -> Result<zenoh::Config> {
 
 /// Runs the scenario over Zenoh inside this process.
 pub async fn run(r: &Resolved, opts: &NetOptions) -> Result<(RunOutput, NetStats)> {
+    run_with(r, opts, None).await.map(|(out, stats, _)| (out, stats))
+}
+
+/// As [`run`]; with `hil`, also every vehicle's bridge and simulated ECUs on its CAN interface (the
+/// scenario's faults injected into the ECUs), and `opts.hil` should be set so that plant and units use the
+/// hardware's feedback.
+pub async fn run_with(
+    r: &Resolved,
+    opts: &NetOptions,
+    hil: Option<&crate::hil::HilSetup>,
+) -> Result<(RunOutput, NetStats, Vec<crate::hil::HilVehicleReport>)> {
     let endpoint = format!("tcp/127.0.0.1:{}", free_port()?);
     let router = open(config("router", &endpoint)?).await?;
+    let (stop_tx, stop_rx) = tokio::sync::watch::channel(false);
+    let mut hardware = Vec::new();
+    if let Some(setup) = hil {
+        for id in &r.ids {
+            let iface = setup.iface_of(*id);
+            if !std::path::Path::new("/sys/class/net").join(&iface).exists() {
+                return Err(anyhow!(
+                    "HIL: CAN interface {iface} (vehicle {id}) does not exist: create it \
+                     (`ip link add dev {iface} type vcan && ip link set {iface} up`) or name others with --hil"
+                ));
+            }
+        }
+        let setup = std::sync::Arc::new(setup.clone());
+        let faults = crate::hil::ecu_faults(&r.faults)?;
+        for (i, id) in r.ids.iter().enumerate() {
+            let session = open(config("client", &endpoint)?).await?;
+            let mine: Vec<_> = faults.iter().filter(|(v, _, _)| *v == i).map(|(_, t, f)| (*t, *f)).collect();
+            let task = tokio::spawn(crate::hil::vehicle_hardware(
+                session,
+                opts.team.clone(),
+                *id,
+                setup.clone(),
+                mine,
+                stop_rx.clone(),
+            ));
+            hardware.push(task);
+        }
+    }
     let units: Vec<UnitDriver> =
         r.scheme.build(&r.design).map_err(|e| anyhow!("{e}"))?.into_iter().map(|c| UnitDriver::new(c, r)).collect();
     let mut tasks = Vec::new();
@@ -52,9 +91,26 @@ pub async fn run(r: &Resolved, opts: &NetOptions) -> Result<(RunOutput, NetStats
             Err(e) => tracing_note(&format!("unit task: {e}")),
         }
     }
+    let _ = stop_tx.send(true);
+    let mut reports = Vec::new();
+    for t in hardware {
+        match t.await {
+            Ok(Ok(rep)) => reports.push(rep),
+            Ok(Err(e)) => tracing_note(&format!("hardware: {e:#}")),
+            Err(e) => tracing_note(&format!("hardware task: {e}")),
+        }
+    }
     let _ = plant_session.close().await;
     let _ = router.close().await;
-    served
+    let (out, stats) = served?;
+    if hil.is_some() && reports.len() != r.ids.len() {
+        return Err(anyhow!(
+            "HIL: {} of {} vehicles' hardware failed (see the warnings)",
+            r.ids.len() - reports.len(),
+            r.ids.len()
+        ));
+    }
+    Ok((out, stats, reports))
 }
 
 fn tracing_note(msg: &str) {

@@ -64,6 +64,8 @@ pub struct SummaryMsg {
     pub predicted_cost: Option<f64>,
     /// Bargaining weights α (cooperative game).
     pub alpha: Option<Vec<f64>>,
+    /// Fault estimates delivered to the unit's controller.
+    pub fdi_events: Vec<crate::runner::FdiEvent>,
     /// Steps on which some agent's transmission did not arrive within the barrier timeout.
     pub silent_steps: u64,
     /// Messages rejected by strict decoding.
@@ -79,6 +81,10 @@ impl Schema for SummaryMsg {
     fn check(&self) -> Result<(), DecodeError> {
         check_finite("solve_times", &self.solve_times)?;
         check_finite("predicted_cost", self.predicted_cost.as_slice())?;
-        check_finite("alpha", self.alpha.as_deref().unwrap_or(&[]))
+        check_finite("alpha", self.alpha.as_deref().unwrap_or(&[]))?;
+        for e in &self.fdi_events {
+            check_finite("fdi_events.gamma_hat", &e.gamma_hat)?;
+        }
+        Ok(())
     }
 }

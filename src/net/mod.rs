@@ -27,6 +27,12 @@ pub struct NetOptions {
     /// Real-time mode: the plant ticks on the wall clock every T_s and a command that misses its tick is a
     /// deadline miss (the previous command is held); lockstep otherwise.
     pub realtime: bool,
+    /// Hardware in the loop (implies real time): the plant integrates with the thrust the bridges report
+    /// (`bridge/<id>/thrust`) and leaves the scenario's faults to the hardware; the control units take fault
+    /// estimates from the same feedback ([`auv_agents::fdi::FeedbackFdi`]) instead of the emulated FDI.
+    pub hil: bool,
+    /// Settings of the feedback FDI of HIL runs.
+    pub feedback_fdi: auv_agents::fdi::FeedbackFdiConfig,
 }
 
 impl Default for NetOptions {
@@ -36,6 +42,8 @@ impl Default for NetOptions {
             barrier_timeout: Duration::from_secs(5),
             startup_timeout: Duration::from_secs(20),
             realtime: false,
+            hil: false,
+            feedback_fdi: auv_agents::fdi::FeedbackFdiConfig::default(),
         }
     }
 }

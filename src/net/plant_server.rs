@@ -48,6 +48,10 @@ pub struct NetStats {
     pub deadline_misses: u64,
     /// Real-time mode: ticks on which the plant itself overran T_s.
     pub overruns: u64,
+    /// HIL: thrust reports integrated (bridge → plant).
+    pub thrust_reports: u64,
+    /// HIL: vehicle ticks without any thrust report (the previous thrust was held).
+    pub thrust_missing: u64,
 }
 
 /// Serves the scenario to its end and returns the run's output.
@@ -59,12 +63,19 @@ pub async fn serve(session: &zenoh::Session, r: &Resolved, opts: &NetOptions) ->
     let cmd_sub = session.declare_subscriber(format!("auvtb/{team}/*/*/command")).await.map_err(zerr)?;
     let sum_sub = session.declare_subscriber(format!("auvtb/{team}/*/*/summary")).await.map_err(zerr)?;
     let alive = session.liveliness().declare_subscriber(keys::alive_any(team)).history(true).await.map_err(zerr)?;
+    let thrust_sub = match opts.hil {
+        true => Some(session.declare_subscriber(format!("auvtb/{team}/bridge/*/thrust")).await.map_err(zerr)?),
+        false => None,
+    };
 
-    // Presence of every expected unit.
+    // Presence of every expected unit (and, in HIL, every vehicle's bridge).
     let expected = expected_units(r);
     let mut present: BTreeSet<String> = BTreeSet::new();
-    let want: BTreeSet<String> =
+    let mut want: BTreeSet<String> =
         expected.iter().map(alive_key).map(|(role, id)| format!("auvtb/{team}/alive/{role}/{id}")).collect();
+    if opts.hil {
+        want.extend(r.ids.iter().map(|id| format!("auvtb/{team}/alive/bridge/{id}")));
+    }
     let start_deadline = Instant::now() + opts.startup_timeout;
     while !want.is_subset(&present) {
         match timeout_at(start_deadline, alive.recv_async()).await {
@@ -81,7 +92,7 @@ pub async fn serve(session: &zenoh::Session, r: &Resolved, opts: &NetOptions) ->
                     .map(|k| k.rsplit('/').take(2).collect::<Vec<_>>().into_iter().rev().collect::<Vec<_>>().join(" "))
                     .collect();
                 return Err(anyhow!(
-                    "plant: {} not present after {:?}: start them (e.g. `auvtb agent --id N`) against the same router",
+                    "plant: {} not present after {:?}: start them (e.g. `auvtb agent --id N`, `auvtb bridge --vehicle N`) against the same router",
                     missing.join(", "),
                     opts.startup_timeout
                 ));
@@ -89,7 +100,14 @@ pub async fn serve(session: &zenoh::Session, r: &Resolved, opts: &NetOptions) ->
         }
     }
 
-    let mut plant = PlantLoop::new(r).map_err(|e| anyhow!("{e}"))?;
+    // In HIL the actuators are hardware: the scenario's faults happen there (injected into the ECUs), not
+    // in the simulated plant.
+    let mut plant_cfg = r.clone();
+    if opts.hil {
+        plant_cfg.plant.faults.clear();
+    }
+    let mut plant = PlantLoop::new(&plant_cfg).map_err(|e| anyhow!("{e}"))?;
+    let realtime = opts.realtime || opts.hil;
     let mut stats = NetStats::default();
     let n = r.ids.len();
     let index: BTreeMap<VehicleId, usize> = r.ids.iter().enumerate().map(|(i, id)| (*id, i)).collect();
@@ -114,7 +132,7 @@ pub async fn serve(session: &zenoh::Session, r: &Resolved, opts: &NetOptions) ->
             .map_err(zerr)?;
         seq += 1;
         let mut fresh: Vec<Option<Input>> = vec![None; n];
-        let deadline = if opts.realtime { tick + tick_len } else { Instant::now() + opts.barrier_timeout };
+        let deadline = if realtime { tick + tick_len } else { Instant::now() + opts.barrier_timeout };
         while fresh.iter().any(Option::is_none) {
             let Ok(Ok(sample)) = timeout_at(deadline, cmd_sub.recv_async()).await else { break };
             let key = sample.key_expr().as_str().to_string();
@@ -141,16 +159,43 @@ pub async fn serve(session: &zenoh::Session, r: &Resolved, opts: &NetOptions) ->
                 _ => stats.rejected += 1,
             }
         }
-        if opts.realtime {
+        if realtime {
             stats.deadline_misses += fresh.iter().filter(|f| f.is_none()).count() as u64;
         }
+        if let Some(sub) = &thrust_sub {
+            // HIL: the thrust actually produced over this tick, the mean of the bridges' reports.
+            tokio::time::sleep_until(tick + tick_len).await;
+            let mut sum = vec![(Input::zeros(), 0u32); n];
+            while let Ok(Some(sample)) = sub.try_recv() {
+                let src = sample.key_expr().as_str().split('/').nth(3).and_then(|s| s.parse::<VehicleId>().ok());
+                let Some(vid) = src else {
+                    stats.rejected += 1;
+                    continue;
+                };
+                match wire::decode::<auv_bridge::msg::ThrustMsg>(&sample.payload().to_bytes(), team, Some(vid.get())) {
+                    Ok((_, m)) if m.id == vid.get() => {
+                        if let Some(i) = index.get(&vid) {
+                            sum[*i].0 += Input::new(m.tau[0], m.tau[1], m.tau[2]);
+                            sum[*i].1 += 1;
+                            stats.thrust_reports += 1;
+                        }
+                    }
+                    _ => stats.rejected += 1,
+                }
+            }
+            for (f, (total, count)) in fresh.iter_mut().zip(sum) {
+                *f = (count > 0).then(|| total / f64::from(count));
+                stats.thrust_missing += u64::from(count == 0);
+            }
+        }
         plant.apply(&fresh);
-        if opts.realtime {
+        if realtime {
             tick += tick_len;
-            if Instant::now() > tick {
+            let now = Instant::now();
+            if now > tick + tick_len / 10 {
                 stats.overruns += 1;
-                tick = Instant::now();
-            } else {
+                tick = now;
+            } else if now < tick {
                 tokio::time::sleep_until(tick).await;
             }
         }
@@ -187,6 +232,7 @@ pub async fn serve(session: &zenoh::Session, r: &Resolved, opts: &NetOptions) ->
                         redesign_iterations: s.redesign_iterations as usize,
                         predicted_cost: s.predicted_cost,
                         alpha: s.alpha,
+                        fdi_events: s.fdi_events,
                     });
                     stats.silent_steps += s.silent_steps;
                     link_parts.extend(s.links);

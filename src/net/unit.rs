@@ -14,6 +14,8 @@ use crate::links::LinkLayer;
 use crate::runner::UnitDriver;
 use anyhow::{Result, anyhow};
 use auv_agents::controller::{ControlUnit, MeasuredState, Share};
+use auv_agents::fdi::FeedbackFdi;
+use auv_bridge::msg::ThrustMsg;
 use auv_plant::wire::{self, ClockMsg, CommandMsg, MeasurementMsg, TruthMsg, keys};
 use auv_plant::{State, VehicleId};
 use std::collections::{BTreeMap, HashMap};
@@ -106,6 +108,19 @@ pub async fn run_unit(session: &zenoh::Session, r: &Resolved, mut driver: UnitDr
     let mut link =
         LinkLayer::new(r.link_profile.clone(), &r.ids, r.plant.seed, ts, team.clone()).map_err(|e| anyhow!(e))?;
     let mut inbox = Inbox::default();
+    // HIL: fault estimates from the bridges' feedback instead of the emulated FDI.
+    let thrust_sub = match opts.hil {
+        true => Some(session.declare_subscriber(format!("auvtb/{team}/bridge/*/thrust")).await.map_err(zerr)?),
+        false => None,
+    };
+    let mut feedback: BTreeMap<VehicleId, FeedbackFdi> = BTreeMap::new();
+    if opts.hil {
+        driver.disable_emulated_fdi();
+        for v in &watched {
+            feedback.insert(*v, FeedbackFdi::new(*v, opts.feedback_fdi));
+        }
+    }
+    let started = Instant::now();
     let mut shares: BTreeMap<VehicleId, (u64, Share)> = BTreeMap::new();
     let mut silent = 0u64;
 
@@ -176,6 +191,28 @@ pub async fn run_unit(session: &zenoh::Session, r: &Resolved, mut driver: UnitDr
             .iter()
             .filter_map(|v| meas.get(v).map(|x| MeasuredState { vehicle: *v, age: 0, state: *x }))
             .collect();
+        if let Some(sub) = &thrust_sub {
+            let mut estimates = Vec::new();
+            while let Ok(Some(sample)) = sub.try_recv() {
+                let Some(vid) = vehicle_at(sample.key_expr().as_str(), 3) else { continue };
+                let Some(fdi) = feedback.get_mut(&vid) else { continue };
+                match wire::decode::<ThrustMsg>(&sample.payload().to_bytes(), team, Some(vid.get())) {
+                    Ok((_, m)) if m.id == vid.get() => {
+                        let t = started.elapsed().as_secs_f64();
+                        let cmd = [m.tau_cmd[0], m.tau_cmd[1], m.tau_cmd[2]];
+                        if let Some(e) = fdi.observe(t, cmd, [m.tau[0], m.tau[1], m.tau[2]]) {
+                            estimates.push(e);
+                        }
+                    }
+                    _ => inbox.rejected += 1,
+                }
+            }
+            if r.scenario.fdi.accommodate {
+                for e in estimates {
+                    driver.deliver(k, &e);
+                }
+            }
+        }
         let (own, received) = driver.inputs(graph, k, &measured, &shares);
         let out = driver.step(k, &own, &received);
         // 3. transmit, then command.
@@ -208,6 +245,7 @@ pub async fn run_unit(session: &zenoh::Session, r: &Resolved, mut driver: UnitDr
         redesign_iterations: t.redesign_iterations as u64,
         predicted_cost: t.predicted_cost,
         alpha: t.alpha.clone(),
+        fdi_events: t.fdi_events.clone(),
         silent_steps: silent,
         rejected: inbox.rejected,
         first_error: driver.first_error.clone(),

@@ -1,10 +1,12 @@
 #!/usr/bin/env bash
-# Runs the CAN bus test (bridge/tests/vcan.rs) on a vcan interface.
+# Runs the CAN suite on vcan: the bus test (bridge/tests/vcan.rs, on vcan0) and the hardware-in-the-loop
+# runs (tests/hil.rs: the release `auvtb` with bridges and simulated ECUs on vcan1..vcan5, in real time).
 #
 # Where the host kernel has vcan it runs directly. Otherwise (CI machines have no AF_CAN at all) it boots
-# Debian's stock kernel in QEMU (TCG) with an initramfs holding busybox, the host-built test binary with the
-# shared libraries `ldd` lists, and the can, can-raw, can-dev, vcan modules; /init creates vcan0, runs the
-# test and prints a verdict line on the serial console, which this script reads back.
+# Debian's stock kernel in QEMU (TCG) with an initramfs holding busybox, the host-built binaries (debug
+# info stripped) with the shared libraries `ldd` lists, the configs, and the can, can-raw, can-dev, vcan
+# modules; /init creates vcan0..vcan5, runs both tests and prints a verdict line on the serial console,
+# which this script reads back.
 #
 # Fails if the suite failed or did not run. Installs what it needs with apt-get (qemu-system-x86,
 # busybox-static, cpio; the kernel with `apt-get download`) into ~/.cache/auv-testbed/qemu.
@@ -14,7 +16,7 @@ set -euo pipefail
 cd "$(dirname "$0")/../.."
 export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-$HOME/.cache/auv-testbed/target}"
 CACHE="${AUVTB_QEMU_CACHE:-$HOME/.cache/auv-testbed/qemu}"
-TIMEOUT="${AUVTB_QEMU_TIMEOUT:-300}"
+TIMEOUT="${AUVTB_QEMU_TIMEOUT:-600}"
 MODE="${AUVTB_VCAN_MODE:-auto}"
 VERDICT="AUVTB-VCAN-RESULT"
 t0=$(date +%s)
@@ -28,20 +30,31 @@ bin=$(printf '%s\n' "$json" | grep '"reason":"compiler-artifact"' | grep '"name"
     sed -n 's/.*"executable":"\([^"]*\)".*/\1/p' | tail -n 1)
 [ -n "$bin" ] && [ -x "$bin" ] || die "cannot find the vcan test executable in cargo's output"
 say "test binary: $bin"
+say "building the HIL test binary and the release auvtb"
+json=$(cargo test --workspace --test hil --no-run --locked --message-format=json)
+hil_bin=$(printf '%s\n' "$json" | grep '"reason":"compiler-artifact"' | grep '"name":"hil"' |
+    sed -n 's/.*"executable":"\([^"]*\)".*/\1/p' | tail -n 1)
+[ -n "$hil_bin" ] && [ -x "$hil_bin" ] || die "cannot find the hil test executable in cargo's output"
+cargo build --release --locked --bin auvtb
+auvtb_bin="$CARGO_TARGET_DIR/release/auvtb"
+[ -x "$auvtb_bin" ] || die "no release auvtb at $auvtb_bin"
 
 host_vcan() {
     [ "$(id -u)" = 0 ] || return 1
     command -v ip >/dev/null || return 1
-    if ! ip link show vcan0 >/dev/null 2>&1; then
-        modprobe vcan 2>/dev/null || true
-        ip link add dev vcan0 type vcan 2>/dev/null || return 1
-    fi
-    ip link set vcan0 up 2>/dev/null || return 1
+    modprobe vcan 2>/dev/null || true
+    for i in 0 1 2 3 4 5; do
+        if ! ip link show vcan$i >/dev/null 2>&1; then
+            ip link add dev vcan$i type vcan 2>/dev/null || return 1
+        fi
+        ip link set vcan$i up 2>/dev/null || return 1
+    done
 }
 
 if [ "$MODE" != qemu ] && host_vcan; then
-    say "host has vcan0: running directly"
+    say "host has vcan0..vcan5: running directly"
     AUVTB_VCAN=vcan0 "$bin" --nocapture --test-threads=1
+    AUVTB_VCAN=1 AUVTB_BIN="$auvtb_bin" "$hil_bin" --nocapture --test-threads=1
     say "PASS (host vcan, $(($(date +%s) - t0)) s)"
     exit 0
 fi
@@ -105,9 +118,14 @@ for m in net/can/can net/can/can-raw drivers/net/can/dev/can-dev drivers/net/can
         die "module $m not found in $moddir"
     fi
 done
-cp "$bin" "$root/bin/vcan-test"
-# The shared libraries the test binary needs, at the same paths (the dynamic loader included).
-for lib in $(ldd "$bin" | grep -o '/[^ ]*'); do
+strip_to() { objcopy --strip-debug "$1" "$2" 2>/dev/null || cp "$1" "$2"; }
+strip_to "$bin" "$root/bin/vcan-test"
+strip_to "$hil_bin" "$root/bin/hil-test"
+strip_to "$auvtb_bin" "$root/bin/auvtb"
+mkdir -p "$root/repo"
+cp -r configs "$root/repo/"
+# The shared libraries the binaries need, at the same paths (the dynamic loader included).
+for lib in $( (ldd "$bin"; ldd "$hil_bin"; ldd "$auvtb_bin") | grep -o '/[^ ]*' | sort -u); do
     cp -L --parents "$lib" "$root/"
 done
 cat >"$root/init" <<EOF
@@ -120,15 +138,21 @@ mount -t devtmpfs dev /dev
 ok=1
 for m in can can-raw can-dev vcan; do insmod /mod/\$m.ko || { echo "insmod \$m failed"; ok=0; }; done
 ip link set lo up
-ip link add dev vcan0 type vcan && ip link set vcan0 up || { echo "cannot create vcan0"; ok=0; }
+for i in 0 1 2 3 4 5; do
+    ip link add dev vcan\$i type vcan && ip link set vcan\$i up || { echo "cannot create vcan\$i"; ok=0; }
+done
 if [ \$ok = 1 ]; then
     cd /tmp
+    bus=0; hil=0
     if AUVTB_VCAN=vcan0 AUVTB_CANDUMP_LOG=/tmp/candump.log RUST_BACKTRACE=1 /bin/vcan-test --nocapture --test-threads=1; then
         echo "candump log (first lines):"; head -n 5 /tmp/candump.log
-        echo "$VERDICT: PASS"
-    else
-        echo "$VERDICT: FAIL"
+        bus=1
     fi
+    if AUVTB_VCAN=1 AUVTB_BIN=/bin/auvtb AUVTB_REPO=/repo RUST_BACKTRACE=1 /bin/hil-test --nocapture --test-threads=1; then
+        hil=1
+    fi
+    echo "bus test: \$bus, HIL runs: \$hil (1 = passed)"
+    if [ \$bus = 1 ] && [ \$hil = 1 ]; then echo "$VERDICT: PASS"; else echo "$VERDICT: FAIL"; fi
 else
     echo "$VERDICT: FAIL"
 fi
@@ -141,7 +165,7 @@ say "initramfs $(du -h "$work/initrd.gz" | cut -f1); booting QEMU (TCG, timeout 
 out="$work/console.txt"
 tq=$(date +%s)
 set +e
-timeout "$TIMEOUT" qemu-system-x86_64 -accel tcg -smp 2 -m 1024 -nographic -no-reboot \
+timeout "$TIMEOUT" qemu-system-x86_64 -accel tcg -smp 2 -m 2048 -nographic -no-reboot \
     -kernel "$vmlinuz" -initrd "$work/initrd.gz" -append "console=ttyS0 quiet panic=-1" </dev/null >"$out" 2>&1
 qrc=$?
 set -e

@@ -531,6 +531,58 @@ mod tests {
         assert!(sol.u.iter().enumerate().any(|(i, v)| (v - s.lb[i]).abs() < 1e-3 || (v - s.ub[i]).abs() < 1e-3));
     }
 
+    /// Over 400 seeded initial errors from 1 cm to 60 m: whenever the hard problem was solved (no fallback),
+    /// the terminal equality holds in the prediction — checked by re-simulating e(N_p) from the returned
+    /// input sequence, independently of the QP's own bookkeeping — and every fallback is a real violation
+    /// of the equality. Both cases must occur.
+    #[test]
+    fn terminal_equality_holds_whenever_the_hard_problem_was_feasible() {
+        let s = setup();
+        let lyap = TerminalCost::theorem_2_1(&s.a, &s.q, 1, true).unwrap();
+        let vu = lyap.vu.clone().unwrap();
+        let np = 9;
+        let pred = Prediction::new(&s.a, &s.b, np, 1);
+        let mut qp = MpcQp::new(QpSpec {
+            pred,
+            q_state: &s.q,
+            r: &s.r,
+            terminal: lyap,
+            lb: &s.lb,
+            ub: &s.ub,
+            mode: TerminalMode::Equality,
+            soft_penalty: 1e7,
+        })
+        .unwrap();
+        let mut state = 0x9e37_79b9_7f4a_7c15u64;
+        let mut uniform = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+        };
+        let (mut hard, mut fell_back) = (0, 0);
+        for i in 0..400 {
+            let scale = 10f64.powf(-2.0 + 3.8 * f64::from(i) / 400.0);
+            let e0 = DVector::from_fn(6, |r, _| uniform() * scale * if r < 3 { 1.0 } else { 0.1 });
+            let sol = qp.solve(&e0, &[]).unwrap();
+            let mut e = e0.clone();
+            for v in &sol.sequence {
+                e = &s.a * e + &s.b * v;
+            }
+            let violation = (&vu * &e).abs().max();
+            let tol = 1e-6 * (1.0 + e0.abs().max());
+            if sol.fallback {
+                fell_back += 1;
+                assert!(violation > tol, "fallback although the equality holds ({violation:e}) at {e0:?}");
+            } else {
+                hard += 1;
+                assert_eq!(sol.kind, QpKind::Hard);
+                assert!(violation <= tol, "hard solution violates Ṽ_u e(N_p) = 0 by {violation:e} at {e0:?}");
+            }
+        }
+        assert!(hard > 20 && fell_back > 20, "hard {hard}, fallback {fell_back}: both branches must be exercised");
+    }
+
     #[test]
     fn bad_dimensions_are_errors_not_panics() {
         let s = setup();

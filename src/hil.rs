@@ -1,0 +1,392 @@
+//! Hardware in the loop (ARCHITECTURE §7): `auvtb bridge` and `auvtb ecu-sim`, the bridge of one vehicle
+//! between its Zenoh commands and its thruster ECUs on CAN, and the HIL side of an embedded run (a bridge
+//! and simulated ECUs per vehicle, the scenario's faults injected into the ECUs).
+
+use anyhow::{Context, Result, anyhow};
+use auv_bridge::codec::VescCodec;
+use auv_bridge::config::BridgeFile;
+use auv_bridge::ecu_sim::{EcuConfig, EcuFault, EcuSim};
+use auv_bridge::io::{
+    BridgeConfig, BridgeInput, BridgeReport, CanBus, CandumpLog, EcuControl, run_bridge, run_ecu_sim,
+};
+use auv_bridge::msg::ThrustMsg;
+use auv_plant::VehicleId;
+use auv_plant::wire::{self, CommandMsg, Header, TeamId, keys};
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::time::Duration;
+use tokio::sync::{mpsc, watch};
+
+fn codec(dbc: Option<&Path>) -> Result<Arc<VescCodec>> {
+    let c = match dbc {
+        Some(p) => {
+            let text = std::fs::read_to_string(p).with_context(|| format!("--dbc {}", p.display()))?;
+            VescCodec::from_dbc(&text).map_err(|e| anyhow!("--dbc {}: {e}", p.display()))?
+        }
+        None => VescCodec::vesc_default().map_err(|e| anyhow!("built-in DBC: {e}"))?,
+    };
+    Ok(Arc::new(c))
+}
+
+fn bridge_file(path: Option<&Path>) -> Result<BridgeFile> {
+    match path {
+        Some(p) => {
+            let text = std::fs::read_to_string(p).with_context(|| format!("--config {}", p.display()))?;
+            BridgeFile::parse(&text).map_err(|e| anyhow!("--config {}: {e}", p.display()))
+        }
+        None => Ok(BridgeFile::default_for(auv_plant::VehicleParams::default().tau_max)),
+    }
+}
+
+fn log(path: Option<&Path>) -> Result<Option<CandumpLog>> {
+    path.map(|p| CandumpLog::create(p).with_context(|| format!("--log {}", p.display()))).transpose()
+}
+
+/// Options of `auvtb bridge`.
+pub struct BridgeArgs {
+    pub vehicle: u16,
+    pub iface: String,
+    pub dbc: Option<PathBuf>,
+    pub config: Option<PathBuf>,
+    pub log: Option<PathBuf>,
+    pub engaged: bool,
+    pub team: String,
+    pub zenoh: Option<PathBuf>,
+}
+
+/// What a bridge did over its life.
+#[derive(Debug, Clone)]
+pub struct BridgeOutcome {
+    /// The bridge loop's last report.
+    pub last: BridgeReport,
+    /// Command messages rejected by strict decoding.
+    pub rejected: u64,
+    /// Thrust messages published.
+    pub published: u64,
+}
+
+/// The bridge of one vehicle on an open session and bus: subscribes to the vehicle's commands, drives its
+/// thrusters, publishes achieved and commanded thrust and health after every period, until `stop` turns
+/// true (or its sender is dropped); then sends zeros and returns.
+#[allow(clippy::too_many_arguments)]
+pub async fn bridge_vehicle(
+    session: &zenoh::Session,
+    team: &TeamId,
+    id: VehicleId,
+    bus: CanBus,
+    codec: Arc<VescCodec>,
+    cfg: BridgeConfig,
+    engaged: bool,
+    mut stop: watch::Receiver<bool>,
+) -> Result<BridgeOutcome> {
+    let zerr = |e: zenoh::Error| anyhow!("zenoh: {e}");
+    let allocation = cfg.allocation.clone();
+    let sub = session.declare_subscriber(keys::command_any(team, id)).await.map_err(zerr)?;
+    let _token = session.liveliness().declare_token(keys::alive(team, "bridge", id.get())).await.map_err(zerr)?;
+    let (cmd_tx, cmd_rx) = mpsc::channel(64);
+    let (rep_tx, mut rep_rx) = watch::channel(BridgeReport::default());
+    let bridge = tokio::spawn(run_bridge(bus, codec, cfg, cmd_rx, rep_tx));
+    let (mut seq, mut last_k, mut last_t, mut rejected) = (0u64, 0u64, 0.0f64, 0u64);
+    loop {
+        tokio::select! {
+            changed = stop.changed() => if changed.is_err() || *stop.borrow() { break },
+            s = sub.recv_async() => {
+                let Ok(sample) = s else { break };
+                match wire::decode::<CommandMsg>(&sample.payload().to_bytes(), team, None) {
+                    Ok((h, c)) if c.id == id.get() => {
+                        (last_k, last_t) = (h.k, h.t);
+                        let tau = [c.tau[0], c.tau[1], c.tau[2]];
+                        // The header carries simulation time, so freshness is judged from arrival.
+                        let input = BridgeInput::Tau { stamp_us: auv_bridge::io::now_us(), engaged, tau };
+                        if cmd_tx.send(input).await.is_err() { break; }
+                    }
+                    _ => rejected += 1,
+                }
+            }
+            changed = rep_rx.changed() => {
+                if changed.is_err() { break; }
+                let r = rep_rx.borrow_and_update().clone();
+                let tau_cmd = allocation.as_ref().map_or(vec![0.0; 3], |a| a.achieved(&r.commanded).as_slice().to_vec());
+                let msg = ThrustMsg {
+                    id: id.get(),
+                    tau: r.achieved_tau.map_or(vec![0.0; 3], |t| t.to_vec()),
+                    tau_cmd,
+                    f: r.measured.clone(),
+                    health: r.health.iter().map(|h| ThrustMsg::code(*h)).collect(),
+                    zeroed: r.zeroed.is_some(),
+                    bus_off: r.bus_off,
+                };
+                seq += 1;
+                let h = Header { v: 0, team: team.clone(), src: id.get(), seq, k: last_k, t: last_t };
+                session.put(keys::thrust(team, id), wire::encode(h, &msg)).await.map_err(zerr)?;
+            }
+        }
+    }
+    drop(cmd_tx);
+    let last = bridge.await.map_err(|e| anyhow!("bridge task: {e}"))??;
+    Ok(BridgeOutcome { last, rejected, published: seq })
+}
+
+/// The bridge configuration of a bridge file (allocation included).
+pub fn bridge_config(file: &BridgeFile) -> Result<BridgeConfig> {
+    Ok(BridgeConfig {
+        curves: file.curve.clone(),
+        safety: file.safety,
+        period: Duration::from_millis(file.period_ms),
+        allocation: Some(file.allocation().map_err(|e| anyhow!("{e}"))?),
+    })
+}
+
+/// Subscribes to the vehicle's commands, drives its thrusters on `iface`, publishes achieved thrust and
+/// health after every period; Ctrl-C stops it after sending zeros.
+pub fn cmd_bridge(a: BridgeArgs, rt: &tokio::runtime::Runtime) -> Result<bool> {
+    let id = VehicleId::new(i64::from(a.vehicle)).map_err(|e| anyhow!("--vehicle: {e}"))?;
+    let team = TeamId::new(&a.team).map_err(|e| anyhow!("--team: {e}"))?;
+    let file = bridge_file(a.config.as_deref())?;
+    let codec = codec(a.dbc.as_deref())?;
+    let cfg = bridge_config(&file)?;
+    let zcfg = crate::net::role_config(a.zenoh.as_deref())?;
+    rt.block_on(async {
+        let bus = CanBus::open(&a.iface, log(a.log.as_deref())?)?;
+        let session = crate::net::open(zcfg).await?;
+        let (stop_tx, stop_rx) = watch::channel(false);
+        tokio::spawn(async move {
+            let _ = tokio::signal::ctrl_c().await;
+            let _ = stop_tx.send(true);
+        });
+        eprintln!(
+            "bridge: vehicle {id} on {} ({}); Ctrl-C to stop",
+            a.iface,
+            if a.engaged { "engaged" } else { "NOT engaged: zeros only" }
+        );
+        let o = bridge_vehicle(&session, &team, id, bus, codec, cfg, a.engaged, stop_rx).await?;
+        eprintln!(
+            "bridge: stopped (zeros sent); commands accepted {}, dropped {}, rejected {}; decode {:?}; error frames {}",
+            o.last.commands_accepted, o.last.commands_dropped, o.rejected, o.last.decode, o.last.error_frames
+        );
+        let _ = session.close().await;
+        Ok(true)
+    })
+}
+
+/// Parses `--fault NODE=SPEC` (SPEC: loe:0.4, stuck:50, dead).
+pub fn parse_fault(s: &str) -> Result<(u8, EcuFault)> {
+    let (n, f) = s.split_once('=').ok_or_else(|| anyhow!("--fault {s:?}: expected NODE=SPEC, e.g. 3=loe:0.4"))?;
+    let node: u8 = n.parse().map_err(|_| anyhow!("--fault {s:?}: node must be 0..=255"))?;
+    Ok((node, f.parse().map_err(|e| anyhow!("--fault: {e}"))?))
+}
+
+/// Runs simulated ECUs for `nodes` (taken from the bridge config's curves) on `iface` until Ctrl-C.
+pub fn cmd_ecu_sim(
+    iface: &str,
+    nodes: &[u8],
+    faults: &[String],
+    config: Option<&Path>,
+    dbc: Option<&Path>,
+    log_path: Option<&Path>,
+    rt: &tokio::runtime::Runtime,
+) -> Result<bool> {
+    let file = bridge_file(config)?;
+    let codec = codec(dbc)?;
+    let faults: Vec<(u8, EcuFault)> = faults.iter().map(|f| parse_fault(f)).collect::<Result<_>>()?;
+    let mut ecus = Vec::new();
+    for n in nodes {
+        let curve = file
+            .curve
+            .iter()
+            .find(|c| c.node == *n)
+            .cloned()
+            .ok_or_else(|| anyhow!("--nodes: node {n} has no [[curve]] in the bridge config"))?;
+        let mut e = EcuSim::new(EcuConfig::new(curve));
+        if let Some((_, f)) = faults.iter().find(|(fnode, _)| fnode == n) {
+            e.set_fault(*f);
+        }
+        ecus.push(e);
+    }
+    if let Some((n, _)) = faults.iter().find(|(n, _)| !nodes.contains(n)) {
+        return Err(anyhow!("--fault: node {n} is not in --nodes"));
+    }
+    rt.block_on(async {
+        let bus = CanBus::open(iface, log(log_path)?)?;
+        let (ctl_tx, ctl_rx) = mpsc::channel(4);
+        let (snap_tx, _snap_rx) = watch::channel(Vec::new());
+        let task = tokio::spawn(run_ecu_sim(bus, codec, ecus, Duration::from_millis(20), ctl_rx, snap_tx));
+        eprintln!("ecu-sim: nodes {nodes:?} on {iface}; Ctrl-C to stop");
+        tokio::signal::ctrl_c().await.map_err(|e| anyhow!("{e}"))?;
+        drop(ctl_tx);
+        let snaps = task.await.map_err(|e| anyhow!("ecu-sim task: {e}"))??;
+        for s in snaps {
+            eprintln!("ecu-sim: node {} commands {} watchdog trips {}", s.node, s.commands, s.watchdog_trips);
+        }
+        Ok(true)
+    })
+}
+
+/// The hardware side of an embedded hardware-in-the-loop run: per vehicle, simulated ECUs and a bridge on
+/// the vehicle's CAN interface.
+#[derive(Debug, Clone)]
+pub struct HilSetup {
+    /// Interface name, `{id}` replaced by the vehicle id (`vcan{id}`: one bus per vehicle, as on the
+    /// vehicles themselves).
+    pub iface: String,
+    /// Thrusters, curves and safety timing of every vehicle.
+    pub file: BridgeFile,
+    /// The CAN codec.
+    pub codec: Arc<VescCodec>,
+    /// Directory for one candump log per vehicle bus (`<iface>.log`), if any.
+    pub log_dir: Option<PathBuf>,
+}
+
+impl HilSetup {
+    /// From the CLI's options.
+    pub fn new(
+        iface: &str,
+        bridge_config: Option<&Path>,
+        dbc: Option<&Path>,
+        log_dir: Option<PathBuf>,
+    ) -> Result<Self> {
+        if iface.is_empty() || iface.replace("{id}", "1").len() > 15 {
+            return Err(anyhow!("--hil {iface:?}: give an interface name of at most 15 characters, e.g. vcan{{id}}"));
+        }
+        Ok(Self { iface: iface.to_string(), file: bridge_file(bridge_config)?, codec: codec(dbc)?, log_dir })
+    }
+
+    /// The interface of vehicle `id`.
+    pub fn iface_of(&self, id: VehicleId) -> String {
+        self.iface.replace("{id}", &id.to_string())
+    }
+}
+
+/// How the scenario's actuator faults are realised in the ECUs: the vectored layout has no thruster of
+/// its own per axis, so a fault on any axis of a vehicle becomes the same fault on every thruster of that
+/// vehicle (an LOE of 40 % on surge is an LOE of 40 % on all four thrusters, which also weakens sway and
+/// yaw); a float is an LOE of 100 %. Lock-in-place and hard-over have no thruster equivalent and are
+/// refused. Returns (team index, t_f, fault).
+pub fn ecu_faults(faults: &[auv_plant::ActuatorFault]) -> Result<Vec<(usize, f64, EcuFault)>> {
+    use auv_plant::FaultKind;
+    faults
+        .iter()
+        .map(|f| match f.kind {
+            FaultKind::Loe { loss } => Ok((f.vehicle, f.t_f, EcuFault::Loe(loss))),
+            FaultKind::Float => Ok((f.vehicle, f.t_f, EcuFault::Loe(1.0))),
+            other => Err(anyhow!(
+                "faults: {other:?} on vehicle index {} has no thruster equivalent in a HIL run (use loe or float)",
+                f.vehicle
+            )),
+        })
+        .collect()
+}
+
+/// What one vehicle's hardware did in a HIL run.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct HilVehicleReport {
+    /// Vehicle.
+    pub vehicle: u16,
+    /// CAN interface.
+    pub iface: String,
+    /// Commands the bridge's gate accepted / dropped.
+    pub commands_accepted: u64,
+    /// Stale or out-of-order commands dropped.
+    pub commands_dropped: u64,
+    /// Command messages rejected by strict decoding.
+    pub rejected: u64,
+    /// Thrust reports published.
+    pub thrust_reports: u64,
+    /// Error frames seen.
+    pub error_frames: u64,
+    /// Feedback frames the codec rejected (wrong DLC, unknown id).
+    pub decode_rejected: u64,
+    /// Commands each ECU received, by node.
+    pub ecu_commands: Vec<(u8, u64)>,
+    /// ECU watchdog trips, all nodes.
+    pub watchdog_trips: u64,
+    /// Simulation times at which faults were injected into the ECUs [s].
+    pub faults_injected_at: Vec<f64>,
+}
+
+/// Runs one vehicle's hardware until `stop`: its simulated ECUs and its bridge on their interface, and
+/// injects `faults` (t_f, fault) into every ECU when the plant's clock reaches t_f.
+pub async fn vehicle_hardware(
+    session: zenoh::Session,
+    team: TeamId,
+    id: VehicleId,
+    setup: Arc<HilSetup>,
+    faults: Vec<(f64, EcuFault)>,
+    stop: watch::Receiver<bool>,
+) -> Result<HilVehicleReport> {
+    let iface = setup.iface_of(id);
+    let log = match &setup.log_dir {
+        Some(d) => {
+            Some(CandumpLog::create(&d.join(format!("{iface}.log"))).with_context(|| format!("{}", d.display()))?)
+        }
+        None => None,
+    };
+    let open = |what: &str| {
+        CanBus::open(&iface, log.clone()).with_context(|| format!("{what} of vehicle {id}: CAN interface {iface}"))
+    };
+    let (ecu_bus, bridge_bus) = (open("ECUs")?, open("bridge")?);
+    let nodes: Vec<u8> = setup.file.curve.iter().map(|c| c.node).collect();
+    let ecus: Vec<EcuSim> = setup.file.curve.iter().map(|c| EcuSim::new(EcuConfig::new(c.clone()))).collect();
+    let (ctl_tx, ctl_rx) = mpsc::channel(16);
+    let (snap_tx, _snap_rx) = watch::channel(Vec::new());
+    let ecu_task =
+        tokio::spawn(run_ecu_sim(ecu_bus, setup.codec.clone(), ecus, Duration::from_millis(20), ctl_rx, snap_tx));
+
+    // Fault injection on the plant's clock.
+    let zerr = |e: zenoh::Error| anyhow!("zenoh: {e}");
+    let clock = session.declare_subscriber(keys::clock(&team)).await.map_err(zerr)?;
+    let mut pending = faults;
+    let mut stop_inject = stop.clone();
+    let inject_nodes = nodes.clone();
+    let team2 = team.clone();
+    let injector = tokio::spawn(async move {
+        let mut injected = Vec::new();
+        while !pending.is_empty() {
+            tokio::select! {
+                c = stop_inject.changed() => if c.is_err() || *stop_inject.borrow() { break },
+                s = clock.recv_async() => {
+                    let Ok(s) = s else { break };
+                    let Ok((h, _)) = wire::decode::<wire::ClockMsg>(&s.payload().to_bytes(), &team2, Some(0)) else { continue };
+                    let (due, rest): (Vec<_>, Vec<_>) = pending.into_iter().partition(|(t_f, _)| h.t + 1e-9 >= *t_f);
+                    pending = rest;
+                    for (_, fault) in due {
+                        for node in &inject_nodes {
+                            let _ = ctl_tx.send(EcuControl::SetFault { node: *node, fault }).await;
+                        }
+                        injected.push(h.t);
+                    }
+                }
+            }
+        }
+        // Keep the ECUs running until the end of the run.
+        while !*stop_inject.borrow() {
+            if stop_inject.changed().await.is_err() {
+                break;
+            }
+        }
+        drop(ctl_tx);
+        injected
+    });
+
+    let cfg = bridge_config(&setup.file)?;
+    let bridged = bridge_vehicle(&session, &team, id, bridge_bus, setup.codec.clone(), cfg, true, stop).await;
+    let injected = injector.await.map_err(|e| anyhow!("fault injector of vehicle {id}: {e}"))?;
+    let snaps = ecu_task.await.map_err(|e| anyhow!("ECUs of vehicle {id}: {e}"))??;
+    let o = bridged?;
+    if let Some(l) = &log {
+        l.flush();
+    }
+    Ok(HilVehicleReport {
+        vehicle: id.get(),
+        iface,
+        commands_accepted: o.last.commands_accepted,
+        commands_dropped: o.last.commands_dropped,
+        rejected: o.rejected,
+        thrust_reports: o.published,
+        error_frames: o.last.error_frames,
+        decode_rejected: o.last.decode.unknown_id + o.last.decode.wrong_dlc,
+        ecu_commands: snaps.iter().map(|s| (s.node, s.commands)).collect(),
+        watchdog_trips: snaps.iter().map(|s| s.watchdog_trips).sum(),
+        faults_injected_at: injected,
+    })
+}

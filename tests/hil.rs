@@ -1,0 +1,144 @@
+//! Hardware in the loop on vcan: the whole team over the embedded Zenoh router, in real time, with every
+//! vehicle's thrust commands going through its bridge onto its own CAN bus (`vcan<id>`) to simulated VESC
+//! ECUs and the plant integrating the thrust the ECUs report.
+//!
+//! Runs only when `AUVTB_VCAN` is set and vcan1..vcan5 exist (`tests/vcan/run-in-qemu.sh` boots a kernel
+//! with vcan for it); otherwise prints `skipped` and passes. `AUVTB_BIN` and `AUVTB_REPO` point at the
+//! binary and the configs where the build tree is not available (inside the QEMU guest).
+
+use std::path::PathBuf;
+use std::process::Command;
+
+fn bin() -> PathBuf {
+    std::env::var_os("AUVTB_BIN").map_or_else(|| PathBuf::from(env!("CARGO_BIN_EXE_auvtb")), PathBuf::from)
+}
+
+fn repo() -> PathBuf {
+    std::env::var_os("AUVTB_REPO").map_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")), PathBuf::from)
+}
+
+fn ready() -> bool {
+    if std::env::var_os("AUVTB_VCAN").is_none() {
+        println!("skipped: no vcan (set AUVTB_VCAN=1 with vcan1..vcan5 up to run)");
+        return false;
+    }
+    let missing: Vec<String> = (1..=5)
+        .map(|i| format!("vcan{i}"))
+        .filter(|i| !std::path::Path::new("/sys/class/net").join(i).exists())
+        .collect();
+    assert!(missing.is_empty(), "AUVTB_VCAN is set but {missing:?} do not exist");
+    true
+}
+
+fn run(args: &[&str]) -> serde_json::Value {
+    let out = Command::new(bin()).args(args).arg("--json").output().expect("auvtb runs");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "auvtb {args:?} failed: {err}");
+    if !err.trim().is_empty() {
+        println!("auvtb {args:?} stderr:\n{err}");
+    }
+    serde_json::from_slice(&out.stdout).unwrap_or_else(|e| panic!("metrics JSON: {e}"))
+}
+
+fn num(v: &serde_json::Value, path: &[&str]) -> f64 {
+    let mut x = v;
+    for p in path {
+        x = &x[*p];
+    }
+    x.as_f64().unwrap_or_else(|| panic!("{path:?} is not a number: {x}"))
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("auvtb-hil-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// The chapter-3 thesis scenario with the `lqr` baseline, HIL against simulated actuators: the run
+/// completes, the thrust reports cover almost every tick, the formation settles within the spec, and J_x
+/// stays close to the simulated actuators' (the ECUs' 0.1 s thrust lag and the 20 ms bridge period make the
+/// HIL thrust lag the command by about half a sample, which costs a little tracking). Every vehicle's
+/// candump log holds command and status frames in the format canplayer reads.
+#[test]
+fn hil_thesis_scenario_matches_simulated_actuators() {
+    if !ready() {
+        return;
+    }
+    let cfg = repo().join("configs/thesis/ch3-nominal.toml");
+    let cfg = cfg.to_str().unwrap();
+    let d = scratch("nominal");
+    let sim = run(&["run", "--config", cfg, "--in-process-direct", "--out", d.join("sim").to_str().unwrap()]);
+    let logs = d.join("can");
+    let hil = run(&[
+        "run",
+        "--config",
+        cfg,
+        "--hil",
+        "vcan{id}",
+        "--can-log",
+        logs.to_str().unwrap(),
+        "--out",
+        d.join("hil").to_str().unwrap(),
+    ]);
+    assert_eq!(hil["status"], "completed", "{hil}");
+    let (jx_sim, jx_hil) = (num(&sim, &["metrics", "j_x"]), num(&hil, &["metrics", "j_x"]));
+    let (js_sim, js_hil) = (num(&sim, &["metrics", "j_x_s"]), num(&hil, &["metrics", "j_x_s"]));
+    let steps = num(&hil, &["stats", "steps"]);
+    let missing = num(&hil, &["network", "thrust_missing"]);
+    let reports = num(&hil, &["network", "thrust_reports"]);
+    println!(
+        "HIL vs simulated actuators: J_x {jx_hil:.3} vs {jx_sim:.3} ({:+.1} %), J_x^s {js_hil:.3} vs {js_sim:.3}; \
+         thrust reports {reports} ({:.1} per vehicle tick), ticks without a report {missing}, deadline misses {}, overruns {}",
+        (jx_hil / jx_sim - 1.0) * 100.0,
+        reports / (5.0 * steps),
+        hil["network"]["deadline_misses"],
+        hil["network"]["overruns"],
+    );
+    assert!(missing <= 0.05 * 5.0 * steps, "{missing} vehicle ticks without thrust reports");
+    assert!(js_hil <= 0.2, "HIL J_x^s {js_hil} outside the spec");
+    assert!(jx_hil <= 1.5 * jx_sim && jx_hil >= 0.67 * jx_sim, "HIL J_x {jx_hil} far from simulated {jx_sim}");
+    for v in hil["hil"].as_array().expect("hil section") {
+        assert!(v["commands_accepted"].as_u64().unwrap() > 0, "{v}");
+        assert_eq!(v["rejected"].as_u64(), Some(0), "{v}");
+    }
+    for id in 1..=5 {
+        let text = std::fs::read_to_string(logs.join(format!("vcan{id}.log"))).expect("candump log");
+        let lines: Vec<&str> = text.lines().collect();
+        assert!(lines.len() > 1000, "vcan{id}: {} frames", lines.len());
+        assert!(lines.iter().all(|l| auv_bridge::codec::parse_candump_line(l).is_ok()), "vcan{id}: unparsable line");
+        assert!(
+            lines.iter().any(|l| l.contains(" vcan") && l.contains("00000101#")),
+            "vcan{id}: no SET_CURRENT to node 1"
+        );
+    }
+}
+
+/// A 40 % LOE injected into AUV 2's ECUs at t_f = 15 s travels through the real CAN path: the bridge's thrust
+/// reports show it, the agent's feedback FDI finds Γ̂_u ≈ 0.6 a few seconds later, the controller is
+/// redesigned, and the team stays within the degraded spec.
+#[test]
+fn hil_ecu_fault_is_detected_and_accommodated() {
+    if !ready() {
+        return;
+    }
+    let cfg = repo().join("configs/hil/ch4-loe40-hil.toml");
+    let d = scratch("fault");
+    let hil = run(&["run", "--config", cfg.to_str().unwrap(), "--hil", "vcan{id}", "--out", d.to_str().unwrap()]);
+    assert_eq!(hil["status"], "completed", "{hil}");
+    let injected = &hil["hil"][1]["faults_injected_at"];
+    assert!((injected[0].as_f64().expect("fault injected into AUV 2's ECUs") - 15.0).abs() < 0.25, "{injected}");
+    let events = hil["stats"]["fdi_events"].as_array().expect("FDI events");
+    let e = events.iter().find(|e| e["vehicle"] == 2).unwrap_or_else(|| panic!("no estimate for AUV 2: {events:?}"));
+    let g = e["gamma_hat"][0].as_f64().unwrap();
+    let t = e["step"].as_f64().unwrap() * 0.2;
+    println!(
+        "HIL fault: injected at {injected}, estimate Γ̂ = {} at t = {t:.1} s; J_x^s {}",
+        e["gamma_hat"], hil["metrics"]["j_x_s"]
+    );
+    assert!((g - 0.6).abs() < 0.1, "Γ̂_u = {g}");
+    assert!(t > 15.0 && t < 21.0, "detected at {t} s");
+    assert!(events.iter().all(|e| e["vehicle"] == 2), "false alarms: {events:?}");
+    assert!(num(&hil, &["stats", "redesigns"]) >= 1.0);
+    assert!(num(&hil, &["metrics", "j_x_s"]) <= 0.2, "J_x^s outside the degraded spec");
+}
