@@ -93,7 +93,7 @@ pub struct FeedbackFdiConfig {
 
 impl Default for FeedbackFdiConfig {
     fn default() -> Self {
-        Self { window: 2.0, threshold: 0.15, persistence: 1.0, min_excitation: 20.0, rereport: 0.1, lag: 0.1 }
+        Self { window: 2.0, threshold: 0.15, persistence: 1.5, min_excitation: 20.0, rereport: 0.1, lag: 0.1 }
     }
 }
 
@@ -279,11 +279,11 @@ mod tests {
         }
         let (t, e) = got.expect("declared");
         assert_eq!(e.vehicle, id);
-        assert!(t - 10.0 <= 1.0 + 2.0 + 0.05, "declared {:.2} s after the onset", t - 10.0);
+        assert!(t - 10.0 <= 1.5 + 2.0 + 0.05, "declared {:.2} s after the onset", t - 10.0);
         assert!((e.gamma_hat[0] - 0.6).abs() < 0.08, "{:?}", e.gamma_hat);
         assert_eq!((e.gamma_hat[1], e.gamma_hat[2]), (1.0, 1.0), "unexcited axes stay nominal");
         let d = e.delay.unwrap();
-        assert!(d > 1.0 && d < 4.0, "delay {d}");
+        assert!(d > 1.5 && d < 4.5, "delay {d}");
         assert!((fdi.estimate()[0] - 0.6).abs() < 0.02, "settled estimate {:?}", fdi.estimate());
         assert!(FeedbackFdiConfig { threshold: 1.5, ..FeedbackFdiConfig::default() }.validate().is_err());
     }

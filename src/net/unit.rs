@@ -197,6 +197,9 @@ pub async fn run_unit(session: &zenoh::Session, r: &Resolved, mut driver: UnitDr
                 let Some(vid) = vehicle_at(sample.key_expr().as_str(), 3) else { continue };
                 let Some(fdi) = feedback.get_mut(&vid) else { continue };
                 match wire::decode::<ThrustMsg>(&sample.payload().to_bytes(), team, Some(vid.get())) {
+                    // Only reports of a healthy, live actuator chain count: zeroed output (no fresh
+                    // command) or stale feedback would look like a loss of effectiveness.
+                    Ok((_, m)) if m.id == vid.get() && (m.zeroed || m.bus_off || m.health.iter().any(|h| *h != 0)) => {}
                     Ok((_, m)) if m.id == vid.get() => {
                         let t = started.elapsed().as_secs_f64();
                         let cmd = [m.tau_cmd[0], m.tau_cmd[1], m.tau_cmd[2]];
