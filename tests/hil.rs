@@ -139,6 +139,7 @@ fn hil_ecu_fault_is_detected_and_accommodated() {
     assert!((g - 0.6).abs() < 0.1, "Γ̂_u = {g}");
     assert!(t > 15.0 && t < 21.0, "detected at {t} s");
     assert!(events.iter().all(|e| e["vehicle"] == 2), "false alarms: {events:?}");
-    assert!(num(&hil, &["stats", "redesigns"]) >= 1.0);
+    assert!(num(&hil, &["stats", "redesigns"]) >= 1.0, "the controller of AUV 2 was not redesigned");
+    assert!(num(&hil, &["stats", "fdi_deliveries"]) >= 1.0);
     assert!(num(&hil, &["metrics", "j_x_s"]) <= 0.2, "J_x^s outside the degraded spec");
 }

@@ -126,6 +126,8 @@ impl Controller for LqrAgent {
         self.k = k;
         self.gamma_hat = estimate.gamma_hat;
         self.report.riccati_iterations += sol.iterations;
+        self.report.redesigns += 1;
+        self.report.redesign_iterations += sol.iterations;
         Ok(())
     }
 }

@@ -143,6 +143,8 @@ impl Controller for CentralizedMpc {
         self.gammas = gammas;
         self.knowledge.set_gamma(j, g);
         self.report.riccati_iterations += iterations;
+        self.report.redesigns += 1;
+        self.report.redesign_iterations += iterations;
         Ok(())
     }
 }

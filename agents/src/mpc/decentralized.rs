@@ -178,6 +178,8 @@ impl Controller for DecentralizedMpc {
         self.gamma_hat = g;
         self.knowledge.set_gamma(self.index, g);
         self.report.riccati_iterations += iterations;
+        self.report.redesigns += 1;
+        self.report.redesign_iterations += iterations;
         Ok(())
     }
 }

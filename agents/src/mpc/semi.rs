@@ -190,6 +190,8 @@ impl Controller for SemiDecentralizedMpc {
         self.gammas[self.index] = g;
         self.knowledge.set_gamma(self.index, g);
         self.report.riccati_iterations += iterations;
+        self.report.redesigns += 1;
+        self.report.redesign_iterations += iterations;
         Ok(())
     }
 }
