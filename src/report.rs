@@ -577,14 +577,7 @@ impl Claims<'_> {
 
 type Nums = BTreeMap<String, Option<f64>>;
 
-const NOMINAL: &str = "ch3-nominal.toml";
-const LOE5: &str = "ch4-loe5-norecovery.toml";
-const LOE20: &str = "ch4-loe20-fdi20.toml";
-const LOE40: &str = "ch4-loe40-fdi7.toml";
-const LOE40_TD2: &str = "ch4-loe40-fdi7-td2.toml";
-const LOE40_TD6: &str = "ch4-loe40-fdi7-td6.toml";
-const MULTI_24: &str = "ch4-multi-2-4.toml";
-const MULTI_245: &str = "ch4-multi-2-4-5.toml";
+use crate::thesis::{LOE5, LOE20, LOE40, LOE40_TD2, LOE40_TD6, MULTI_24, MULTI_245, NOMINAL};
 
 const MPC: [&str; 3] = ["mpc-centralized", "mpc-semi", "mpc-decentralized"];
 const GAME: [&str; 3] = ["game-centralized", "game-semi", "game-decentralized"];

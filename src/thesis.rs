@@ -192,14 +192,15 @@ const fn col(
     ThesisColumn { label, scheme, config, values: [v[0], v[1], v[2], v[3], v[4], v[5], v[6], v[7], t_solve, t_iter] }
 }
 
-const LOE5: &str = "ch4-loe5-norecovery.toml";
-const LOE20: &str = "ch4-loe20-fdi20.toml";
-const LOE40: &str = "ch4-loe40-fdi7.toml";
-const LOE40_TD2: &str = "ch4-loe40-fdi7-td2.toml";
-const LOE40_TD6: &str = "ch4-loe40-fdi7-td6.toml";
-const MULTI_24: &str = "ch4-multi-2-4.toml";
-const MULTI_245: &str = "ch4-multi-2-4-5.toml";
-const NOMINAL: &str = "ch3-nominal.toml";
+/// The thesis scenario files behind the tables (configs/thesis/).
+pub(crate) const LOE5: &str = "ch4-loe5-norecovery.toml";
+pub(crate) const LOE20: &str = "ch4-loe20-fdi20.toml";
+pub(crate) const LOE40: &str = "ch4-loe40-fdi7.toml";
+pub(crate) const LOE40_TD2: &str = "ch4-loe40-fdi7-td2.toml";
+pub(crate) const LOE40_TD6: &str = "ch4-loe40-fdi7-td6.toml";
+pub(crate) const MULTI_24: &str = "ch4-multi-2-4.toml";
+pub(crate) const MULTI_245: &str = "ch4-multi-2-4-5.toml";
+pub(crate) const NOMINAL: &str = "ch3-nominal.toml";
 
 const fn ch3(label: &'static str, r: &ThesisRow) -> ThesisColumn {
     col(

@@ -318,17 +318,22 @@ fn across_network_namespaces() {
     assert!(a == b, "trajectories across namespaces differ from the in-process run");
 }
 
+/// The chapter-3 scenario cut to `seconds` (metrics window included), written into `dir`.
+fn short_scenario(dir: &Path, seconds: f64) -> PathBuf {
+    let text = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/thesis/ch3-nominal.toml"))
+        .unwrap()
+        .replace("duration = 40.0", &format!("duration = {seconds:?}"))
+        .replace("window = [0.0, 40.0]", &format!("window = [0.0, {seconds:?}]"));
+    let path = dir.join("short.toml");
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
 #[test]
 fn real_time_mode_ticks_on_the_wall_clock() {
     let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
     let d = scratch("realtime");
-    let cfg_text =
-        std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/thesis/ch3-nominal.toml"))
-            .unwrap()
-            .replace("duration = 40.0", "duration = 3.0")
-            .replace("window = [0.0, 40.0]", "window = [0.0, 3.0]");
-    let scenario = d.join("short.toml");
-    std::fs::write(&scenario, cfg_text).unwrap();
+    let scenario = short_scenario(&d, 3.0);
     let scenario = scenario.to_str().unwrap();
     let port = free_port();
     let cfg = client_config(&d, port);
@@ -360,13 +365,7 @@ fn real_time_mode_ticks_on_the_wall_clock() {
 fn a_killed_and_restarted_agent_is_survived_and_reported() {
     let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
     let d = scratch("restart");
-    let cfg_text =
-        std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/thesis/ch3-nominal.toml"))
-            .unwrap()
-            .replace("duration = 40.0", "duration = 8.0")
-            .replace("window = [0.0, 40.0]", "window = [0.0, 8.0]");
-    let scenario = d.join("short.toml");
-    std::fs::write(&scenario, cfg_text).unwrap();
+    let scenario = short_scenario(&d, 8.0);
     let scenario = scenario.to_str().unwrap().to_string();
     let port = free_port();
     let cfg = client_config(&d, port);

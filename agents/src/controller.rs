@@ -69,6 +69,22 @@ pub struct Observation<'a> {
     pub received: &'a [Received],
 }
 
+impl Observation<'_> {
+    /// The freshest measurement of `vehicle`, or [`ControlError::MissingMeasurement`].
+    pub fn own(&self, vehicle: VehicleId) -> Result<&MeasuredState, ControlError> {
+        self.measurements
+            .iter()
+            .filter(|m| m.vehicle == vehicle)
+            .min_by_key(|m| m.age)
+            .ok_or(ControlError::MissingMeasurement(vehicle, self.step))
+    }
+
+    /// The freshest share received from `sender`, if any.
+    pub fn from(&self, sender: VehicleId) -> Option<&Received> {
+        self.received.iter().filter(|r| r.from == sender).min_by_key(|r| r.age)
+    }
+}
+
 /// What a unit decided at step k.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct Decision {

@@ -148,6 +148,19 @@ impl VirtualLeader {
     }
 }
 
+/// An angle wrapped to (−π, π].
+pub fn wrap_angle(a: f64) -> f64 {
+    let w = (a + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
+    if w <= -std::f64::consts::PI { w + std::f64::consts::TAU } else { w }
+}
+
+/// δx = x − x^* with the heading error wrapped to (−π, π].
+pub fn state_error(x: &State, reference: &State) -> State {
+    let mut d = x - reference;
+    d[2] = wrap_angle(d[2]);
+    d
+}
+
 /// δX = [(x_1 − x_1^*)ᵀ … (x_N − x_N^*)ᵀ]ᵀ, the augmented state error [3.5].
 pub fn state_errors(states: &[State], desired: &[State]) -> Vec<State> {
     states.iter().zip(desired).map(|(x, r)| x - r).collect()

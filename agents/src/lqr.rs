@@ -99,15 +99,9 @@ impl Controller for LqrAgent {
     }
 
     fn step(&mut self, obs: &Observation<'_>) -> Result<Decision, ControlError> {
-        let m = obs
-            .measurements
-            .iter()
-            .filter(|m| m.vehicle == self.id)
-            .min_by_key(|m| m.age)
-            .ok_or(ControlError::MissingMeasurement(self.id, obs.step))?;
+        let m = obs.own(self.id)?;
         let reference = self.formation.desired(self.index, &self.leader.at(obs.step));
-        let mut dx = m.state - reference;
-        dx[2] = wrap(dx[2]);
+        let dx = crate::formation::state_error(&m.state, &reference);
         // δu = u − u^*/Γ̂ [4.2]: the feed-forward is scaled so that the degraded actuator still delivers u^*.
         let ff = self.leader.u_star().component_div(&Input::from(self.gamma_hat));
         let u: Input = ff - self.k * dx;
@@ -130,8 +124,4 @@ impl Controller for LqrAgent {
         self.report.redesign_iterations += sol.iterations;
         Ok(())
     }
-}
-
-fn wrap(a: f64) -> f64 {
-    (a + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI
 }

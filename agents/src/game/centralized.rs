@@ -14,7 +14,7 @@ use super::bargaining::{Bargain, nash_bargaining};
 use super::coupled::{NashSolution, solve_nash};
 use super::index::{ErrorHistory, IndexInputs, PredictedCost, delay_steps, predicted_cost};
 use super::lyapunov::expected_cost;
-use super::model::{LeaderTrack, VehicleBlocks, state_error, sub_game};
+use super::model::{LeaderTrack, VehicleBlocks, carry_forward, state_error, sub_game};
 use super::{GameParams, feed_forward};
 use crate::controller::{ControlError, ControlUnit, Controller, Decision, DesignReport, Observation};
 use crate::fdi::FaultEstimate;
@@ -182,21 +182,12 @@ impl Controller for GameCentral {
         let ids = self.design.graph.ids().to_vec();
         let mut dx: Vec<State> = Vec::with_capacity(ids.len());
         for (i, id) in ids.iter().enumerate() {
-            let m = obs
-                .measurements
-                .iter()
-                .filter(|m| m.vehicle == *id)
-                .min_by_key(|m| m.age)
-                .ok_or(ControlError::MissingMeasurement(*id, obs.step))?;
+            let m = obs.own(*id)?;
             // A measurement `age` steps old is compared with the reference of its own time and carried
             // forward by the free error dynamics δx(k) ≈ A^age δx(k − age).
             let sent = obs.step.saturating_sub(m.age);
             let reference = self.design.formation.desired(i, &self.leader.at(sent));
-            let mut d = state_error(&m.state, &reference);
-            for _ in sent..obs.step {
-                d = self.design.model.a * d;
-            }
-            dx.push(d);
+            dx.push(carry_forward(&self.design.model.a, state_error(&m.state, &reference), obs.step - sent));
         }
         let e = team_formation_error(&self.design.graph, &dx);
         let du = -(&self.current.k * &e);

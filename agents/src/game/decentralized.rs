@@ -9,8 +9,8 @@
 
 use super::coupled::{NashSolution, solve_nash};
 use super::feed_forward;
-use super::index::{ErrorHistory, IndexInputs, PredictedCost, delay_steps, predicted_cost};
-use super::model::{LeaderTrack, VehicleBlocks, state_error, sub_game, team_closed_loop};
+use super::index::{ErrorHistory, IndexInputs, PredictedCost, delay_steps, own_cost_weights, predicted_cost};
+use super::model::{LeaderTrack, VehicleBlocks, carry_forward, state_error, sub_game, team_closed_loop};
 use crate::controller::{ControlError, ControlUnit, Controller, Decision, DesignReport, Observation, Share};
 use crate::fdi::FaultEstimate;
 use crate::formation::VirtualLeader;
@@ -69,7 +69,7 @@ impl DecAgent {
     ) -> Result<PredictedCost, ControlError> {
         let blocks = VehicleBlocks::new(&self.design.model, &self.design.control.game);
         let game = sub_game(&blocks, &self.design.graph.w(), &self.members, &vec![[1.0; 3]; self.members.len()]);
-        let weights: Vec<f64> = (0..self.members.len()).map(|p| if p == 0 { 1.0 } else { 0.0 }).collect();
+        let weights = own_cost_weights(self.members.len(), 0);
         let inputs = IndexInputs {
             game: &game,
             weights: &weights,
@@ -124,12 +124,7 @@ impl Controller for DecAgent {
     }
 
     fn step(&mut self, obs: &Observation<'_>) -> Result<Decision, ControlError> {
-        let m = obs
-            .measurements
-            .iter()
-            .filter(|m| m.vehicle == self.id)
-            .min_by_key(|m| m.age)
-            .ok_or(ControlError::MissingMeasurement(self.id, obs.step))?;
+        let m = obs.own(self.id)?;
         let mut fallback = false;
         // δx_l for l ∈ N̄_i (own fresh, neighbours from their shared states).
         let mut dx: Vec<State> = Vec::with_capacity(self.members.len());
@@ -139,14 +134,11 @@ impl Controller for DecAgent {
                 continue;
             }
             let id = self.design.graph.ids()[l];
-            let got = obs.received.iter().filter(|r| r.from == id).min_by_key(|r| r.age).and_then(|r| {
+            let got = obs.from(id).and_then(|r| {
                 let sent = obs.step.saturating_sub(r.age);
-                let mut d =
+                let d =
                     state_error(&State::from(r.share.state?), &self.design.formation.desired(l, &self.leader.at(sent)));
-                for _ in 0..r.age {
-                    d = self.design.model.a * d;
-                }
-                Some(d)
+                Some(carry_forward(&self.design.model.a, d, r.age))
             });
             dx.push(got.unwrap_or_else(|| {
                 fallback = true;

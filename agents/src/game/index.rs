@@ -166,6 +166,11 @@ pub fn predicted_cost(inp: &IndexInputs<'_>, e_f: &DVector<f64>, d: u64) -> Resu
     })
 }
 
+/// Weights c that predict one player's own cost ([4.37], [4.49]: player 0 of a neighbourhood game).
+pub fn own_cost_weights(players: usize, player: usize) -> Vec<f64> {
+    (0..players).map(|p| if p == player { 1.0 } else { 0.0 }).collect()
+}
+
 /// A bounded history of a unit's error vector, to read E(f) back t_d after the fault.
 #[derive(Debug, Clone, Default)]
 pub struct ErrorHistory {

@@ -98,17 +98,14 @@ pub fn team_closed_loop(
     game.closed_loop(&k)
 }
 
-/// δx = x − x^* with the heading error wrapped to (−π, π].
-pub fn state_error(x: &State, reference: &State) -> State {
-    let mut d = x - reference;
-    d[2] = wrap(d[2]);
-    d
-}
+pub use crate::formation::{state_error, wrap_angle as wrap};
 
-/// An angle wrapped to (−π, π].
-pub fn wrap(a: f64) -> f64 {
-    let w = (a + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
-    if w == -std::f64::consts::PI { std::f64::consts::PI } else { w }
+/// A state error `steps` steps old brought to now by the free error dynamics: δx(k) ≈ A^steps δx(k − steps).
+pub fn carry_forward(a: &nalgebra::Matrix6<f64>, mut d: State, steps: u64) -> State {
+    for _ in 0..steps {
+        d = a * d;
+    }
+    d
 }
 
 /// The virtual leader [3.2] queried at the current step and at the (few steps older) send times of neighbour

@@ -25,8 +25,8 @@ use super::coupled::GameError;
 use super::coupled::solve_nash_best_response;
 use super::exchange::{ExchangeStats, GainExchange, GainMessage, neighbour_delivery, run_exchange};
 use super::feed_forward;
-use super::index::{ErrorHistory, IndexInputs, delay_steps, predicted_cost};
-use super::model::{LeaderTrack, VehicleBlocks, state_error, team_closed_loop};
+use super::index::{ErrorHistory, IndexInputs, delay_steps, own_cost_weights, predicted_cost};
+use super::model::{LeaderTrack, VehicleBlocks, carry_forward, state_error, team_closed_loop};
 use crate::controller::{ControlError, ControlUnit, Controller, Decision, DesignReport, Observation, Received, Share};
 use crate::fdi::FaultEstimate;
 use crate::formation::VirtualLeader;
@@ -122,7 +122,7 @@ impl SemiAgent {
         let accommodated =
             solve_nash_best_response(&hat, k_nominal.to_vec(), self.exchange.solver_options()).map_err(err)?;
         let nominal_game = self.exchange.local_game(&vec![[1.0; 3]; nm]);
-        let weights: Vec<f64> = (0..nm).map(|p| if p == 0 { 1.0 } else { 0.0 }).collect();
+        let weights = own_cost_weights(nm, 0);
         let inputs = IndexInputs {
             game: &nominal_game,
             weights: &weights,
@@ -139,11 +139,8 @@ impl SemiAgent {
         let j = self.design.graph.index_of(r.from)?;
         let x = State::from(r.share.state?);
         let sent = step.saturating_sub(r.age);
-        let mut d = state_error(&x, &self.design.formation.desired(j, &self.leader.at(sent)));
-        for _ in 0..r.age {
-            d = self.design.model.a * d;
-        }
-        Some(d)
+        let d = state_error(&x, &self.design.formation.desired(j, &self.leader.at(sent)));
+        Some(carry_forward(&self.design.model.a, d, r.age))
     }
 }
 
@@ -184,12 +181,7 @@ impl Controller for SemiAgent {
     }
 
     fn step(&mut self, obs: &Observation<'_>) -> Result<Decision, ControlError> {
-        let m = obs
-            .measurements
-            .iter()
-            .filter(|m| m.vehicle == self.id)
-            .min_by_key(|m| m.age)
-            .ok_or(ControlError::MissingMeasurement(self.id, obs.step))?;
+        let m = obs.own(self.id)?;
         let reference = self.design.formation.desired(self.index, &self.leader.at(obs.step));
         let dx_own = state_error(&m.state, &reference);
 
@@ -217,18 +209,15 @@ impl Controller for SemiAgent {
         let mut e_own = dx_own * w[(self.index, self.index)];
         let mut e_bar = DVector::zeros(6 * members.len());
         for (p, id) in members.iter().enumerate().skip(1) {
-            let r = obs.received.iter().filter(|r| r.from == *id).min_by_key(|r| r.age).cloned();
+            let r = obs.from(*id).cloned();
             let j = self.design.graph.index_of(*id).unwrap_or(self.index);
             match r.as_ref().and_then(|r| self.delta_x_of(r, obs.step)) {
                 Some(dx) => e_own += dx * w[(self.index, j)],
                 None => fallback = true,
             }
             match r.as_ref().and_then(|r| r.share.error.map(|e| (r.age, State::from(e)))) {
-                Some((age, mut e)) => {
-                    for _ in 0..age {
-                        e = self.design.model.a * e;
-                    }
-                    e_bar.rows_mut(6 * p, 6).copy_from(&e);
+                Some((age, e)) => {
+                    e_bar.rows_mut(6 * p, 6).copy_from(&carry_forward(&self.design.model.a, e, age));
                 }
                 None => fallback = true,
             }

@@ -116,11 +116,7 @@ pub(crate) fn check_design(design: &TeamDesign) -> Result<(), ControlError> {
     Ok(())
 }
 
-/// Wraps an angle to (−π, π].
-pub(crate) fn wrap(a: f64) -> f64 {
-    let w = (a + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
-    if w <= -std::f64::consts::PI { w + std::f64::consts::TAU } else { w }
-}
+pub(crate) use crate::formation::wrap_angle as wrap;
 
 /// The error model a scheme predicts with: e(k+1) = A e(k) + B v(k) (+ known terms), with `blocks`
 /// vehicle error blocks in e and `inputs` vehicle input blocks in v.

@@ -498,22 +498,25 @@ mod tests {
         assert!(saw_active, "the test should exercise active bounds");
     }
 
-    #[test]
-    fn infeasible_equality_falls_back_to_the_exact_penalty() {
-        let s = setup();
-        let lyap = TerminalCost::theorem_2_1(&s.a, &s.q, 1, true).unwrap();
-        let pred = Prediction::new(&s.a, &s.b, 9, 1);
-        let mut qp = MpcQp::new(QpSpec {
-            pred,
+    /// The literal thesis problem: N_p = 9, N_c = 1, Theorem 2.1 terminal cost and hard equality first.
+    fn equality_qp(s: &Setup) -> MpcQp {
+        MpcQp::new(QpSpec {
+            pred: Prediction::new(&s.a, &s.b, 9, 1),
             q_state: &s.q,
             r: &s.r,
-            terminal: lyap,
+            terminal: TerminalCost::theorem_2_1(&s.a, &s.q, 1, true).unwrap(),
             lb: &s.lb,
             ub: &s.ub,
             mode: TerminalMode::Equality,
             soft_penalty: 1e7,
         })
-        .unwrap();
+        .unwrap()
+    }
+
+    #[test]
+    fn infeasible_equality_falls_back_to_the_exact_penalty() {
+        let s = setup();
+        let mut qp = equality_qp(&s);
         // Small error: N_c = 1 and three equality rows fix δu, and it is within bounds.
         let small = DVector::from_vec(vec![0.01, -0.01, 0.002, 0.0, 0.0, 0.0]);
         let sol = qp.solve(&small, &[]).unwrap();
@@ -538,21 +541,8 @@ mod tests {
     #[test]
     fn terminal_equality_holds_whenever_the_hard_problem_was_feasible() {
         let s = setup();
-        let lyap = TerminalCost::theorem_2_1(&s.a, &s.q, 1, true).unwrap();
-        let vu = lyap.vu.clone().unwrap();
-        let np = 9;
-        let pred = Prediction::new(&s.a, &s.b, np, 1);
-        let mut qp = MpcQp::new(QpSpec {
-            pred,
-            q_state: &s.q,
-            r: &s.r,
-            terminal: lyap,
-            lb: &s.lb,
-            ub: &s.ub,
-            mode: TerminalMode::Equality,
-            soft_penalty: 1e7,
-        })
-        .unwrap();
+        let vu = TerminalCost::theorem_2_1(&s.a, &s.q, 1, true).unwrap().vu.unwrap();
+        let mut qp = equality_qp(&s);
         let mut state = 0x9e37_79b9_7f4a_7c15u64;
         let mut uniform = move || {
             state ^= state << 13;
