@@ -238,17 +238,31 @@ pub struct HilSetup {
 }
 
 impl HilSetup {
-    /// From the CLI's options.
+    /// From the CLI's options, for a controller that commands every `ts` seconds.
+    ///
+    /// The bridge's command timeout (`safety.zero_after_ms`, 180 ms by default) is made for command streams
+    /// of 50 Hz and more; the thesis's controllers command every T_s = 0.2 s, so a timeout below 2·T_s would
+    /// zero the thrusters between two good commands. It is raised to 2·T_s here (and said so on stderr).
     pub fn new(
         iface: &str,
         bridge_config: Option<&Path>,
         dbc: Option<&Path>,
         log_dir: Option<PathBuf>,
+        ts: f64,
     ) -> Result<Self> {
         if iface.is_empty() || iface.replace("{id}", "1").len() > 15 {
             return Err(anyhow!("--hil {iface:?}: give an interface name of at most 15 characters, e.g. vcan{{id}}"));
         }
-        Ok(Self { iface: iface.to_string(), file: bridge_file(bridge_config)?, codec: codec(dbc)?, log_dir })
+        let mut file = bridge_file(bridge_config)?;
+        let min_ms = (2.0 * ts * 1000.0).ceil() as u64;
+        if file.safety.zero_after_ms < min_ms {
+            eprintln!(
+                "note: HIL: commands come every T_s = {ts} s; bridge safety.zero_after_ms raised from {} to {min_ms} ms (2·T_s)",
+                file.safety.zero_after_ms
+            );
+            file.safety.zero_after_ms = min_ms;
+        }
+        Ok(Self { iface: iface.to_string(), file, codec: codec(dbc)?, log_dir })
     }
 
     /// The interface of vehicle `id`.

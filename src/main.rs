@@ -567,7 +567,13 @@ fn cmd_run(a: RunArgs) -> Result<bool> {
                 if let Some(d) = &can_log {
                     std::fs::create_dir_all(d).with_context(|| format!("--can-log {}", d.display()))?;
                 }
-                Some(auv_testbed::hil::HilSetup::new(iface, bridge_config.as_deref(), None, can_log.clone())?)
+                Some(auv_testbed::hil::HilSetup::new(
+                    iface,
+                    bridge_config.as_deref(),
+                    None,
+                    can_log.clone(),
+                    r.plant.ts,
+                )?)
             }
             None => None,
         };

@@ -4,7 +4,7 @@
 //! period_ms = 20
 //! [safety]
 //! stale_after_ms = 100
-//! zero_after_ms = 200
+//! zero_after_ms = 180
 //! [[thruster]]
 //! x = 0.3
 //! y = 0.2

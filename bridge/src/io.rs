@@ -218,7 +218,13 @@ pub async fn run_bridge(
     let mut tick = tokio::time::interval(cfg.period);
     tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
     loop {
+        // The command timeout is served at its instant, not at the next period: zeros go out within
+        // `zero_after` of the last command instead of up to one period later.
+        let timeout = gate.timeout_at_us().and_then(|t| t.checked_sub(now_us())).map(Duration::from_micros);
         tokio::select! {
+            _ = tokio::time::sleep(timeout.unwrap_or(Duration::from_secs(3600))), if timeout.is_some() => {
+                tick.reset_immediately();
+            }
             input = inputs.recv() => match input {
                 Some(BridgeInput::Thrust { stamp_us, engaged, thrust }) => {
                     gate.on_command(now_us(), stamp_us, engaged, &thrust);

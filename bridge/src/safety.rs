@@ -2,8 +2,9 @@
 //!
 //! - Zero thrust unless the vehicle is engaged and commands are fresh.
 //! - A command whose stamp is more than `stale_after` (100 ms) old on arrival is dropped and counted.
-//! - With no accepted command for `zero_after` (200 ms) the output is zeros, which the bridge keeps sending
-//!   at its normal rate (an ECU that stops hearing from us would only stop after its own 500 ms watchdog).
+//! - With no accepted command for `zero_after` (180 ms) the output is zeros, sent at that instant (so they
+//!   are on the bus within the 200 ms of ARCHITECTURE §7 even on a loaded machine) and then kept up at the
+//!   normal rate (an ECU that stops hearing from us would only stop after its own 500 ms watchdog).
 //! - Per-thruster feedback age gives healthy (≤ `degraded_after`), degraded (≤ `lost_after`) or lost.
 
 use serde::{Deserialize, Serialize};
@@ -24,7 +25,7 @@ pub struct SafetyConfig {
 
 impl Default for SafetyConfig {
     fn default() -> Self {
-        Self { stale_after_ms: 100, zero_after_ms: 200, degraded_after_ms: 100, lost_after_ms: 500 }
+        Self { stale_after_ms: 100, zero_after_ms: 180, degraded_after_ms: 100, lost_after_ms: 500 }
     }
 }
 
@@ -108,6 +109,16 @@ impl CommandGate {
     }
 
     /// The thrusts to send at `now_us`.
+    /// When the held command times out (the first instant [`CommandGate::output`] gives zeros for it), while
+    /// a non-zero command is held.
+    pub fn timeout_at_us(&self) -> Option<u64> {
+        self.last
+            .as_ref()
+            .filter(|h| h.engaged && h.thrust.iter().any(|f| *f != 0.0))
+            .map(|h| h.received_us + self.cfg.zero_after_ms * 1000 + 1)
+    }
+
+    /// The output at `now_us`.
     pub fn output(&self, now_us: u64) -> GateOutput {
         let zero = |r| GateOutput { thrust: vec![0.0; self.n], zeroed: Some(r) };
         match &self.last {
@@ -214,11 +225,15 @@ mod tests {
     }
 
     #[test]
-    fn zeros_after_200_ms_without_commands() {
+    fn zeros_after_the_timeout_without_commands() {
         let mut g = gate();
+        let z = SafetyConfig::default().zero_after_ms * MS;
+        assert!(z < 200 * MS, "zeros must be on the bus within 200 ms");
+        assert_eq!(g.timeout_at_us(), None);
         g.on_command(0, 0, true, &[10.0, -10.0, f64::NAN]);
-        assert_eq!(g.output(200 * MS).thrust, vec![10.0, -10.0, 0.0, 0.0]);
-        let o = g.output(200 * MS + 1);
+        assert_eq!(g.timeout_at_us(), Some(z + 1));
+        assert_eq!(g.output(z).thrust, vec![10.0, -10.0, 0.0, 0.0]);
+        let o = g.output(z + 1);
         assert_eq!((o.thrust, o.zeroed), (vec![0.0; 4], Some(ZeroReason::Timeout)));
         g.on_command(300 * MS, 300 * MS, true, &[1.0; 4]);
         assert_eq!(g.output(301 * MS).zeroed, None);

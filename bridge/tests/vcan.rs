@@ -144,7 +144,8 @@ async fn scenario(iface: &str) {
     assert_eq!(rep.commands_dropped, dropped + 1);
     assert!(rep.decode.wrong_dlc >= 1 && rep.decode.unknown_id >= 1, "{:?}", rep.decode);
 
-    // 4. The command stream stops: zeros within 200 ms (+ one period + scheduling slack), at the normal rate.
+    // 4. The command stream stops: zeros within 200 ms (the gate times out at zero_after_ms = 180 and the
+    //    bridge sends at that instant), then at the normal rate.
     let t_last = now_us();
     cmd_tx.send(BridgeInput::Thrust { stamp_us: t_last, engaged: true, thrust: want.to_vec() }).await.unwrap();
     tokio::time::sleep(Duration::from_millis(600)).await;
@@ -152,8 +153,7 @@ async fn scenario(iface: &str) {
     let first_zero = after.iter().find(|(_, f)| current_of(f) == 0.0).map(|(t, _)| *t).expect("no zero command");
     let delay_ms = (first_zero - t_last) as f64 / 1000.0;
     println!("zeros {delay_ms:.1} ms after the last command");
-    // Upper bound: 200 ms + one period + slack for a loaded TCG guest.
-    assert!((150.0..=350.0).contains(&delay_ms), "zeros after {delay_ms} ms");
+    assert!((150.0..=200.0).contains(&delay_ms), "zeros after {delay_ms} ms");
     let zeros = after.iter().filter(|(t, f)| *t > first_zero && current_of(f) == 0.0).count();
     assert!(zeros >= 8, "only {zeros} zero frames after the first one");
     assert_eq!(rep_rx.borrow().zeroed, Some(ZeroReason::Timeout));
