@@ -325,6 +325,7 @@ impl Default for FdiSection {
 /// [links]
 /// profile = "evologics-s2c-im"   # ideal | evologics-s2c-im | whoi-umodem-fsk | wl-m64 | path/to/profile.toml
 /// max_age = 5.0                  # s: older neighbour data counts as absent
+/// share_period = 4.0             # s: each agent offers its share every 4 s (default: every T_s)
 /// ```
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -335,6 +336,11 @@ pub struct LinksSection {
     /// Neighbour data older than this [s] counts as absent.
     #[serde(default = "default_max_age")]
     pub max_age: f64,
+    /// How often an agent offers its share to its modem [s] (a multiple of T_s; default every step). Slow
+    /// modems need it: an EvoLogics instant message of 44 B is on air 0.64 s, so five agents sending every
+    /// 0.2 s saturate the shared medium.
+    #[serde(default)]
+    pub share_period: Option<f64>,
 }
 
 fn default_profile() -> String {
@@ -346,7 +352,7 @@ fn default_max_age() -> f64 {
 
 impl Default for LinksSection {
     fn default() -> Self {
-        Self { profile: default_profile(), max_age: default_max_age() }
+        Self { profile: default_profile(), max_age: default_max_age(), share_period: None }
     }
 }
 
@@ -446,6 +452,8 @@ pub struct Resolved {
     pub link_profile: auv_agents::link::LinkProfile,
     /// Neighbour data older than this many steps counts as absent.
     pub max_age_steps: u64,
+    /// Steps between two shares an agent offers (`links.share_period`, ≥ 1).
+    pub share_every_steps: u64,
 }
 
 impl Scenario {
@@ -607,6 +615,19 @@ impl Scenario {
             return Err(err("links.max_age", format!("{max_age}: must be at least one sampling time ({ts} s)")));
         }
         let max_age_steps = (max_age / ts + 1e-9).floor() as u64;
+        let share_every_steps = match self.links.share_period {
+            None => 1,
+            Some(p) => {
+                let n = (p / ts).round();
+                if !(p.is_finite() && n >= 1.0 && (n * ts - p).abs() <= 1e-6 * p.max(1.0) && n <= 1e6) {
+                    return Err(err(
+                        "links.share_period",
+                        format!("{p}: must be a positive multiple of the sampling time ({ts} s)"),
+                    ));
+                }
+                n as u64
+            }
+        };
         // The channel checks that overrides, outages and TDMA slots name vehicles of this team.
         auv_agents::link::AcousticChannel::new(link_profile.clone(), &ids, s.seed)
             .map_err(|e| err("links.profile", e.to_string()))?;
@@ -646,6 +667,7 @@ impl Scenario {
             steps,
             link_profile,
             max_age_steps,
+            share_every_steps,
             scenario: self,
         })
     }
@@ -690,6 +712,7 @@ mod tests {
             (d.replace("duration = 40.0", "duration = 10.0"), "metrics.window"),
             (d.replace("id = 3", "id = 0"), "line"),
             (format!("{d}\n[bogus]\nx = 1\n"), "line"),
+            (d.replace("[metrics]", "[links]\nshare_period = 0.3\n\n[metrics]"), "links.share_period"),
             (format!("{d}\n[[faults]]\nvehicle = 9\naxis = \"x\"\nt_f = 1.0\nkind = \"float\"\n"), "faults[0].vehicle"),
             (format!("{d}\n[[faults]]\nvehicle = 2\naxis = \"x\"\nt_f = 1.0\nkind = \"loe\"\n"), "faults[0].loss"),
             (

@@ -8,9 +8,8 @@
 //! the in-process run packet for packet; each copy keeps the deliveries addressed to its own vehicle.
 
 use auv_agents::controller::Share;
-use auv_agents::link::{AcousticChannel, LinkProfile, LinkStats, SendError};
+use auv_agents::link::{AcousticChannel, LinkProfile, LinkStats, SendError, frame};
 use auv_plant::VehicleId;
-use auv_plant::wire::{self, TeamId};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 
@@ -46,8 +45,12 @@ pub struct LinkReport {
     pub links: Vec<LinkRow>,
     /// Shares rejected at send (larger than the modem's payload).
     pub too_large: u64,
-    /// Encoded size of the largest share offered [bytes].
+    /// Encoded size of the largest share offered [bytes] (its compact acoustic frame,
+    /// [`auv_agents::link::frame`]).
     pub largest_share_bytes: usize,
+    /// Shares the frame format could not carry (non-finite numbers, counts beyond a field); not sent.
+    #[serde(default)]
+    pub unencodable: u64,
 }
 
 /// One directed link's counters.
@@ -64,28 +67,35 @@ pub struct LinkRow {
     pub mean_delay_s: Option<f64>,
 }
 
-/// Encoded size of a share as it goes on air (the runtime's TxMsg with its header).
-pub fn encoded_len(team: &TeamId, src: VehicleId, k: u64, ts: f64, share: &Share) -> usize {
-    let h = wire::Header { v: 0, team: team.clone(), src: src.get(), seq: k, k, t: k as f64 * ts };
-    wire::encode(h, &crate::net::messages::TxMsg { share: Some(share.clone()) }).len()
-}
-
 /// The link layer.
 pub struct LinkLayer {
     channel: AcousticChannel,
     ts: f64,
-    team: TeamId,
     in_flight: BTreeMap<u64, (VehicleId, u64, Share)>,
     positions: Vec<BTreeMap<VehicleId, (f64, f64)>>,
     too_large: u64,
+    unencodable: u64,
     largest: usize,
+    share_every: u64,
+    ids: Vec<VehicleId>,
 }
 
 impl LinkLayer {
     /// A layer for `ids` under `profile`, random draws keyed by `seed`.
-    pub fn new(profile: LinkProfile, ids: &[VehicleId], seed: u64, ts: f64, team: TeamId) -> Result<Self, String> {
+    /// Agents offer a share only every `share_every` steps (the others are not sent at all).
+    pub fn new(profile: LinkProfile, ids: &[VehicleId], seed: u64, ts: f64, share_every: u64) -> Result<Self, String> {
         let channel = AcousticChannel::new(profile, ids, seed).map_err(|e| e.to_string())?;
-        Ok(Self { channel, ts, team, in_flight: BTreeMap::new(), positions: Vec::new(), too_large: 0, largest: 0 })
+        Ok(Self {
+            channel,
+            ts,
+            share_every: share_every.max(1),
+            ids: ids.to_vec(),
+            in_flight: BTreeMap::new(),
+            positions: Vec::new(),
+            too_large: 0,
+            unencodable: 0,
+            largest: 0,
+        })
     }
 
     /// Records the true horizontal positions of step k (used for propagation delay and range).
@@ -116,9 +126,22 @@ impl LinkLayer {
             .collect()
     }
 
-    /// Offers `src`'s share of step k. A share larger than the modem's payload is rejected and counted.
+    /// Offers `src`'s share of step k as its compact acoustic frame; what arrives is the share as the frame
+    /// carries it (rounded to f32). A frame larger than the modem's payload is rejected and counted; a share
+    /// the frame cannot carry is counted as unencodable and not sent.
     pub fn transmit(&mut self, k: u64, src: VehicleId, share: Share) -> Result<(), SendError> {
-        let len = encoded_len(&self.team, src, k, self.ts, &share);
+        // Agents take turns: agent i offers at steps ≡ i·n/N (mod n), so that half-duplex modems are not all
+        // transmitting (and deaf) at the same moment.
+        let idx = self.ids.iter().position(|v| *v == src).unwrap_or(0) as u64;
+        let phase = idx * self.share_every / self.ids.len().max(1) as u64;
+        if k % self.share_every != phase {
+            return Ok(());
+        }
+        let Ok((bytes, share)) = frame::quantize(src, k, &share) else {
+            self.unencodable += 1;
+            return Ok(());
+        };
+        let len = bytes.len();
         self.largest = self.largest.max(len);
         let msg_id = (k << 16) | u64::from(src.get());
         let r = self.channel.offer(k as f64 * self.ts, src, len, msg_id);
@@ -152,6 +175,7 @@ impl LinkLayer {
             links,
             too_large: self.too_large,
             largest_share_bytes: self.largest,
+            unencodable: self.unencodable,
         }
     }
 }
@@ -174,6 +198,7 @@ impl LinkReport {
         for p in it {
             acc.links.extend(p.links);
             acc.too_large = acc.too_large.max(p.too_large);
+            acc.unencodable = acc.unencodable.max(p.unencodable);
             acc.largest_share_bytes = acc.largest_share_bytes.max(p.largest_share_bytes);
         }
         acc.links.sort_by_key(|l| (l.src, l.dst));
@@ -197,4 +222,40 @@ pub fn load_profile(name_or_path: &str) -> Result<LinkProfile, String> {
     }
     let names: Vec<&str> = BUILT_IN.iter().map(|(n, _)| *n).collect();
     Err(format!("unknown link profile {name_or_path:?}: use one of {} or a path to a profile file", names.join(", ")))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use auv_agents::controller::Share;
+
+    /// With `share_every` = 5 each of 5 agents offers one share per 5 steps, each on a step of its own (the
+    /// half-duplex modems take turns); what arrives is the share as its frame carries it (f32).
+    #[test]
+    fn agents_take_turns_and_receive_the_framed_share() {
+        let ids: Vec<VehicleId> = (1..=5).map(|i| VehicleId::new(i).unwrap()).collect();
+        let mut l = LinkLayer::new(load_profile("ideal").unwrap(), &ids, 1, 0.2, 5).unwrap();
+        let x = [0.1, 0.2, 0.3, 1.0 / 3.0, 0.0, 0.0];
+        let mut sent_at = vec![Vec::new(); 5];
+        for k in 0..20u64 {
+            l.set_positions(k, ids.iter().map(|v| (*v, (0.0, f64::from(v.get())))));
+            for id in &ids {
+                l.transmit(k, *id, Share { state: Some(x), ..Share::default() }).unwrap();
+            }
+            for a in l.receive(k + 1) {
+                if a.dst == ids[0] {
+                    sent_at[ids.iter().position(|v| *v == a.src).unwrap()].push(a.sent_step);
+                    assert_eq!(a.share.state.unwrap()[3], f64::from((1.0f64 / 3.0) as f32));
+                }
+            }
+        }
+        assert!(sent_at[0].is_empty(), "no self-delivery");
+        for (i, steps) in sent_at.iter().enumerate().skip(1) {
+            let want: Vec<u64> = (0..4).map(|c| c * 5 + i as u64).collect();
+            assert_eq!(steps, &want, "agent {} sends at its own phase", i + 1);
+        }
+        let r = l.report(None);
+        assert_eq!(r.totals.offered, 4 * 5 * 4, "4 shares per agent, 4 receivers each");
+        assert_eq!(r.largest_share_bytes, 30);
+    }
 }

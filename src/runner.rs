@@ -499,9 +499,8 @@ pub fn run(r: &Resolved) -> Result<RunOutput, RunError> {
     let mut plant = PlantLoop::new(r)?;
     let mut units: Vec<UnitDriver> = r.scheme.build(&r.design)?.into_iter().map(|c| UnitDriver::new(c, r)).collect();
     let graph = &r.design.graph;
-    let team = auv_plant::wire::TeamId::new("t1").map_err(|e| RunError::Runtime(e.to_string()))?;
-    let mut link =
-        LinkLayer::new(r.link_profile.clone(), &r.ids, r.plant.seed, r.plant.ts, team).map_err(RunError::Runtime)?;
+    let mut link = LinkLayer::new(r.link_profile.clone(), &r.ids, r.plant.seed, r.plant.ts, r.share_every_steps)
+        .map_err(RunError::Runtime)?;
     // What has reached each receiver: dst → src → (send step, share).
     let mut inbox: BTreeMap<VehicleId, BTreeMap<VehicleId, (u64, Share)>> = BTreeMap::new();
     while plant.running() {

@@ -105,8 +105,8 @@ pub async fn run_unit(session: &zenoh::Session, r: &Resolved, mut driver: UnitDr
     let plant_sub = session.declare_subscriber(format!("auvtb/{team}/plant/**")).await.map_err(zerr)?;
     let tx_sub = session.declare_subscriber(keys::link_tx_any(team)).await.map_err(zerr)?;
     let _token = session.liveliness().declare_token(keys::alive(team, role, my_id)).await.map_err(zerr)?;
-    let mut link =
-        LinkLayer::new(r.link_profile.clone(), &r.ids, r.plant.seed, ts, team.clone()).map_err(|e| anyhow!(e))?;
+    let mut link = LinkLayer::new(r.link_profile.clone(), &r.ids, r.plant.seed, ts, r.share_every_steps)
+        .map_err(|e| anyhow!(e))?;
     let mut inbox = Inbox::default();
     // HIL: fault estimates from the bridges' feedback instead of the emulated FDI.
     let thrust_sub = match opts.hil {

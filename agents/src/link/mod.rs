@@ -1,6 +1,7 @@
 #![doc = include_str!("README.md")]
 
 mod channel;
+pub mod frame;
 mod gilbert;
 pub mod profile;
 pub mod rng;

@@ -134,7 +134,7 @@ impl Controller for DecentralizedMpc {
         if !self.knowledge.has_state(self.index) {
             return Err(ControlError::MissingMeasurement(self.id, k));
         }
-        self.knowledge.observe_shares(k, obs.received, false);
+        self.knowledge.observe_neighbours(k, obs.received, false, &self.closed[1..]);
         let q = self.closed.len();
         let mut e0 = DVector::zeros(6 * q);
         for (r, &j) in self.closed.iter().enumerate() {

@@ -137,6 +137,28 @@ impl TeamKnowledge {
 
     /// Records neighbour shares at step `k`: their states, and their plans when `plans` is set.
     pub fn observe_shares(&mut self, k: u64, received: &[Received], plans: bool) {
+        self.observe_received(k, received, plans);
+    }
+
+    /// As [`TeamKnowledge::observe_shares`], then forgets every vehicle in `neighbours` (indices) without a
+    /// share in `received`: it is absent this step (the runtime passes each neighbour's freshest share until
+    /// it is older than `links.max_age`), so it is taken on its reference (δx = 0, no plan) instead of being
+    /// carried forward open loop, plan held, for as long as it stays silent — with shares every 2 s that
+    /// made the semi-decentralized team diverge.
+    pub fn observe_neighbours(&mut self, k: u64, received: &[Received], plans: bool, neighbours: &[usize]) {
+        self.observe_received(k, received, plans);
+        for &j in neighbours {
+            let id = self.ids.get(j).copied();
+            if !received.iter().any(|r| Some(r.from) == id)
+                && let Some(t) = self.tracks.get_mut(j)
+            {
+                t.state = None;
+                t.plan = None;
+            }
+        }
+    }
+
+    fn observe_received(&mut self, k: u64, received: &[Received], plans: bool) {
         for r in received {
             let Some(j) = self.ids.iter().position(|id| *id == r.from) else { continue };
             let sent = k.saturating_sub(r.age);
@@ -256,6 +278,28 @@ mod tests {
         assert_eq!(kn.delta_x(3, 12), State::zeros());
         kn.observe_state(1, 5, &State::zeros());
         assert!((kn.delta_x(1, 12) - dx).abs().max() < 1e-12);
+    }
+
+    /// A neighbour without a share this step is absent: its state and plan are dropped (it is taken on its
+    /// reference), while a neighbour that did send keeps its track.
+    #[test]
+    fn silent_neighbours_are_forgotten() {
+        let mut kn = knowledge();
+        let share = |from: i64| Received {
+            from: VehicleId::new(from).unwrap(),
+            age: 1,
+            share: Share {
+                state: Some([0.5, 0.5, 0.0, 0.0, 0.0, 0.0]),
+                plan: vec![[1.0, 0.0, 0.0]],
+                ..Share::default()
+            },
+        };
+        kn.observe_neighbours(4, &[share(2), share(5)], true, &[1, 4]);
+        assert!(kn.has_state(1) && kn.has_state(4));
+        kn.observe_neighbours(5, &[share(2)], true, &[1, 4]);
+        assert!(kn.has_state(1) && !kn.has_state(4));
+        assert_eq!(kn.delta_x(4, 5), State::zeros());
+        assert_eq!(kn.plan_from(4, 5, 2), vec![Input::zeros(); 2]);
     }
 
     #[test]

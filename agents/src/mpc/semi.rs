@@ -144,7 +144,7 @@ impl Controller for SemiDecentralizedMpc {
         if !self.knowledge.has_state(self.index) {
             return Err(ControlError::MissingMeasurement(self.id, k));
         }
-        self.knowledge.observe_shares(k, obs.received, true);
+        self.knowledge.observe_neighbours(k, obs.received, true, &self.neighbours);
         self.observe_neighbour_gammas(obs.received);
         let e0 = self.knowledge.formation_error(&self.w, self.index, &self.closed, k);
         // Σ_{j∈N_i} w_ij B δũ_j(k+h | k−1), h = 0 … N_p − 1 [3.24b].
