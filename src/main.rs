@@ -529,6 +529,10 @@ fn cmd_plant(net: NetArgs, out: Option<PathBuf>, json: bool) -> Result<bool> {
 }
 
 fn cmd_router(listen: String, zenoh_cfg: Option<PathBuf>) -> Result<bool> {
+    let what = match &zenoh_cfg {
+        Some(p) => format!("config {}", p.display()),
+        None => listen.clone(),
+    };
     let cfg = match zenoh_cfg {
         Some(p) => zenoh::Config::from_file(&p).map_err(|e| anyhow!("zenoh config {}: {e}", p.display()))?,
         None => {
@@ -542,7 +546,7 @@ fn cmd_router(listen: String, zenoh_cfg: Option<PathBuf>) -> Result<bool> {
     };
     runtime()?.block_on(async {
         let session = auv_testbed::net::open(cfg).await?;
-        eprintln!("router up ({listen}); Ctrl-C to stop");
+        eprintln!("router up ({what}); Ctrl-C to stop");
         tokio::signal::ctrl_c().await.map_err(|e| anyhow!("{e}"))?;
         let _ = session.close().await;
         Ok(true)

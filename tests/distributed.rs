@@ -407,3 +407,164 @@ fn a_killed_and_restarted_agent_is_survived_and_reported() {
     assert!((3..35).contains(&misses), "deadline misses {misses}: {}", m["network"]);
     assert!(m["metrics"]["j_x"].as_f64().unwrap().is_finite());
 }
+
+/// Certificates for the field profile: a CA and a router certificate for `localhost` / 127.0.0.1, made with
+/// the openssl CLI. `None` (test skipped) without openssl unless `AUVTB_REQUIRE_OPENSSL` is set.
+fn field_certificates(dir: &Path) -> Option<()> {
+    let ok =
+        |args: &[&str]| Command::new("openssl").args(args).current_dir(dir).output().is_ok_and(|o| o.status.success());
+    if Command::new("openssl").arg("version").output().is_err() {
+        assert!(
+            std::env::var_os("AUVTB_REQUIRE_OPENSSL").is_none(),
+            "AUVTB_REQUIRE_OPENSSL is set but openssl is missing"
+        );
+        println!("skipped: no openssl");
+        return None;
+    }
+    std::fs::write(dir.join("san.ext"), "subjectAltName = DNS:localhost, IP:127.0.0.1\n").unwrap();
+    let ec = ["-newkey", "ec", "-pkeyopt", "ec_paramgen_curve:P-256", "-nodes"];
+    assert!(ok(&[
+        &["req", "-x509"][..],
+        &ec,
+        &["-keyout", "ca-key.pem", "-out", "ca.pem", "-days", "2", "-subj", "/CN=auvtb-test-ca"]
+    ]
+    .concat()));
+    assert!(ok(
+        &[&["req"][..], &ec, &["-keyout", "router-key.pem", "-out", "router.csr", "-subj", "/CN=localhost"]].concat()
+    ));
+    assert!(ok(&[
+        "x509",
+        "-req",
+        "-in",
+        "router.csr",
+        "-CA",
+        "ca.pem",
+        "-CAkey",
+        "ca-key.pem",
+        "-CAcreateserial",
+        "-out",
+        "router-cert.pem",
+        "-days",
+        "2",
+        "-extfile",
+        "san.ext",
+    ]));
+    Some(())
+}
+
+/// The hardened field profile of configs/zenoh/ end to end, as shipped (only paths, port and secrets
+/// substituted): TLS with a CA, user/password authentication, and the ACL. A short scenario runs with the
+/// plant and five vehicles each under its own credentials; a wrong password cannot join; and vehicle 3's
+/// credentials cannot speak for vehicle 2 (its liveliness token and commands are denied, so the plant names
+/// agent 2 as missing).
+#[test]
+fn field_profile_tls_auth_and_acl() {
+    let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let d = scratch("field");
+    if field_certificates(&d).is_none() {
+        return;
+    }
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/zenoh");
+    let port = free_port();
+    let tls = format!("{}/", d.display());
+    let router = std::fs::read_to_string(root.join("field-router.json5"))
+        .unwrap()
+        .replace("/etc/auvtb/tls/", &tls)
+        .replace("/etc/auvtb/users.txt", &format!("{}users.txt", tls))
+        .replace("0.0.0.0:7448", &format!("127.0.0.1:{port}"));
+    std::fs::write(d.join("router.json5"), router).unwrap();
+    let users: String = ["plant", "vehicle1", "vehicle2", "vehicle3", "vehicle4", "vehicle5"]
+        .iter()
+        .map(|u| format!("{u}:pw-{u}\n"))
+        .collect();
+    std::fs::write(d.join("users.txt"), users).unwrap();
+    let client = |user: &str, password: &str| {
+        let text = std::fs::read_to_string(root.join("field-vehicle.json5"))
+            .unwrap()
+            .replace("/etc/auvtb/tls/", &tls)
+            .replace("tls/VESSEL:7448", &format!("tls/localhost:{port}"))
+            .replace("timeout_ms: 30000", "timeout_ms: 5000")
+            .replace(
+                "user: \"vehicle3\", password: \"CHANGE-ME\"",
+                &format!("user: \"{user}\", password: \"{password}\""),
+            );
+        let p = d.join(format!("{user}-{password}.json5"));
+        if !p.exists() {
+            // Written once: a running agent may be reading it.
+            std::fs::write(&p, text).unwrap();
+        }
+        p.to_str().unwrap().to_string()
+    };
+    let scenario = short_scenario(&d, 3.0);
+    let scenario = scenario.to_str().unwrap();
+    let mut guard = Guard(Vec::new());
+    let rcfg = d.join("router.json5");
+    guard.0.push(Command::new(bin()).args(["router", "--zenoh", rcfg.to_str().unwrap()]).spawn().unwrap());
+    let plant = |cfg: &str| {
+        Command::new(bin())
+            .args(["plant", "--config", scenario, "--zenoh", cfg, "--json", "--startup-timeout", "8"])
+            // Seven debug-build processes doing TLS on two cores: a generous barrier keeps lockstep exact.
+            .args(["--barrier-timeout", "30"])
+            .args(["--out", d.join("o").to_str().unwrap()])
+            .output()
+            .unwrap()
+    };
+
+    // 1. Everybody with their own credentials: the run completes over TLS.
+    let mut agents = Guard(Vec::new());
+    for id in 1..=5 {
+        let cfg = client(&format!("vehicle{id}"), &format!("pw-vehicle{id}"));
+        let id = id.to_string();
+        agents.0.push(
+            Command::new(bin())
+                .args(["agent", "--id", &id, "--config", scenario, "--zenoh", &cfg, "--barrier-timeout", "30"])
+                .spawn()
+                .unwrap(),
+        );
+    }
+    let out = plant(&client("plant", "pw-plant"));
+    assert!(out.status.success(), "field run failed: {}", String::from_utf8_lossy(&out.stderr));
+    let m: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    println!("field run: network {}", m["network"]);
+    assert_eq!(m["stats"]["steps"], 15);
+    assert_eq!(m["network"]["missing_summaries"], 0, "{}", String::from_utf8_lossy(&out.stderr));
+    drop(agents);
+
+    // 2. A wrong password does not get in: the agent gives up with an error.
+    let bad = Command::new(bin())
+        .args([
+            "agent",
+            "--id",
+            "1",
+            "--config",
+            scenario,
+            "--zenoh",
+            &client("vehicle1", "wrong"),
+            "--startup-timeout",
+            "3",
+        ])
+        .output()
+        .unwrap();
+    assert!(!bad.status.success(), "an agent with a wrong password ran");
+    println!("agent with a wrong password: {}", String::from_utf8_lossy(&bad.stderr).trim());
+
+    // 3. Vehicle 3's credentials used for agent 2: the ACL denies its token and keys.
+    let mut agents = Guard(Vec::new());
+    for id in 1..=5 {
+        let user = if id == 2 { 3 } else { id };
+        let cfg = client(&format!("vehicle{user}"), &format!("pw-vehicle{user}"));
+        let id = id.to_string();
+        agents.0.push(
+            Command::new(bin())
+                .args(["agent", "--id", &id, "--config", scenario, "--zenoh", &cfg, "--barrier-timeout", "30"])
+                .spawn()
+                .unwrap(),
+        );
+    }
+    let out = plant(&client("plant", "pw-plant"));
+    let err = String::from_utf8_lossy(&out.stderr);
+    println!("plant with agent 2 on vehicle 3's credentials: {}", err.trim());
+    assert!(!out.status.success(), "the plant ran although agent 2 spoke with vehicle 3's credentials");
+    assert!(err.contains("agent 2") && !err.contains("agent 1,"), "{err}");
+    drop(agents);
+}

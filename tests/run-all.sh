@@ -13,6 +13,8 @@ if ! python3 -c "import zenoh, cbor2" 2>/dev/null; then
   python3 -m pip install --quiet --disable-pip-version-check "eclipse-zenoh==1.10.*" cbor2
 fi
 export AUVTB_REQUIRE_PYTHON=1
+command -v openssl >/dev/null 2>&1 || { command -v apt-get >/dev/null && apt-get install -y -qq openssl >/dev/null; } || true
+export AUVTB_REQUIRE_OPENSSL=1
 if command -v ip >/dev/null 2>&1 || { command -v apt-get >/dev/null && apt-get install -y -qq iproute2 >/dev/null; }; then
   [ "$(id -u)" = 0 ] && export AUVTB_REQUIRE_NETNS=1
 fi
