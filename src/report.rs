@@ -924,7 +924,27 @@ fn evaluate_claims(
     {
         let statement =
             "Cooperative accommodation with bargaining gives the faulty agents (2, 4, 5) lower α (Table 4.13)";
-        match alpha {
+        // The run's own α (stats.alpha, re-bargained online after the FDI reports) when it ran; the replayed
+        // design otherwise, and as a cross-check.
+        let from_run =
+            c.run(MULTI_245, "game-cooperative").and_then(|r| r.stats.as_ref()).and_then(|s| s.alpha.clone());
+        let replayed = match alpha {
+            AlphaOutcome::Computed(a) => Some(a.clone()),
+            AlphaOutcome::Unavailable(_) => None,
+        };
+        let source = match (&from_run, &replayed) {
+            (Some(a), Some(b)) => format!(
+                "as the game-cooperative run reported it (stats.alpha); the replayed design agrees: {}",
+                yes(a.len() == b.len() && a.iter().zip(b).all(|(x, y)| (x - y).abs() < 1e-9))
+            ),
+            (Some(_), None) => "as the game-cooperative run reported it (stats.alpha)".to_string(),
+            _ => "replayed: the scenario's FDI reports fed into the cooperative design".to_string(),
+        };
+        let chosen = match from_run.or(replayed) {
+            Some(a) => AlphaOutcome::Computed(a),
+            None => alpha.clone(),
+        };
+        match &chosen {
             AlphaOutcome::Computed(a) => {
                 let mut nums = Nums::new();
                 for (i, (x, t)) in a.iter().zip(thesis::ALPHA_4_13).enumerate() {
@@ -937,8 +957,7 @@ fn evaluate_claims(
                 let ok = a.len() == 5 && faulty_max < healthy_min;
                 let detail = format!(
                     "α = [{}] (thesis [{}]); largest faulty-agent weight {} < smallest healthy weight {}: {} \
-                     (α is a property of the design, the same on both plants; computed by replaying the scenario's \
-                     FDI reports into the cooperative design, since RunOutput does not report α)",
+                     (α is a property of the design; {source})",
                     a.iter().map(|x| format!("{x:.4}")).collect::<Vec<_>>().join(", "),
                     thesis::ALPHA_4_13.iter().map(|x| format!("{x:.4}")).collect::<Vec<_>>().join(", "),
                     fc(faulty_max),
@@ -1033,8 +1052,8 @@ pub enum AlphaOutcome {
 }
 
 /// Hook for C14: the cooperative centralized design's bargaining weights α after the FDI reports of the Table
-/// 4.13 scenario (40 / 20 / 40 % LOE on 2, 4, 5, 7 % error). [`RunOutput`] does not report α, so the
-/// scenario's FDI reports are replayed into a stand-alone cooperative design and its α read back.
+/// 4.13 scenario (40 / 20 / 40 % LOE on 2, 4, 5, 7 % error), by replaying the scenario's FDI reports into a
+/// stand-alone cooperative design (C14 prefers the run's own `stats.alpha` and cross-checks the two).
 pub fn cooperative_alpha() -> AlphaOutcome {
     let key = RunKey {
         config: MULTI_245,
