@@ -617,6 +617,13 @@ fn cmd_report(plant: ReportPlant, out: PathBuf, json: bool, quick: bool, threads
 }
 
 fn main() -> ExitCode {
+    // Like every Unix filter: end quietly when the reader of stdout goes away (`auvtb gains | head`)
+    // instead of panicking on the broken pipe.
+    // SAFETY: restoring the default disposition of SIGPIPE before any thread starts.
+    #[cfg(unix)]
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
     let cli = match Cli::try_parse() {
         Ok(c) => c,
         Err(e) => {

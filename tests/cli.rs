@@ -260,3 +260,22 @@ fn gains_json_satisfies_the_riccati_gain_equation() {
     let out = auvtb(&["gains", "--gamma", "2=1.5"], &d);
     assert!(!out.status.success() && String::from_utf8_lossy(&out.stderr).contains("(0, 1]"));
 }
+
+/// A reader that goes away early (`auvtb gains | head -1`) ends the command quietly, never with a panic.
+#[test]
+fn a_closed_stdout_is_not_a_panic() {
+    use std::io::Read;
+    let mut child = Command::new(env!("CARGO_BIN_EXE_auvtb"))
+        .args(["gains", "--scheme", "game-centralized"])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut first = [0u8; 16];
+    child.stdout.as_mut().unwrap().read_exact(&mut first).unwrap();
+    drop(child.stdout.take());
+    let mut err = String::new();
+    child.stderr.take().unwrap().read_to_string(&mut err).unwrap();
+    let _ = child.wait().unwrap();
+    assert!(!err.contains("panicked"), "{err}");
+}
