@@ -7,7 +7,7 @@
 //! run holds its own copy of the same engine and feeds it the same transmissions, so all copies agree with
 //! the in-process run packet for packet; each copy keeps the deliveries addressed to its own vehicle.
 
-use auv_agents::controller::Share;
+use auv_agents::controller::{MeasuredState, Share};
 use auv_agents::link::{AcousticChannel, LinkProfile, LinkStats, SendError, frame};
 use auv_plant::VehicleId;
 use serde::{Deserialize, Serialize};
@@ -160,24 +160,28 @@ impl LinkLayer {
 
     /// The figures for metrics.json; `only_dst` keeps the links into one receiver.
     pub fn report(&self, only_dst: Option<VehicleId>) -> LinkReport {
-        let mut totals = LinkStats::default();
-        let mut links = Vec::new();
-        for (src, dst, s) in self.channel.link_stats() {
-            if only_dst.is_some_and(|d| d != dst) {
-                continue;
-            }
+        let counts = (self.too_large, self.largest, self.unencodable);
+        channel_report(&self.channel, counts, |_, dst| only_dst.is_none_or(|d| d == dst))
+    }
+}
+
+/// The report of the directed links `keep(src, dst)` of `channel`; `counts` = (too large, largest frame,
+/// unencodable).
+fn channel_report(
+    channel: &AcousticChannel,
+    counts: (u64, usize, u64),
+    keep: impl Fn(VehicleId, VehicleId) -> bool,
+) -> LinkReport {
+    let mut totals = LinkStats::default();
+    let mut links = Vec::new();
+    for (src, dst, s) in channel.link_stats() {
+        if keep(src, dst) {
             totals.merge(s);
             links.push(LinkRow { src, dst, stats: *s, mean_delay_s: s.mean_delay_s() });
         }
-        LinkReport {
-            profile: self.channel.profile().name.clone(),
-            totals,
-            links,
-            too_large: self.too_large,
-            largest_share_bytes: self.largest,
-            unencodable: self.unencodable,
-        }
     }
+    let (too_large, largest_share_bytes, unencodable) = counts;
+    LinkReport { profile: channel.profile().name.clone(), totals, links, too_large, largest_share_bytes, unencodable }
 }
 
 /// True distance between `a` and `b` at time `t`, from the positions of the step containing `t`.
@@ -224,6 +228,207 @@ pub fn load_profile(name_or_path: &str) -> Result<LinkProfile, String> {
     Err(format!("unknown link profile {name_or_path:?}: use one of {} or a path to a profile file", names.join(", ")))
 }
 
+/// The support vessel's node id on the acoustic channel of a centralized scheme (reserved: no vehicle may
+/// use it when a centralized scheme runs over non-ideal links).
+pub const VESSEL_ID: u16 = VehicleId::MAX;
+
+/// The acoustic links of a centralized scheme: the central unit sits on the support vessel, so every
+/// vehicle's measurement comes up to it over the channel (a state frame, offered every `share_every` steps
+/// in turns) and its commands go down as one broadcast command frame on the vessel's turn
+/// ([`frame::encode_commands`]). A vehicle applies the newest command that has reached it and holds it
+/// otherwise (u^* before the first). The vessel sits at the team's centroid for propagation and range. On the `ideal` profile
+/// the emulation is skipped (the thesis's centralized setting: instant, lossless, both ways).
+pub struct VesselLink {
+    channel: AcousticChannel,
+    ts: f64,
+    vessel: VehicleId,
+    ids: Vec<VehicleId>,
+    share_every: u64,
+    tau_max: [f64; 3],
+    positions: Vec<BTreeMap<VehicleId, (f64, f64)>>,
+    measurements: BTreeMap<u64, (VehicleId, u64, auv_plant::State)>,
+    commands: BTreeMap<u64, (u64, Vec<frame::VehicleCommand>)>,
+    latest_meas: BTreeMap<VehicleId, (u64, auv_plant::State)>,
+    latest_cmd: BTreeMap<VehicleId, u64>,
+    arrived_cmd: Vec<(VehicleId, auv_plant::Input)>,
+    current: BTreeMap<VehicleId, auv_plant::Input>,
+    too_large: u64,
+    unencodable: u64,
+    largest: usize,
+}
+
+impl VesselLink {
+    /// The vessel's links for `ids` under `profile`, or `None` on the ideal profile (no emulation).
+    /// Commands are sent saturated to the vehicles' limits `tau_max` (what the vehicles apply anyway), which
+    /// must fit the command frame's ±655 N.
+    pub fn new(
+        profile: LinkProfile,
+        ids: &[VehicleId],
+        seed: u64,
+        ts: f64,
+        share_every: u64,
+        tau_max: [f64; 3],
+    ) -> Result<Option<Self>, String> {
+        if profile.name == "ideal" {
+            return Ok(None);
+        }
+        let range = frame::COMMAND_LSB * f64::from(i16::MAX);
+        if tau_max.iter().any(|t| *t > range) {
+            return Err(format!(
+                "vehicle.tau_max {tau_max:?} exceeds the ±{range:.0} N of the acoustic command frame: use the ideal link profile"
+            ));
+        }
+        let vessel = VehicleId::new(i64::from(VESSEL_ID)).map_err(|e| e.to_string())?;
+        if ids.contains(&vessel) {
+            return Err(format!(
+                "vehicle id {VESSEL_ID} is reserved for the support vessel on the acoustic links of a centralized scheme: renumber the vehicle"
+            ));
+        }
+        let mut nodes = ids.to_vec();
+        nodes.push(vessel);
+        let channel = AcousticChannel::new(profile, &nodes, seed).map_err(|e| e.to_string())?;
+        Ok(Some(Self {
+            channel,
+            ts,
+            vessel,
+            ids: ids.to_vec(),
+            share_every: share_every.max(1),
+            tau_max,
+            positions: Vec::new(),
+            measurements: BTreeMap::new(),
+            commands: BTreeMap::new(),
+            latest_meas: BTreeMap::new(),
+            latest_cmd: BTreeMap::new(),
+            arrived_cmd: Vec::new(),
+            current: BTreeMap::new(),
+            too_large: 0,
+            unencodable: 0,
+            largest: 0,
+        }))
+    }
+
+    fn offer(&mut self, k: u64, src: VehicleId, bytes: usize, msg_id: u64) -> bool {
+        self.largest = self.largest.max(bytes);
+        match self.channel.offer(k as f64 * self.ts, src, bytes, msg_id) {
+            Ok(()) => true,
+            Err(SendError::TooLarge { .. }) => {
+                self.too_large += 1;
+                false
+            }
+            Err(_) => false,
+        }
+    }
+
+    /// Step k: records the true positions (the vessel at their centroid), offers each vehicle's measurement
+    /// of step k (on its turn), advances the channel to k·T_s and returns what the central unit knows: each
+    /// vehicle's freshest measurement with its age, those older than `max_age` steps left out. Commands that
+    /// reached vehicles by then take effect ([`VesselLink::commands_in_effect`]).
+    pub fn uplink(
+        &mut self,
+        k: u64,
+        truth_xy: &[(VehicleId, (f64, f64))],
+        measured: &[MeasuredState],
+        max_age: u64,
+    ) -> Vec<MeasuredState> {
+        let n = truth_xy.len().max(1) as f64;
+        let (cx, cy) = truth_xy.iter().fold((0.0, 0.0), |(x, y), (_, p)| (x + p.0 / n, y + p.1 / n));
+        let ku = k as usize;
+        if self.positions.len() <= ku {
+            self.positions.resize(ku + 1, BTreeMap::new());
+        }
+        self.positions[ku] = truth_xy.iter().copied().chain(std::iter::once((self.vessel, (cx, cy)))).collect();
+        for (idx, id) in self.ids.clone().iter().enumerate() {
+            if k % self.share_every != self.phase(idx) {
+                continue;
+            }
+            let Some(m) = measured.iter().find(|m| m.vehicle == *id) else { continue };
+            let share = Share { state: Some(m.state.into()), ..Share::default() };
+            let Ok((bytes, back)) = frame::quantize(*id, k, &share) else {
+                self.unencodable += 1;
+                continue;
+            };
+            let msg_id = (k << 17) | u64::from(id.get());
+            if self.offer(k, *id, bytes.len(), msg_id)
+                && let Some(x) = back.state
+            {
+                self.measurements.insert(msg_id, (*id, k, auv_plant::State::from(x)));
+            }
+        }
+        let until = k as f64 * self.ts;
+        let (positions, ts) = (&self.positions, self.ts);
+        let list = self.channel.advance(until, |a, b, t| distance(positions, ts, a, b, t)).unwrap_or_default();
+        for d in list {
+            if d.dst == self.vessel {
+                if let Some((src, step, x)) = self.measurements.get(&d.msg_id).copied()
+                    && self.latest_meas.get(&src).is_none_or(|(s, _)| *s <= step)
+                {
+                    self.latest_meas.insert(src, (step, x));
+                }
+            } else if let Some((step, cmds)) = self.commands.get(&d.msg_id)
+                && self.latest_cmd.get(&d.dst).is_none_or(|s| *s < *step)
+                && let Some((_, tau)) = cmds.iter().find(|(v, _)| *v == d.dst)
+            {
+                self.latest_cmd.insert(d.dst, *step);
+                self.arrived_cmd.push((d.dst, auv_plant::Input::new(tau[0], tau[1], tau[2])));
+            }
+        }
+        let horizon = k.saturating_sub((600.0 / self.ts) as u64);
+        self.measurements.retain(|_, (_, s, _)| *s >= horizon);
+        self.commands.retain(|_, (s, _)| *s >= horizon);
+        self.latest_meas
+            .iter()
+            .filter(|(_, (s, _))| k - s.min(&k) <= max_age)
+            .map(|(v, (s, x))| MeasuredState { vehicle: *v, age: k - (*s).min(k), state: *x })
+            .collect()
+    }
+
+    /// The command each vehicle applies now: the newest that has reached it, or `u_star` (the leader's
+    /// feed-forward, what a vehicle starts with) before any has.
+    pub fn commands_in_effect(&mut self, u_star: auv_plant::Input) -> Vec<(VehicleId, auv_plant::Input)> {
+        for (v, u) in self.arrived_cmd.drain(..) {
+            self.current.insert(v, u);
+        }
+        self.ids.iter().map(|v| (*v, self.current.get(v).copied().unwrap_or(u_star))).collect()
+    }
+
+    /// The turn of node `idx` (vehicles in team order, then the vessel) among the N + 1 modems.
+    fn phase(&self, idx: usize) -> u64 {
+        idx as u64 * self.share_every / (self.ids.len() + 1) as u64
+    }
+
+    /// Offers the central unit's commands of step k as one broadcast frame from the vessel (on the vessel's
+    /// turn; nothing when there are no commands).
+    pub fn downlink(&mut self, k: u64, commands: &[(VehicleId, auv_plant::Input)]) {
+        if commands.is_empty() || k % self.share_every != self.phase(self.ids.len()) {
+            return;
+        }
+        let m = self.tau_max;
+        let cmds: Vec<(VehicleId, [f64; 3])> = commands
+            .iter()
+            .map(|(v, u)| (*v, [u[0].clamp(-m[0], m[0]), u[1].clamp(-m[1], m[1]), u[2].clamp(-m[2], m[2])]))
+            .collect();
+        let Ok(bytes) = frame::encode_commands(self.vessel, k, &cmds) else {
+            self.unencodable += 1;
+            return;
+        };
+        let Ok((_, _, back)) = frame::decode_commands(&bytes) else {
+            self.unencodable += 1;
+            return;
+        };
+        let msg_id = (k << 17) | (1 << 16) | u64::from(self.vessel.get());
+        if self.offer(k, self.vessel, bytes.len(), msg_id) {
+            self.commands.insert(msg_id, (k, back));
+        }
+    }
+
+    /// The figures for metrics.json (uplinks vehicle → vessel and the downlink vessel → vehicle).
+    pub fn report(&self) -> LinkReport {
+        // Vehicle-to-vehicle receptions of the broadcasts are not links of this scheme.
+        let counts = (self.too_large, self.largest, self.unencodable);
+        channel_report(&self.channel, counts, |src, dst| src == self.vessel || dst == self.vessel)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -257,5 +462,43 @@ mod tests {
         let r = l.report(None);
         assert_eq!(r.totals.offered, 4 * 5 * 4, "4 shares per agent, 4 receivers each");
         assert_eq!(r.largest_share_bytes, 30);
+    }
+
+    /// The vessel's links: none on the ideal profile; otherwise measurements arrive with their age, commands
+    /// take effect when their frame has reached the vehicle (u^* before), saturated to the vehicle limits.
+    #[test]
+    fn vessel_links_delay_measurements_and_commands() {
+        let ids: Vec<VehicleId> = (1..=2).map(|i| VehicleId::new(i).unwrap()).collect();
+        assert!(VesselLink::new(load_profile("ideal").unwrap(), &ids, 1, 0.2, 1, [400.0; 3]).unwrap().is_none());
+        let slow = LinkProfile::from_toml_str(
+            "name = \"slow\"\nmax_payload = 64\nairtime = { preamble_s = 0.3 }\npropagation = { model = \"fixed\", delay_s = 0.0 }\n\
+             half_duplex = false\ncollisions = \"none\"\n",
+        )
+        .unwrap();
+        let mut v = VesselLink::new(slow.clone(), &ids, 1, 0.2, 1, [400.0; 3]).unwrap().unwrap();
+        let xy: Vec<_> = ids.iter().map(|i| (*i, (0.0, f64::from(i.get())))).collect();
+        let meas = |k: u64| -> Vec<MeasuredState> {
+            ids.iter()
+                .map(|i| MeasuredState { vehicle: *i, age: 0, state: auv_plant::State::repeat(k as f64) })
+                .collect()
+        };
+        let u_star = auv_plant::Input::new(170.0, 0.0, 0.0);
+        assert!(v.uplink(0, &xy, &meas(0), 10).is_empty(), "0.3 s on air: nothing at t = 0");
+        assert_eq!(v.commands_in_effect(u_star), vec![(ids[0], u_star), (ids[1], u_star)]);
+        v.downlink(
+            0,
+            &[(ids[0], auv_plant::Input::new(900.0, 1.0, 2.0)), (ids[1], auv_plant::Input::new(1.0, 1.0, 1.0))],
+        );
+        let _ = v.uplink(1, &xy, &meas(1), 10);
+        let known = v.uplink(2, &xy, &meas(2), 10);
+        assert_eq!(known.len(), 2);
+        // Step 0 arrived at 0.3 s; step 1 waits for the modem (busy until 0.3 s) and arrives at 0.6 s.
+        assert!(known.iter().all(|m| m.age == 2 && m.state[0] == 0.0), "{known:?}");
+        assert!(v.uplink(3, &xy, &meas(3), 10).iter().all(|m| m.age == 2 && m.state[0] == 1.0));
+        let now = v.commands_in_effect(u_star);
+        assert_eq!(now[0].1, auv_plant::Input::new(400.0, 1.0, 2.0), "saturated to the vehicle's 400 N");
+        assert_eq!(now[1].1, auv_plant::Input::new(1.0, 1.0, 1.0));
+        let reserved = [VehicleId::new(999).unwrap()];
+        assert!(VesselLink::new(slow, &reserved, 1, 0.2, 1, [400.0; 3]).is_err());
     }
 }

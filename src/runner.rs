@@ -10,7 +10,7 @@
 //! the same trajectories for the same scenario and seed.
 
 use crate::config::Resolved;
-use crate::links::LinkLayer;
+use crate::links::{LinkLayer, VesselLink};
 use auv_agents::controller::{ControlUnit, Controller, MeasuredState, Observation, Received, Share};
 use auv_agents::fdi::{FaultEstimate, FdiEmulator};
 use auv_agents::{FormationGraph, SchemeKind, VirtualLeader};
@@ -503,16 +503,34 @@ pub fn run(r: &Resolved) -> Result<RunOutput, RunError> {
         .map_err(RunError::Runtime)?;
     // What has reached each receiver: dst → src → (send step, share).
     let mut inbox: BTreeMap<VehicleId, BTreeMap<VehicleId, (u64, Share)>> = BTreeMap::new();
+    let mut vessel = if r.scheme.is_centralized() {
+        VesselLink::new(
+            r.link_profile.clone(),
+            &r.ids,
+            r.plant.seed,
+            r.plant.ts,
+            r.share_every_steps,
+            r.plant.vehicle.tau_max,
+        )
+        .map_err(RunError::Runtime)?
+    } else {
+        None
+    };
     while plant.running() {
         let k = plant.step_index();
-        link.set_positions(k, r.ids.iter().zip(plant.truth()).map(|(id, x)| (*id, (x[0], x[1]))));
+        let xy: Vec<(VehicleId, (f64, f64))> =
+            r.ids.iter().zip(plant.truth()).map(|(id, x)| (*id, (x[0], x[1]))).collect();
+        link.set_positions(k, xy.iter().copied());
         for a in link.receive(k) {
             let slot = inbox.entry(a.dst).or_default();
             if slot.get(&a.src).is_none_or(|(sent, _)| *sent <= a.sent_step) {
                 slot.insert(a.src, (a.sent_step, a.share));
             }
         }
-        let measured = plant.measurements();
+        let mut measured = plant.measurements();
+        if let Some(v) = &mut vessel {
+            measured = v.uplink(k, &xy, &measured, r.max_age_steps);
+        }
         let mut fresh: Vec<Option<Input>> = vec![None; r.ids.len()];
         let mut sent = Vec::new();
         let empty = BTreeMap::new();
@@ -523,7 +541,14 @@ pub fn run(r: &Resolved) -> Result<RunOutput, RunError> {
             };
             let (own, received) = u.inputs(graph, k, &measured, mine);
             let out = u.step(k, &own, &received);
-            for (id, cmd) in out.commands {
+            let commands = match (&mut vessel, u.unit()) {
+                (Some(v), ControlUnit::Central) => {
+                    v.downlink(k, &out.commands);
+                    v.commands_in_effect(r.design.u_star)
+                }
+                _ => out.commands,
+            };
+            for (id, cmd) in commands {
                 if let Some(i) = graph.index_of(id) {
                     fresh[i] = Some(cmd);
                 }
@@ -547,6 +572,9 @@ pub fn run(r: &Resolved) -> Result<RunOutput, RunError> {
         }
     }
     let mut out = plant.finish(r.scheme, totals, first_error)?;
-    out.links = Some(link.report(None));
+    out.links = Some(match &vessel {
+        Some(v) => v.report(),
+        None => link.report(None),
+    });
     Ok(out)
 }

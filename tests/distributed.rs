@@ -145,6 +145,17 @@ fn over_a_lossy_link_too() {
     let rate = lost as f64 / (lost + delivered) as f64;
     assert!((rate - 0.3).abs() < 0.06, "loss rate {rate} of {offered} offered");
     assert_eq!(m["status"], "completed");
+
+    // A centralized scheme on the same links: measurements come up to the vessel and commands go down to
+    // the vehicles through the channel; the central process (`auvtb central`) and the in-process run agree.
+    let (dist, direct, m) =
+        distributed_vs_direct("lossy-central", "game-centralized", &["--config", p.to_str().unwrap()]);
+    assert_eq!(dist, direct, "distributed and in-process trajectories of the centralized scheme differ");
+    let rows = m["links"]["links"].as_array().unwrap();
+    assert!(rows.iter().any(|r| r["src"] == 999) && rows.iter().any(|r| r["dst"] == 999), "no vessel links: {rows:?}");
+    let t = &m["links"]["totals"];
+    assert!(t["delivered"].as_u64().unwrap() > 0 && t["dropped"]["loss"].as_u64().unwrap() > 0, "{t}");
+    assert_eq!(m["status"], "completed");
 }
 
 #[test]

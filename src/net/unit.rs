@@ -10,7 +10,7 @@
 use super::messages::{SummaryMsg, TxMsg};
 use super::{NetOptions, header};
 use crate::config::Resolved;
-use crate::links::LinkLayer;
+use crate::links::{LinkLayer, VesselLink};
 use crate::runner::UnitDriver;
 use anyhow::{Result, anyhow};
 use auv_agents::controller::{ControlUnit, MeasuredState, Share};
@@ -107,6 +107,19 @@ pub async fn run_unit(session: &zenoh::Session, r: &Resolved, mut driver: UnitDr
     let _token = session.liveliness().declare_token(keys::alive(team, role, my_id)).await.map_err(zerr)?;
     let mut link = LinkLayer::new(r.link_profile.clone(), &r.ids, r.plant.seed, ts, r.share_every_steps)
         .map_err(|e| anyhow!(e))?;
+    // A central unit on the support vessel talks to the vehicles over the acoustic links too.
+    let mut vessel = match driver.unit() {
+        ControlUnit::Central => VesselLink::new(
+            r.link_profile.clone(),
+            &r.ids,
+            r.plant.seed,
+            ts,
+            r.share_every_steps,
+            r.plant.vehicle.tau_max,
+        )
+        .map_err(|e| anyhow!(e))?,
+        ControlUnit::Agent(_) => None,
+    };
     let mut inbox = Inbox::default();
     // HIL: fault estimates from the bridges' feedback instead of the emulated FDI.
     let thrust_sub = match opts.hil {
@@ -176,8 +189,9 @@ pub async fn run_unit(session: &zenoh::Session, r: &Resolved, mut driver: UnitDr
             }
             inbox.tx.retain(|step, _| *step + 1 >= k);
         }
-        if let Some(xy) = inbox.truth.remove(&k) {
-            link.set_positions(k, xy);
+        let xy = inbox.truth.remove(&k);
+        if let Some(xy) = &xy {
+            link.set_positions(k, xy.clone());
         }
         if let ControlUnit::Agent(me) = driver.unit() {
             for a in link.receive(k).into_iter().filter(|a| a.dst == me) {
@@ -187,10 +201,13 @@ pub async fn run_unit(session: &zenoh::Session, r: &Resolved, mut driver: UnitDr
             }
         }
         let meas = inbox.meas.remove(&k).unwrap_or_default();
-        let measured: Vec<MeasuredState> = watched
+        let mut measured: Vec<MeasuredState> = watched
             .iter()
             .filter_map(|v| meas.get(v).map(|x| MeasuredState { vehicle: *v, age: 0, state: *x }))
             .collect();
+        if let Some(v) = &mut vessel {
+            measured = v.uplink(k, xy.as_deref().unwrap_or(&[]), &measured, r.max_age_steps);
+        }
         if let Some(sub) = &thrust_sub {
             let mut estimates = Vec::new();
             while let Ok(Some(sample)) = sub.try_recv() {
@@ -223,7 +240,14 @@ pub async fn run_unit(session: &zenoh::Session, r: &Resolved, mut driver: UnitDr
             let bytes = wire::encode(header(team, id.get(), k, k, ts), &TxMsg { share: out.share });
             session.put(keys::link_tx(team, id), bytes).await.map_err(zerr)?;
         }
-        for (id, tau) in out.commands {
+        let commands = match &mut vessel {
+            Some(v) => {
+                v.downlink(k, &out.commands);
+                v.commands_in_effect(r.design.u_star)
+            }
+            None => out.commands,
+        };
+        for (id, tau) in commands {
             let msg = CommandMsg { id: id.get(), tau: vec![tau[0], tau[1], tau[2]] };
             let bytes = wire::encode(header(team, my_id, k, k, ts), &msg);
             session.put(keys::command(team, role, id), bytes).await.map_err(zerr)?;
@@ -233,7 +257,7 @@ pub async fn run_unit(session: &zenoh::Session, r: &Resolved, mut driver: UnitDr
     let t = &driver.totals;
     let links = match driver.unit() {
         ControlUnit::Agent(me) => Some(link.report(Some(me))),
-        ControlUnit::Central => None,
+        ControlUnit::Central => vessel.as_ref().map(VesselLink::report),
     };
     let summary = SummaryMsg {
         solve_times: t.solve_times.clone(),

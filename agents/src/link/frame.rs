@@ -19,7 +19,8 @@
 //! what [`decode`] of [`encode`] gives, which [`quantize`] computes. The semi-decentralized MPC's share is
 //! 50 B (fits the 64 B EvoLogics packet), the semi-decentralized game's 60 B, a state-only share of the
 //! decentralized schemes 30 B (fits the 32 B WHOI FSK frame); a gain message is 222 B for a 3-vehicle
-//! neighbourhood and only fits a link with larger packets. Decoding is strict: a wrong version, a truncated
+//! neighbourhood and only fits a link with larger packets. The central unit's commands to the vehicles go
+//! as one broadcast command frame ([`encode_commands`], 46 B for five vehicles). Decoding is strict: a wrong version, a truncated
 //! or over-long frame, non-finite numbers or a Γ̂ of 0 are errors, never panics.
 
 use crate::controller::Share;
@@ -285,6 +286,61 @@ pub fn quantize(src: VehicleId, k: u64, share: &Share) -> Result<(Vec<u8>, Share
     Ok((bytes, frame.share))
 }
 
+/// Version byte of a command frame (support vessel → vehicles, centralized schemes).
+pub const COMMAND_VERSION: u8 = 0x81;
+/// Resolution of a commanded force or moment in a command frame [N or N·m] (i16: ±655 N).
+pub const COMMAND_LSB: f64 = 0.02;
+
+/// Encodes the central unit's commands of step `k` as one broadcast frame:
+/// `[0x81, n, src u16, step u16, n × (vehicle u16, 3 × i16 of 0.02 N)]` — 46 B for five vehicles.
+/// Commands beyond ±655 N are an error (the vehicles' limits are 400 N / 100 N·m).
+pub fn encode_commands(src: VehicleId, k: u64, commands: &[(VehicleId, [f64; 3])]) -> Result<Vec<u8>, FrameError> {
+    let n = u8::try_from(commands.len()).map_err(|_| invalid("commands", "more than 255 vehicles"))?;
+    let mut out = vec![COMMAND_VERSION, n];
+    out.extend_from_slice(&src.get().to_be_bytes());
+    out.extend_from_slice(&((k & 0xffff) as u16).to_be_bytes());
+    for (id, tau) in commands {
+        out.extend_from_slice(&id.get().to_be_bytes());
+        for t in tau {
+            let q = (t / COMMAND_LSB).round();
+            if !(q.is_finite() && q >= f64::from(i16::MIN) && q <= f64::from(i16::MAX)) {
+                return Err(invalid("commands", format!("{t} N is beyond ±{:.0} N", COMMAND_LSB * 32767.0)));
+            }
+            out.extend_from_slice(&(q as i16).to_be_bytes());
+        }
+    }
+    Ok(out)
+}
+
+/// One vehicle's command in a command frame.
+pub type VehicleCommand = (VehicleId, [f64; 3]);
+
+/// Decodes a command frame (strict): (sender, step mod 2¹⁶, commands).
+pub fn decode_commands(bytes: &[u8]) -> Result<(VehicleId, u16, Vec<VehicleCommand>), FrameError> {
+    let mut r = Reader { b: bytes, at: 0 };
+    let version = r.u8()?;
+    if version != COMMAND_VERSION {
+        return Err(FrameError::Version(version));
+    }
+    let n = r.u8()?;
+    let src = r.id("src")?;
+    let step = r.u16()?;
+    let mut commands = Vec::with_capacity(usize::from(n));
+    for _ in 0..n {
+        let id = r.id("commands.vehicle")?;
+        let mut tau = [0.0; 3];
+        for t in &mut tau {
+            let q = r.u16()? as i16;
+            *t = f64::from(q) * COMMAND_LSB;
+        }
+        commands.push((id, tau));
+    }
+    if r.at != bytes.len() {
+        return Err(FrameError::Trailing(bytes.len() - r.at));
+    }
+    Ok((src, step, commands))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -339,6 +395,25 @@ mod tests {
         assert!(encode(id(2), 1, &Share { gamma_hat: Some([0.0, 1.0, 1.0]), ..Share::default() }).is_err());
     }
 
+    #[test]
+    fn command_frames() {
+        let cmds = vec![(id(1), [170.0, -0.01, 3.333]), (id(2), [-400.0, 400.0, 100.0])];
+        let b = encode_commands(id(999), 0x2_0005, &cmds).unwrap();
+        assert_eq!(&b[..6], &[0x81, 2, 0x03, 0xe7, 0, 5]);
+        assert_eq!(&b[6..14], &[0, 1, 0x21, 0x34, 0xff, 0xff, 0, 0xa7]); // 170 N = 8500 LSB, -0.01 → -1 (rounds half away), 3.333 → 167
+        assert_eq!(encode_commands(id(999), 0, &[(id(1), [0.0; 3]); 5]).unwrap().len(), 46);
+        let (src, step, back) = decode_commands(&b).unwrap();
+        assert_eq!((src, step), (id(999), 5));
+        for ((_, a), (_, b)) in back.iter().zip(&cmds) {
+            for (x, y) in a.iter().zip(b) {
+                assert!((x - y).abs() <= COMMAND_LSB / 2.0 + 1e-12);
+            }
+        }
+        assert!(encode_commands(id(1), 0, &[(id(2), [700.0, 0.0, 0.0])]).is_err());
+        assert!(decode_commands(&b[..b.len() - 1]).is_err());
+        assert!(decode(&b).is_err(), "a command frame is not a share frame");
+    }
+
     fn arb_share() -> impl Strategy<Value = Share> {
         let f = -1e4f64..1e4;
         let g = 0.01f64..=1.0;
@@ -387,10 +462,11 @@ mod tests {
             prop_assert_eq!(twice, back);
         }
 
-        /// Arbitrary bytes never panic the decoder.
+        /// Arbitrary bytes never panic the decoders.
         #[test]
         fn arbitrary_bytes_never_panic(bytes in proptest::collection::vec(any::<u8>(), 0..300)) {
             let _ = decode(&bytes);
+            let _ = decode_commands(&bytes);
         }
     }
 }
