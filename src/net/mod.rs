@@ -94,6 +94,17 @@ pub fn role_config(path: Option<&Path>) -> Result<zenoh::Config> {
     Ok(cfg)
 }
 
+/// Publishes one lockstep message: reliable and, under congestion, blocking rather than dropped (Zenoh's
+/// default for a put is to drop when a queue is full, and one dropped measurement or command stalls a
+/// lockstep unit until its barrier times out: seen with seven debug-build processes doing TLS on two cores).
+pub async fn put_lockstep(session: &zenoh::Session, key: impl Into<String>, bytes: Vec<u8>) -> Result<()> {
+    session
+        .put(key.into(), bytes)
+        .congestion_control(zenoh::qos::CongestionControl::Block)
+        .await
+        .map_err(|e| anyhow!("zenoh: {e}"))
+}
+
 /// Opens a session.
 pub async fn open(cfg: zenoh::Config) -> Result<zenoh::Session> {
     zenoh::open(cfg).await.map_err(|e| anyhow!("cannot open the zenoh session: {e}")).context("zenoh")

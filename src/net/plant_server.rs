@@ -119,17 +119,15 @@ pub async fn serve(session: &zenoh::Session, r: &Resolved, opts: &NetOptions) ->
         let truth = plant.truth();
         let xy: Vec<f64> = truth.iter().flat_map(|x| [x[0], x[1]]).collect();
         let t_msg = TruthMsg { ids: r.ids.iter().map(|v| v.get()).collect(), xy };
-        session.put(keys::truth(team), wire::encode(header(team, 0, seq, k, ts), &t_msg)).await.map_err(zerr)?;
+        super::put_lockstep(session, keys::truth(team), wire::encode(header(team, 0, seq, k, ts), &t_msg)).await?;
         for m in plant.measurements() {
             let msg = MeasurementMsg { x: m.state.iter().copied().collect() };
             let bytes = wire::encode(header(team, 0, seq, k, ts), &msg);
-            session.put(keys::measurement(team, m.vehicle), bytes).await.map_err(zerr)?;
+            super::put_lockstep(session, keys::measurement(team, m.vehicle), bytes).await?;
         }
         let last = k + 1 == r.steps;
-        session
-            .put(keys::clock(team), wire::encode(header(team, 0, seq, k, ts), &ClockMsg { last }))
-            .await
-            .map_err(zerr)?;
+        super::put_lockstep(session, keys::clock(team), wire::encode(header(team, 0, seq, k, ts), &ClockMsg { last }))
+            .await?;
         seq += 1;
         let mut fresh: Vec<Option<Input>> = vec![None; n];
         let deadline = if realtime { tick + tick_len } else { Instant::now() + opts.barrier_timeout };
@@ -202,7 +200,7 @@ pub async fn serve(session: &zenoh::Session, r: &Resolved, opts: &NetOptions) ->
         if !plant.running() && !last {
             // Stopped early (divergence): tell every unit.
             let bytes = wire::encode(header(team, 0, seq, plant.step_index(), ts), &ClockMsg { last: true });
-            session.put(keys::clock(team), bytes).await.map_err(zerr)?;
+            super::put_lockstep(session, keys::clock(team), bytes).await?;
         }
     }
 

@@ -238,7 +238,7 @@ pub async fn run_unit(session: &zenoh::Session, r: &Resolved, mut driver: UnitDr
         // 3. transmit, then command.
         if let ControlUnit::Agent(id) = driver.unit() {
             let bytes = wire::encode(header(team, id.get(), k, k, ts), &TxMsg { share: out.share });
-            session.put(keys::link_tx(team, id), bytes).await.map_err(zerr)?;
+            super::put_lockstep(session, keys::link_tx(team, id), bytes).await?;
         }
         let commands = match &mut vessel {
             Some(v) => {
@@ -250,7 +250,7 @@ pub async fn run_unit(session: &zenoh::Session, r: &Resolved, mut driver: UnitDr
         for (id, tau) in commands {
             let msg = CommandMsg { id: id.get(), tau: vec![tau[0], tau[1], tau[2]] };
             let bytes = wire::encode(header(team, my_id, k, k, ts), &msg);
-            session.put(keys::command(team, role, id), bytes).await.map_err(zerr)?;
+            super::put_lockstep(session, keys::command(team, role, id), bytes).await?;
         }
         k += 1;
     }
@@ -279,6 +279,6 @@ pub async fn run_unit(session: &zenoh::Session, r: &Resolved, mut driver: UnitDr
         links,
     };
     let bytes = wire::encode(header(team, my_id, r.steps, r.steps, ts), &summary);
-    session.put(format!("auvtb/{team}/{role}/{my_id}/summary"), bytes).await.map_err(zerr)?;
+    super::put_lockstep(session, format!("auvtb/{team}/{role}/{my_id}/summary"), bytes).await?;
     Ok(())
 }
