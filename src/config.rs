@@ -47,6 +47,10 @@ pub struct ConfigError {
     pub message: String,
 }
 
+/// The largest duration/T_s × vehicles a scenario may ask for: 2·10⁷ vehicle-steps (a 3-hour mission of 5
+/// vehicles at T_s = 0.2 s is 2.7·10⁵; 20 vehicles for a day is 8.6·10⁶), about 2.4 GB of recording.
+pub const MAX_VEHICLE_STEPS: f64 = 2e7;
+
 fn err(field: impl Into<String>, message: impl Into<String>) -> ConfigError {
     ConfigError { field: field.into(), message: message.into() }
 }
@@ -492,6 +496,18 @@ impl Scenario {
         if !(s.duration.is_finite() && s.duration >= 2.0 * ts) {
             return Err(err("scenario.duration", format!("{}: must be at least two sampling times", s.duration)));
         }
+        // Every step of every vehicle is recorded (≈ 120 B each, plus the plots'), so the run's size is bounded.
+        let vehicle_steps = s.duration / ts * self.team.vehicles.len() as f64;
+        if vehicle_steps > MAX_VEHICLE_STEPS {
+            return Err(err(
+                "scenario.duration",
+                format!(
+                    "{} s × {} vehicles at T_s = {ts} s is {vehicle_steps:.3e} vehicle-steps, above the limit of {MAX_VEHICLE_STEPS:.0e}: shorten the mission or split it into legs",
+                    s.duration,
+                    self.team.vehicles.len()
+                ),
+            ));
+        }
         let scheme = match scheme {
             Some(k) => k,
             None => s.scheme.parse::<SchemeKind>().map_err(|e| err("scenario.scheme", e.to_string()))?,
@@ -685,6 +701,21 @@ mod tests {
         assert_eq!(r.design.graph.neighbours(0), vec![1, 4]);
     }
 
+    #[test]
+    fn a_three_hour_mission_is_accepted_and_the_bound_is_where_it_says() {
+        let hours = |h: f64| {
+            DEFAULT_SCENARIO
+                .replace("duration = 40.0", &format!("duration = {:?}", h * 3600.0))
+                .replace("window = [0.0, 40.0]", &format!("window = [0.0, {:?}]", h * 3600.0))
+        };
+        let r = Scenario::parse(&hours(3.0)).unwrap().resolve(None).unwrap();
+        assert_eq!(r.steps, 54_000);
+        // 5 vehicles at 0.2 s: 2e7 vehicle-steps is 800 000 s ≈ 222 h.
+        assert!(Scenario::parse(&hours(222.0)).unwrap().resolve(None).is_ok());
+        let e = Scenario::parse(&hours(223.0)).unwrap().resolve(None).unwrap_err();
+        assert!(e.to_string().contains("vehicle-steps"), "{e}");
+    }
+
     fn rejected(text: &str) -> ConfigError {
         match Scenario::parse(text) {
             Err(e) => e,
@@ -720,6 +751,8 @@ mod tests {
                 "faults[0]",
             ),
             (format!("{d}\n[fdi]\nerror = 2.0\n"), "fdi.error"),
+            (d.replace("duration = 40.0", "duration = 1e300"), "scenario.duration"),
+            (d.replace("duration = 40.0", "duration = 9e5"), "scenario.duration"),
         ];
         for (text, field) in cases {
             assert_ne!(text, d, "the edit for {field} did not apply");

@@ -5,6 +5,7 @@
 //!
 //! | module | what |
 //! |---|---|
+//! | [`atomic`] | atomic file writes (unique temporary, fsync of file and directory) |
 //! | [`config`] | scenario TOML: typed sections with the thesis's defaults, validation naming field and fix |
 //! | [`links`] | the acoustic link layer of a run: channel engine, ground-truth distances, link figures |
 //! | [`runner`] | the in-process lockstep loop: plant, control units, ideal links, FDI delivery |
@@ -15,6 +16,7 @@
 //! | [`report`] | `auvtb report thesis`: every thesis table re-run, the claims C1–C15 evaluated |
 //! | [`thesis`] | the thesis's published numbers, for side-by-side reports |
 
+pub mod atomic;
 pub mod config;
 pub mod hil;
 pub mod links;

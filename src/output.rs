@@ -12,7 +12,6 @@ use crate::thesis::{self, ThesisRow};
 use auv_plant::metrics::Metrics;
 use serde::Serialize;
 use std::fmt::Write as _;
-use std::io::Write as _;
 use std::path::{Path, PathBuf};
 
 /// Why results could not be written.
@@ -31,14 +30,9 @@ pub enum OutputError {
     Plot(#[from] crate::plots::PlotError),
 }
 
-/// Writes `bytes` to `path` atomically.
+/// Writes `bytes` to `path` atomically ([`crate::atomic::write_atomic`]).
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), OutputError> {
-    let io = |source| OutputError::Io { path: path.to_path_buf(), source };
-    let tmp = path.with_extension(format!("{}.tmp", path.extension().and_then(|e| e.to_str()).unwrap_or("")));
-    let mut f = std::fs::File::create(&tmp).map_err(io)?;
-    f.write_all(bytes).map_err(io)?;
-    f.sync_all().map_err(io)?;
-    std::fs::rename(&tmp, path).map_err(io)
+    crate::atomic::write_atomic(path, bytes).map_err(|source| OutputError::Io { path: path.to_path_buf(), source })
 }
 
 /// The metrics.json document.

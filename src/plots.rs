@@ -293,26 +293,8 @@ fn draw(
     Ok(buf)
 }
 
-/// Writes `bytes` to `<path>.tmp`, syncs it and renames it onto `path`.
 fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), PlotError> {
-    use std::io::Write;
-    let mut tmp = path.as_os_str().to_owned();
-    tmp.push(".tmp");
-    let tmp = PathBuf::from(tmp);
-    let result = std::fs::File::create(&tmp)
-        .and_then(|mut f| {
-            f.write_all(bytes)?;
-            f.sync_all()
-        })
-        .map_err(|source| PlotError::Io { path: tmp.clone(), source })
-        .and_then(|()| {
-            std::fs::rename(&tmp, path).map_err(|source| PlotError::Io { path: path.to_path_buf(), source })
-        });
-    if result.is_err() {
-        // Best effort: do not leave a stray temporary behind.
-        let _ = std::fs::remove_file(&tmp);
-    }
-    result
+    crate::atomic::write_atomic(path, bytes).map_err(|source| PlotError::Io { path: path.to_path_buf(), source })
 }
 
 #[cfg(test)]

@@ -184,7 +184,10 @@ impl PlantLoop {
             command,
         });
         self.stats.steps += 1;
-        if let Err(e) = self.sim.step(&self.held) {
+        let next = self.leader.at(k + 1);
+        let reference: Vec<auv_plant::State> =
+            (0..n).map(|i| self.resolved.design.formation.desired(i, &next)).collect();
+        if let Err(e) = self.sim.step(&self.held).and_then(|_| self.sim.check_tracking(&reference)) {
             self.failure = Some(e);
         }
     }
@@ -577,4 +580,31 @@ pub fn run(r: &Resolved) -> Result<RunOutput, RunError> {
         None => link.report(None),
     });
     Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::{DEFAULT_SCENARIO, Scenario};
+
+    /// A 3-hour survey at 1 m/s ends 10.8 km from the origin, beyond `divergence_limit` = 1e4: divergence is
+    /// judged on the tracking error, so the mission completes and stays in formation.
+    #[test]
+    fn a_three_hour_mission_completes_in_formation() {
+        let secs = 3.0 * 3600.0;
+        let text = DEFAULT_SCENARIO
+            .replace("duration = 40.0", &format!("duration = {secs:?}"))
+            .replace("window = [0.0, 40.0]", &format!("window = [{:?}, {secs:?}]", secs - 60.0));
+        let r = Scenario::parse(&text).unwrap().resolve(None).unwrap();
+        let out = run(&r).unwrap();
+        assert!(out.failure.is_none(), "{:?}", out.failure);
+        assert_eq!(out.stats.steps, 54_000);
+        let last = out.recording.samples.last().unwrap();
+        assert!(last.truth.iter().all(|x| x[0] > 1.07e4), "{:?}", last.truth[0]);
+        for (x, d) in last.truth.iter().zip(&last.reference) {
+            assert!(((x[0] - d[0]).powi(2) + (x[1] - d[1]).powi(2)).sqrt() < 0.5, "{x} vs {d}");
+        }
+        let m = out.metrics.unwrap();
+        assert!(m.j_x.is_finite() && m.j_x < 1.0, "{m:?}");
+    }
 }

@@ -1,46 +1,11 @@
 //! End-to-end tests of the distributed runtime: real `auvtb` processes (router, plant, agents or the
 //! central unit) over real Zenoh sessions on loopback, checked against the in-process run.
 
-use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
+mod common;
 
-struct Guard(Vec<Child>);
-
-impl Drop for Guard {
-    fn drop(&mut self) {
-        for c in &mut self.0 {
-            let _ = c.kill();
-            let _ = c.wait();
-        }
-    }
-}
-
-fn bin() -> &'static str {
-    env!("CARGO_BIN_EXE_auvtb")
-}
-
-fn scratch(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("auvtb-dist-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-fn free_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port()
-}
-
-fn client_config(dir: &Path, port: u16) -> PathBuf {
-    let p = dir.join("client.json5");
-    std::fs::write(
-        &p,
-        format!(
-            "{{ mode: \"client\", connect: {{ endpoints: [\"tcp/127.0.0.1:{port}\"], timeout_ms: 30000, retry: {{ period_init_ms: 100, period_max_ms: 1000 }} }}, scouting: {{ multicast: {{ enabled: false }}, delay: 0 }} }}"
-        ),
-    )
-    .unwrap();
-    p
-}
+use common::{Guard, bin, client_config, free_port, scratch, short_scenario};
+use std::path::Path;
+use std::process::{Command, Stdio};
 
 /// One distributed run at a time: each starts seven processes, and a loaded machine must not push a unit
 /// past its barrier (which would be a legitimate, but non-deterministic, absence).
@@ -329,17 +294,6 @@ fn across_network_namespaces() {
     assert!(a == b, "trajectories across namespaces differ from the in-process run");
 }
 
-/// The chapter-3 scenario cut to `seconds` (metrics window included), written into `dir`.
-fn short_scenario(dir: &Path, seconds: f64) -> PathBuf {
-    let text = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/thesis/ch3-nominal.toml"))
-        .unwrap()
-        .replace("duration = 40.0", &format!("duration = {seconds:?}"))
-        .replace("window = [0.0, 40.0]", &format!("window = [0.0, {seconds:?}]"));
-    let path = dir.join("short.toml");
-    std::fs::write(&path, text).unwrap();
-    path
-}
-
 #[test]
 fn real_time_mode_ticks_on_the_wall_clock() {
     let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
@@ -370,6 +324,18 @@ fn real_time_mode_ticks_on_the_wall_clock() {
     assert_eq!(m["stats"]["steps"], 15);
     let misses = m["network"]["deadline_misses"].as_u64().unwrap();
     assert_eq!(misses, m["stats"]["held_commands"].as_u64().unwrap());
+    // Commands really arrive within their tick: at most one vehicle-tick in ten is missed.
+    assert!(misses * 10 <= 15 * 5, "{misses} of 75 vehicle-ticks missed: {}", m["network"]);
+}
+
+/// Vehicle `id`'s runs of missed ticks, `(first, last)`, from metrics.json's network figures.
+fn missed_runs(m: &serde_json::Value, id: u64) -> Vec<(u64, u64)> {
+    let runs = m["network"]["missed_runs"].as_array().expect("missed_runs");
+    runs.iter()
+        .map(|r| (r[0].as_u64().unwrap(), r[1].as_u64().unwrap(), r[2].as_u64().unwrap()))
+        .filter(|(v, _, _)| *v == id)
+        .map(|(_, a, b)| (a, b))
+        .collect()
 }
 
 #[test]
@@ -413,9 +379,19 @@ fn a_killed_and_restarted_agent_is_survived_and_reported() {
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let m: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(m["status"], "completed");
-    let misses = m["network"]["deadline_misses"].as_u64().unwrap();
-    // Vehicle 3 was silent for about 10 of the 40 ticks: its commands were held and counted, and it rejoined.
-    assert!((3..35).contains(&misses), "deadline misses {misses}: {}", m["network"]);
+    // Vehicle 3 was away for 2 s (10 ticks) plus its restart: one run of missed ticks, ended by its rejoining
+    // well before the end (it commanded again, on time, for the last ticks).
+    let net = &m["network"];
+    let third = missed_runs(&m, 3);
+    let missed: u64 = third.iter().map(|(a, b)| b - a + 1).sum();
+    assert!((8..=25).contains(&missed), "vehicle 3 missed {missed} ticks: {net}");
+    let (first, last) = (third[0].0, third.last().unwrap().1);
+    assert!(last - first < 30, "vehicle 3's misses spread over steps {first}..{last}: {net}");
+    assert!(last < 35, "vehicle 3 had not rejoined by step {last} of 40: {net}");
+    for id in [1, 2, 4, 5] {
+        let n: u64 = missed_runs(&m, id).iter().map(|(a, b)| b - a + 1).sum();
+        assert!(n <= 4, "vehicle {id} missed {n} ticks: {net}");
+    }
     assert!(m["metrics"]["j_x"].as_f64().unwrap().is_finite());
 }
 
@@ -536,7 +512,7 @@ fn field_profile_tls_auth_and_acl() {
     let out = plant(&client("plant", "pw-plant"));
     assert!(out.status.success(), "field run failed: {}", String::from_utf8_lossy(&out.stderr));
     let m: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
-    println!("field run: network {}", m["network"]);
+    println!("field run: network {}; plant stderr: {}", m["network"], String::from_utf8_lossy(&out.stderr).trim());
     assert_eq!(m["stats"]["steps"], 15);
     assert_eq!(m["network"]["missing_summaries"], 0, "{}", String::from_utf8_lossy(&out.stderr));
     drop(agents);

@@ -2,8 +2,8 @@
 //! vehicle's thrust commands going through its bridge onto its own CAN bus (`vcan<id>`) to simulated VESC
 //! ECUs and the plant integrating the thrust the ECUs report.
 //!
-//! Runs only when `AUVTB_VCAN` is set and vcan1..vcan5 exist (`tests/vcan/run-in-qemu.sh` boots a kernel
-//! with vcan for it); otherwise prints `skipped` and passes. `AUVTB_BIN` and `AUVTB_REPO` point at the
+//! Ignored by a plain `cargo test` (reported as ignored, never as passed); `tests/vcan/run-in-qemu.sh` boots
+//! a kernel with vcan and runs them with `--include-ignored` and `AUVTB_VCAN` set, vcan1..vcan5 up. `AUVTB_BIN` and `AUVTB_REPO` point at the
 //! binary and the configs where the build tree is not available (inside the QEMU guest).
 
 use std::path::PathBuf;
@@ -18,10 +18,10 @@ fn repo() -> PathBuf {
 }
 
 fn ready() -> bool {
-    if std::env::var_os("AUVTB_VCAN").is_none() {
-        println!("skipped: no vcan (set AUVTB_VCAN=1 with vcan1..vcan5 up to run)");
-        return false;
-    }
+    assert!(
+        std::env::var_os("AUVTB_VCAN").is_some(),
+        "the HIL tests need vcan1..vcan5: run tests/vcan/run-in-qemu.sh, or set AUVTB_VCAN=1 with them up"
+    );
     let missing: Vec<String> = (1..=5)
         .map(|i| format!("vcan{i}"))
         .filter(|i| !std::path::Path::new("/sys/class/net").join(i).exists())
@@ -61,6 +61,7 @@ fn scratch(name: &str) -> PathBuf {
 /// HIL thrust lag the command by about half a sample, which costs a little tracking). Every vehicle's
 /// candump log holds command and status frames in the format canplayer reads.
 #[test]
+#[ignore = "needs vcan1..vcan5: tests/vcan/run-in-qemu.sh runs it (cargo test -- --include-ignored with AUVTB_VCAN=1)"]
 fn hil_thesis_scenario_matches_simulated_actuators() {
     if !ready() {
         return;
@@ -118,6 +119,7 @@ fn hil_thesis_scenario_matches_simulated_actuators() {
 /// reports show it, the agent's feedback FDI finds Γ̂_u ≈ 0.6 a few seconds later, the controller is
 /// redesigned, and the team stays within the degraded spec.
 #[test]
+#[ignore = "needs vcan1..vcan5: tests/vcan/run-in-qemu.sh runs it (cargo test -- --include-ignored with AUVTB_VCAN=1)"]
 fn hil_ecu_fault_is_detected_and_accommodated() {
     if !ready() {
         return;

@@ -15,8 +15,11 @@ fi
 export AUVTB_REQUIRE_PYTHON=1
 command -v openssl >/dev/null 2>&1 || { command -v apt-get >/dev/null && apt-get install -y -qq openssl >/dev/null; } || true
 export AUVTB_REQUIRE_OPENSSL=1
-if command -v ip >/dev/null 2>&1 || { command -v apt-get >/dev/null && apt-get install -y -qq iproute2 >/dev/null; }; then
-  [ "$(id -u)" = 0 ] && export AUVTB_REQUIRE_NETNS=1
+command -v ip >/dev/null 2>&1 || { command -v apt-get >/dev/null && apt-get install -y -qq iproute2 >/dev/null; } || true
+# Every prerequisite is required: a test that cannot run fails, it never passes by skipping. A developer
+# without root (no network namespaces) may set AUVTB_ALLOW_SKIPS=1, and the skip is then printed.
+if [ "${AUVTB_ALLOW_SKIPS:-0}" != 1 ]; then
+  export AUVTB_REQUIRE_NETNS=1
 fi
 
 echo "== cargo test --workspace (target dir $CARGO_TARGET_DIR)"

@@ -98,6 +98,7 @@ impl CanBus {
         let sock = socketcan::tokio::CanSocket::open(iface)
             .map_err(|e| std::io::Error::new(e.kind(), format!("opening CAN interface {iface}: {e}")))?;
         sock.set_error_filter(ERR_MASK_ALL)?;
+        sock.set_recv_timestamp(true)?;
         Ok(Self { sock, iface: iface.to_string(), log })
     }
 
@@ -118,12 +119,23 @@ impl CanBus {
 
     /// Receives one frame (logged).
     pub async fn recv(&self) -> std::io::Result<Frame> {
-        let cf = self.sock.read_frame().await?;
+        self.recv_stamped().await.map(|(_, f)| f)
+    }
+
+    /// Receives one frame with the kernel's receive timestamp (µs since the Unix epoch, `SO_TIMESTAMPNS`):
+    /// when the frame reached this socket, not when this task was scheduled to read it. The log gets the
+    /// same time, as `candump -l` does. Falls back to the wall clock if the kernel gave no timestamp.
+    pub async fn recv_stamped(&self) -> std::io::Result<(u64, Frame)> {
+        let (cf, stamps) = self.sock.read_frame_with_timestamps().await?;
+        let t = stamps
+            .socket
+            .and_then(|at| at.duration_since(UNIX_EPOCH).ok())
+            .map_or_else(now_us, |d| d.as_micros() as u64);
         let f = from_socketcan(&cf);
         if let Some(l) = &self.log {
-            l.write(now_us(), &self.iface, &f);
+            l.write(t, &self.iface, &f);
         }
-        Ok(f)
+        Ok((t, f))
     }
 
     /// Flushes the log.

@@ -1,7 +1,8 @@
 //! The CAN bus test: a bridge and simulated ECUs on a real (virtual) SocketCAN interface.
 //!
-//! Runs only when `AUVTB_VCAN` names an existing vcan interface (e.g. `AUVTB_VCAN=vcan0`); otherwise it
-//! prints `skipped: no vcan` and passes. `tests/vcan/run-in-qemu.sh` runs it inside a QEMU guest whose
+//! Ignored by a plain `cargo test` (it needs a vcan interface, which this host may not have: cargo reports it
+//! as ignored, never as passed); run with `--include-ignored` and `AUVTB_VCAN` naming an existing vcan
+//! interface (e.g. `AUVTB_VCAN=vcan0`). `tests/vcan/run-in-qemu.sh` runs it inside a QEMU guest whose
 //! kernel has vcan. `AUVTB_CANDUMP_LOG` chooses where the candump log goes (default: the temp dir).
 
 use std::sync::{Arc, Mutex};
@@ -42,15 +43,16 @@ fn current_of(f: &Frame) -> f64 {
 }
 
 #[test]
+#[ignore = "needs a vcan interface: tests/vcan/run-in-qemu.sh runs it (AUVTB_VCAN=vcan0, --include-ignored)"]
 fn bridge_and_ecus_on_vcan() {
-    let Ok(iface) = std::env::var("AUVTB_VCAN") else {
-        println!("skipped: no vcan (set AUVTB_VCAN=vcan0 to run)");
-        return;
-    };
-    if !std::path::Path::new("/sys/class/net").join(&iface).exists() {
-        println!("skipped: no vcan ({iface} does not exist)");
-        return;
-    }
+    let iface = std::env::var("AUVTB_VCAN").expect(
+        "the bus test needs a vcan interface: run tests/vcan/run-in-qemu.sh, or set AUVTB_VCAN=vcan0 with it up",
+    );
+    // Asked for and missing is a failure, never a skip.
+    assert!(
+        std::path::Path::new("/sys/class/net").join(&iface).exists(),
+        "AUVTB_VCAN={iface} but {iface} does not exist: `ip link add dev {iface} type vcan && ip link set {iface} up`"
+    );
     let rt = tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build().unwrap();
     rt.block_on(scenario(&iface));
 }
@@ -68,8 +70,9 @@ async fn scenario(iface: &str) {
     let seen: Seen = Arc::default();
     let seen2 = seen.clone();
     let sniff_task = tokio::spawn(async move {
-        while let Ok(f) = sniffer.recv().await {
-            seen2.lock().unwrap().push((now_us(), f));
+        // Kernel receive timestamps: when a frame reached the bus, not when this task got to read it.
+        while let Ok((t, f)) = sniffer.recv_stamped().await {
+            seen2.lock().unwrap().push((t, f));
         }
     });
 
@@ -113,12 +116,15 @@ async fn scenario(iface: &str) {
         tokio::time::sleep(PERIOD).await;
     }
     let snaps = snap_rx.borrow().clone();
+    assert_eq!(snaps.len(), 4, "{snaps:?}");
     for (s, w) in snaps.iter().zip(want) {
         assert!((s.target - w).abs() < 1e-6, "ECU {} target {} want {w}", s.node, s.target);
         assert!((s.thrust - w).abs() < 1.0, "ECU {} thrust {} want {w}", s.node, s.thrust);
         assert!(s.commands > 10);
     }
     let rep = rep_rx.borrow().clone();
+    assert_eq!(rep.measured.len(), 4, "{rep:?}");
+    assert_eq!(rep.health.len(), 4, "{rep:?}");
     for (m, w) in rep.measured.iter().zip(want) {
         assert!((m - w).abs() < 1.5, "measured {m} want {w}: {rep:?}");
     }
@@ -145,15 +151,35 @@ async fn scenario(iface: &str) {
     assert!(rep.decode.wrong_dlc >= 1 && rep.decode.unknown_id >= 1, "{:?}", rep.decode);
 
     // 4. The command stream stops: zeros within 200 ms (the gate times out at zero_after_ms = 180 and the
-    //    bridge sends at that instant), then at the normal rate.
+    //    bridge sends at that instant), then at the normal rate. The zero frame's time is the kernel's
+    //    receive stamp on the sniffer, so the sniffer's own scheduling is out of the measurement; what is
+    //    left is the gate's 180 ms and the wake-up latency of the bridge's timer, which under emulation (a
+    //    TCG guest on a loaded host) can exceed the 20 ms of slack. A probe on the same runtime measures that
+    //    latency over the same window, and the bound allows for it beyond the 20 ms.
+    let gate = SafetyConfig::default().zero_after_ms as f64;
+    assert!(gate <= 180.0, "the gate's own timeout {gate} ms leaves no slack in the 200 ms target");
+    let probe = tokio::spawn(async {
+        let mut worst = 0.0f64;
+        let until = std::time::Instant::now() + Duration::from_millis(500);
+        while std::time::Instant::now() < until {
+            let t0 = std::time::Instant::now();
+            tokio::time::sleep(Duration::from_millis(5)).await;
+            worst = worst.max(t0.elapsed().as_secs_f64() * 1000.0 - 5.0);
+        }
+        worst
+    });
     let t_last = now_us();
     cmd_tx.send(BridgeInput::Thrust { stamp_us: t_last, engaged: true, thrust: want.to_vec() }).await.unwrap();
     tokio::time::sleep(Duration::from_millis(600)).await;
+    let wake_ms = probe.await.unwrap();
     let after = frames_of(&seen, 0x101, t_last);
     let first_zero = after.iter().find(|(_, f)| current_of(f) == 0.0).map(|(t, _)| *t).expect("no zero command");
     let delay_ms = (first_zero - t_last) as f64 / 1000.0;
-    println!("zeros {delay_ms:.1} ms after the last command");
-    assert!((150.0..=200.0).contains(&delay_ms), "zeros after {delay_ms} ms");
+    let bound = 200.0 + (wake_ms - 20.0).max(0.0);
+    println!(
+        "zeros {delay_ms:.1} ms after the last command (bound {bound:.1} ms; worst timer wake-up {wake_ms:.1} ms)"
+    );
+    assert!((gate..=bound).contains(&delay_ms), "zeros after {delay_ms} ms (bound {bound:.1} ms)");
     let zeros = after.iter().filter(|(t, f)| *t > first_zero && current_of(f) == 0.0).count();
     assert!(zeros >= 8, "only {zeros} zero frames after the first one");
     assert_eq!(rep_rx.borrow().zeroed, Some(ZeroReason::Timeout));

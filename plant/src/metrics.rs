@@ -135,7 +135,8 @@ pub enum MetricsError {
     },
 }
 
-fn wrap_angle(a: f64) -> f64 {
+/// An angle wrapped to (−π, π].
+pub fn wrap_angle(a: f64) -> f64 {
     let w = a.rem_euclid(std::f64::consts::TAU);
     if w > std::f64::consts::PI { w - std::f64::consts::TAU } else { w }
 }

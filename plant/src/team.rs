@@ -45,7 +45,8 @@ pub struct PlantConfig {
     pub noise_sigma: [f64; 6],
     /// Actuator faults.
     pub faults: Vec<ActuatorFault>,
-    /// A state component beyond this magnitude (positions in m, velocities in m/s or rad/s) is a divergence.
+    /// A pose error to the reference beyond this magnitude (m, rad; see [`TeamSim::check_tracking`]) or a
+    /// velocity beyond it (m/s, rad/s) is a divergence.
     pub divergence_limit: f64,
     /// Seed of every random stream.
     pub seed: u64,
@@ -279,14 +280,32 @@ impl TeamSim {
             current.advance();
         }
         self.step += 1;
+        // Positions are judged against the reference by `check_tracking` (a long mission travels far);
+        // velocities have no such excuse.
         let lim = self.cfg.divergence_limit;
         for (i, x) in self.states.iter().enumerate() {
-            if x.iter().any(|v| !v.is_finite() || v.abs() > lim) {
+            if x.iter().any(|v| !v.is_finite()) || x.fixed_rows::<3>(3).iter().any(|v| v.abs() > lim) {
                 return Err(PlantError::Diverged { vehicle: i, step: self.step, t: self.time(), state: (*x).into() });
             }
         }
         self.measure();
         Ok(StepReport { saturated, applied })
+    }
+}
+
+impl TeamSim {
+    /// Divergence judged on the tracking error: a vehicle whose pose error to `reference` (its desired
+    /// state at the current step; heading error wrapped to (−π, π]) exceeds `divergence_limit` has diverged.
+    /// A vehicle far from the origin but in formation has not, however long the mission.
+    pub fn check_tracking(&self, reference: &[State]) -> Result<(), PlantError> {
+        let lim = self.cfg.divergence_limit;
+        for (i, (x, r)) in self.states.iter().zip(reference).enumerate() {
+            let e = [x[0] - r[0], x[1] - r[1], crate::metrics::wrap_angle(x[2] - r[2])];
+            if e.iter().any(|v| !v.is_finite() || v.abs() > lim) {
+                return Err(PlantError::Diverged { vehicle: i, step: self.step, t: self.time(), state: (*x).into() });
+            }
+        }
+        Ok(())
     }
 }
 
@@ -380,8 +399,28 @@ mod tests {
         let mut cfg = quiet(PlantModel::Nonlinear);
         cfg.divergence_limit = 5.0;
         let mut sim = TeamSim::new(cfg, vec![State::zeros()]).unwrap();
-        let err = (0..100).find_map(|_| sim.step(&[Input::new(400.0, 0.0, 0.0)]).err()).unwrap();
+        // Against a reference that stays at the origin, full surge leaves it by more than 5 m.
+        let err = (0..100)
+            .find_map(|_| {
+                sim.step(&[Input::new(400.0, 0.0, 0.0)]).unwrap();
+                sim.check_tracking(&[State::zeros()]).err()
+            })
+            .unwrap();
         assert!(matches!(err, PlantError::Diverged { vehicle: 0, .. }), "{err}");
+        assert!(sim.truth()[0][0] > 5.0 && sim.truth()[0][0] < 6.0, "{:?}", sim.truth()[0]);
+        // The same state against a reference travelling with it is in formation, however far out.
+        let mut along = sim.truth()[0];
+        along[0] -= 4.0;
+        along[2] += 4.0 * std::f64::consts::TAU; // heading wound up by four turns: wrapped, not an error
+        assert!(sim.check_tracking(&[along]).is_ok());
+        along[0] -= 1.5;
+        assert!(sim.check_tracking(&[along]).is_err());
+        // A velocity beyond the limit is a divergence whatever the reference.
+        let mut fast = quiet(PlantModel::Nonlinear);
+        fast.divergence_limit = 0.5;
+        let mut sim = TeamSim::new(fast, vec![State::zeros()]).unwrap();
+        let err = (0..100).find_map(|_| sim.step(&[Input::new(400.0, 0.0, 0.0)]).err()).unwrap();
+        assert!(matches!(err, PlantError::Diverged { state, .. } if state[3] > 0.5), "{err}");
         let mut sim = TeamSim::new(quiet(PlantModel::Nonlinear), vec![State::zeros()]).unwrap();
         assert!(matches!(sim.step(&[Input::new(f64::NAN, 0.0, 0.0)]), Err(PlantError::NonFiniteCommand { .. })));
         assert!(matches!(sim.step(&[]), Err(PlantError::CommandCount { .. })));

@@ -104,6 +104,18 @@ pub mod keys {
     pub fn alive_any(team: &TeamId) -> String {
         format!("auvtb/{team}/alive/**")
     }
+    /// `auvtb/<team>/<role>/<id>/summary`: a control unit's end-of-run statistics (unit → plant).
+    pub fn summary(team: &TeamId, role: &str, id: u16) -> String {
+        format!("auvtb/{team}/{role}/{id}/summary")
+    }
+    /// Every unit's summary.
+    pub fn summary_any(team: &TeamId) -> String {
+        format!("auvtb/{team}/*/*/summary")
+    }
+    /// `auvtb/<team>/plant/0/summary_ack`: the units whose summaries the plant holds (plant → units).
+    pub fn summary_ack(team: &TeamId) -> String {
+        format!("auvtb/{team}/plant/0/summary_ack")
+    }
 }
 
 /// Message header, first in every payload.
@@ -293,6 +305,36 @@ impl Schema for TruthMsg {
     fn check(&self) -> Result<(), DecodeError> {
         size("xy", &self.xy, 2 * self.ids.len())?;
         check_finite("xy", &self.xy)
+    }
+}
+
+/// The plant's acknowledgement of end-of-run summaries (plant → units), schema 10: every unit whose summary
+/// the plant holds, as `"<role>/<id>"` (e.g. `"agent/3"`, `"central/0"`). A unit repeats its summary until it
+/// sees itself here, so a summary is never lost to a session closed before its data left.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SummaryAckMsg {
+    /// Units whose summary arrived.
+    pub units: Vec<String>,
+}
+
+impl SummaryAckMsg {
+    /// The label of a unit in [`SummaryAckMsg::units`].
+    pub fn label(role: &str, id: u16) -> String {
+        format!("{role}/{id}")
+    }
+}
+
+impl Schema for SummaryAckMsg {
+    const SCHEMA: u16 = 10;
+    fn check(&self) -> Result<(), DecodeError> {
+        if self.units.len() > 65_536 {
+            return Err(DecodeError::Size { field: "units", got: self.units.len(), expected: 65_536 });
+        }
+        match self.units.iter().find(|u| u.len() > 64) {
+            Some(u) => Err(DecodeError::Range(format!("units: label of {} bytes (at most 64)", u.len()))),
+            None => Ok(()),
+        }
     }
 }
 

@@ -36,7 +36,9 @@ impl Schema for TxMsg {
     }
 }
 
-/// A unit's statistics at the end of a run (schema 8; 7 lacked the redesign figures), merged by the plant into metrics.json.
+/// A unit's statistics at the end of a run (schema 11; 8 lacked `skipped_steps`, 7 the redesign figures),
+/// merged by the plant into metrics.json. Repeated until the plant acknowledges it
+/// ([`auv_plant::wire::SummaryAckMsg`]).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SummaryMsg {
@@ -68,6 +70,8 @@ pub struct SummaryMsg {
     pub fdi_events: Vec<crate::runner::FdiEvent>,
     /// Steps on which some agent's transmission did not arrive within the barrier timeout.
     pub silent_steps: u64,
+    /// Steps this unit never decided because the plant had moved past them (their data were lost).
+    pub skipped_steps: u64,
     /// Messages rejected by strict decoding.
     pub rejected: u64,
     /// First error, if any.
@@ -77,7 +81,7 @@ pub struct SummaryMsg {
 }
 
 impl Schema for SummaryMsg {
-    const SCHEMA: u16 = 8;
+    const SCHEMA: u16 = 11;
     fn check(&self) -> Result<(), DecodeError> {
         check_finite("solve_times", &self.solve_times)?;
         check_finite("predicted_cost", self.predicted_cost.as_slice())?;

@@ -11,7 +11,7 @@ use crate::config::Resolved;
 use crate::runner::{PlantLoop, RunError, RunOutput, UnitTotals};
 use anyhow::{Result, anyhow};
 use auv_agents::controller::ControlUnit;
-use auv_plant::wire::{self, ClockMsg, CommandMsg, MeasurementMsg, TruthMsg, keys};
+use auv_plant::wire::{self, ClockMsg, CommandMsg, MeasurementMsg, SummaryAckMsg, TruthMsg, keys};
 use auv_plant::{Input, VehicleId};
 use std::collections::{BTreeMap, BTreeSet};
 use tokio::time::{Instant, timeout_at};
@@ -42,16 +42,42 @@ pub struct NetStats {
     pub rejected: u64,
     /// Steps on which a unit waited in vain for some agent's transmission (barrier timeout).
     pub silent_steps: u64,
+    /// Steps some unit never decided because the plant had moved past them (their data were lost).
+    pub skipped_steps: u64,
     /// Units whose summary never arrived.
     pub missing_summaries: u64,
+    /// Which units those are (`"agent/3"`, `"central/0"`).
+    pub missing_summary_units: Vec<String>,
     /// Real-time mode: vehicle commands that missed their tick (held).
     pub deadline_misses: u64,
+    /// Real-time mode: the missed ticks as runs `[vehicle, first step, last step]` (consecutive steps on which
+    /// that vehicle's command was held), so a vehicle that dropped out and rejoined shows as one run.
+    pub missed_runs: Vec<[u64; 3]>,
     /// Real-time mode: ticks on which the plant itself overran T_s.
     pub overruns: u64,
     /// HIL: thrust reports integrated (bridge → plant).
     pub thrust_reports: u64,
     /// HIL: vehicle ticks without any thrust report (the previous thrust was held).
     pub thrust_missing: u64,
+}
+
+/// How long the plant stays, after it holds every summary, for the units to take their acknowledgement and
+/// leave.
+const LINGER: std::time::Duration = std::time::Duration::from_secs(3);
+
+/// How long the plant waits for the units' summaries after the last step, and a unit for its
+/// acknowledgement: the barrier timeout, but never less than 5 s (a real-time run's barrier is one tick).
+pub fn summary_timeout(opts: &NetOptions) -> std::time::Duration {
+    opts.barrier_timeout.max(std::time::Duration::from_secs(5))
+}
+
+fn label_id(label: &str) -> u16 {
+    label.rsplit('/').next().and_then(|s| s.parse().ok()).unwrap_or(u16::MAX)
+}
+
+async fn acknowledge(session: &zenoh::Session, team: &wire::TeamId, ts: f64, seq: u64, units: &[String]) -> Result<()> {
+    let bytes = wire::encode(header(team, 0, seq, 0, ts), &SummaryAckMsg { units: units.to_vec() });
+    super::put_lockstep(session, keys::summary_ack(team), bytes).await
 }
 
 /// Serves the scenario to its end and returns the run's output.
@@ -61,7 +87,7 @@ pub async fn serve(session: &zenoh::Session, r: &Resolved, opts: &NetOptions) ->
     let zerr = |e: zenoh::Error| anyhow!("zenoh: {e}");
     let _token = session.liveliness().declare_token(keys::alive(team, "plant", 0)).await.map_err(zerr)?;
     let cmd_sub = session.declare_subscriber(format!("auvtb/{team}/*/*/command")).await.map_err(zerr)?;
-    let sum_sub = session.declare_subscriber(format!("auvtb/{team}/*/*/summary")).await.map_err(zerr)?;
+    let sum_sub = session.declare_subscriber(keys::summary_any(team)).await.map_err(zerr)?;
     let alive = session.liveliness().declare_subscriber(keys::alive_any(team)).history(true).await.map_err(zerr)?;
     let thrust_sub = match opts.hil {
         true => Some(session.declare_subscriber(format!("auvtb/{team}/bridge/*/thrust")).await.map_err(zerr)?),
@@ -157,8 +183,24 @@ pub async fn serve(session: &zenoh::Session, r: &Resolved, opts: &NetOptions) ->
                 _ => stats.rejected += 1,
             }
         }
+        if !realtime && fresh.iter().any(Option::is_none) {
+            let held: Vec<String> =
+                fresh.iter().zip(&r.ids).filter(|(f, _)| f.is_none()).map(|(_, id)| id.to_string()).collect();
+            eprintln!(
+                "warning: plant: step {k}: no command for vehicle(s) {} within {:?}; holding the previous one",
+                held.join(", "),
+                opts.barrier_timeout
+            );
+        }
         if realtime {
-            stats.deadline_misses += fresh.iter().filter(|f| f.is_none()).count() as u64;
+            for (i, _) in fresh.iter().enumerate().filter(|(_, f)| f.is_none()) {
+                stats.deadline_misses += 1;
+                let v = u64::from(r.ids[i].get());
+                match stats.missed_runs.iter_mut().rev().find(|m| m[0] == v) {
+                    Some(run) if run[2] + 1 == k => run[2] = k,
+                    _ => stats.missed_runs.push([v, k, k]),
+                }
+            }
         }
         if let Some(sub) = &thrust_sub {
             // HIL: the thrust actually produced over this tick, the mean of the bridges' reports.
@@ -204,19 +246,34 @@ pub async fn serve(session: &zenoh::Session, r: &Resolved, opts: &NetOptions) ->
         }
     }
 
-    // Summaries.
+    // Summaries. Each unit repeats its summary until it sees itself in an acknowledgement, and the plant
+    // acknowledges every summary it receives (a repeat included). The plant then stays until every unit has
+    // withdrawn its liveliness token (it has its acknowledgement and left) or the linger bound passes, so
+    // the last acknowledgement is not lost to a closing session either.
     let mut totals = UnitTotals::default();
     let mut first_error = None;
     let mut got: BTreeSet<String> = BTreeSet::new();
     let mut link_parts = Vec::new();
-    let deadline = Instant::now() + opts.barrier_timeout;
+    let labels: BTreeMap<String, String> = expected
+        .iter()
+        .map(alive_key)
+        .map(|(role, id)| (keys::summary(team, &role, id), SummaryAckMsg::label(&role, id)))
+        .collect();
+    let collect_for = summary_timeout(opts);
+    let deadline = Instant::now() + collect_for;
+    let mut acked: Vec<String> = Vec::new();
     while got.len() < expected.len() {
         let Ok(Ok(sample)) = timeout_at(deadline, sum_sub.recv_async()).await else { break };
         let key = sample.key_expr().as_str().to_string();
-        let src = key.split('/').nth(3).and_then(|s| s.parse::<u16>().ok()).unwrap_or(u16::MAX);
+        let Some(label) = labels.get(&key) else {
+            stats.rejected += 1;
+            continue;
+        };
+        let src = if label.starts_with("central/") { 0 } else { label_id(label) };
         match wire::decode::<SummaryMsg>(&sample.payload().to_bytes(), team, Some(src)) {
             Ok((_, s)) => {
                 if got.insert(key) {
+                    acked.push(label.clone());
                     totals.add(&UnitTotals {
                         solve_times: s.solve_times,
                         fallbacks: s.fallbacks,
@@ -233,15 +290,47 @@ pub async fn serve(session: &zenoh::Session, r: &Resolved, opts: &NetOptions) ->
                         fdi_events: s.fdi_events,
                     });
                     stats.silent_steps += s.silent_steps;
+                    stats.skipped_steps += s.skipped_steps;
                     link_parts.extend(s.links);
                     stats.rejected += s.rejected;
                     if first_error.is_none() {
                         first_error = s.first_error;
                     }
                 }
+                acknowledge(session, team, ts, seq, &acked).await?;
             }
             Err(_) => stats.rejected += 1,
         }
+    }
+    // Linger: answer repeats until the units have left.
+    let linger_until = Instant::now() + LINGER.min(collect_for);
+    loop {
+        while let Ok(Some(s)) = alive.try_recv() {
+            let k = s.key_expr().as_str().to_string();
+            match s.kind() {
+                SampleKind::Put => present.insert(k),
+                SampleKind::Delete => present.remove(&k),
+            };
+        }
+        let units_left =
+            expected.iter().map(alive_key).all(|(role, id)| !present.contains(&keys::alive(team, &role, id)));
+        if units_left || Instant::now() >= linger_until {
+            break;
+        }
+        let wait = (Instant::now() + std::time::Duration::from_millis(20)).min(linger_until);
+        if let Ok(Ok(sample)) = timeout_at(wait, sum_sub.recv_async()).await
+            && got.contains(sample.key_expr().as_str())
+        {
+            acknowledge(session, team, ts, seq, &acked).await?;
+        }
+    }
+    stats.missing_summary_units = labels.iter().filter(|(k, _)| !got.contains(*k)).map(|(_, l)| l.clone()).collect();
+    if !stats.missing_summary_units.is_empty() {
+        eprintln!(
+            "warning: plant: no summary within {collect_for:?} from {}: their statistics are missing from metrics.json \
+             (did the unit crash? see its log)",
+            stats.missing_summary_units.join(", ")
+        );
     }
     stats.missing_summaries = (expected.len() - got.len()) as u64;
     let mut out = plant.finish(r.scheme, totals, first_error).map_err(|e: RunError| anyhow!("{e}"))?;

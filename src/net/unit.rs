@@ -16,10 +16,15 @@ use anyhow::{Result, anyhow};
 use auv_agents::controller::{ControlUnit, MeasuredState, Share};
 use auv_agents::fdi::FeedbackFdi;
 use auv_bridge::msg::ThrustMsg;
-use auv_plant::wire::{self, ClockMsg, CommandMsg, MeasurementMsg, TruthMsg, keys};
+use auv_plant::wire::{self, ClockMsg, CommandMsg, MeasurementMsg, SummaryAckMsg, TruthMsg, keys};
 use auv_plant::{State, VehicleId};
 use std::collections::{BTreeMap, HashMap};
 use tokio::time::{Instant, timeout_at};
+use zenoh::sample::SampleKind;
+
+/// How long a unit waits for a plant whose liveliness token was withdrawn (a router restart withdraws it
+/// too, and gives it back on reconnection).
+const PLANT_GRACE: std::time::Duration = std::time::Duration::from_secs(5);
 
 /// Horizontal positions of the team at one step.
 type Positions = Vec<(VehicleId, (f64, f64))>;
@@ -73,6 +78,22 @@ impl Inbox {
                 Err(_) => self.rejected += 1,
             }
         }
+    }
+
+    /// Moves `k` to the newest step after it whose measurements (of every `watched` vehicle) and ground
+    /// truth are all here, forgets the steps before it, and returns how many steps were skipped.
+    fn catch_up(&mut self, watched: &[VehicleId], k: &mut u64) -> u64 {
+        let complete = |step: &u64, m: &HashMap<VehicleId, State>| {
+            *step > *k && watched.iter().all(|v| m.contains_key(v)) && self.truth.contains_key(step)
+        };
+        let Some(newest) = self.meas.iter().rev().find(|(s, m)| complete(s, m)).map(|(s, _)| *s) else {
+            return 0;
+        };
+        let skipped = newest - *k;
+        *k = newest;
+        self.meas.retain(|s, _| *s >= newest);
+        self.truth.retain(|s, _| *s >= newest);
+        skipped
     }
 
     fn tx_sample(&mut self, team: &wire::TeamId, key: &str, bytes: &[u8], k: u64) {
@@ -139,10 +160,23 @@ pub async fn run_unit(session: &zenoh::Session, r: &Resolved, mut driver: UnitDr
 
     let mut k = 0u64;
     let mut joined = false;
+    let mut skipped = 0u64;
+    let plant_alive =
+        session.liveliness().declare_subscriber(keys::alive(team, "plant", 0)).history(true).await.map_err(zerr)?;
+    let mut plant_gone: Option<Instant> = None;
     while k < r.steps {
         // 1. ground truth and measurements of step k (the plant publishes them only after step k−1's
         //    commands, so no deadline but the startup one: the plant may still be waiting for peers).
         let wait_until = Instant::now() + opts.startup_timeout + opts.barrier_timeout;
+        // A unit that fell behind (paused, or slower than a real-time plant) decides the plant's newest step,
+        // not the stale ones queued behind it: the plant publishes step k+1 only once step k is over, so in
+        // lockstep this never skips anything.
+        if joined {
+            while let Ok(Some(sample)) = plant_sub.try_recv() {
+                inbox.plant_sample(team, sample.key_expr().as_str(), &sample.payload().to_bytes(), k);
+            }
+            skipped += inbox.catch_up(&watched, &mut k);
+        }
         loop {
             if inbox.stop_at.is_some_and(|s| s < k) {
                 break;
@@ -151,16 +185,41 @@ pub async fn run_unit(session: &zenoh::Session, r: &Resolved, mut driver: UnitDr
             if have_meas && inbox.truth.contains_key(&k) {
                 break;
             }
-            let Ok(Ok(sample)) = timeout_at(wait_until, plant_sub.recv_async()).await else {
-                return Err(anyhow!("{role} {my_id}: nothing from the plant for step {k}; is `auvtb plant` running?"));
+            let until = match plant_gone {
+                Some(t) => wait_until.min(t + PLANT_GRACE),
+                None => wait_until,
+            };
+            let sample = tokio::select! {
+                s = timeout_at(until, plant_sub.recv_async()) => match s {
+                    Ok(Ok(sample)) => sample,
+                    _ if plant_gone.is_some() => {
+                        return Err(anyhow!(
+                            "{role} {my_id}: the plant left at step {k} (its liveliness token was withdrawn {PLANT_GRACE:?} ago and nothing came since); the run ended without this unit"
+                        ));
+                    }
+                    _ => return Err(anyhow!("{role} {my_id}: nothing from the plant for step {k}; is `auvtb plant` running?")),
+                },
+                a = plant_alive.recv_async() => {
+                    if let Ok(a) = a {
+                        plant_gone = match a.kind() {
+                            SampleKind::Delete => Some(Instant::now()),
+                            SampleKind::Put => None,
+                        };
+                    }
+                    continue;
+                }
             };
             inbox.plant_sample(team, sample.key_expr().as_str(), &sample.payload().to_bytes(), k);
-            // A unit started (or restarted) mid-run joins at the plant's current step.
-            if !joined
-                && let Some(first) = inbox.meas.keys().next().copied()
-                && first > k
-            {
-                k = first;
+            // A unit started (or restarted) mid-run joins at the plant's current step; one whose step-k data
+            // were lost (its router was away) moves on to the newest step the plant has published.
+            if !joined {
+                if let Some(first) = inbox.meas.keys().next().copied()
+                    && first > k
+                {
+                    k = first;
+                }
+            } else {
+                skipped += inbox.catch_up(&watched, &mut k);
             }
         }
         joined = true;
@@ -177,6 +236,20 @@ pub async fn run_unit(session: &zenoh::Session, r: &Resolved, mut driver: UnitDr
                     }
                     _ => {
                         silent += 1;
+                        if !opts.realtime {
+                            let have = inbox.tx.get(&(k - 1));
+                            let missing: Vec<String> = transmitters
+                                .iter()
+                                .filter(|v| !have.is_some_and(|m| m.contains_key(v)))
+                                .map(ToString::to_string)
+                                .collect();
+                            eprintln!(
+                                "warning: {role} {my_id}: step {k}: no transmission of step {} from agent(s) {} within {:?}; going on without",
+                                k - 1,
+                                missing.join(", "),
+                                opts.barrier_timeout
+                            );
+                        }
                         break;
                     }
                 }
@@ -274,11 +347,59 @@ pub async fn run_unit(session: &zenoh::Session, r: &Resolved, mut driver: UnitDr
         alpha: t.alpha.clone(),
         fdi_events: t.fdi_events.clone(),
         silent_steps: silent,
+        skipped_steps: skipped,
         rejected: inbox.rejected,
         first_error: driver.first_error.clone(),
         links,
     };
     let bytes = wire::encode(header(team, my_id, r.steps, r.steps, ts), &summary);
-    super::put_lockstep(session, format!("auvtb/{team}/{role}/{my_id}/summary"), bytes).await?;
-    Ok(())
+    deliver_summary(session, team, role, my_id, bytes, &plant_sub, opts).await
+}
+
+/// Sends this unit's summary until the plant acknowledges it (`plant/0/summary_ack` naming this unit),
+/// repeating it with a growing interval; fails with a clear error if no acknowledgement comes within
+/// [`super::plant_server::summary_timeout`].
+async fn deliver_summary(
+    session: &zenoh::Session,
+    team: &wire::TeamId,
+    role: &str,
+    id: u16,
+    bytes: Vec<u8>,
+    plant_sub: &zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>>,
+    opts: &NetOptions,
+) -> Result<()> {
+    let me = SummaryAckMsg::label(role, id);
+    let ack_key = keys::summary_ack(team);
+    let key = keys::summary(team, role, id);
+    let limit = super::plant_server::summary_timeout(opts);
+    let deadline = Instant::now() + limit;
+    let mut interval = std::time::Duration::from_millis(100);
+    loop {
+        super::put_lockstep(session, key.clone(), bytes.clone()).await?;
+        let resend = (Instant::now() + interval).min(deadline);
+        interval = (interval * 2).min(std::time::Duration::from_secs(1));
+        loop {
+            match timeout_at(resend, plant_sub.recv_async()).await {
+                Ok(Ok(sample)) if sample.key_expr().as_str() == ack_key => {
+                    if let Ok((_, ack)) = wire::decode::<SummaryAckMsg>(&sample.payload().to_bytes(), team, Some(0))
+                        && ack.units.contains(&me)
+                    {
+                        return Ok(());
+                    }
+                }
+                Ok(Ok(_)) => {}
+                Ok(Err(_)) => {
+                    return Err(anyhow!(
+                        "{role} {id}: the zenoh session closed before the plant acknowledged this unit's summary"
+                    ));
+                }
+                Err(_) => break,
+            }
+        }
+        if Instant::now() >= deadline {
+            return Err(anyhow!(
+                "{role} {id}: the plant did not acknowledge this unit's summary within {limit:?}: its statistics are missing from the run's metrics.json (is `auvtb plant` still running?)"
+            ));
+        }
+    }
 }

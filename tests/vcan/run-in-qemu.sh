@@ -53,8 +53,8 @@ host_vcan() {
 
 if [ "$MODE" != qemu ] && host_vcan; then
     say "host has vcan0..vcan5: running directly"
-    AUVTB_VCAN=vcan0 "$bin" --nocapture --test-threads=1
-    AUVTB_VCAN=1 AUVTB_BIN="$auvtb_bin" "$hil_bin" --nocapture --test-threads=1
+    AUVTB_VCAN=vcan0 "$bin" --include-ignored --nocapture --test-threads=1
+    AUVTB_VCAN=1 AUVTB_BIN="$auvtb_bin" "$hil_bin" --include-ignored --nocapture --test-threads=1
     say "PASS (host vcan, $(($(date +%s) - t0)) s)"
     exit 0
 fi
@@ -144,11 +144,11 @@ done
 if [ \$ok = 1 ]; then
     cd /tmp
     bus=0; hil=0
-    if AUVTB_VCAN=vcan0 AUVTB_CANDUMP_LOG=/tmp/candump.log RUST_BACKTRACE=1 /bin/vcan-test --nocapture --test-threads=1; then
+    if AUVTB_VCAN=vcan0 AUVTB_CANDUMP_LOG=/tmp/candump.log RUST_BACKTRACE=1 /bin/vcan-test --include-ignored --nocapture --test-threads=1; then
         echo "candump log (first lines):"; head -n 5 /tmp/candump.log
         bus=1
     fi
-    if AUVTB_VCAN=1 AUVTB_BIN=/bin/auvtb AUVTB_REPO=/repo RUST_BACKTRACE=1 /bin/hil-test --nocapture --test-threads=1; then
+    if AUVTB_VCAN=1 AUVTB_BIN=/bin/auvtb AUVTB_REPO=/repo RUST_BACKTRACE=1 /bin/hil-test --include-ignored --nocapture --test-threads=1; then
         hil=1
     fi
     echo "bus test: \$bus, HIL runs: \$hil (1 = passed)"

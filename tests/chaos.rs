@@ -1,0 +1,249 @@
+//! Chaos tests of the distributed runtime, bounded in time and on loopback only: the plant killed mid-run,
+//! an agent paused, the router restarted, and a total outage of the acoustic channel.
+
+mod common;
+
+use common::{Guard, bin, client_config, free_port, scratch, short_scenario};
+use std::path::Path;
+use std::process::{Child, Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+/// One chaos run at a time (each starts seven processes on two cores).
+static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+fn router(endpoint: &str) -> Child {
+    Command::new(bin()).args(["router", "--listen", endpoint]).stderr(Stdio::null()).spawn().unwrap()
+}
+
+/// Agent `id`, its stderr going to `<dir>/agent<id>.err` (a file, so that warnings can never fill a pipe and
+/// block it).
+fn agent(dir: &Path, id: u32, scenario: &str, cfg: &str, barrier: &str) -> Child {
+    let err = std::fs::File::create(dir.join(format!("agent{id}.err"))).unwrap();
+    Command::new(bin())
+        .args(["agent", "--id", &id.to_string(), "--scheme", "mpc-semi", "--config", scenario, "--zenoh", cfg])
+        .args(["--barrier-timeout", barrier])
+        .stdout(Stdio::null())
+        .stderr(err)
+        .spawn()
+        .unwrap()
+}
+
+fn realtime_plant(scenario: &str, cfg: &str, out: &Path) -> Child {
+    Command::new(bin())
+        .args(["plant", "--realtime", "--scheme", "mpc-semi", "--config", scenario, "--zenoh", cfg, "--json"])
+        .args(["--out", out.to_str().unwrap()])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap()
+}
+
+/// Waits for `child` up to `limit`; `None` if it is still running then (it is killed).
+fn wait_for(mut child: Child, limit: Duration) -> Option<Output> {
+    let until = Instant::now() + limit;
+    while Instant::now() < until {
+        if child.try_wait().unwrap().is_some() {
+            return Some(child.wait_with_output().unwrap());
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let _ = child.kill();
+    let _ = child.wait();
+    None
+}
+
+fn signal(child: &Child, sig: i32) {
+    // SAFETY: kill(2) on a child we spawned and have not reaped.
+    assert_eq!(unsafe { libc::kill(child.id() as i32, sig) }, 0);
+}
+
+/// Vehicle `id`'s missed ticks (steps whose command was held) from the real-time plant's network figures.
+fn missed(m: &serde_json::Value, id: u64) -> Vec<(u64, u64)> {
+    m["network"]["missed_runs"]
+        .as_array()
+        .expect("missed_runs")
+        .iter()
+        .filter(|r| r[0].as_u64() == Some(id))
+        .map(|r| (r[1].as_u64().unwrap(), r[2].as_u64().unwrap()))
+        .collect()
+}
+
+fn count(runs: &[(u64, u64)]) -> u64 {
+    runs.iter().map(|(a, b)| b - a + 1).sum()
+}
+
+fn finite_metrics(m: &serde_json::Value) {
+    let metrics = m["metrics"].as_object().expect("metrics");
+    for (k, v) in metrics {
+        if let Some(x) = v.as_f64() {
+            assert!(x.is_finite(), "metric {k} = {x}");
+        }
+    }
+}
+
+/// The plant is killed (SIGKILL) 3 s into a real-time run: every agent notices that the plant's liveliness
+/// token is gone and exits non-zero with a message naming the cause, within the 5 s grace plus slack.
+#[test]
+fn a_killed_plant_ends_every_agent_with_a_clear_error() {
+    let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let d = scratch("chaos-plant");
+    let scenario = short_scenario(&d, 30.0);
+    let scenario = scenario.to_str().unwrap();
+    let port = free_port();
+    let cfg = client_config(&d, port);
+    let cfg = cfg.to_str().unwrap();
+    let _router = Guard(vec![router(&format!("tcp/127.0.0.1:{port}"))]);
+    let agents: Vec<Child> = (1..=5).map(|id| agent(&d, id, scenario, cfg, "0.1")).collect();
+    let mut plant = Guard(vec![realtime_plant(scenario, cfg, &d.join("o"))]);
+    std::thread::sleep(Duration::from_secs(3));
+    let plant_child = &mut plant.0[0];
+    assert!(plant_child.try_wait().unwrap().is_none(), "the plant ended before it was killed");
+    plant_child.kill().unwrap();
+    let _ = plant_child.wait();
+    let killed = Instant::now();
+    for (i, a) in agents.into_iter().enumerate() {
+        let left = Duration::from_secs(20).saturating_sub(killed.elapsed());
+        let out =
+            wait_for(a, left).unwrap_or_else(|| panic!("agent {} still running 20 s after the plant died", i + 1));
+        let err = std::fs::read_to_string(d.join(format!("agent{}.err", i + 1))).unwrap();
+        assert!(!out.status.success(), "agent {} exited 0 after the plant died", i + 1);
+        let last = err.trim().lines().last().unwrap_or_default();
+        assert!(last.starts_with("error: ") && last.contains("the plant left"), "agent {}: {err}", i + 1);
+    }
+    println!("every agent ended {:.1} s after the plant was killed", killed.elapsed().as_secs_f64());
+}
+
+/// Agent 3 is paused (SIGSTOP) for 5 s of a 12 s real-time run, then continued: the others keep their ticks,
+/// the plant holds vehicle 3's command for about 25 ticks, and agent 3 catches up with the plant's newest
+/// step instead of replaying the stale ones, so it is on time again well before the end.
+#[test]
+fn a_paused_agent_rejoins_at_the_current_tick() {
+    let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let d = scratch("chaos-pause");
+    let scenario = short_scenario(&d, 12.0);
+    let scenario = scenario.to_str().unwrap();
+    let port = free_port();
+    let cfg = client_config(&d, port);
+    let cfg = cfg.to_str().unwrap();
+    let _router = Guard(vec![router(&format!("tcp/127.0.0.1:{port}"))]);
+    let agents = Guard((1..=5).map(|id| agent(&d, id, scenario, cfg, "0.1")).collect());
+    let plant = realtime_plant(scenario, cfg, &d.join("o"));
+    std::thread::sleep(Duration::from_millis(2500));
+    signal(&agents.0[2], libc::SIGSTOP);
+    std::thread::sleep(Duration::from_secs(5));
+    signal(&agents.0[2], libc::SIGCONT);
+    let out = wait_for(plant, Duration::from_secs(60)).expect("the plant did not finish");
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let m: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(m["status"], "completed");
+    assert_eq!(m["stats"]["steps"], 60);
+    finite_metrics(&m);
+    let net = &m["network"];
+    let third = missed(&m, 3);
+    let n3 = count(&third);
+    assert!((18..=40).contains(&n3), "vehicle 3 missed {n3} ticks: {net}");
+    let last = third.last().unwrap().1;
+    assert!(last <= 52, "vehicle 3 still missing its ticks at step {last} of 60: {net}");
+    for id in [1, 2, 4, 5] {
+        let n = count(&missed(&m, id));
+        assert!(n <= 6, "vehicle {id} missed {n} ticks while vehicle 3 was paused: {net}");
+    }
+    assert_eq!(net["missing_summaries"], 0, "{net}");
+    println!("vehicle 3 missed {n3} ticks in runs {third:?}; skipped steps {}", net["skipped_steps"]);
+}
+
+/// The router is killed 3 s into a 20 s real-time run and restarted on the same port 2 s later: the
+/// clients reconnect, the agents catch up with the plant's current step, and the run completes with
+/// every summary, the outage visible as held commands.
+#[test]
+fn a_restarted_router_is_survived() {
+    let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let d = scratch("chaos-router");
+    let scenario = short_scenario(&d, 20.0);
+    let scenario = scenario.to_str().unwrap();
+    let port = free_port();
+    let cfg = client_config(&d, port);
+    let cfg = cfg.to_str().unwrap();
+    let endpoint = format!("tcp/127.0.0.1:{port}");
+    let mut routers = Guard(vec![router(&endpoint)]);
+    let _agents = Guard((1..=5).map(|id| agent(&d, id, scenario, cfg, "0.1")).collect());
+    let plant = realtime_plant(scenario, cfg, &d.join("o"));
+    std::thread::sleep(Duration::from_secs(3));
+    let first = &mut routers.0[0];
+    first.kill().unwrap();
+    let _ = first.wait();
+    std::thread::sleep(Duration::from_secs(2));
+    routers.0.push(router(&endpoint));
+    let out = wait_for(plant, Duration::from_secs(90)).expect("the plant did not finish");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    let m: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(m["status"], "completed", "{err}");
+    assert_eq!(m["stats"]["steps"], 100);
+    finite_metrics(&m);
+    let net = &m["network"];
+    assert_eq!(net["missing_summaries"], 0, "{net}");
+    // The outage shows as held commands for every vehicle, and every vehicle commands again after it.
+    for id in 1..=5 {
+        let runs = missed(&m, id);
+        assert!(count(&runs) >= 5, "vehicle {id}: no held commands during a 2 s router outage: {net}");
+        assert!(runs.last().unwrap().1 <= 90, "vehicle {id} never recovered: {net}");
+    }
+    assert!(d.join("o").join("metrics.json").exists());
+    println!("router restart: network {net}");
+}
+
+/// A 10 s total outage of the acoustic channel (every link, t = 10–20 s) over the embedded Zenoh: no NaN,
+/// no stall, the formation recovers — single-leader team, so the unpinned vehicles depend on the links.
+#[test]
+fn a_total_link_outage_is_survived_and_the_formation_recovers() {
+    let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let d = scratch("chaos-outage");
+    let repo = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let ideal = std::fs::read_to_string(repo.join("configs/links/ideal.toml")).unwrap();
+    let outage = d.join("outage.toml");
+    std::fs::write(
+        &outage,
+        ideal.replace("name = \"ideal\"", "name = \"ideal-outage\"") + "\n[[outages]]\nstart = 10.0\nend = 20.0\n",
+    )
+    .unwrap();
+    let text = std::fs::read_to_string(repo.join("configs/thesis/ch3-single-leader.toml"))
+        .unwrap()
+        .replace("duration = 40.0", "duration = 50.0");
+    let text = text.replace("window = [0.0, 40.0]", "window = [0.0, 50.0]");
+    let scenario = d.join("single-leader-50.toml");
+    std::fs::write(&scenario, text).unwrap();
+    let run = |links: &Path, name: &str| {
+        let out = Command::new(bin())
+            .args(["run", "--config", scenario.to_str().unwrap(), "--scheme", "game-decentralized", "--json"])
+            .args(["--links", links.to_str().unwrap(), "--out", d.join(name).to_str().unwrap()])
+            .output()
+            .unwrap();
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        let m: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        assert_eq!(m["status"], "completed", "{m}");
+        finite_metrics(&m);
+        let csv = std::fs::read_to_string(d.join(name).join("trajectories.csv")).unwrap();
+        (m, final_errors(&csv))
+    };
+    let (base, e_base) = run(&repo.join("configs/links/ideal.toml"), "ideal");
+    let (cut, e_cut) = run(&outage, "outage");
+    let links = &cut["links"];
+    println!("final errors: ideal {e_base:?}, outage {e_cut:?}; links {}", links["totals"]);
+    // Each agent broadcasts a share every step, heard by the 4 others: 20 directed links × 50 steps of outage.
+    let lost = links["totals"]["dropped"]["outage"].as_u64().expect("outage drops");
+    assert_eq!(lost, 1000, "shares lost to the outage: {}", links["totals"]);
+    for (i, (a, b)) in e_base.iter().zip(&e_cut).enumerate() {
+        assert!(*b <= a + 0.05, "vehicle {}: final error {b:.3} m after the outage vs {a:.3} m without", i + 1);
+    }
+    let (jb, jc) = (base["metrics"]["j_x"].as_f64().unwrap(), cut["metrics"]["j_x"].as_f64().unwrap());
+    assert!(jc < 3.0 * jb, "J_x {jc} with the outage vs {jb} without");
+}
+
+/// Each vehicle's final position error ‖p − p_ref‖ from trajectories.csv (the last step's rows).
+fn final_errors(csv: &str) -> Vec<f64> {
+    let rows: Vec<Vec<f64>> =
+        csv.lines().skip(1).map(|l| l.split(',').map(|v| v.parse::<f64>().unwrap()).collect()).collect();
+    let t_end = rows.last().unwrap()[0];
+    rows.iter().filter(|r| r[0] == t_end).map(|r| ((r[2] - r[8]).powi(2) + (r[3] - r[9]).powi(2)).sqrt()).collect()
+}
