@@ -5,13 +5,19 @@
 
 use auv_agents::controller::{ControlUnit, Controller, MeasuredState, Observation, Received, Share};
 use auv_agents::fdi::FaultEstimate;
+use auv_agents::game::LqGame;
+use auv_agents::game::centralized::{self, Mode};
+use auv_agents::game::decentralized::local_game;
 use auv_agents::game::exchange::LINGER_ROUNDS;
+use auv_agents::game::model::{VehicleBlocks, sub_game};
+use auv_agents::riccati::dare_residual;
 use auv_agents::scheme::ControlConfig;
 use auv_agents::{Formation, FormationGraph, SchemeKind, TeamDesign, Topology, VirtualLeader};
 use auv_plant::{
     ActuatorFault, Axis, FaultKind, Input, OperatingPoint, PlantConfig, PlantModel, State, TeamSim, VehicleId,
     VehicleParams, zoh,
 };
+use nalgebra::DMatrix;
 use nalgebra::Vector3;
 use std::collections::BTreeMap;
 use std::f64::consts::PI;
@@ -188,8 +194,7 @@ fn accommodation_after_a_loss_of_effectiveness() {
         let out = run(scheme, &d, PlantModel::Nonlinear, 250, vec![fault], Some((70, vec![est])));
         eprintln!("{scheme} after LOE: Σ pose error {:.4}, gain steps {:?}", out.final_pose_error, out.gain_steps);
         assert!(out.final_pose_error < 0.5, "{scheme}: {}", out.final_pose_error);
-        let iters: usize = out.units.iter().map(|u| u.design_report().riccati_iterations).sum();
-        assert!(iters > 0);
+        check_redesign(scheme, &d, &est, &out.units);
         if scheme == SchemeKind::GameSemi {
             // The protocol re-activated at the estimate, spread over the links and fell quiet again.
             let (first, last) = (out.gain_steps[0], *out.gain_steps.last().unwrap());
@@ -198,4 +203,108 @@ fn accommodation_after_a_loss_of_effectiveness() {
             assert!(out.gain_steps.len() > LINGER_ROUNDS);
         }
     }
+}
+
+/// What the units report after the estimate `est` reached them, against an independent re-solve of the
+/// accommodated game: the units the information rules let see the estimate redesigned exactly once, the
+/// others not at all; the redesign's Riccati iterations are the ones the accommodated game takes when solved
+/// afresh, and that solve is a fixed point of the coupled Riccati equations [2.48]–[2.49] (centralized:
+/// [3.13]–[3.14] / [3.18]–[3.19] with B̄_j Γ̂_j, Problems 4.2–4.3; decentralized: [3.37]–[3.38] with B Γ̂_i,
+/// Problem 4.7) to the solver's tolerance; and every count stays below the iteration budget.
+fn check_redesign(scheme: SchemeKind, d: &TeamDesign, est: &FaultEstimate, units: &[Box<dyn Controller>]) {
+    let nominal = scheme.build(d).unwrap();
+    let opts = d.control.game.solver();
+    let i = d.graph.index_of(est.vehicle).unwrap();
+    let mut gamma = vec![[1.0; 3]; d.graph.len()];
+    gamma[i] = est.gamma_hat;
+    let blocks = VehicleBlocks::new(&d.model, &d.control.game);
+    for (u, u0) in units.iter().zip(&nominal) {
+        let (r, r0) = (u.design_report(), u0.design_report());
+        let told = match u.unit() {
+            ControlUnit::Central => true,
+            ControlUnit::Agent(id) => id == est.vehicle,
+        };
+        assert_eq!(r.redesigns, usize::from(told), "{scheme} {:?}: redesigns", u.unit());
+        assert_eq!(r.riccati_iterations, r0.riccati_iterations + r.redesign_iterations, "{scheme} {:?}", u.unit());
+        if let Some(rho) = r.predicted_spectral_radius {
+            assert!(rho < 1.0, "{scheme} {:?}: predicted ρ {rho}", u.unit());
+        }
+        if !told {
+            if scheme == SchemeKind::GameSemi {
+                // The faulty vehicle's neighbours re-run their best responses on its gain messages.
+                let ControlUnit::Agent(id) = u.unit() else { unreachable!("semi has agents only") };
+                let j = d.graph.index_of(id).unwrap();
+                if d.graph.neighbours(i).contains(&j) {
+                    assert!(r.redesign_iterations > 0, "{scheme}: neighbour {id} did not follow");
+                }
+            } else {
+                assert_eq!(r.redesign_iterations, 0, "{scheme} {:?}", u.unit());
+            }
+            continue;
+        }
+        assert!(r.redesign_iterations > 0, "{scheme} {:?}", u.unit());
+        let sol_iters = match scheme {
+            SchemeKind::GameCentralized | SchemeKind::GameCooperative => {
+                let mode = if scheme == SchemeKind::GameCentralized { Mode::NonCooperative } else { Mode::Cooperative };
+                let c = centralized::design(d, mode, &gamma).unwrap();
+                let all: Vec<usize> = (0..d.graph.len()).collect();
+                let game = sub_game(&blocks, &d.graph.w(), &all, &gamma);
+                let (r48, r49) = game.residuals(&c.nash.k, &c.nash.p);
+                assert!(
+                    r48 < opts.tolerance && r49 < opts.tolerance,
+                    "{scheme}: [3.13]–[3.14] residuals {r48:e} {r49:e}"
+                );
+                if let Some(b) = &c.bargain {
+                    // The applied Pareto gains solve the single DARE [3.18]–[3.19] at the re-bargained α,
+                    // and the unit reports that α.
+                    let (bb, q, rr) = pareto_dare(&game, &b.alpha);
+                    let res = dare_residual(&game.a, &bb, &q, &rr, &b.solution.p);
+                    assert!(res < 1e-9, "{scheme}: Pareto DARE [3.19] residual {res:e}");
+                    let got = r.alpha.as_ref().expect("cooperative unit reports α");
+                    assert!(got.iter().zip(&b.alpha).all(|(x, y)| (x - y).abs() < 1e-12), "{got:?} vs {:?}", b.alpha);
+                    assert!(b.alpha[i] < 0.2, "the faulty vehicle's weight drops: {:?}", b.alpha);
+                }
+                c.iterations
+            }
+            SchemeKind::GameDecentralized => {
+                let members = d.graph.closed_neighbourhood(i);
+                let mut g = vec![[1.0; 3]; members.len()];
+                g[0] = est.gamma_hat;
+                let game = sub_game(&blocks, &d.graph.w(), &members, &g);
+                let s = local_game(d, i, est.gamma_hat).unwrap();
+                let (r48, r49) = game.residuals(&s.k, &s.p);
+                assert!(
+                    r48 < opts.tolerance && r49 < opts.tolerance,
+                    "{scheme}: [3.37]–[3.38] residuals {r48:e} {r49:e}"
+                );
+                assert!(s.iterations > 10, "{scheme}: {} iterations", s.iterations);
+                s.iterations
+            }
+            _ => r.redesign_iterations,
+        };
+        eprintln!(
+            "{scheme} {:?}: redesign iterations {} (nominal design {})",
+            u.unit(),
+            sol_iters,
+            r0.riccati_iterations
+        );
+        assert_eq!(r.redesign_iterations, sol_iters, "{scheme}: redesign iterations vs a fresh solve");
+        assert!(sol_iters < opts.max_iter, "{scheme}: {sol_iters} iterations (budget {})", opts.max_iter);
+    }
+}
+
+/// The stacked (B̄, Σ α_i Q_i, blkdiag(α_i R_i)) of the Pareto DARE [3.18]–[3.19] (Remark 3.3).
+fn pareto_dare(game: &LqGame, alpha: &[f64]) -> (DMatrix<f64>, DMatrix<f64>, DMatrix<f64>) {
+    let n = game.a.nrows();
+    let mt: usize = game.b.iter().map(|b| b.ncols()).sum();
+    let (mut b, mut r, mut q) = (DMatrix::zeros(n, mt), DMatrix::zeros(mt, mt), DMatrix::zeros(n, n));
+    let mut off = 0;
+    for (j, bj) in game.b.iter().enumerate() {
+        let m = bj.ncols();
+        b.columns_mut(off, m).copy_from(bj);
+        r.view_mut((off, off), (m, m)).copy_from(&(&game.r[j] * alpha[j]));
+        q += &game.q[j] * alpha[j];
+        off += m;
+    }
+    (b, q, r)
 }
