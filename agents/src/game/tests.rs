@@ -296,7 +296,21 @@ fn decentralized_local_game_is_a_nash_equilibrium_of_3_37_3_38() {
     for i in 0..3 {
         assert!(rel(&g.best_response(i, &s.k, &SolverOptions::default()).unwrap().k, &s.k[i]) < 1e-6);
     }
-    let _ = riccati::spectral_radius(&g.closed_loop(&s.k));
+    // The reported ρ is the local closed loop's, and it is stable.
+    let rho = riccati::spectral_radius(&g.closed_loop(&s.k));
+    assert!(rho < 1.0, "local closed loop ρ = {rho}");
+    assert!((rho - s.spectral_radius).abs() < 1e-12, "reported ρ {} vs {rho}", s.spectral_radius);
+    // Every agent applying only its own K_ii on its truncated neighbourhood model [3.36]: the team loop the
+    // scheme actually closes is stable too (it is not implied by the local games).
+    let gains: Vec<(Vec<usize>, DMatrix<f64>)> = (0..5)
+        .map(|i| {
+            let k = super::decentralized::local_game(&d, i, [1.0; 3]).unwrap().k.swap_remove(0);
+            (d.graph.closed_neighbourhood(i), k)
+        })
+        .collect();
+    let team = riccati::spectral_radius(&super::model::team_closed_loop(&blocks, &d.graph.w(), &gains, &[[1.0; 3]; 5]));
+    eprintln!("decentralized: local ρ {rho:.6}, team ρ {team:.6}");
+    assert!(team < 1.0, "team closed loop ρ = {team}");
 }
 
 #[test]
