@@ -9,6 +9,27 @@ fn scratch(name: &str) -> PathBuf {
     d
 }
 
+/// The verdicts of `auvtb report thesis --plant linear --quick` (seeded, deterministic runs; C12's sweep is
+/// skipped; C7 is wall-clock and not pinned). A change that moves one is a change of a reproduced result: look
+/// at the report, then update this list on purpose.
+const LINEAR_QUICK_VERDICTS: [Option<&str>; 15] = [
+    Some("does-not-hold"), // C1: linear-plant MPC J_x: centralized 1.78 ≮ semi 1.77
+    Some("holds"),         // C2
+    Some("does-not-hold"), // C3: semi J_x^s 0.129 > 0.1
+    Some("does-not-hold"), // C4: game J_x̃ 16.5 ≮ 16.5
+    Some("holds"),         // C5
+    Some("does-not-hold"), // C6: cooperative J_x̃ and J_total not lower
+    None,                  // C7
+    Some("does-not-hold"), // C8: mpc-centralized J_x^s 0.220 > 0.2
+    Some("does-not-hold"), // C9
+    Some("does-not-hold"), // C10
+    Some("holds"),         // C11
+    Some("not-evaluated"), // C12: --quick
+    Some("does-not-hold"), // C13
+    Some("holds"),         // C14
+    Some("holds"),         // C15
+];
+
 #[test]
 fn report_thesis_linear_writes_md_and_json_with_every_claim() {
     let out = scratch("linear");
@@ -27,19 +48,60 @@ fn report_thesis_linear_writes_md_and_json_with_every_claim() {
     let json: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).expect("report.json")).expect("json");
     let claims = json["claims"].as_array().expect("claims array");
-    for i in 1..=15 {
-        let id = format!("C{i}");
+    for (i, want) in LINEAR_QUICK_VERDICTS.iter().enumerate() {
+        let id = format!("C{}", i + 1);
         let c = claims.iter().find(|c| c["id"] == id.as_str()).unwrap_or_else(|| panic!("{id} missing"));
         assert_eq!(c["plant"], "linear");
         let v = c["verdict"].as_str().expect("verdict");
-        assert!(["holds", "does-not-hold", "not-evaluated"].contains(&v), "{id}: {v}");
+        let detail = c["detail"].as_str().unwrap_or("");
+        assert!(!detail.is_empty(), "{id}: detail");
         assert!(c["numbers"].is_object(), "{id}: numbers");
-        assert!(!c["detail"].as_str().unwrap_or("").is_empty(), "{id}: detail");
+        match *want {
+            // C7 compares wall-clock solve times: evaluated, but either verdict is possible on a loaded machine.
+            None => assert!(["holds", "does-not-hold"].contains(&v), "{id}: {v}: {detail}"),
+            Some(w) => assert_eq!(v, w, "{id}: {detail}"),
+        }
         if v != "not-evaluated" {
             assert!(!c["numbers"].as_object().map(|m| m.is_empty()).unwrap_or(true), "{id}: no numbers");
         }
     }
     assert_eq!(claims.len(), 15);
+    // The verdicts follow from the numbers the report prints beside them (recomputed here for the ordering
+    // and specification claims).
+    let claim = |id: &str| claims.iter().find(|c| c["id"] == id).unwrap();
+    let num = |id: &str, key: &str| -> f64 {
+        claim(id)["numbers"][key].as_f64().unwrap_or_else(|| panic!("{id}: number {key:?} missing or null"))
+    };
+    let verdict = |ok: bool| if ok { "holds" } else { "does-not-hold" };
+    let n = |id: &str, scheme: &str, m: &str, cfg: &str| num(id, &format!("{scheme} {m} (ch{cfg})"));
+    let order = |id: &str, fam: [&str; 3]| {
+        ["J_x", "J_x̃"].iter().all(|m| {
+            let v: Vec<f64> = fam.iter().map(|s| n(id, s, m, "3-nominal")).collect();
+            v[0] < v[1] && v[1] < v[2]
+        })
+    };
+    let mpc = ["mpc-centralized", "mpc-semi", "mpc-decentralized"];
+    let game = ["game-centralized", "game-semi", "game-decentralized"];
+    assert_eq!(claim("C1")["verdict"], verdict(order("C1", mpc)));
+    assert_eq!(claim("C4")["verdict"], verdict(order("C4", game)));
+    let xs = |id: &str, s: &str, cfg: &str| n(id, s, "J_x^s", cfg);
+    let c3 = xs("C3", mpc[1], "3-nominal") <= 0.1
+        && xs("C3", mpc[2], "3-nominal") >= xs("C3", mpc[0], "3-nominal")
+        && xs("C3", mpc[2], "3-nominal") >= xs("C3", mpc[1], "3-nominal");
+    assert_eq!(claim("C3")["verdict"], verdict(c3));
+    for (id, cfg, with_game) in
+        [("C8", "4-loe5-norecovery", false), ("C9", "4-loe20-fdi20", false), ("C10", "4-loe40-fdi7", true)]
+    {
+        let ok = xs(id, mpc[0], cfg) <= 0.2
+            && xs(id, mpc[1], cfg) <= 0.2
+            && xs(id, mpc[2], cfg) > 0.2
+            && (!with_game || (xs(id, game[0], cfg) <= 0.2 && xs(id, game[1], cfg) <= 0.2));
+        assert_eq!(claim(id)["verdict"], verdict(ok), "{id}");
+    }
+    let c13 = ["4-multi-2-4", "4-multi-2-4-5"]
+        .iter()
+        .all(|cfg| [mpc[0], mpc[1], game[0], game[1]].iter().all(|s| xs("C13", s, cfg) <= 0.2));
+    assert_eq!(claim("C13")["verdict"], verdict(c13));
     assert_eq!(json["tables"].as_array().map(Vec::len), Some(16));
     let _ = std::fs::remove_dir_all(&out);
 }
