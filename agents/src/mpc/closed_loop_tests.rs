@@ -204,74 +204,175 @@ fn describe(kind: SchemeKind, mpc: &MpcParams, plant: PlantModel, o: &Outcome) -
 
 const SCHEMES: [SchemeKind; 3] = [SchemeKind::MpcCentralized, SchemeKind::MpcSemi, SchemeKind::MpcDecentralized];
 
+/// |got − want| ≤ rel · |want|, with a message naming the figure.
+#[track_caller]
+fn close(what: &str, got: f64, want: f64, rel: f64) {
+    assert!((got - want).abs() <= rel * want.abs(), "{what}: {got} vs the documented {want} (±{:.1} %)", rel * 100.0);
+}
+
+/// `agents/MPC_NOTES.md`, "Default": J_x, J_x̃, J_x^s, J_u, final Σ‖pose error‖ at 40 s per scheme, nonlinear
+/// then linear plant. The runs are seeded; the tolerance covers the notes' rounding (and ≈ 1e-3 relative
+/// platform noise), not a change of behaviour.
+const DEFAULT_TABLE: [[[f64; 5]; 2]; 3] = [
+    [[2.442, 22.30, 0.310, 1.61e4, 0.307], [1.785, 16.70, 0.238, 1.43e4, 0.238]],
+    [[2.517, 23.85, 0.124, 1.54e4, 0.123], [1.783, 17.03, 0.120, 1.33e4, 0.121]],
+    [[2.830, 26.44, 0.241, 1.41e4, 0.236], [1.839, 17.39, 0.208, 1.18e4, 0.208]],
+];
+
+const PLANTS: [PlantModel; 2] = [PlantModel::Nonlinear, PlantModel::Linear];
+
 #[test]
 fn default_configuration_is_stable_on_both_plants() {
     let mpc = MpcParams::default();
-    for kind in SCHEMES {
-        for plant in [PlantModel::Nonlinear, PlantModel::Linear] {
+    for (s, kind) in SCHEMES.into_iter().enumerate() {
+        for (p, plant) in PLANTS.into_iter().enumerate() {
             let o = run(kind, mpc, plant, 200);
             eprintln!("{}", describe(kind, &mpc, plant, &o));
             assert!(o.diverged.is_none(), "{kind} on {plant:?}: {:?}", o.diverged);
             assert!(o.final_pose_error < 0.5, "{kind} on {plant:?}: final error {}", o.final_pose_error);
             assert_eq!(o.fallbacks, 0, "the default has no equality to fall back from");
+            let m = o.metrics.as_ref().unwrap();
+            let want = DEFAULT_TABLE[s][p];
+            let what = |f: &str| format!("{kind} {plant:?} {f}");
+            close(&what("J_x"), m.j_x, want[0], 0.005);
+            close(&what("J_x~"), m.j_xt, want[1], 0.005);
+            close(&what("J_x^s"), m.j_x_s, want[2], 0.01);
+            close(&what("J_u"), m.j_u, want[3], 0.01);
+            close(&what("final"), o.final_pose_error, want[4], 0.01);
         }
     }
 }
 
+/// `agents/MPC_NOTES.md`, "The literal thesis variant" (`terminal = "equality"`, `nc = 1`): on the linear
+/// plant it tracks (J_x 2.90 / 2.85 / 2.90); on the nonlinear plant it does not converge (J_x 62.7 / 55.8 /
+/// 62.7, final Σ‖pose error‖ 16.5 / 17.5 / 16.5 m) without tripping the plant's divergence check; no step
+/// falls back to the soft form; and centralized and decentralized give identical trajectories (the
+/// per-vehicle deadbeat law the notes derive).
 #[test]
-fn literal_thesis_variant_is_measured() {
-    // terminal = "equality", N_c = 1: recorded in MPC_NOTES.md, not asserted stable.
+fn literal_thesis_variant_matches_mpc_notes() {
     let mpc = MpcParams::thesis();
-    for kind in SCHEMES {
-        for plant in [PlantModel::Nonlinear, PlantModel::Linear] {
+    let jx = [[62.7, 2.90], [55.8, 2.85], [62.7, 2.90]];
+    let finals = [16.5, 17.5, 16.5];
+    let mut by_scheme = Vec::new();
+    for (s, kind) in SCHEMES.into_iter().enumerate() {
+        let mut row = Vec::new();
+        for (p, plant) in PLANTS.into_iter().enumerate() {
             let o = run(kind, mpc, plant, 200);
             eprintln!("{}", describe(kind, &mpc, plant, &o));
+            assert!(o.diverged.is_none(), "{kind} on {plant:?}: {:?}", o.diverged);
+            assert_eq!(o.fallbacks, 0, "{kind} on {plant:?}");
+            let m = o.metrics.as_ref().unwrap();
+            close(&format!("literal {kind} {plant:?} J_x"), m.j_x, jx[s][p], 0.01);
+            if plant == PlantModel::Nonlinear {
+                close(&format!("literal {kind} final error"), o.final_pose_error, finals[s], 0.02);
+                assert!(o.final_pose_error > 10.0, "{kind}: the literal variant converged after all");
+            } else {
+                assert!(o.final_pose_error < 0.5, "{kind} linear: {}", o.final_pose_error);
+            }
+            row.push((m.j_x, m.j_u, o.final_pose_error));
         }
+        by_scheme.push(row);
+    }
+    for p in 0..2 {
+        let (c, d) = (by_scheme[0][p], by_scheme[2][p]);
+        assert!(
+            (c.0 - d.0).abs() <= 1e-9 * c.0 && (c.1 - d.1).abs() <= 1e-9 * c.1 && (c.2 - d.2).abs() <= 1e-9 * c.2,
+            "{:?}: centralized {c:?} vs decentralized {d:?} are no longer identical",
+            PLANTS[p]
+        );
+        assert!((by_scheme[1][p].0 - c.0).abs() > 1e-3 * c.0, "semi differs from the other two");
     }
 }
 
-/// Every terminal mode and a few control horizons on both plants (the table of `agents/MPC_NOTES.md`):
-/// `cargo test -p auv-agents --release terminal_mode_survey -- --ignored --nocapture`.
+/// `agents/MPC_NOTES.md`, "Every terminal mode": J_x per scheme and plant (nonlinear, linear), columns
+/// equality / soft / cost-only / dare with N_c = 1, then the same with N_c = 3.
+const TERMINAL_TABLE: [[[f64; 8]; 2]; 3] = [
+    [[62.7, 62.7, 730.6, 2.44, 1.83, 1.83, 1.85, 1.86], [2.90, 2.90, 9.72, 1.79, 1.75, 1.75, 1.77, 1.78]],
+    [[55.8, 55.8, 788.1, 2.52, 1.82, 1.82, 1.84, 1.83], [2.85, 2.85, 9.55, 1.78, 1.73, 1.73, 1.75, 1.74]],
+    [[62.7, 62.7, 899.0, 2.83, 1.94, 1.94, 1.96, 1.93], [2.90, 2.90, 9.74, 1.84, 1.83, 1.83, 1.85, 1.83]],
+];
+
+/// Every terminal mode and a few control horizons on both plants, checked against the table of
+/// `agents/MPC_NOTES.md` (J_x within 1 %; "div." rows bounded but ≥ 10 m final error, the others < 2 m;
+/// no fallbacks): `cargo test -p auv-agents --release --lib terminal_mode_survey -- --ignored --nocapture`.
 #[test]
-#[ignore = "survey for MPC_NOTES.md; slow in debug builds"]
+#[ignore = "survey for MPC_NOTES.md (48 runs, ≈ 2 min in a debug build); run with --ignored"]
 fn terminal_mode_survey() {
-    for kind in SCHEMES {
-        for terminal in TerminalMode::ALL {
+    for (s, kind) in SCHEMES.into_iter().enumerate() {
+        for (t, terminal) in TerminalMode::ALL.into_iter().enumerate() {
             for nc in [1, 3] {
                 let mpc = MpcParams { terminal, nc, ..MpcParams::default() };
-                for plant in [PlantModel::Nonlinear, PlantModel::Linear] {
+                for (p, plant) in PLANTS.into_iter().enumerate() {
                     let o = run(kind, mpc, plant, 200);
                     eprintln!("{}", describe(kind, &mpc, plant, &o));
+                    assert!(o.diverged.is_none(), "{kind} {terminal:?} nc {nc} {plant:?}: {:?}", o.diverged);
+                    assert_eq!(o.fallbacks, 0, "{kind} {terminal:?} nc {nc} {plant:?}");
+                    let col = if nc == 1 { t } else { 4 + t };
+                    let what = format!("{kind} {} nc {nc} {plant:?} J_x", terminal.name());
+                    close(&what, o.metrics.as_ref().unwrap().j_x, TERMINAL_TABLE[s][p][col], 0.01);
+                    let div = plant == PlantModel::Nonlinear && nc == 1 && terminal != TerminalMode::Dare;
+                    if div {
+                        assert!(
+                            o.final_pose_error >= 10.0,
+                            "{what}: final {} is not a \"div.\" row",
+                            o.final_pose_error
+                        );
+                    } else {
+                        assert!(o.final_pose_error < 2.0, "{what}: final {}", o.final_pose_error);
+                    }
                 }
             }
         }
     }
 }
 
-/// How large ρ must be for the L1 penalty to reproduce the hard equality (exact penalty: ρ > ‖λ‖_∞).
+/// How large ρ must be for the L1 penalty to reproduce the hard equality (exact penalty: ρ > ‖λ‖_∞), as
+/// `agents/MPC_NOTES.md` states it: ρ = 1e9 and 1e11 reproduce the equality run for every scheme (to 1e-6);
+/// ρ = 1e7 does for semi and decentralized but not for centralized (J_x 100.8 nonlinear, 3.03 linear); ρ = 1e5
+/// is exact for none.
 #[test]
-#[ignore = "survey for MPC_NOTES.md"]
+#[ignore = "survey for MPC_NOTES.md (24 runs); run with --ignored"]
 fn soft_penalty_exactness_survey() {
     for kind in SCHEMES {
-        for rho in [1e5, 1e7, 1e9, 1e11] {
-            let mpc = MpcParams { terminal: TerminalMode::Soft, soft_penalty: rho, ..MpcParams::default() };
-            for plant in [PlantModel::Nonlinear, PlantModel::Linear] {
+        for plant in PLANTS {
+            let hard = run(kind, MpcParams::thesis(), plant, 200).metrics.unwrap().j_x;
+            for rho in [1e5, 1e7, 1e9, 1e11] {
+                let mpc = MpcParams { terminal: TerminalMode::Soft, soft_penalty: rho, ..MpcParams::default() };
                 let o = run(kind, mpc, plant, 200);
                 eprintln!("rho={rho:e} {}", describe(kind, &mpc, plant, &o));
+                let jx = o.metrics.as_ref().unwrap().j_x;
+                let exact = (jx - hard).abs() <= 1e-6 * hard;
+                let want_exact = rho >= 1e9 || (rho >= 1e7 && kind != SchemeKind::MpcCentralized);
+                assert_eq!(exact, want_exact, "{kind} {plant:?} ρ = {rho:e}: J_x {jx} vs hard equality {hard}");
+                if rho == 1e7 && kind == SchemeKind::MpcCentralized {
+                    let want = if plant == PlantModel::Nonlinear { 100.8 } else { 3.03 };
+                    close(&format!("centralized soft ρ = 1e7 {plant:?} J_x"), jx, want, 0.01);
+                }
             }
         }
     }
 }
 
-/// Does the literal variant's error on the nonlinear plant keep growing? 600 steps (120 s).
+/// Does the literal variant's error on the nonlinear plant keep growing? 100–600 steps (20–120 s). The notes:
+/// no divergence and no fallback, the error bounded at 16.5–20.6 m however long it runs, J_x over [0, 40 s]
+/// the same from 200 steps on.
 #[test]
-#[ignore = "survey for MPC_NOTES.md"]
+#[ignore = "survey for MPC_NOTES.md (12 runs up to 600 steps); run with --ignored"]
 fn literal_variant_long_run() {
     let mpc = MpcParams::thesis();
     for kind in SCHEMES {
+        let mut jx200 = None;
         for steps in [100, 200, 400, 600] {
             let o = run(kind, mpc, PlantModel::Nonlinear, steps);
             eprintln!("steps={steps} {}", describe(kind, &mpc, PlantModel::Nonlinear, &o));
+            assert!(o.diverged.is_none() && o.steps_run == steps, "{kind} {steps}: {:?}", o.diverged);
+            assert_eq!(o.fallbacks, 0, "{kind} {steps}");
+            assert!((16.0..=21.0).contains(&o.final_pose_error), "{kind} {steps} steps: final {}", o.final_pose_error);
+            let jx = o.metrics.as_ref().unwrap().j_x;
+            if steps >= 200 {
+                let j0 = *jx200.get_or_insert(jx);
+                assert!((jx - j0).abs() <= 1e-3 * j0, "{kind} {steps} steps: J_x {jx} vs {j0} at 200 steps");
+            }
         }
     }
 }
@@ -333,10 +434,18 @@ pub(crate) fn loe40(accommodate: bool) -> Faulty {
     Faulty { faults: vec![fault], fdi: accommodate.then(|| (220, vec![est])), window: Some((40.0, 120.0)) }
 }
 
+/// `agents/MPC_NOTES.md`, "Fault accommodation", nonlinear plant: J_x^s without recovery, J_x^s
+/// accommodated, J_x without recovery, J_x accommodated, per scheme.
+const ACCOMMODATION_TABLE: [[f64; 4]; 3] =
+    [[0.7732, 0.2141, 0.3179, 0.0219], [0.7624, 0.1500, 0.3158, 0.0165], [0.7749, 0.2126, 0.3715, 0.0219]];
+
+/// The redesign at t_f + t_d must remove most of the faulty vehicle's steady offset: accommodated J_x^s at
+/// most half of the no-recovery J_x^s (measured: 0.19–0.28 of it). A redesign that does nothing gives the
+/// ratio 1 and fails; so does one that only half-works.
 #[test]
-fn accommodation_after_a_40_percent_loe_does_not_lose_to_no_recovery() {
+fn accommodation_after_a_40_percent_loe_halves_the_steady_state_error() {
     let mpc = MpcParams::default();
-    for kind in SCHEMES {
+    for (s, kind) in SCHEMES.into_iter().enumerate() {
         let without = run_scenario(kind, mpc, PlantModel::Nonlinear, 600, &loe40(false));
         let with = run_scenario(kind, mpc, PlantModel::Nonlinear, 600, &loe40(true));
         eprintln!("no recovery: {}", describe(kind, &mpc, PlantModel::Nonlinear, &without));
@@ -344,31 +453,49 @@ fn accommodation_after_a_40_percent_loe_does_not_lose_to_no_recovery() {
         assert!(with.diverged.is_none(), "{kind}: {:?}", with.diverged);
         assert!(with.final_pose_error < 0.5, "{kind}: final Σ‖pose error‖ {}", with.final_pose_error);
         let (w, wo) = (with.metrics.as_ref().unwrap(), without.metrics.as_ref().unwrap());
-        assert!(w.j_x_s <= wo.j_x_s + 1e-9, "{kind}: J_x^s accommodated {} > no recovery {}", w.j_x_s, wo.j_x_s);
+        assert!(
+            w.j_x_s <= 0.5 * wo.j_x_s,
+            "{kind}: J_x^s accommodated {} is not below half of no recovery {}",
+            w.j_x_s,
+            wo.j_x_s
+        );
+        let t = ACCOMMODATION_TABLE[s];
+        close(&format!("{kind} J_x^s no recovery"), wo.j_x_s, t[0], 0.005);
+        close(&format!("{kind} J_x^s accommodated"), w.j_x_s, t[1], 0.005);
+        close(&format!("{kind} J_x no recovery"), wo.j_x, t[2], 0.005);
+        close(&format!("{kind} J_x accommodated"), w.j_x, t[3], 0.01);
         assert_eq!(with.fallbacks, 0);
     }
 }
 
-/// The numbers of `agents/MPC_NOTES.md` (chapter 4) on both plants:
+/// `agents/MPC_NOTES.md`, "Fault accommodation", linear plant (columns as [`ACCOMMODATION_TABLE`]).
+const ACCOMMODATION_TABLE_LINEAR: [[f64; 4]; 3] =
+    [[0.7727, 0.2135, 0.3159, 0.0196], [0.7622, 0.1506, 0.3157, 0.0164], [0.7755, 0.2138, 0.3710, 0.0212]];
+
+/// The chapter-4 numbers of `agents/MPC_NOTES.md` on both plants, checked against its tables:
 /// `cargo test -p auv-agents --release --lib accommodation_survey -- --ignored --nocapture`.
 #[test]
-#[ignore = "survey for MPC_NOTES.md"]
+#[ignore = "survey for MPC_NOTES.md (12 runs of 600 steps); run with --ignored"]
 fn accommodation_survey() {
     let mpc = MpcParams::default();
-    for kind in SCHEMES {
-        for plant in [PlantModel::Nonlinear, PlantModel::Linear] {
-            for acc in [false, true] {
+    for (s, kind) in SCHEMES.into_iter().enumerate() {
+        for plant in PLANTS {
+            let table = if plant == PlantModel::Nonlinear { ACCOMMODATION_TABLE } else { ACCOMMODATION_TABLE_LINEAR };
+            let mut jxs = [0.0; 2];
+            for (a, acc) in [false, true].into_iter().enumerate() {
                 let o = run_scenario(kind, mpc, plant, 600, &loe40(acc));
-                let m = o.metrics.as_ref();
+                let m = o.metrics.as_ref().unwrap_or_else(|| panic!("{kind} {plant:?}: {:?}", o.diverged));
                 eprintln!(
                     "{kind:<18} {plant:?} accommodate={acc}: J_x={:.4} J_x^s={:.4} J_u={:.4e} J_total={:.3} final={:.4}",
-                    m.map_or(f64::NAN, |m| m.j_x),
-                    m.map_or(f64::NAN, |m| m.j_x_s),
-                    m.map_or(f64::NAN, |m| m.j_u),
-                    m.map_or(f64::NAN, |m| m.j_total),
-                    o.final_pose_error
+                    m.j_x, m.j_x_s, m.j_u, m.j_total, o.final_pose_error
                 );
+                let what = |f: &str| format!("{kind} {plant:?} accommodate={acc} {f}");
+                close(&what("J_x^s"), m.j_x_s, table[s][a], 0.005);
+                close(&what("J_x"), m.j_x, table[s][2 + a], 0.01);
+                assert_eq!(o.fallbacks, 0);
+                jxs[a] = m.j_x_s;
             }
+            assert!(jxs[1] <= 0.5 * jxs[0], "{kind} {plant:?}: {jxs:?}");
         }
     }
 }
