@@ -15,6 +15,12 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Duration;
 
+/// Printed under `auvtb schemes`: the MPC schemes' one departure from the thesis.
+const MPC_TERMINAL_NOTE: &str = "note: the mpc-* schemes default to [control.mpc] terminal = \"dare\", a terminal cost from the DARE \
+of each scheme's prediction model, instead of the thesis's terminal equality constraint (Theorem 2.1); \
+terminal = \"equality\" is the literal thesis variant (it does not converge on the nonlinear plant with \
+N_c = 1; see agents/MPC_NOTES.md).";
+
 #[derive(Parser)]
 #[command(name = "auvtb", version, about = "AUV formation-control and fault-accommodation testbed")]
 struct Cli {
@@ -711,6 +717,8 @@ fn main() -> ExitCode {
             for k in SchemeKind::ALL {
                 println!("{:<20} {}", k.name(), k.description());
             }
+            println!();
+            println!("{MPC_TERMINAL_NOTE}");
             Ok(true)
         }
     };
