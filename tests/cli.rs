@@ -1,5 +1,7 @@
 //! End-to-end tests of the `auvtb` binary: the CLI contract other tools rely on.
 
+use auv_agents::SchemeKind;
+use auv_testbed::config::Scenario;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
@@ -22,6 +24,12 @@ fn repo() -> PathBuf {
 fn hash(bytes: &[u8]) -> u64 {
     bytes.iter().fold(0xcbf29ce484222325u64, |h, b| (h ^ u64::from(*b)).wrapping_mul(0x100000001b3))
 }
+
+/// The default run (`auvtb` = `auvtb run`: ch3-nominal, lqr, seed 1, nonlinear plant), as measured.
+const DEFAULT_J_X: f64 = 1.870173441843716;
+const DEFAULT_J_X_S: f64 = 0.11051506309907741;
+const DEFAULT_J_U: f64 = 19975.20473571202;
+const DEFAULT_J_TOTAL: f64 = 1858.795622764367;
 
 #[test]
 fn default_run_prints_the_table_and_writes_results() {
@@ -48,10 +56,15 @@ fn default_run_prints_the_table_and_writes_results() {
     let m: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(run.join("metrics.json")).unwrap()).unwrap();
     assert_eq!(m["status"], "completed");
-    let jx = m["metrics"]["j_x"].as_f64().unwrap();
-    assert!(jx > 0.1 && jx < 10.0, "J_x = {jx}");
-    // The baseline LQR tracks: the steady-state error is within the thesis's specification band.
-    assert!(m["metrics"]["j_x_s"].as_f64().unwrap() < 0.3);
+    // The run is seeded and deterministic: the measures are pinned (re-measure with `auvtb run --json` after a
+    // change that is meant to move them). The tolerance is for floating-point noise across platforms only.
+    for (k, want) in
+        [("j_x", DEFAULT_J_X), ("j_x_s", DEFAULT_J_X_S), ("j_u", DEFAULT_J_U), ("j_total", DEFAULT_J_TOTAL)]
+    {
+        let got = m["metrics"][k].as_f64().unwrap();
+        assert!((got - want).abs() <= 1e-6 * want, "{k} = {got}, pinned {want}");
+    }
+    assert_eq!(m["metrics"]["t_s"].as_f64(), Some(6.4));
     let csv = std::fs::read_to_string(run.join("trajectories.csv")).unwrap();
     assert_eq!(csv.lines().count(), 1 + 201 * 5);
 }
@@ -83,7 +96,8 @@ fn json_flag_prints_metrics_json() {
     assert!(out.status.success());
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("stdout is JSON");
     assert_eq!(v["scheme"], "lqr");
-    assert!(v["metrics"]["j_total"].as_f64().unwrap() > 0.0);
+    let jt = v["metrics"]["j_total"].as_f64().unwrap();
+    assert!((jt - DEFAULT_J_TOTAL).abs() <= 1e-6 * DEFAULT_J_TOTAL, "J_total = {jt}, pinned {DEFAULT_J_TOTAL}");
 }
 
 #[test]
@@ -167,6 +181,21 @@ fn broken_configs_exit_nonzero_with_one_line() {
     assert_eq!(String::from_utf8_lossy(&out.stderr).trim_end().lines().count(), 1);
 }
 
+/// The thesis scenarios every scheme runs on in [`every_thesis_config_runs`]: one of each kind (nominal,
+/// single leader, fault without recovery, fault with FDI and accommodation, three faulty vehicles). The other
+/// four differ from one of these only in the LOE, the FDI error or the delay, and every scheme the thesis's
+/// tables pair with them runs in `tests/report.rs`.
+const EVERY_SCHEME_ON: [&str; 5] = [
+    "ch3-nominal.toml",
+    "ch3-single-leader.toml",
+    "ch4-loe5-norecovery.toml",
+    "ch4-loe40-fdi7.toml",
+    "ch4-multi-2-4-5.toml",
+];
+
+/// Every thesis scenario through the binary with its own scheme (the CLI path), then every scheme on
+/// [`EVERY_SCHEME_ON`] in-process (`runner::run`, the `--in-process-direct` loop): each completes with
+/// finite Table 3.5 measures.
 #[test]
 fn every_thesis_config_runs() {
     let d = scratch("all");
@@ -174,11 +203,32 @@ fn every_thesis_config_runs() {
         std::fs::read_dir(repo().join("configs/thesis")).unwrap().map(|e| e.unwrap().path()).collect();
     dir.sort();
     assert!(dir.len() >= 9);
-    for p in dir {
+    for p in &dir {
         let out = auvtb(&["run", "--json", "--config", p.to_str().unwrap(), "--out", "r"], &d);
         assert!(out.status.success(), "{}: {}", p.display(), String::from_utf8_lossy(&out.stderr));
         let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
         assert_eq!(v["status"], "completed", "{}", p.display());
+    }
+    let names: Vec<String> = dir.iter().map(|p| p.file_name().unwrap().to_string_lossy().into_owned()).collect();
+    for c in EVERY_SCHEME_ON {
+        assert!(names.iter().any(|n| n == c), "{c} is not in configs/thesis");
+    }
+    let jobs: Vec<(PathBuf, SchemeKind)> = EVERY_SCHEME_ON
+        .iter()
+        .flat_map(|c| SchemeKind::ALL.iter().map(move |k| (repo().join("configs/thesis").join(c), *k)))
+        .collect();
+    let results = auv_testbed::report::par_map(&jobs, 2, |(p, k)| {
+        let name = format!("{} {}", p.file_name().unwrap().to_string_lossy(), k.name());
+        let r = Scenario::load(p).and_then(|s| s.resolve(Some(*k))).unwrap_or_else(|e| panic!("{name}: {e}"));
+        let out = auv_testbed::runner::run(&r).unwrap_or_else(|e| panic!("{name}: {e}"));
+        (name, out.failure.map(|e| e.to_string()), out.metrics)
+    });
+    assert_eq!(results.len(), EVERY_SCHEME_ON.len() * SchemeKind::ALL.len());
+    for (name, failure, metrics) in results {
+        assert_eq!(failure, None, "{name}");
+        let m = metrics.unwrap_or_else(|| panic!("{name}: no metrics"));
+        let all = [m.j_x, m.j_xt, m.j_x_s, m.j_xt_s, m.j_u, m.j_total];
+        assert!(all.iter().all(|v| v.is_finite() && *v >= 0.0), "{name}: {m:?}");
     }
 }
 
@@ -186,7 +236,10 @@ fn every_thesis_config_runs() {
 fn schemes_lists_the_baseline() {
     let out = auvtb(&["schemes"], &repo());
     assert!(out.status.success());
-    assert!(String::from_utf8_lossy(&out.stdout).contains("lqr"));
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.contains("lqr"));
+    // The MPC schemes' departure from the thesis is disclosed where they are listed.
+    assert!(text.contains("terminal = \"dare\"") && text.contains("terminal equality constraint"), "{text}");
 }
 
 fn json_of(out: &Output) -> serde_json::Value {
@@ -194,54 +247,236 @@ fn json_of(out: &Output) -> serde_json::Value {
     serde_json::from_slice(&out.stdout).expect("JSON on stdout")
 }
 
-fn matrix(v: &serde_json::Value) -> Vec<Vec<f64>> {
+type Mat = Vec<Vec<f64>>;
+
+fn matrix(v: &serde_json::Value) -> Mat {
     v.as_array().unwrap().iter().map(|r| r.as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect()).collect()
 }
 
-fn mul(a: &[Vec<f64>], b: &[Vec<f64>]) -> Vec<Vec<f64>> {
+fn mul(a: &[Vec<f64>], b: &[Vec<f64>]) -> Mat {
     (0..a.len()).map(|i| (0..b[0].len()).map(|j| (0..b.len()).map(|k| a[i][k] * b[k][j]).sum()).collect()).collect()
 }
 
-fn transpose(a: &[Vec<f64>]) -> Vec<Vec<f64>> {
+fn transpose(a: &[Vec<f64>]) -> Mat {
     (0..a[0].len()).map(|j| a.iter().map(|r| r[j]).collect()).collect()
 }
 
-/// `auvtb gains --json` against an outside oracle: every LQR gain satisfies the DARE's gain equation
-/// (R + BᵀPB) K = BᵀPA with A, B from `auvtb model --json` and R = I from the config; every P is symmetric;
-/// the game reports have the documented shapes; bargaining weights sum to one and drop for the faulty
-/// vehicles when designed with the config's FDI estimates; MPC schemes are refused with one line.
+fn add(a: &[Vec<f64>], b: &[Vec<f64>]) -> Mat {
+    a.iter().zip(b).map(|(x, y)| x.iter().zip(y).map(|(p, q)| p + q).collect()).collect()
+}
+
+fn sub(a: &[Vec<f64>], b: &[Vec<f64>]) -> Mat {
+    a.iter().zip(b).map(|(x, y)| x.iter().zip(y).map(|(p, q)| p - q).collect()).collect()
+}
+
+fn zeros(r: usize, c: usize) -> Mat {
+    vec![vec![0.0; c]; r]
+}
+
+fn diag(d: &[f64]) -> Mat {
+    let mut m = zeros(d.len(), d.len());
+    for (i, v) in d.iter().enumerate() {
+        m[i][i] = *v;
+    }
+    m
+}
+
+fn max_abs(a: &[Vec<f64>]) -> f64 {
+    a.iter().flatten().fold(0.0f64, |m, x| m.max(x.abs()))
+}
+
+/// X = M⁻¹ Y by Gauss–Jordan elimination with partial pivoting (M square, small).
+fn solve(m: &[Vec<f64>], y: &[Vec<f64>]) -> Mat {
+    let n = m.len();
+    let mut a: Mat = m.iter().zip(y).map(|(r, s)| r.iter().chain(s).copied().collect()).collect();
+    for c in 0..n {
+        let p = (c..n).max_by(|&i, &j| a[i][c].abs().total_cmp(&a[j][c].abs())).unwrap();
+        a.swap(c, p);
+        assert!(a[c][c].abs() > 1e-300, "singular");
+        let piv = a[c][c];
+        a[c].iter_mut().for_each(|v| *v /= piv);
+        for r in 0..n {
+            if r != c {
+                let f = a[r][c];
+                let row_c = a[c].clone();
+                a[r].iter_mut().zip(&row_c).for_each(|(v, w)| *v -= f * w);
+            }
+        }
+    }
+    a.into_iter().map(|r| r[n..].to_vec()).collect()
+}
+
+/// The block matrix with `blocks[i][j]` (all the same shape) at block position (i, j).
+fn kron(w: &[Vec<f64>], b: &[Vec<f64>]) -> Mat {
+    let (r, c) = (b.len(), b[0].len());
+    let mut out = zeros(w.len() * r, w[0].len() * c);
+    for (i, wr) in w.iter().enumerate() {
+        for (j, wij) in wr.iter().enumerate() {
+            for k in 0..r {
+                for l in 0..c {
+                    out[i * r + k][j * c + l] = wij * b[k][l];
+                }
+            }
+        }
+    }
+    out
+}
+
+/// The scenario's weights: `[control.lqr]` (or `[control.game]`) q and r, with the documented defaults where
+/// the file has none (lqr: Table 3.4's MPC weights Q = 1e5 I, R = I; game: Table 3.4's Q = 1e5 I, R = 10 I).
+fn weights(cfg: &toml::Table, section: &str, default_r: f64) -> ([f64; 3], [f64; 3]) {
+    let sec = cfg.get("control").and_then(|c| c.get(section));
+    let get = |k: &str, d: f64| -> [f64; 3] {
+        match sec.and_then(|s| s.get(k)).and_then(|v| v.as_array()) {
+            Some(a) => std::array::from_fn(|i| a[i].as_float().or(a[i].as_integer().map(|v| v as f64)).unwrap()),
+            None => [d; 3],
+        }
+    };
+    (get("q", 1e5), get("r", default_r))
+}
+
+/// Cᵀ diag(q) C with C = [I₃ 0] (the pose output [2.23c]).
+fn pose_weight(q: &[f64; 3]) -> Mat {
+    let mut m = zeros(6, 6);
+    for i in 0..3 {
+        m[i][i] = q[i];
+    }
+    m
+}
+
+/// Relative residuals of the coupled Riccati equations of an N-player game, as the thesis writes them for
+/// the centralized game ([3.13]–[3.14], Theorem 2.2's [2.48]–[2.49]) and the decentralized neighbourhood
+/// games ([3.37]–[3.38]):
+///   (B_iᵀP_iB_i + R_i) K_i + B_iᵀP_i Σ_{j≠i} B_jK_j − B_iᵀP_iA = 0                       [2.48]
+///   P_i − (A − Σ_j B_jK_j)ᵀ P_i (A − Σ_j B_jK_j) − Q_i − K_iᵀR_iK_i = 0                   [2.49]
+/// with A, B_j, Q_i, R_i built here from `auvtb model` and the config, not taken from the program.
+fn coupled_riccati_residuals(a: &Mat, b: &[Mat], q: &[Mat], r: &Mat, k: &[Mat], p: &[Mat]) -> (f64, f64) {
+    let mut acl = a.clone();
+    for (bj, kj) in b.iter().zip(k) {
+        acl = sub(&acl, &mul(bj, kj));
+    }
+    let (mut r48, mut r49) = (0.0f64, 0.0f64);
+    for i in 0..b.len() {
+        let btp = mul(&transpose(&b[i]), &p[i]);
+        let mut lhs = mul(&add(&mul(&btp, &b[i]), r), &k[i]);
+        for j in (0..b.len()).filter(|j| *j != i) {
+            lhs = add(&lhs, &mul(&mul(&btp, &b[j]), &k[j]));
+        }
+        let rhs = mul(&btp, a);
+        r48 = r48.max(max_abs(&sub(&lhs, &rhs)) / max_abs(&rhs).max(1.0));
+        let next = add(&add(&mul(&mul(&transpose(&acl), &p[i]), &acl), &q[i]), &mul(&mul(&transpose(&k[i]), r), &k[i]));
+        r49 = r49.max(max_abs(&sub(&p[i], &next)) / max_abs(&p[i]).max(1.0));
+    }
+    (r48, r49)
+}
+
+/// `auvtb gains --json` against an outside oracle built from `auvtb model --json` and the scenario file:
+/// every LQR gain satisfies the DARE's gain equation (R + BᵀPB) K = BᵀPA and its P the DARE
+/// P = AᵀPA − AᵀPB(R + BᵀPB)⁻¹BᵀPA + Q, with Q = Cᵀ diag(q) C and R from `[control.lqr]`; every P is
+/// symmetric; the centralized Nash gains solve the N coupled AREs [3.13]–[3.14] and every decentralized
+/// agent's neighbourhood gains its |N̄_i| coupled AREs [3.37]–[3.38] (residuals of [2.48]–[2.49], with
+/// W = ℒ + G from the config's graph and Table 3.4's game weights); bargaining weights sum to one and drop
+/// for the faulty vehicles when designed with the config's FDI estimates; MPC schemes are refused with one
+/// line.
 #[test]
-fn gains_json_satisfies_the_riccati_gain_equation() {
+fn gains_json_satisfies_the_riccati_equations() {
     let d = scratch("gains");
-    let model = json_of(&auvtb(&["model", "--json"], &d));
+    let cfg_path = repo().join("configs/thesis/ch3-nominal.toml");
+    let cfg: toml::Table = std::fs::read_to_string(&cfg_path).unwrap().parse().unwrap();
+    let model = json_of(&auvtb(&["model", "--json", "--config", cfg_path.to_str().unwrap()], &d));
     let (a, b) = (matrix(&model["A"]), matrix(&model["B"]));
-    let lqr = json_of(&auvtb(&["gains", "--scheme", "lqr", "--json"], &d));
+    let (q, r) = weights(&cfg, "lqr", 1.0);
+    let (q_lqr, r_lqr) = (pose_weight(&q), diag(&r));
+    let lqr = json_of(&auvtb(&["gains", "--scheme", "lqr", "--json", "--config", cfg_path.to_str().unwrap()], &d));
     let units = lqr["units"].as_array().unwrap();
     assert_eq!(units.len(), 5);
     for u in units {
         let p0 = &u["players"][0];
         let (k, p) = (matrix(&p0["k"]), matrix(&p0["p"]));
         let bt_p = mul(&transpose(&b), &p);
-        let mut lhs = mul(&bt_p, &b);
-        for (i, row) in lhs.iter_mut().enumerate() {
-            row[i] += 1.0; // R = I
-        }
-        let lhs = mul(&lhs, &k);
+        let s = add(&r_lqr, &mul(&bt_p, &b));
         let rhs = mul(&bt_p, &a);
-        let scale = rhs.iter().flatten().fold(0.0f64, |m, x| m.max(x.abs()));
-        let res = lhs.iter().flatten().zip(rhs.iter().flatten()).fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
+        let scale = max_abs(&rhs);
+        let res = max_abs(&sub(&mul(&s, &k), &rhs));
         assert!(res <= 1e-8 * scale, "unit {}: gain-equation residual {res:e} (scale {scale:e})", u["unit"]);
-        let pt = transpose(&p);
-        let asym = p.iter().flatten().zip(pt.iter().flatten()).fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
-        assert!(asym <= 1e-9 * scale.max(1.0), "P not symmetric: {asym:e}");
+        // The DARE itself, with the config's Q: P = AᵀPA − AᵀPB (R + BᵀPB)⁻¹ BᵀPA + Q.
+        let at = transpose(&a);
+        let dare = add(&sub(&mul(&mul(&at, &p), &a), &mul(&transpose(&rhs), &solve(&s, &rhs))), &q_lqr);
+        let res = max_abs(&sub(&dare, &p)) / max_abs(&p);
+        assert!(res <= 1e-9, "unit {}: DARE residual {res:e}", u["unit"]);
+        let asym = max_abs(&sub(&p, &transpose(&p)));
+        assert!(asym <= 1e-9 * max_abs(&p), "P not symmetric: {asym:e}");
     }
+
+    // The game schemes' oracle: W = ℒ + G of the complete graph (centralized) and of the units' own
+    // neighbourhoods (decentralized), Ā = I ⊗ A, B̄_j = (W e_j) ⊗ B, Q_i on player i's own error block.
+    let (qg, rg) = weights(&cfg, "game", 10.0);
+    let (cqc, r_game) = (pose_weight(&qg), diag(&rg));
+    let g: Vec<f64> = cfg["team"]["leader_gains"].as_array().unwrap().iter().map(|v| v.as_float().unwrap()).collect();
+    let n = g.len();
+    assert_eq!(cfg["team"]["centralized_topology"].as_str(), Some("complete"));
+    let game = |w: &Mat| -> (Mat, Vec<Mat>, Vec<Mat>) {
+        let m = w.len();
+        let big_a = kron(&diag(&vec![1.0; m]), &a);
+        let bs = (0..m).map(|j| kron(&w.iter().map(|row| vec![row[j]]).collect::<Mat>(), &b)).collect();
+        let qs = (0..m)
+            .map(|i| {
+                let mut sel = zeros(m, m);
+                sel[i][i] = 1.0;
+                kron(&sel, &cqc)
+            })
+            .collect();
+        (big_a, bs, qs)
+    };
     let nash = json_of(&auvtb(&["gains", "--scheme", "game-centralized", "--json"], &d));
     let players = nash["units"][0]["players"].as_array().unwrap();
-    assert_eq!(players.len(), 5);
-    for p in players {
-        assert_eq!((matrix(&p["k"]).len(), matrix(&p["k"])[0].len(), matrix(&p["p"]).len()), (3, 30, 30));
+    assert_eq!(players.len(), n);
+    let w_complete: Mat =
+        (0..n).map(|i| (0..n).map(|j| if i == j { (n - 1) as f64 + g[i] } else { -1.0 }).collect()).collect();
+    let (big_a, bs, qs) = game(&w_complete);
+    let ks: Vec<Mat> = players.iter().map(|p| matrix(&p["k"])).collect();
+    let ps: Vec<Mat> = players.iter().map(|p| matrix(&p["p"])).collect();
+    for (k, p) in ks.iter().zip(&ps) {
+        assert_eq!((k.len(), k[0].len(), p.len()), (3, 6 * n, 6 * n));
     }
+    let (r48, r49) = coupled_riccati_residuals(&big_a, &bs, &qs, &r_game, &ks, &ps);
+    assert!(r48 < 1e-8 && r49 < 1e-8, "centralized Nash [3.13]–[3.14]: residuals {r48:e}, {r49:e}");
     assert!(nash["team_spectral_radius"].as_f64().unwrap() < 1.0);
+
+    let dec = json_of(&auvtb(&["gains", "--scheme", "game-decentralized", "--json"], &d));
+    let dunits = dec["units"].as_array().unwrap();
+    let members: Vec<Vec<u64>> =
+        dunits.iter().map(|u| u["members"].as_array().unwrap().iter().map(|v| v.as_u64().unwrap()).collect()).collect();
+    // The graph's edges from the units' neighbourhoods (vehicle ids 1..=n in team order), W = ℒ + G.
+    let adjacent = |x: u64, y: u64| x != y && members[(x - 1) as usize][1..].contains(&y);
+    for u in dunits {
+        let m: Vec<u64> = u["members"].as_array().unwrap().iter().map(|v| v.as_u64().unwrap()).collect();
+        assert_eq!(m[0].to_string(), u["unit"].as_str().unwrap());
+        let w: Mat = m
+            .iter()
+            .map(|&x| {
+                m.iter()
+                    .map(|&y| {
+                        if x == y {
+                            members[(x - 1) as usize].len() as f64 - 1.0 + g[(x - 1) as usize]
+                        } else if adjacent(x, y) {
+                            -1.0
+                        } else {
+                            0.0
+                        }
+                    })
+                    .collect()
+            })
+            .collect();
+        let (la, lb, lq) = game(&w);
+        let pl = u["players"].as_array().unwrap();
+        let ks: Vec<Mat> = pl.iter().map(|p| matrix(&p["k"])).collect();
+        let ps: Vec<Mat> = pl.iter().map(|p| matrix(&p["p"])).collect();
+        let (r48, r49) = coupled_riccati_residuals(&la, &lb, &lq, &r_game, &ks, &ps);
+        assert!(r48 < 1e-8 && r49 < 1e-8, "agent {}: [3.37]–[3.38] residuals {r48:e}, {r49:e}", u["unit"]);
+        assert_eq!(pl.iter().filter(|p| p["applied"] == true).count(), 1);
+    }
+
     let cfg = repo().join("configs/thesis/ch4-multi-2-4-5.toml");
     let coop = json_of(&auvtb(
         &["gains", "--scheme", "game-cooperative", "--config", cfg.to_str().unwrap(), "--estimated", "--json"],
