@@ -213,30 +213,184 @@ pub fn gains(kind: SchemeKind, design: &TeamDesign, gamma: &[[f64; 3]]) -> Resul
 #[cfg(test)]
 mod tests {
     use super::*;
+    use nalgebra::DVector;
 
     fn design() -> TeamDesign {
         crate::game::tests::thesis_design(5, &crate::graph::Topology::Ring)
     }
 
-    /// The printed gains are the ones a controller applies: the decentralized agent's own gain equals the
-    /// controller's, and every cooperative α sums to one.
-    #[test]
-    fn gains_match_the_controllers() {
-        let d = design();
+    fn from_rows(r: &Rows) -> DMatrix<f64> {
+        DMatrix::from_fn(r.len(), r[0].len(), |i, j| r[i][j])
+    }
+
+    /// The commands the scheme's controllers give at step 0 for a team displaced by known errors δx_i, fed
+    /// as the runner feeds them (own measurement, neighbours' shares of age 0), against the commands the
+    /// printed gains give, u_i = u^*/Γ̂_i − K_i z_i, with z_i assembled here from the δx_i as the report's
+    /// `state` describes it (own error; E = (W ⊗ I)δX [3.5]; ē_i [3.27]; ē_i [3.31]). The controllers hold
+    /// their own gains, so this compares what is printed with what a run applies. With `estimate`, every
+    /// unit that may see it (the central unit, the vehicle's own agent) is told first.
+    fn check_applied(kind: SchemeKind, d: &TeamDesign, estimate: Option<(usize, [f64; 3])>) {
+        use crate::controller::{ControlUnit, MeasuredState, Observation, Received, Share};
+        use crate::fdi::FaultEstimate;
+        use auv_plant::State;
         let n = d.graph.len();
-        let ones = vec![[1.0; 3]; n];
-        let dec = gains(SchemeKind::GameDecentralized, &d, &ones).unwrap();
-        let agents = decentralized::build(&d).unwrap();
-        assert_eq!(agents.len(), dec.units.len());
-        let sol = decentralized::local_game(&d, 2, [1.0; 3]).unwrap();
-        assert_eq!(dec.units[2].players[0].k, rows(&sol.k[0]));
-        assert!(dec.units.iter().all(|u| u.players.iter().filter(|p| p.applied).count() == 1));
-        let coop = gains(SchemeKind::GameCooperative, &d, &ones).unwrap();
+        let ids = d.graph.ids().to_vec();
+        let mut gamma = vec![[1.0; 3]; n];
+        if let Some((i, g)) = estimate {
+            gamma[i] = g;
+        }
+        let report = gains(kind, d, &gamma).unwrap();
+        let mut units = kind.build(d).unwrap();
+        if let Some((i, g)) = estimate {
+            let est = FaultEstimate { vehicle: ids[i], gamma_hat: g, delay: None };
+            for u in units.iter_mut() {
+                if matches!(u.unit(), ControlUnit::Central) || u.unit() == ControlUnit::Agent(ids[i]) {
+                    u.on_fault_estimate(&est).unwrap();
+                }
+            }
+        }
+        let x_star = crate::formation::VirtualLeader::new(d.model.clone(), d.leader_initial, d.u_star).at(0);
+        let dx: Vec<State> = (0..n)
+            .map(|i| {
+                State::from_fn(|r, _| 0.05 * ((i * 6 + r) as f64 * 0.9 + 0.3).sin() * if r < 3 { 1.0 } else { 0.2 })
+            })
+            .collect();
+        let x: Vec<State> = (0..n).map(|i| d.formation.desired(i, &x_star) + dx[i]).collect();
+        let w = d.graph.w();
+        // e_j = Σ_l w_jl δx_l over the whole graph (what agent j computes and shares, [3.20]).
+        let e: Vec<State> = (0..n).map(|j| (0..n).map(|l| dx[l] * w[(j, l)]).sum()).collect();
+        let meas: Vec<MeasuredState> = (0..n).map(|i| MeasuredState { vehicle: ids[i], age: 0, state: x[i] }).collect();
+        let share = |j: usize| Share {
+            state: Some(x[j].into()),
+            gamma_hat: Some(gamma[j]),
+            error: Some(e[j].into()),
+            ..Share::default()
+        };
+        let mut applied = vec![None; n];
+        for u in units.iter_mut() {
+            let dec = match u.unit() {
+                ControlUnit::Central => u.step(&Observation { step: 0, measurements: &meas, received: &[] }).unwrap(),
+                ControlUnit::Agent(id) => {
+                    let i = d.graph.index_of(id).unwrap();
+                    let received: Vec<Received> = d
+                        .graph
+                        .neighbours(i)
+                        .into_iter()
+                        .map(|j| Received { from: ids[j], age: 0, share: share(j) })
+                        .collect();
+                    u.step(&Observation { step: 0, measurements: &meas[i..=i], received: &received }).unwrap()
+                }
+            };
+            for (id, cmd) in dec.commands {
+                applied[d.graph.index_of(id).unwrap()] = Some(cmd);
+            }
+        }
+        // The printed gains applied by hand.
+        let stack =
+            |blocks: &[State]| DVector::from_iterator(6 * blocks.len(), blocks.iter().flat_map(|b| b.iter().copied()));
+        for unit in &report.units {
+            for pl in unit.players.iter().filter(|p| p.applied) {
+                let i = ids.iter().position(|v| v.get() == pl.vehicle).unwrap();
+                let idx: Vec<usize> =
+                    unit.members.iter().map(|m| ids.iter().position(|v| v.get() == *m).unwrap()).collect();
+                let z = match kind {
+                    SchemeKind::Lqr => stack(&[dx[i]]),
+                    // E over the whole team; ē_i = [e_m, m ∈ N̄_i] with e_m formed from N̄_i's states only.
+                    SchemeKind::GameCentralized | SchemeKind::GameCooperative => stack(&e),
+                    SchemeKind::GameDecentralized => stack(
+                        &idx.iter().map(|&m| idx.iter().map(|&l| dx[l] * w[(m, l)]).sum::<State>()).collect::<Vec<_>>(),
+                    ),
+                    // ē_i = [e_i; e_j, j ∈ N_i], e_i from the states it holds, e_j as shared.
+                    SchemeKind::GameSemi => stack(&idx.iter().map(|&m| e[m]).collect::<Vec<_>>()),
+                    _ => unreachable!(),
+                };
+                let k = from_rows(&pl.k);
+                let rows = if k.nrows() == 3 * n
+                    && matches!(kind, SchemeKind::GameCentralized | SchemeKind::GameCooperative)
+                {
+                    k.rows(3 * i, 3).into_owned()
+                } else {
+                    k
+                };
+                let du = -(rows * z);
+                let want: Vec<f64> = (0..3).map(|a| d.u_star[a] / gamma[i][a] + du[a]).collect();
+                let got = applied[i].unwrap_or_else(|| panic!("{kind}: no command for vehicle {}", pl.vehicle));
+                for a in 0..3 {
+                    assert!(
+                        (got[a] - want[a]).abs() <= 1e-9 * (1.0 + want[a].abs()),
+                        "{kind} vehicle {} axis {a}: controller {} vs printed gains {}",
+                        pl.vehicle,
+                        got[a],
+                        want[a]
+                    );
+                }
+            }
+        }
+        assert!(applied.iter().all(Option::is_some), "{kind}: every vehicle commanded");
+    }
+
+    /// The printed gains are the ones the controllers apply, nominal and after an estimate Γ̂ (the semi
+    /// scheme reaches its accommodated fixed point only over several exchange rounds, so nominal only).
+    #[test]
+    fn printed_gains_are_the_applied_ones() {
+        let d = design();
+        for kind in [
+            SchemeKind::Lqr,
+            SchemeKind::GameCentralized,
+            SchemeKind::GameCooperative,
+            SchemeKind::GameSemi,
+            SchemeKind::GameDecentralized,
+        ] {
+            check_applied(kind, &d, None);
+            if kind != SchemeKind::GameSemi {
+                check_applied(kind, &d, Some((1, [0.6, 0.9, 1.0])));
+            }
+        }
+        let coop = gains(SchemeKind::GameCooperative, &d, &vec![[1.0; 3]; d.graph.len()]).unwrap();
         let a = coop.units[0].alpha.as_ref().unwrap();
         assert!((a.iter().sum::<f64>() - 1.0).abs() < 1e-9);
-        let semi = gains(SchemeKind::GameSemi, &d, &ones).unwrap();
+        let semi = gains(SchemeKind::GameSemi, &d, &vec![[1.0; 3]; d.graph.len()]).unwrap();
         assert!(semi.exchange.unwrap().rounds > 0);
         assert!(semi.team_spectral_radius.unwrap() < 1.0);
+    }
+
+    /// The printed LQR gain against the Riccati difference equation iterated to its fixed point here
+    /// (value iteration from P = Q, not the doubling solver the design uses), with B Γ̂.
+    #[test]
+    fn printed_lqr_gain_matches_value_iteration() {
+        let d = design();
+        let g = [0.6, 0.9, 1.0];
+        let mut gamma = vec![[1.0; 3]; d.graph.len()];
+        gamma[1] = g;
+        let report = gains(SchemeKind::Lqr, &d, &gamma).unwrap();
+        for (i, gi) in gamma.iter().enumerate() {
+            let a = DMatrix::from_column_slice(6, 6, d.model.a.as_slice());
+            let b = DMatrix::from_column_slice(6, 3, d.model.b.as_slice())
+                * DMatrix::from_diagonal(&DVector::from_column_slice(gi));
+            let w = d.control.lqr.weights;
+            let q = DMatrix::from_fn(6, 6, |r, c| if r == c && r < 3 { w.q[r] } else { 0.0 });
+            let r = DMatrix::from_diagonal(&DVector::from_column_slice(&w.r));
+            let mut p = q.clone();
+            let mut k = DMatrix::zeros(3, 6);
+            for it in 0..200_000 {
+                let s = &r + b.transpose() * &p * &b;
+                k = s.lu().solve(&(b.transpose() * &p * &a)).unwrap();
+                let next = &q + a.transpose() * &p * (&a - &b * &k);
+                let next = (&next + next.transpose()) * 0.5;
+                let change = (&next - &p).abs().max() / next.abs().max();
+                p = next;
+                if change < 1e-14 {
+                    break;
+                }
+                assert!(it < 199_999, "value iteration did not settle");
+            }
+            let printed = from_rows(&report.units[i].players[0].k);
+            let pp = from_rows(report.units[i].players[0].p.as_ref().unwrap());
+            let rel = (&printed - &k).abs().max() / k.abs().max();
+            assert!(rel < 1e-6, "vehicle {}: K differs by {rel:e}", i + 1);
+            let rel = (&pp - &p).abs().max() / p.abs().max();
+            assert!(rel < 1e-6, "vehicle {}: P differs by {rel:e}", i + 1);
+        }
     }
 
     /// An estimate Γ̂ < 1 changes the gains (accommodation) and bad estimates are refused.
