@@ -287,4 +287,72 @@ mod tests {
         assert!((fdi.estimate()[0] - 0.6).abs() < 0.02, "settled estimate {:?}", fdi.estimate());
         assert!(FeedbackFdiConfig { threshold: 1.5, ..FeedbackFdiConfig::default() }.validate().is_err());
     }
+
+    /// What one run of the manoeuvre above shows an FDI configured with `cfg` when the actuators' true lag is
+    /// `true_lag`: the first declaration (time, estimate), the smallest window estimate per axis before the
+    /// fault (a value below 1 − threshold is a suspicion), and the estimate at the end.
+    fn manoeuvre(cfg: FeedbackFdiConfig, true_lag: f64) -> (Option<(f64, FaultEstimate)>, [f64; 3], [f64; 3]) {
+        let mut fdi = FeedbackFdi::new(VehicleId::new(2).unwrap(), cfg);
+        let dt = 0.02;
+        let mut y = [0.0; 3];
+        let mut first = None;
+        let mut before = [1.0f64; 3];
+        for i in 0..1500 {
+            let t = i as f64 * dt;
+            let start = (-t / 2.0).exp();
+            let c = [
+                170.0 * (1.0 - (-t / 0.3).exp()) + 5.0 * (0.7 * t).sin(),
+                2.0 * (1.3 * t).sin() + 80.0 * start * (2.0 * t).sin(),
+                1.0 * (0.9 * t).cos() + 60.0 * start * (3.0 * t).sin(),
+            ];
+            let eff = if t >= 10.0 { 0.6 } else { 1.0 };
+            for a in 0..3 {
+                y[a] += (eff * c[a] - y[a]) * (1.0 - (-dt / true_lag).exp());
+            }
+            let e = fdi.observe(t, c, y);
+            if t < 10.0 {
+                let g = fdi.estimate();
+                for a in 0..3 {
+                    before[a] = before[a].min(g[a]);
+                }
+            }
+            if let Some(e) = e {
+                first.get_or_insert((t, e));
+            }
+        }
+        (first, before, fdi.estimate())
+    }
+
+    /// The true actuator lag differs from the FDI's nominal one (0.1 s). Within a factor of two (0.05 s,
+    /// 0.2 s) the lag compensation still keeps the start-up transient from looking like a loss — the window
+    /// estimate never drops to the suspicion threshold before the fault — and the 40 % loss is found as with
+    /// the nominal lag: declared within persistence + window, Γ̂_u within 0.02 of 0.6. A five times slower
+    /// actuator (0.5 s) is beyond that: its lagging start-up thrust is taken for a loss and declared before
+    /// the fault (the limitation that `fdi.feedback.lag` exists for), and configuring the true lag removes it.
+    #[test]
+    fn feedback_fdi_with_a_mismatched_actuator_lag() {
+        let cfg = FeedbackFdiConfig::default();
+        let limit = 1.0 - cfg.threshold;
+        for true_lag in [0.05, 0.2] {
+            let (first, before, end) = manoeuvre(cfg, true_lag);
+            assert!(before.iter().all(|g| *g > limit), "true lag {true_lag}: suspected before the fault: {before:?}");
+            let (t, e) = first.unwrap_or_else(|| panic!("true lag {true_lag}: never declared"));
+            assert!(t > 10.0 && t - 10.0 <= cfg.persistence + cfg.window + 0.05, "true lag {true_lag}: at {t:.2} s");
+            assert!((e.gamma_hat[0] - 0.6).abs() < 0.02, "true lag {true_lag}: {:?}", e.gamma_hat);
+            assert_eq!((e.gamma_hat[1], e.gamma_hat[2]), (1.0, 1.0));
+            assert!((end[0] - 0.6).abs() < 0.01, "true lag {true_lag}: settled {end:?}");
+        }
+        // Five times slower than nominal: a false alarm in the start-up transient, before t_f = 10 s.
+        let (first, before, _) = manoeuvre(cfg, 0.5);
+        let (t, e) = first.expect("the mismatch is declared");
+        assert!(t < 10.0, "declared at {t:.2} s, {:?}", e.gamma_hat);
+        assert!(before.iter().any(|g| *g < limit), "{before:?}");
+        // With the true lag configured, the same actuator is judged correctly again.
+        let (first, before, end) = manoeuvre(FeedbackFdiConfig { lag: 0.5, ..cfg }, 0.5);
+        assert!(before.iter().all(|g| *g > limit), "configured lag 0.5: suspected before the fault: {before:?}");
+        let (t, e) = first.expect("declared");
+        assert!(t > 10.0 && t - 10.0 <= cfg.persistence + cfg.window + 0.5, "configured lag 0.5: at {t:.2} s");
+        assert!((e.gamma_hat[0] - 0.6).abs() < 0.04, "configured lag 0.5: {:?}", e.gamma_hat);
+        assert!((end[0] - 0.6).abs() < 0.01, "configured lag 0.5: settled {end:?}");
+    }
 }
