@@ -8,7 +8,7 @@
 
 use crate::config::Resolved;
 use crate::runner::{RunOutput, RunStats};
-use crate::thesis::{self, ThesisRow};
+use crate::thesis::{self, ThesisColumn};
 use auv_plant::metrics::Metrics;
 use serde::Serialize;
 use std::fmt::Write as _;
@@ -69,53 +69,46 @@ pub struct MetricsDoc<'a> {
     pub hil: Option<&'a Vec<crate::hil::HilVehicleReport>>,
 }
 
-/// A thesis row in JSON.
+/// The thesis's column for a run in JSON (`null` where the thesis prints "—" or nothing).
 #[derive(Debug, Serialize)]
 pub struct ThesisJson {
     /// Table.
     pub table: &'static str,
     /// J_x.
-    pub j_x: f64,
+    pub j_x: Option<f64>,
     /// J_x̃.
-    pub j_xt: f64,
+    pub j_xt: Option<f64>,
     /// J_x^s.
-    pub j_x_s: f64,
+    pub j_x_s: Option<f64>,
     /// J_x̃^s.
-    pub j_xt_s: f64,
+    pub j_xt_s: Option<f64>,
     /// J_u.
-    pub j_u: f64,
+    pub j_u: Option<f64>,
     /// J_total.
-    pub j_total: f64,
+    pub j_total: Option<f64>,
     /// t_s.
-    pub t_s: f64,
+    pub t_s: Option<f64>,
     /// t̃_s.
-    pub t_s_formation: f64,
+    pub t_s_formation: Option<f64>,
     /// t_solve.
     pub t_solve: Option<f64>,
     /// t_Iter.
     pub t_iter: Option<f64>,
 }
 
-impl From<&ThesisRow> for ThesisJson {
-    fn from(r: &ThesisRow) -> Self {
-        Self {
-            table: r.table,
-            j_x: r.j_x,
-            j_xt: r.j_xt,
-            j_x_s: r.j_x_s,
-            j_xt_s: r.j_xt_s,
-            j_u: r.j_u,
-            j_total: r.j_total,
-            t_s: r.t_s,
-            t_s_formation: r.t_s_formation,
-            t_solve: r.t_solve,
-            t_iter: r.t_iter,
-        }
+impl From<Thesis> for ThesisJson {
+    fn from((table, c): Thesis) -> Self {
+        let [j_x, j_xt, j_x_s, j_xt_s, j_u, j_total, t_s, t_s_formation, t_solve, t_iter] = c.values;
+        Self { table, j_x, j_xt, j_x_s, j_xt_s, j_u, j_total, t_s, t_s_formation, t_solve, t_iter }
     }
 }
 
-fn thesis_row(r: &Resolved, out: &RunOutput) -> Option<&'static ThesisRow> {
-    r.scenario.scenario.thesis_table.as_deref().and_then(|t| thesis::lookup(t, out.scheme.name()))
+/// A thesis column with the id of its table.
+type Thesis = (&'static str, &'static ThesisColumn);
+
+fn thesis_row(r: &Resolved, out: &RunOutput) -> Option<Thesis> {
+    let sc = &r.scenario.scenario;
+    sc.thesis_table.as_deref().and_then(|t| thesis::column_for(&sc.name, t, out.scheme.name()))
 }
 
 /// metrics.json as a string.
@@ -169,29 +162,20 @@ fn fmt_opt(v: Option<f64>) -> String {
 }
 
 /// The metric table as text rows (name, ours, thesis).
-pub fn metric_rows(m: &Metrics, stats: &RunStats, th: Option<&ThesisRow>) -> Vec<[String; 3]> {
-    let t = |f: fn(&ThesisRow) -> f64| th.map(|r| fmt_num(f(r))).unwrap_or_else(|| "—".into());
-    let mut rows = vec![
-        ["J_x".to_string(), fmt_num(m.j_x), t(|r| r.j_x)],
-        ["J_x~".into(), fmt_num(m.j_xt), t(|r| r.j_xt)],
-        ["J_x^s".into(), fmt_num(m.j_x_s), t(|r| r.j_x_s)],
-        ["J_x~^s".into(), fmt_num(m.j_xt_s), t(|r| r.j_xt_s)],
-        ["J_u".into(), fmt_num(m.j_u), t(|r| r.j_u)],
-        ["J_total".into(), fmt_num(m.j_total), t(|r| r.j_total)],
-        ["t_s [s]".into(), fmt_opt(m.t_s), t(|r| r.t_s)],
-        ["t~_s [s]".into(), fmt_opt(m.t_s_formation), t(|r| r.t_s_formation)],
-        [
-            "t_solve mean [s]".into(),
-            format!("{:.2e}", stats.t_solve_mean),
-            th.and_then(|r| r.t_solve).map(fmt_num).unwrap_or_else(|| "—".into()),
-        ],
-    ];
-    rows.push([
-        "t_Iter".into(),
-        stats.riccati_iterations.to_string(),
-        th.and_then(|r| r.t_iter).map(fmt_num).unwrap_or_else(|| "—".into()),
-    ]);
-    rows
+pub fn metric_rows(m: &Metrics, stats: &RunStats, th: Option<Thesis>) -> Vec<[String; 3]> {
+    let t = |i: usize| th.and_then(|(_, c)| c.values[i]).map(fmt_num).unwrap_or_else(|| "—".into());
+    vec![
+        ["J_x".to_string(), fmt_num(m.j_x), t(0)],
+        ["J_x~".into(), fmt_num(m.j_xt), t(1)],
+        ["J_x^s".into(), fmt_num(m.j_x_s), t(2)],
+        ["J_x~^s".into(), fmt_num(m.j_xt_s), t(3)],
+        ["J_u".into(), fmt_num(m.j_u), t(4)],
+        ["J_total".into(), fmt_num(m.j_total), t(5)],
+        ["t_s [s]".into(), fmt_opt(m.t_s), t(6)],
+        ["t~_s [s]".into(), fmt_opt(m.t_s_formation), t(7)],
+        ["t_solve mean [s]".into(), format!("{:.2e}", stats.t_solve_mean), t(8)],
+        ["t_Iter".into(), stats.riccati_iterations.to_string(), t(9)],
+    ]
 }
 
 /// One line on the acoustic links.
@@ -280,7 +264,7 @@ pub fn report_md(r: &Resolved, out: &RunOutput) -> String {
             let th = thesis_row(r, out);
             let _ =
                 writeln!(s, "Metrics over [{:.1}, {:.1}] s on ground truth (Table 3.5).\n", m.window[0], m.window[1]);
-            let col = th.map(|t| format!("thesis (Table {})", t.table)).unwrap_or_else(|| "thesis".into());
+            let col = th.map(|(t, _)| format!("thesis (Table {t})")).unwrap_or_else(|| "thesis".into());
             let _ = writeln!(s, "| measure | this run | {col} |\n|---|---:|---:|");
             for [a, b, c] in metric_rows(m, &out.stats, th) {
                 let _ = writeln!(s, "| {a} | {b} | {c} |");

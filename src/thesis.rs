@@ -1,4 +1,4 @@
-//! The thesis's published numbers (chapter 3 nominal tables), for reports that print ours beside them.
+//! The thesis's published numbers (Tables 3.6–3.8 and 4.1–4.13), for reports that print ours beside them.
 //!
 //! Tables 3.6 (MPC), 3.7 (non-cooperative games) and 3.8 (cooperative vs non-cooperative centralized game).
 //! Values are as printed; `None` where the thesis gives none.
@@ -66,12 +66,18 @@ pub const CHAPTER_3: &[ThesisRow] = &[
     row("3.8", "game-cooperative", [1.9, 43.3, 0.14, 3.8e-15, 9.4e4, 9.05e3, 18.0, 4.2], None, Some(50.0)),
 ];
 
-/// The thesis's row for `scheme` in the scenario family `table` ("3" for chapter 3's nominal scenario).
-pub fn lookup(table: &str, scheme: &str) -> Option<&'static ThesisRow> {
-    if table != "3" {
-        return None;
-    }
-    CHAPTER_3.iter().find(|r| r.scheme == scheme)
+/// The thesis's column for `scheme` on the thesis scenario `scenario` (its name, the file stem under
+/// configs/thesis/), with the id of the table it comes from: chapter 3's Tables 3.6–3.8 and chapter 4's
+/// Tables 4.1–4.13 alike. Where several tables have one (Table 3.7's and 3.8's centralized game), the one
+/// whose id is `prefer` (the scenario's `thesis_table`), else the first.
+pub fn column_for(scenario: &str, prefer: &str, scheme: &str) -> Option<(&'static str, &'static ThesisColumn)> {
+    let file = format!("{scenario}.toml");
+    let mut found = TABLES
+        .iter()
+        .flat_map(|t| t.columns.iter().map(move |c| (t.id, c)))
+        .filter(|(_, c)| c.config == file && c.scheme == scheme);
+    let first = found.next()?;
+    Some(std::iter::once(first).chain(found).find(|(id, _)| *id == prefer).unwrap_or(first))
 }
 
 /// A measure of Table 3.5 (plus the run-time columns), in the order the thesis's tables list them.
@@ -635,4 +641,31 @@ pub const MAX_FDI_ERROR: [(f64, f64, f64); 2] = [(0.2, 0.40, 0.20), (0.4, 0.13, 
 /// The table with id `id`.
 pub fn table(id: &str) -> Option<&'static ThesisTable> {
     TABLES.iter().find(|t| t.id == id)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_thesis_scenario_finds_its_columns() {
+        // Chapter 3: the MPC from Table 3.6; the centralized game from 3.7 unless 3.8 is preferred.
+        let (t, c) = column_for("ch3-nominal", "3", "mpc-semi").unwrap();
+        assert_eq!((t, c.values[0]), ("3.6", Some(2.58)));
+        assert_eq!(column_for("ch3-nominal", "3", "game-centralized").unwrap().0, "3.7");
+        assert_eq!(column_for("ch3-nominal", "3.8", "game-centralized").unwrap().0, "3.8");
+        // Chapter 4: the MPC table and the game table of the same scenario file.
+        let (t, c) = column_for("ch4-loe20-fdi20", "4.2", "mpc-semi").unwrap();
+        assert_eq!((t, c.values[2]), ("4.2", Some(0.13)));
+        let (t, c) = column_for("ch4-loe20-fdi20", "4.2", "game-semi").unwrap();
+        assert!(t.starts_with("4.") && t != "4.2" && c.config == LOE20, "{t}");
+        // Every chapter-4 config has a column for at least one scheme, and the baseline has none.
+        for cfg in [LOE5, LOE20, LOE40, LOE40_TD2, LOE40_TD6, MULTI_24, MULTI_245] {
+            let stem = cfg.trim_end_matches(".toml");
+            let schemes = ["mpc-centralized", "mpc-semi", "game-centralized", "game-semi", "game-decentralized"];
+            assert!(schemes.iter().any(|s| column_for(stem, "", s).is_some()), "{cfg}");
+            assert!(column_for(stem, "", "lqr").is_none());
+        }
+        assert!(column_for("my-own-scenario", "3", "mpc-semi").is_none());
+    }
 }
