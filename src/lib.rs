@@ -16,6 +16,8 @@
 //! | [`thesis`] | the thesis's published numbers, for side-by-side reports |
 
 pub mod config;
+#[doc(hidden)]
+pub mod fuzzing;
 pub mod hil;
 pub mod links;
 pub mod net;

@@ -25,6 +25,8 @@
 pub mod controller;
 pub mod fdi;
 pub mod formation;
+#[doc(hidden)]
+pub mod fuzzing;
 pub mod gains;
 pub mod game;
 pub mod graph;

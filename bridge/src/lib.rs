@@ -17,6 +17,8 @@ pub mod codec;
 pub mod config;
 pub mod curve;
 pub mod ecu_sim;
+#[doc(hidden)]
+pub mod fuzzing;
 pub mod io;
 pub mod msg;
 pub mod safety;

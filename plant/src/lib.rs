@@ -21,6 +21,8 @@
 pub mod discretize;
 pub mod disturbance;
 pub mod fault;
+#[doc(hidden)]
+pub mod fuzzing;
 pub mod ids;
 pub mod metrics;
 pub mod model;

@@ -1,0 +1,4 @@
+//! The VESC CAN codec on an arbitrary frame built from the bytes (auv_bridge::fuzzing::vesc).
+#![no_main]
+
+libfuzzer_sys::fuzz_target!(|data: &[u8]| auv_bridge::fuzzing::vesc(data));

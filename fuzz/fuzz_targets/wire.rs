@@ -1,0 +1,4 @@
+//! The CBOR wire envelope, every message schema: decode, and re-encode what decodes (auv_testbed::fuzzing::wire).
+#![no_main]
+
+libfuzzer_sys::fuzz_target!(|data: &[u8]| auv_testbed::fuzzing::wire(data));
