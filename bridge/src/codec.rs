@@ -585,7 +585,9 @@ pub fn parse_candump_line(line: &str) -> Result<(u64, String, Frame), CandumpErr
         }
         frame.len = (data_s.len() / 2) as u8;
     }
-    Ok((sec * 1_000_000 + usec, iface, frame))
+    // Seconds beyond u64::MAX µs (≈ 5.8e5 years) would overflow: reject them rather than wrap.
+    let t = sec.checked_mul(1_000_000).and_then(|us| us.checked_add(usec)).ok_or(err("timestamp out of range"))?;
+    Ok((t, iface, frame))
 }
 
 #[cfg(test)]
@@ -705,6 +707,12 @@ mod tests {
         for bad in ["", "(1.5) can0 123#", "(1.000000) can0", "(1.000000) can0 1234#00", "(1.000000) can0 123#0", "x"] {
             assert!(parse_candump_line(bad).is_err(), "{bad}");
         }
+        // Regression (found by fuzzing): seconds whose µs overflow u64 were a multiply-overflow panic.
+        let e = parse_candump_line("(170000012000615.120000) vcan0 123#0102").unwrap_err();
+        assert_eq!(e.what, "timestamp out of range");
+        let max = parse_candump_line("(18446744073709.551615) vcan0 123#").unwrap();
+        assert_eq!(max.0, u64::MAX);
+        assert!(parse_candump_line("(18446744073709.551616) vcan0 123#").is_err());
     }
 
     proptest! {
