@@ -24,6 +24,18 @@ impl Schema for TxMsg {
         for p in &s.plan {
             check_finite("share.plan", p)?;
         }
+        if let Some(e) = &s.error {
+            check_finite("share.error", e)?;
+        }
+        if let Some(g) = &s.gains {
+            check_finite("share.gains.gain", &g.gain)?;
+            if g.gamma_hat.iter().any(|v| !(v.is_finite() && *v > 0.0 && *v <= 1.0)) {
+                return Err(DecodeError::Range(format!(
+                    "share.gains.gamma_hat {:?}: each Γ̂ must lie in (0, 1]",
+                    g.gamma_hat
+                )));
+            }
+        }
         if s.plan.len() > 1000 {
             return Err(DecodeError::Size { field: "share.plan", got: s.plan.len(), expected: 1000 });
         }
@@ -86,5 +98,47 @@ impl Schema for SummaryMsg {
             check_finite("fdi_events.gamma_hat", &e.gamma_hat)?;
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use auv_agents::game::exchange::GainMessage;
+    use auv_plant::VehicleId;
+    use auv_plant::wire::{Header, TeamId, decode, encode};
+
+    fn round_trip(share: Share) -> Result<TxMsg, DecodeError> {
+        let team = TeamId::new("t1").unwrap();
+        let h = Header { v: 0, team: team.clone(), src: 3, seq: 1, k: 1, t: 0.2 };
+        decode::<TxMsg>(&encode(h, &TxMsg { share: Some(share) }), &team, Some(3)).map(|(_, m)| m)
+    }
+
+    /// Regression: the formation error and the gain message of a share were not checked, so a NaN there
+    /// passed strict decoding (the acoustic frame rejects it) and reached the receiving controller.
+    #[test]
+    fn non_finite_error_and_gains_are_rejected() {
+        let ok = Share { error: Some([0.5; 6]), ..Share::default() };
+        assert!(round_trip(ok.clone()).is_ok());
+        let nan = Share { error: Some([0.0, f64::NAN, 0.0, 0.0, 0.0, 0.0]), ..ok.clone() };
+        assert_eq!(round_trip(nan), Err(DecodeError::NonFinite("share.error")));
+        let id = VehicleId::new(1).unwrap();
+        let gains = GainMessage {
+            from: id,
+            round: 0,
+            neighbourhood: vec![id],
+            gain: vec![1.0; 18],
+            gamma_hat: [1.0; 3],
+            settled: false,
+        };
+        assert!(round_trip(Share { gains: Some(gains.clone()), ..ok.clone() }).is_ok());
+        let mut inf = gains.clone();
+        inf.gain[7] = f64::INFINITY;
+        assert_eq!(
+            round_trip(Share { gains: Some(inf), ..ok.clone() }),
+            Err(DecodeError::NonFinite("share.gains.gain"))
+        );
+        let zero = GainMessage { gamma_hat: [0.0, 1.0, 1.0], ..gains };
+        assert!(matches!(round_trip(Share { gains: Some(zero), ..ok }), Err(DecodeError::Range(_))));
     }
 }
