@@ -94,8 +94,18 @@ impl Schema for SummaryMsg {
         check_finite("solve_times", &self.solve_times)?;
         check_finite("predicted_cost", self.predicted_cost.as_slice())?;
         check_finite("alpha", self.alpha.as_deref().unwrap_or(&[]))?;
+        check_finite("predicted_spectral_radius", self.predicted_spectral_radius.as_slice())?;
         for e in &self.fdi_events {
             check_finite("fdi_events.gamma_hat", &e.gamma_hat)?;
+            check_finite("fdi_events.delay", e.delay.as_slice())?;
+        }
+        if let Some(l) = &self.links {
+            let delays = |s: &auv_agents::link::LinkStats| [s.delay_sum_s, s.max_delay_s];
+            check_finite("links.totals", &delays(&l.totals))?;
+            for r in &l.links {
+                check_finite("links.links", &delays(&r.stats))?;
+                check_finite("links.links.mean_delay_s", r.mean_delay_s.as_slice())?;
+            }
         }
         Ok(())
     }
@@ -140,5 +150,41 @@ mod tests {
         );
         let zero = GainMessage { gamma_hat: [0.0, 1.0, 1.0], ..gains };
         assert!(matches!(round_trip(Share { gains: Some(zero), ..ok }), Err(DecodeError::Range(_))));
+    }
+
+    /// Regression: the spectral radius, the FDI delays and the link delays of a summary were not checked, so
+    /// a NaN there passed strict decoding and went into metrics.json (as null).
+    #[test]
+    fn non_finite_summary_figures_are_rejected() {
+        let team = TeamId::new("t1").unwrap();
+        let h = Header { v: 0, team: team.clone(), src: 1, seq: 1, k: 1, t: 0.2 };
+        let base: SummaryMsg = serde_json::from_value(serde_json::json!({
+            "solve_times": [], "fallbacks": 0, "failed_steps": 0, "messages_offered": 0, "fdi_deliveries": 0,
+            "riccati_iterations": 0, "predicted_spectral_radius": 0.9, "absent_neighbours": 0, "redesigns": 0,
+            "redesign_iterations": 0, "predicted_cost": null, "alpha": null,
+            "fdi_events": [{ "vehicle": 2, "step": 8, "gamma_hat": [0.6, 1.0, 1.0], "delay": 1.4 }],
+            "silent_steps": 0, "rejected": 0, "first_error": null,
+            "links": { "profile": "wl-m64", "totals": auv_agents::link::LinkStats::default(),
+                       "links": [{ "src": 1, "dst": 2, "offered": 0, "delivered": 0,
+                                   "dropped": auv_agents::link::DropCounts::default(), "bytes_on_air": 0,
+                                   "bytes_delivered": 0, "delay_sum_s": 0.0, "max_delay_s": 0.0,
+                                   "mean_delay_s": 0.5 }],
+                       "too_large": 0, "largest_share_bytes": 0, "unencodable": 0 }
+        }))
+        .unwrap();
+        let check = |m: &SummaryMsg| decode::<SummaryMsg>(&encode(h.clone(), m), &team, Some(1)).map(|_| ());
+        assert_eq!(check(&base), Ok(()));
+        let mut m = base.clone();
+        m.predicted_spectral_radius = Some(f64::NAN);
+        assert_eq!(check(&m), Err(DecodeError::NonFinite("predicted_spectral_radius")));
+        let mut m = base.clone();
+        m.fdi_events[0].delay = Some(f64::INFINITY);
+        assert_eq!(check(&m), Err(DecodeError::NonFinite("fdi_events.delay")));
+        let mut m = base.clone();
+        m.links.as_mut().unwrap().totals.max_delay_s = f64::NAN;
+        assert_eq!(check(&m), Err(DecodeError::NonFinite("links.totals")));
+        let mut m = base;
+        m.links.as_mut().unwrap().links[0].mean_delay_s = Some(f64::NAN);
+        assert_eq!(check(&m), Err(DecodeError::NonFinite("links.links.mean_delay_s")));
     }
 }
