@@ -17,9 +17,11 @@ declare -A max_len=([wire]=512 [frame]=1024 [vesc]=16 [candump]=128 [bridge_conf
 nice -n 19 cargo +nightly fuzz build -a --target-dir "$CARGO_TARGET_DIR"
 for t in "${targets[@]}"; do
     work="$(mktemp -d)"
+    dict=()
+    [ -f "dict/$t.dict" ] && dict=(-dict="$PWD/dict/$t.dict")
     # New inputs go to a scratch directory; the committed corpus is only read.
     nice -n 19 cargo +nightly fuzz run -a --target-dir "$CARGO_TARGET_DIR" "$t" "$work" "corpus/$t" -- \
-        -runs="$runs" -max_len="${max_len[$t]:-4096}" -timeout=10 -print_final_stats=1 2>"$work.log" ||
+        -runs="$runs" -max_len="${max_len[$t]:-4096}" -timeout=10 "${dict[@]}" -print_final_stats=1 2>"$work.log" ||
         { tail -n 40 "$work.log"; echo "fuzz smoke: $t FAILED (crash input under fuzz/artifacts/$t/)"; exit 1; }
     echo "fuzz smoke: $t ok ($(grep -o 'stat::number_of_executed_units: *[0-9]*' "$work.log" | grep -o '[0-9]*$') runs)"
     rm -rf "$work" "$work.log"
