@@ -18,6 +18,8 @@
 
 pub mod atomic;
 pub mod config;
+#[doc(hidden)]
+pub mod fuzzing;
 pub mod hil;
 pub mod links;
 pub mod net;

@@ -24,6 +24,18 @@ impl Schema for TxMsg {
         for p in &s.plan {
             check_finite("share.plan", p)?;
         }
+        if let Some(e) = &s.error {
+            check_finite("share.error", e)?;
+        }
+        if let Some(g) = &s.gains {
+            check_finite("share.gains.gain", &g.gain)?;
+            if g.gamma_hat.iter().any(|v| !(v.is_finite() && *v > 0.0 && *v <= 1.0)) {
+                return Err(DecodeError::Range(format!(
+                    "share.gains.gamma_hat {:?}: each Γ̂ must lie in (0, 1]",
+                    g.gamma_hat
+                )));
+            }
+        }
         if s.plan.len() > 1000 {
             return Err(DecodeError::Size { field: "share.plan", got: s.plan.len(), expected: 1000 });
         }
@@ -86,9 +98,97 @@ impl Schema for SummaryMsg {
         check_finite("solve_times", &self.solve_times)?;
         check_finite("predicted_cost", self.predicted_cost.as_slice())?;
         check_finite("alpha", self.alpha.as_deref().unwrap_or(&[]))?;
+        check_finite("predicted_spectral_radius", self.predicted_spectral_radius.as_slice())?;
         for e in &self.fdi_events {
             check_finite("fdi_events.gamma_hat", &e.gamma_hat)?;
+            check_finite("fdi_events.delay", e.delay.as_slice())?;
+        }
+        if let Some(l) = &self.links {
+            let delays = |s: &auv_agents::link::LinkStats| [s.delay_sum_s, s.max_delay_s];
+            check_finite("links.totals", &delays(&l.totals))?;
+            for r in &l.links {
+                check_finite("links.links", &delays(&r.stats))?;
+                check_finite("links.links.mean_delay_s", r.mean_delay_s.as_slice())?;
+            }
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use auv_agents::game::exchange::GainMessage;
+    use auv_plant::VehicleId;
+    use auv_plant::wire::{Header, TeamId, decode, encode};
+
+    fn round_trip(share: Share) -> Result<TxMsg, DecodeError> {
+        let team = TeamId::new("t1").unwrap();
+        let h = Header { v: 0, team: team.clone(), src: 3, seq: 1, k: 1, t: 0.2 };
+        decode::<TxMsg>(&encode(h, &TxMsg { share: Some(share) }), &team, Some(3)).map(|(_, m)| m)
+    }
+
+    /// Regression: the formation error and the gain message of a share were not checked, so a NaN there
+    /// passed strict decoding (the acoustic frame rejects it) and reached the receiving controller.
+    #[test]
+    fn non_finite_error_and_gains_are_rejected() {
+        let ok = Share { error: Some([0.5; 6]), ..Share::default() };
+        assert!(round_trip(ok.clone()).is_ok());
+        let nan = Share { error: Some([0.0, f64::NAN, 0.0, 0.0, 0.0, 0.0]), ..ok.clone() };
+        assert_eq!(round_trip(nan), Err(DecodeError::NonFinite("share.error")));
+        let id = VehicleId::new(1).unwrap();
+        let gains = GainMessage {
+            from: id,
+            round: 0,
+            neighbourhood: vec![id],
+            gain: vec![1.0; 18],
+            gamma_hat: [1.0; 3],
+            settled: false,
+        };
+        assert!(round_trip(Share { gains: Some(gains.clone()), ..ok.clone() }).is_ok());
+        let mut inf = gains.clone();
+        inf.gain[7] = f64::INFINITY;
+        assert_eq!(
+            round_trip(Share { gains: Some(inf), ..ok.clone() }),
+            Err(DecodeError::NonFinite("share.gains.gain"))
+        );
+        let zero = GainMessage { gamma_hat: [0.0, 1.0, 1.0], ..gains };
+        assert!(matches!(round_trip(Share { gains: Some(zero), ..ok }), Err(DecodeError::Range(_))));
+    }
+
+    /// Regression: the spectral radius, the FDI delays and the link delays of a summary were not checked, so
+    /// a NaN there passed strict decoding and went into metrics.json (as null).
+    #[test]
+    fn non_finite_summary_figures_are_rejected() {
+        let team = TeamId::new("t1").unwrap();
+        let h = Header { v: 0, team: team.clone(), src: 1, seq: 1, k: 1, t: 0.2 };
+        let base: SummaryMsg = serde_json::from_value(serde_json::json!({
+            "solve_times": [], "fallbacks": 0, "failed_steps": 0, "messages_offered": 0, "fdi_deliveries": 0,
+            "riccati_iterations": 0, "predicted_spectral_radius": 0.9, "absent_neighbours": 0, "redesigns": 0,
+            "redesign_iterations": 0, "predicted_cost": null, "alpha": null,
+            "fdi_events": [{ "vehicle": 2, "step": 8, "gamma_hat": [0.6, 1.0, 1.0], "delay": 1.4 }],
+            "silent_steps": 0, "rejected": 0, "first_error": null,
+            "links": { "profile": "wl-m64", "totals": auv_agents::link::LinkStats::default(),
+                       "links": [{ "src": 1, "dst": 2, "offered": 0, "delivered": 0,
+                                   "dropped": auv_agents::link::DropCounts::default(), "bytes_on_air": 0,
+                                   "bytes_delivered": 0, "delay_sum_s": 0.0, "max_delay_s": 0.0,
+                                   "mean_delay_s": 0.5 }],
+                       "too_large": 0, "largest_share_bytes": 0, "unencodable": 0 }
+        }))
+        .unwrap();
+        let check = |m: &SummaryMsg| decode::<SummaryMsg>(&encode(h.clone(), m), &team, Some(1)).map(|_| ());
+        assert_eq!(check(&base), Ok(()));
+        let mut m = base.clone();
+        m.predicted_spectral_radius = Some(f64::NAN);
+        assert_eq!(check(&m), Err(DecodeError::NonFinite("predicted_spectral_radius")));
+        let mut m = base.clone();
+        m.fdi_events[0].delay = Some(f64::INFINITY);
+        assert_eq!(check(&m), Err(DecodeError::NonFinite("fdi_events.delay")));
+        let mut m = base.clone();
+        m.links.as_mut().unwrap().totals.max_delay_s = f64::NAN;
+        assert_eq!(check(&m), Err(DecodeError::NonFinite("links.totals")));
+        let mut m = base;
+        m.links.as_mut().unwrap().links[0].mean_delay_s = Some(f64::NAN);
+        assert_eq!(check(&m), Err(DecodeError::NonFinite("links.links.mean_delay_s")));
     }
 }
