@@ -190,6 +190,8 @@ pub struct BridgeConfig {
 pub struct BridgeReport {
     /// Time of the report [µs].
     pub t_us: u64,
+    /// When the gate accepted the command it holds [µs], if any: the instant its timeout counts from.
+    pub command_received_us: Option<u64>,
     /// Thrust sent in the last period [N].
     pub commanded: Vec<f64>,
     /// Last thrust reported by each ECU [N] (0 before any feedback).
@@ -258,6 +260,7 @@ pub async fn run_bridge(
                     send_command(&bus, &codec, curve, &curve.command(*f), &mut report).await?;
                 }
                 report.t_us = now;
+                report.command_received_us = gate.received_us();
                 report.commanded = out.thrust;
                 report.zeroed = out.zeroed;
                 report.health = health.all(now);

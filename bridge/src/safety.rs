@@ -108,6 +108,11 @@ impl CommandGate {
         CommandVerdict::Accepted
     }
 
+    /// When the held command was accepted [µs since the Unix epoch]: the instant `zero_after` counts from.
+    pub fn received_us(&self) -> Option<u64> {
+        self.last.as_ref().map(|h| h.received_us)
+    }
+
     /// The thrusts to send at `now_us`.
     /// When the held command times out (the first instant [`CommandGate::output`] gives zeros for it), while
     /// a non-zero command is held.

@@ -174,10 +174,17 @@ async fn scenario(iface: &str) {
     let wake_ms = probe.await.unwrap();
     let after = frames_of(&seen, 0x101, t_last);
     let first_zero = after.iter().find(|(_, f)| current_of(f) == 0.0).map(|(t, _)| *t).expect("no zero command");
-    let delay_ms = (first_zero - t_last) as f64 / 1000.0;
+    // The gate counts from the instant it accepted the command; how long the command took from this test
+    // task to the bridge task (a channel hop, which a TCG guest can delay by a scheduling quantum) is the
+    // harness's latency, not the gate's, and is printed beside it.
+    let accepted = rep_rx.borrow().command_received_us.expect("the gate holds a command");
+    assert!(accepted >= t_last, "accepted at {accepted} before it was sent at {t_last}");
+    let delay_ms = (first_zero - accepted) as f64 / 1000.0;
+    let hop_ms = (accepted - t_last) as f64 / 1000.0;
     let bound = 200.0 + (wake_ms - 20.0).max(0.0);
     println!(
-        "zeros {delay_ms:.1} ms after the last command (bound {bound:.1} ms; worst timer wake-up {wake_ms:.1} ms)"
+        "zeros {delay_ms:.1} ms after the gate accepted the last command (bound {bound:.1} ms; worst timer wake-up \
+         {wake_ms:.1} ms; test → bridge hop {hop_ms:.1} ms)"
     );
     assert!((gate..=bound).contains(&delay_ms), "zeros after {delay_ms} ms (bound {bound:.1} ms)");
     let zeros = after.iter().filter(|(t, f)| *t > first_zero && current_of(f) == 0.0).count();

@@ -2,7 +2,7 @@
 //! corpus-replay tests. Each function takes arbitrary input, must never panic on it, and panics only when
 //! an oracle (a round trip) fails: that is a bug.
 
-use crate::wire::{self, ClockMsg, CommandMsg, MeasurementMsg, Schema, TeamId, TruthMsg};
+use crate::wire::{self, ClockMsg, CommandMsg, MeasurementMsg, Schema, SummaryAckMsg, TeamId, TruthMsg};
 use std::fmt::Debug;
 
 /// The team every fuzzed message is decoded against (the seeds use it).
@@ -30,6 +30,7 @@ pub fn wire_plant(bytes: &[u8]) {
     wire_schema::<CommandMsg>(bytes);
     wire_schema::<ClockMsg>(bytes);
     wire_schema::<TruthMsg>(bytes);
+    wire_schema::<SummaryAckMsg>(bytes);
 }
 
 /// Runs `check` on every file of the corpus directory `dir` and returns how many there were; panics
