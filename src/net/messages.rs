@@ -167,7 +167,7 @@ mod tests {
             "riccati_iterations": 0, "predicted_spectral_radius": 0.9, "absent_neighbours": 0, "redesigns": 0,
             "redesign_iterations": 0, "predicted_cost": null, "alpha": null,
             "fdi_events": [{ "vehicle": 2, "step": 8, "gamma_hat": [0.6, 1.0, 1.0], "delay": 1.4 }],
-            "silent_steps": 0, "rejected": 0, "first_error": null,
+            "silent_steps": 0, "skipped_steps": 0, "rejected": 0, "first_error": null,
             "links": { "profile": "wl-m64", "totals": auv_agents::link::LinkStats::default(),
                        "links": [{ "src": 1, "dst": 2, "offered": 0, "delivered": 0,
                                    "dropped": auv_agents::link::DropCounts::default(), "bytes_on_air": 0,
