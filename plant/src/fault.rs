@@ -138,4 +138,118 @@ mod tests {
         assert!(mk(FaultKind::LockInPlace { value: 400.0 }).validate(&p).is_err());
         assert!((mk(FaultKind::Loe { loss: 0.4 }).effectiveness() - 0.6).abs() < 1e-15);
     }
+
+    /// Limits that differ per axis, so a fault landing on the wrong axis shows.
+    fn params() -> VehicleParams {
+        VehicleParams { tau_max: [400.0, 300.0, 100.0], ..VehicleParams::default() }
+    }
+
+    fn on(axis: Axis, kind: FaultKind) -> ActuatorFault {
+        ActuatorFault { vehicle: 1, axis, t_f: 10.0, kind }
+    }
+
+    #[test]
+    fn axis_indices() {
+        assert_eq!([Axis::X.index(), Axis::Y.index(), Axis::Yaw.index()], [0, 1, 2]);
+    }
+
+    #[test]
+    fn each_class_acts_on_its_own_axis() {
+        let p = params();
+        let u0 = Input::new(100.0, 50.0, 10.0);
+        for (axis, i) in [(Axis::X, 0), (Axis::Y, 1), (Axis::Yaw, 2)] {
+            for (kind, want) in [
+                (FaultKind::Loe { loss: 0.25 }, 0.75 * u0[i]),
+                (FaultKind::Float, 0.0),
+                (FaultKind::LockInPlace { value: -7.0 }, -7.0),
+                (FaultKind::HardOver { high: true }, p.tau_max[i]),
+                (FaultKind::HardOver { high: false }, -p.tau_max[i]),
+            ] {
+                let mut u = u0;
+                on(axis, kind).apply(10.0, &p, &mut u);
+                let mut expected = u0;
+                expected[i] = want;
+                assert_eq!(u, expected, "{axis:?} {kind:?}");
+                let mut u = u0;
+                on(axis, kind).apply(9.9, &p, &mut u);
+                assert_eq!(u, u0, "{axis:?} {kind:?} before t_f");
+            }
+        }
+    }
+
+    #[test]
+    fn activation_tolerance_at_t_f() {
+        // Active for t ≥ t_f − 1e-9 (t + 1e-9 == t_f exactly for these values), inactive before.
+        let p = params();
+        let f = on(Axis::Y, FaultKind::Float);
+        let run = |t: f64| {
+            let mut u = Input::new(1.0, 2.0, 3.0);
+            f.apply(t, &p, &mut u);
+            u[1]
+        };
+        assert_eq!(run(10.0 - 1e-9), 0.0);
+        assert_eq!(run(10.0 - 3e-9), 2.0);
+        assert_eq!(run(10.0), 0.0);
+        assert_eq!(run(1e6), 0.0);
+    }
+
+    #[test]
+    fn effectiveness_of_each_class() {
+        assert_eq!(on(Axis::X, FaultKind::Loe { loss: 0.25 }).effectiveness(), 0.75);
+        assert_eq!(on(Axis::X, FaultKind::Loe { loss: 0.5 }).effectiveness(), 0.5);
+        assert_eq!(on(Axis::X, FaultKind::Float).effectiveness(), 0.0);
+        assert_eq!(on(Axis::X, FaultKind::LockInPlace { value: 3.0 }).effectiveness(), 0.0);
+        assert_eq!(on(Axis::X, FaultKind::HardOver { high: true }).effectiveness(), 0.0);
+    }
+
+    #[test]
+    fn validate_fault_time() {
+        let p = params();
+        let at = |t_f| ActuatorFault { t_f, ..on(Axis::X, FaultKind::Float) };
+        assert_eq!(at(0.0).validate(&p), Ok(()));
+        assert_eq!(at(10.0).validate(&p), Ok(()));
+        for t_f in [-1e-12, -1.0, f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+            assert!(at(t_f).validate(&p).is_err(), "t_f = {t_f}");
+        }
+    }
+
+    #[test]
+    fn validate_loss_bounds() {
+        let p = params();
+        for loss in [1e-12, 0.2, 0.5, 1.0 - 1e-12] {
+            assert_eq!(on(Axis::X, FaultKind::Loe { loss }).validate(&p), Ok(()), "loss = {loss}");
+        }
+        for loss in [0.0, 1.0, -0.1, 1.1, f64::NAN] {
+            assert!(on(Axis::X, FaultKind::Loe { loss }).validate(&p).is_err(), "loss = {loss}");
+        }
+    }
+
+    #[test]
+    fn validate_lock_value_against_the_axis_limit() {
+        // Limits 400, 300, 100: a value must lie strictly inside ±limit of its own axis.
+        let p = params();
+        for (axis, m) in [(Axis::X, 400.0), (Axis::Y, 300.0), (Axis::Yaw, 100.0)] {
+            let lock = |value| on(axis, FaultKind::LockInPlace { value }).validate(&p);
+            for value in [0.0, -7.0, m - 1e-9, -(m - 1e-9)] {
+                assert_eq!(lock(value), Ok(()), "{axis:?} value = {value}");
+            }
+            for value in [m, -m, m + 1.0, -m - 1.0, f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+                assert!(lock(value).is_err(), "{axis:?} value = {value}");
+            }
+        }
+        // 350 is inside X's limit but outside Y's and yaw's.
+        assert_eq!(on(Axis::X, FaultKind::LockInPlace { value: 350.0 }).validate(&p), Ok(()));
+        assert!(on(Axis::Y, FaultKind::LockInPlace { value: 350.0 }).validate(&p).is_err());
+        assert!(on(Axis::Yaw, FaultKind::LockInPlace { value: 200.0 }).validate(&p).is_err());
+    }
+
+    #[test]
+    fn validate_accepts_classes_without_numbers() {
+        let p = params();
+        for axis in [Axis::X, Axis::Y, Axis::Yaw] {
+            assert_eq!(on(axis, FaultKind::Float).validate(&p), Ok(()));
+            assert_eq!(on(axis, FaultKind::HardOver { high: true }).validate(&p), Ok(()));
+            assert_eq!(on(axis, FaultKind::HardOver { high: false }).validate(&p), Ok(()));
+        }
+    }
 }

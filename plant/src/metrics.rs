@@ -343,6 +343,211 @@ mod tests {
         assert!((full.j_x - 1.0).abs() < 1e-12);
         assert_eq!(pose.j_x, 0.0);
     }
+
+    use std::f64::consts::{PI, TAU};
+
+    /// A recording with explicit per-sample truth and reference, zero δu.
+    fn explicit(ts: &[f64], truth: impl Fn(f64) -> Vec<State>, reference: impl Fn(f64) -> Vec<State>) -> Recording {
+        Recording {
+            u_star: Input::zeros(),
+            samples: ts
+                .iter()
+                .map(|&t| {
+                    let x = truth(t);
+                    let n = x.len();
+                    Sample { t, truth: x, reference: reference(t), command: vec![Input::zeros(); n] }
+                })
+                .collect(),
+        }
+    }
+
+    fn px(v: f64) -> State {
+        Vector6::new(v, 0.0, 0.0, 0.0, 0.0, 0.0)
+    }
+
+    #[test]
+    fn wrap_angle_by_hand() {
+        // (−π, π]: π stays, −π maps to π; angles beyond π come back by whole turns.
+        assert_eq!(wrap_angle(PI), PI);
+        assert_eq!(wrap_angle(-PI), PI);
+        assert_eq!(wrap_angle(0.0), 0.0);
+        assert_eq!(wrap_angle(0.5), 0.5);
+        assert_eq!(wrap_angle(-0.5), -0.5);
+        for (a, want) in [
+            (1.5 * PI, -0.5 * PI),
+            (-1.5 * PI, 0.5 * PI),
+            (4.0, 4.0 - TAU),
+            (-4.0, TAU - 4.0),
+            (7.0, 7.0 - TAU),
+            (3.0 * TAU + 1.0, 1.0),
+            (-3.0 * TAU - 1.0, -1.0),
+        ] {
+            let got = wrap_angle(a);
+            assert!((got - want).abs() < 1e-12, "wrap_angle({a}) = {got}, want {want}");
+            assert!(got > -PI && got <= PI);
+        }
+    }
+
+    #[test]
+    fn heading_error_beyond_pi_takes_the_short_way() {
+        // ψ = 3.5 vs ψ* = 0: the error is 3.5 − 2π ≈ −2.783, not 3.5; ψ = 0 vs ψ* = 3.5 gives +2.783.
+        let e = 3.5 - TAU;
+        for (x, r, want) in [(3.5, 0.0, e), (0.0, 3.5, -e), (1.0, 1.0 + 1.5 * PI, 0.5 * PI)] {
+            let heading = |v: f64| vec![Vector6::new(0.0, 0.0, v, 0.0, 0.0, 0.0), Vector6::zeros()];
+            let rec = explicit(&[0.0, 1.0], |_| heading(x), |_| heading(r));
+            let m = Metrics::compute(&rec, &window(0.0, 1.0)).unwrap();
+            assert!((m.j_x - want * want).abs() < 1e-12, "x = {x}, r = {r}: {}", m.j_x);
+            assert!((m.j_x_s - want.abs()).abs() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn nonzero_reference_is_subtracted() {
+        // Vehicle 0: x = (5, 1, 0.3, 2, 0, 0.1), x* = (3, 4, 0.1, 2, 1, 0.1) ⇒ e_0 = (2, −3, 0.2, 0, −1, 0).
+        // Vehicle 1: x = (−1, 2, 0, 0, 0, 0), x* = (−2, 2, 0, 0, 0.5, 0) ⇒ e_1 = (1, 0, 0, 0, −0.5, 0).
+        // ‖e_0‖² = 14.04, ‖e_1‖² = 1.25, e_0 − e_1 = (1, −3, 0.2, 0, −0.5, 0), ‖·‖² = 10.29.
+        let truth = |_| vec![Vector6::new(5.0, 1.0, 0.3, 2.0, 0.0, 0.1), Vector6::new(-1.0, 2.0, 0.0, 0.0, 0.0, 0.0)];
+        let reference =
+            |_| vec![Vector6::new(3.0, 4.0, 0.1, 2.0, 1.0, 0.1), Vector6::new(-2.0, 2.0, 0.0, 0.0, 0.5, 0.0)];
+        let rec = explicit(&[2.0, 3.0, 4.0], truth, reference);
+        let m = Metrics::compute(&rec, &window(2.0, 4.0)).unwrap();
+        assert!((m.j_x - (14.04 + 1.25)).abs() < 1e-9, "{}", m.j_x);
+        assert!((m.j_xt - 2.0 * 10.29).abs() < 1e-9, "{}", m.j_xt);
+        assert!((m.j_x_s - (14.04f64.sqrt() + 1.25f64.sqrt())).abs() < 1e-9);
+        assert!((m.j_xt_s - 2.0 * 10.29f64.sqrt()).abs() < 1e-9);
+        // J_total: with N = 2, Σ_{j≠i}(e_i − e_j) = ±(e_0 − e_1), so the integrand is 14.04 + 1.25 + 2·10.29
+        // over 2 s.
+        assert!((m.j_total - 2.0 * (14.04 + 1.25 + 2.0 * 10.29)).abs() < 1e-9, "{}", m.j_total);
+        // The pose-only norm keeps (2, −3, 0.2) and (1, 0, 0).
+        let pose = Metrics::compute(&rec, &MetricsWindow { states: ErrorStates::Pose, ..window(2.0, 4.0) }).unwrap();
+        assert!((pose.j_x - (13.04 + 1.0)).abs() < 1e-9, "{}", pose.j_x);
+        assert!((pose.j_xt - 2.0 * 10.04).abs() < 1e-9, "{}", pose.j_xt);
+        // Truth equal to a nonzero reference is no error at all.
+        let rec = explicit(&[0.0, 1.0], reference, reference);
+        let m = Metrics::compute(&rec, &window(0.0, 1.0)).unwrap();
+        assert_eq!((m.j_x, m.j_xt, m.j_total), (0.0, 0.0, 0.0));
+    }
+
+    #[test]
+    fn three_vehicles_by_hand() {
+        // e = 1, 2, 4 on p_x. Pairs: |1−2| = 1, |1−4| = 3, |2−4| = 2, each twice ⇒ J_x̃ = 2(1 + 9 + 4) = 28,
+        // J_x̃^s = 2(1 + 3 + 2) = 12. Σ_{j≠i}(e_i − e_j) = 3e_i − 7 = −4, −1, 5 ⇒ J_total integrand
+        // = (1 + 4 + 16) + (16 + 1 + 25) = 63.
+        let rec = explicit(&[0.0, 0.5, 1.5], |_| vec![px(1.0), px(2.0), px(4.0)], |_| vec![Vector6::zeros(); 3]);
+        let m = Metrics::compute(&rec, &window(0.0, 1.5)).unwrap();
+        assert_eq!(m.j_x, 21.0);
+        assert_eq!(m.j_xt, 28.0);
+        assert_eq!(m.j_x_s, 7.0);
+        assert_eq!(m.j_xt_s, 12.0);
+        assert_eq!(m.j_total, 63.0 * 1.5);
+    }
+
+    #[test]
+    fn trapezoid_on_uneven_samples() {
+        // e(t) on p_x: 0 at t = 1, 2 at t = 2, 2 at t = 4 ⇒ ‖e‖² = 0, 4, 4: ∫ = 0.5·1·4 + 2·4 = 10 over T = 3.
+        let e = |t: f64| if t < 1.5 { 0.0 } else { 2.0 };
+        let rec = explicit(&[1.0, 2.0, 4.0], |t| vec![px(e(t)), Vector6::zeros()], |_| vec![Vector6::zeros(); 2]);
+        let m = Metrics::compute(&rec, &window(1.0, 4.0)).unwrap();
+        assert_eq!(m.window, [1.0, 4.0]);
+        assert!((m.j_x - 10.0 / 3.0).abs() < 1e-12, "{}", m.j_x);
+        assert!((m.j_xt - 20.0 / 3.0).abs() < 1e-12, "{}", m.j_xt);
+        // J_total integrand 4 + 4 + 4 = 12 where e = 2: ∫ = 0.5·1·12 + 2·12 = 30.
+        assert!((m.j_total - 30.0).abs() < 1e-12, "{}", m.j_total);
+    }
+
+    #[test]
+    fn control_cost_is_about_u_star() {
+        // u* = (170, 10, −2), u_0 = (173, 6, −2), u_1 = u* ⇒ ‖δu_0‖² = 9 + 16 = 25 for the whole window.
+        let mut rec = recording(0.5, 2.0, |_| 0.0, 0.0);
+        rec.u_star = Input::new(170.0, 10.0, -2.0);
+        for s in &mut rec.samples {
+            s.command = vec![Input::new(173.0, 6.0, -2.0), rec.u_star];
+        }
+        let m = Metrics::compute(&rec, &window(0.0, 2.0)).unwrap();
+        assert!((m.j_u - 25.0).abs() < 1e-12, "{}", m.j_u);
+    }
+
+    #[test]
+    fn window_edges_and_sample_counts() {
+        let rec = explicit(&[0.0, 1.0, 2.0, 3.0], |t| vec![px(t), Vector6::zeros()], |_| vec![Vector6::zeros(); 2]);
+        // Edges are inclusive, and the reported window is that of the samples used.
+        let m = Metrics::compute(&rec, &window(1.0, 2.0)).unwrap();
+        assert_eq!(m.window, [1.0, 2.0]);
+        assert_eq!(m.j_x_s, 2.0);
+        // Samples up to 1e-9 s outside an edge still count (t0 − 0.5e-9, t1 + 0.5e-9).
+        let m = Metrics::compute(&rec, &window(1.0 + 0.5e-9, 2.0 - 0.5e-9)).unwrap();
+        assert_eq!(m.window, [1.0, 2.0]);
+        // Samples further out do not.
+        let m = Metrics::compute(&rec, &window(0.5, 3.5)).unwrap();
+        assert_eq!(m.window, [1.0, 3.0]);
+        let m = Metrics::compute(&rec, &window(-1.0, 2.5)).unwrap();
+        assert_eq!(m.window, [0.0, 2.0]);
+        // Exactly two samples are enough; one or none are not.
+        assert!(Metrics::compute(&rec, &window(0.0, 1.0)).is_ok());
+        assert_eq!(
+            Metrics::compute(&rec, &window(1.0, 1.5)),
+            Err(MetricsError::EmptyWindow { t0: 1.0, t1: 1.5, n: 1 })
+        );
+        assert_eq!(
+            Metrics::compute(&rec, &window(1.2, 1.5)),
+            Err(MetricsError::EmptyWindow { t0: 1.2, t1: 1.5, n: 0 })
+        );
+    }
+
+    #[test]
+    fn ragged_samples_are_rejected() {
+        let ok = explicit(&[0.0, 1.0], |_| vec![Vector6::zeros(); 2], |_| vec![Vector6::zeros(); 2]);
+        assert!(Metrics::compute(&ok, &window(0.0, 1.0)).is_ok());
+        let mut bad = ok.clone();
+        bad.samples[1].truth.pop();
+        assert_eq!(
+            Metrics::compute(&bad, &window(0.0, 1.0)),
+            Err(MetricsError::Ragged { t: 1.0, got: 1, expected: 2 })
+        );
+        let mut bad = ok.clone();
+        bad.samples[1].reference.push(Vector6::zeros());
+        assert_eq!(
+            Metrics::compute(&bad, &window(0.0, 1.0)),
+            Err(MetricsError::Ragged { t: 1.0, got: 3, expected: 2 })
+        );
+        let mut bad = ok;
+        bad.samples[0].command.pop();
+        assert_eq!(
+            Metrics::compute(&bad, &window(0.0, 1.0)),
+            Err(MetricsError::Ragged { t: 0.0, got: 1, expected: 2 })
+        );
+    }
+
+    #[test]
+    fn settling_time_of_a_step_from_a_late_window_start() {
+        // Tracking norm 10 until t = 2.5, then 0.1: band = max(0.02·10, 0.05) = 0.2; the last sample outside is
+        // t = 2.5, so the signal is settled from t = 3.0, i.e. 2.0 s after t0 = 1.0.
+        let ts: Vec<f64> = (0..=12).map(|k| k as f64 * 0.5).collect();
+        let rec = explicit(
+            &ts,
+            |t| vec![px(if t <= 2.5 { 10.0 } else { 0.1 }), Vector6::zeros()],
+            |_| vec![Vector6::zeros(); 2],
+        );
+        let m = Metrics::compute(&rec, &window(1.0, 6.0)).unwrap();
+        assert_eq!(m.t_s, Some(2.0));
+        // The formation norm is 2·10 then 2·0.1 = 0.2 against the band max(0.02·20, 0.05) = 0.4: same time.
+        assert_eq!(m.t_s_formation, Some(2.0));
+    }
+
+    #[test]
+    fn settling_band_edge_counts_as_inside() {
+        // Constant tracking norm 0.5 with floor 0.5 and no fraction: exactly on the band edge ⇒ settled from t0.
+        let rec = recording(0.5, 2.0, |_| 0.5, 0.0);
+        let w = MetricsWindow { band: SettlingBand { fraction: 0.0, floor: 0.5 }, ..window(0.0, 2.0) };
+        let m = Metrics::compute(&rec, &w).unwrap();
+        assert_eq!(m.t_s, Some(0.0));
+        // The formation norm 2·0.5 = 1 is outside up to the end.
+        assert_eq!(m.t_s_formation, None);
+        // With the fraction: band = 0.5 · peak; the norm drops from 4 to 2 (= band) at t = 1, settled at 1.
+        let rec = recording(0.5, 2.0, |t| if t < 0.75 { 4.0 } else { 2.0 }, 0.0);
+        let w = MetricsWindow { band: SettlingBand { fraction: 0.5, floor: 0.0 }, ..window(0.0, 2.0) };
+        assert_eq!(Metrics::compute(&rec, &w).unwrap().t_s, Some(1.0));
+    }
 }
 
 #[cfg(test)]
