@@ -1,5 +1,5 @@
 //! `auvtb report thesis`: runs the scenarios behind the thesis's Tables 3.6–3.8 and 4.1–4.13 on each plant
-//! model, prints our numbers beside the thesis's and evaluates the claims C1–C15 of `THESIS_CLAIMS.md`.
+//! model, prints our numbers beside the thesis's and evaluates the claims C1–C15 of `docs/THESIS_CLAIMS.md`.
 //!
 //! Every run goes through the fast in-process path ([`runner::run`]); identical runs (the same scenario,
 //! scheme, plant and FDI error) are run once and shared between tables. A diverged run has no metrics: the
