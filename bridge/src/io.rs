@@ -231,12 +231,20 @@ pub async fn run_bridge(
     let mut report = BridgeReport { measured: vec![0.0; n], ..Default::default() };
     let mut tick = tokio::time::interval(cfg.period);
     tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
+    // The command timeout instant already served (zeros sent), so that it is served once.
+    let mut served: Option<u64> = None;
     loop {
         // The command timeout is served at its instant, not at the next period: zeros go out within
-        // `zero_after` of the last command instead of up to one period later.
-        let timeout = gate.timeout_at_us().and_then(|t| t.checked_sub(now_us())).map(Duration::from_micros);
+        // `zero_after` of the last command instead of up to one period later. A timeout whose instant has
+        // passed while another branch ran (a CAN frame ready at the same moment) is still due: it must not
+        // fall back to the next period, which cost up to 20 ms in an emulated guest.
+        let due = gate.timeout_at_us().filter(|t| served != Some(*t));
+        let timeout = due.map(|t| Duration::from_micros(t.saturating_sub(now_us())));
         tokio::select! {
+            biased;
             _ = tokio::time::sleep(timeout.unwrap_or(Duration::from_secs(3600))), if timeout.is_some() => {
+                // Woken before the instant on the wall clock the gate reads (clocks differ by µs): re-arm.
+                served = due.filter(|t| now_us() >= *t);
                 tick.reset_immediately();
             }
             input = inputs.recv() => match input {
