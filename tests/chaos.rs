@@ -3,7 +3,7 @@
 
 mod common;
 
-use common::{Guard, bin, client_config, free_port, scratch, short_scenario};
+use common::{Guard, bin, client_config, free_port, missed_runs, scratch, short_scenario};
 use std::path::Path;
 use std::process::{Child, Command, Output, Stdio};
 use std::time::{Duration, Instant};
@@ -55,17 +55,6 @@ fn wait_for(mut child: Child, limit: Duration) -> Option<Output> {
 fn signal(child: &Child, sig: i32) {
     // SAFETY: kill(2) on a child we spawned and have not reaped.
     assert_eq!(unsafe { libc::kill(child.id() as i32, sig) }, 0);
-}
-
-/// Vehicle `id`'s missed ticks (steps whose command was held) from the real-time plant's network figures.
-fn missed(m: &serde_json::Value, id: u64) -> Vec<(u64, u64)> {
-    m["network"]["missed_runs"]
-        .as_array()
-        .expect("missed_runs")
-        .iter()
-        .filter(|r| r[0].as_u64() == Some(id))
-        .map(|r| (r[1].as_u64().unwrap(), r[2].as_u64().unwrap()))
-        .collect()
 }
 
 fn count(runs: &[(u64, u64)]) -> u64 {
@@ -139,13 +128,13 @@ fn a_paused_agent_rejoins_at_the_current_tick() {
     assert_eq!(m["stats"]["steps"], 60);
     finite_metrics(&m);
     let net = &m["network"];
-    let third = missed(&m, 3);
+    let third = missed_runs(&m, 3);
     let n3 = count(&third);
     assert!((18..=40).contains(&n3), "vehicle 3 missed {n3} ticks: {net}");
     let last = third.last().unwrap().1;
     assert!(last <= 52, "vehicle 3 still missing its ticks at step {last} of 60: {net}");
     for id in [1, 2, 4, 5] {
-        let n = count(&missed(&m, id));
+        let n = count(&missed_runs(&m, id));
         assert!(n <= 6, "vehicle {id} missed {n} ticks while vehicle 3 was paused: {net}");
     }
     assert_eq!(net["missing_summaries"], 0, "{net}");
@@ -185,7 +174,7 @@ fn a_restarted_router_is_survived() {
     assert_eq!(net["missing_summaries"], 0, "{net}");
     // The outage shows as held commands for every vehicle, and every vehicle commands again after it.
     for id in 1..=5 {
-        let runs = missed(&m, id);
+        let runs = missed_runs(&m, id);
         assert!(count(&runs) >= 5, "vehicle {id}: no held commands during a 2 s router outage: {net}");
         assert!(runs.last().unwrap().1 <= 90, "vehicle {id} never recovered: {net}");
     }

@@ -3,7 +3,7 @@
 
 mod common;
 
-use common::{Guard, bin, client_config, free_port, scratch, short_scenario};
+use common::{Guard, bin, client_config, free_port, missed_runs, scratch, short_scenario};
 use std::path::Path;
 use std::process::{Command, Stdio};
 
@@ -326,16 +326,6 @@ fn real_time_mode_ticks_on_the_wall_clock() {
     assert_eq!(misses, m["stats"]["held_commands"].as_u64().unwrap());
     // Commands really arrive within their tick: at most one vehicle-tick in ten is missed.
     assert!(misses * 10 <= 15 * 5, "{misses} of 75 vehicle-ticks missed: {}", m["network"]);
-}
-
-/// Vehicle `id`'s runs of missed ticks, `(first, last)`, from metrics.json's network figures.
-fn missed_runs(m: &serde_json::Value, id: u64) -> Vec<(u64, u64)> {
-    let runs = m["network"]["missed_runs"].as_array().expect("missed_runs");
-    runs.iter()
-        .map(|r| (r[0].as_u64().unwrap(), r[1].as_u64().unwrap(), r[2].as_u64().unwrap()))
-        .filter(|(v, _, _)| *v == id)
-        .map(|(_, a, b)| (a, b))
-        .collect()
 }
 
 #[test]

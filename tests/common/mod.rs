@@ -53,3 +53,15 @@ pub fn short_scenario(dir: &Path, seconds: f64) -> PathBuf {
     std::fs::write(&path, text).unwrap();
     path
 }
+
+/// Vehicle `id`'s runs of missed ticks `(first, last)` (steps whose command a real-time plant held), from
+/// metrics.json's `network.missed_runs`.
+pub fn missed_runs(m: &serde_json::Value, id: u64) -> Vec<(u64, u64)> {
+    m["network"]["missed_runs"]
+        .as_array()
+        .expect("missed_runs")
+        .iter()
+        .filter(|r| r[0].as_u64() == Some(id))
+        .map(|r| (r[1].as_u64().unwrap(), r[2].as_u64().unwrap()))
+        .collect()
+}
