@@ -19,6 +19,7 @@
 //! | [`lqr`] | — | the baseline: each vehicle an infinite-horizon LQR on its own tracking error |
 //! | [`mpc`] | §2.4, Problems 3.1, 3.4, 3.6 | centralized, semi-decentralized and decentralized MPC (Clarabel QPs) |
 //! | [`game`] | §2.5, §3.2.2–§3.4.2, ch. 4 | the dynamic-game schemes: coupled Riccati, Nash, Pareto + bargaining, gain exchange |
+//! | [`offset_free`] | — | offset-free tracking: an input-disturbance observer around any scheme |
 //! | [`gains`] | [2.48]–[2.49], [3.13]–[3.19], [3.28]–[3.38] | the static K and P of lqr and the game schemes, for `auvtb gains` |
 //! | [`scheme`] | — | the registry of schemes and the team-level design inputs |
 
@@ -33,6 +34,7 @@ pub mod graph;
 pub mod link;
 pub mod lqr;
 pub mod mpc;
+pub mod offset_free;
 pub mod riccati;
 pub mod scheme;
 

@@ -69,6 +69,9 @@ pub struct ControlConfig {
     /// The dynamic-game schemes.
     #[serde(default)]
     pub game: crate::game::GameParams,
+    /// Offset-free tracking (every scheme): the input-disturbance observer and its switch.
+    #[serde(default)]
+    pub offset_free: crate::offset_free::OffsetFreeParams,
 }
 
 impl ControlConfig {
@@ -76,7 +79,8 @@ impl ControlConfig {
     pub fn validate(&self) -> Result<(), String> {
         self.lqr.validate()?;
         self.mpc.validate()?;
-        self.game.validate()
+        self.game.validate()?;
+        self.offset_free.validate()
     }
 }
 
@@ -184,8 +188,10 @@ impl SchemeKind {
     }
 
     /// Builds the scheme's control units.
+    /// With `[control.offset_free] enabled`, every unit is wrapped in the disturbance observer
+    /// ([`crate::offset_free`]).
     pub fn build(self, design: &TeamDesign) -> Result<Vec<Box<dyn Controller>>, ControlError> {
-        match self {
+        let units = match self {
             SchemeKind::Lqr => lqr::build(design),
             SchemeKind::MpcCentralized => mpc::centralized::build(design),
             SchemeKind::MpcSemi => mpc::semi::build(design),
@@ -194,7 +200,8 @@ impl SchemeKind {
             SchemeKind::GameCooperative => game::centralized::build(design, game::centralized::Mode::Cooperative),
             SchemeKind::GameSemi => game::semi::build(design),
             SchemeKind::GameDecentralized => game::decentralized::build(design),
-        }
+        }?;
+        crate::offset_free::wrap_all(units, design)
     }
 }
 
