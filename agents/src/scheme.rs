@@ -201,6 +201,17 @@ impl SchemeKind {
             SchemeKind::GameSemi => game::semi::build(design),
             SchemeKind::GameDecentralized => game::decentralized::build(design),
         }?;
+        // A design that predicts an unstable team loop is refused here, before the mission, never found by a
+        // diverging run.
+        if let Some(rho) =
+            units.iter().filter_map(|u| u.design_report().predicted_spectral_radius).find(|r| !(*r < 1.0))
+        {
+            return Err(ControlError::Design(format!(
+                "{}: the design predicts an unstable team loop (spectral radius {rho:.4} ≥ 1) for this graph and \
+                 these weights; pin more vehicles (team.leader_gains), add edges, or choose another scheme",
+                self.name()
+            )));
+        }
         crate::offset_free::wrap_all(units, design)
     }
 }

@@ -29,7 +29,7 @@ mod closed_loop_tests;
 
 pub use centralized::CentralizedMpc;
 pub use decentralized::DecentralizedMpc;
-pub use params::{MpcParams, TerminalMode};
+pub use params::{Coupling, MpcParams, TerminalMode};
 pub use qp::{MpcQp, QpError, QpSolution, QpSpec};
 pub use semi::SemiDecentralizedMpc;
 pub use terminal::{InvariantSplit, TerminalCost};

@@ -55,6 +55,7 @@ impl TerminalMode {
 /// r = [1.0, 1.0, 1.0]         # diag R_i on δu_i
 /// terminal = "dare"           # "equality" (thesis, with soft fallback) | "soft" | "cost-only" | "dare"
 /// soft_penalty = 1e9          # L1 weight ρ of the softened terminal equality (per metre / radian)
+/// coupling = "graph"          # semi-decentralized: "graph" (own-input gain from the graph) | "thesis"
 /// ```
 ///
 /// The literal thesis configuration is [`MpcParams::thesis`]: `terminal = "equality"`, `nc = 1`.
@@ -73,18 +74,41 @@ pub struct MpcParams {
     pub terminal: TerminalMode,
     /// L1 weight ρ of the softened terminal equality (exact when ρ exceeds the equality's multipliers).
     pub soft_penalty: f64,
+    /// Semi-decentralized MPC: the own-input gain of each agent's prediction (see `MPC_NOTES.md`).
+    pub coupling: Coupling,
+}
+
+/// How a semi-decentralized agent weighs its own input in its prediction e_i(h+1) = A e_i + κ_i B δu_i + …
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum Coupling {
+    /// κ_i = c·w_ii with the common c ∈ [1, 3] that minimises the team's predicted closed-loop spectral
+    /// radius (design time, from the graph and the weights; c = 1 whenever that is already the minimum,
+    /// which is the case on every all-pinned team shipped).
+    #[default]
+    Graph,
+    /// κ_i = w_ii: the thesis's [3.24b] literally.
+    Thesis,
 }
 
 impl Default for MpcParams {
     fn default() -> Self {
-        Self { np: 9, nc: 1, q: [1e5; 3], r: [1.0; 3], terminal: TerminalMode::default(), soft_penalty: 1e9 }
+        Self {
+            np: 9,
+            nc: 1,
+            q: [1e5; 3],
+            r: [1.0; 3],
+            terminal: TerminalMode::default(),
+            soft_penalty: 1e9,
+            coupling: Coupling::default(),
+        }
     }
 }
 
 impl MpcParams {
     /// The thesis's own configuration: N_p = 9, N_c = 1, terminal equality with the Lyapunov cost.
     pub fn thesis() -> Self {
-        Self { terminal: TerminalMode::Equality, ..Self::default() }
+        Self { terminal: TerminalMode::Equality, coupling: Coupling::Thesis, ..Self::default() }
     }
 
     /// Q and R.

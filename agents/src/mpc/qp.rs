@@ -331,6 +331,40 @@ impl MpcQp {
         }
     }
 
+    /// The minimiser without the input bounds, as the full input sequence v(0 … N_p − 1): the linear law the
+    /// QP applies while no bound is active. The plain form solves P x = −q; with a terminal equality (hard,
+    /// or soft, whose exact penalty gives the same point while the equality is feasible) the KKT system
+    /// [P Aᵀ; A 0] of the equality. Used by the design-time closed-loop checks.
+    pub fn unconstrained(&self, e0: &DVector<f64>, d: &[DVector<f64>]) -> Option<Vec<DVector<f64>>> {
+        let f = self.pred.free_response(e0, d);
+        let g = self.qbar_gamma.transpose() * &f * (2.0 / self.scale);
+        let nu = g.len();
+        let p = match (&self.plain, &self.hard, &self.soft) {
+            (Some(q), _, _) | (None, Some(q), _) => q.form.p.view((0, 0), (nu, nu)).into_owned(),
+            (None, None, Some(q)) => q.form.p.view((0, 0), (nu, nu)).into_owned(),
+            _ => return None,
+        };
+        let x = match (&self.vu, &self.vu_gamma_n) {
+            (Some(vu), Some(vg)) => {
+                let n = self.pred.n();
+                let f_n = f.rows((self.pred.np() - 1) * n, n).into_owned();
+                let r_eq = vg.nrows();
+                let mut kkt = DMatrix::zeros(nu + r_eq, nu + r_eq);
+                kkt.view_mut((0, 0), (nu, nu)).copy_from(&p);
+                kkt.view_mut((0, nu), (nu, r_eq)).copy_from(&vg.transpose());
+                kkt.view_mut((nu, 0), (r_eq, nu)).copy_from(vg);
+                let mut rhs = DVector::zeros(nu + r_eq);
+                rhs.rows_mut(0, nu).copy_from(&(-&g));
+                rhs.rows_mut(nu, r_eq).copy_from(&(-(vu * &f_n)));
+                // The equality may have dependent rows (Ṽ_u Γ_N of less than full row rank): least squares.
+                let sol = kkt.svd(true, true).solve(&rhs, 1e-12).ok()?;
+                sol.rows(0, nu).into_owned()
+            }
+            _ => p.cholesky()?.solve(&(-&g)),
+        };
+        Some(self.pred.expand(&x))
+    }
+
     fn run(&mut self, kind: QpKind, e0: &DVector<f64>, d: &[DVector<f64>]) -> Result<(DVector<f64>, bool), QpError> {
         let (q, b) = self.vectors(kind, e0, d);
         let qp = match kind {

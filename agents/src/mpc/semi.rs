@@ -46,16 +46,77 @@ pub struct SemiDecentralizedMpc {
     gammas: Vec<[f64; 3]>,
     /// How many times a neighbour's changed Γ̂ was taken into the prediction.
     neighbour_updates: usize,
+    /// The coupling c of κ_i = c·w_ii.
+    coupling: f64,
 }
 
-fn own_model(design: &TeamDesign, w: &DMatrix<f64>, index: usize, gamma: &[f64; 3]) -> ErrorModel {
+fn own_model(design: &TeamDesign, w: &DMatrix<f64>, index: usize, gamma: &[f64; 3], coupling: f64) -> ErrorModel {
     let (a, b, _) = vehicle_matrices(design);
-    ErrorModel { a, b: faulty_b(&b, gamma) * w[(index, index)], blocks: 1, inputs: 1 }
+    ErrorModel { a, b: faulty_b(&b, gamma) * (w[(index, index)] * coupling), blocks: 1, inputs: 1 }
+}
+
+/// The team's closed loop under the semi-decentralized law on the linear model with ideal links and no
+/// active input bound, every agent's own-input column scaled by `coupling` (1: the thesis's w_ii B).
+///
+/// The state is s(k) = [δX(k); δũ_1(k−1 …); …; δũ_N(k−1 …)]: every vehicle's state error and every agent's
+/// last N_p-step plan. Agent i forms e_i = Σ_j w_ij δx_j [3.21], takes the neighbours' plans shifted by
+/// one step as known inputs [3.24b], and its new plan is the QP's unconstrained minimiser; δX moves on
+/// δx_j(k+1) = A δx_j + B δu_j(k). The map s(k) → s(k+1) is linear and is assembled column by column.
+pub fn team_closed_loop(design: &TeamDesign, coupling: f64) -> Result<DMatrix<f64>, ControlError> {
+    let graph = &design.graph;
+    let n = graph.len();
+    let w = graph.w();
+    let np = design.control.mpc.np;
+    let (a, b, _) = vehicle_matrices(design);
+    let qps = (0..n)
+        .map(|i| formation_qp_faulty(design, &own_model(design, &w, i, &NOMINAL, coupling), &[NOMINAL]).map(|q| q.0))
+        .collect::<Result<Vec<_>, _>>()?;
+    let dim = 6 * n + 3 * np * n;
+    let plan_at = |s: &DVector<f64>, j: usize, h: usize| -> DVector<f64> {
+        s.rows(6 * n + 3 * (np * j + h.min(np - 1)), 3).into_owned()
+    };
+    let mut m = DMatrix::zeros(dim, dim);
+    for col in 0..dim {
+        let mut s = DVector::zeros(dim);
+        s[col] = 1.0;
+        let mut next = DVector::zeros(dim);
+        for i in 0..n {
+            let mut e = DVector::zeros(6);
+            for j in 0..n {
+                if w[(i, j)] != 0.0 {
+                    e += s.rows(6 * j, 6) * w[(i, j)];
+                }
+            }
+            let mut d = vec![DVector::zeros(6); np];
+            for j in graph.neighbours(i) {
+                for (h, dh) in d.iter_mut().enumerate() {
+                    *dh += &b * plan_at(&s, j, h + 1) * w[(i, j)];
+                }
+            }
+            let plan = qps[i].unconstrained(&e, &d).ok_or_else(|| {
+                ControlError::Design("semi-decentralized MPC: the QP has no unconstrained minimiser".into())
+            })?;
+            for (h, v) in plan.iter().enumerate() {
+                next.rows_mut(6 * n + 3 * (np * i + h), 3).copy_from(v);
+            }
+            let x_next = &a * s.rows(6 * i, 6) + &b * &plan[0];
+            next.rows_mut(6 * i, 6).copy_from(&x_next);
+        }
+        m.set_column(col, &next);
+    }
+    Ok(m)
 }
 
 impl SemiDecentralizedMpc {
-    /// Designs agent `index` of the design's (ring) graph.
+    /// Designs agent `index` of the design's graph, choosing the coupling as `[control.mpc] coupling` says
+    /// (every agent makes the same design-time choice from the shared graph; [`build`] makes it once).
     pub fn new(design: &TeamDesign, index: usize) -> Result<Self, ControlError> {
+        let coupling = choose_coupling(design)?;
+        Self::with_coupling(design, index, coupling)
+    }
+
+    /// Designs agent `index` with a given coupling.
+    pub fn with_coupling(design: &TeamDesign, index: usize, coupling: CouplingChoice) -> Result<Self, ControlError> {
         check_design(design)?;
         let graph = &design.graph;
         let id = *graph
@@ -64,7 +125,8 @@ impl SemiDecentralizedMpc {
             .ok_or_else(|| ControlError::Design(format!("agent index {index} outside a team of {}", graph.len())))?;
         let w = graph.w();
         let (_, b, _) = vehicle_matrices(design);
-        let (qp, iterations) = formation_qp_faulty(design, &own_model(design, &w, index, &NOMINAL), &[NOMINAL])?;
+        let (qp, iterations) =
+            formation_qp_faulty(design, &own_model(design, &w, index, &NOMINAL, coupling.c), &[NOMINAL])?;
         let knowledge = TeamKnowledge::new(
             graph,
             design.model.clone(),
@@ -81,7 +143,12 @@ impl SemiDecentralizedMpc {
             np: design.control.mpc.np,
             knowledge,
             qp,
-            report: DesignReport { riccati_iterations: iterations, ..DesignReport::default() },
+            report: DesignReport {
+                riccati_iterations: iterations,
+                predicted_spectral_radius: coupling.spectral_radius,
+                ..DesignReport::default()
+            },
+            coupling: coupling.c,
             design: design.clone(),
             gammas: vec![NOMINAL; graph.len()],
             neighbour_updates: 0,
@@ -125,11 +192,81 @@ impl SemiDecentralizedMpc {
     }
 }
 
-/// One agent per vehicle.
+/// One agent per vehicle, all with the coupling chosen once.
 pub fn build(design: &TeamDesign) -> Result<Vec<Box<dyn Controller>>, ControlError> {
+    let coupling = choose_coupling(design)?;
     (0..design.graph.len())
-        .map(|i| SemiDecentralizedMpc::new(design, i).map(|c| Box::new(c) as Box<dyn Controller>))
+        .map(|i| SemiDecentralizedMpc::with_coupling(design, i, coupling).map(|c| Box::new(c) as Box<dyn Controller>))
         .collect()
+}
+
+/// The design-time coupling: c of κ_i = c·w_ii and the predicted team spectral radius it gives.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CouplingChoice {
+    /// c.
+    pub c: f64,
+    /// ρ of [`team_closed_loop`] at c (None when the problem has no unconstrained linear law to check).
+    pub spectral_radius: Option<f64>,
+}
+
+/// The largest coupling searched.
+const COUPLING_MAX: f64 = 3.0;
+
+/// Chooses the coupling as `[control.mpc] coupling` asks and refuses a design whose predicted team loop is
+/// unstable (ρ ≥ 1): with `graph`, c minimises ρ([`team_closed_loop`]) over [1, 3] (golden section after a
+/// coarse scan; c = 1 exactly when ρ does not fall below its value at 1); with `thesis`, c = 1.
+pub fn choose_coupling(design: &TeamDesign) -> Result<CouplingChoice, ControlError> {
+    check_design(design)?;
+    let rho =
+        |c: f64| -> Result<f64, ControlError> { Ok(crate::riccati::spectral_radius(&team_closed_loop(design, c)?)) };
+    let r1 = match rho(1.0) {
+        Ok(r) => r,
+        Err(_) => return Ok(CouplingChoice { c: 1.0, spectral_radius: None }),
+    };
+    let mut best = (1.0, r1);
+    if design.control.mpc.coupling == super::Coupling::Graph {
+        // Coarse scan, then golden section around the best point.
+        let grid: Vec<f64> = (1..=8).map(|i| 1.0 + (COUPLING_MAX - 1.0) * i as f64 / 8.0).collect();
+        for c in grid {
+            let r = rho(c)?;
+            if r < best.1 {
+                best = (c, r);
+            }
+        }
+        if best.0 > 1.0 {
+            let step = (COUPLING_MAX - 1.0) / 8.0;
+            let (mut lo, mut hi) = ((best.0 - step).max(1.0), (best.0 + step).min(COUPLING_MAX));
+            let phi = 0.5 * (5f64.sqrt() - 1.0);
+            let (mut x1, mut x2) = (hi - phi * (hi - lo), lo + phi * (hi - lo));
+            let (mut f1, mut f2) = (rho(x1)?, rho(x2)?);
+            for _ in 0..12 {
+                if f1 < f2 {
+                    hi = x2;
+                    (x2, f2) = (x1, f1);
+                    x1 = hi - phi * (hi - lo);
+                    f1 = rho(x1)?;
+                } else {
+                    lo = x1;
+                    (x1, f1) = (x2, f2);
+                    x2 = lo + phi * (hi - lo);
+                    f2 = rho(x2)?;
+                }
+            }
+            for (c, r) in [(x1, f1), (x2, f2)] {
+                if r < best.1 {
+                    best = (c, r);
+                }
+            }
+        }
+    }
+    if best.1 >= 1.0 {
+        return Err(ControlError::Design(format!(
+            "semi-decentralized MPC cannot stabilise this team: predicted closed-loop spectral radius {:.4} ≥ 1 \
+             (coupling c = {:.3}); pin more vehicles (team.leader_gains), add edges, or use mpc-decentralized",
+            best.1, best.0
+        )));
+    }
+    Ok(CouplingChoice { c: best.0, spectral_radius: Some(best.1) })
 }
 
 impl Controller for SemiDecentralizedMpc {
@@ -184,7 +321,7 @@ impl Controller for SemiDecentralizedMpc {
         if self.gammas[self.index] == g {
             return Ok(());
         }
-        let model = own_model(&self.design, &self.w, self.index, &g);
+        let model = own_model(&self.design, &self.w, self.index, &g, self.coupling);
         let (qp, iterations) = formation_qp_faulty(&self.design, &model, &[g])?;
         self.qp = qp;
         self.gammas[self.index] = g;
@@ -193,5 +330,92 @@ impl Controller for SemiDecentralizedMpc {
         self.report.redesigns += 1;
         self.report.redesign_iterations += iterations;
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::controller::{MeasuredState, Received};
+    use crate::graph::{FormationGraph, Topology};
+    use crate::mpc::{Coupling, MpcParams};
+    use auv_plant::State;
+
+    fn design(g: &[f64], coupling: Coupling) -> TeamDesign {
+        let mut d =
+            crate::mpc::closed_loop_tests::thesis_design(g.len(), MpcParams { coupling, ..MpcParams::default() });
+        d.graph = FormationGraph::new(d.graph.ids(), &Topology::Ring, g).unwrap();
+        d
+    }
+
+    /// Independent oracle for [`team_closed_loop`]: the agents themselves (Clarabel QPs, shares carried as the
+    /// runtime carries them) on the linear model, from a small error that keeps every bound inactive, follow
+    /// s(k+1) = M s(k) step by step.
+    #[test]
+    fn team_closed_loop_matches_the_agents_on_the_linear_model() {
+        let d = design(&[1.0, 0.0, 0.0, 0.0, 0.0], Coupling::Thesis);
+        let m = team_closed_loop(&d, 1.3).unwrap();
+        let choice = CouplingChoice { c: 1.3, spectral_radius: None };
+        let mut agents: Vec<_> = (0..5).map(|i| SemiDecentralizedMpc::with_coupling(&d, i, choice).unwrap()).collect();
+        let mut leader = crate::formation::VirtualLeader::new(d.model.clone(), d.leader_initial, d.u_star);
+        let dx0: Vec<State> = (0..5).map(|i| State::from_fn(|r, _| 0.01 * ((i * 6 + r) as f64 * 0.7).sin())).collect();
+        let mut x: Vec<State> = (0..5).map(|i| d.formation.desired(i, &leader.at(0)) + dx0[i]).collect();
+        let dim = m.nrows();
+        let mut s = DVector::zeros(dim);
+        let mut shares: Vec<Received> = Vec::new();
+        // Step 0 has no shares yet (every neighbour is absent), so the oracle starts from the state after it.
+        for k in 0..14u64 {
+            let mut next_shares = Vec::new();
+            let mut inputs = Vec::new();
+            for (i, a) in agents.iter_mut().enumerate() {
+                let meas = [MeasuredState { vehicle: d.graph.ids()[i], age: 0, state: x[i] }];
+                let received: Vec<Received> = shares
+                    .iter()
+                    .filter(|r| d.graph.neighbours(i).contains(&d.graph.index_of(r.from).unwrap()))
+                    .cloned()
+                    .collect();
+                let dec = a.step(&Observation { step: k, measurements: &meas, received: &received }).unwrap();
+                inputs.push(dec.commands[0].1);
+                next_shares.push(Received { from: d.graph.ids()[i], age: 1, share: dec.share.unwrap() });
+            }
+            for i in 0..5 {
+                x[i] = d.model.a * x[i] + d.model.b * inputs[i];
+            }
+            if k > 0 {
+                s = &m * &s;
+                for i in 0..5 {
+                    let dx = x[i] - d.formation.desired(i, &leader.at(k + 1));
+                    let predicted = State::from_column_slice(s.rows(6 * i, 6).as_slice());
+                    assert!((dx - predicted).abs().max() < 1e-7, "step {k}, vehicle {i}: {dx:?} vs {predicted:?}");
+                }
+            } else {
+                for i in 0..5 {
+                    s.rows_mut(6 * i, 6).copy_from(&(x[i] - d.formation.desired(i, &leader.at(1))));
+                    for (h, u) in next_shares[i].share.plan.iter().enumerate() {
+                        s.rows_mut(30 + 3 * (d.control.mpc.np * i + h), 3).copy_from_slice(u);
+                    }
+                }
+            }
+            shares = next_shares;
+        }
+        assert!(dx0.iter().all(|v| v.amax() > 0.0));
+    }
+
+    /// The single-leader ring: the thesis's coupling leaves the loop close to the unit circle (ρ ≈ 0.976, the
+    /// margin the nonlinear plant's model error eats, see MPC_NOTES.md); the graph coupling finds c > 1 with a
+    /// smaller ρ. On the all-pinned ring ρ rises with c, so the graph coupling keeps the thesis's c = 1 exactly.
+    #[test]
+    fn graph_coupling_moves_the_single_leader_ring_away_from_the_unit_circle() {
+        let thesis = choose_coupling(&design(&[1.0, 0.0, 0.0, 0.0, 0.0], Coupling::Thesis)).unwrap();
+        let graph = choose_coupling(&design(&[1.0, 0.0, 0.0, 0.0, 0.0], Coupling::Graph)).unwrap();
+        let r_thesis = thesis.spectral_radius.unwrap();
+        let r_graph = graph.spectral_radius.unwrap();
+        assert_eq!(thesis.c, 1.0);
+        assert!((r_thesis - 0.9758).abs() < 1e-3, "ρ(1) = {r_thesis}");
+        assert!(graph.c > 1.05 && graph.c < 1.5, "c = {}", graph.c);
+        assert!(r_graph < r_thesis - 0.02, "ρ(c) = {r_graph}");
+        let pinned = choose_coupling(&design(&[1.0; 5], Coupling::Graph)).unwrap();
+        assert_eq!(pinned.c, 1.0);
+        assert!((pinned.spectral_radius.unwrap() - 0.8851).abs() < 1e-3);
     }
 }
