@@ -148,6 +148,73 @@ impl VirtualLeader {
     }
 }
 
+/// x_o shifted to where vehicle j would be if it were in formation relative to vehicle o:
+/// x_o + [d_j − d_o; 0].
+pub fn shift_offset(x_o: &State, formation: &Formation, o: usize, j: usize) -> State {
+    let mut x = *x_o;
+    let d = formation.offsets[j] - formation.offsets[o];
+    for r in 0..3 {
+        x[r] += d[r];
+    }
+    x
+}
+
+/// What one unit can form of the formation errors [3.20] from what it knows: relative states always, the
+/// pinning term only with the leader state (a unit with `leader` None — an agent with g_i = 0 — never
+/// uses x^*, so its errors do not depend on it).
+#[derive(Debug, Clone, Copy)]
+pub struct LocalView<'a> {
+    /// W = ℒ + G.
+    pub w: &'a nalgebra::DMatrix<f64>,
+    /// G = diag(g_i).
+    pub gains: &'a [f64],
+    /// The offsets d_i.
+    pub formation: &'a Formation,
+    /// x^*(k), when the unit sees the leader.
+    pub leader: Option<&'a State>,
+}
+
+impl LocalView<'_> {
+    /// The state taken for a vehicle the unit has not heard from, when the unit sees the leader: on its
+    /// reference (the thesis's assumption for non-neighbours in [3.31]). A unit that does not see the
+    /// leader assumes nothing (None): in [`LocalView::error`] such a vehicle then contributes nothing to a
+    /// row, i.e. it is taken in formation relative to that row's vehicle — for the agent's own row, relative
+    /// to the agent itself.
+    pub fn absent(&self, j: usize) -> Option<State> {
+        self.leader.map(|l| self.formation.desired(j, l))
+    }
+
+    /// e_row = Σ_{n∈N_row} a_rn (x_row − x_n − x_rn^*) + g_row (x_row − x_row^*) [3.20], with `estimate(n)`
+    /// the unit's x̂_n (None: n contributes nothing, i.e. it is taken in formation relative to `row`) and the
+    /// pinning term only when the leader is known. Zero if x̂_row is not known.
+    pub fn error(&self, row: usize, estimate: impl Fn(usize) -> Option<State>) -> State {
+        let Some(x_row) = estimate(row) else { return State::zeros() };
+        let mut e = State::zeros();
+        for n in 0..self.w.ncols() {
+            let a = -self.w[(row, n)];
+            if n == row || a == 0.0 {
+                continue;
+            }
+            if let Some(x_n) = estimate(n) {
+                let mut diff = x_row - x_n;
+                let d = self.formation.pair(row, n);
+                for r in 0..3 {
+                    diff[r] -= d[r];
+                }
+                diff[2] = wrap_angle(diff[2]);
+                e += diff * a;
+            }
+        }
+        let g = self.gains.get(row).copied().unwrap_or(0.0);
+        if let Some(l) = self.leader
+            && g != 0.0
+        {
+            e += state_error(&x_row, &self.formation.desired(row, l)) * g;
+        }
+        e
+    }
+}
+
 /// An angle wrapped to (−π, π].
 pub fn wrap_angle(a: f64) -> f64 {
     let w = (a + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;

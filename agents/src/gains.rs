@@ -115,6 +115,25 @@ pub fn gains(kind: SchemeKind, design: &TeamDesign, gamma: &[[f64; 3]]) -> Resul
                 });
             }
         }
+        SchemeKind::LqrDistributed => {
+            let (k0, _) = lqr::design_gain(design, &[1.0; 3])?;
+            let coupling = crate::lqr_distributed::coupling_gain(design, &k0)?;
+            report.team_spectral_radius = Some(coupling.spectral_radius);
+            for (i, id) in ids.iter().enumerate() {
+                let (k, sol) = lqr::design_gain(design, &gamma[i])?;
+                let k = DMatrix::from_column_slice(3, 6, k.as_slice()) * coupling.c;
+                report.units.push(UnitGains {
+                    unit: id.to_string(),
+                    state: "e_i (formation error [3.20]); the gain is c·K".into(),
+                    members: vec![*id],
+                    players: vec![PlayerGain { vehicle: *id, k: rows(&k), p: Some(rows(&sol.p)), applied: true }],
+                    p_team: None,
+                    alpha: None,
+                    iterations: sol.iterations,
+                    spectral_radius: Some(coupling.spectral_radius),
+                });
+            }
+        }
         SchemeKind::GameCentralized | SchemeKind::GameCooperative => {
             let mode = if kind == SchemeKind::GameCentralized { Mode::NonCooperative } else { Mode::Cooperative };
             let d = centralized::design(design, mode, gamma)?;

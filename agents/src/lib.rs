@@ -16,7 +16,8 @@
 //! | [`fdi`] | chapter 4 | emulated FDI: Γ̂ at t_f + t_d with an estimation error |
 //! | [`riccati`] | [2.40]–[2.41] | discrete algebraic Riccati equation by the structured doubling algorithm |
 //! | [`link`] | — | acoustic-modem channel engine: airtime, propagation, half-duplex, collisions, TDMA, loss, outages |
-//! | [`lqr`] | — | the baseline: each vehicle an infinite-horizon LQR on its own tracking error |
+//! | [`lqr`] | — | oracle lane tracker: each vehicle an LQR on its own tracking error x_i − x_i^* (needs x^*) |
+//! | [`lqr_distributed`] | [3.21] | the honest baseline: δu_i = −c K e_i, coupling gain c chosen from the graph |
 //! | [`mpc`] | §2.4, Problems 3.1, 3.4, 3.6 | centralized, semi-decentralized and decentralized MPC (Clarabel QPs) |
 //! | [`game`] | §2.5, §3.2.2–§3.4.2, ch. 4 | the dynamic-game schemes: coupled Riccati, Nash, Pareto + bargaining, gain exchange |
 //! | [`offset_free`] | — | offset-free tracking: an input-disturbance observer around any scheme |
@@ -33,6 +34,7 @@ pub mod game;
 pub mod graph;
 pub mod link;
 pub mod lqr;
+pub mod lqr_distributed;
 pub mod mpc;
 pub mod offset_free;
 pub mod riccati;

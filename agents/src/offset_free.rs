@@ -29,7 +29,7 @@ use crate::formation::wrap_angle;
 use crate::riccati;
 use crate::scheme::TeamDesign;
 use auv_plant::{Input, State, VehicleId};
-use nalgebra::{DMatrix, DVector, SMatrix, SVector};
+use nalgebra::{DMatrix, SMatrix, SVector};
 use serde::{Deserialize, Serialize};
 
 /// `[control.offset_free]`: the switch and the observer's tuning.
@@ -265,8 +265,8 @@ impl Controller for OffsetFree {
 
 /// The estimate of a constant input disturbance as a column, for tests.
 #[cfg(test)]
-fn as_vec(u: &Input) -> DVector<f64> {
-    DVector::from_column_slice(u.as_slice())
+fn as_vec(u: &Input) -> nalgebra::DVector<f64> {
+    nalgebra::DVector::from_column_slice(u.as_slice())
 }
 
 #[cfg(test)]

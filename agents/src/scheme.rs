@@ -107,8 +107,11 @@ pub struct TeamDesign {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum SchemeKind {
-    /// Each vehicle an infinite-horizon LQR on its own tracking error (the naive baseline).
+    /// Each vehicle an infinite-horizon LQR on its own tracking error x_i − x_i^*: an oracle lane tracker
+    /// (it needs x^* on every vehicle, which an unpinned vehicle cannot know; no communication).
     Lqr,
+    /// The honest baseline: a distributed LQR on the formation error, δu_i = −c K e_i, states shared.
+    LqrDistributed,
     /// Centralized MPC, Problem 3.1: one QP for the whole team over the complete graph.
     MpcCentralized,
     /// Semi-decentralized MPC, Problem 3.4: own QP, neighbours' previous plans in the prediction.
@@ -129,6 +132,7 @@ impl SchemeKind {
     /// Every scheme, in the order `auvtb schemes` lists them.
     pub const ALL: &'static [SchemeKind] = &[
         SchemeKind::Lqr,
+        SchemeKind::LqrDistributed,
         SchemeKind::MpcCentralized,
         SchemeKind::MpcSemi,
         SchemeKind::MpcDecentralized,
@@ -142,6 +146,7 @@ impl SchemeKind {
     pub fn name(self) -> &'static str {
         match self {
             SchemeKind::Lqr => "lqr",
+            SchemeKind::LqrDistributed => "lqr-distributed",
             SchemeKind::MpcCentralized => "mpc-centralized",
             SchemeKind::MpcSemi => "mpc-semi",
             SchemeKind::MpcDecentralized => "mpc-decentralized",
@@ -156,7 +161,10 @@ impl SchemeKind {
     pub fn description(self) -> &'static str {
         match self {
             SchemeKind::Lqr => {
-                "baseline: each vehicle an infinite-horizon LQR on its own tracking error x_i − x_i^* (no communication)"
+                "oracle lane tracker: each vehicle an LQR on its own tracking error x_i − x_i^*; needs x^* on every vehicle (no communication)"
+            }
+            SchemeKind::LqrDistributed => {
+                "baseline: distributed LQR on the formation error, δu_i = −c K e_i, c chosen from the graph; states shared"
             }
             SchemeKind::MpcCentralized => {
                 "centralized MPC (Problem 3.1): one QP for the whole team over the complete graph, on a central unit"
@@ -193,6 +201,7 @@ impl SchemeKind {
     pub fn build(self, design: &TeamDesign) -> Result<Vec<Box<dyn Controller>>, ControlError> {
         let units = match self {
             SchemeKind::Lqr => lqr::build(design),
+            SchemeKind::LqrDistributed => crate::lqr_distributed::build(design),
             SchemeKind::MpcCentralized => mpc::centralized::build(design),
             SchemeKind::MpcSemi => mpc::semi::build(design),
             SchemeKind::MpcDecentralized => mpc::decentralized::build(design),

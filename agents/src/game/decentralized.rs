@@ -4,16 +4,17 @@
 //! the augmented model [3.31] (player j ∈ N̄_i penalising its own block z_j, [3.34]) and applies only its own
 //! gain: δu_i = −K_ii ē_i [3.36]. Only states are exchanged (`Share::state`), so agent i forms the blocks of
 //! ē_i from the states it holds: e_m ≈ Σ_{l∈N̄_i} w_ml δx_l, the agents outside N̄_i taken at steady state
-//! (δx_l = 0), as [3.31] assumes. Neighbours' states of age a are compared with the reference of their time
-//! and carried forward by A^a. After a fault only its own Γ̂_i enters, B_ii Γ̂_i (Problem 4.7).
+//! (δx_l = 0) as [3.31] assumes — by an agent that sees the leader; an agent with g_i = 0 takes them in
+//! formation relative to itself and never uses x^* ([`LocalView`]). Neighbours' states of age a are carried
+//! forward on x(t+1) = A x + B u^* (δx(k) = A^a δx(k − a)). After a fault only its own Γ̂_i enters, B_ii Γ̂_i (Problem 4.7).
 
 use super::coupled::{NashSolution, solve_nash};
 use super::feed_forward;
 use super::index::{ErrorHistory, IndexInputs, PredictedCost, delay_steps, own_cost_weights, predicted_cost};
-use super::model::{LeaderTrack, VehicleBlocks, carry_forward, state_error, sub_game, team_closed_loop};
+use super::model::{LeaderTrack, VehicleBlocks, carry_state_forward, sub_game, team_closed_loop};
 use crate::controller::{ControlError, ControlUnit, Controller, Decision, DesignReport, Observation, Share};
 use crate::fdi::FaultEstimate;
-use crate::formation::VirtualLeader;
+use crate::formation::{LocalView, VirtualLeader};
 use crate::riccati::spectral_radius;
 use crate::scheme::TeamDesign;
 use auv_plant::{Input, State, VehicleId};
@@ -126,32 +127,33 @@ impl Controller for DecAgent {
     fn step(&mut self, obs: &Observation<'_>) -> Result<Decision, ControlError> {
         let m = obs.own(self.id)?;
         let mut fallback = false;
-        // δx_l for l ∈ N̄_i (own fresh, neighbours from their shared states).
-        let mut dx: Vec<State> = Vec::with_capacity(self.members.len());
-        for (p, &l) in self.members.iter().enumerate() {
-            if p == 0 {
-                dx.push(state_error(&m.state, &self.design.formation.desired(l, &self.leader.at(obs.step))));
-                continue;
-            }
+        // x̂_l for l ∈ N̄_i: own measured, neighbours' shared states carried forward to k.
+        let n = self.design.graph.len();
+        let mut est: Vec<Option<State>> = vec![None; n];
+        est[self.index] = Some(m.state);
+        for &l in &self.members[1..] {
             let id = self.design.graph.ids()[l];
-            let got = obs.from(id).and_then(|r| {
-                let sent = obs.step.saturating_sub(r.age);
-                let d =
-                    state_error(&State::from(r.share.state?), &self.design.formation.desired(l, &self.leader.at(sent)));
-                Some(carry_forward(&self.design.model.a, d, r.age))
+            est[l] = obs.from(id).and_then(|r| {
+                let x = State::from(r.share.state?);
+                x.iter()
+                    .all(|v| v.is_finite())
+                    .then(|| carry_state_forward(&self.design.model, x, r.age, &self.design.u_star))
             });
-            dx.push(got.unwrap_or_else(|| {
-                fallback = true;
-                State::zeros()
-            }));
+            fallback |= est[l].is_none();
         }
+        // The blocks e_m of ē_i [3.31] as this agent can form them (LocalView: no x^* unless g_i > 0).
+        let sees_leader = self.design.graph.leader_gains()[self.index] > 0.0;
+        let leader = sees_leader.then(|| self.leader.at(obs.step));
         let w = self.design.graph.w();
+        let view = LocalView {
+            w: &w,
+            gains: self.design.graph.leader_gains(),
+            formation: &self.design.formation,
+            leader: leader.as_ref(),
+        };
         let mut e_bar = DVector::zeros(6 * self.members.len());
         for (p, &mrow) in self.members.iter().enumerate() {
-            let mut e = State::zeros();
-            for (q, &l) in self.members.iter().enumerate() {
-                e += dx[q] * w[(mrow, l)];
-            }
+            let e = view.error(mrow, |l| est[l].or_else(|| view.absent(l)));
             e_bar.rows_mut(6 * p, 6).copy_from(&e);
         }
         let du = -(&self.solution.k[0] * &e_bar);

@@ -108,6 +108,21 @@ pub fn carry_forward(a: &nalgebra::Matrix6<f64>, mut d: State, steps: u64) -> St
     d
 }
 
+/// x̂(k) from a state x(k − a) shared a steps ago, carried forward on x(t+1) = A x + B u^*: the free error
+/// dynamics δx(k) = A^a δx(k − a) written on states, so that no x^* is needed.
+pub fn carry_state_forward(
+    model: &auv_plant::Discretization,
+    mut x: State,
+    steps: u64,
+    u_star: &auv_plant::Input,
+) -> State {
+    let bu = model.b * u_star;
+    for _ in 0..steps {
+        x = model.a * x + bu;
+    }
+    x
+}
+
 /// The virtual leader [3.2] queried at the current step and at the (few steps older) send times of neighbour
 /// messages: keeps the last [`LeaderTrack::KEEP`] states so that lagged queries do not restart the recursion.
 #[derive(Debug, Clone, PartialEq)]

@@ -5,7 +5,9 @@
 //! [3.20]), the formation error e_j the neighbour computed (for ē_i), the estimate Γ̂_j and, while the
 //! neighbour's protocol is active, its gain message. Messages of age a are brought to step k by the free
 //! error dynamics (δx(k) ≈ A^a δx(k − a)); a missing neighbour block is taken as 0 and the step is counted
-//! as a fallback (step 0, before the first shares arrive).
+//! as a fallback (step 0, before the first shares arrive). An agent with g_i = 0 forms e_i from relative
+//! states alone and takes a silent neighbour in formation relative to itself; it never uses x^*
+//! ([`LocalView`]).
 //!
 //! Gains: designed before the mission by running the [`GainExchange`] protocol to its fixed point over the
 //! graph's links ([`design_exchange`]); online, every agent keeps its protocol state and, whenever it is
@@ -26,10 +28,10 @@ use super::coupled::solve_nash_best_response;
 use super::exchange::{ExchangeStats, GainExchange, GainMessage, neighbour_delivery, run_exchange};
 use super::feed_forward;
 use super::index::{ErrorHistory, IndexInputs, delay_steps, own_cost_weights, predicted_cost};
-use super::model::{LeaderTrack, VehicleBlocks, carry_forward, state_error, team_closed_loop};
+use super::model::{LeaderTrack, VehicleBlocks, carry_forward, carry_state_forward, team_closed_loop};
 use crate::controller::{ControlError, ControlUnit, Controller, Decision, DesignReport, Observation, Received, Share};
 use crate::fdi::FaultEstimate;
-use crate::formation::VirtualLeader;
+use crate::formation::{LocalView, VirtualLeader};
 use crate::riccati::spectral_radius;
 use crate::scheme::TeamDesign;
 use auv_plant::{Input, State, VehicleId};
@@ -135,12 +137,10 @@ impl SemiAgent {
         predicted_cost(&inputs, e_f, d).map(Some).map_err(err)
     }
 
-    fn delta_x_of(&mut self, r: &Received, step: u64) -> Option<State> {
-        let j = self.design.graph.index_of(r.from)?;
+    /// x̂_j(k) from a neighbour's share of age a, carried forward on x(t+1) = A x + B u^*.
+    fn state_of(&self, r: &Received) -> Option<State> {
         let x = State::from(r.share.state?);
-        let sent = step.saturating_sub(r.age);
-        let d = state_error(&x, &self.design.formation.desired(j, &self.leader.at(sent)));
-        Some(carry_forward(&self.design.model.a, d, r.age))
+        x.iter().all(|v| v.is_finite()).then(|| carry_state_forward(&self.design.model, x, r.age, &self.design.u_star))
     }
 }
 
@@ -182,8 +182,6 @@ impl Controller for SemiAgent {
 
     fn step(&mut self, obs: &Observation<'_>) -> Result<Decision, ControlError> {
         let m = obs.own(self.id)?;
-        let reference = self.design.formation.desired(self.index, &self.leader.at(obs.step));
-        let dx_own = state_error(&m.state, &reference);
 
         // The protocol: neighbours' estimates and gain messages, one round while active.
         for r in obs.received {
@@ -202,19 +200,20 @@ impl Controller for SemiAgent {
             self.report.redesign_iterations += used; // online rounds only run after a fault estimate
         }
 
-        // e_i [3.20] from own and neighbours' states; ē_i from the neighbours' shared errors.
+        // e_i [3.20] from own and neighbours' states (LocalView: no x^* unless g_i > 0); ē_i from the
+        // neighbours' shared errors.
         let w = self.design.graph.w();
         let members = self.exchange.members().to_vec();
         let mut fallback = false;
-        let mut e_own = dx_own * w[(self.index, self.index)];
+        let n = self.design.graph.len();
+        let mut est: Vec<Option<State>> = vec![None; n];
+        est[self.index] = Some(m.state);
         let mut e_bar = DVector::zeros(6 * members.len());
         for (p, id) in members.iter().enumerate().skip(1) {
             let r = obs.from(*id).cloned();
-            let j = self.design.graph.index_of(*id).unwrap_or(self.index);
-            match r.as_ref().and_then(|r| self.delta_x_of(r, obs.step)) {
-                Some(dx) => e_own += dx * w[(self.index, j)],
-                None => fallback = true,
-            }
+            let Some(j) = self.design.graph.index_of(*id) else { continue };
+            est[j] = r.as_ref().and_then(|r| self.state_of(r));
+            fallback |= est[j].is_none();
             match r.as_ref().and_then(|r| r.share.error.map(|e| (r.age, State::from(e)))) {
                 Some((age, e)) => {
                     e_bar.rows_mut(6 * p, 6).copy_from(&carry_forward(&self.design.model.a, e, age));
@@ -222,6 +221,15 @@ impl Controller for SemiAgent {
                 None => fallback = true,
             }
         }
+        let sees_leader = self.design.graph.leader_gains()[self.index] > 0.0;
+        let leader = sees_leader.then(|| self.leader.at(obs.step));
+        let view = LocalView {
+            w: &w,
+            gains: self.design.graph.leader_gains(),
+            formation: &self.design.formation,
+            leader: leader.as_ref(),
+        };
+        let e_own = view.error(self.index, |l| est[l].or_else(|| view.absent(l)));
         e_bar.rows_mut(0, 6).copy_from(&e_own);
         let du = -(self.exchange.gain() * &e_bar);
         self.history.push(obs.step, e_bar);

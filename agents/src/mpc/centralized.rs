@@ -67,6 +67,7 @@ impl CentralizedMpc {
             design.model.clone(),
             design.formation.clone(),
             VirtualLeader::new(design.model.clone(), design.leader_initial, design.u_star),
+            None,
         );
         Ok(Self {
             graph,

@@ -89,6 +89,7 @@ impl DecentralizedMpc {
             design.model.clone(),
             design.formation.clone(),
             VirtualLeader::new(design.model.clone(), design.leader_initial, design.u_star),
+            Some(index),
         );
         Ok(Self {
             id,

@@ -1,13 +1,17 @@
 //! What a control unit knows about each vehicle: the freshest state and input plan it has seen, and the
-//! state errors δx_j(k) = x_j(k) − x_j^*(k) it infers from them for the formation errors [3.21].
+//! formation errors [3.20] it forms from them.
 //!
-//! Stale-data policy: a state measured at step s < k is carried forward to k on the linear error model
-//! δx(t+1) = A δx(t) + B δu(t) with the best known input plan of that vehicle (its shared plan for the
-//! semi-decentralized scheme, the unit's own last estimate otherwise; zero where none is known). A vehicle
-//! never heard of is assumed to be on its reference (δx = 0) — the thesis's assumption for non-neighbours
-//! in [3.31]. Headings are wrapped to (−π, π] before any arithmetic.
+//! Stale-data policy: a state measured at step s < k is carried forward to k on the linear model
+//! x(t+1) = A x(t) + B (u^* + Γ̂ δu(t)) with the best known input plan of that vehicle (its shared plan for
+//! the semi-decentralized scheme, the unit's own last estimate otherwise; zero where none is known). This
+//! is the error model δx(t+1) = A δx(t) + B Γ̂ δu(t) written on states, so that it needs no x^*.
+//!
+//! What a unit may know ([`crate::formation::LocalView`]): an agent with g_i = 0 never uses the leader's
+//! trajectory x^*; its errors are built from relative states alone, and a vehicle it has not heard from is
+//! taken to be in formation relative to it. A pinned agent and the central unit see x^*, and take a
+//! vehicle they have not heard from to be on its reference, as the thesis does. Headings are wrapped to (−π, π] before
+//! any arithmetic.
 
-use super::wrap;
 use crate::controller::{MeasuredState, Received};
 use crate::formation::{Formation, VirtualLeader};
 use crate::graph::FormationGraph;
@@ -83,17 +87,30 @@ pub struct TeamKnowledge {
     model: Discretization,
     formation: Formation,
     leader: LeaderHistory,
+    /// Whether the unit sees the virtual leader: the central unit, or an agent with g_i > 0.
+    sees_leader: bool,
+    /// g_i of every vehicle.
+    gains: Vec<f64>,
 }
 
 impl TeamKnowledge {
-    /// Nothing known yet.
-    pub fn new(graph: &FormationGraph, model: Discretization, formation: Formation, leader: VirtualLeader) -> Self {
+    /// Nothing known yet, for the central unit (`owner` None) or agent `owner`; what the unit may know of the
+    /// leader follows from its pinning gain in `graph`.
+    pub fn new(
+        graph: &FormationGraph,
+        model: Discretization,
+        formation: Formation,
+        leader: VirtualLeader,
+        owner: Option<usize>,
+    ) -> Self {
         Self {
             ids: graph.ids().to_vec(),
             tracks: vec![Track::default(); graph.len()],
             model,
             formation,
             leader: LeaderHistory::new(leader),
+            sees_leader: owner.is_none_or(|i| graph.leader_gains().get(i).is_some_and(|g| *g > 0.0)),
+            gains: graph.leader_gains().to_vec(),
         }
     }
 
@@ -184,34 +201,31 @@ impl TeamKnowledge {
         self.tracks.get(j).is_some_and(|t| t.state.is_some())
     }
 
-    /// δx_j(k) = x_j(k) − x_j^*(k), carried forward from the freshest state (zero if none is known).
-    pub fn delta_x(&mut self, j: usize, k: u64) -> State {
-        let Some(track) = self.tracks.get(j) else { return State::zeros() };
-        let Some((s, x)) = track.state else { return State::zeros() };
+    /// x̂_j(k): the freshest state of vehicle index `j` carried forward to k (None if none is known); a fresh
+    /// measurement is passed on unchanged.
+    pub fn estimate(&self, j: usize, k: u64) -> Option<State> {
+        let track = self.tracks.get(j)?;
+        let (s, x) = track.state?;
         let s = s.min(k);
-        let reference = self.formation.desired(j, &self.leader.at(s));
-        let mut dx = x - reference;
-        dx[2] = wrap(dx[2]);
-        let track = &self.tracks[j];
-        // δx(t+1) = A δx + B Γ̂ δu with δu = u − u^*/Γ̂ [4.2] (Γ̂ = 1 before any estimate).
-        let g = Input::from(track.gamma_hat.unwrap_or([1.0; 3]));
-        for t in s..k {
-            dx = self.model.a * dx + self.model.b * track.plan_at(t).component_mul(&g);
+        if s == k {
+            return Some(x);
         }
-        dx[2] = wrap(dx[2]);
-        dx
+        // x(t+1) = A x + B (u^* + Γ̂ δu) [2.24] with δu = u − u^*/Γ̂ [4.2] (Γ̂ = 1 before any estimate).
+        let g = Input::from(track.gamma_hat.unwrap_or([1.0; 3]));
+        let u_star = self.leader.u_star();
+        let mut x = x;
+        for t in s..k {
+            x = self.model.a * x + self.model.b * (u_star + track.plan_at(t).component_mul(&g));
+        }
+        Some(x)
     }
 
-    /// x̂_j(k) = x_j^*(k) + δx_j(k): the freshest state carried forward to k.
-    pub fn state_estimate(&mut self, j: usize, k: u64) -> State {
-        let dx = self.delta_x(j, k);
-        let mut x = self.formation.desired(j, &self.leader.at(k)) + dx;
-        if let Some((s, measured)) = self.tracks.get(j).and_then(|t| t.state)
-            && s == k
-        {
-            x = measured; // fresh: pass the measurement on unchanged (heading unwrapped as measured)
-        }
-        x
+    /// δx_j(k) = x̂_j(k) − x_j^*(k) (zero if nothing is known of j). Uses x^*: for the central unit, pinned
+    /// agents and tests; the formation errors of an unpinned agent never go through it.
+    pub fn delta_x(&mut self, j: usize, k: u64) -> State {
+        let Some(x) = self.estimate(j, k) else { return State::zeros() };
+        let reference = self.formation.desired(j, &self.leader.at(k));
+        crate::formation::state_error(&x, &reference)
     }
 
     /// The known plan δu_j(k + h), h = 0 … len − 1 (held at its last element; zero where unknown).
@@ -220,16 +234,24 @@ impl TeamKnowledge {
         (0..len as u64).map(|h| track.map_or(Input::zeros(), |t| t.plan_at(k + h))).collect()
     }
 
-    /// Formation error e_i = Σ_j w_ij δx_j [3.21] over the vehicles `among` (others count as on reference).
-    pub fn formation_error(&mut self, w: &nalgebra::DMatrix<f64>, i: usize, among: &[usize], k: u64) -> State {
-        let mut e = State::zeros();
-        for &j in among {
-            let wij = w[(i, j)];
-            if wij != 0.0 {
-                e += self.delta_x(j, k) * wij;
-            }
+    /// x̂_j(k) for the shares: the freshest state carried forward (for the own vehicle: its measurement).
+    pub fn state_estimate(&mut self, j: usize, k: u64) -> State {
+        match self.estimate(j, k) {
+            Some(x) => x,
+            None => self.formation.desired(j, &self.leader.at(k)),
         }
-        e
+    }
+
+    /// Formation error e_row [3.20] = Σ_n a_rn (x_row − x_n − x_rn^*) + g_row (x_row − x_row^*) as this unit
+    /// can form it. Vehicles outside `among`, or not heard from, are taken on their references by a unit
+    /// that sees the leader (the thesis's assumption for non-neighbours in [3.31]) and in formation relative
+    /// to this agent by one that does not; the pinning term is formed only by a unit that sees the leader.
+    pub fn formation_error(&mut self, w: &nalgebra::DMatrix<f64>, row: usize, among: &[usize], k: u64) -> State {
+        let leader = self.sees_leader.then(|| self.leader.at(k));
+        let view =
+            crate::formation::LocalView { w, gains: &self.gains, formation: &self.formation, leader: leader.as_ref() };
+        let known = |j: usize| if among.contains(&j) { self.estimate(j, k) } else { None };
+        view.error(row, |j| known(j).or_else(|| view.absent(j)))
     }
 }
 
@@ -237,6 +259,7 @@ impl TeamKnowledge {
 mod tests {
     use super::*;
     use crate::controller::Share;
+    use crate::formation::wrap_angle as wrap;
     use crate::graph::Topology;
     use auv_plant::{OperatingPoint, VehicleParams, zoh};
     use nalgebra::{Vector3, Vector6};
@@ -248,7 +271,7 @@ mod tests {
         let f = Formation::from_offsets((0..5).map(|i| Vector3::new(0.0, -(i as f64), 0.0)).collect());
         let l =
             VirtualLeader::new(model.clone(), Vector6::new(0.0, 0.0, 0.0, 1.0, 0.0, 0.0), Input::new(170.0, 0.0, 0.0));
-        TeamKnowledge::new(&g, model, f, l)
+        TeamKnowledge::new(&g, model, f, l, Some(0))
     }
 
     #[test]

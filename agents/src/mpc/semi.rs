@@ -132,6 +132,7 @@ impl SemiDecentralizedMpc {
             design.model.clone(),
             design.formation.clone(),
             VirtualLeader::new(design.model.clone(), design.leader_initial, design.u_star),
+            Some(index),
         );
         Ok(Self {
             id,

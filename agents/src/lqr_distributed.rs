@@ -1,0 +1,255 @@
+//! The honest baseline: a distributed LQR on the formation error, δu_i = −c K e_i, using only what the
+//! agent can know (its own measurement, its neighbours' shared states, the leader only when g_i > 0).
+//!
+//! K = (R + BᵀPB)⁻¹BᵀPA is the LQR gain of one vehicle (A, B, CᵀQC, R) with `[control.lqr]`'s weights.
+//! With every agent applying it to e_i = Σ_j w_ij δx_j [3.21], the team's error moves on
+//!
+//! ```text
+//! δX(k+1) = (I ⊗ A − c W ⊗ B K) δX(k)
+//! ```
+//!
+//! and W = ℒ + G is symmetric positive definite for a connected graph with one pinned vehicle, so in W's
+//! eigenbasis the team splits into N vehicle-sized loops A − c λ_m B K, one per eigenvalue λ_m of W.
+//! The coupling gain c is chosen at design time to minimise the largest of their spectral radii,
+//! ρ(c) = max_m ρ(A − c λ_m B K) (the synchronising-region argument for discrete-time consensus), over
+//! 0 < c ≤ 1/λ_max(W): no mode is driven harder than the single-vehicle LQR (c λ_m ≤ 1), whose robustness
+//! on the nonlinear plant the `lqr` row shows. Without that bound the ρ-optimal c pushes the fastest mode
+//! to the edge of its region: on the thesis's ring it balanced at ρ = 0.943 with c λ_max ≈ 1.4, and the
+//! yaw channel chattered between ±τ_max on the nonlinear plant (J_x^s 0.64 instead of 0.02). Since A's
+//! only unit-circle modes are integrators, a small enough c always stabilises, so a connected graph with a
+//! pinned vehicle always has a stable design; the design is refused (never run) if the minimum is not
+//! below 1. c depends only on the graph, which every agent knows from the mission config.
+
+use crate::controller::{ControlError, ControlUnit, Controller, Decision, DesignReport, Observation, Share};
+use crate::fdi::FaultEstimate;
+use crate::formation::{LocalView, VirtualLeader};
+use crate::game::model::carry_state_forward;
+use crate::lqr::design_gain;
+use crate::riccati::spectral_radius;
+use crate::scheme::TeamDesign;
+use auv_plant::{Input, State, VehicleId};
+use nalgebra::{DMatrix, Matrix3x6, Matrix6, SymmetricEigen};
+
+/// The coupling gain and what it predicts.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CouplingGain {
+    /// c.
+    pub c: f64,
+    /// max_m ρ(A − c λ_m B K): the team's predicted spectral radius.
+    pub spectral_radius: f64,
+}
+
+/// ρ(c) = max over the eigenvalues λ_m of W of ρ(A − c λ_m B K).
+fn worst_radius(a: &Matrix6<f64>, bk: &Matrix6<f64>, lambdas: &[f64], c: f64) -> f64 {
+    lambdas
+        .iter()
+        .map(|l| {
+            let m = a - bk * (c * l);
+            spectral_radius(&DMatrix::from_column_slice(6, 6, m.as_slice()))
+        })
+        .fold(0.0, f64::max)
+}
+
+/// Chooses c: a log-spaced scan of c λ_max over [10⁻³, 1], then golden section around the best point.
+pub fn coupling_gain(design: &TeamDesign, k: &Matrix3x6<f64>) -> Result<CouplingGain, ControlError> {
+    let lambdas: Vec<f64> = SymmetricEigen::new(design.graph.w()).eigenvalues.iter().copied().collect();
+    let lmax = lambdas.iter().copied().fold(0.0, f64::max);
+    if !(lambdas.iter().all(|l| *l > 0.0) && lmax.is_finite()) {
+        return Err(ControlError::Design(
+            "lqr-distributed: W = L + G is not positive definite (no pinned vehicle, or a disconnected graph); \
+             set a leader gain > 0 on a vehicle of every component"
+                .into(),
+        ));
+    }
+    let a = design.model.a;
+    let bk = design.model.b * k;
+    let f = |c: f64| worst_radius(&a, &bk, &lambdas, c);
+    let grid: Vec<f64> = (0..=120).map(|i| 1e-3 * (1e3f64).powf(i as f64 / 120.0) / lmax).collect();
+    let (mut best_i, mut best) = (0, f64::INFINITY);
+    for (i, c) in grid.iter().enumerate() {
+        let r = f(*c);
+        if r < best {
+            (best_i, best) = (i, r);
+        }
+    }
+    let (mut lo, mut hi) = (grid[best_i.saturating_sub(1)], grid[(best_i + 1).min(grid.len() - 1)]);
+    let phi = 0.5 * (5f64.sqrt() - 1.0);
+    let (mut x1, mut x2) = (hi - phi * (hi - lo), lo + phi * (hi - lo));
+    let (mut f1, mut f2) = (f(x1), f(x2));
+    for _ in 0..30 {
+        if f1 < f2 {
+            hi = x2;
+            (x2, f2) = (x1, f1);
+            x1 = hi - phi * (hi - lo);
+            f1 = f(x1);
+        } else {
+            lo = x1;
+            (x1, f1) = (x2, f2);
+            x2 = lo + phi * (hi - lo);
+            f2 = f(x2);
+        }
+    }
+    let mut choice = CouplingGain { c: grid[best_i], spectral_radius: best };
+    for (c, r) in [(x1, f1), (x2, f2)] {
+        if r < choice.spectral_radius {
+            choice = CouplingGain { c, spectral_radius: r };
+        }
+    }
+    if !(choice.spectral_radius < 1.0) {
+        return Err(ControlError::Design(format!(
+            "lqr-distributed: no coupling gain stabilises this team (best spectral radius {:.4} at c = {:.4}); \
+             lower control.lqr.q or raise control.lqr.r",
+            choice.spectral_radius, choice.c
+        )));
+    }
+    Ok(choice)
+}
+
+/// The controller on board vehicle i.
+#[derive(Debug, Clone)]
+pub struct DistributedLqr {
+    id: VehicleId,
+    index: usize,
+    k: Matrix3x6<f64>,
+    c: f64,
+    leader: VirtualLeader,
+    design: TeamDesign,
+    w: DMatrix<f64>,
+    gamma_hat: [f64; 3],
+    report: DesignReport,
+}
+
+/// One agent per vehicle, with the coupling gain chosen once.
+pub fn build(design: &TeamDesign) -> Result<Vec<Box<dyn Controller>>, ControlError> {
+    let (k, sol) = design_gain(design, &[1.0; 3])?;
+    let coupling = coupling_gain(design, &k)?;
+    let report = DesignReport {
+        riccati_iterations: sol.iterations,
+        predicted_spectral_radius: Some(coupling.spectral_radius),
+        ..DesignReport::default()
+    };
+    Ok(design
+        .graph
+        .ids()
+        .iter()
+        .enumerate()
+        .map(|(index, id)| {
+            Box::new(DistributedLqr {
+                id: *id,
+                index,
+                k,
+                c: coupling.c,
+                leader: VirtualLeader::new(design.model.clone(), design.leader_initial, design.u_star),
+                design: design.clone(),
+                w: design.graph.w(),
+                gamma_hat: [1.0; 3],
+                report: report.clone(),
+            }) as Box<dyn Controller>
+        })
+        .collect())
+}
+
+impl Controller for DistributedLqr {
+    fn unit(&self) -> ControlUnit {
+        ControlUnit::Agent(self.id)
+    }
+
+    fn step(&mut self, obs: &Observation<'_>) -> Result<Decision, ControlError> {
+        let m = obs.own(self.id)?;
+        let graph = &self.design.graph;
+        let mut est: Vec<Option<State>> = vec![None; graph.len()];
+        est[self.index] = Some(m.state);
+        let mut fallback = false;
+        for j in graph.neighbours(self.index) {
+            est[j] = obs.from(graph.ids()[j]).and_then(|r| {
+                let x = State::from(r.share.state?);
+                x.iter()
+                    .all(|v| v.is_finite())
+                    .then(|| carry_state_forward(&self.design.model, x, r.age, &self.design.u_star))
+            });
+            fallback |= est[j].is_none();
+        }
+        let leader = (graph.leader_gains()[self.index] > 0.0).then(|| self.leader.at(obs.step));
+        let view = LocalView {
+            w: &self.w,
+            gains: graph.leader_gains(),
+            formation: &self.design.formation,
+            leader: leader.as_ref(),
+        };
+        let e = view.error(self.index, |j| est[j].or_else(|| view.absent(j)));
+        // δu = u − u^*/Γ̂ [4.2].
+        let ff = self.design.u_star.component_div(&Input::from(self.gamma_hat));
+        let u: Input = ff - self.k * e * self.c;
+        let share = Share { state: Some(m.state.into()), ..Share::default() };
+        Ok(Decision { commands: vec![(self.id, u)], share: Some(share), fallback })
+    }
+
+    fn design_report(&self) -> DesignReport {
+        self.report.clone()
+    }
+
+    fn on_fault_estimate(&mut self, estimate: &FaultEstimate) -> Result<(), ControlError> {
+        if estimate.vehicle != self.id {
+            return Ok(()); // only its own FDI
+        }
+        let (k, sol) = design_gain(&self.design, &estimate.gamma_hat)?;
+        self.k = k;
+        self.gamma_hat = estimate.gamma_hat;
+        self.report.riccati_iterations += sol.iterations;
+        self.report.redesigns += 1;
+        self.report.redesign_iterations += sol.iterations;
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::graph::{FormationGraph, Topology};
+
+    fn design(topology: &Topology, g: &[f64]) -> TeamDesign {
+        let mut d = crate::mpc::closed_loop_tests::thesis_design(g.len(), crate::mpc::MpcParams::default());
+        d.graph = FormationGraph::new(d.graph.ids(), topology, g).unwrap();
+        d
+    }
+
+    /// Independent oracle for the modal argument: the spectral radius of the assembled team matrix
+    /// I ⊗ A − c W ⊗ B K equals the predicted max_m ρ(A − c λ_m B K), and it is below 1 on graphs whose
+    /// λ_min(W) spans two orders of magnitude (a 12-vehicle line pinned at one end, a star, a ring).
+    #[test]
+    fn the_chosen_gain_stabilises_the_assembled_team() {
+        let n = 12;
+        let ids: Vec<VehicleId> = (1..=n as i64).map(|i| VehicleId::new(i).unwrap()).collect();
+        let line = Topology::Edges((0..n - 1).map(|i| [ids[i], ids[i + 1]]).collect());
+        let star = Topology::Edges((1..n).map(|i| [ids[0], ids[i]]).collect());
+        let mut g = vec![0.0; n];
+        g[0] = 1.0;
+        for topology in [line, star, Topology::Ring] {
+            let d = design(&topology, &g);
+            let (k, _) = design_gain(&d, &[1.0; 3]).unwrap();
+            let choice = coupling_gain(&d, &k).unwrap();
+            let w = d.graph.w();
+            let a = DMatrix::from_column_slice(6, 6, d.model.a.as_slice());
+            let bk = DMatrix::from_column_slice(6, 6, (d.model.b * k).as_slice());
+            let mut team = DMatrix::zeros(6 * n, 6 * n);
+            for i in 0..n {
+                for j in 0..n {
+                    let mut blk = &bk * (-choice.c * w[(i, j)]);
+                    if i == j {
+                        blk += &a;
+                    }
+                    team.view_mut((6 * i, 6 * j), (6, 6)).copy_from(&blk);
+                }
+            }
+            let rho = spectral_radius(&team);
+            assert!((rho - choice.spectral_radius).abs() < 1e-6, "{topology:?}: {rho} vs {}", choice.spectral_radius);
+            assert!(rho < 1.0, "{topology:?}: ρ = {rho}");
+            // No mode is driven harder than the single-vehicle LQR, and half the gain is no better.
+            let lambdas: Vec<f64> = SymmetricEigen::new(w).eigenvalues.iter().copied().collect();
+            let lmax = lambdas.iter().copied().fold(0.0, f64::max);
+            assert!(choice.c * lmax <= 1.0 + 1e-9, "{topology:?}: c λ_max = {}", choice.c * lmax);
+            let half = worst_radius(&d.model.a, &(d.model.b * k), &lambdas, 0.5 * choice.c);
+            assert!(half >= rho - 1e-12, "{topology:?}: c/2 gives {half}, chosen c = {} gives {rho}", choice.c);
+        }
+    }
+}
