@@ -14,6 +14,7 @@
 //! | [`net`] | the Zenoh runtime: plant server, control units, embedded launcher |
 //! | [`plots`] | the thesis's figure set as SVG |
 //! | [`report`] | `auvtb report thesis`: every thesis table re-run, the claims C1–C15 evaluated |
+//! | [`teams`] | random teams (2–20 vehicles, any connected graph, partial pinning, faults) and the formation property |
 //! | [`thesis`] | the thesis's published numbers, for side-by-side reports |
 
 pub mod atomic;
@@ -27,4 +28,5 @@ pub mod output;
 pub mod plots;
 pub mod report;
 pub mod runner;
+pub mod teams;
 pub mod thesis;

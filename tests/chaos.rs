@@ -184,6 +184,8 @@ fn a_restarted_router_is_survived() {
 
 /// A 10 s total outage of the acoustic channel (every link, t = 10–20 s) over the embedded Zenoh: no NaN,
 /// no stall, the formation recovers — single-leader team, so the unpinned vehicles depend on the links.
+/// Offset-free tracking is on: without it the unpinned vehicles, which do not know x^*, cannot resist the
+/// 4 N current and the thesis's formulation loses this team even on ideal links (FORMATION_NOTES.md).
 #[test]
 fn a_total_link_outage_is_survived_and_the_formation_recovers() {
     let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
@@ -199,7 +201,8 @@ fn a_total_link_outage_is_survived_and_the_formation_recovers() {
     let text = std::fs::read_to_string(repo.join("configs/thesis/ch3-single-leader.toml"))
         .unwrap()
         .replace("duration = 40.0", "duration = 50.0");
-    let text = text.replace("window = [0.0, 40.0]", "window = [0.0, 50.0]");
+    let text =
+        text.replace("window = [0.0, 40.0]", "window = [0.0, 50.0]") + "\n[control.offset_free]\nenabled = true\n";
     let scenario = d.join("single-leader-50.toml");
     std::fs::write(&scenario, text).unwrap();
     let run = |links: &Path, name: &str| {

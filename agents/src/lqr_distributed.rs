@@ -1,18 +1,22 @@
-//! The honest baseline: a distributed LQR on the formation error, δu_i = −c K e_i, using only what the
-//! agent can know (its own measurement, its neighbours' shared states, the leader only when g_i > 0).
+//! The honest baseline: a distributed LQR on the formation error, δu_i = −(c / w_ii) K e_i, using only what
+//! the agent can know (its own measurement, its neighbours' shared states, the leader only when g_i > 0;
+//! w_ii = deg_i + g_i is local too).
 //!
 //! K = (R + BᵀPB)⁻¹BᵀPA is the LQR gain of one vehicle (A, B, CᵀQC, R) with `[control.lqr]`'s weights.
 //! With every agent applying it to e_i = Σ_j w_ij δx_j [3.21], the team's error moves on
 //!
 //! ```text
-//! δX(k+1) = (I ⊗ A − c W ⊗ B K) δX(k)
+//! δX(k+1) = (I ⊗ A − c D⁻¹W ⊗ B K) δX(k),      D = diag(w_ii)
 //! ```
 //!
-//! and W = ℒ + G is symmetric positive definite for a connected graph with one pinned vehicle, so in W's
-//! eigenbasis the team splits into N vehicle-sized loops A − c λ_m B K, one per eigenvalue λ_m of W.
+//! W = ℒ + G is symmetric positive definite for a connected graph with one pinned vehicle, and D⁻¹W is
+//! similar to the symmetric D^(−1/2) W D^(−1/2), so its eigenvalues λ_m are real, positive and (Gershgorin:
+//! discs centred at 1 of radius ≤ 1) at most 2, whatever the graph. In that eigenbasis the team splits into
+//! N vehicle-sized loops A − c λ_m B K. The normalisation by w_ii keeps a star's hub from being driven N
+//! times harder than its leaves, so c stays ≥ 1/2 on every graph instead of 1/λ_max(W).
 //! The coupling gain c is chosen at design time to minimise the largest of their spectral radii,
 //! ρ(c) = max_m ρ(A − c λ_m B K) (the synchronising-region argument for discrete-time consensus), over
-//! 0 < c ≤ 1/λ_max(W): no mode is driven harder than the single-vehicle LQR (c λ_m ≤ 1), whose robustness
+//! 0 < c ≤ 1/λ_max: no mode is driven harder than the single-vehicle LQR (c λ_m ≤ 1), whose robustness
 //! on the nonlinear plant the `lqr` row shows. Without that bound the ρ-optimal c pushes the fastest mode
 //! to the edge of its region: on the thesis's ring it balanced at ρ = 0.943 with c λ_max ≈ 1.4, and the
 //! yaw channel chattered between ±τ_max on the nonlinear plant (J_x^s 0.64 instead of 0.02). Since A's
@@ -39,7 +43,7 @@ pub struct CouplingGain {
     pub spectral_radius: f64,
 }
 
-/// ρ(c) = max over the eigenvalues λ_m of W of ρ(A − c λ_m B K).
+/// ρ(c) = max over the eigenvalues λ_m of D⁻¹W of ρ(A − c λ_m B K).
 fn worst_radius(a: &Matrix6<f64>, bk: &Matrix6<f64>, lambdas: &[f64], c: f64) -> f64 {
     lambdas
         .iter()
@@ -50,14 +54,24 @@ fn worst_radius(a: &Matrix6<f64>, bk: &Matrix6<f64>, lambdas: &[f64], c: f64) ->
         .fold(0.0, f64::max)
 }
 
+/// The eigenvalues of D⁻¹W (D = diag(w_ii)), from the symmetric D^(−1/2) W D^(−1/2).
+pub fn normalised_spectrum(w: &DMatrix<f64>) -> Vec<f64> {
+    let n = w.nrows();
+    let s = DMatrix::from_fn(n, n, |i, j| w[(i, j)] / (w[(i, i)] * w[(j, j)]).sqrt());
+    if s.iter().any(|v| !v.is_finite()) {
+        return vec![0.0; n];
+    }
+    SymmetricEigen::new(s).eigenvalues.iter().copied().collect()
+}
+
 /// Chooses c: a log-spaced scan of c λ_max over [10⁻³, 1], then golden section around the best point.
 pub fn coupling_gain(design: &TeamDesign, k: &Matrix3x6<f64>) -> Result<CouplingGain, ControlError> {
-    let lambdas: Vec<f64> = SymmetricEigen::new(design.graph.w()).eigenvalues.iter().copied().collect();
+    let lambdas = normalised_spectrum(&design.graph.w());
     let lmax = lambdas.iter().copied().fold(0.0, f64::max);
     if !(lambdas.iter().all(|l| *l > 0.0) && lmax.is_finite()) {
         return Err(ControlError::Design(
-            "lqr-distributed: W = L + G is not positive definite (no pinned vehicle, or a disconnected graph); \
-             set a leader gain > 0 on a vehicle of every component"
+            "lqr-distributed: W = L + G is not positive definite (no pinned vehicle, a disconnected graph, or an \
+             isolated unpinned vehicle); set a leader gain > 0 on a vehicle of every component"
                 .into(),
         ));
     }
@@ -111,6 +125,7 @@ pub struct DistributedLqr {
     id: VehicleId,
     index: usize,
     k: Matrix3x6<f64>,
+    /// c / w_ii.
     c: f64,
     leader: VirtualLeader,
     design: TeamDesign,
@@ -138,7 +153,7 @@ pub fn build(design: &TeamDesign) -> Result<Vec<Box<dyn Controller>>, ControlErr
                 id: *id,
                 index,
                 k,
-                c: coupling.c,
+                c: coupling.c / design.graph.w()[(index, index)],
                 leader: VirtualLeader::new(design.model.clone(), design.leader_initial, design.u_star),
                 design: design.clone(),
                 w: design.graph.w(),
@@ -214,8 +229,8 @@ mod tests {
     }
 
     /// Independent oracle for the modal argument: the spectral radius of the assembled team matrix
-    /// I ⊗ A − c W ⊗ B K equals the predicted max_m ρ(A − c λ_m B K), and it is below 1 on graphs whose
-    /// λ_min(W) spans two orders of magnitude (a 12-vehicle line pinned at one end, a star, a ring).
+    /// I ⊗ A − c D⁻¹W ⊗ B K equals the predicted max_m ρ(A − c λ_m B K), and it is below 1 on graphs whose
+    /// λ_min spans two orders of magnitude (a 12-vehicle line pinned at one end, a star, a ring).
     #[test]
     fn the_chosen_gain_stabilises_the_assembled_team() {
         let n = 12;
@@ -234,7 +249,7 @@ mod tests {
             let mut team = DMatrix::zeros(6 * n, 6 * n);
             for i in 0..n {
                 for j in 0..n {
-                    let mut blk = &bk * (-choice.c * w[(i, j)]);
+                    let mut blk = &bk * (-choice.c * w[(i, j)] / w[(i, i)]);
                     if i == j {
                         blk += &a;
                     }
@@ -245,8 +260,9 @@ mod tests {
             assert!((rho - choice.spectral_radius).abs() < 1e-6, "{topology:?}: {rho} vs {}", choice.spectral_radius);
             assert!(rho < 1.0, "{topology:?}: ρ = {rho}");
             // No mode is driven harder than the single-vehicle LQR, and half the gain is no better.
-            let lambdas: Vec<f64> = SymmetricEigen::new(w).eigenvalues.iter().copied().collect();
+            let lambdas = normalised_spectrum(&w);
             let lmax = lambdas.iter().copied().fold(0.0, f64::max);
+            assert!(lmax <= 2.0 + 1e-9 && choice.c >= 0.5 - 1e-9, "{topology:?}: λ_max {lmax}, c {}", choice.c);
             assert!(choice.c * lmax <= 1.0 + 1e-9, "{topology:?}: c λ_max = {}", choice.c * lmax);
             let half = worst_radius(&d.model.a, &(d.model.b * k), &lambdas, 0.5 * choice.c);
             assert!(half >= rho - 1e-12, "{topology:?}: c/2 gives {half}, chosen c = {} gives {rho}", choice.c);

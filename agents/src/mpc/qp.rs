@@ -336,6 +336,11 @@ impl MpcQp {
     /// or soft, whose exact penalty gives the same point while the equality is feasible) the KKT system
     /// [P Aᵀ; A 0] of the equality. Used by the design-time closed-loop checks.
     pub fn unconstrained(&self, e0: &DVector<f64>, d: &[DVector<f64>]) -> Option<Vec<DVector<f64>>> {
+        self.unconstrained_decision(e0, d).map(|x| self.pred.expand(&x))
+    }
+
+    /// As [`MpcQp::unconstrained`], the decision U itself (N_c input blocks).
+    pub fn unconstrained_decision(&self, e0: &DVector<f64>, d: &[DVector<f64>]) -> Option<DVector<f64>> {
         let f = self.pred.free_response(e0, d);
         let g = self.qbar_gamma.transpose() * &f * (2.0 / self.scale);
         let nu = g.len();
@@ -362,7 +367,7 @@ impl MpcQp {
             }
             _ => p.cholesky()?.solve(&(-&g)),
         };
-        Some(self.pred.expand(&x))
+        Some(x)
     }
 
     fn run(&mut self, kind: QpKind, e0: &DVector<f64>, d: &[DVector<f64>]) -> Result<(DVector<f64>, bool), QpError> {

@@ -58,23 +58,25 @@ fn own_model(design: &TeamDesign, w: &DMatrix<f64>, index: usize, gamma: &[f64; 
 /// The team's closed loop under the semi-decentralized law on the linear model with ideal links and no
 /// active input bound, every agent's own-input column scaled by `coupling` (1: the thesis's w_ii B).
 ///
-/// The state is s(k) = [δX(k); δũ_1(k−1 …); …; δũ_N(k−1 …)]: every vehicle's state error and every agent's
-/// last N_p-step plan. Agent i forms e_i = Σ_j w_ij δx_j [3.21], takes the neighbours' plans shifted by
-/// one step as known inputs [3.24b], and its new plan is the QP's unconstrained minimiser; δX moves on
-/// δx_j(k+1) = A δx_j + B δu_j(k). The map s(k) → s(k+1) is linear and is assembled column by column.
+/// The state is s(k) = [δX(k); U_1(k−1); …; U_N(k−1)]: every vehicle's state error and every agent's last
+/// decision (its N_c input blocks; the N_p-step plan holds the last block). Agent i forms
+/// e_i = Σ_j w_ij δx_j [3.21], takes the neighbours' plans shifted by one step as known inputs [3.24b], and
+/// its new decision is the QP's unconstrained minimiser; δX moves on δx_j(k+1) = A δx_j + B δu_j(k). The
+/// map s(k) → s(k+1) is linear and is assembled column by column.
 pub fn team_closed_loop(design: &TeamDesign, coupling: f64) -> Result<DMatrix<f64>, ControlError> {
     let graph = &design.graph;
     let n = graph.len();
     let w = graph.w();
-    let np = design.control.mpc.np;
+    let (np, nc) = (design.control.mpc.np, design.control.mpc.nc);
     let (a, b, _) = vehicle_matrices(design);
     let qps = (0..n)
         .map(|i| formation_qp_faulty(design, &own_model(design, &w, i, &NOMINAL, coupling), &[NOMINAL]).map(|q| q.0))
         .collect::<Result<Vec<_>, _>>()?;
-    let dim = 6 * n + 3 * np * n;
-    let plan_at = |s: &DVector<f64>, j: usize, h: usize| -> DVector<f64> {
-        s.rows(6 * n + 3 * (np * j + h.min(np - 1)), 3).into_owned()
+    let dim = 6 * n + 3 * nc * n;
+    let block = |s: &DVector<f64>, j: usize, h: usize| -> DVector<f64> {
+        s.rows(6 * n + 3 * (nc * j + h.min(nc - 1)), 3).into_owned()
     };
+    let neighbours: Vec<Vec<usize>> = (0..n).map(|i| graph.neighbours(i)).collect();
     let mut m = DMatrix::zeros(dim, dim);
     for col in 0..dim {
         let mut s = DVector::zeros(dim);
@@ -88,18 +90,16 @@ pub fn team_closed_loop(design: &TeamDesign, coupling: f64) -> Result<DMatrix<f6
                 }
             }
             let mut d = vec![DVector::zeros(6); np];
-            for j in graph.neighbours(i) {
+            for &j in &neighbours[i] {
                 for (h, dh) in d.iter_mut().enumerate() {
-                    *dh += &b * plan_at(&s, j, h + 1) * w[(i, j)];
+                    *dh += &b * block(&s, j, h + 1) * w[(i, j)];
                 }
             }
-            let plan = qps[i].unconstrained(&e, &d).ok_or_else(|| {
+            let u = qps[i].unconstrained_decision(&e, &d).ok_or_else(|| {
                 ControlError::Design("semi-decentralized MPC: the QP has no unconstrained minimiser".into())
             })?;
-            for (h, v) in plan.iter().enumerate() {
-                next.rows_mut(6 * n + 3 * (np * i + h), 3).copy_from(v);
-            }
-            let x_next = &a * s.rows(6 * i, 6) + &b * &plan[0];
+            next.rows_mut(6 * n + 3 * nc * i, 3 * nc).copy_from(&u);
+            let x_next = &a * s.rows(6 * i, 6) + &b * u.rows(0, 3);
             next.rows_mut(6 * i, 6).copy_from(&x_next);
         }
         m.set_column(col, &next);
@@ -343,8 +343,12 @@ mod tests {
     use auv_plant::State;
 
     fn design(g: &[f64], coupling: Coupling) -> TeamDesign {
+        design_nc(g, coupling, 1)
+    }
+
+    fn design_nc(g: &[f64], coupling: Coupling, nc: usize) -> TeamDesign {
         let mut d =
-            crate::mpc::closed_loop_tests::thesis_design(g.len(), MpcParams { coupling, ..MpcParams::default() });
+            crate::mpc::closed_loop_tests::thesis_design(g.len(), MpcParams { coupling, nc, ..MpcParams::default() });
         d.graph = FormationGraph::new(d.graph.ids(), &Topology::Ring, g).unwrap();
         d
     }
@@ -354,7 +358,13 @@ mod tests {
     /// s(k+1) = M s(k) step by step.
     #[test]
     fn team_closed_loop_matches_the_agents_on_the_linear_model() {
-        let d = design(&[1.0, 0.0, 0.0, 0.0, 0.0], Coupling::Thesis);
+        for nc in [1, 3] {
+            closed_loop_matches(nc);
+        }
+    }
+
+    fn closed_loop_matches(nc: usize) {
+        let d = design_nc(&[1.0, 0.0, 0.0, 0.0, 0.0], Coupling::Thesis, nc);
         let m = team_closed_loop(&d, 1.3).unwrap();
         let choice = CouplingChoice { c: 1.3, spectral_radius: None };
         let mut agents: Vec<_> = (0..5).map(|i| SemiDecentralizedMpc::with_coupling(&d, i, choice).unwrap()).collect();
@@ -387,13 +397,17 @@ mod tests {
                 for i in 0..5 {
                     let dx = x[i] - d.formation.desired(i, &leader.at(k + 1));
                     let predicted = State::from_column_slice(s.rows(6 * i, 6).as_slice());
-                    assert!((dx - predicted).abs().max() < 1e-7, "step {k}, vehicle {i}: {dx:?} vs {predicted:?}");
+                    assert!(
+                        (dx - predicted).abs().max() < 1e-7,
+                        "nc {nc}, step {k}, vehicle {i}: {dx:?} vs {predicted:?}"
+                    );
                 }
             } else {
                 for i in 0..5 {
                     s.rows_mut(6 * i, 6).copy_from(&(x[i] - d.formation.desired(i, &leader.at(1))));
-                    for (h, u) in next_shares[i].share.plan.iter().enumerate() {
-                        s.rows_mut(30 + 3 * (d.control.mpc.np * i + h), 3).copy_from_slice(u);
+                    let nc = d.control.mpc.nc;
+                    for (h, u) in next_shares[i].share.plan.iter().take(nc).enumerate() {
+                        s.rows_mut(30 + 3 * (nc * i + h), 3).copy_from_slice(u);
                     }
                 }
             }

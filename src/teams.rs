@@ -1,0 +1,384 @@
+//! Random teams: a seeded generator of scenarios beyond the thesis's one team, and the property every
+//! scheme must keep on them (the formation-control issue: a result that holds on one scenario is a
+//! hypothesis).
+//!
+//! A team is written as a scenario file — the same TOML a user writes — so the generator exercises the
+//! whole path (config validation, design, lockstep run, metrics). What varies, per seed:
+//! - 2–20 vehicles (a range the caller chooses);
+//! - a connected graph: line, star, ring, complete, random tree, or a random tree with extra edges;
+//! - 1..N pinned vehicles with g_i ∈ {0.5, 1, 2};
+//! - formation offsets of 1–10 m between consecutive vehicles, initial errors up to 2 m per axis, headings
+//!   up to ±0.5 rad;
+//! - optionally a loss-of-effectiveness fault (10–40 %) on any axis of any vehicle in the first third of
+//!   the mission, with FDI delay 0–6 s and estimation error 0–20 %.
+//!
+//! The thesis's vehicles, current (4 N on X and Y, with its random walk) and measurement noise are kept.
+
+use crate::config::Scenario;
+use crate::runner::RunOutput;
+use auv_agents::SchemeKind;
+use rand::SeedableRng;
+use rand_chacha::ChaCha12Rng;
+use rand_distr::{Distribution, Uniform};
+use std::fmt::Write as _;
+
+/// What the generator may draw.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TeamOptions {
+    /// Smallest team.
+    pub min_vehicles: usize,
+    /// Largest team.
+    pub max_vehicles: usize,
+    /// Probability of an LOE fault.
+    pub fault_probability: f64,
+    /// Mission length [s].
+    pub duration: f64,
+    /// `[control.offset_free] enabled`.
+    pub offset_free: bool,
+}
+
+impl Default for TeamOptions {
+    fn default() -> Self {
+        Self { min_vehicles: 2, max_vehicles: 20, fault_probability: 0.3, duration: 60.0, offset_free: true }
+    }
+}
+
+/// The graph families drawn.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Family {
+    /// 1–2–…–N.
+    Line,
+    /// Vehicle 1 linked to every other.
+    Star,
+    /// A ring (N ≥ 3).
+    Ring,
+    /// Every pair.
+    Complete,
+    /// A uniformly attached random tree.
+    Tree,
+    /// A random tree plus extra edges.
+    Random,
+}
+
+/// One drawn team.
+#[derive(Debug, Clone)]
+pub struct Team {
+    /// Seed it was drawn from.
+    pub seed: u64,
+    /// Team size.
+    pub vehicles: usize,
+    /// Graph family.
+    pub family: Family,
+    /// Pinned vehicles.
+    pub pinned: usize,
+    /// Whether it has a fault.
+    pub faulty: bool,
+    /// The scenario text.
+    pub toml: String,
+}
+
+struct Draw(ChaCha12Rng);
+
+impl Draw {
+    fn uniform(&mut self, lo: f64, hi: f64) -> f64 {
+        if hi <= lo {
+            return lo;
+        }
+        Uniform::new(lo, hi).map(|u| u.sample(&mut self.0)).unwrap_or(lo)
+    }
+    /// An integer in lo..=hi.
+    fn int(&mut self, lo: usize, hi: usize) -> usize {
+        if hi <= lo {
+            return lo;
+        }
+        Uniform::new_inclusive(lo, hi).map(|u| u.sample(&mut self.0)).unwrap_or(lo)
+    }
+    fn pick<T: Copy>(&mut self, items: &[T]) -> T {
+        items[self.int(0, items.len() - 1)]
+    }
+}
+
+/// Draws team `seed`.
+pub fn random_team(seed: u64, opts: &TeamOptions) -> Team {
+    let mut r = Draw(ChaCha12Rng::seed_from_u64(seed ^ 0x7ea3_5eed));
+    let n = r.int(opts.min_vehicles.max(2), opts.max_vehicles.max(opts.min_vehicles.max(2)));
+    let families: &[Family] = if n >= 3 {
+        &[Family::Line, Family::Star, Family::Ring, Family::Complete, Family::Tree, Family::Random]
+    } else {
+        &[Family::Line]
+    };
+    let family = r.pick(families);
+    let mut edges: Vec<(usize, usize)> = Vec::new();
+    match family {
+        Family::Line => edges.extend((1..n).map(|i| (i - 1, i))),
+        Family::Star => edges.extend((1..n).map(|i| (0, i))),
+        Family::Ring => edges.extend((0..n).map(|i| (i, (i + 1) % n))),
+        Family::Complete => {
+            for i in 0..n {
+                edges.extend((i + 1..n).map(|j| (i, j)));
+            }
+        }
+        Family::Tree | Family::Random => {
+            for i in 1..n {
+                let parent = r.int(0, i - 1);
+                edges.push((parent, i));
+            }
+            if family == Family::Random {
+                for _ in 0..r.int(1, n) {
+                    let (a, b) = (r.int(0, n - 1), r.int(0, n - 1));
+                    let (a, b) = (a.min(b), a.max(b));
+                    if a != b && !edges.iter().any(|&(p, q)| (p.min(q), p.max(q)) == (a, b)) {
+                        edges.push((a, b));
+                    }
+                }
+            }
+        }
+    }
+    let pinned = r.int(1, n);
+    let mut order: Vec<usize> = (0..n).collect();
+    for i in (1..n).rev() {
+        let j = r.int(0, i);
+        order.swap(i, j);
+    }
+    let mut gains = vec![0.0; n];
+    for &i in &order[..pinned] {
+        gains[i] = r.pick(&[0.5, 1.0, 2.0]);
+    }
+    // Offsets: consecutive vehicles 1–10 m apart in a random direction, headings equal (the leader's).
+    let mut offsets = vec![[0.0f64; 2]; n];
+    for i in 1..n {
+        let dist = r.uniform(1.0, 10.0);
+        let angle = r.uniform(-std::f64::consts::PI, std::f64::consts::PI);
+        offsets[i] = [offsets[i - 1][0] + dist * angle.cos(), offsets[i - 1][1] + dist * angle.sin()];
+    }
+    let faulty = r.uniform(0.0, 1.0) < opts.fault_probability;
+    let mut t = String::new();
+    let _ = writeln!(
+        t,
+        "# Random team {seed}: {n} vehicles, {family:?} graph, {pinned} pinned (generated by src/teams.rs)"
+    );
+    let _ = writeln!(
+        t,
+        "[scenario]\nname = \"team-{seed}\"\ndescription = \"random team {seed}\"\nduration = {}\nseed = {seed}\nscheme = \"lqr\"\n",
+        opts.duration
+    );
+    let _ = writeln!(t, "[model]\nts = 0.2\noperating_point = {{ psi = 0.0, velocity = [0.0, 0.0, 0.0] }}\n");
+    let _ = writeln!(
+        t,
+        "[vehicle]\nmass = [200.0, 250.0, 80.0]\ndamping = [170.0, 100.0, 50.0]\ntau_max = [400.0, 400.0, 100.0]\n"
+    );
+    let _ = writeln!(
+        t,
+        "[plant]\nmodel = \"nonlinear\"\nsubsteps = 10\ncurrent_mean = [4.0, 4.0, 0.0]\ncurrent_sigma = [5e-3, 5e-3, 0.0]\nnoise_sigma = [5e-3, 5e-3, 5e-3, 0.0, 0.0, 0.0]\ndivergence_limit = 1e4\n"
+    );
+    let edge_list: Vec<String> = edges.iter().map(|(a, b)| format!("[{}, {}]", a + 1, b + 1)).collect();
+    let _ = writeln!(
+        t,
+        "[team]\ntopology = {{ edges = [{}] }}\ncentralized_topology = \"complete\"\nleader_gains = [{}]\n",
+        edge_list.join(", "),
+        gains.iter().map(|g| format!("{g:.1}")).collect::<Vec<_>>().join(", ")
+    );
+    for (i, d) in offsets.iter().enumerate() {
+        let (ex, ey) = (r.uniform(-2.0, 2.0), r.uniform(-2.0, 2.0));
+        let psi = r.uniform(-0.5, 0.5);
+        let _ = writeln!(
+            t,
+            "[[team.vehicles]]\nid = {}\ninitial = [{:.6}, {:.6}, {:.6}, 0.0, 0.0, 0.0]",
+            i + 1,
+            d[0] + ex,
+            d[1] + ey,
+            psi
+        );
+    }
+    let pairs: Vec<String> = (1..n)
+        .map(|i| {
+            format!(
+                "  {{ from = {}, to = {}, offset = [{:.6}, {:.6}, 0.0] }},",
+                i,
+                i + 1,
+                offsets[i - 1][0] - offsets[i][0],
+                offsets[i - 1][1] - offsets[i][1]
+            )
+        })
+        .collect();
+    let _ = writeln!(
+        t,
+        "\n[formation]\nanchor = {{ vehicle = 1, offset = [0.0, 0.0, 0.0] }}\npairs = [\n{}\n]\n",
+        pairs.join("\n")
+    );
+    let _ = writeln!(t, "[leader]\ninitial = [0.0, 0.0, 0.0, 1.0, 0.0, 0.0]\nu_star = [170.0, 0.0, 0.0]\n");
+    if faulty {
+        let vehicle = r.int(1, n);
+        let axis = r.pick(&["x", "y", "yaw"]);
+        let loss = r.uniform(0.1, 0.4);
+        let t_f = r.uniform(5.0, opts.duration / 3.0);
+        let delay = r.uniform(0.0, 6.0);
+        let error = r.uniform(0.0, 0.2);
+        let _ = writeln!(
+            t,
+            "[[faults]]\nvehicle = {vehicle}\naxis = \"{axis}\"\nt_f = {t_f:.3}\nkind = \"loe\"\nloss = {loss:.4}\n\n[fdi]\naccommodate = true\ndelay = {delay:.3}\nerror = {error:.4}\n"
+        );
+    }
+    let _ = writeln!(t, "[metrics]\nwindow = [0.0, {}]\nstates = \"full\"\n", opts.duration);
+    if opts.offset_free {
+        let _ = writeln!(t, "[control.offset_free]\nenabled = true");
+    }
+    Team { seed, vehicles: n, family, pinned, faulty, toml: t }
+}
+
+/// How one scheme did on one team.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Outcome {
+    /// The scheme.
+    pub scheme: SchemeKind,
+    /// J_x (∞ if the run did not complete).
+    pub j_x: f64,
+    /// The largest final position error of any vehicle [m] (∞ if the run did not complete).
+    pub final_error: f64,
+    /// Why it did not complete (design refused, diverged, controller error).
+    pub failure: Option<String>,
+}
+
+/// The schemes whose runs are judged (every scheme but the oracle lane tracker `lqr`, which uses x^* on
+/// every vehicle and so is no fair comparison).
+pub fn judged_schemes() -> Vec<SchemeKind> {
+    SchemeKind::ALL.iter().copied().filter(|s| *s != SchemeKind::Lqr).collect()
+}
+
+/// Runs `scheme` on `team` in process (no Zenoh).
+pub fn run_team(team: &Team, scheme: SchemeKind) -> Outcome {
+    let fail = |why: String| Outcome { scheme, j_x: f64::INFINITY, final_error: f64::INFINITY, failure: Some(why) };
+    let resolved = match Scenario::parse(&team.toml).and_then(|s| s.resolve(Some(scheme))) {
+        Ok(r) => r,
+        Err(e) => return fail(format!("config: {e}")),
+    };
+    let out: RunOutput = match crate::runner::run(&resolved) {
+        Ok(o) => o,
+        Err(e) => return fail(format!("{e}")),
+    };
+    if let Some(f) = &out.failure {
+        return fail(format!("{f}"));
+    }
+    let Some(m) = &out.metrics else { return fail("no metrics".into()) };
+    let final_error = out.recording.samples.last().map_or(f64::INFINITY, |s| {
+        s.truth.iter().zip(&s.reference).fold(0.0f64, |a, (x, r)| {
+            let e = ((x[0] - r[0]).powi(2) + (x[1] - r[1]).powi(2)).sqrt();
+            if e.is_finite() { a.max(e) } else { f64::INFINITY }
+        })
+    });
+    Outcome { scheme, j_x: m.j_x, final_error, failure: out.first_control_error.clone() }
+}
+
+/// The property: every run completes, ends within `final_bound` m of its place on every vehicle, and has
+/// a J_x within `ratio`× of the best judged scheme on that team. Returns the violations, one line each.
+pub fn violations(team: &Team, outcomes: &[Outcome], final_bound: f64, ratio: f64) -> Vec<(SchemeKind, String)> {
+    let best = outcomes.iter().map(|o| o.j_x).fold(f64::INFINITY, f64::min);
+    let mut v = Vec::new();
+    for o in outcomes {
+        let what = format!(
+            "team {} ({} vehicles, {:?}, {} pinned{}) {}",
+            team.seed,
+            team.vehicles,
+            team.family,
+            team.pinned,
+            if team.faulty { ", LOE fault" } else { "" },
+            o.scheme
+        );
+        if let Some(f) = &o.failure {
+            v.push((o.scheme, format!("{what}: did not complete: {f}")));
+        } else if !(o.final_error <= final_bound) {
+            v.push((o.scheme, format!("{what}: final error {:.3} m > {final_bound} m", o.final_error)));
+        } else if !(o.j_x <= ratio * best) {
+            v.push((o.scheme, format!("{what}: J_x {:.3} > {ratio}× the best {:.3}", o.j_x, best)));
+        }
+    }
+    v
+}
+
+/// One team's results.
+#[derive(Debug, Clone)]
+pub struct TeamResult {
+    /// The team.
+    pub team: Team,
+    /// One outcome per scheme, in the order asked.
+    pub outcomes: Vec<Outcome>,
+    /// The property's violations, by scheme.
+    pub violations: Vec<(SchemeKind, String)>,
+}
+
+/// The property's bounds.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Property {
+    /// Largest final position error of any vehicle [m].
+    pub final_bound: f64,
+    /// Largest J_x relative to the best judged scheme on the team.
+    pub ratio: f64,
+}
+
+impl Property {
+    /// The issue's bounds: 0.1 m with offset-free tracking, 0.3 m without; 3× the best J_x.
+    pub fn for_tracking(offset_free: bool) -> Self {
+        Self { final_bound: if offset_free { 0.1 } else { 0.3 }, ratio: 3.0 }
+    }
+}
+
+/// Runs `schemes` on the teams of `seeds`, on `jobs` threads (each team's schemes on one thread, so the
+/// results do not depend on `jobs`); `progress` is called after each team.
+pub fn suite(
+    seeds: std::ops::Range<u64>,
+    opts: &TeamOptions,
+    schemes: &[SchemeKind],
+    property: Property,
+    jobs: usize,
+    progress: &(dyn Fn(&TeamResult) + Sync),
+) -> Vec<TeamResult> {
+    let next = std::sync::atomic::AtomicU64::new(seeds.start);
+    let results = std::sync::Mutex::new(Vec::new());
+    std::thread::scope(|scope| {
+        for _ in 0..jobs.max(1) {
+            scope.spawn(|| {
+                loop {
+                    let seed = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                    if seed >= seeds.end {
+                        break;
+                    }
+                    let team = random_team(seed, opts);
+                    let outcomes: Vec<Outcome> = schemes.iter().map(|s| run_team(&team, *s)).collect();
+                    let violations = violations(&team, &outcomes, property.final_bound, property.ratio);
+                    let r = TeamResult { team, outcomes, violations };
+                    progress(&r);
+                    if let Ok(mut v) = results.lock() {
+                        v.push(r);
+                    }
+                }
+            });
+        }
+    });
+    let mut v = results.into_inner().unwrap_or_default();
+    v.sort_by_key(|r| r.team.seed);
+    v
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every drawn team is a valid scenario with a connected graph, its sizes in range, and the draw is a
+    /// function of the seed alone.
+    #[test]
+    fn drawn_teams_are_valid_and_reproducible() {
+        let opts = TeamOptions { min_vehicles: 2, max_vehicles: 20, ..TeamOptions::default() };
+        let mut families = std::collections::BTreeSet::new();
+        for seed in 0..60 {
+            let t = random_team(seed, &opts);
+            assert!((2..=20).contains(&t.vehicles));
+            assert!((1..=t.vehicles).contains(&t.pinned));
+            let r = Scenario::parse(&t.toml).and_then(|s| s.resolve(Some(SchemeKind::MpcSemi)));
+            assert!(r.is_ok(), "team {seed}: {:?}\n{}", r.err(), t.toml);
+            assert_eq!(random_team(seed, &opts).toml, t.toml);
+            families.insert(format!("{:?}", t.family));
+        }
+        assert_eq!(families.len(), 6, "{families:?}");
+        assert_ne!(random_team(1, &opts).toml, random_team(2, &opts).toml);
+    }
+}
