@@ -292,7 +292,17 @@ enum ReportCommand {
         /// Worker threads.
         #[arg(long, default_value_t = 2)]
         threads: usize,
+        /// Formulation(s): the thesis's, with offset-free tracking, or both.
+        #[arg(long, value_enum, default_value = "both")]
+        formulation: ReportFormulation,
     },
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum ReportFormulation {
+    Thesis,
+    OffsetFree,
+    Both,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -642,7 +652,14 @@ fn cmd_run(a: RunArgs) -> Result<bool> {
     finish_run(&r, &result, out, json)
 }
 
-fn cmd_report(plant: ReportPlant, out: PathBuf, json: bool, quick: bool, threads: usize) -> Result<bool> {
+fn cmd_report(
+    plant: ReportPlant,
+    formulation: ReportFormulation,
+    out: PathBuf,
+    json: bool,
+    quick: bool,
+    threads: usize,
+) -> Result<bool> {
     if !(1..=64).contains(&threads) {
         return Err(anyhow!("--threads {threads}: give 1 to 64"));
     }
@@ -651,7 +668,12 @@ fn cmd_report(plant: ReportPlant, out: PathBuf, json: bool, quick: bool, threads
         ReportPlant::Linear => vec![PlantModel::Linear],
         ReportPlant::Both => vec![PlantModel::Nonlinear, PlantModel::Linear],
     };
-    let opts = report::ReportOptions { plants, quick, threads };
+    let formulations = match formulation {
+        ReportFormulation::Thesis => vec![report::Formulation::Thesis],
+        ReportFormulation::OffsetFree => vec![report::Formulation::OffsetFree],
+        ReportFormulation::Both => vec![report::Formulation::Thesis, report::Formulation::OffsetFree],
+    };
+    let opts = report::ReportOptions { plants, formulations, quick, threads };
     let doc = report::build(&opts).map_err(|e| anyhow!("{e}"))?;
     let written = report::write(&out, &doc).with_context(|| format!("writing {}", out.display()))?;
     if json {
@@ -867,8 +889,8 @@ fn main() -> ExitCode {
                 &rt,
             )
         }),
-        Command::Report { what: ReportCommand::Thesis { plant, out, json, quick, threads } } => {
-            cmd_report(plant, out, json, quick, threads)
+        Command::Report { what: ReportCommand::Thesis { plant, out, json, quick, threads, formulation } } => {
+            cmd_report(plant, formulation, out, json, quick, threads)
         }
         Command::Teams {
             count,

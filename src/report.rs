@@ -26,6 +26,7 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 /// The thesis scenario files, embedded so that the report runs from any directory.
 pub const THESIS_CONFIGS: &[(&str, &str)] = &[
     ("ch3-nominal.toml", include_str!("../configs/thesis/ch3-nominal.toml")),
+    ("ch3-single-leader.toml", include_str!("../configs/thesis/ch3-single-leader.toml")),
     ("ch4-loe5-norecovery.toml", include_str!("../configs/thesis/ch4-loe5-norecovery.toml")),
     ("ch4-loe20-fdi20.toml", include_str!("../configs/thesis/ch4-loe20-fdi20.toml")),
     ("ch4-loe40-fdi7.toml", include_str!("../configs/thesis/ch4-loe40-fdi7.toml")),
@@ -34,6 +35,10 @@ pub const THESIS_CONFIGS: &[(&str, &str)] = &[
     ("ch4-multi-2-4.toml", include_str!("../configs/thesis/ch4-multi-2-4.toml")),
     ("ch4-multi-2-4-5.toml", include_str!("../configs/thesis/ch4-multi-2-4-5.toml")),
 ];
+
+/// The chapter-3 scenario with a single leader (g = [1, 0, 0, 0, 0]): the partially pinned team of the
+/// thesis's semi-decentralized setting, run for every scheme beside the all-pinned one.
+pub const SINGLE_LEADER: &str = "ch3-single-leader.toml";
 
 /// The degraded steady-state specification of chapter 4: J_x^s ≤ 0.2.
 pub const DEGRADED_SPEC: f64 = 0.2;
@@ -78,6 +83,8 @@ pub enum ReportError {
 pub struct ReportOptions {
     /// Plant models, in report order.
     pub plants: Vec<PlantModel>,
+    /// Formulations, in report order: the thesis's, and with offset-free tracking.
+    pub formulations: Vec<Formulation>,
     /// Skip C12's FDI-error sweep (C12 is then "not evaluated").
     pub quick: bool,
     /// Worker threads (1 = sequential).
@@ -86,7 +93,33 @@ pub struct ReportOptions {
 
 impl Default for ReportOptions {
     fn default() -> Self {
-        Self { plants: vec![PlantModel::Nonlinear, PlantModel::Linear], quick: false, threads: 2 }
+        Self {
+            plants: vec![PlantModel::Nonlinear, PlantModel::Linear],
+            formulations: vec![Formulation::Thesis, Formulation::OffsetFree],
+            quick: false,
+            threads: 2,
+        }
+    }
+}
+
+/// How the schemes track: the thesis's formulation, or with offset-free tracking
+/// (`[control.offset_free] enabled`, agents/FORMATION_NOTES.md).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Formulation {
+    /// As the thesis: no disturbance estimate.
+    Thesis,
+    /// Every unit cancels its input-disturbance estimate.
+    OffsetFree,
+}
+
+impl Formulation {
+    /// "thesis" or "offset-free".
+    pub fn name(self) -> &'static str {
+        match self {
+            Formulation::Thesis => "thesis",
+            Formulation::OffsetFree => "offset-free",
+        }
     }
 }
 
@@ -193,9 +226,12 @@ pub struct RunKey {
     pub plant: PlantModel,
     /// `fdi.error` override.
     pub fdi_error: Option<f64>,
+    /// The formulation.
+    pub formulation: Formulation,
 }
 
 impl RunKey {
+    /// The key within one formulation (the formulation is the [`Runs`] map it goes in).
     fn id(&self) -> String {
         let e = self.fdi_error.map(|e| format!("@{e:.6}")).unwrap_or_default();
         format!("{}|{}|{}{e}", self.config, self.scheme.name(), plant_name(self.plant))
@@ -229,6 +265,7 @@ pub fn resolve(key: &RunKey) -> Result<Resolved, ReportError> {
     if let Some(e) = key.fdi_error {
         sc.fdi.error = e;
     }
+    sc.control.offset_free.enabled = key.formulation == Formulation::OffsetFree;
     sc.resolve(Some(key.scheme)).map_err(|e| scen(e.to_string()))
 }
 
@@ -365,6 +402,8 @@ pub fn largest_passing(lo: f64, hi: f64, grid: f64, tol: f64, mut passes: impl F
 pub struct Sweep {
     /// Plant model.
     pub plant: PlantModel,
+    /// Formulation.
+    pub formulation: Formulation,
     /// Scenario file.
     pub config: String,
     /// LOE of the fault.
@@ -423,6 +462,8 @@ pub struct TableResult {
     pub caption: &'static str,
     /// Plant model.
     pub plant: PlantModel,
+    /// Formulation.
+    pub formulation: Formulation,
     /// Columns: the thesis's, then the `lqr` baseline per scenario.
     pub columns: Vec<ColumnResult>,
 }
@@ -434,6 +475,8 @@ pub struct ClaimResult {
     pub id: &'static str,
     /// Plant model.
     pub plant: PlantModel,
+    /// Formulation.
+    pub formulation: Formulation,
     /// The claim, shortly.
     pub statement: &'static str,
     /// Verdict.
@@ -449,6 +492,8 @@ pub struct ClaimResult {
 pub struct Report {
     /// Plant models covered.
     pub plants: Vec<PlantModel>,
+    /// Formulations covered.
+    pub formulations: Vec<Formulation>,
     /// Whether C12's sweep was skipped.
     pub quick: bool,
     /// Tables.
@@ -457,6 +502,8 @@ pub struct Report {
     pub claims: Vec<ClaimResult>,
     /// C12's sweeps.
     pub sweeps: Vec<Sweep>,
+    /// Every scheme on the all-pinned and the single-leader chapter-3 team, per plant and formulation.
+    pub single_leader: Vec<SingleLeaderTable>,
     /// The cooperative bargaining weights α after the Table 4.13 faults (C14), when computed.
     pub alpha: Option<Vec<f64>>,
     /// Runs made (distinct).
@@ -465,8 +512,8 @@ pub struct Report {
     pub diverged: usize,
 }
 
-/// The runs behind every table for one plant, without repeats.
-fn table_keys(plant: PlantModel) -> Result<Vec<RunKey>, ReportError> {
+/// The runs behind every table (and the single-leader comparison) for one plant, without repeats.
+fn table_keys(plant: PlantModel, formulation: Formulation) -> Result<Vec<RunKey>, ReportError> {
     let mut keys: Vec<RunKey> = Vec::new();
     let mut push = |k: RunKey| {
         if !keys.contains(&k) {
@@ -475,10 +522,15 @@ fn table_keys(plant: PlantModel) -> Result<Vec<RunKey>, ReportError> {
     };
     for t in thesis::TABLES {
         for c in t.columns {
-            push(RunKey { config: c.config, scheme: scheme_of(c.scheme)?, plant, fdi_error: None });
+            push(RunKey { config: c.config, scheme: scheme_of(c.scheme)?, plant, fdi_error: None, formulation });
         }
         for cfg in t.configs() {
-            push(RunKey { config: cfg, scheme: SchemeKind::Lqr, plant, fdi_error: None });
+            push(RunKey { config: cfg, scheme: SchemeKind::Lqr, plant, fdi_error: None, formulation });
+        }
+    }
+    for scheme in SchemeKind::ALL {
+        for config in [crate::thesis::NOMINAL, SINGLE_LEADER] {
+            push(RunKey { config, scheme: *scheme, plant, fdi_error: None, formulation });
         }
     }
     Ok(keys)
@@ -523,7 +575,7 @@ fn table_result(t: &ThesisTable, plant: PlantModel, runs: &Runs) -> TableResult 
             thesis: measure_map(|_| None),
         });
     }
-    TableResult { id: t.id, caption: t.caption, plant, columns }
+    TableResult { id: t.id, caption: t.caption, plant, formulation: Formulation::Thesis, columns }
 }
 
 /// Formats a number the way the tables do: three significant digits, scientific outside [1e-3, 1e4).
@@ -565,7 +617,15 @@ impl Claims<'_> {
     }
 
     fn push(&mut self, id: &'static str, statement: &'static str, verdict: Verdict, detail: String, numbers: Nums) {
-        self.out.push(ClaimResult { id, plant: self.plant, statement, verdict, detail, numbers });
+        self.out.push(ClaimResult {
+            id,
+            plant: self.plant,
+            formulation: Formulation::Thesis,
+            statement,
+            verdict,
+            detail,
+            numbers,
+        });
     }
 
     fn diverged_note(&self, config: &str, schemes: &[&str]) -> String {
@@ -1087,6 +1147,7 @@ pub fn cooperative_alpha() -> AlphaOutcome {
         scheme: SchemeKind::GameCooperative,
         plant: PlantModel::Nonlinear,
         fdi_error: None,
+        formulation: Formulation::Thesis,
     };
     let r = match resolve(&key) {
         Ok(r) => r,
@@ -1114,7 +1175,9 @@ pub fn cooperative_alpha() -> AlphaOutcome {
 }
 
 /// The sweeps C12 needs on `plant`: (scenario, LOE, scheme, the thesis's value).
-fn sweep_jobs(plant: PlantModel) -> Vec<(PlantModel, &'static str, f64, SchemeKind, f64)> {
+type SweepJob = (PlantModel, Formulation, &'static str, f64, SchemeKind, f64);
+
+fn sweep_jobs(plant: PlantModel, formulation: Formulation) -> Vec<SweepJob> {
     let mut v = Vec::new();
     for (loe, cen, semi) in thesis::MAX_FDI_ERROR {
         let cfg = if loe < 0.3 { LOE20 } else { LOE40 };
@@ -1124,17 +1187,20 @@ fn sweep_jobs(plant: PlantModel) -> Vec<(PlantModel, &'static str, f64, SchemeKi
             (SchemeKind::GameCentralized, cen),
             (SchemeKind::GameSemi, semi),
         ] {
-            v.push((plant, cfg, loe, s, th));
+            v.push((plant, formulation, cfg, loe, s, th));
         }
     }
     v
 }
 
-fn run_sweep(plant: PlantModel, config: &'static str, loe: f64, scheme: SchemeKind, thesis: f64) -> Sweep {
-    sweep_with(plant, config, loe, scheme, thesis, |e| {
-        let key = RunKey { config, scheme, plant, fdi_error: Some(e) };
+fn run_sweep(job: &SweepJob) -> Sweep {
+    let (plant, formulation, config, loe, scheme, thesis) = *job;
+    let mut sweep = sweep_with(plant, config, loe, scheme, thesis, |e| {
+        let key = RunKey { config, scheme, plant, fdi_error: Some(e), formulation };
         run_key(&key).map(|r| r.cost(Measure::JxS)).unwrap_or(f64::INFINITY)
-    })
+    });
+    sweep.formulation = formulation;
+    sweep
 }
 
 /// C12's sweep of one scheme with `j_x_s(ε)` giving J_x^s at FDI error ε (+∞ for a diverged run; NaN counts
@@ -1164,6 +1230,7 @@ pub fn sweep_with(
     profile.sort_by(|a, b| a.0.total_cmp(&b.0));
     Sweep {
         plant,
+        formulation: Formulation::Thesis,
         config: config.to_string(),
         loe,
         scheme: scheme.name().to_string(),
@@ -1175,45 +1242,108 @@ pub fn sweep_with(
     }
 }
 
-/// Runs everything and evaluates the claims.
+/// One scheme on the all-pinned and the single-leader chapter-3 team.
+#[derive(Debug, Clone, Serialize)]
+pub struct SingleLeaderRow {
+    /// Scheme.
+    pub scheme: String,
+    /// J_x and J_x^s with every vehicle pinned (ch3-nominal); None if the run did not complete.
+    pub all_pinned: [Option<f64>; 2],
+    /// J_x and J_x^s with only AUV 1 pinned (ch3-single-leader).
+    pub single_leader: [Option<f64>; 2],
+    /// J_x single leader / J_x all pinned.
+    pub ratio: Option<f64>,
+}
+
+/// The single-leader comparison on one plant, in one formulation.
+#[derive(Debug, Clone, Serialize)]
+pub struct SingleLeaderTable {
+    /// Plant model.
+    pub plant: PlantModel,
+    /// Formulation.
+    pub formulation: Formulation,
+    /// One row per scheme.
+    pub rows: Vec<SingleLeaderRow>,
+}
+
+fn single_leader_table(plant: PlantModel, formulation: Formulation, runs: &Runs) -> SingleLeaderTable {
+    let pair = |config: &str, s: SchemeKind| -> [Option<f64>; 2] {
+        match runs.get(config, s.name(), plant).filter(|r| r.completed()) {
+            Some(r) => [r.value(Measure::Jx), r.value(Measure::JxS)],
+            None => [None, None],
+        }
+    };
+    let rows = SchemeKind::ALL
+        .iter()
+        .map(|s| {
+            let all_pinned = pair(crate::thesis::NOMINAL, *s);
+            let single_leader = pair(SINGLE_LEADER, *s);
+            let ratio = match (all_pinned[0], single_leader[0]) {
+                (Some(a), Some(b)) if a > 0.0 => Some(b / a),
+                _ => None,
+            };
+            SingleLeaderRow { scheme: s.name().to_string(), all_pinned, single_leader, ratio }
+        })
+        .collect();
+    SingleLeaderTable { plant, formulation, rows }
+}
+
+/// Runs everything and evaluates the claims, per plant and formulation.
 pub fn build(opts: &ReportOptions) -> Result<Report, ReportError> {
     let mut keys = Vec::new();
-    for p in &opts.plants {
-        keys.extend(table_keys(*p)?);
+    for f in &opts.formulations {
+        for p in &opts.plants {
+            keys.extend(table_keys(*p, *f)?);
+        }
     }
     let results = par_map(&keys, opts.threads, run_key);
-    let mut map = BTreeMap::new();
+    let mut maps: BTreeMap<Formulation, BTreeMap<String, RunSummary>> = BTreeMap::new();
     for (k, r) in keys.iter().zip(results) {
-        map.insert(k.id(), r?);
+        maps.entry(k.formulation).or_default().insert(k.id(), r?);
     }
-    let runs = Runs(map);
     let sweeps = if opts.quick {
         Vec::new()
     } else {
-        let jobs: Vec<_> = opts.plants.iter().flat_map(|p| sweep_jobs(*p)).collect();
-        par_map(&jobs, opts.threads, |(p, c, l, s, t)| run_sweep(*p, c, *l, *s, *t))
+        let jobs: Vec<SweepJob> =
+            opts.formulations.iter().flat_map(|f| opts.plants.iter().flat_map(|p| sweep_jobs(*p, *f))).collect();
+        par_map(&jobs, opts.threads, run_sweep)
     };
     let alpha = cooperative_alpha();
     let mut tables = Vec::new();
     let mut claims = Vec::new();
-    for p in &opts.plants {
-        for t in thesis::TABLES {
-            tables.push(table_result(t, *p, &runs));
+    let mut single_leader = Vec::new();
+    let (mut total, mut diverged) = (0, 0);
+    for f in &opts.formulations {
+        let runs = Runs(maps.remove(f).unwrap_or_default());
+        total += runs.0.len();
+        diverged += runs.0.values().filter(|r| !r.completed()).count();
+        let f_sweeps: Vec<Sweep> = sweeps.iter().filter(|w| w.formulation == *f).cloned().collect();
+        for p in &opts.plants {
+            for t in thesis::TABLES {
+                let mut table = table_result(t, *p, &runs);
+                table.formulation = *f;
+                tables.push(table);
+            }
+            for mut c in evaluate_claims(&runs, *p, &f_sweeps, opts.quick, &alpha) {
+                c.formulation = *f;
+                claims.push(c);
+            }
+            single_leader.push(single_leader_table(*p, *f, &runs));
         }
-        claims.extend(evaluate_claims(&runs, *p, &sweeps, opts.quick, &alpha));
     }
-    let diverged = runs.0.values().filter(|r| !r.completed()).count();
     Ok(Report {
         plants: opts.plants.clone(),
+        formulations: opts.formulations.clone(),
         quick: opts.quick,
         tables,
         claims,
         sweeps,
+        single_leader,
         alpha: match alpha {
             AlphaOutcome::Computed(a) => Some(a),
             AlphaOutcome::Unavailable(_) => None,
         },
-        runs: runs.0.len(),
+        runs: total,
         diverged,
     })
 }
@@ -1237,9 +1367,10 @@ pub fn markdown(r: &Report) -> String {
          metrics are taken after t_f = 40 s. {} distinct runs, {} diverged or failed.\n",
         r.runs, r.diverged
     );
-    for p in &r.plants {
-        let _ = writeln!(s, "## {} plant\n", plant_name(*p));
-        for t in r.tables.iter().filter(|t| t.plant == *p) {
+    for (f, p) in r.formulations.iter().flat_map(|f| r.plants.iter().map(move |p| (*f, *p))) {
+        let p = &p;
+        let _ = writeln!(s, "## {} plant, {} formulation\n", plant_name(*p), f.name());
+        for t in r.tables.iter().filter(|t| t.plant == *p && t.formulation == f) {
             let _ = writeln!(s, "### Table {}: {}\n", t.id, t.caption);
             let _ = write!(s, "| measure |");
             for c in &t.columns {
@@ -1273,9 +1404,32 @@ pub fn markdown(r: &Report) -> String {
             }
             s.push('\n');
         }
-        let _ = writeln!(s, "### Claims ({} plant)\n", plant_name(*p));
+        if let Some(sl) = r.single_leader.iter().find(|t| t.plant == *p && t.formulation == f) {
+            let _ = writeln!(
+                s,
+                "### Single leader (ch3-single-leader: only AUV 1 pinned) against every vehicle pinned (ch3-nominal)\n"
+            );
+            let _ = writeln!(
+                s,
+                "| scheme | J_x all pinned | J_x^s all pinned | J_x single leader | J_x^s single leader | ratio |\n|---|---|---|---|---|---|"
+            );
+            for row in &sl.rows {
+                let _ = writeln!(
+                    s,
+                    "| {} | {} | {} | {} | {} | {} |",
+                    row.scheme,
+                    fmt_num(row.all_pinned[0]),
+                    fmt_num(row.all_pinned[1]),
+                    fmt_num(row.single_leader[0]),
+                    fmt_num(row.single_leader[1]),
+                    fmt_num(row.ratio)
+                );
+            }
+            s.push('\n');
+        }
+        let _ = writeln!(s, "### Claims ({} plant, {} formulation)\n", plant_name(*p), f.name());
         let _ = writeln!(s, "| claim | verdict | deciding numbers |\n|---|---|---|");
-        for c in r.claims.iter().filter(|c| c.plant == *p) {
+        for c in r.claims.iter().filter(|c| c.plant == *p && c.formulation == f) {
             let _ = writeln!(
                 s,
                 "| {} {} | **{}** | {} |",
@@ -1289,12 +1443,14 @@ pub fn markdown(r: &Report) -> String {
     }
     if !r.sweeps.is_empty() {
         let _ = writeln!(s, "## C12 sweeps (largest FDI error with J_x^s ≤ {DEGRADED_SPEC})\n");
-        let _ = writeln!(s, "| plant | LOE | scheme | ours | thesis | runs |\n|---|---|---|---|---|---|");
+        let _ =
+            writeln!(s, "| plant | formulation | LOE | scheme | ours | thesis | runs |\n|---|---|---|---|---|---|---|");
         for w in &r.sweeps {
             let _ = writeln!(
                 s,
-                "| {} | {:.0} % | {} | {} | {:.0} % | {} |",
+                "| {} | {} | {:.0} % | {} | {} | {:.0} % | {} |",
                 plant_name(w.plant),
+                w.formulation.name(),
                 w.loe * 100.0,
                 w.scheme,
                 describe(w),
@@ -1311,9 +1467,10 @@ pub fn markdown(r: &Report) -> String {
 pub fn compact(r: &Report) -> String {
     let mut s = String::new();
     let short = [Measure::Jx, Measure::Jxt, Measure::JxS, Measure::Ju, Measure::Jtotal];
-    for p in &r.plants {
-        let _ = writeln!(s, "== {} plant ==", plant_name(*p));
-        for t in r.tables.iter().filter(|t| t.plant == *p) {
+    for (f, p) in r.formulations.iter().flat_map(|f| r.plants.iter().map(move |p| (*f, *p))) {
+        let p = &p;
+        let _ = writeln!(s, "== {} plant, {} formulation ==", plant_name(*p), f.name());
+        for t in r.tables.iter().filter(|t| t.plant == *p && t.formulation == f) {
             let _ = writeln!(s, "Table {} — {}  (ours/thesis)", t.id, t.caption);
             for c in &t.columns {
                 let cells: Vec<String> = short
@@ -1332,8 +1489,23 @@ pub fn compact(r: &Report) -> String {
                 let _ = writeln!(s, "  {:<34} {}{mark}", format!("{} ({})", c.label, c.scheme), cells.join("  "));
             }
         }
-        let _ = writeln!(s, "-- claims ({} plant) --", plant_name(*p));
-        for c in r.claims.iter().filter(|c| c.plant == *p) {
+        if let Some(sl) = r.single_leader.iter().find(|t| t.plant == *p && t.formulation == f) {
+            let _ = writeln!(s, "-- single leader vs all pinned: J_x (J_x^s) --");
+            for row in &sl.rows {
+                let _ = writeln!(
+                    s,
+                    "  {:<20} all pinned {} ({})  single leader {} ({})  ratio {}",
+                    row.scheme,
+                    fmt_num(row.all_pinned[0]),
+                    fmt_num(row.all_pinned[1]),
+                    fmt_num(row.single_leader[0]),
+                    fmt_num(row.single_leader[1]),
+                    fmt_num(row.ratio)
+                );
+            }
+        }
+        let _ = writeln!(s, "-- claims ({} plant, {} formulation) --", plant_name(*p), f.name());
+        for c in r.claims.iter().filter(|c| c.plant == *p && c.formulation == f) {
             let _ = writeln!(s, "  {:<4} {:<14} {}", c.id, c.verdict.as_str(), c.detail);
         }
     }
@@ -1411,8 +1583,9 @@ mod tests {
                     scheme: c.scheme.parse().unwrap_or(SchemeKind::Lqr),
                     plant: PlantModel::Linear,
                     fdi_error: None,
+                    formulation: Formulation::OffsetFree,
                 };
-                assert!(resolve(&key).is_ok(), "{} {}", c.config, c.scheme);
+                assert!(resolve(&key).is_ok_and(|r| r.design.control.offset_free.enabled), "{} {}", c.config, c.scheme);
             }
         }
     }

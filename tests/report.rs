@@ -47,7 +47,17 @@ fn report_thesis_linear_writes_md_and_json_with_every_claim() {
     }
     let json: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).expect("report.json")).expect("json");
-    let claims = json["claims"].as_array().expect("claims array");
+    let all_claims = json["claims"].as_array().expect("claims array");
+    assert_eq!(all_claims.len(), 30, "15 claims in each of two formulations");
+    let claims: Vec<&serde_json::Value> = all_claims.iter().filter(|c| c["formulation"] == "thesis").collect();
+    let offset_free: Vec<&serde_json::Value> =
+        all_claims.iter().filter(|c| c["formulation"] == "offset-free").collect();
+    assert_eq!((claims.len(), offset_free.len()), (15, 15));
+    for c in &offset_free {
+        let v = c["verdict"].as_str().expect("verdict");
+        assert!(["holds", "does-not-hold", "not-evaluated"].contains(&v), "{c}");
+        assert!(!c["detail"].as_str().unwrap_or("").is_empty(), "{c}");
+    }
     for (i, want) in LINEAR_QUICK_VERDICTS.iter().enumerate() {
         let id = format!("C{}", i + 1);
         let c = claims.iter().find(|c| c["id"] == id.as_str()).unwrap_or_else(|| panic!("{id} missing"));
@@ -65,7 +75,6 @@ fn report_thesis_linear_writes_md_and_json_with_every_claim() {
             assert!(!c["numbers"].as_object().map(|m| m.is_empty()).unwrap_or(true), "{id}: no numbers");
         }
     }
-    assert_eq!(claims.len(), 15);
     // The verdicts follow from the numbers the report prints beside them (recomputed here for the ordering
     // and specification claims).
     let claim = |id: &str| claims.iter().find(|c| c["id"] == id).unwrap();
@@ -102,7 +111,31 @@ fn report_thesis_linear_writes_md_and_json_with_every_claim() {
         .iter()
         .all(|cfg| [mpc[0], mpc[1], game[0], game[1]].iter().all(|s| xs("C13", s, cfg) <= 0.2));
     assert_eq!(claim("C13")["verdict"], verdict(c13));
-    assert_eq!(json["tables"].as_array().map(Vec::len), Some(16));
+    assert_eq!(json["tables"].as_array().map(Vec::len), Some(32));
+    // The single-leader comparison: every scheme on both teams in both formulations; with offset-free
+    // tracking every chapter-3 scheme ends with J_x^s ≤ 0.1 on both teams, while the thesis's formulation
+    // misses it on the single-leader team for the centralized MPC (its steady offset under the current).
+    let sl = json["single_leader"].as_array().expect("single_leader");
+    assert_eq!(sl.len(), 2);
+    for t in sl {
+        let rows = t["rows"].as_array().expect("rows");
+        assert_eq!(rows.len(), 9, "{t}");
+        for r in rows {
+            let jx = |k: &str, i: usize| r[k][i].as_f64().unwrap_or_else(|| panic!("{k}[{i}] of {r}"));
+            let (all, single) = (jx("all_pinned", 0), jx("single_leader", 0));
+            assert!((r["ratio"].as_f64().unwrap() - single / all).abs() < 1e-9 * single, "{r}");
+            if t["formulation"] == "offset-free" {
+                assert!(
+                    jx("all_pinned", 1) <= 0.1 && jx("single_leader", 1) <= 0.1 || r["scheme"] == "lqr-distributed",
+                    "{r}"
+                );
+            }
+        }
+        if t["formulation"] == "thesis" {
+            let row = rows.iter().find(|r| r["scheme"] == "mpc-centralized").unwrap();
+            assert!(row["single_leader"][1].as_f64().unwrap() > 0.1, "{row}");
+        }
+    }
     let _ = std::fs::remove_dir_all(&out);
 }
 
