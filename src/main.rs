@@ -179,45 +179,7 @@ enum Command {
     /// Run the schemes on seeded random teams and check that each keeps the formation (see
     /// agents/FORMATION_NOTES.md): it completes, ends within --final-bound m of its place, and has a J_x
     /// within --ratio× of the best scheme on the team. Exits 1 if any run violates it.
-    Teams {
-        /// Number of teams.
-        #[arg(long, default_value_t = 200)]
-        count: u64,
-        /// Seed of the first team (team k has seed first_seed + k).
-        #[arg(long, default_value_t = 1)]
-        first_seed: u64,
-        /// Smallest team.
-        #[arg(long, default_value_t = 2)]
-        min_vehicles: usize,
-        /// Largest team.
-        #[arg(long, default_value_t = 20)]
-        max_vehicles: usize,
-        /// Comma-separated schemes (default: every scheme but the oracle `lqr`).
-        #[arg(long, value_delimiter = ',')]
-        schemes: Option<Vec<SchemeKind>>,
-        /// Offset-free tracking ([control.offset_free]); off is the thesis's formulation.
-        #[arg(long, value_enum, default_value = "on")]
-        offset_free: Switch,
-        /// Bound on every vehicle's final position error [m] (default 0.1 with offset-free, 0.3 without).
-        #[arg(long)]
-        final_bound: Option<f64>,
-        /// Bound on J_x relative to the best scheme on the team.
-        #[arg(long, default_value_t = 3.0)]
-        ratio: f64,
-        /// Probability of an LOE fault per team.
-        #[arg(long, default_value_t = 0.3)]
-        fault_probability: f64,
-        /// Threads (default: every core).
-        #[arg(long)]
-        jobs: Option<usize>,
-        /// Write one CSV row per team and scheme here.
-        #[arg(long)]
-        csv: Option<PathBuf>,
-        /// Write the scenario file of every team with a violation into this directory (re-run one with
-        /// `auvtb run --config DIR/team-<seed>.toml --scheme S`).
-        #[arg(long)]
-        dump: Option<PathBuf>,
-    },
+    Teams(TeamsArgs),
     /// Bridge one vehicle's Zenoh commands to its thruster ECUs on a CAN interface (zeros unless --engaged).
     Bridge {
         /// Vehicle id whose commands are bridged.
@@ -694,18 +656,44 @@ enum Switch {
 }
 
 /// `auvtb teams` arguments.
+#[derive(Debug, clap::Args)]
 struct TeamsArgs {
+    /// Number of teams.
+    #[arg(long, default_value_t = 200)]
     count: u64,
+    /// Seed of the first team (team k has seed first_seed + k).
+    #[arg(long, default_value_t = 1)]
     first_seed: u64,
+    /// Smallest team.
+    #[arg(long, default_value_t = 2)]
     min_vehicles: usize,
+    /// Largest team.
+    #[arg(long, default_value_t = 20)]
     max_vehicles: usize,
+    /// Comma-separated schemes (default: every scheme but the oracle `lqr`).
+    #[arg(long, value_delimiter = ',')]
     schemes: Option<Vec<SchemeKind>>,
-    offset_free: bool,
+    /// Offset-free tracking ([control.offset_free]); off is the thesis's formulation.
+    #[arg(long, value_enum, default_value = "on")]
+    offset_free: Switch,
+    /// Bound on every vehicle's final position error [m] (default 0.1 with offset-free, 0.3 without).
+    #[arg(long)]
     final_bound: Option<f64>,
+    /// Bound on J_x relative to the best scheme on the team.
+    #[arg(long, default_value_t = 3.0)]
     ratio: f64,
+    /// Probability of an LOE fault per team.
+    #[arg(long, default_value_t = 0.3)]
     fault_probability: f64,
+    /// Threads (default: every core).
+    #[arg(long)]
     jobs: Option<usize>,
+    /// Write one CSV row per team and scheme here.
+    #[arg(long)]
     csv: Option<PathBuf>,
+    /// Write the scenario file of every team with a violation into this directory (re-run one with
+    /// `auvtb run --config DIR/team-<seed>.toml --scheme S`).
+    #[arg(long)]
     dump: Option<PathBuf>,
 }
 
@@ -722,10 +710,10 @@ fn cmd_teams(a: TeamsArgs) -> anyhow::Result<bool> {
         min_vehicles: a.min_vehicles,
         max_vehicles: a.max_vehicles,
         fault_probability: a.fault_probability,
-        offset_free: a.offset_free,
+        offset_free: a.offset_free == Switch::On,
         ..TeamOptions::default()
     };
-    let mut property = Property::for_tracking(a.offset_free);
+    let mut property = Property::for_tracking(a.offset_free == Switch::On);
     property.ratio = a.ratio;
     if let Some(b) = a.final_bound {
         property.final_bound = b;
@@ -750,7 +738,7 @@ fn cmd_teams(a: TeamsArgs) -> anyhow::Result<bool> {
         a.count,
         a.first_seed,
         a.first_seed + a.count,
-        if a.offset_free { "on" } else { "off" },
+        if a.offset_free == Switch::On { "on" } else { "off" },
         property.final_bound,
         property.ratio
     );
@@ -892,33 +880,7 @@ fn main() -> ExitCode {
         Command::Report { what: ReportCommand::Thesis { plant, out, json, quick, threads, formulation } } => {
             cmd_report(plant, formulation, out, json, quick, threads)
         }
-        Command::Teams {
-            count,
-            first_seed,
-            min_vehicles,
-            max_vehicles,
-            schemes,
-            offset_free,
-            final_bound,
-            ratio,
-            fault_probability,
-            jobs,
-            csv,
-            dump,
-        } => cmd_teams(TeamsArgs {
-            count,
-            first_seed,
-            min_vehicles,
-            max_vehicles,
-            schemes,
-            offset_free: offset_free == Switch::On,
-            final_bound,
-            ratio,
-            fault_probability,
-            jobs,
-            csv,
-            dump,
-        }),
+        Command::Teams(args) => cmd_teams(args),
         Command::Schemes => {
             for k in SchemeKind::ALL {
                 println!("{:<20} {}", k.name(), k.description());

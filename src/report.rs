@@ -1266,6 +1266,19 @@ pub struct SingleLeaderTable {
     pub rows: Vec<SingleLeaderRow>,
 }
 
+impl SingleLeaderRow {
+    /// J_x, J_x^s all pinned, J_x, J_x^s single leader, ratio, formatted as the tables format numbers.
+    pub fn cells(&self) -> [String; 5] {
+        [
+            fmt_num(self.all_pinned[0]),
+            fmt_num(self.all_pinned[1]),
+            fmt_num(self.single_leader[0]),
+            fmt_num(self.single_leader[1]),
+            fmt_num(self.ratio),
+        ]
+    }
+}
+
 fn single_leader_table(plant: PlantModel, formulation: Formulation, runs: &Runs) -> SingleLeaderTable {
     let pair = |config: &str, s: SchemeKind| -> [Option<f64>; 2] {
         match runs.get(config, s.name(), plant).filter(|r| r.completed()) {
@@ -1414,16 +1427,7 @@ pub fn markdown(r: &Report) -> String {
                 "| scheme | J_x all pinned | J_x^s all pinned | J_x single leader | J_x^s single leader | ratio |\n|---|---|---|---|---|---|"
             );
             for row in &sl.rows {
-                let _ = writeln!(
-                    s,
-                    "| {} | {} | {} | {} | {} | {} |",
-                    row.scheme,
-                    fmt_num(row.all_pinned[0]),
-                    fmt_num(row.all_pinned[1]),
-                    fmt_num(row.single_leader[0]),
-                    fmt_num(row.single_leader[1]),
-                    fmt_num(row.ratio)
-                );
+                let _ = writeln!(s, "| {} | {} |", row.scheme, row.cells().join(" | "));
             }
             s.push('\n');
         }
@@ -1492,15 +1496,11 @@ pub fn compact(r: &Report) -> String {
         if let Some(sl) = r.single_leader.iter().find(|t| t.plant == *p && t.formulation == f) {
             let _ = writeln!(s, "-- single leader vs all pinned: J_x (J_x^s) --");
             for row in &sl.rows {
+                let [a, a_s, b, b_s, ratio] = row.cells();
                 let _ = writeln!(
                     s,
-                    "  {:<20} all pinned {} ({})  single leader {} ({})  ratio {}",
-                    row.scheme,
-                    fmt_num(row.all_pinned[0]),
-                    fmt_num(row.all_pinned[1]),
-                    fmt_num(row.single_leader[0]),
-                    fmt_num(row.single_leader[1]),
-                    fmt_num(row.ratio)
+                    "  {:<20} all pinned {a} ({a_s})  single leader {b} ({b_s})  ratio {ratio}",
+                    row.scheme
                 );
             }
         }

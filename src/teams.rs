@@ -286,9 +286,9 @@ pub fn violations(team: &Team, outcomes: &[Outcome], final_bound: f64, ratio: f6
         );
         if let Some(f) = &o.failure {
             v.push((o.scheme, format!("{what}: did not complete: {f}")));
-        } else if !(o.final_error <= final_bound) {
+        } else if o.final_error.is_nan() || o.final_error > final_bound {
             v.push((o.scheme, format!("{what}: final error {:.3} m > {final_bound} m", o.final_error)));
-        } else if !(o.j_x <= ratio * best) {
+        } else if o.j_x.is_nan() || o.j_x > ratio * best {
             v.push((o.scheme, format!("{what}: J_x {:.3} > {ratio}× the best {:.3}", o.j_x, best)));
         }
     }

@@ -52,6 +52,29 @@ pub fn design_gain(
     Ok((k, sol))
 }
 
+/// The own-FDI redesign both LQR agents share: when `estimate` is of vehicle `id`, K is recomputed on BΓ̂,
+/// Γ̂ is recorded and the report counts the redesign; an estimate of another vehicle is ignored
+/// (decentralized information: only its own FDI).
+pub(crate) fn redesign_own(
+    design: &TeamDesign,
+    id: VehicleId,
+    estimate: &FaultEstimate,
+    k: &mut Matrix3x6<f64>,
+    gamma_hat: &mut [f64; 3],
+    report: &mut DesignReport,
+) -> Result<(), ControlError> {
+    if estimate.vehicle != id {
+        return Ok(());
+    }
+    let (new_k, sol) = design_gain(design, &estimate.gamma_hat)?;
+    *k = new_k;
+    *gamma_hat = estimate.gamma_hat;
+    report.riccati_iterations += sol.iterations;
+    report.redesigns += 1;
+    report.redesign_iterations += sol.iterations;
+    Ok(())
+}
+
 /// The controller of one vehicle.
 #[derive(Debug, Clone)]
 pub struct LqrAgent {
@@ -113,15 +136,6 @@ impl Controller for LqrAgent {
     }
 
     fn on_fault_estimate(&mut self, estimate: &FaultEstimate) -> Result<(), ControlError> {
-        if estimate.vehicle != self.id {
-            return Ok(()); // decentralized information: only its own FDI
-        }
-        let (k, sol) = design_gain(&self.design, &estimate.gamma_hat)?;
-        self.k = k;
-        self.gamma_hat = estimate.gamma_hat;
-        self.report.riccati_iterations += sol.iterations;
-        self.report.redesigns += 1;
-        self.report.redesign_iterations += sol.iterations;
-        Ok(())
+        redesign_own(&self.design, self.id, estimate, &mut self.k, &mut self.gamma_hat, &mut self.report)
     }
 }

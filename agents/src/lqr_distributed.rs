@@ -27,11 +27,11 @@
 use crate::controller::{ControlError, ControlUnit, Controller, Decision, DesignReport, Observation, Share};
 use crate::fdi::FaultEstimate;
 use crate::formation::{LocalView, VirtualLeader};
-use crate::game::model::carry_state_forward;
+use crate::game::model::received_states;
 use crate::lqr::design_gain;
 use crate::riccati::spectral_radius;
 use crate::scheme::TeamDesign;
-use auv_plant::{Input, State, VehicleId};
+use auv_plant::{Input, VehicleId};
 use nalgebra::{DMatrix, Matrix3x6, Matrix6, SymmetricEigen};
 
 /// The coupling gain and what it predicts.
@@ -109,7 +109,7 @@ pub fn coupling_gain(design: &TeamDesign, k: &Matrix3x6<f64>) -> Result<Coupling
             choice = CouplingGain { c, spectral_radius: r };
         }
     }
-    if !(choice.spectral_radius < 1.0) {
+    if choice.spectral_radius.is_nan() || choice.spectral_radius >= 1.0 {
         return Err(ControlError::Design(format!(
             "lqr-distributed: no coupling gain stabilises this team (best spectral radius {:.4} at c = {:.4}); \
              lower control.lqr.q or raise control.lqr.r",
@@ -172,18 +172,7 @@ impl Controller for DistributedLqr {
     fn step(&mut self, obs: &Observation<'_>) -> Result<Decision, ControlError> {
         let m = obs.own(self.id)?;
         let graph = &self.design.graph;
-        let mut est: Vec<Option<State>> = vec![None; graph.len()];
-        est[self.index] = Some(m.state);
-        let mut fallback = false;
-        for j in graph.neighbours(self.index) {
-            est[j] = obs.from(graph.ids()[j]).and_then(|r| {
-                let x = State::from(r.share.state?);
-                x.iter()
-                    .all(|v| v.is_finite())
-                    .then(|| carry_state_forward(&self.design.model, x, r.age, &self.design.u_star))
-            });
-            fallback |= est[j].is_none();
-        }
+        let (est, fallback) = received_states(obs, &self.design, self.index, m.state, graph.neighbours(self.index));
         let leader = (graph.leader_gains()[self.index] > 0.0).then(|| self.leader.at(obs.step));
         let view = LocalView {
             w: &self.w,
@@ -204,16 +193,7 @@ impl Controller for DistributedLqr {
     }
 
     fn on_fault_estimate(&mut self, estimate: &FaultEstimate) -> Result<(), ControlError> {
-        if estimate.vehicle != self.id {
-            return Ok(()); // only its own FDI
-        }
-        let (k, sol) = design_gain(&self.design, &estimate.gamma_hat)?;
-        self.k = k;
-        self.gamma_hat = estimate.gamma_hat;
-        self.report.riccati_iterations += sol.iterations;
-        self.report.redesigns += 1;
-        self.report.redesign_iterations += sol.iterations;
-        Ok(())
+        crate::lqr::redesign_own(&self.design, self.id, estimate, &mut self.k, &mut self.gamma_hat, &mut self.report)
     }
 }
 

@@ -213,7 +213,7 @@ impl SchemeKind {
         // A design that predicts an unstable team loop is refused here, before the mission, never found by a
         // diverging run.
         if let Some(rho) =
-            units.iter().filter_map(|u| u.design_report().predicted_spectral_radius).find(|r| !(*r < 1.0))
+            units.iter().filter_map(|u| u.design_report().predicted_spectral_radius).find(|r| r.is_nan() || *r >= 1.0)
         {
             return Err(ControlError::Design(format!(
                 "{}: the design predicts an unstable team loop (spectral radius {rho:.4} ≥ 1) for this graph and \

@@ -11,13 +11,13 @@
 use super::coupled::{NashSolution, solve_nash};
 use super::feed_forward;
 use super::index::{ErrorHistory, IndexInputs, PredictedCost, delay_steps, own_cost_weights, predicted_cost};
-use super::model::{LeaderTrack, VehicleBlocks, carry_state_forward, sub_game, team_closed_loop};
+use super::model::{LeaderTrack, VehicleBlocks, received_states, sub_game, team_closed_loop};
 use crate::controller::{ControlError, ControlUnit, Controller, Decision, DesignReport, Observation, Share};
 use crate::fdi::FaultEstimate;
 use crate::formation::{LocalView, VirtualLeader};
 use crate::riccati::spectral_radius;
 use crate::scheme::TeamDesign;
-use auv_plant::{Input, State, VehicleId};
+use auv_plant::{Input, VehicleId};
 use nalgebra::DVector;
 
 /// Agent i's local game [3.37]–[3.38] with own estimate Γ̂_i (neighbours nominal).
@@ -126,21 +126,8 @@ impl Controller for DecAgent {
 
     fn step(&mut self, obs: &Observation<'_>) -> Result<Decision, ControlError> {
         let m = obs.own(self.id)?;
-        let mut fallback = false;
         // x̂_l for l ∈ N̄_i: own measured, neighbours' shared states carried forward to k.
-        let n = self.design.graph.len();
-        let mut est: Vec<Option<State>> = vec![None; n];
-        est[self.index] = Some(m.state);
-        for &l in &self.members[1..] {
-            let id = self.design.graph.ids()[l];
-            est[l] = obs.from(id).and_then(|r| {
-                let x = State::from(r.share.state?);
-                x.iter()
-                    .all(|v| v.is_finite())
-                    .then(|| carry_state_forward(&self.design.model, x, r.age, &self.design.u_star))
-            });
-            fallback |= est[l].is_none();
-        }
+        let (est, fallback) = received_states(obs, &self.design, self.index, m.state, self.members.iter().copied());
         // The blocks e_m of ē_i [3.31] as this agent can form them (LocalView: no x^* unless g_i > 0).
         let sees_leader = self.design.graph.leader_gains()[self.index] > 0.0;
         let leader = sees_leader.then(|| self.leader.at(obs.step));

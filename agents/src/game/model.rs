@@ -123,6 +123,31 @@ pub fn carry_state_forward(
     x
 }
 
+/// x̂_j(k) of the neighbours `members` of agent `own` from the shares in `obs`, each carried forward from
+/// its send time by [`carry_state_forward`]; the own entry is the own measurement `x_own`, vehicles not in
+/// `members` and neighbours without a (finite) shared state are None. Also whether any neighbour was
+/// missing (the step counts as a fallback).
+pub fn received_states(
+    obs: &crate::controller::Observation<'_>,
+    design: &crate::scheme::TeamDesign,
+    own: usize,
+    x_own: State,
+    members: impl IntoIterator<Item = usize>,
+) -> (Vec<Option<State>>, bool) {
+    let graph = &design.graph;
+    let mut est: Vec<Option<State>> = vec![None; graph.len()];
+    est[own] = Some(x_own);
+    let mut missing = false;
+    for j in members.into_iter().filter(|j| *j != own) {
+        est[j] = obs.from(graph.ids()[j]).and_then(|r| {
+            let x = State::from(r.share.state?);
+            x.iter().all(|v| v.is_finite()).then(|| carry_state_forward(&design.model, x, r.age, &design.u_star))
+        });
+        missing |= est[j].is_none();
+    }
+    (est, missing)
+}
+
 /// The virtual leader [3.2] queried at the current step and at the (few steps older) send times of neighbour
 /// messages: keeps the last [`LeaderTrack::KEEP`] states so that lagged queries do not restart the recursion.
 #[derive(Debug, Clone, PartialEq)]

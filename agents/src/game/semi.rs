@@ -28,8 +28,8 @@ use super::coupled::solve_nash_best_response;
 use super::exchange::{ExchangeStats, GainExchange, GainMessage, neighbour_delivery, run_exchange};
 use super::feed_forward;
 use super::index::{ErrorHistory, IndexInputs, delay_steps, own_cost_weights, predicted_cost};
-use super::model::{LeaderTrack, VehicleBlocks, carry_forward, carry_state_forward, team_closed_loop};
-use crate::controller::{ControlError, ControlUnit, Controller, Decision, DesignReport, Observation, Received, Share};
+use super::model::{LeaderTrack, VehicleBlocks, carry_forward, received_states, team_closed_loop};
+use crate::controller::{ControlError, ControlUnit, Controller, Decision, DesignReport, Observation, Share};
 use crate::fdi::FaultEstimate;
 use crate::formation::{LocalView, VirtualLeader};
 use crate::riccati::spectral_radius;
@@ -136,12 +136,6 @@ impl SemiAgent {
         };
         predicted_cost(&inputs, e_f, d).map(Some).map_err(err)
     }
-
-    /// x̂_j(k) from a neighbour's share of age a, carried forward on x(t+1) = A x + B u^*.
-    fn state_of(&self, r: &Received) -> Option<State> {
-        let x = State::from(r.share.state?);
-        x.iter().all(|v| v.is_finite()).then(|| carry_state_forward(&self.design.model, x, r.age, &self.design.u_star))
-    }
 }
 
 /// One agent per vehicle, with the gains of the design-time protocol.
@@ -204,16 +198,11 @@ impl Controller for SemiAgent {
         // neighbours' shared errors.
         let w = self.design.graph.w();
         let members = self.exchange.members().to_vec();
-        let mut fallback = false;
-        let n = self.design.graph.len();
-        let mut est: Vec<Option<State>> = vec![None; n];
-        est[self.index] = Some(m.state);
+        let member_index: Vec<usize> = members.iter().filter_map(|id| self.design.graph.index_of(*id)).collect();
+        let (est, mut fallback) = received_states(obs, &self.design, self.index, m.state, member_index);
         let mut e_bar = DVector::zeros(6 * members.len());
         for (p, id) in members.iter().enumerate().skip(1) {
             let r = obs.from(*id).cloned();
-            let Some(j) = self.design.graph.index_of(*id) else { continue };
-            est[j] = r.as_ref().and_then(|r| self.state_of(r));
-            fallback |= est[j].is_none();
             match r.as_ref().and_then(|r| r.share.error.map(|e| (r.age, State::from(e)))) {
                 Some((age, e)) => {
                     e_bar.rows_mut(6 * p, 6).copy_from(&carry_forward(&self.design.model.a, e, age));

@@ -389,13 +389,13 @@ mod tests {
                 inputs.push(dec.commands[0].1);
                 next_shares.push(Received { from: d.graph.ids()[i], age: 1, share: dec.share.unwrap() });
             }
-            for i in 0..5 {
-                x[i] = d.model.a * x[i] + d.model.b * inputs[i];
+            for (xi, ui) in x.iter_mut().zip(&inputs) {
+                *xi = d.model.a * *xi + d.model.b * ui;
             }
             if k > 0 {
                 s = &m * &s;
-                for i in 0..5 {
-                    let dx = x[i] - d.formation.desired(i, &leader.at(k + 1));
+                for (i, xi) in x.iter().enumerate() {
+                    let dx = xi - d.formation.desired(i, &leader.at(k + 1));
                     let predicted = State::from_column_slice(s.rows(6 * i, 6).as_slice());
                     assert!(
                         (dx - predicted).abs().max() < 1e-7,
