@@ -105,6 +105,21 @@ pub async fn put_lockstep(session: &zenoh::Session, key: impl Into<String>, byte
         .map_err(|e| anyhow!("zenoh: {e}"))
 }
 
+/// How often a lockstep unit that is waiting re-publishes what it last sent (its transmission and commands,
+/// or the plant its step's truth, measurements and clock). Receivers take a message per (sender, step) once,
+/// so a repeat is harmless; it recovers a message that did not get through. Seen with the TLS link: a write
+/// whose TLS records could not all go out at once stays in the TLS buffer until the next write (the link
+/// does not flush), so the last message before a lockstep wait could sit there until a barrier expired.
+pub const RESEND_EVERY: Duration = Duration::from_secs(1);
+
+/// Re-publishes `messages` (key, bytes) with [`put_lockstep`].
+pub async fn resend(session: &zenoh::Session, messages: &[(String, Vec<u8>)]) -> Result<()> {
+    for (key, bytes) in messages {
+        put_lockstep(session, key.clone(), bytes.clone()).await?;
+    }
+    Ok(())
+}
+
 /// Opens a session.
 pub async fn open(cfg: zenoh::Config) -> Result<zenoh::Session> {
     zenoh::open(cfg).await.map_err(|e| anyhow!("cannot open the zenoh session: {e}")).context("zenoh")

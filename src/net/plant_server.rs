@@ -138,6 +138,9 @@ pub async fn serve(session: &zenoh::Session, r: &Resolved, opts: &NetOptions) ->
     let n = r.ids.len();
     let index: BTreeMap<VehicleId, usize> = r.ids.iter().enumerate().map(|(i, id)| (*id, i)).collect();
     let mut seq = 0u64;
+    // The commands taken for the last steps, by (step, vehicle index): a unit repeats its last commands while
+    // it waits, and a repeat of a command already taken is not a late command.
+    let mut taken: BTreeMap<(u64, usize), Input> = BTreeMap::new();
     let tick_len = std::time::Duration::from_secs_f64(ts);
     let mut tick = Instant::now();
     while plant.running() {
@@ -145,20 +148,30 @@ pub async fn serve(session: &zenoh::Session, r: &Resolved, opts: &NetOptions) ->
         let truth = plant.truth();
         let xy: Vec<f64> = truth.iter().flat_map(|x| [x[0], x[1]]).collect();
         let t_msg = TruthMsg { ids: r.ids.iter().map(|v| v.get()).collect(), xy };
-        super::put_lockstep(session, keys::truth(team), wire::encode(header(team, 0, seq, k, ts), &t_msg)).await?;
+        let mut step_msgs: Vec<(String, Vec<u8>)> =
+            vec![(keys::truth(team), wire::encode(header(team, 0, seq, k, ts), &t_msg))];
         for m in plant.measurements() {
             let msg = MeasurementMsg { x: m.state.iter().copied().collect() };
-            let bytes = wire::encode(header(team, 0, seq, k, ts), &msg);
-            super::put_lockstep(session, keys::measurement(team, m.vehicle), bytes).await?;
+            step_msgs.push((keys::measurement(team, m.vehicle), wire::encode(header(team, 0, seq, k, ts), &msg)));
         }
         let last = k + 1 == r.steps;
-        super::put_lockstep(session, keys::clock(team), wire::encode(header(team, 0, seq, k, ts), &ClockMsg { last }))
-            .await?;
+        step_msgs.push((keys::clock(team), wire::encode(header(team, 0, seq, k, ts), &ClockMsg { last })));
+        super::resend(session, &step_msgs).await?;
         seq += 1;
         let mut fresh: Vec<Option<Input>> = vec![None; n];
         let deadline = if realtime { tick + tick_len } else { Instant::now() + opts.barrier_timeout };
+        taken.retain(|(step, _), _| step + 2 >= k);
+        let mut next_resend = Instant::now() + super::RESEND_EVERY;
         while fresh.iter().any(Option::is_none) {
-            let Ok(Ok(sample)) = timeout_at(deadline, cmd_sub.recv_async()).await else { break };
+            let sample = match timeout_at(deadline.min(next_resend), cmd_sub.recv_async()).await {
+                Ok(Ok(sample)) => sample,
+                Err(_) if Instant::now() < deadline => {
+                    super::resend(session, &step_msgs).await?;
+                    next_resend = Instant::now() + super::RESEND_EVERY;
+                    continue;
+                }
+                _ => break,
+            };
             let key = sample.key_expr().as_str().to_string();
             let mut parts = key.split('/');
             let (Some(_), Some(_), Some(role), Some(id)) = (parts.next(), parts.next(), parts.next(), parts.next())
@@ -172,11 +185,14 @@ pub async fn serve(session: &zenoh::Session, r: &Resolved, opts: &NetOptions) ->
             let src = if role == "central" { 0 } else { vid.get() };
             match wire::decode::<CommandMsg>(&sample.payload().to_bytes(), team, Some(src)) {
                 Ok((h, c)) if c.id == vid.get() => {
+                    let i = index.get(&vid).copied();
+                    let tau = Input::new(c.tau[0], c.tau[1], c.tau[2]);
                     if h.k == k {
-                        if let Some(i) = index.get(&vid) {
-                            fresh[*i] = Some(Input::new(c.tau[0], c.tau[1], c.tau[2]));
+                        if let Some(i) = i {
+                            fresh[i] = Some(tau);
+                            taken.insert((k, i), tau);
                         }
-                    } else if h.k < k {
+                    } else if h.k < k && !i.is_some_and(|i| taken.get(&(h.k, i)) == Some(&tau)) {
                         stats.late_commands += 1;
                     }
                 }

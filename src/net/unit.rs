@@ -164,6 +164,9 @@ pub async fn run_unit(session: &zenoh::Session, r: &Resolved, mut driver: UnitDr
     let plant_alive =
         session.liveliness().declare_subscriber(keys::alive(team, "plant", 0)).history(true).await.map_err(zerr)?;
     let mut plant_gone: Option<Instant> = None;
+    // What this unit published for its last step, and when to repeat it while waiting.
+    let mut last_sent: Vec<(String, Vec<u8>)> = Vec::new();
+    let mut next_resend = Instant::now() + super::RESEND_EVERY;
     while k < r.steps {
         // 1. ground truth and measurements of step k (the plant publishes them only after step k−1's
         //    commands, so no deadline but the startup one: the plant may still be waiting for peers).
@@ -190,6 +193,12 @@ pub async fn run_unit(session: &zenoh::Session, r: &Resolved, mut driver: UnitDr
                 None => wait_until,
             };
             let sample = tokio::select! {
+                // While waiting, repeat what this unit last sent (see `RESEND_EVERY`).
+                _ = tokio::time::sleep_until(next_resend), if !last_sent.is_empty() => {
+                    super::resend(session, &last_sent).await?;
+                    next_resend = Instant::now() + super::RESEND_EVERY;
+                    continue;
+                }
                 s = timeout_at(until, plant_sub.recv_async()) => match s {
                     Ok(Ok(sample)) => sample,
                     _ if plant_gone.is_some() => {
@@ -230,9 +239,13 @@ pub async fn run_unit(session: &zenoh::Session, r: &Resolved, mut driver: UnitDr
         if k > 0 && !transmitters.is_empty() {
             let deadline = Instant::now() + opts.barrier_timeout;
             while !inbox.tx.get(&(k - 1)).is_some_and(|m| transmitters.iter().all(|v| m.contains_key(v))) {
-                match timeout_at(deadline, tx_sub.recv_async()).await {
+                match timeout_at(deadline.min(next_resend), tx_sub.recv_async()).await {
                     Ok(Ok(sample)) => {
                         inbox.tx_sample(team, sample.key_expr().as_str(), &sample.payload().to_bytes(), k)
+                    }
+                    Err(_) if Instant::now() < deadline => {
+                        super::resend(session, &last_sent).await?;
+                        next_resend = Instant::now() + super::RESEND_EVERY;
                     }
                     _ => {
                         silent += 1;
@@ -308,10 +321,15 @@ pub async fn run_unit(session: &zenoh::Session, r: &Resolved, mut driver: UnitDr
         }
         let (own, received) = driver.inputs(graph, k, &measured, &shares);
         let out = driver.step(k, &own, &received);
-        // 3. transmit, then command.
+        // 3. transmit, then command. Kept to be repeated while the next step is awaited, with the previous
+        // step's transmission: a neighbour that lost it (its session was reconnecting) still needs it for
+        // its step k, while this unit already waits for step k + 1.
+        let previous_tx = last_sent.iter().rev().find(|(key, _)| key.ends_with("/tx")).cloned();
+        last_sent.clear();
+        last_sent.extend(previous_tx);
         if let ControlUnit::Agent(id) = driver.unit() {
             let bytes = wire::encode(header(team, id.get(), k, k, ts), &TxMsg { share: out.share });
-            super::put_lockstep(session, keys::link_tx(team, id), bytes).await?;
+            last_sent.push((keys::link_tx(team, id), bytes));
         }
         let commands = match &mut vessel {
             Some(v) => {
@@ -323,8 +341,10 @@ pub async fn run_unit(session: &zenoh::Session, r: &Resolved, mut driver: UnitDr
         for (id, tau) in commands {
             let msg = CommandMsg { id: id.get(), tau: vec![tau[0], tau[1], tau[2]] };
             let bytes = wire::encode(header(team, my_id, k, k, ts), &msg);
-            super::put_lockstep(session, keys::command(team, role, id), bytes).await?;
+            last_sent.push((keys::command(team, role, id), bytes));
         }
+        super::resend(session, &last_sent).await?;
+        next_resend = Instant::now() + super::RESEND_EVERY;
         k += 1;
     }
     let t = &driver.totals;

@@ -28,11 +28,13 @@ def main() -> int:
     seen = {"measurement": 0, "command": 0, "clock": 0, "truth": 0, "tx": 0, "summary": 0}
     errors = []
     state = {"max_k": -1, "last": False}
+    distinct = set()
 
     def on_sample(sample):
         key = str(sample.key_expr)
         try:
-            msg = cbor2.loads(bytes(sample.payload.to_bytes()))
+            raw = bytes(sample.payload.to_bytes())
+            msg = cbor2.loads(raw)
             h, b = msg["h"], msg["b"]
             if h.get("team") == "zz":
                 return  # our own probe of the plant's strict decoding
@@ -43,7 +45,9 @@ def main() -> int:
                 assert len(b[field]) == n and all(math.isfinite(v) for v in b[field]), f"{field} of {key}"
             stream = key.split("/")[-1] if "/rx/" not in key else "rx"
             with lock:
-                if stream in seen:
+                # Units repeat their last messages while they wait (RESEND_EVERY): count each message once.
+                if stream in seen and (key, h["k"], raw) not in distinct:
+                    distinct.add((key, h["k"], raw))
                     seen[stream] += 1
                 if stream == "measurement":
                     state["max_k"] = max(state["max_k"], h["k"])
