@@ -460,7 +460,9 @@ fn field_profile_tls_auth_and_acl() {
             .unwrap()
             .replace("/etc/auvtb/tls/", &tls)
             .replace("tls/VESSEL:7448", &format!("tls/localhost:{port}"))
-            .replace("timeout_ms: 30000", "timeout_ms: 5000")
+            // Only the wrong-password client gives up fast; the others keep the shipped 30 s, since a TLS
+            // connect right after a refused one took over 5 s twice in ten CI runs.
+            .replace("timeout_ms: 30000", if password == "wrong" { "timeout_ms: 5000" } else { "timeout_ms: 30000" })
             .replace(
                 "user: \"vehicle3\", password: \"CHANGE-ME\"",
                 &format!("user: \"{user}\", password: \"{password}\""),
