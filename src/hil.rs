@@ -82,7 +82,8 @@ pub async fn bridge_vehicle(
     let zerr = |e: zenoh::Error| anyhow!("zenoh: {e}");
     let allocation = cfg.allocation.clone();
     let sub = session.declare_subscriber(keys::command_any(team, id)).await.map_err(zerr)?;
-    let _token = session.liveliness().declare_token(keys::alive(team, "bridge", id.get())).await.map_err(zerr)?;
+    let _token =
+        session.liveliness().declare_token(keys::alive(team, keys::Role::Bridge, id.get())).await.map_err(zerr)?;
     let (cmd_tx, cmd_rx) = mpsc::channel(64);
     let (rep_tx, mut rep_rx) = watch::channel(BridgeReport::default());
     let bridge = tokio::spawn(run_bridge(bus, codec, cfg, cmd_rx, rep_tx));
@@ -291,32 +292,7 @@ pub fn ecu_faults(faults: &[auv_plant::ActuatorFault]) -> Result<Vec<(usize, f64
         .collect()
 }
 
-/// What one vehicle's hardware did in a HIL run.
-#[derive(Debug, Clone, serde::Serialize)]
-pub struct HilVehicleReport {
-    /// Vehicle.
-    pub vehicle: u16,
-    /// CAN interface.
-    pub iface: String,
-    /// Commands the bridge's gate accepted / dropped.
-    pub commands_accepted: u64,
-    /// Stale or out-of-order commands dropped.
-    pub commands_dropped: u64,
-    /// Command messages rejected by strict decoding.
-    pub rejected: u64,
-    /// Thrust reports published.
-    pub thrust_reports: u64,
-    /// Error frames seen.
-    pub error_frames: u64,
-    /// Feedback frames the codec rejected (wrong DLC, unknown id).
-    pub decode_rejected: u64,
-    /// Commands each ECU received, by node.
-    pub ecu_commands: Vec<(u8, u64)>,
-    /// ECU watchdog trips, all nodes.
-    pub watchdog_trips: u64,
-    /// Simulation times at which faults were injected into the ECUs [s].
-    pub faults_injected_at: Vec<f64>,
-}
+pub use crate::stats::HilVehicleReport;
 
 /// Runs one vehicle's hardware until `stop`: its simulated ECUs and its bridge on their interface, and
 /// injects `faults` (t_f, fault) into every ECU when the plant's clock reaches t_f.

@@ -6,9 +6,7 @@
 //! | module | what |
 //! |---|---|
 //! | [`atomic`] | atomic file writes (unique temporary, fsync of file and directory) |
-//! | [`config`] | scenario TOML: typed sections with the thesis's defaults, validation naming field and fix |
-//! | [`links`] | the acoustic link layer of a run: channel engine, ground-truth distances, link figures |
-//! | [`runner`] | the in-process lockstep loop: plant, control units, ideal links, FDI delivery |
+//! | [`config`], [`links`], [`runner`], [`stats`] | the pure lockstep core, re-exported from `auv-lockstep` (scenario resolution, link layer, runner, run statistics) |
 //! | [`output`] | `results/<run>/`: metrics.json, trajectories.csv, report.md, written atomically |
 //! | [`hil`] | hardware in the loop: the CAN bridge of a vehicle, simulated ECUs, fault injection into them |
 //! | [`net`] | the Zenoh runtime: plant server, control units, embedded launcher |
@@ -18,15 +16,13 @@
 //! | [`thesis`] | the thesis's published numbers, for side-by-side reports |
 
 pub mod atomic;
-pub mod config;
+pub use auv_lockstep::{config, links, runner, stats};
 #[doc(hidden)]
 pub mod fuzzing;
 pub mod hil;
-pub mod links;
 pub mod net;
 pub mod output;
 pub mod plots;
 pub mod report;
-pub mod runner;
 pub mod teams;
 pub mod thesis;

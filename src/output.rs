@@ -7,7 +7,8 @@
 //! - `*.svg`: the thesis's figure set (see [`crate::plots`]).
 
 use crate::config::Resolved;
-use crate::runner::{RunOutput, RunStats};
+use crate::runner::RunOutput;
+use crate::stats::RunStats;
 use crate::thesis::{self, ThesisColumn};
 use auv_plant::metrics::Metrics;
 use serde::Serialize;
@@ -174,7 +175,7 @@ pub fn metric_rows(m: &Metrics, stats: &RunStats, th: Option<Thesis>) -> Vec<[St
         ["t_s [s]".into(), fmt_opt(m.t_s), t(6)],
         ["t~_s [s]".into(), fmt_opt(m.t_s_formation), t(7)],
         ["t_solve mean [s]".into(), format!("{:.2e}", stats.t_solve_mean), t(8)],
-        ["t_Iter".into(), stats.riccati_iterations.to_string(), t(9)],
+        ["t_Iter".into(), stats.units.riccati_iterations.to_string(), t(9)],
     ]
 }
 
@@ -223,11 +224,11 @@ pub fn metric_table(r: &Resolved, out: &RunOutput) -> String {
             let _ = writeln!(
                 s,
                 "fallbacks {} · held commands {} · failed unit steps {} · messages {} · absent neighbour-steps {}",
-                out.stats.fallbacks,
+                out.stats.units.fallbacks,
                 out.stats.held_commands,
-                out.stats.failed_steps,
-                out.stats.messages_offered,
-                out.stats.absent_neighbour_steps
+                out.stats.units.failed_steps,
+                out.stats.units.messages_offered,
+                out.stats.units.absent_neighbour_steps
             );
             if let Some(l) = &out.links {
                 let _ = writeln!(s, "{}", link_line(l));
@@ -272,11 +273,11 @@ pub fn report_md(r: &Resolved, out: &RunOutput) -> String {
             let _ = writeln!(
                 s,
                 "\nFallbacks {}, held commands {}, failed unit steps {}, share messages offered {}, FDI deliveries {}.",
-                out.stats.fallbacks,
+                out.stats.units.fallbacks,
                 out.stats.held_commands,
-                out.stats.failed_steps,
-                out.stats.messages_offered,
-                out.stats.fdi_deliveries
+                out.stats.units.failed_steps,
+                out.stats.units.messages_offered,
+                out.stats.units.fdi_deliveries
             );
             if let Some(l) = &out.links {
                 let _ = writeln!(s, "\n{}", link_line(l));

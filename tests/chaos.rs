@@ -28,14 +28,57 @@ fn agent(dir: &Path, id: u32, scenario: &str, cfg: &str, barrier: &str) -> Child
         .unwrap()
 }
 
-fn realtime_plant(scenario: &str, cfg: &str, out: &Path) -> Child {
-    Command::new(bin())
-        .args(["plant", "--realtime", "--scheme", "mpc-semi", "--config", scenario, "--zenoh", cfg, "--json"])
-        .args(["--out", out.to_str().unwrap()])
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap()
+/// A real-time plant whose stderr is read as it comes, so that a test acts a fixed time into the run
+/// itself, not into the process: before its clock starts the plant waits for every unit, and on a loaded
+/// machine that alone can take longer than the test's offsets.
+struct RealtimePlant {
+    child: Child,
+    started: std::sync::mpsc::Receiver<()>,
+    stderr: std::thread::JoinHandle<String>,
+}
+
+/// The line the plant prints when every unit is present and its real-time clock starts.
+const STARTED: &str = "real-time run of";
+
+impl RealtimePlant {
+    fn spawn(scenario: &str, cfg: &str, out: &Path) -> Self {
+        let mut child = Command::new(bin())
+            .args(["plant", "--realtime", "--scheme", "mpc-semi", "--config", scenario, "--zenoh", cfg, "--json"])
+            .args(["--out", out.to_str().unwrap()])
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        let err = child.stderr.take().unwrap();
+        let (tx, started) = std::sync::mpsc::channel();
+        let stderr = std::thread::spawn(move || {
+            use std::io::BufRead;
+            let mut all = String::new();
+            for line in std::io::BufReader::new(err).lines().map_while(Result::ok) {
+                if line.contains(STARTED) {
+                    let _ = tx.send(());
+                }
+                all.push_str(&line);
+                all.push('\n');
+            }
+            all
+        });
+        Self { child, started, stderr }
+    }
+
+    /// Blocks until the plant's clock has started (every unit present).
+    fn wait_started(&self) {
+        self.started
+            .recv_timeout(Duration::from_secs(60))
+            .expect("the plant did not start its run within 60 s of being spawned");
+    }
+
+    /// Waits for the plant to end, up to `limit`: its exit status, stdout and stderr.
+    fn finish(self, limit: Duration) -> Option<(std::process::ExitStatus, Vec<u8>, String)> {
+        let out = wait_for(self.child, limit)?;
+        let err = self.stderr.join().unwrap_or_default();
+        Some((out.status, out.stdout, err))
+    }
 }
 
 /// Waits for `child` up to `limit`; `None` if it is still running then (it is killed).
@@ -83,7 +126,9 @@ fn a_killed_plant_ends_every_agent_with_a_clear_error() {
     let cfg = cfg.to_str().unwrap();
     let _router = Guard(vec![router(&format!("tcp/127.0.0.1:{port}"))]);
     let agents: Vec<Child> = (1..=5).map(|id| agent(&d, id, scenario, cfg, "0.1")).collect();
-    let mut plant = Guard(vec![realtime_plant(scenario, cfg, &d.join("o"))]);
+    let plant = RealtimePlant::spawn(scenario, cfg, &d.join("o"));
+    plant.wait_started();
+    let mut plant = Guard(vec![plant.child]);
     std::thread::sleep(Duration::from_secs(3));
     let plant_child = &mut plant.0[0];
     assert!(plant_child.try_wait().unwrap().is_none(), "the plant ended before it was killed");
@@ -116,14 +161,15 @@ fn a_paused_agent_rejoins_at_the_current_tick() {
     let cfg = cfg.to_str().unwrap();
     let _router = Guard(vec![router(&format!("tcp/127.0.0.1:{port}"))]);
     let agents = Guard((1..=5).map(|id| agent(&d, id, scenario, cfg, "0.1")).collect());
-    let plant = realtime_plant(scenario, cfg, &d.join("o"));
+    let plant = RealtimePlant::spawn(scenario, cfg, &d.join("o"));
+    plant.wait_started();
     std::thread::sleep(Duration::from_millis(2500));
     signal(&agents.0[2], libc::SIGSTOP);
     std::thread::sleep(Duration::from_secs(5));
     signal(&agents.0[2], libc::SIGCONT);
-    let out = wait_for(plant, Duration::from_secs(60)).expect("the plant did not finish");
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    let m: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let (status, stdout, err) = plant.finish(Duration::from_secs(60)).expect("the plant did not finish");
+    assert!(status.success(), "{err}");
+    let m: serde_json::Value = serde_json::from_slice(&stdout).unwrap();
     assert_eq!(m["status"], "completed");
     assert_eq!(m["stats"]["steps"], 60);
     finite_metrics(&m);
@@ -156,17 +202,17 @@ fn a_restarted_router_is_survived() {
     let endpoint = format!("tcp/127.0.0.1:{port}");
     let mut routers = Guard(vec![router(&endpoint)]);
     let _agents = Guard((1..=5).map(|id| agent(&d, id, scenario, cfg, "0.1")).collect());
-    let plant = realtime_plant(scenario, cfg, &d.join("o"));
+    let plant = RealtimePlant::spawn(scenario, cfg, &d.join("o"));
+    plant.wait_started();
     std::thread::sleep(Duration::from_secs(3));
     let first = &mut routers.0[0];
     first.kill().unwrap();
     let _ = first.wait();
     std::thread::sleep(Duration::from_secs(2));
     routers.0.push(router(&endpoint));
-    let out = wait_for(plant, Duration::from_secs(90)).expect("the plant did not finish");
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert!(out.status.success(), "{err}");
-    let m: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let (status, stdout, err) = plant.finish(Duration::from_secs(90)).expect("the plant did not finish");
+    assert!(status.success(), "{err}");
+    let m: serde_json::Value = serde_json::from_slice(&stdout).unwrap();
     assert_eq!(m["status"], "completed", "{err}");
     assert_eq!(m["stats"]["steps"], 100);
     finite_metrics(&m);

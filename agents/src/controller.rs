@@ -153,6 +153,20 @@ pub trait Controller: Send {
         DesignReport::default()
     }
 
+    /// The design figures as run statistics (counters zero), for the unit's totals.
+    fn stats(&self) -> crate::stats::UnitStats {
+        let r = self.design_report();
+        crate::stats::UnitStats {
+            riccati_iterations: r.riccati_iterations as u64,
+            predicted_spectral_radius: r.predicted_spectral_radius,
+            redesigns: r.redesigns as u64,
+            redesign_iterations: r.redesign_iterations as u64,
+            predicted_cost: r.predicted_cost.map(|p| p.total),
+            alpha: r.alpha,
+            ..Default::default()
+        }
+    }
+
     /// An FDI estimate Γ̂ has reached this unit (chapter 4): the runtime calls this at t_f + t_d for the
     /// vehicles whose estimates the scheme's information rules allow it to see, when accommodation is on.
     /// Schemes redesign themselves here (prediction model with BΓ̂, δu = u − u^*/Γ̂ [4.2]); the default

@@ -23,6 +23,7 @@
 //! | [`offset_free`] | — | offset-free tracking: an input-disturbance observer around any scheme |
 //! | [`gains`] | [2.48]–[2.49], [3.13]–[3.19], [3.28]–[3.38] | the static K and P of lqr and the game schemes, for `auvtb gains` |
 //! | [`scheme`] | — | the registry of schemes and the team-level design inputs |
+//! | [`stats`] | — | one unit's run statistics and their merge rules, from the design report to metrics.json |
 
 pub mod controller;
 pub mod fdi;
@@ -39,6 +40,7 @@ pub mod mpc;
 pub mod offset_free;
 pub mod riccati;
 pub mod scheme;
+pub mod stats;
 
 pub use controller::{ControlError, ControlUnit, Controller, Decision, MeasuredState, Observation, Received, Share};
 pub use formation::{Formation, FormationError, VirtualLeader};

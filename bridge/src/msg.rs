@@ -39,7 +39,7 @@ impl ThrustMsg {
 }
 
 impl Schema for ThrustMsg {
-    const SCHEMA: u16 = 9;
+    const SCHEMA: u16 = auv_plant::wire::schemas::THRUST;
     fn check(&self) -> Result<(), DecodeError> {
         if self.tau.len() != 3 {
             return Err(DecodeError::Size { field: "tau", got: self.tau.len(), expected: 3 });

@@ -55,66 +55,247 @@ impl<'de> Deserialize<'de> for TeamId {
     }
 }
 
-/// Key expressions of the contract.
+/// Key expressions of the contract: every key is built here, and parsed back here ([`keys::Key::parse`]).
 pub mod keys {
     use super::TeamId;
     use crate::ids::VehicleId;
 
-    /// `auvtb/<team>/plant/<id>/measurement`: the noisy measurement of vehicle `id`.
+    /// The first segment of every key.
+    pub const PREFIX: &str = "auvtb";
+
+    /// Who publishes under a key: the second-level segment after the team.
+    #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
+    pub enum Role {
+        /// The plant server (id 0).
+        Plant,
+        /// A vehicle's agent (id = vehicle).
+        Agent,
+        /// The central unit (id 0).
+        Central,
+        /// A vehicle's CAN bridge (id = vehicle).
+        Bridge,
+    }
+
+    impl Role {
+        /// The key segment.
+        pub fn as_str(self) -> &'static str {
+            match self {
+                Role::Plant => "plant",
+                Role::Agent => "agent",
+                Role::Central => "central",
+                Role::Bridge => "bridge",
+            }
+        }
+
+        fn parse(s: &str) -> Option<Role> {
+            [Role::Plant, Role::Agent, Role::Central, Role::Bridge].into_iter().find(|r| r.as_str() == s)
+        }
+    }
+
+    impl std::fmt::Display for Role {
+        fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+            f.write_str(self.as_str())
+        }
+    }
+
+    /// One concrete key of the contract, without its team.
+    #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
+    pub enum Key {
+        /// `plant/<id>/measurement`: the noisy measurement of vehicle `id`.
+        Measurement(VehicleId),
+        /// `plant/0/clock`: the plant's step clock.
+        Clock,
+        /// `plant/0/truth`: ground-truth poses (for link distances and monitoring).
+        Truth,
+        /// `plant/0/summary_ack`: the units whose summaries the plant holds (plant → units).
+        SummaryAck,
+        /// `<role>/<id>/command`: the command for vehicle `id` from an agent or the central unit.
+        Command(Role, VehicleId),
+        /// `link/<id>/tx`: what vehicle `id`'s modem transmits.
+        LinkTx(VehicleId),
+        /// `link/<dst>/rx/<src>`: what `dst` received from `src` (reserved for a channel role; nothing
+        /// publishes it today: every unit runs its own copy of the seeded link engine on `link/*/tx`).
+        LinkRx(VehicleId, VehicleId),
+        /// `bridge/<id>/thrust`: achieved thrust reported by a CAN bridge.
+        Thrust(VehicleId),
+        /// `alive/<role>/<id>`: liveliness token of a role.
+        Alive(Role, u16),
+        /// `<role>/<id>/summary`: a control unit's end-of-run statistics (unit → plant).
+        Summary(Role, u16),
+    }
+
+    /// Why a key is not one of the contract's.
+    #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+    #[error("key {key:?} is not one of the team's keys: {why}")]
+    pub struct KeyError {
+        /// The key.
+        pub key: String,
+        /// What is wrong with it.
+        pub why: &'static str,
+    }
+
+    impl Key {
+        /// The key expression of this key in `team`.
+        pub fn expr(&self, team: &TeamId) -> String {
+            match self {
+                Key::Measurement(id) => format!("{PREFIX}/{team}/plant/{id}/measurement"),
+                Key::Clock => format!("{PREFIX}/{team}/plant/0/clock"),
+                Key::Truth => format!("{PREFIX}/{team}/plant/0/truth"),
+                Key::SummaryAck => format!("{PREFIX}/{team}/plant/0/summary_ack"),
+                Key::Command(role, id) => format!("{PREFIX}/{team}/{role}/{id}/command"),
+                Key::LinkTx(id) => format!("{PREFIX}/{team}/link/{id}/tx"),
+                Key::LinkRx(dst, src) => format!("{PREFIX}/{team}/link/{dst}/rx/{src}"),
+                Key::Thrust(id) => format!("{PREFIX}/{team}/bridge/{id}/thrust"),
+                Key::Alive(role, id) => format!("{PREFIX}/{team}/alive/{role}/{id}"),
+                Key::Summary(role, id) => format!("{PREFIX}/{team}/{role}/{id}/summary"),
+            }
+        }
+
+        /// Parses a key of `team` (the inverse of [`Key::expr`]).
+        pub fn parse(team: &TeamId, key: &str) -> Result<Key, KeyError> {
+            let err = |why| KeyError { key: key.to_string(), why };
+            let mut it = key.split('/');
+            if it.next() != Some(PREFIX) {
+                return Err(err("it does not start with auvtb/"));
+            }
+            if it.next() != Some(team.as_str()) {
+                return Err(err("it belongs to another team"));
+            }
+            let rest: Vec<&str> = it.collect();
+            let vehicle = |s: &str| s.parse::<VehicleId>().map_err(|_| err("its vehicle id is not 1..=65535"));
+            let number = |s: &str| s.parse::<u16>().map_err(|_| err("its id is not a number 0..=65535"));
+            let role = |s: &str| Role::parse(s).ok_or_else(|| err("its role is not plant, agent, central or bridge"));
+            let parsed = match rest[..] {
+                ["plant", id, "measurement"] => Key::Measurement(vehicle(id)?),
+                ["plant", "0", "clock"] => Key::Clock,
+                ["plant", "0", "truth"] => Key::Truth,
+                ["plant", "0", "summary_ack"] => Key::SummaryAck,
+                ["link", id, "tx"] => Key::LinkTx(vehicle(id)?),
+                ["link", dst, "rx", src] => Key::LinkRx(vehicle(dst)?, vehicle(src)?),
+                ["bridge", id, "thrust"] => Key::Thrust(vehicle(id)?),
+                ["alive", r, id] => Key::Alive(role(r)?, number(id)?),
+                [r, id, "command"] => Key::Command(role(r)?, vehicle(id)?),
+                [r, id, "summary"] => Key::Summary(role(r)?, number(id)?),
+                _ => return Err(err("unknown shape")),
+            };
+            Ok(parsed)
+        }
+    }
+
+    /// `auvtb/<team>/plant/<id>/measurement`.
     pub fn measurement(team: &TeamId, id: VehicleId) -> String {
-        format!("auvtb/{team}/plant/{id}/measurement")
+        Key::Measurement(id).expr(team)
     }
-    /// `auvtb/<team>/plant/0/clock`: the plant's step clock.
+    /// `auvtb/<team>/plant/0/clock`.
     pub fn clock(team: &TeamId) -> String {
-        format!("auvtb/{team}/plant/0/clock")
+        Key::Clock.expr(team)
     }
-    /// `auvtb/<team>/plant/0/truth`: ground-truth poses (for link distances and monitoring).
+    /// `auvtb/<team>/plant/0/truth`.
     pub fn truth(team: &TeamId) -> String {
-        format!("auvtb/{team}/plant/0/truth")
+        Key::Truth.expr(team)
     }
-    /// `auvtb/<team>/<role>/<id>/command`: the command for vehicle `id` from an agent or the central unit.
-    pub fn command(team: &TeamId, role: &str, id: VehicleId) -> String {
-        format!("auvtb/{team}/{role}/{id}/command")
+    /// Everything the plant publishes: measurements, clock, truth, summary acknowledgements.
+    pub fn plant_any(team: &TeamId) -> String {
+        format!("{PREFIX}/{team}/plant/**")
+    }
+    /// `auvtb/<team>/<role>/<id>/command`.
+    pub fn command(team: &TeamId, role: Role, id: VehicleId) -> String {
+        Key::Command(role, id).expr(team)
     }
     /// Every command for vehicle `id`, whoever sends it.
     pub fn command_any(team: &TeamId, id: VehicleId) -> String {
-        format!("auvtb/{team}/*/{id}/command")
+        format!("{PREFIX}/{team}/*/{id}/command")
     }
-    /// `auvtb/<team>/link/<id>/tx`: what vehicle `id`'s modem transmits.
+    /// Every command of the team.
+    pub fn commands(team: &TeamId) -> String {
+        format!("{PREFIX}/{team}/*/*/command")
+    }
+    /// `auvtb/<team>/link/<id>/tx`.
     pub fn link_tx(team: &TeamId, id: VehicleId) -> String {
-        format!("auvtb/{team}/link/{id}/tx")
+        Key::LinkTx(id).expr(team)
     }
     /// Every modem transmission of the team.
     pub fn link_tx_any(team: &TeamId) -> String {
-        format!("auvtb/{team}/link/*/tx")
+        format!("{PREFIX}/{team}/link/*/tx")
     }
-    /// `auvtb/<team>/link/<dst>/rx/<src>`: what `dst` received from `src` (released by the link emulation).
+    /// `auvtb/<team>/link/<dst>/rx/<src>` (reserved, see [`Key::LinkRx`]).
     pub fn link_rx(team: &TeamId, dst: VehicleId, src: VehicleId) -> String {
-        format!("auvtb/{team}/link/{dst}/rx/{src}")
+        Key::LinkRx(dst, src).expr(team)
     }
-    /// `auvtb/<team>/bridge/<id>/thrust`: achieved thrust reported by a CAN bridge.
+    /// `auvtb/<team>/bridge/<id>/thrust`.
     pub fn thrust(team: &TeamId, id: VehicleId) -> String {
-        format!("auvtb/{team}/bridge/{id}/thrust")
+        Key::Thrust(id).expr(team)
     }
-    /// `auvtb/<team>/alive/<role>/<id>`: liveliness token of a role.
-    pub fn alive(team: &TeamId, role: &str, id: u16) -> String {
-        format!("auvtb/{team}/alive/{role}/{id}")
+    /// Every bridge's thrust reports.
+    pub fn thrust_any(team: &TeamId) -> String {
+        format!("{PREFIX}/{team}/bridge/*/thrust")
+    }
+    /// `auvtb/<team>/alive/<role>/<id>`.
+    pub fn alive(team: &TeamId, role: Role, id: u16) -> String {
+        Key::Alive(role, id).expr(team)
     }
     /// Every liveliness token of the team.
     pub fn alive_any(team: &TeamId) -> String {
-        format!("auvtb/{team}/alive/**")
+        format!("{PREFIX}/{team}/alive/**")
     }
-    /// `auvtb/<team>/<role>/<id>/summary`: a control unit's end-of-run statistics (unit → plant).
-    pub fn summary(team: &TeamId, role: &str, id: u16) -> String {
-        format!("auvtb/{team}/{role}/{id}/summary")
+    /// `auvtb/<team>/<role>/<id>/summary`.
+    pub fn summary(team: &TeamId, role: Role, id: u16) -> String {
+        Key::Summary(role, id).expr(team)
     }
     /// Every unit's summary.
     pub fn summary_any(team: &TeamId) -> String {
-        format!("auvtb/{team}/*/*/summary")
+        format!("{PREFIX}/{team}/*/*/summary")
     }
-    /// `auvtb/<team>/plant/0/summary_ack`: the units whose summaries the plant holds (plant → units).
+    /// `auvtb/<team>/plant/0/summary_ack`.
     pub fn summary_ack(team: &TeamId) -> String {
-        format!("auvtb/{team}/plant/0/summary_ack")
+        Key::SummaryAck.expr(team)
+    }
+
+    #[cfg(test)]
+    mod tests {
+        use super::*;
+
+        #[test]
+        fn every_key_parses_back_to_itself() {
+            let team = TeamId::new("t1").unwrap();
+            let v = |i| VehicleId::new(i).unwrap();
+            let all = [
+                Key::Measurement(v(3)),
+                Key::Clock,
+                Key::Truth,
+                Key::SummaryAck,
+                Key::Command(Role::Agent, v(2)),
+                Key::Command(Role::Central, v(5)),
+                Key::LinkTx(v(1)),
+                Key::LinkRx(v(1), v(4)),
+                Key::Thrust(v(2)),
+                Key::Alive(Role::Plant, 0),
+                Key::Alive(Role::Bridge, 7),
+                Key::Summary(Role::Central, 0),
+                Key::Summary(Role::Agent, 4),
+            ];
+            for k in all {
+                let e = k.expr(&team);
+                assert_eq!(Key::parse(&team, &e), Ok(k), "{e}");
+            }
+            assert_eq!(Key::Command(Role::Agent, v(2)).expr(&team), "auvtb/t1/agent/2/command");
+        }
+
+        #[test]
+        fn foreign_and_malformed_keys_are_refused() {
+            let team = TeamId::new("t1").unwrap();
+            for bad in [
+                "auvtb/t2/plant/0/clock",
+                "other/t1/plant/0/clock",
+                "auvtb/t1/plant/0/measurement",
+                "auvtb/t1/agent/x/command",
+                "auvtb/t1/pilot/1/command",
+                "auvtb/t1/link/1/rx",
+                "auvtb/t1",
+            ] {
+                assert!(Key::parse(&team, bad).is_err(), "{bad}");
+            }
+        }
     }
 }
 
@@ -134,6 +315,55 @@ pub struct Header {
     pub k: u64,
     /// Simulation time k·T_s [s].
     pub t: f64,
+}
+
+/// Every message body's schema number, in one table: a body changes its number whenever its shape
+/// changes, and a number is never reused (the retired ones are listed so that they are not).
+pub mod schemas {
+    /// [`super::MeasurementMsg`].
+    pub const MEASUREMENT: u16 = 1;
+    /// [`super::CommandMsg`].
+    pub const COMMAND: u16 = 2;
+    /// The runtime's modem transmission, `TxMsg` of the launcher (`src/net/messages.rs`).
+    pub const TX: u16 = 3;
+    /// [`super::ClockMsg`].
+    pub const CLOCK: u16 = 4;
+    /// [`super::TruthMsg`].
+    pub const TRUTH: u16 = 5;
+    /// The CAN bridge's `ThrustMsg` (`bridge/src/msg.rs`).
+    pub const THRUST: u16 = 9;
+    /// [`super::SummaryAckMsg`].
+    pub const SUMMARY_ACK: u16 = 10;
+    /// A unit's end-of-run `SummaryMsg` (`src/net/messages.rs`): its statistics as one `UnitStats`.
+    pub const SUMMARY: u16 = 12;
+    /// Numbers of earlier shapes, never to be used again: 6 (the thrust report before schema 9), 7, 8 and
+    /// 11 (earlier summary layouts; 11 spelled its statistics out field by field).
+    pub const RETIRED: [u16; 4] = [6, 7, 8, 11];
+    /// Every number in use, by name.
+    pub const IN_USE: [(&str, u16); 8] = [
+        ("measurement", MEASUREMENT),
+        ("command", COMMAND),
+        ("tx", TX),
+        ("clock", CLOCK),
+        ("truth", TRUTH),
+        ("thrust", THRUST),
+        ("summary_ack", SUMMARY_ACK),
+        ("summary", SUMMARY),
+    ];
+
+    #[cfg(test)]
+    mod tests {
+        #[test]
+        fn schema_numbers_are_unique_and_never_retired_ones() {
+            let mut seen = std::collections::BTreeMap::new();
+            for (name, n) in super::IN_USE {
+                if let Some(other) = seen.insert(n, name) {
+                    panic!("schema {n} is used by both {other} and {name}");
+                }
+                assert!(!super::RETIRED.contains(&n), "schema {n} ({name}) was retired");
+            }
+        }
+    }
 }
 
 /// A body type with its schema number and its own checks.
@@ -249,7 +479,7 @@ pub struct MeasurementMsg {
 }
 
 impl Schema for MeasurementMsg {
-    const SCHEMA: u16 = 1;
+    const SCHEMA: u16 = schemas::MEASUREMENT;
     fn check(&self) -> Result<(), DecodeError> {
         size("x", &self.x, 6)?;
         check_finite("x", &self.x)
@@ -267,7 +497,7 @@ pub struct CommandMsg {
 }
 
 impl Schema for CommandMsg {
-    const SCHEMA: u16 = 2;
+    const SCHEMA: u16 = schemas::COMMAND;
     fn check(&self) -> Result<(), DecodeError> {
         VehicleId::new(i64::from(self.id)).map_err(|e| DecodeError::Range(e.to_string()))?;
         size("tau", &self.tau, 3)?;
@@ -284,7 +514,7 @@ pub struct ClockMsg {
 }
 
 impl Schema for ClockMsg {
-    const SCHEMA: u16 = 4;
+    const SCHEMA: u16 = schemas::CLOCK;
     fn check(&self) -> Result<(), DecodeError> {
         Ok(())
     }
@@ -301,7 +531,7 @@ pub struct TruthMsg {
 }
 
 impl Schema for TruthMsg {
-    const SCHEMA: u16 = 5;
+    const SCHEMA: u16 = schemas::TRUTH;
     fn check(&self) -> Result<(), DecodeError> {
         size("xy", &self.xy, 2 * self.ids.len())?;
         check_finite("xy", &self.xy)
@@ -320,13 +550,13 @@ pub struct SummaryAckMsg {
 
 impl SummaryAckMsg {
     /// The label of a unit in [`SummaryAckMsg::units`].
-    pub fn label(role: &str, id: u16) -> String {
+    pub fn label(role: keys::Role, id: u16) -> String {
         format!("{role}/{id}")
     }
 }
 
 impl Schema for SummaryAckMsg {
-    const SCHEMA: u16 = 10;
+    const SCHEMA: u16 = schemas::SUMMARY_ACK;
     fn check(&self) -> Result<(), DecodeError> {
         if self.units.len() > 65_536 {
             return Err(DecodeError::Size { field: "units", got: self.units.len(), expected: 65_536 });

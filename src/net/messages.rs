@@ -2,7 +2,7 @@
 //! [`Share`], and the end-of-run summary each unit sends to the plant.
 
 use auv_agents::controller::Share;
-use auv_plant::wire::{DecodeError, Schema, check_finite};
+use auv_plant::wire::{self, DecodeError, Schema, check_finite};
 use serde::{Deserialize, Serialize};
 
 /// What a vehicle's modem transmits at step k (schema 3): the unit's share, or nothing this step.
@@ -15,7 +15,7 @@ pub struct TxMsg {
 }
 
 impl Schema for TxMsg {
-    const SCHEMA: u16 = 3;
+    const SCHEMA: u16 = wire::schemas::TX;
     fn check(&self) -> Result<(), DecodeError> {
         let Some(s) = &self.share else { return Ok(()) };
         if let Some(x) = &s.state {
@@ -48,39 +48,14 @@ impl Schema for TxMsg {
     }
 }
 
-/// A unit's statistics at the end of a run (schema 11; 8 lacked `skipped_steps`, 7 the redesign figures),
+/// A unit's statistics at the end of a run (schema 12; 11 spelled them out field by field, 8 lacked `skipped_steps`, 7 the redesign figures),
 /// merged by the plant into metrics.json. Repeated until the plant acknowledges it
 /// ([`auv_plant::wire::SummaryAckMsg`]).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SummaryMsg {
-    /// Solve time of every step [s].
-    pub solve_times: Vec<f64>,
-    /// Fallbacks.
-    pub fallbacks: u64,
-    /// Failed steps.
-    pub failed_steps: u64,
-    /// Shares offered.
-    pub messages_offered: u64,
-    /// FDI deliveries.
-    pub fdi_deliveries: u64,
-    /// Riccati iterations.
-    pub riccati_iterations: u64,
-    /// Predicted spectral radius.
-    pub predicted_spectral_radius: Option<f64>,
-    /// Neighbour-steps without usable data.
-    pub absent_neighbours: u64,
-    /// Online redesigns after FDI estimates.
-    pub redesigns: u64,
-    /// Riccati iterations of those redesigns.
-    pub redesign_iterations: u64,
-    /// Predicted post-fault cost of the last redesign.
-    pub predicted_cost: Option<f64>,
-    /// Bargaining weights α (cooperative game).
-    pub alpha: Option<Vec<f64>>,
-    /// Fault estimates delivered to the unit's controller.
-    pub fdi_events: Vec<crate::runner::FdiEvent>,
-    /// Steps on which some agent's transmission did not arrive within the barrier timeout.
+    /// The unit's statistics: its counters and its controller's design figures.
+    pub stats: auv_agents::stats::UnitStats,
     pub silent_steps: u64,
     /// Steps this unit never decided because the plant had moved past them (their data were lost).
     pub skipped_steps: u64,
@@ -93,15 +68,10 @@ pub struct SummaryMsg {
 }
 
 impl Schema for SummaryMsg {
-    const SCHEMA: u16 = 11;
+    const SCHEMA: u16 = wire::schemas::SUMMARY;
     fn check(&self) -> Result<(), DecodeError> {
-        check_finite("solve_times", &self.solve_times)?;
-        check_finite("predicted_cost", self.predicted_cost.as_slice())?;
-        check_finite("alpha", self.alpha.as_deref().unwrap_or(&[]))?;
-        check_finite("predicted_spectral_radius", self.predicted_spectral_radius.as_slice())?;
-        for e in &self.fdi_events {
-            check_finite("fdi_events.gamma_hat", &e.gamma_hat)?;
-            check_finite("fdi_events.delay", e.delay.as_slice())?;
+        if let Some(field) = self.stats.first_non_finite() {
+            return Err(DecodeError::NonFinite(field));
         }
         if let Some(l) = &self.links {
             let delays = |s: &auv_agents::link::LinkStats| [s.delay_sum_s, s.max_delay_s];
@@ -163,10 +133,8 @@ mod tests {
         let team = TeamId::new("t1").unwrap();
         let h = Header { v: 0, team: team.clone(), src: 1, seq: 1, k: 1, t: 0.2 };
         let base: SummaryMsg = serde_json::from_value(serde_json::json!({
-            "solve_times": [], "fallbacks": 0, "failed_steps": 0, "messages_offered": 0, "fdi_deliveries": 0,
-            "riccati_iterations": 0, "predicted_spectral_radius": 0.9, "absent_neighbours": 0, "redesigns": 0,
-            "redesign_iterations": 0, "predicted_cost": null, "alpha": null,
-            "fdi_events": [{ "vehicle": 2, "step": 8, "gamma_hat": [0.6, 1.0, 1.0], "delay": 1.4 }],
+            "stats": { "solve_times": [1e-3], "predicted_spectral_radius": 0.9,
+                       "fdi_events": [{ "vehicle": 2, "step": 8, "gamma_hat": [0.6, 1.0, 1.0], "delay": 1.4 }] },
             "silent_steps": 0, "skipped_steps": 0, "rejected": 0, "first_error": null,
             "links": { "profile": "wl-m64", "totals": auv_agents::link::LinkStats::default(),
                        "links": [{ "src": 1, "dst": 2, "offered": 0, "delivered": 0,
@@ -179,11 +147,11 @@ mod tests {
         let check = |m: &SummaryMsg| decode::<SummaryMsg>(&encode(h.clone(), m), &team, Some(1)).map(|_| ());
         assert_eq!(check(&base), Ok(()));
         let mut m = base.clone();
-        m.predicted_spectral_radius = Some(f64::NAN);
+        m.stats.predicted_spectral_radius = Some(f64::NAN);
         assert_eq!(check(&m), Err(DecodeError::NonFinite("predicted_spectral_radius")));
         let mut m = base.clone();
-        m.fdi_events[0].delay = Some(f64::INFINITY);
-        assert_eq!(check(&m), Err(DecodeError::NonFinite("fdi_events.delay")));
+        m.stats.fdi_events[0].delay = Some(f64::INFINITY);
+        assert_eq!(check(&m), Err(DecodeError::NonFinite("fdi_events")));
         let mut m = base.clone();
         m.links.as_mut().unwrap().totals.max_delay_s = f64::NAN;
         assert_eq!(check(&m), Err(DecodeError::NonFinite("links.totals")));

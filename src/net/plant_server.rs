@@ -8,10 +8,13 @@
 use super::messages::SummaryMsg;
 use super::{NetOptions, header};
 use crate::config::Resolved;
-use crate::runner::{PlantLoop, RunError, RunOutput, UnitTotals};
+use crate::runner::{PlantLoop, RunError, RunOutput};
+pub use crate::stats::NetStats;
 use anyhow::{Result, anyhow};
 use auv_agents::controller::ControlUnit;
-use auv_plant::wire::{self, ClockMsg, CommandMsg, MeasurementMsg, SummaryAckMsg, TruthMsg, keys};
+use auv_agents::stats::UnitStats;
+use auv_plant::wire::keys::{self, Key, Role};
+use auv_plant::wire::{self, ClockMsg, CommandMsg, MeasurementMsg, SummaryAckMsg, TruthMsg};
 use auv_plant::{Input, VehicleId};
 use std::collections::{BTreeMap, BTreeSet};
 use tokio::time::{Instant, timeout_at};
@@ -26,39 +29,11 @@ pub fn expected_units(r: &Resolved) -> Vec<ControlUnit> {
     }
 }
 
-fn alive_key(u: &ControlUnit) -> (String, u16) {
+fn alive_key(u: &ControlUnit) -> (Role, u16) {
     match u {
-        ControlUnit::Agent(id) => ("agent".into(), id.get()),
-        ControlUnit::Central => ("central".into(), 0),
+        ControlUnit::Agent(id) => (Role::Agent, id.get()),
+        ControlUnit::Central => (Role::Central, 0),
     }
-}
-
-/// Figures of the network side of a run.
-#[derive(Debug, Clone, Default, PartialEq, serde::Serialize)]
-pub struct NetStats {
-    /// Commands that arrived after their step's barrier.
-    pub late_commands: u64,
-    /// Messages the plant rejected by strict decoding.
-    pub rejected: u64,
-    /// Steps on which a unit waited in vain for some agent's transmission (barrier timeout).
-    pub silent_steps: u64,
-    /// Steps some unit never decided because the plant had moved past them (their data were lost).
-    pub skipped_steps: u64,
-    /// Units whose summary never arrived.
-    pub missing_summaries: u64,
-    /// Which units those are (`"agent/3"`, `"central/0"`).
-    pub missing_summary_units: Vec<String>,
-    /// Real-time mode: vehicle commands that missed their tick (held).
-    pub deadline_misses: u64,
-    /// Real-time mode: the missed ticks as runs `[vehicle, first step, last step]` (consecutive steps on which
-    /// that vehicle's command was held), so a vehicle that dropped out and rejoined shows as one run.
-    pub missed_runs: Vec<[u64; 3]>,
-    /// Real-time mode: ticks on which the plant itself overran T_s.
-    pub overruns: u64,
-    /// HIL: thrust reports integrated (bridge → plant).
-    pub thrust_reports: u64,
-    /// HIL: vehicle ticks without any thrust report (the previous thrust was held).
-    pub thrust_missing: u64,
 }
 
 /// How long the plant stays, after it holds every summary, for the units to take their acknowledgement and
@@ -71,10 +46,6 @@ pub fn summary_timeout(opts: &NetOptions) -> std::time::Duration {
     opts.barrier_timeout.max(std::time::Duration::from_secs(5))
 }
 
-fn label_id(label: &str) -> u16 {
-    label.rsplit('/').next().and_then(|s| s.parse().ok()).unwrap_or(u16::MAX)
-}
-
 async fn acknowledge(session: &zenoh::Session, team: &wire::TeamId, ts: f64, seq: u64, units: &[String]) -> Result<()> {
     let bytes = wire::encode(header(team, 0, seq, 0, ts), &SummaryAckMsg { units: units.to_vec() });
     super::put_lockstep(session, keys::summary_ack(team), bytes).await
@@ -85,12 +56,12 @@ pub async fn serve(session: &zenoh::Session, r: &Resolved, opts: &NetOptions) ->
     let team = &opts.team;
     let ts = r.plant.ts;
     let zerr = |e: zenoh::Error| anyhow!("zenoh: {e}");
-    let _token = session.liveliness().declare_token(keys::alive(team, "plant", 0)).await.map_err(zerr)?;
-    let cmd_sub = session.declare_subscriber(format!("auvtb/{team}/*/*/command")).await.map_err(zerr)?;
+    let _token = session.liveliness().declare_token(keys::alive(team, Role::Plant, 0)).await.map_err(zerr)?;
+    let cmd_sub = session.declare_subscriber(keys::commands(team)).await.map_err(zerr)?;
     let sum_sub = session.declare_subscriber(keys::summary_any(team)).await.map_err(zerr)?;
     let alive = session.liveliness().declare_subscriber(keys::alive_any(team)).history(true).await.map_err(zerr)?;
     let thrust_sub = match opts.hil {
-        true => Some(session.declare_subscriber(format!("auvtb/{team}/bridge/*/thrust")).await.map_err(zerr)?),
+        true => Some(session.declare_subscriber(keys::thrust_any(team)).await.map_err(zerr)?),
         false => None,
     };
 
@@ -98,9 +69,9 @@ pub async fn serve(session: &zenoh::Session, r: &Resolved, opts: &NetOptions) ->
     let expected = expected_units(r);
     let mut present: BTreeSet<String> = BTreeSet::new();
     let mut want: BTreeSet<String> =
-        expected.iter().map(alive_key).map(|(role, id)| format!("auvtb/{team}/alive/{role}/{id}")).collect();
+        expected.iter().map(alive_key).map(|(role, id)| keys::alive(team, role, id)).collect();
     if opts.hil {
-        want.extend(r.ids.iter().map(|id| format!("auvtb/{team}/alive/bridge/{id}")));
+        want.extend(r.ids.iter().map(|id| keys::alive(team, Role::Bridge, id.get())));
     }
     let start_deadline = Instant::now() + opts.startup_timeout;
     while !want.is_subset(&present) {
@@ -115,7 +86,10 @@ pub async fn serve(session: &zenoh::Session, r: &Resolved, opts: &NetOptions) ->
             _ => {
                 let missing: Vec<String> = want
                     .difference(&present)
-                    .map(|k| k.rsplit('/').take(2).collect::<Vec<_>>().into_iter().rev().collect::<Vec<_>>().join(" "))
+                    .map(|k| match Key::parse(team, k) {
+                        Ok(Key::Alive(role, id)) => format!("{role} {id}"),
+                        _ => k.clone(),
+                    })
                     .collect();
                 return Err(anyhow!(
                     "plant: {} not present after {:?}: start them (e.g. `auvtb agent --id N`, `auvtb bridge --vehicle N`) against the same router",
@@ -126,6 +100,10 @@ pub async fn serve(session: &zenoh::Session, r: &Resolved, opts: &NetOptions) ->
         }
     }
 
+    if opts.realtime || opts.hil {
+        // The operator's (and the chaos tests') sign that the wall clock now runs.
+        eprintln!("plant: every unit present; real-time run of {} steps at T_s = {} s started", r.steps, r.plant.ts);
+    }
     // In HIL the actuators are hardware: the scenario's faults happen there (injected into the ECUs), not
     // in the simulated plant.
     let mut plant_cfg = r.clone();
@@ -173,16 +151,14 @@ pub async fn serve(session: &zenoh::Session, r: &Resolved, opts: &NetOptions) ->
                 _ => break,
             };
             let key = sample.key_expr().as_str().to_string();
-            let mut parts = key.split('/');
-            let (Some(_), Some(_), Some(role), Some(id)) = (parts.next(), parts.next(), parts.next(), parts.next())
-            else {
-                continue;
+            let (role, vid) = match Key::parse(team, &key) {
+                Ok(Key::Command(role, vid)) => (role, vid),
+                _ => {
+                    stats.rejected += 1;
+                    continue;
+                }
             };
-            let Ok(vid) = id.parse::<VehicleId>() else {
-                stats.rejected += 1;
-                continue;
-            };
-            let src = if role == "central" { 0 } else { vid.get() };
+            let src = if role == Role::Central { 0 } else { vid.get() };
             match wire::decode::<CommandMsg>(&sample.payload().to_bytes(), team, Some(src)) {
                 Ok((h, c)) if c.id == vid.get() => {
                     let i = index.get(&vid).copied();
@@ -223,8 +199,7 @@ pub async fn serve(session: &zenoh::Session, r: &Resolved, opts: &NetOptions) ->
             tokio::time::sleep_until(tick + tick_len).await;
             let mut sum = vec![(Input::zeros(), 0u32); n];
             while let Ok(Some(sample)) = sub.try_recv() {
-                let src = sample.key_expr().as_str().split('/').nth(3).and_then(|s| s.parse::<VehicleId>().ok());
-                let Some(vid) = src else {
+                let Ok(Key::Thrust(vid)) = Key::parse(team, sample.key_expr().as_str()) else {
                     stats.rejected += 1;
                     continue;
                 };
@@ -266,14 +241,14 @@ pub async fn serve(session: &zenoh::Session, r: &Resolved, opts: &NetOptions) ->
     // acknowledges every summary it receives (a repeat included). The plant then stays until every unit has
     // withdrawn its liveliness token (it has its acknowledgement and left) or the linger bound passes, so
     // the last acknowledgement is not lost to a closing session either.
-    let mut totals = UnitTotals::default();
+    let mut totals = UnitStats::default();
     let mut first_error = None;
     let mut got: BTreeSet<String> = BTreeSet::new();
     let mut link_parts = Vec::new();
-    let labels: BTreeMap<String, String> = expected
+    let labels: BTreeMap<String, (String, u16)> = expected
         .iter()
         .map(alive_key)
-        .map(|(role, id)| (keys::summary(team, &role, id), SummaryAckMsg::label(&role, id)))
+        .map(|(role, id)| (keys::summary(team, role, id), (SummaryAckMsg::label(role, id), id)))
         .collect();
     let collect_for = summary_timeout(opts);
     let deadline = Instant::now() + collect_for;
@@ -281,30 +256,15 @@ pub async fn serve(session: &zenoh::Session, r: &Resolved, opts: &NetOptions) ->
     while got.len() < expected.len() {
         let Ok(Ok(sample)) = timeout_at(deadline, sum_sub.recv_async()).await else { break };
         let key = sample.key_expr().as_str().to_string();
-        let Some(label) = labels.get(&key) else {
+        let Some((label, src)) = labels.get(&key) else {
             stats.rejected += 1;
             continue;
         };
-        let src = if label.starts_with("central/") { 0 } else { label_id(label) };
-        match wire::decode::<SummaryMsg>(&sample.payload().to_bytes(), team, Some(src)) {
+        match wire::decode::<SummaryMsg>(&sample.payload().to_bytes(), team, Some(*src)) {
             Ok((_, s)) => {
                 if got.insert(key) {
                     acked.push(label.clone());
-                    totals.add(&UnitTotals {
-                        solve_times: s.solve_times,
-                        fallbacks: s.fallbacks,
-                        failed_steps: s.failed_steps,
-                        messages_offered: s.messages_offered,
-                        fdi_deliveries: s.fdi_deliveries,
-                        riccati_iterations: s.riccati_iterations as usize,
-                        predicted_spectral_radius: s.predicted_spectral_radius,
-                        absent_neighbour_steps: s.absent_neighbours,
-                        redesigns: s.redesigns,
-                        redesign_iterations: s.redesign_iterations as usize,
-                        predicted_cost: s.predicted_cost,
-                        alpha: s.alpha,
-                        fdi_events: s.fdi_events,
-                    });
+                    totals.add(&s.stats);
                     stats.silent_steps += s.silent_steps;
                     stats.skipped_steps += s.skipped_steps;
                     link_parts.extend(s.links);
@@ -329,7 +289,7 @@ pub async fn serve(session: &zenoh::Session, r: &Resolved, opts: &NetOptions) ->
             };
         }
         let units_left =
-            expected.iter().map(alive_key).all(|(role, id)| !present.contains(&keys::alive(team, &role, id)));
+            expected.iter().map(alive_key).all(|(role, id)| !present.contains(&keys::alive(team, role, id)));
         if units_left || Instant::now() >= linger_until {
             break;
         }
@@ -340,7 +300,8 @@ pub async fn serve(session: &zenoh::Session, r: &Resolved, opts: &NetOptions) ->
             acknowledge(session, team, ts, seq, &acked).await?;
         }
     }
-    stats.missing_summary_units = labels.iter().filter(|(k, _)| !got.contains(*k)).map(|(_, l)| l.clone()).collect();
+    stats.missing_summary_units =
+        labels.iter().filter(|(k, _)| !got.contains(*k)).map(|(_, (l, _))| l.clone()).collect();
     if !stats.missing_summary_units.is_empty() {
         eprintln!(
             "warning: plant: no summary within {collect_for:?} from {}: their statistics are missing from metrics.json \

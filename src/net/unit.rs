@@ -16,7 +16,8 @@ use anyhow::{Result, anyhow};
 use auv_agents::controller::{ControlUnit, MeasuredState, Share};
 use auv_agents::fdi::FeedbackFdi;
 use auv_bridge::msg::ThrustMsg;
-use auv_plant::wire::{self, ClockMsg, CommandMsg, MeasurementMsg, SummaryAckMsg, TruthMsg, keys};
+use auv_plant::wire::keys::{self, Key, Role};
+use auv_plant::wire::{self, ClockMsg, CommandMsg, MeasurementMsg, SummaryAckMsg, TruthMsg};
 use auv_plant::{State, VehicleId};
 use std::collections::{BTreeMap, HashMap};
 use tokio::time::{Instant, timeout_at};
@@ -39,21 +40,18 @@ struct Inbox {
     stop_at: Option<u64>,
 }
 
-fn vehicle_at(key: &str, pos: usize) -> Option<VehicleId> {
-    key.split('/').nth(pos).and_then(|s| s.parse::<VehicleId>().ok())
-}
-
 impl Inbox {
     fn plant_sample(&mut self, team: &wire::TeamId, key: &str, bytes: &[u8], k: u64) {
-        if key.ends_with("/clock") {
-            if let Ok((h, c)) = wire::decode::<ClockMsg>(bytes, team, Some(0))
-                && c.last
-                && h.k < k
-            {
-                self.stop_at = Some(h.k);
+        match Key::parse(team, key) {
+            Ok(Key::Clock) => {
+                if let Ok((h, c)) = wire::decode::<ClockMsg>(bytes, team, Some(0))
+                    && c.last
+                    && h.k < k
+                {
+                    self.stop_at = Some(h.k);
+                }
             }
-        } else if key.ends_with("/truth") {
-            match wire::decode::<TruthMsg>(bytes, team, Some(0)) {
+            Ok(Key::Truth) => match wire::decode::<TruthMsg>(bytes, team, Some(0)) {
                 Ok((h, t)) if h.k >= k => {
                     let xy = t
                         .ids
@@ -67,16 +65,15 @@ impl Inbox {
                 }
                 Ok(_) => {}
                 Err(_) => self.rejected += 1,
-            }
-        } else if key.ends_with("/measurement") {
-            let Some(id) = vehicle_at(key, 3) else { return };
-            match wire::decode::<MeasurementMsg>(bytes, team, Some(0)) {
+            },
+            Ok(Key::Measurement(id)) => match wire::decode::<MeasurementMsg>(bytes, team, Some(0)) {
                 Ok((h, m)) if h.k >= k => {
                     self.meas.entry(h.k).or_default().insert(id, State::from_column_slice(&m.x));
                 }
                 Ok(_) => {}
                 Err(_) => self.rejected += 1,
-            }
+            },
+            _ => {}
         }
     }
 
@@ -97,7 +94,7 @@ impl Inbox {
     }
 
     fn tx_sample(&mut self, team: &wire::TeamId, key: &str, bytes: &[u8], k: u64) {
-        let Some(src) = vehicle_at(key, 3) else { return };
+        let Ok(Key::LinkTx(src)) = Key::parse(team, key) else { return };
         match wire::decode::<TxMsg>(bytes, team, Some(src.get())) {
             Ok((h, tx)) if h.k + 1 >= k => {
                 self.tx.entry(h.k).or_default().insert(src, tx.share);
@@ -114,16 +111,16 @@ pub async fn run_unit(session: &zenoh::Session, r: &Resolved, mut driver: UnitDr
     let graph = &r.design.graph;
     let ts = r.plant.ts;
     let zerr = |e: zenoh::Error| anyhow!("zenoh: {e}");
-    let (role, my_id, watched): (&str, u16, Vec<VehicleId>) = match driver.unit() {
-        ControlUnit::Agent(id) => ("agent", id.get(), vec![id]),
-        ControlUnit::Central => ("central", 0, r.ids.clone()),
+    let (role, my_id, watched): (Role, u16, Vec<VehicleId>) = match driver.unit() {
+        ControlUnit::Agent(id) => (Role::Agent, id.get(), vec![id]),
+        ControlUnit::Central => (Role::Central, 0, r.ids.clone()),
     };
     // Agents of a distributed scheme all transmit every step; the central unit has no modem peers.
     let transmitters: Vec<VehicleId> = match driver.unit() {
         ControlUnit::Agent(_) => r.ids.clone(),
         ControlUnit::Central => Vec::new(),
     };
-    let plant_sub = session.declare_subscriber(format!("auvtb/{team}/plant/**")).await.map_err(zerr)?;
+    let plant_sub = session.declare_subscriber(keys::plant_any(team)).await.map_err(zerr)?;
     let tx_sub = session.declare_subscriber(keys::link_tx_any(team)).await.map_err(zerr)?;
     let _token = session.liveliness().declare_token(keys::alive(team, role, my_id)).await.map_err(zerr)?;
     let mut link = LinkLayer::new(r.link_profile.clone(), &r.ids, r.plant.seed, ts, r.share_every_steps)
@@ -144,7 +141,7 @@ pub async fn run_unit(session: &zenoh::Session, r: &Resolved, mut driver: UnitDr
     let mut inbox = Inbox::default();
     // HIL: fault estimates from the bridges' feedback instead of the emulated FDI.
     let thrust_sub = match opts.hil {
-        true => Some(session.declare_subscriber(format!("auvtb/{team}/bridge/*/thrust")).await.map_err(zerr)?),
+        true => Some(session.declare_subscriber(keys::thrust_any(team)).await.map_err(zerr)?),
         false => None,
     };
     let mut feedback: BTreeMap<VehicleId, FeedbackFdi> = BTreeMap::new();
@@ -162,7 +159,7 @@ pub async fn run_unit(session: &zenoh::Session, r: &Resolved, mut driver: UnitDr
     let mut joined = false;
     let mut skipped = 0u64;
     let plant_alive =
-        session.liveliness().declare_subscriber(keys::alive(team, "plant", 0)).history(true).await.map_err(zerr)?;
+        session.liveliness().declare_subscriber(keys::alive(team, Role::Plant, 0)).history(true).await.map_err(zerr)?;
     let mut plant_gone: Option<Instant> = None;
     // What this unit published for its last step, and when to repeat it while waiting.
     let mut last_sent: Vec<(String, Vec<u8>)> = Vec::new();
@@ -297,7 +294,7 @@ pub async fn run_unit(session: &zenoh::Session, r: &Resolved, mut driver: UnitDr
         if let Some(sub) = &thrust_sub {
             let mut estimates = Vec::new();
             while let Ok(Some(sample)) = sub.try_recv() {
-                let Some(vid) = vehicle_at(sample.key_expr().as_str(), 3) else { continue };
+                let Ok(Key::Thrust(vid)) = Key::parse(team, sample.key_expr().as_str()) else { continue };
                 let Some(fdi) = feedback.get_mut(&vid) else { continue };
                 match wire::decode::<ThrustMsg>(&sample.payload().to_bytes(), team, Some(vid.get())) {
                     // Only reports of a healthy, live actuator chain count: zeroed output (no fresh
@@ -324,7 +321,8 @@ pub async fn run_unit(session: &zenoh::Session, r: &Resolved, mut driver: UnitDr
         // 3. transmit, then command. Kept to be repeated while the next step is awaited, with the previous
         // step's transmission: a neighbour that lost it (its session was reconnecting) still needs it for
         // its step k, while this unit already waits for step k + 1.
-        let previous_tx = last_sent.iter().rev().find(|(key, _)| key.ends_with("/tx")).cloned();
+        let previous_tx =
+            last_sent.iter().rev().find(|(key, _)| matches!(Key::parse(team, key), Ok(Key::LinkTx(_)))).cloned();
         last_sent.clear();
         last_sent.extend(previous_tx);
         if let ControlUnit::Agent(id) = driver.unit() {
@@ -347,25 +345,12 @@ pub async fn run_unit(session: &zenoh::Session, r: &Resolved, mut driver: UnitDr
         next_resend = Instant::now() + super::RESEND_EVERY;
         k += 1;
     }
-    let t = &driver.totals;
     let links = match driver.unit() {
         ControlUnit::Agent(me) => Some(link.report(Some(me))),
         ControlUnit::Central => vessel.as_ref().map(VesselLink::report),
     };
     let summary = SummaryMsg {
-        solve_times: t.solve_times.clone(),
-        fallbacks: t.fallbacks,
-        failed_steps: t.failed_steps,
-        messages_offered: t.messages_offered,
-        fdi_deliveries: t.fdi_deliveries,
-        riccati_iterations: t.riccati_iterations as u64,
-        predicted_spectral_radius: t.predicted_spectral_radius,
-        absent_neighbours: t.absent_neighbour_steps,
-        redesigns: t.redesigns,
-        redesign_iterations: t.redesign_iterations as u64,
-        predicted_cost: t.predicted_cost,
-        alpha: t.alpha.clone(),
-        fdi_events: t.fdi_events.clone(),
+        stats: driver.stats(),
         silent_steps: silent,
         skipped_steps: skipped,
         rejected: inbox.rejected,
@@ -382,7 +367,7 @@ pub async fn run_unit(session: &zenoh::Session, r: &Resolved, mut driver: UnitDr
 async fn deliver_summary(
     session: &zenoh::Session,
     team: &wire::TeamId,
-    role: &str,
+    role: Role,
     id: u16,
     bytes: Vec<u8>,
     plant_sub: &zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>>,

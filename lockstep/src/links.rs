@@ -15,10 +15,10 @@ use std::collections::BTreeMap;
 
 /// The built-in modem profiles (configs/links/), so a scenario can name one without a file.
 pub const BUILT_IN: &[(&str, &str)] = &[
-    ("ideal", include_str!("../configs/links/ideal.toml")),
-    ("evologics-s2c-im", include_str!("../configs/links/evologics-s2c-im.toml")),
-    ("whoi-umodem-fsk", include_str!("../configs/links/whoi-umodem-fsk.toml")),
-    ("wl-m64", include_str!("../configs/links/wl-m64.toml")),
+    ("ideal", include_str!("../../configs/links/ideal.toml")),
+    ("evologics-s2c-im", include_str!("../../configs/links/evologics-s2c-im.toml")),
+    ("whoi-umodem-fsk", include_str!("../../configs/links/whoi-umodem-fsk.toml")),
+    ("wl-m64", include_str!("../../configs/links/wl-m64.toml")),
 ];
 
 /// A share that reached a receiver.

@@ -11,12 +11,13 @@
 
 use crate::config::Resolved;
 use crate::links::{LinkLayer, VesselLink};
+use crate::stats::RunStats;
 use auv_agents::controller::{ControlUnit, Controller, MeasuredState, Observation, Received, Share};
 use auv_agents::fdi::{FaultEstimate, FdiEmulator};
+use auv_agents::stats::{FdiEvent, UnitStats};
 use auv_agents::{FormationGraph, SchemeKind, VirtualLeader};
 use auv_plant::metrics::{Metrics, MetricsError, Recording, Sample};
 use auv_plant::{Input, PlantError, TeamSim, VehicleId};
-use serde::Serialize;
 use std::collections::BTreeMap;
 use std::time::Instant;
 
@@ -37,52 +38,6 @@ pub enum RunError {
     Runtime(String),
 }
 
-/// Run-time figures beside the Table 3.5 measures.
-#[derive(Debug, Clone, PartialEq, Serialize, Default)]
-pub struct RunStats {
-    /// Control steps run.
-    pub steps: u64,
-    /// Mean solve time of one unit's step [s] (t_solve of the thesis's tables).
-    pub t_solve_mean: f64,
-    /// Median solve time of one unit's step [s].
-    pub t_solve_median: f64,
-    /// Largest solve time of one unit's step [s].
-    pub t_solve_max: f64,
-    /// Riccati iterations of the designs, summed over units (t_Iter).
-    pub riccati_iterations: usize,
-    /// Largest predicted closed-loop spectral radius of the designs.
-    pub predicted_spectral_radius: Option<f64>,
-    /// Steps on which a unit fell back from its nominal problem.
-    pub fallbacks: u64,
-    /// Unit steps that failed and held the previous command.
-    pub failed_steps: u64,
-    /// Vehicle steps without a fresh command (previous command held).
-    pub held_commands: u64,
-    /// Share messages offered to the links.
-    pub messages_offered: u64,
-    /// FDI reports delivered to controllers.
-    pub fdi_deliveries: u64,
-    /// Neighbour-steps without usable data (lost, late beyond `links.max_age`, or never sent); counted only
-    /// for schemes whose agents share data.
-    pub absent_neighbour_steps: u64,
-    /// Online redesigns after FDI estimates, summed over units.
-    pub redesigns: u64,
-    /// Riccati iterations of those redesigns (included in `riccati_iterations`).
-    pub redesign_iterations: usize,
-    /// The post-fault cost the designs predicted at their last redesign, summed over units (performance
-    /// indices [4.14], [4.24], [4.37], [4.49]; games only).
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub predicted_cost: Option<f64>,
-    /// Bargaining weights α of the cooperative design in use at the end of the run (Algorithm 3.1).
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub alpha: Option<Vec<f64>>,
-    /// Every fault estimate delivered to a controller (emulated FDI, or feedback FDI in HIL runs).
-    #[serde(skip_serializing_if = "Vec::is_empty")]
-    pub fdi_events: Vec<FdiEvent>,
-    /// Wall time of the whole run [s].
-    pub wall_time: f64,
-}
-
 /// What a run produced.
 #[derive(Debug, Clone)]
 pub struct RunOutput {
@@ -101,11 +56,11 @@ pub struct RunOutput {
     /// The first controller error, if any step failed.
     pub first_control_error: Option<String>,
     /// Network figures, when the run went over Zenoh.
-    pub network: Option<crate::net::plant_server::NetStats>,
+    pub network: Option<crate::stats::NetStats>,
     /// Acoustic link figures.
     pub links: Option<crate::links::LinkReport>,
     /// Hardware-in-the-loop figures, per vehicle.
-    pub hil: Option<Vec<crate::hil::HilVehicleReport>>,
+    pub hil: Option<Vec<crate::stats::HilVehicleReport>>,
 }
 
 /// The plant's half of the lockstep loop.
@@ -167,22 +122,13 @@ impl PlantLoop {
     pub fn apply(&mut self, fresh: &[Option<Input>]) {
         let n = self.ids.len();
         let k = self.sim.step_index();
-        let xstar = self.leader.at(k);
-        let reference = (0..n).map(|i| self.resolved.design.formation.desired(i, &xstar)).collect();
         for (i, f) in fresh.iter().enumerate().take(n) {
             match f {
                 Some(u) => self.held[i] = *u,
                 None => self.stats.held_commands += 1,
             }
         }
-        let v = &self.resolved.plant.vehicle;
-        let command = self.held.iter().map(|u| v.saturate(u)).collect();
-        self.recording.samples.push(Sample {
-            t: self.sim.time(),
-            truth: self.sim.truth().to_vec(),
-            reference,
-            command,
-        });
+        self.record();
         self.stats.steps += 1;
         let next = self.leader.at(k + 1);
         let reference: Vec<auv_plant::State> =
@@ -192,29 +138,29 @@ impl PlantLoop {
         }
     }
 
+    /// Records the current step: ground truth, the formation's reference x_i^*(k) and the commands in
+    /// effect (saturated, before faults).
+    fn record(&mut self) {
+        let xstar = self.leader.at(self.sim.step_index());
+        let formation = &self.resolved.design.formation;
+        let reference = (0..self.ids.len()).map(|i| formation.desired(i, &xstar)).collect();
+        let v = &self.resolved.plant.vehicle;
+        let command = self.held.iter().map(|u| v.saturate(u)).collect();
+        self.recording.samples.push(Sample { t: self.sim.time(), truth: self.sim.truth().to_vec(), reference, command });
+    }
+
     /// Closes the recording, merges the units' statistics and computes the metrics.
     pub fn finish(
         mut self,
         scheme: SchemeKind,
-        units: UnitTotals,
+        units: UnitStats,
         first_control_error: Option<String>,
     ) -> Result<RunOutput, RunError> {
-        let n = self.ids.len();
         if self.failure.is_none() {
-            let k = self.sim.step_index();
-            let xstar = self.leader.at(k);
-            let reference = (0..n).map(|i| self.resolved.design.formation.desired(i, &xstar)).collect();
-            let v = &self.resolved.plant.vehicle;
-            let command = self.held.iter().map(|u| v.saturate(u)).collect();
-            self.recording.samples.push(Sample {
-                t: self.sim.time(),
-                truth: self.sim.truth().to_vec(),
-                reference,
-                command,
-            });
+            self.record();
         }
         let mut stats = self.stats;
-        units.merge_into(&mut stats);
+        stats.set_units(units);
         let metrics = match self.failure {
             None => Some(Metrics::compute(&self.recording, &self.resolved.window)?),
             Some(_) => None,
@@ -246,101 +192,6 @@ pub struct UnitStep {
     pub error: Option<String>,
 }
 
-/// A fault estimate as a controller received it.
-#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct FdiEvent {
-    /// Vehicle the estimate is of.
-    pub vehicle: u16,
-    /// Step before which it was delivered.
-    pub step: u64,
-    /// Γ̂.
-    pub gamma_hat: [f64; 3],
-    /// Detection delay behind it [s], when known.
-    pub delay: Option<f64>,
-}
-
-/// Per-unit statistics, summed over units by [`UnitTotals::add`].
-#[derive(Debug, Clone, Default)]
-pub struct UnitTotals {
-    /// Every unit step's solve time [s].
-    pub solve_times: Vec<f64>,
-    /// Fallbacks.
-    pub fallbacks: u64,
-    /// Failed steps.
-    pub failed_steps: u64,
-    /// Shares offered.
-    pub messages_offered: u64,
-    /// FDI deliveries.
-    pub fdi_deliveries: u64,
-    /// Riccati iterations of the designs.
-    pub riccati_iterations: usize,
-    /// Largest predicted spectral radius.
-    pub predicted_spectral_radius: Option<f64>,
-    /// Neighbour-steps without usable data (never received, or older than `links.max_age`).
-    pub absent_neighbour_steps: u64,
-    /// Online redesigns.
-    pub redesigns: u64,
-    /// Riccati iterations of the redesigns.
-    pub redesign_iterations: usize,
-    /// Predicted post-fault cost of the last redesign (summed over units that report one).
-    pub predicted_cost: Option<f64>,
-    /// Bargaining weights α, from the unit that reports them.
-    pub alpha: Option<Vec<f64>>,
-    /// Fault estimates delivered.
-    pub fdi_events: Vec<FdiEvent>,
-}
-
-impl UnitTotals {
-    /// Adds another unit's totals.
-    pub fn add(&mut self, o: &UnitTotals) {
-        self.solve_times.extend_from_slice(&o.solve_times);
-        self.fallbacks += o.fallbacks;
-        self.failed_steps += o.failed_steps;
-        self.messages_offered += o.messages_offered;
-        self.fdi_deliveries += o.fdi_deliveries;
-        self.riccati_iterations += o.riccati_iterations;
-        self.absent_neighbour_steps += o.absent_neighbour_steps;
-        self.redesigns += o.redesigns;
-        self.redesign_iterations += o.redesign_iterations;
-        self.predicted_cost = match (self.predicted_cost, o.predicted_cost) {
-            (Some(a), Some(b)) => Some(a + b),
-            (a, b) => a.or(b),
-        };
-        if self.alpha.is_none() {
-            self.alpha.clone_from(&o.alpha);
-        }
-        self.fdi_events.extend(o.fdi_events.iter().cloned());
-        self.predicted_spectral_radius = match (self.predicted_spectral_radius, o.predicted_spectral_radius) {
-            (Some(a), Some(b)) => Some(a.max(b)),
-            (a, b) => a.or(b),
-        };
-    }
-
-    fn merge_into(mut self, stats: &mut RunStats) {
-        self.solve_times.sort_by(f64::total_cmp);
-        if let (Some(first), Some(last)) = (self.solve_times.first(), self.solve_times.last()) {
-            let _ = first;
-            stats.t_solve_mean = self.solve_times.iter().sum::<f64>() / self.solve_times.len() as f64;
-            stats.t_solve_median = self.solve_times[self.solve_times.len() / 2];
-            stats.t_solve_max = *last;
-        }
-        stats.fallbacks = self.fallbacks;
-        stats.failed_steps = self.failed_steps;
-        stats.messages_offered = self.messages_offered;
-        stats.fdi_deliveries = self.fdi_deliveries;
-        stats.riccati_iterations = self.riccati_iterations;
-        stats.absent_neighbour_steps = self.absent_neighbour_steps;
-        stats.redesigns = self.redesigns;
-        stats.redesign_iterations = self.redesign_iterations;
-        stats.predicted_cost = self.predicted_cost;
-        stats.alpha = self.alpha;
-        self.fdi_events.sort_by(|a, b| a.step.cmp(&b.step).then(a.vehicle.cmp(&b.vehicle)));
-        stats.fdi_events = self.fdi_events;
-        stats.predicted_spectral_radius = self.predicted_spectral_radius;
-    }
-}
-
 /// One control unit's half of the lockstep loop.
 pub struct UnitDriver {
     controller: Box<dyn Controller>,
@@ -350,8 +201,8 @@ pub struct UnitDriver {
     ts: f64,
     max_age: u64,
     t_prev: Option<f64>,
-    /// This unit's statistics.
-    pub totals: UnitTotals,
+    /// What this unit counted itself (the controller's design figures are added by [`UnitDriver::stats`]).
+    counted: UnitStats,
     /// The first error this unit met.
     pub first_error: Option<String>,
 }
@@ -361,7 +212,7 @@ impl UnitDriver {
     pub fn new(controller: Box<dyn Controller>, r: &Resolved) -> Self {
         let fdi =
             r.scenario.fdi.accommodate.then(|| FdiEmulator::new(&r.faults, r.scenario.fdi.delay, r.scenario.fdi.error));
-        let mut d = Self {
+        Self {
             controller,
             fdi,
             fdi_delay: r.scenario.fdi.delay,
@@ -369,22 +220,17 @@ impl UnitDriver {
             ts: r.plant.ts,
             max_age: r.max_age_steps,
             t_prev: None,
-            totals: UnitTotals::default(),
+            counted: UnitStats::default(),
             first_error: None,
-        };
-        d.read_design_report();
-        d
+        }
     }
 
-    /// Copies the controller's design figures (initial design, then after every redesign) into the totals.
-    fn read_design_report(&mut self) {
-        let report = self.controller.design_report();
-        self.totals.riccati_iterations = report.riccati_iterations;
-        self.totals.predicted_spectral_radius = report.predicted_spectral_radius;
-        self.totals.redesigns = report.redesigns as u64;
-        self.totals.redesign_iterations = report.redesign_iterations;
-        self.totals.predicted_cost = report.predicted_cost.map(|p| p.total);
-        self.totals.alpha = report.alpha;
+    /// This unit's statistics: its own counters and the controller's design figures (initial design, then
+    /// after every redesign).
+    pub fn stats(&self) -> UnitStats {
+        let mut s = self.counted.clone();
+        s.add(&self.controller.stats());
+        s
     }
 
     /// Turns the emulated FDI off: estimates come from outside through [`UnitDriver::deliver`] (the feedback
@@ -397,8 +243,8 @@ impl UnitDriver {
     pub fn deliver(&mut self, k: u64, est: &FaultEstimate) {
         match self.controller.on_fault_estimate(est) {
             Ok(()) => {
-                self.totals.fdi_deliveries += 1;
-                self.totals.fdi_events.push(FdiEvent {
+                self.counted.fdi_deliveries += 1;
+                self.counted.fdi_events.push(FdiEvent {
                     vehicle: est.vehicle.get(),
                     step: k,
                     gamma_hat: est.gamma_hat,
@@ -409,6 +255,11 @@ impl UnitDriver {
                 self.first_error.get_or_insert_with(|| format!("step {k}: FDI redesign: {e}"));
             }
         }
+    }
+
+    /// The controller this unit drives (for inspection: its design report, its gains).
+    pub fn controller(&self) -> &dyn Controller {
+        self.controller.as_ref()
     }
 
     /// Where the unit runs.
@@ -441,8 +292,8 @@ impl UnitDriver {
                     })
                     .collect();
                 // A scheme whose agents share nothing (lqr) expects nothing: no absence to count.
-                if k > 0 && self.totals.messages_offered > 0 {
-                    self.totals.absent_neighbour_steps += (neighbours.len() - received.len()) as u64;
+                if k > 0 && self.counted.messages_offered > 0 {
+                    self.counted.absent_neighbour_steps += (neighbours.len() - received.len()) as u64;
                 }
                 (measured.iter().filter(|m| m.vehicle == id).copied().collect(), received)
             }
@@ -471,15 +322,13 @@ impl UnitDriver {
         let obs = Observation { step: k, measurements, received };
         let started = Instant::now();
         let decision = self.controller.step(&obs);
-        self.totals.solve_times.push(started.elapsed().as_secs_f64());
-        // Online protocol rounds (the semi-decentralized game) change the design figures inside steps.
-        self.read_design_report();
+        self.counted.solve_times.push(started.elapsed().as_secs_f64());
         match decision {
             Ok(d) => {
-                self.totals.fallbacks += u64::from(d.fallback);
+                self.counted.fallbacks += u64::from(d.fallback);
                 let share = match (d.share, self.controller.unit()) {
                     (Some(s), ControlUnit::Agent(_)) => {
-                        self.totals.messages_offered += 1;
+                        self.counted.messages_offered += 1;
                         Some(s)
                     }
                     _ => None,
@@ -487,7 +336,7 @@ impl UnitDriver {
                 UnitStep { commands: d.commands, share, error: None }
             }
             Err(e) => {
-                self.totals.failed_steps += 1;
+                self.counted.failed_steps += 1;
                 let msg = format!("step {k}: {e}");
                 self.first_error.get_or_insert_with(|| msg.clone());
                 UnitStep { commands: Vec::new(), share: None, error: Some(msg) }
@@ -496,55 +345,87 @@ impl UnitDriver {
     }
 }
 
-/// Runs the resolved scenario in one process (the `--in-process-direct` path), with the scenario's link
-/// profile between the agents.
-pub fn run(r: &Resolved) -> Result<RunOutput, RunError> {
-    let mut plant = PlantLoop::new(r)?;
-    let mut units: Vec<UnitDriver> = r.scheme.build(&r.design)?.into_iter().map(|c| UnitDriver::new(c, r)).collect();
-    let graph = &r.design.graph;
-    let mut link = LinkLayer::new(r.link_profile.clone(), &r.ids, r.plant.seed, r.plant.ts, r.share_every_steps)
-        .map_err(RunError::Runtime)?;
-    // What has reached each receiver: dst → src → (send step, share).
-    let mut inbox: BTreeMap<VehicleId, BTreeMap<VehicleId, (u64, Share)>> = BTreeMap::new();
-    let mut vessel = if r.scheme.is_centralized() {
-        VesselLink::new(
-            r.link_profile.clone(),
-            &r.ids,
-            r.plant.seed,
-            r.plant.ts,
-            r.share_every_steps,
-            r.plant.vehicle.tau_max,
-        )
-        .map_err(RunError::Runtime)?
-    } else {
-        None
-    };
-    while plant.running() {
-        let k = plant.step_index();
+/// Both halves of the lockstep loop in one process, step by step: the plant, every control unit, and the
+/// scenario's link profile between the agents. [`run`] drives it to the end; a test can drive it itself
+/// and look at what each unit sent ([`Lockstep::step`]) and at the controllers ([`Lockstep::units`]).
+pub struct Lockstep<'r> {
+    r: &'r Resolved,
+    plant: PlantLoop,
+    units: Vec<UnitDriver>,
+    link: LinkLayer,
+    /// What has reached each receiver: dst → src → (send step, share).
+    inbox: BTreeMap<VehicleId, BTreeMap<VehicleId, (u64, Share)>>,
+    vessel: Option<VesselLink>,
+}
+
+impl<'r> Lockstep<'r> {
+    /// The plant at step 0 and every unit of the scheme, designed.
+    pub fn new(r: &'r Resolved) -> Result<Self, RunError> {
+        let plant = PlantLoop::new(r)?;
+        let units: Vec<UnitDriver> = r.scheme.build(&r.design)?.into_iter().map(|c| UnitDriver::new(c, r)).collect();
+        let link = LinkLayer::new(r.link_profile.clone(), &r.ids, r.plant.seed, r.plant.ts, r.share_every_steps)
+            .map_err(RunError::Runtime)?;
+        let vessel = if r.scheme.is_centralized() {
+            VesselLink::new(
+                r.link_profile.clone(),
+                &r.ids,
+                r.plant.seed,
+                r.plant.ts,
+                r.share_every_steps,
+                r.plant.vehicle.tau_max,
+            )
+            .map_err(RunError::Runtime)?
+        } else {
+            None
+        };
+        Ok(Self { r, plant, units, link, inbox: BTreeMap::new(), vessel })
+    }
+
+    /// Whether another step is due.
+    pub fn running(&self) -> bool {
+        self.plant.running()
+    }
+
+    /// Step k the next [`Lockstep::step`] runs.
+    pub fn step_index(&self) -> u64 {
+        self.plant.step_index()
+    }
+
+    /// The control units, in the scheme's order.
+    pub fn units(&self) -> &[UnitDriver] {
+        &self.units
+    }
+
+    /// Runs step k (deliveries, every unit's decision, transmissions, the plant's integration to k+1) and
+    /// returns the shares the agents offered to the links at step k, by sender.
+    pub fn step(&mut self) -> Vec<(VehicleId, Share)> {
+        let r = self.r;
+        let graph = &r.design.graph;
+        let k = self.plant.step_index();
         let xy: Vec<(VehicleId, (f64, f64))> =
-            r.ids.iter().zip(plant.truth()).map(|(id, x)| (*id, (x[0], x[1]))).collect();
-        link.set_positions(k, xy.iter().copied());
-        for a in link.receive(k) {
-            let slot = inbox.entry(a.dst).or_default();
+            r.ids.iter().zip(self.plant.truth()).map(|(id, x)| (*id, (x[0], x[1]))).collect();
+        self.link.set_positions(k, xy.iter().copied());
+        for a in self.link.receive(k) {
+            let slot = self.inbox.entry(a.dst).or_default();
             if slot.get(&a.src).is_none_or(|(sent, _)| *sent <= a.sent_step) {
                 slot.insert(a.src, (a.sent_step, a.share));
             }
         }
-        let mut measured = plant.measurements();
-        if let Some(v) = &mut vessel {
+        let mut measured = self.plant.measurements();
+        if let Some(v) = &mut self.vessel {
             measured = v.uplink(k, &xy, &measured, r.max_age_steps);
         }
         let mut fresh: Vec<Option<Input>> = vec![None; r.ids.len()];
         let mut sent = Vec::new();
         let empty = BTreeMap::new();
-        for u in units.iter_mut() {
+        for u in self.units.iter_mut() {
             let mine = match u.unit() {
-                ControlUnit::Agent(id) => inbox.get(&id).unwrap_or(&empty),
+                ControlUnit::Agent(id) => self.inbox.get(&id).unwrap_or(&empty),
                 ControlUnit::Central => &empty,
             };
             let (own, received) = u.inputs(graph, k, &measured, mine);
             let out = u.step(k, &own, &received);
-            let commands = match (&mut vessel, u.unit()) {
+            let commands = match (&mut self.vessel, u.unit()) {
                 (Some(v), ControlUnit::Central) => {
                     v.downlink(k, &out.commands);
                     v.commands_in_effect(r.design.u_star)
@@ -561,25 +442,40 @@ pub fn run(r: &Resolved) -> Result<RunOutput, RunError> {
             }
         }
         sent.sort_by_key(|(id, _)| *id);
-        for (id, s) in sent {
-            let _ = link.transmit(k, id, s);
+        for (id, s) in &sent {
+            let _ = self.link.transmit(k, *id, s.clone());
         }
-        plant.apply(&fresh);
+        self.plant.apply(&fresh);
+        sent
     }
-    let mut totals = UnitTotals::default();
-    let mut first_error = None;
-    for u in &units {
-        totals.add(&u.totals);
-        if first_error.is_none() {
-            first_error.clone_from(&u.first_error);
+
+    /// Closes the run: merges the units' statistics, computes the metrics, reports the links.
+    pub fn finish(self) -> Result<RunOutput, RunError> {
+        let mut totals = UnitStats::default();
+        let mut first_error = None;
+        for u in &self.units {
+            totals.add(&u.stats());
+            if first_error.is_none() {
+                first_error.clone_from(&u.first_error);
+            }
         }
+        let mut out = self.plant.finish(self.r.scheme, totals, first_error)?;
+        out.links = Some(match &self.vessel {
+            Some(v) => v.report(),
+            None => self.link.report(None),
+        });
+        Ok(out)
     }
-    let mut out = plant.finish(r.scheme, totals, first_error)?;
-    out.links = Some(match &vessel {
-        Some(v) => v.report(),
-        None => link.report(None),
-    });
-    Ok(out)
+}
+
+/// Runs the resolved scenario in one process (the `--in-process-direct` path), with the scenario's link
+/// profile between the agents.
+pub fn run(r: &Resolved) -> Result<RunOutput, RunError> {
+    let mut l = Lockstep::new(r)?;
+    while l.running() {
+        l.step();
+    }
+    l.finish()
 }
 
 #[cfg(test)]

@@ -1,0 +1,67 @@
+use super::*;
+
+#[test]
+fn the_embedded_default_resolves() {
+    let r = Scenario::parse(DEFAULT_SCENARIO).unwrap().resolve(None).unwrap();
+    assert_eq!(r.ids.len(), 5);
+    assert_eq!(r.steps, 200);
+    assert_eq!(r.design.graph.neighbours(0), vec![1, 4]);
+}
+
+#[test]
+fn a_three_hour_mission_is_accepted_and_the_bound_is_where_it_says() {
+    let hours = |h: f64| {
+        DEFAULT_SCENARIO
+            .replace("duration = 40.0", &format!("duration = {:?}", h * 3600.0))
+            .replace("window = [0.0, 40.0]", &format!("window = [0.0, {:?}]", h * 3600.0))
+    };
+    let r = Scenario::parse(&hours(3.0)).unwrap().resolve(None).unwrap();
+    assert_eq!(r.steps, 54_000);
+    // 5 vehicles at 0.2 s: 2e7 vehicle-steps is 800 000 s ≈ 222 h.
+    assert!(Scenario::parse(&hours(222.0)).unwrap().resolve(None).is_ok());
+    let e = Scenario::parse(&hours(223.0)).unwrap().resolve(None).unwrap_err();
+    assert!(e.to_string().contains("vehicle-steps"), "{e}");
+}
+
+fn rejected(text: &str) -> ConfigError {
+    match Scenario::parse(text) {
+        Err(e) => e,
+        Ok(s) => s.resolve(None).expect_err("config should have been rejected"),
+    }
+}
+
+#[test]
+fn broken_configs_name_the_field() {
+    let d = DEFAULT_SCENARIO;
+    let lqr = "[control.lqr]\nq = [1e5, 1e5, 1e5]\nr = [1.0, 1.0, 1.0]";
+    let cases = [
+        (d.replace("ts = 0.2", "ts = -0.2"), "model.ts"),
+        (d.replace("scheme = \"lqr\"", "scheme = \"warp-drive\""), "scenario.scheme"),
+        (d.replace("id = 5", "id = 4"), "team.vehicles[4].id"),
+        (
+            d.replace("leader_gains = [1.0, 1.0, 1.0, 1.0, 1.0]", "leader_gains = [0.0, 0.0, 0.0, 0.0, 0.0]"),
+            "team.leader_gains",
+        ),
+        (d.replace("leader_gains = [1.0, 1.0, 1.0, 1.0, 1.0]", "leader_gains = [1.0, 1.0]"), "team.leader_gains"),
+        (d.replace("offset = [0.0, 4.0, 0.0]", "offset = [0.0, 5.0, 0.0]"), "formation.pairs"),
+        (d.replace("topology = \"ring\"", "topology = { edges = [[1, 2], [3, 4], [4, 5]] }"), "team.topology"),
+        (d.replace(lqr, "[control.lqr]\nq = [1e5, 1e5, 1e5]\nr = [1.0, -1.0, 1.0]"), "control.lqr.r"),
+        (d.replace("substeps = 10", "substeps = 2"), "plant.substeps"),
+        (d.replace("duration = 40.0", "duration = 10.0"), "metrics.window"),
+        (d.replace("id = 3", "id = 0"), "line"),
+        (format!("{d}\n[bogus]\nx = 1\n"), "line"),
+        (d.replace("[metrics]", "[links]\nshare_period = 0.3\n\n[metrics]"), "links.share_period"),
+        (format!("{d}\n[[faults]]\nvehicle = 9\naxis = \"x\"\nt_f = 1.0\nkind = \"float\"\n"), "faults[0].vehicle"),
+        (format!("{d}\n[[faults]]\nvehicle = 2\naxis = \"x\"\nt_f = 1.0\nkind = \"loe\"\n"), "faults[0].loss"),
+        (format!("{d}\n[[faults]]\nvehicle = 2\naxis = \"x\"\nt_f = 1.0\nkind = \"loe\"\nloss = 1.5\n"), "faults[0]"),
+        (format!("{d}\n[fdi]\nerror = 2.0\n"), "fdi.error"),
+        (d.replace("duration = 40.0", "duration = 1e300"), "scenario.duration"),
+        (d.replace("duration = 40.0", "duration = 9e5"), "scenario.duration"),
+    ];
+    for (text, field) in cases {
+        assert_ne!(text, d, "the edit for {field} did not apply");
+        let e = rejected(&text);
+        assert!(e.field.starts_with(field), "expected field {field}, got {e}");
+        assert!(!e.to_string().contains('\n'));
+    }
+}

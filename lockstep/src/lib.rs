@@ -1,0 +1,16 @@
+//! # auv-lockstep
+//!
+//! The pure lockstep core of the testbed, shared by the in-process runner, the Zenoh runtime of the
+//! `auvtb` launcher and the closed-loop tests: no Zenoh, no tokio, no I/O beyond reading config files.
+//!
+//! | module | what |
+//! |---|---|
+//! | [`config`] | scenario TOML: typed sections with the thesis's defaults, validation naming field and fix |
+//! | [`links`] | the acoustic link layer of a run: channel engine, ground-truth distances, link figures |
+//! | [`runner`] | the lockstep loop: the plant's half ([`runner::PlantLoop`]), a unit's half ([`runner::UnitDriver`]), and both in one process ([`runner::run`]) |
+//! | [`stats`] | a run's statistics: the units' merged figures, the network and hardware sides |
+
+pub mod config;
+pub mod links;
+pub mod runner;
+pub mod stats;

@@ -1,0 +1,159 @@
+//! `auvtb plant`, `auvtb agent`, `auvtb central` and `auvtb router`: the roles of a distributed run over
+//! Zenoh.
+
+use super::ScenarioArgs;
+use super::run::finish_run;
+use anyhow::{Result, anyhow};
+use auv_agents::controller::ControlUnit;
+use auv_plant::VehicleId;
+use auv_plant::wire::TeamId;
+use auv_testbed::net::NetOptions;
+use auv_testbed::runner;
+use std::path::PathBuf;
+use std::time::Duration;
+
+/// The flags of every Zenoh role.
+#[derive(clap::Args, Clone, Debug)]
+pub struct NetArgs {
+    #[command(flatten)]
+    pub scenario: ScenarioArgs,
+    /// Zenoh config (JSON5); default $ZENOH_CONFIG, else a client of tcp/127.0.0.1:7447.
+    #[arg(long)]
+    pub zenoh: Option<PathBuf>,
+    /// Team id used in every Zenoh key.
+    #[arg(long, default_value = "t1")]
+    pub team: String,
+    /// Barrier timeout per step [s].
+    #[arg(long, default_value_t = 5.0)]
+    pub barrier_timeout: f64,
+    /// How long the plant waits for every unit to appear [s].
+    #[arg(long, default_value_t = 30.0)]
+    pub startup_timeout: f64,
+    /// Real-time mode (plant only): tick on the wall clock every T_s; late commands are deadline misses.
+    /// Give the agents a --barrier-timeout below T_s so that a silent neighbour cannot stall them.
+    #[arg(long)]
+    pub realtime: bool,
+    /// Hardware in the loop (plant and units; implies --realtime at the plant): the plant integrates with
+    /// the thrust the bridges report, the units take fault estimates from that feedback.
+    #[arg(long)]
+    pub hil: bool,
+}
+
+impl NetArgs {
+    fn options(&self) -> Result<NetOptions> {
+        net_options(&self.team, self.barrier_timeout, self.startup_timeout, self.realtime, self.hil)
+    }
+}
+
+/// The runtime options, each flag checked.
+pub fn net_options(team: &str, barrier: f64, startup: f64, realtime: bool, hil: bool) -> Result<NetOptions> {
+    let team = TeamId::new(team).map_err(|e| anyhow!("--team: {e}"))?;
+    let secs = |name: &str, v: f64| {
+        if v.is_finite() && v > 0.0 && v < 1e6 {
+            Ok(Duration::from_secs_f64(v))
+        } else {
+            Err(anyhow!("--{name} {v}: give a positive number of seconds"))
+        }
+    };
+    Ok(NetOptions {
+        team,
+        barrier_timeout: secs("barrier-timeout", barrier)?,
+        startup_timeout: secs("startup-timeout", startup)?,
+        realtime,
+        hil,
+        feedback_fdi: auv_agents::fdi::FeedbackFdiConfig::default(),
+    })
+}
+
+/// A multi-threaded tokio runtime.
+pub fn runtime() -> Result<tokio::runtime::Runtime> {
+    tokio::runtime::Builder::new_multi_thread().enable_all().build().map_err(|e| anyhow!("tokio runtime: {e}"))
+}
+
+/// Which control unit a process runs.
+#[derive(Debug, Clone, Copy)]
+pub enum Role {
+    /// The agent of one vehicle (distributed schemes).
+    Agent(VehicleId),
+    /// The central unit (centralized schemes).
+    Central,
+}
+
+/// `auvtb agent` and `auvtb central`.
+pub fn cmd_unit(role: Role, net: NetArgs) -> Result<bool> {
+    let r = net.scenario.resolve()?;
+    let opts = net.options()?;
+    let want = match role {
+        Role::Agent(vid) => {
+            if r.scheme.is_centralized() {
+                return Err(anyhow!("scheme {} is centralized: run `auvtb central`, not agents", r.scheme));
+            }
+            if !r.ids.contains(&vid) {
+                return Err(anyhow!("--id {vid}: vehicle {vid} is not in the scenario's team"));
+            }
+            ControlUnit::Agent(vid)
+        }
+        Role::Central => {
+            if !r.scheme.is_centralized() {
+                return Err(anyhow!("scheme {} is distributed: run `auvtb agent --id N` per vehicle", r.scheme));
+            }
+            ControlUnit::Central
+        }
+    };
+    let cfg = auv_testbed::net::role_config(net.zenoh.as_deref())?;
+    let rt = runtime()?;
+    rt.block_on(async {
+        let session = auv_testbed::net::open(cfg).await?;
+        let units = r.scheme.build(&r.design).map_err(|e| anyhow!("{e}"))?;
+        let controller = units
+            .into_iter()
+            .find(|u| u.unit() == want)
+            .ok_or_else(|| anyhow!("scheme {} has no unit for {want:?}", r.scheme))?;
+        let driver = runner::UnitDriver::new(controller, &r);
+        auv_testbed::net::unit::run_unit(&session, &r, driver, &opts).await?;
+        let _ = session.close().await;
+        Ok(true)
+    })
+}
+
+/// `auvtb plant`.
+pub fn cmd_plant(net: NetArgs, out: Option<PathBuf>, json: bool) -> Result<bool> {
+    let r = net.scenario.resolve()?;
+    let opts = net.options()?;
+    let cfg = auv_testbed::net::role_config(net.zenoh.as_deref())?;
+    let rt = runtime()?;
+    let result = rt.block_on(async {
+        let session = auv_testbed::net::open(cfg).await?;
+        let (mut out, stats) = auv_testbed::net::plant_server::serve(&session, &r, &opts).await?;
+        out.network = Some(stats);
+        let _ = session.close().await;
+        Ok::<_, anyhow::Error>(out)
+    })?;
+    finish_run(&r, &result, out, json)
+}
+
+/// `auvtb router`.
+pub fn cmd_router(listen: String, zenoh_cfg: Option<PathBuf>) -> Result<bool> {
+    let what = match &zenoh_cfg {
+        Some(p) => format!("config {}", p.display()),
+        None => listen.clone(),
+    };
+    let cfg = match zenoh_cfg {
+        Some(p) => zenoh::Config::from_file(&p).map_err(|e| anyhow!("zenoh config {}: {e}", p.display()))?,
+        None => {
+            let mut c = zenoh::Config::default();
+            c.insert_json5("mode", "\"router\"").map_err(|e| anyhow!("{e}"))?;
+            c.insert_json5("listen/endpoints", &format!("[\"{listen}\"]"))
+                .map_err(|e| anyhow!("--listen {listen}: {e}"))?;
+            auv_testbed::net::apply_defaults(&mut c)?;
+            c
+        }
+    };
+    runtime()?.block_on(async {
+        let session = auv_testbed::net::open(cfg).await?;
+        eprintln!("router up ({what}); Ctrl-C to stop");
+        tokio::signal::ctrl_c().await.map_err(|e| anyhow!("{e}"))?;
+        let _ = session.close().await;
+        Ok(true)
+    })
+}

@@ -1,0 +1,116 @@
+//! `auvtb run`: a scenario in one process (in lockstep over an in-process Zenoh, or directly), and the
+//! results every run writes.
+
+use super::ScenarioArgs;
+use super::net::{net_options, runtime};
+use anyhow::{Context, Result, anyhow};
+use auv_plant::PlantModel;
+use auv_testbed::config::Resolved;
+use auv_testbed::{output, runner};
+use clap::ValueEnum;
+use std::path::PathBuf;
+
+#[derive(Clone, Copy, Debug, ValueEnum)]
+pub enum PlantArg {
+    Nonlinear,
+    Linear,
+}
+
+/// `auvtb run` arguments.
+#[derive(clap::Args, Debug)]
+pub struct RunArgs {
+    #[command(flatten)]
+    pub scenario: ScenarioArgs,
+    /// Plant model, overriding the config's.
+    #[arg(long, value_enum)]
+    pub plant: Option<PlantArg>,
+    /// Output directory (default: results/<scenario>-<scheme>-s<seed>).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Print metrics.json to stdout instead of the table.
+    #[arg(long)]
+    pub json: bool,
+    /// Run plant and controllers in one loop without Zenoh (tests, benchmarks).
+    #[arg(long)]
+    pub in_process_direct: bool,
+    /// Team id used in every Zenoh key.
+    #[arg(long, default_value = "t1")]
+    pub team: String,
+    /// Hardware in the loop on CAN: every vehicle's bridge and simulated ECUs on this interface (`{id}`
+    /// is replaced by the vehicle id, e.g. vcan{id}); runs in real time, the scenario's faults are
+    /// injected into the ECUs and found by the feedback FDI.
+    #[arg(long, conflicts_with = "in_process_direct")]
+    pub hil: Option<String>,
+    /// HIL: bridge config (thrusters, curves, safety timing; default: four vectored thrusters).
+    #[arg(long, requires = "hil")]
+    pub bridge_config: Option<PathBuf>,
+    /// HIL: directory for one candump log per vehicle bus.
+    #[arg(long, requires = "hil")]
+    pub can_log: Option<PathBuf>,
+}
+
+/// Writes a run's results and prints its table (or metrics.json); `Ok(false)` if the run stopped early.
+pub fn finish_run(r: &Resolved, result: &runner::RunOutput, out: Option<PathBuf>, json: bool) -> Result<bool> {
+    let dir = out.unwrap_or_else(|| default_dir(r));
+    let written = output::write_all(&dir, r, result).with_context(|| format!("writing {}", dir.display()))?;
+    if json {
+        println!("{}", output::metrics_json(r, result));
+    } else {
+        print!("{}", output::metric_table(r, result));
+        println!("results: {} ({} files)", dir.display(), written.len());
+    }
+    if let Some(e) = &result.failure {
+        eprintln!("error: {e} (partial results in {})", dir.display());
+        return Ok(false);
+    }
+    Ok(true)
+}
+
+fn default_dir(r: &Resolved) -> PathBuf {
+    let model = match r.plant.model {
+        PlantModel::Nonlinear => "",
+        PlantModel::Linear => "-linear",
+    };
+    PathBuf::from("results").join(format!("{}-{}{}-s{}", r.scenario.scenario.name, r.scheme, model, r.plant.seed))
+}
+
+/// `auvtb run`.
+pub fn cmd_run(a: RunArgs) -> Result<bool> {
+    let mut sc = a.scenario.load()?;
+    if let Some(p) = a.plant {
+        sc.plant.model = match p {
+            PlantArg::Nonlinear => PlantModel::Nonlinear,
+            PlantArg::Linear => PlantModel::Linear,
+        };
+    }
+    let r = a.scenario.resolve_from(sc)?;
+    let result = if a.in_process_direct {
+        runner::run(&r).map_err(|e| anyhow!("{e}"))?
+    } else {
+        let setup = match &a.hil {
+            Some(iface) => {
+                if let Some(d) = &a.can_log {
+                    std::fs::create_dir_all(d).with_context(|| format!("--can-log {}", d.display()))?;
+                }
+                Some(auv_testbed::hil::HilSetup::new(
+                    iface,
+                    a.bridge_config.as_deref(),
+                    None,
+                    a.can_log.clone(),
+                    r.plant.ts,
+                )?)
+            }
+            None => None,
+        };
+        // HIL runs on the wall clock; a unit must not wait longer than a tick for a silent neighbour.
+        let barrier = if setup.is_some() { r.plant.ts.min(10.0) } else { 10.0 };
+        let opts = net_options(&a.team, barrier, 30.0, false, setup.is_some())?;
+        runtime()?.block_on(async {
+            let (mut out, stats, hw) = auv_testbed::net::embedded::run_with(&r, &opts, setup.as_ref()).await?;
+            out.network = Some(stats);
+            out.hil = setup.is_some().then_some(hw);
+            Ok::<_, anyhow::Error>(out)
+        })?
+    };
+    finish_run(&r, &result, a.out, a.json)
+}

@@ -1,0 +1,146 @@
+//! `auvtb teams`: the random-team property suite.
+
+use auv_agents::SchemeKind;
+use std::path::PathBuf;
+
+/// An on/off switch on the command line.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Switch {
+    On,
+    Off,
+}
+
+/// `auvtb teams` arguments.
+#[derive(Debug, clap::Args)]
+pub struct TeamsArgs {
+    /// Number of teams.
+    #[arg(long, default_value_t = 200)]
+    count: u64,
+    /// Seed of the first team (team k has seed first_seed + k).
+    #[arg(long, default_value_t = 1)]
+    first_seed: u64,
+    /// Smallest team.
+    #[arg(long, default_value_t = 2)]
+    min_vehicles: usize,
+    /// Largest team.
+    #[arg(long, default_value_t = 20)]
+    max_vehicles: usize,
+    /// Comma-separated schemes (default: every scheme but the oracle `lqr`).
+    #[arg(long, value_delimiter = ',')]
+    schemes: Option<Vec<SchemeKind>>,
+    /// Offset-free tracking ([control.offset_free]); off is the thesis's formulation.
+    #[arg(long, value_enum, default_value = "on")]
+    offset_free: Switch,
+    /// Bound on every vehicle's final position error [m] (default 0.1 with offset-free, 0.3 without).
+    #[arg(long)]
+    final_bound: Option<f64>,
+    /// Bound on J_x relative to the best scheme on the team.
+    #[arg(long, default_value_t = 3.0)]
+    ratio: f64,
+    /// Probability of an LOE fault per team.
+    #[arg(long, default_value_t = 0.3)]
+    fault_probability: f64,
+    /// Threads (default: every core).
+    #[arg(long)]
+    jobs: Option<usize>,
+    /// Write one CSV row per team and scheme here.
+    #[arg(long)]
+    csv: Option<PathBuf>,
+    /// Write the scenario file of every team with a violation into this directory (re-run one with
+    /// `auvtb run --config DIR/team-<seed>.toml --scheme S`).
+    #[arg(long)]
+    dump: Option<PathBuf>,
+}
+
+/// `auvtb teams`.
+pub fn cmd_teams(a: TeamsArgs) -> anyhow::Result<bool> {
+    use auv_testbed::teams::{Property, TeamOptions, judged_schemes, suite};
+    if !(2..=20).contains(&a.min_vehicles) || !(a.min_vehicles..=20).contains(&a.max_vehicles) {
+        anyhow::bail!("--min-vehicles and --max-vehicles must satisfy 2 ≤ min ≤ max ≤ 20");
+    }
+    if !(0.0..=1.0).contains(&a.fault_probability) {
+        anyhow::bail!("--fault-probability must lie in [0, 1]");
+    }
+    let schemes = a.schemes.unwrap_or_else(judged_schemes);
+    let opts = TeamOptions {
+        min_vehicles: a.min_vehicles,
+        max_vehicles: a.max_vehicles,
+        fault_probability: a.fault_probability,
+        offset_free: a.offset_free == Switch::On,
+        ..TeamOptions::default()
+    };
+    let mut property = Property::for_tracking(a.offset_free == Switch::On);
+    property.ratio = a.ratio;
+    if let Some(b) = a.final_bound {
+        property.final_bound = b;
+    }
+    let jobs = a.jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    let done = std::sync::atomic::AtomicU64::new(0);
+    let results = suite(a.first_seed..a.first_seed + a.count, &opts, &schemes, property, jobs, &|r| {
+        let k = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
+        eprintln!(
+            "[{k}/{}] team {} ({} vehicles, {:?}, {} pinned{}): {} violation(s)",
+            a.count,
+            r.team.seed,
+            r.team.vehicles,
+            r.team.family,
+            r.team.pinned,
+            if r.team.faulty { ", fault" } else { "" },
+            r.violations.len()
+        );
+    });
+    println!(
+        "{} teams, seeds {}..{}, offset-free {}, final bound {} m, J_x ratio {}",
+        a.count,
+        a.first_seed,
+        a.first_seed + a.count,
+        if a.offset_free == Switch::On { "on" } else { "off" },
+        property.final_bound,
+        property.ratio
+    );
+    println!("{:<20} {:>6} {:>6} {:>8}", "scheme", "runs", "lost", "rate");
+    for s in &schemes {
+        let lost = results.iter().filter(|r| r.violations.iter().any(|(k, _)| k == s)).count();
+        println!(
+            "{:<20} {:>6} {:>6} {:>7.1}%",
+            s.name(),
+            results.len(),
+            lost,
+            100.0 * lost as f64 / results.len().max(1) as f64
+        );
+    }
+    let all: Vec<&String> = results.iter().flat_map(|r| r.violations.iter().map(|(_, v)| v)).collect();
+    for v in &all {
+        println!("  {v}");
+    }
+    if let Some(dir) = &a.dump {
+        std::fs::create_dir_all(dir).map_err(|e| anyhow::anyhow!("cannot create {}: {e}", dir.display()))?;
+        for r in results.iter().filter(|r| !r.violations.is_empty()) {
+            let path = dir.join(format!("team-{}.toml", r.team.seed));
+            auv_testbed::atomic::write_atomic(&path, r.team.toml.as_bytes())
+                .map_err(|e| anyhow::anyhow!("cannot write {}: {e}", path.display()))?;
+        }
+    }
+    if let Some(path) = &a.csv {
+        let mut text = String::from("seed,vehicles,family,pinned,faulty,scheme,j_x,final_error,failure\n");
+        for r in &results {
+            for o in &r.outcomes {
+                text.push_str(&format!(
+                    "{},{},{:?},{},{},{},{},{},{}\n",
+                    r.team.seed,
+                    r.team.vehicles,
+                    r.team.family,
+                    r.team.pinned,
+                    r.team.faulty,
+                    o.scheme,
+                    o.j_x,
+                    o.final_error,
+                    o.failure.as_deref().unwrap_or("").replace(',', ";")
+                ));
+            }
+        }
+        auv_testbed::atomic::write_atomic(path, text.as_bytes())
+            .map_err(|e| anyhow::anyhow!("cannot write {}: {e}", path.display()))?;
+    }
+    Ok(all.is_empty())
+}
