@@ -17,7 +17,7 @@
 
 use std::path::{Path, PathBuf};
 
-use auv_plant::metrics::{Recording, Sample};
+use auv_plant::metrics::{Recording, Sample, wrap_angle};
 use plotters::prelude::*;
 
 /// Why a plot could not be written.
@@ -138,12 +138,6 @@ fn colour(i: usize) -> RGBColor {
             RGBColor(r, g, b)
         }
     }
-}
-
-/// Wraps an angle to (−π, π].
-fn wrap_angle(a: f64) -> f64 {
-    let w = a.rem_euclid(std::f64::consts::TAU);
-    if w > std::f64::consts::PI { w - std::f64::consts::TAU } else { w }
 }
 
 /// Writes the figure set into `dir` (created if missing) and returns the paths written.
