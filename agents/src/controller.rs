@@ -6,6 +6,7 @@
 //! returns a [`Decision`]: the command(s) and the [`Share`] it wants to broadcast to its neighbours.
 //! There is no clock, network or runtime in here; the runtime measures solve times around `step`.
 
+pub use crate::design_error::{DesignError, GameStage, RiccatiProblem};
 use auv_plant::{Input, State, VehicleId};
 use serde::{Deserialize, Serialize};
 
@@ -104,7 +105,7 @@ pub enum ControlError {
     MissingMeasurement(VehicleId, u64),
     /// The design could not be computed.
     #[error("controller design failed: {0}")]
-    Design(String),
+    Design(#[from] DesignError),
     /// A numerical solve failed at run time.
     #[error("solve failed at step {step}: {reason}")]
     Solve {

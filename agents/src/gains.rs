@@ -6,6 +6,7 @@
 //! estimates Γ̂ ≠ 1, at their online redesign), so what is printed is what a run applies.
 
 use crate::controller::ControlError;
+use crate::design_error::{DesignError, GameStage};
 use crate::game::centralized::{self, Mode};
 use crate::game::{decentralized, semi};
 use crate::lqr;
@@ -79,16 +80,16 @@ pub struct GainsReport {
 pub fn gains(kind: SchemeKind, design: &TeamDesign, gamma: &[[f64; 3]]) -> Result<GainsReport, ControlError> {
     let ids: Vec<u16> = design.graph.ids().iter().map(|v| v.get()).collect();
     if gamma.len() != ids.len() {
-        return Err(ControlError::Design(format!(
-            "{} effectiveness estimates for {} vehicles",
-            gamma.len(),
-            ids.len()
-        )));
+        return Err(ControlError::Design(DesignError::EstimateCount {
+            got: gamma.len(),
+            expected: ids.len(),
+            per: "vehicles",
+        }));
     }
     if let Some((i, g)) =
         gamma.iter().enumerate().find(|(_, g)| g.iter().any(|v| !(v.is_finite() && *v > 0.0 && *v <= 1.0)))
     {
-        return Err(ControlError::Design(format!("Γ̂ of vehicle {} is {g:?}: each entry must lie in (0, 1]", ids[i])));
+        return Err(ControlError::Design(DesignError::InvalidEffectiveness { vehicle: ids[i], gamma: *g }));
     }
     let team_state = format!("E = [e_1; …; e_{}] (formation errors [3.20], 6 per vehicle)", ids.len());
     let mut report = GainsReport {
@@ -173,12 +174,11 @@ pub fn gains(kind: SchemeKind, design: &TeamDesign, gamma: &[[f64; 3]]) -> Resul
             report.team_spectral_radius = Some(ex.spectral_radius);
             for a in &ex.agents {
                 let members: Vec<u16> = a.members().iter().map(|v| v.get()).collect();
-                let k_hat = a.local_gains().ok_or_else(|| {
-                    ControlError::Design(format!("agent {}: not every neighbour's gain was heard", members[0]))
-                })?;
+                let k_hat = a
+                    .local_gains()
+                    .ok_or_else(|| ControlError::Design(DesignError::GainsNotHeard { agent: members[0] }))?;
                 let game = a.local_game(a.gamma());
-                let p =
-                    game.cost_matrix(0, &k_hat).map_err(|e| ControlError::Design(format!("P_{}: {e}", members[0])))?;
+                let p = game.cost_matrix(0, &k_hat).map_err(DesignError::game(GameStage::CostMatrix(members[0])))?;
                 let rho = crate::riccati::spectral_radius(&game.closed_loop(&k_hat));
                 report.units.push(UnitGains {
                     unit: members[0].to_string(),
@@ -220,10 +220,7 @@ pub fn gains(kind: SchemeKind, design: &TeamDesign, gamma: &[[f64; 3]]) -> Resul
             }
         }
         SchemeKind::MpcCentralized | SchemeKind::MpcSemi | SchemeKind::MpcDecentralized => {
-            return Err(ControlError::Design(format!(
-                "{} solves a QP every step and has no static gain; gains are printed for lqr and the game schemes",
-                kind.name()
-            )));
+            return Err(ControlError::Design(DesignError::NoStaticGain { scheme: kind }));
         }
     }
     Ok(report)

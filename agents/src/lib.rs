@@ -13,6 +13,7 @@
 //! | [`graph`] | §3.2, §3.3 | adjacency 𝒜, Laplacian ℒ, W = ℒ + G, neighbour sets N_i / N̄_i, connectivity |
 //! | [`formation`] | [3.2]–[3.5], [3.20]–[3.22] | formation offsets, virtual leader, formation errors |
 //! | [`controller`] | — | the interface between a scheme and the runtime |
+//! | [`design_error`] | — | why a design failed: [`DesignError`], one variant per cause |
 //! | [`fdi`] | chapter 4 | emulated FDI: Γ̂ at t_f + t_d with an estimation error |
 //! | [`riccati`] | [2.40]–[2.41] | discrete algebraic Riccati equation by the structured doubling algorithm |
 //! | [`link`] | — | acoustic-modem channel engine: airtime, propagation, half-duplex, collisions, TDMA, loss, outages |
@@ -25,6 +26,7 @@
 //! | [`scheme`] | — | the registry of schemes and the team-level design inputs |
 
 pub mod controller;
+pub mod design_error;
 pub mod fdi;
 pub mod formation;
 #[doc(hidden)]
@@ -41,6 +43,7 @@ pub mod riccati;
 pub mod scheme;
 
 pub use controller::{ControlError, ControlUnit, Controller, Decision, MeasuredState, Observation, Received, Share};
+pub use design_error::DesignError;
 pub use formation::{Formation, FormationError, VirtualLeader};
 pub use graph::{FormationGraph, GraphError, Topology};
 pub use link::{AcousticChannel, Delivery, LinkProfile, LinkStats};

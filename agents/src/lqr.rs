@@ -4,6 +4,7 @@
 //! needs no communication; it is what a user would try first and stays as a comparison row.
 
 use crate::controller::{ControlError, ControlUnit, Controller, Decision, DesignReport, Observation};
+use crate::design_error::{DesignError, RiccatiProblem};
 use crate::fdi::FaultEstimate;
 use crate::formation::VirtualLeader;
 use crate::riccati;
@@ -47,7 +48,8 @@ pub fn design_gain(
     let q = c.transpose() * design.control.lqr.weights.q_matrix() * c;
     let q = DMatrix::from_column_slice(6, 6, q.as_slice());
     let r = design.control.lqr.weights.r_matrix();
-    let sol = riccati::dare(&a, &b, &q, &r, 1e-12, 200).map_err(|e| ControlError::Design(format!("LQR DARE: {e}")))?;
+    let sol = riccati::dare(&a, &b, &q, &r, 1e-12, 200)
+        .map_err(|source| ControlError::Design(DesignError::Riccati { problem: RiccatiProblem::Lqr, source }))?;
     let k = Matrix3x6::from_column_slice(sol.k.as_slice());
     Ok((k, sol))
 }

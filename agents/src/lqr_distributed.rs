@@ -25,11 +25,13 @@
 //! below 1. c depends only on the graph, which every agent knows from the mission config.
 
 use crate::controller::{ControlError, ControlUnit, Controller, Decision, DesignReport, Observation, Share};
+use crate::design_error::DesignError;
 use crate::fdi::FaultEstimate;
 use crate::formation::{LocalView, VirtualLeader};
 use crate::game::model::received_states;
 use crate::lqr::design_gain;
 use crate::riccati::spectral_radius;
+use crate::scheme::SchemeKind;
 use crate::scheme::TeamDesign;
 use auv_plant::{Input, VehicleId};
 use nalgebra::{DMatrix, Matrix3x6, Matrix6, SymmetricEigen};
@@ -69,11 +71,7 @@ pub fn coupling_gain(design: &TeamDesign, k: &Matrix3x6<f64>) -> Result<Coupling
     let lambdas = normalised_spectrum(&design.graph.w());
     let lmax = lambdas.iter().copied().fold(0.0, f64::max);
     if !(lambdas.iter().all(|l| *l > 0.0) && lmax.is_finite()) {
-        return Err(ControlError::Design(
-            "lqr-distributed: W = L + G is not positive definite (no pinned vehicle, a disconnected graph, or an \
-             isolated unpinned vehicle); set a leader gain > 0 on a vehicle of every component"
-                .into(),
-        ));
+        return Err(ControlError::Design(DesignError::Unpinned { scheme: SchemeKind::LqrDistributed }));
     }
     let a = design.model.a;
     let bk = design.model.b * k;
@@ -110,11 +108,10 @@ pub fn coupling_gain(design: &TeamDesign, k: &Matrix3x6<f64>) -> Result<Coupling
         }
     }
     if choice.spectral_radius.is_nan() || choice.spectral_radius >= 1.0 {
-        return Err(ControlError::Design(format!(
-            "lqr-distributed: no coupling gain stabilises this team (best spectral radius {:.4} at c = {:.4}); \
-             lower control.lqr.q or raise control.lqr.r",
-            choice.spectral_radius, choice.c
-        )));
+        return Err(ControlError::Design(DesignError::NoStabilisingCoupling {
+            rho: choice.spectral_radius,
+            c: choice.c,
+        }));
     }
     Ok(choice)
 }

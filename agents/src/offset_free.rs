@@ -24,6 +24,7 @@
 //! plant saturates them.
 
 use crate::controller::{ControlError, ControlUnit, Controller, Decision, DesignReport, Observation};
+use crate::design_error::{DesignError, RiccatiProblem};
 use crate::fdi::FaultEstimate;
 use crate::formation::wrap_angle;
 use crate::riccati;
@@ -97,7 +98,7 @@ pub struct DisturbanceObserver {
 impl DisturbanceObserver {
     /// Designs the filter for the design's model and `params`.
     pub fn new(design: &TeamDesign, params: &OffsetFreeParams) -> Result<Self, ControlError> {
-        params.validate().map_err(ControlError::Design)?;
+        params.validate().map_err(|e| ControlError::Design(DesignError::InvalidParameters(e)))?;
         let a6 = design.model.a;
         let b6 = design.model.b;
         let mut a = Aug::zeros();
@@ -124,17 +125,12 @@ impl DisturbanceObserver {
             1e-12,
             200,
         )
-        .map_err(|e| {
-            ControlError::Design(format!(
-                "offset-free observer: the filter Riccati equation has no stabilising solution ({e}); \
-                 check [control.offset_free] and the vehicle model"
-            ))
+        .map_err(|source| {
+            ControlError::Design(DesignError::Riccati { problem: RiccatiProblem::OffsetFreeObserver, source })
         })?;
         let p = Aug::from_column_slice(sol.p.as_slice());
         let s = c * p * c.transpose() + v;
-        let s_inv = s.try_inverse().ok_or_else(|| {
-            ControlError::Design("offset-free observer: C P Cᵀ + V is singular; raise measurement_sigma".into())
-        })?;
+        let s_inv = s.try_inverse().ok_or(ControlError::Design(DesignError::ObserverInnovationSingular))?;
         let m = p * c.transpose() * s_inv;
         Ok(Self { a, b: b6, m, tau_max: design.vehicle.tau_max, z: None, last: None, last_step: None })
     }

@@ -1,6 +1,7 @@
 //! The registry of formation-control schemes and the team-level design inputs they share.
 
 use crate::controller::{ControlError, Controller};
+use crate::design_error::DesignError;
 use crate::formation::Formation;
 use crate::game;
 use crate::graph::FormationGraph;
@@ -215,11 +216,7 @@ impl SchemeKind {
         if let Some(rho) =
             units.iter().filter_map(|u| u.design_report().predicted_spectral_radius).find(|r| r.is_nan() || *r >= 1.0)
         {
-            return Err(ControlError::Design(format!(
-                "{}: the design predicts an unstable team loop (spectral radius {rho:.4} ≥ 1) for this graph and \
-                 these weights; pin more vehicles (team.leader_gains), add edges, or choose another scheme",
-                self.name()
-            )));
+            return Err(ControlError::Design(DesignError::UnstableTeamLoop { scheme: self, rho }));
         }
         crate::offset_free::wrap_all(units, design)
     }

@@ -17,6 +17,7 @@ use super::lyapunov::expected_cost;
 use super::model::{LeaderTrack, VehicleBlocks, carry_forward, state_error, sub_game};
 use super::{GameParams, feed_forward};
 use crate::controller::{ControlError, ControlUnit, Controller, Decision, DesignReport, Observation};
+use crate::design_error::{DesignError, GameStage};
 use crate::fdi::FaultEstimate;
 use crate::formation::{VirtualLeader, team_formation_error};
 use crate::scheme::TeamDesign;
@@ -54,8 +55,7 @@ pub fn design(design: &TeamDesign, mode: Mode, gamma: &[[f64; 3]]) -> Result<Cen
     let all: Vec<usize> = (0..design.graph.len()).collect();
     let game = sub_game(&blocks, &design.graph.w(), &all, gamma);
     let opts = params.solver();
-    let nash = solve_nash(&game, &opts)
-        .map_err(|e| ControlError::Design(format!("centralized Nash game [3.13]–[3.14]: {e}")))?;
+    let nash = solve_nash(&game, &opts).map_err(DesignError::game(GameStage::CentralizedNash))?;
     let stack = |k: &[DMatrix<f64>]| {
         let mut out = DMatrix::zeros(3 * k.len(), game.a.nrows());
         for (i, ki) in k.iter().enumerate() {
@@ -73,8 +73,8 @@ pub fn design(design: &TeamDesign, mode: Mode, gamma: &[[f64; 3]]) -> Result<Cen
         }),
         Mode::Cooperative => {
             let threat: Vec<f64> = nash.p.iter().map(expected_cost).collect();
-            let bargain = nash_bargaining(&game, &threat, &opts, 2000)
-                .map_err(|e| ControlError::Design(format!("cooperative game, Algorithm 3.1: {e}")))?;
+            let bargain =
+                nash_bargaining(&game, &threat, &opts, 2000).map_err(DesignError::game(GameStage::Cooperative))?;
             Ok(CentralDesign {
                 k: stack(&bargain.solution.k),
                 iterations: nash.iterations + bargain.riccati_iterations,
@@ -154,7 +154,7 @@ impl GameCentral {
             gamma_hat,
             u_star: [self.design.u_star[0], self.design.u_star[1], self.design.u_star[2]],
         };
-        predicted_cost(&inputs, e_f, d).map_err(|e| ControlError::Design(format!("performance index: {e}")))
+        Ok(predicted_cost(&inputs, e_f, d).map_err(DesignError::game(GameStage::PerformanceIndex(None)))?)
     }
 
     /// The design in use.

@@ -13,6 +13,7 @@ use super::feed_forward;
 use super::index::{ErrorHistory, IndexInputs, PredictedCost, delay_steps, own_cost_weights, predicted_cost};
 use super::model::{LeaderTrack, VehicleBlocks, received_states, sub_game, team_closed_loop};
 use crate::controller::{ControlError, ControlUnit, Controller, Decision, DesignReport, Observation, Share};
+use crate::design_error::{DesignError, GameStage};
 use crate::fdi::FaultEstimate;
 use crate::formation::{LocalView, VirtualLeader};
 use crate::riccati::spectral_radius;
@@ -28,8 +29,8 @@ pub fn local_game(design: &TeamDesign, i: usize, gamma_own: [f64; 3]) -> Result<
     let mut gamma = vec![[1.0; 3]; members.len()];
     gamma[0] = gamma_own;
     let game = sub_game(&blocks, &design.graph.w(), &members, &gamma);
-    solve_nash(&game, &params.solver())
-        .map_err(|e| ControlError::Design(format!("decentralized game of vehicle {}: {e}", design.graph.ids()[i])))
+    Ok(solve_nash(&game, &params.solver())
+        .map_err(DesignError::game(GameStage::Decentralized(design.graph.ids()[i])))?)
 }
 
 /// One vehicle's controller.
@@ -80,7 +81,7 @@ impl DecAgent {
             gamma_hat,
             u_star: [self.design.u_star[0], self.design.u_star[1], self.design.u_star[2]],
         };
-        predicted_cost(&inputs, e_f, d).map_err(|e| ControlError::Design(format!("performance index [4.49]: {e}")))
+        Ok(predicted_cost(&inputs, e_f, d).map_err(DesignError::game(GameStage::PerformanceIndex(Some("[4.49]"))))?)
     }
 }
 

@@ -30,6 +30,7 @@ use super::feed_forward;
 use super::index::{ErrorHistory, IndexInputs, delay_steps, own_cost_weights, predicted_cost};
 use super::model::{LeaderTrack, VehicleBlocks, carry_forward, received_states, team_closed_loop};
 use crate::controller::{ControlError, ControlUnit, Controller, Decision, DesignReport, Observation, Share};
+use crate::design_error::{DesignError, GameStage};
 use crate::fdi::FaultEstimate;
 use crate::formation::{LocalView, VirtualLeader};
 use crate::riccati::spectral_radius;
@@ -60,11 +61,11 @@ pub fn design_exchange_with(design: &TeamDesign, gamma: &[[f64; 3]]) -> Result<E
     let blocks = VehicleBlocks::new(&design.model, params);
     let graph = &design.graph;
     if gamma.len() != graph.len() {
-        return Err(ControlError::Design(format!(
-            "{} effectiveness estimates for {} vehicles",
-            gamma.len(),
-            graph.len()
-        )));
+        return Err(ControlError::Design(DesignError::EstimateCount {
+            got: gamma.len(),
+            expected: graph.len(),
+            per: "vehicles",
+        }));
     }
     let mut agents = (0..graph.len())
         .map(|i| {
@@ -76,9 +77,9 @@ pub fn design_exchange_with(design: &TeamDesign, gamma: &[[f64; 3]]) -> Result<E
             Ok(a)
         })
         .collect::<Result<Vec<_>, GameError>>()
-        .map_err(|e| ControlError::Design(format!("semi-decentralized game, start gains: {e}")))?;
+        .map_err(DesignError::game(GameStage::SemiStartGains))?;
     let stats = run_exchange(&mut agents, neighbour_delivery(graph), params.exchange_max_rounds)
-        .map_err(|e| ControlError::Design(format!("semi-decentralized gain exchange [3.29]: {e}")))?;
+        .map_err(DesignError::game(GameStage::SemiExchange))?;
     let gains: Vec<_> = agents
         .iter()
         .map(|a| (a.members().iter().filter_map(|m| graph.index_of(*m)).collect::<Vec<_>>(), a.gain().clone()))
@@ -119,7 +120,7 @@ impl SemiAgent {
         let Some(e_f) = self.history.at(now.saturating_sub(d)) else { return Ok(None) };
         let gamma_hat = self.exchange.gamma().to_vec();
         let nm = gamma_hat.len();
-        let err = |e: GameError| ControlError::Design(format!("performance index [4.37]: {e}"));
+        let err = DesignError::game(GameStage::PerformanceIndex(Some("[4.37]")));
         let hat = self.exchange.local_game(&gamma_hat);
         let accommodated =
             solve_nash_best_response(&hat, k_nominal.to_vec(), self.exchange.solver_options()).map_err(err)?;
@@ -134,7 +135,7 @@ impl SemiAgent {
             gamma_hat: &gamma_hat,
             u_star: [self.design.u_star[0], self.design.u_star[1], self.design.u_star[2]],
         };
-        predicted_cost(&inputs, e_f, d).map(Some).map_err(err)
+        Ok(predicted_cost(&inputs, e_f, d).map(Some).map_err(err)?)
     }
 }
 
@@ -249,7 +250,7 @@ impl Controller for SemiAgent {
             }
             // Own best response to the gains last heard, at once; the neighbours follow over the links.
             let before = self.exchange.dare_iterations();
-            self.exchange.receive(&[]).map_err(|e| ControlError::Design(format!("accommodated gain [4.30]: {e}")))?;
+            self.exchange.receive(&[]).map_err(DesignError::game(GameStage::SemiAccommodated))?;
             let used = self.exchange.dare_iterations() - before;
             self.report.riccati_iterations += used;
             self.report.redesigns += 1;

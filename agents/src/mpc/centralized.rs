@@ -14,6 +14,7 @@ use super::{
     solve_error, vehicle_matrices,
 };
 use crate::controller::{ControlError, ControlUnit, Controller, Decision, DesignReport, Observation};
+use crate::design_error::DesignError;
 use crate::fdi::FaultEstimate;
 use crate::formation::VirtualLeader;
 use crate::graph::{FormationGraph, Topology};
@@ -57,7 +58,7 @@ impl CentralizedMpc {
         let graph = design
             .graph
             .with_topology(&Topology::Complete)
-            .map_err(|e| ControlError::Design(format!("complete graph: {e}")))?;
+            .map_err(|e| ControlError::Design(DesignError::CompleteGraph(e)))?;
         let n = graph.len();
         let w = graph.w();
         let gammas = vec![NOMINAL; n];

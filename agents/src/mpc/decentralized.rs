@@ -21,6 +21,7 @@ use super::{
     solve_error, vehicle_matrices,
 };
 use crate::controller::{ControlError, ControlUnit, Controller, Decision, DesignReport, Observation, Share};
+use crate::design_error::DesignError;
 use crate::fdi::FaultEstimate;
 use crate::formation::VirtualLeader;
 use crate::scheme::TeamDesign;
@@ -74,11 +75,11 @@ impl DecentralizedMpc {
         let id = *graph
             .ids()
             .get(index)
-            .ok_or_else(|| ControlError::Design(format!("agent index {index} outside a team of {}", graph.len())))?;
+            .ok_or_else(|| ControlError::Design(DesignError::AgentIndex { index, team: graph.len() }))?;
         let w = graph.w();
         let closed = graph.closed_neighbourhood(index);
         if closed.first() != Some(&index) {
-            return Err(ControlError::Design(format!("closed neighbourhood of agent {index} does not start with it")));
+            return Err(ControlError::Design(DesignError::Neighbourhood { index }));
         }
         let q = closed.len();
         let enter = closed.iter().map(|&j| closed.iter().copied().filter(|&n| w[(j, n)] != 0.0).collect()).collect();

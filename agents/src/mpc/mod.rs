@@ -35,6 +35,7 @@ pub use semi::SemiDecentralizedMpc;
 pub use terminal::{InvariantSplit, TerminalCost};
 
 use crate::controller::ControlError;
+use crate::design_error::DesignError;
 use crate::scheme::TeamDesign;
 use auv_plant::model;
 use nalgebra::{DMatrix, DVector};
@@ -85,10 +86,7 @@ pub(crate) fn checked_gamma(gamma_hat: &[f64; 3]) -> Result<[f64; 3], ControlErr
     if gamma_hat.iter().all(|g| g.is_finite() && *g >= crate::fdi::GAMMA_MIN - 1e-12 && *g <= 1.0 + 1e-12) {
         Ok(*gamma_hat)
     } else {
-        Err(ControlError::Design(format!(
-            "FDI estimate Γ̂ = {gamma_hat:?} outside [{}, 1]: cannot redesign",
-            crate::fdi::GAMMA_MIN
-        )))
+        Err(ControlError::Design(DesignError::EstimateOutOfRange { gamma: *gamma_hat, min: crate::fdi::GAMMA_MIN }))
     }
 }
 
@@ -104,14 +102,13 @@ pub(crate) fn kron_eye(n: usize, m: &DMatrix<f64>) -> DMatrix<f64> {
 
 /// Validates the MPC parameters and the design's u^*/bounds, mapping to a design error.
 pub(crate) fn check_design(design: &TeamDesign) -> Result<(), ControlError> {
-    design.control.mpc.validate().map_err(ControlError::Design)?;
+    design.control.mpc.validate().map_err(|e| ControlError::Design(DesignError::InvalidParameters(e)))?;
     let (lb, ub) = input_error_bounds(design);
     if lb.iter().zip(ub.iter()).any(|(l, u)| !(l.is_finite() && u.is_finite() && l < u)) {
-        return Err(ControlError::Design(format!(
-            "u* = {:?} lies outside the saturation limits ±{:?}: no admissible δu",
-            design.u_star.as_slice(),
-            design.vehicle.tau_max
-        )));
+        return Err(ControlError::Design(DesignError::FeedForwardSaturated {
+            u_star: [design.u_star[0], design.u_star[1], design.u_star[2]],
+            tau_max: design.vehicle.tau_max,
+        }));
     }
     Ok(())
 }
@@ -140,11 +137,11 @@ pub(crate) fn formation_qp_faulty(
     gammas: &[[f64; 3]],
 ) -> Result<(MpcQp, usize), ControlError> {
     if gammas.len() != model.inputs {
-        return Err(ControlError::Design(format!(
-            "{} effectiveness estimates for {} input blocks",
-            gammas.len(),
-            model.inputs
-        )));
+        return Err(ControlError::Design(DesignError::EstimateCount {
+            got: gammas.len(),
+            expected: model.inputs,
+            per: "input blocks",
+        }));
     }
     let p = &design.control.mpc;
     let (a1, _, c) = vehicle_matrices(design);
@@ -157,10 +154,10 @@ pub(crate) fn formation_qp_faulty(
     for (c, g) in gammas.iter().enumerate() {
         let (l, u) = input_error_bounds_faulty(design, g);
         if l.iter().zip(u.iter()).any(|(l, u)| !(l.is_finite() && u.is_finite() && l < u)) {
-            return Err(ControlError::Design(format!(
-                "u*/Γ̂ with Γ̂ = {g:?} lies outside the saturation limits ±{:?}: no admissible δu",
-                design.vehicle.tau_max
-            )));
+            return Err(ControlError::Design(DesignError::FaultyFeedForwardSaturated {
+                gamma: *g,
+                tau_max: design.vehicle.tau_max,
+            }));
         }
         lb.rows_mut(3 * c, 3).copy_from(&l);
         ub.rows_mut(3 * c, 3).copy_from(&u);
@@ -170,7 +167,7 @@ pub(crate) fn formation_qp_faulty(
         TerminalMode::CostOnly => TerminalCost::theorem_2_1(&a1, &q1, model.blocks, false),
         TerminalMode::Dare => TerminalCost::dare(&model.a, &model.b, &q_state, &r),
     }
-    .map_err(|e| ControlError::Design(format!("MPC terminal ingredients ({}): {e}", p.terminal.name())))?;
+    .map_err(|source| ControlError::Design(DesignError::Terminal { mode: p.terminal.name(), source }))?;
     let iterations = terminal.riccati_iterations;
     let pred = prediction::Prediction::new(&model.a, &model.b, p.np, p.nc);
     let qp = MpcQp::new(QpSpec {
@@ -183,7 +180,7 @@ pub(crate) fn formation_qp_faulty(
         mode: p.terminal,
         soft_penalty: p.soft_penalty,
     })
-    .map_err(|e| ControlError::Design(format!("MPC QP: {e}")))?;
+    .map_err(|e| ControlError::Design(DesignError::QpSetup(e)))?;
     Ok((qp, iterations))
 }
 

@@ -22,6 +22,7 @@ use super::{
     vehicle_matrices,
 };
 use crate::controller::{ControlError, ControlUnit, Controller, Decision, DesignReport, Observation, Share};
+use crate::design_error::DesignError;
 use crate::fdi::FaultEstimate;
 use crate::formation::VirtualLeader;
 use crate::scheme::TeamDesign;
@@ -95,9 +96,9 @@ pub fn team_closed_loop(design: &TeamDesign, coupling: f64) -> Result<DMatrix<f6
                     *dh += &b * block(&s, j, h + 1) * w[(i, j)];
                 }
             }
-            let u = qps[i].unconstrained_decision(&e, &d).ok_or_else(|| {
-                ControlError::Design("semi-decentralized MPC: the QP has no unconstrained minimiser".into())
-            })?;
+            let u = qps[i]
+                .unconstrained_decision(&e, &d)
+                .ok_or(ControlError::Design(DesignError::QpNoMinimiser { scheme: "semi-decentralized MPC" }))?;
             next.rows_mut(6 * n + 3 * nc * i, 3 * nc).copy_from(&u);
             let x_next = &a * s.rows(6 * i, 6) + &b * u.rows(0, 3);
             next.rows_mut(6 * i, 6).copy_from(&x_next);
@@ -122,7 +123,7 @@ impl SemiDecentralizedMpc {
         let id = *graph
             .ids()
             .get(index)
-            .ok_or_else(|| ControlError::Design(format!("agent index {index} outside a team of {}", graph.len())))?;
+            .ok_or_else(|| ControlError::Design(DesignError::AgentIndex { index, team: graph.len() }))?;
         let w = graph.w();
         let (_, b, _) = vehicle_matrices(design);
         let (qp, iterations) =
@@ -261,11 +262,7 @@ pub fn choose_coupling(design: &TeamDesign) -> Result<CouplingChoice, ControlErr
         }
     }
     if best.1 >= 1.0 {
-        return Err(ControlError::Design(format!(
-            "semi-decentralized MPC cannot stabilise this team: predicted closed-loop spectral radius {:.4} ≥ 1 \
-             (coupling c = {:.3}); pin more vehicles (team.leader_gains), add edges, or use mpc-decentralized",
-            best.1, best.0
-        )));
+        return Err(ControlError::Design(DesignError::MpcSemiUnstable { rho: best.1, c: best.0 }));
     }
     Ok(CouplingChoice { c: best.0, spectral_radius: Some(best.1) })
 }
