@@ -215,7 +215,13 @@ impl LocalView<'_> {
     }
 }
 
-/// An angle wrapped to (−π, π].
+/// An angle wrapped to (−π, π], as every controller computes its heading errors.
+///
+/// Not [`auv_plant::metrics::wrap_angle`], on purpose: this one shifts by π before and after the
+/// remainder, so it rounds differently (wrap_angle(0.1) = 0.10000000000000009 here, 0.1 there; about half
+/// of all small angles differ in the last bit). The two agree to within a few ulps of |a| + π, but the recorded
+/// trajectory digests (tests/digests) depend on these exact bits, so the controllers keep this arithmetic
+/// and the plant's metrics keep theirs.
 pub fn wrap_angle(a: f64) -> f64 {
     let w = (a + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
     if w <= -std::f64::consts::PI { w + std::f64::consts::TAU } else { w }
@@ -263,6 +269,18 @@ mod tests {
     use crate::graph::Topology;
     use auv_plant::{OperatingPoint, VehicleParams, zoh};
     use nalgebra::Vector6;
+
+    #[test]
+    fn wrap_angle_agrees_with_the_plants_to_a_few_ulps() {
+        let pi = std::f64::consts::PI;
+        assert_eq!(wrap_angle(pi), pi);
+        assert_eq!(wrap_angle(-pi), pi);
+        for k in -2000..=2000 {
+            let a = k as f64 * 0.01;
+            let (ours, plant) = (wrap_angle(a), auv_plant::metrics::wrap_angle(a));
+            assert!((ours - plant).abs() <= 4.0 * f64::EPSILON * (a.abs() + pi), "{a}: {ours} vs {plant}");
+        }
+    }
 
     fn ids(n: usize) -> Vec<VehicleId> {
         (1..=n as i64).map(|i| VehicleId::new(i).unwrap()).collect()
