@@ -27,6 +27,7 @@
 
 pub mod controller;
 pub mod design_error;
+pub(crate) mod effectiveness;
 pub mod fdi;
 pub mod formation;
 #[doc(hidden)]

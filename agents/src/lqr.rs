@@ -42,8 +42,7 @@ pub fn design_gain(
     gamma_hat: &[f64; 3],
 ) -> Result<(Matrix3x6<f64>, riccati::DareSolution), ControlError> {
     let a = DMatrix::from_column_slice(6, 6, design.model.a.as_slice());
-    let b = DMatrix::from_column_slice(6, 3, design.model.b.as_slice())
-        * DMatrix::from_diagonal(&nalgebra::DVector::from_column_slice(gamma_hat));
+    let b = crate::effectiveness::faulty_b(&DMatrix::from_column_slice(6, 3, design.model.b.as_slice()), gamma_hat);
     let c = model::output_matrix();
     let q = c.transpose() * design.control.lqr.weights.q_matrix() * c;
     let q = DMatrix::from_column_slice(6, 6, q.as_slice());
@@ -128,7 +127,7 @@ impl Controller for LqrAgent {
         let reference = self.formation.desired(self.index, &self.leader.at(obs.step));
         let dx = crate::formation::state_error(&m.state, &reference);
         // δu = u − u^*/Γ̂ [4.2]: the feed-forward is scaled so that the degraded actuator still delivers u^*.
-        let ff = self.leader.u_star().component_div(&Input::from(self.gamma_hat));
+        let ff = crate::effectiveness::feed_forward(self.leader.u_star(), &self.gamma_hat);
         let u: Input = ff - self.k * dx;
         Ok(Decision { commands: vec![(self.id, u)], share: None, fallback: false })
     }

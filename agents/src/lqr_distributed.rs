@@ -179,7 +179,7 @@ impl Controller for DistributedLqr {
         };
         let e = view.error(self.index, |j| est[j].or_else(|| view.absent(j)));
         // δu = u − u^*/Γ̂ [4.2].
-        let ff = self.design.u_star.component_div(&Input::from(self.gamma_hat));
+        let ff = crate::effectiveness::feed_forward(self.design.u_star, &self.gamma_hat);
         let u: Input = ff - self.k * e * self.c;
         let share = Share { state: Some(m.state.into()), ..Share::default() };
         Ok(Decision { commands: vec![(self.id, u)], share: Some(share), fallback })

@@ -196,7 +196,7 @@ impl Controller for GameCentral {
             .iter()
             .enumerate()
             .map(|(i, id)| {
-                let ff = feed_forward(&self.design.u_star, &self.gamma[i]);
+                let ff = feed_forward(self.design.u_star, &self.gamma[i]);
                 (*id, ff + Input::new(du[3 * i], du[3 * i + 1], du[3 * i + 2]))
             })
             .collect();

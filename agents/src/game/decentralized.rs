@@ -146,7 +146,7 @@ impl Controller for DecAgent {
         }
         let du = -(&self.solution.k[0] * &e_bar);
         self.history.push(obs.step, e_bar);
-        let u = feed_forward(&self.design.u_star, &self.gamma_own) + Input::new(du[0], du[1], du[2]);
+        let u = feed_forward(self.design.u_star, &self.gamma_own) + Input::new(du[0], du[1], du[2]);
         let share = Share { state: Some(m.state.into()), ..Share::default() };
         Ok(Decision { commands: vec![(self.id, u)], share: Some(share), fallback })
     }

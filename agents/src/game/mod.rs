@@ -95,10 +95,7 @@ impl GameParams {
     }
 }
 
-/// Feed-forward u^*/Γ̂ [4.2].
-pub(crate) fn feed_forward(u_star: &auv_plant::Input, gamma: &[f64; 3]) -> auv_plant::Input {
-    u_star.component_div(&auv_plant::Input::from(*gamma))
-}
+pub(crate) use crate::effectiveness::feed_forward;
 
 #[cfg(test)]
 pub(crate) mod tests;

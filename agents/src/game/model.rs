@@ -40,9 +40,9 @@ impl VehicleBlocks {
         }
     }
 
-    /// B Γ̂.
+    /// B Γ̂ (B · diag(Γ̂), [4.1]).
     pub fn b_gamma(&self, gamma: &[f64; 3]) -> DMatrix<f64> {
-        &self.b * DMatrix::from_diagonal(&DVector::from_column_slice(gamma))
+        crate::effectiveness::faulty_b(&self.b, gamma)
     }
 
     /// The own-error LQR gain of a vehicle with W-diagonal w_ii: the DARE of (A, w_ii B Γ̂, CᵀQC, R); the

@@ -223,7 +223,7 @@ impl Controller for SemiAgent {
         e_bar.rows_mut(0, 6).copy_from(&e_own);
         let du = -(self.exchange.gain() * &e_bar);
         self.history.push(obs.step, e_bar);
-        let u = feed_forward(&self.design.u_star, &self.gamma_own) + Input::new(du[0], du[1], du[2]);
+        let u = feed_forward(self.design.u_star, &self.gamma_own) + Input::new(du[0], du[1], du[2]);
         let share = Share {
             state: Some(m.state.into()),
             gamma_hat: Some(self.gamma_own),

@@ -67,19 +67,7 @@ pub(crate) fn input_error_bounds_faulty(design: &TeamDesign, gamma_hat: &[f64; 3
     (lb, ub)
 }
 
-/// The feed-forward u^*/Γ̂ of a vehicle with believed effectiveness Γ̂ [4.2].
-pub(crate) fn feed_forward(u_star: auv_plant::Input, gamma_hat: &[f64; 3]) -> auv_plant::Input {
-    u_star.component_div(&auv_plant::Input::from(*gamma_hat))
-}
-
-/// B · diag(Γ̂): the input matrix of a vehicle with effectiveness Γ̂ ([4.1], B_i^f).
-pub(crate) fn faulty_b(b: &DMatrix<f64>, gamma_hat: &[f64; 3]) -> DMatrix<f64> {
-    let mut out = b.clone();
-    for (c, g) in gamma_hat.iter().enumerate() {
-        out.column_mut(c).scale_mut(*g);
-    }
-    out
-}
+pub(crate) use crate::effectiveness::{faulty_b, feed_forward};
 
 /// A validated FDI estimate: every Γ̂ finite and in [GAMMA_MIN, 1] (within rounding), else a design error.
 pub(crate) fn checked_gamma(gamma_hat: &[f64; 3]) -> Result<[f64; 3], ControlError> {
