@@ -1,0 +1,218 @@
+use super::*;
+use crate::mpc::terminal::TerminalCost;
+use auv_plant::{OperatingPoint, VehicleParams, model, zoh};
+
+struct Setup {
+    a: DMatrix<f64>,
+    b: DMatrix<f64>,
+    q: DMatrix<f64>,
+    r: DMatrix<f64>,
+    lb: DVector<f64>,
+    ub: DVector<f64>,
+}
+
+fn setup() -> Setup {
+    let d = zoh(&VehicleParams::default(), &OperatingPoint::default(), 0.2);
+    let a = DMatrix::from_column_slice(6, 6, d.a.as_slice());
+    let b = DMatrix::from_column_slice(6, 3, d.b.as_slice()) * 3.0; // w_ii = 3 on the 5-ring, g = 1
+    let c = DMatrix::from_column_slice(3, 6, model::output_matrix().as_slice());
+    Setup {
+        a,
+        b,
+        q: c.transpose() * c * 1e5,
+        r: DMatrix::identity(3, 3),
+        lb: DVector::from_vec(vec![-570.0, -400.0, -100.0]),
+        ub: DVector::from_vec(vec![230.0, 400.0, 100.0]),
+    }
+}
+
+/// Independent KKT check of min ½xᵀPx + qᵀx, A_eq x = b_eq, A_in x ≤ b_in at `x`: primal feasibility,
+/// multipliers of the active set by least squares from stationarity (not Clarabel's duals), their signs,
+/// and complementarity (inactive multipliers are zero by construction; active rows have zero slack).
+fn check_kkt(form: &QpForm, q: &DVector<f64>, b: &DVector<f64>, x: &DVector<f64>) -> usize {
+    let scale = 1.0 + q.abs().max() + (&form.p * x).abs().max();
+    let ax = &form.a * x;
+    let slack = b - &ax;
+    for i in 0..form.n_eq {
+        assert!(slack[i].abs() < 1e-6 * (1.0 + b[i].abs()), "equality row {i} violated by {}", slack[i]);
+    }
+    for i in form.n_eq..slack.len() {
+        assert!(slack[i] > -1e-6 * (1.0 + b[i].abs()), "inequality row {i} violated by {}", slack[i]);
+    }
+    let active: Vec<usize> =
+        (0..slack.len()).filter(|&i| i < form.n_eq || slack[i] < 1e-5 * (1.0 + b[i].abs())).collect();
+    let grad = &form.p * x + q;
+    let mut at = DMatrix::zeros(x.len(), active.len());
+    for (c, &i) in active.iter().enumerate() {
+        at.set_column(c, &form.a.row(i).transpose());
+    }
+    let lambda =
+        if active.is_empty() { DVector::zeros(0) } else { at.clone().svd(true, true).solve(&(-&grad), 1e-12).unwrap() };
+    let stationarity = &grad + &at * &lambda;
+    assert!(stationarity.abs().max() < 1e-5 * scale, "stationarity residual {}", stationarity.abs().max());
+    for (c, &i) in active.iter().enumerate() {
+        if i >= form.n_eq {
+            assert!(lambda[c] > -1e-5 * scale, "negative multiplier {} on active row {i}", lambda[c]);
+            // complementarity on this row: λ_i · slack_i ≈ 0
+            assert!((lambda[c] * slack[i]).abs() < 1e-5 * scale);
+        }
+    }
+    active.len() - form.n_eq
+}
+
+#[test]
+fn kkt_conditions_hold_for_every_form() {
+    let s = setup();
+    let e0 = DVector::from_vec(vec![0.9, -1.5, 0.3, 0.2, 0.0, -0.1]);
+    let q_n = TerminalCost::dare(&s.a, &s.b, &s.q, &s.r).unwrap();
+    let lyap = TerminalCost::theorem_2_1(&s.a, &s.q, 1, true).unwrap();
+    let cases = [
+        (q_n.clone(), TerminalMode::Dare, QpKind::Plain, 3),
+        (lyap.clone(), TerminalMode::Soft, QpKind::Soft, 3),
+        (lyap, TerminalMode::Equality, QpKind::Hard, 4),
+    ];
+    let mut saw_active = false;
+    for (term, mode, kind, nc) in cases {
+        let pred = Prediction::new(&s.a, &s.b, 9, nc);
+        let mut qp = MpcQp::new(QpSpec {
+            pred,
+            q_state: &s.q,
+            r: &s.r,
+            terminal: term,
+            lb: &s.lb,
+            ub: &s.ub,
+            mode,
+            soft_penalty: 1e7,
+        })
+        .unwrap();
+        let e = if kind == QpKind::Hard { &e0 * 0.05 } else { e0.clone() };
+        let sol = qp.solve(&e, &[]).unwrap();
+        assert_eq!(sol.kind, kind);
+        assert!(!sol.fallback);
+        let form = qp.form(kind).unwrap().clone();
+        let (q, b) = qp.vectors(kind, &e, &[]);
+        // Re-solve to read the full primal vector (slacks included for the soft form).
+        let (x, status) = match kind {
+            QpKind::Plain => qp.plain.as_mut().unwrap().solve(&q, &b).unwrap(),
+            QpKind::Hard => qp.hard.as_mut().unwrap().solve(&q, &b).unwrap(),
+            QpKind::Soft => qp.soft.as_mut().unwrap().solve(&q, &b).unwrap(),
+        };
+        assert!(solved(status));
+        let active = check_kkt(&form, &q, &b, &x);
+        saw_active |= active > 0;
+        if kind == QpKind::Hard {
+            assert!(sol.terminal_violation < 1e-6, "{}", sol.terminal_violation);
+        }
+    }
+    assert!(saw_active, "the test should exercise active bounds");
+}
+
+/// The literal thesis problem: N_p = 9, N_c = 1, Theorem 2.1 terminal cost and hard equality first.
+fn equality_qp(s: &Setup) -> MpcQp {
+    MpcQp::new(QpSpec {
+        pred: Prediction::new(&s.a, &s.b, 9, 1),
+        q_state: &s.q,
+        r: &s.r,
+        terminal: TerminalCost::theorem_2_1(&s.a, &s.q, 1, true).unwrap(),
+        lb: &s.lb,
+        ub: &s.ub,
+        mode: TerminalMode::Equality,
+        soft_penalty: 1e7,
+    })
+    .unwrap()
+}
+
+#[test]
+fn infeasible_equality_falls_back_to_the_exact_penalty() {
+    let s = setup();
+    let mut qp = equality_qp(&s);
+    // Small error: N_c = 1 and three equality rows fix δu, and it is within bounds.
+    let small = DVector::from_vec(vec![0.01, -0.01, 0.002, 0.0, 0.0, 0.0]);
+    let sol = qp.solve(&small, &[]).unwrap();
+    assert!(!sol.fallback && sol.kind == QpKind::Hard && sol.terminal_violation < 1e-6);
+    // 5 m off: the input that zeroes the unit-circle modes in 9 steps exceeds the thrust limits.
+    let big = DVector::from_vec(vec![50.0, -50.0, 5.0, 0.0, 0.0, 0.0]);
+    let sol = qp.solve(&big, &[]).unwrap();
+    assert!(sol.fallback, "expected the hard problem to be infeasible");
+    assert_eq!(sol.kind, QpKind::Soft);
+    assert!(sol.terminal_violation > 1e-3);
+    for (i, v) in sol.u.iter().enumerate() {
+        assert!(*v >= s.lb[i % 3] - 1e-9 && *v <= s.ub[i % 3] + 1e-9);
+    }
+    // The exact penalty pushes towards the equality as far as the bounds allow: some bound is active.
+    assert!(sol.u.iter().enumerate().any(|(i, v)| (v - s.lb[i]).abs() < 1e-3 || (v - s.ub[i]).abs() < 1e-3));
+}
+
+/// Over 400 seeded initial errors from 1 cm to 60 m: whenever the hard problem was solved (no fallback),
+/// the terminal equality holds in the prediction — checked by re-simulating e(N_p) from the returned
+/// input sequence, independently of the QP's own bookkeeping — and every fallback is a real violation
+/// of the equality. Both cases must occur.
+#[test]
+fn terminal_equality_holds_whenever_the_hard_problem_was_feasible() {
+    let s = setup();
+    let vu = TerminalCost::theorem_2_1(&s.a, &s.q, 1, true).unwrap().vu.unwrap();
+    let mut qp = equality_qp(&s);
+    let mut state = 0x9e37_79b9_7f4a_7c15u64;
+    let mut uniform = move || {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        (state >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+    };
+    let (mut hard, mut fell_back) = (0, 0);
+    for i in 0..400 {
+        let scale = 10f64.powf(-2.0 + 3.8 * f64::from(i) / 400.0);
+        let e0 = DVector::from_fn(6, |r, _| uniform() * scale * if r < 3 { 1.0 } else { 0.1 });
+        let sol = qp.solve(&e0, &[]).unwrap();
+        let mut e = e0.clone();
+        for v in &sol.sequence {
+            e = &s.a * e + &s.b * v;
+        }
+        let violation = (&vu * &e).abs().max();
+        let tol = 1e-6 * (1.0 + e0.abs().max());
+        if sol.fallback {
+            fell_back += 1;
+            assert!(violation > tol, "fallback although the equality holds ({violation:e}) at {e0:?}");
+        } else {
+            hard += 1;
+            assert_eq!(sol.kind, QpKind::Hard);
+            assert!(violation <= tol, "hard solution violates Ṽ_u e(N_p) = 0 by {violation:e} at {e0:?}");
+        }
+    }
+    assert!(hard > 20 && fell_back > 20, "hard {hard}, fallback {fell_back}: both branches must be exercised");
+}
+
+#[test]
+fn bad_dimensions_are_errors_not_panics() {
+    let s = setup();
+    let pred = Prediction::new(&s.a, &s.b, 9, 1);
+    let t = TerminalCost::dare(&s.a, &s.b, &s.q, &s.r).unwrap();
+    let mut qp = MpcQp::new(QpSpec {
+        pred,
+        q_state: &s.q,
+        r: &s.r,
+        terminal: t,
+        lb: &s.lb,
+        ub: &s.ub,
+        mode: TerminalMode::Dare,
+        soft_penalty: 1e7,
+    })
+    .unwrap();
+    assert!(matches!(qp.solve(&DVector::zeros(5), &[]), Err(QpError::Dimensions(_))));
+    assert!(matches!(qp.solve(&DVector::from_element(6, f64::NAN), &[]), Err(QpError::Dimensions(_))));
+    let pred = Prediction::new(&s.a, &s.b, 9, 1);
+    let t = TerminalCost::dare(&s.a, &s.b, &s.q, &s.r).unwrap();
+    assert!(
+        MpcQp::new(QpSpec {
+            pred,
+            q_state: &s.q,
+            r: &s.r,
+            terminal: t,
+            lb: &DVector::zeros(2),
+            ub: &s.ub,
+            mode: TerminalMode::Dare,
+            soft_penalty: 1e7
+        })
+        .is_err()
+    );
+}
