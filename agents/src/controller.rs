@@ -45,7 +45,7 @@ pub struct Share {
     pub error: Option<[f64; 6]>,
     /// The sender's gain-exchange message (semi-decentralized game [3.29]), while its protocol is active.
     #[serde(default)]
-    pub gains: Option<crate::game::exchange::GainMessage>,
+    pub gains: Option<crate::messages::GainMessage>,
 }
 
 /// A neighbour's share as received, with its age in steps.

@@ -21,6 +21,7 @@
 //! | [`lqr_distributed`] | [3.21] | the honest baseline: δu_i = −c K e_i, coupling gain c chosen from the graph |
 //! | [`mpc`] | §2.4, Problems 3.1, 3.4, 3.6 | centralized, semi-decentralized and decentralized MPC (Clarabel QPs) |
 //! | [`game`] | §2.5, §3.2.2–§3.4.2, ch. 4 | the dynamic-game schemes: coupled Riccati, Nash, Pareto + bargaining, gain exchange |
+//! | [`messages`] | [3.29] | the gain-exchange message a [`Share`] carries (re-exported by `game::exchange`) |
 //! | [`offset_free`] | — | offset-free tracking: an input-disturbance observer around any scheme |
 //! | [`gains`] | [2.48]–[2.49], [3.13]–[3.19], [3.28]–[3.38] | the static K and P of lqr and the game schemes, for `auvtb gains` |
 //! | [`scheme`] | — | the registry of schemes and the team-level design inputs |
@@ -38,6 +39,7 @@ pub mod graph;
 pub mod link;
 pub mod lqr;
 pub mod lqr_distributed;
+pub mod messages;
 pub mod mpc;
 pub mod offset_free;
 pub mod riccati;

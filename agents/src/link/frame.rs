@@ -24,7 +24,7 @@
 //! or over-long frame, non-finite numbers or a Γ̂ of 0 are errors, never panics.
 
 use crate::controller::Share;
-use crate::game::exchange::GainMessage;
+use crate::messages::GainMessage;
 use auv_plant::VehicleId;
 
 /// Frame format version.
