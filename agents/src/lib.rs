@@ -13,6 +13,7 @@
 //! | [`graph`] | §3.2, §3.3 | adjacency 𝒜, Laplacian ℒ, W = ℒ + G, neighbour sets N_i / N̄_i, connectivity |
 //! | [`formation`] | [3.2]–[3.5], [3.20]–[3.22] | formation offsets, virtual leader, formation errors |
 //! | [`controller`] | — | the interface between a scheme and the runtime |
+//! | [`design_error`] | — | why a design failed: [`DesignError`], one variant per cause |
 //! | [`fdi`] | chapter 4 | emulated FDI: Γ̂ at t_f + t_d with an estimation error |
 //! | [`riccati`] | [2.40]–[2.41] | discrete algebraic Riccati equation by the structured doubling algorithm |
 //! | [`link`] | — | acoustic-modem channel engine: airtime, propagation, half-duplex, collisions, TDMA, loss, outages |
@@ -20,12 +21,15 @@
 //! | [`lqr_distributed`] | [3.21] | the honest baseline: δu_i = −c K e_i, coupling gain c chosen from the graph |
 //! | [`mpc`] | §2.4, Problems 3.1, 3.4, 3.6 | centralized, semi-decentralized and decentralized MPC (Clarabel QPs) |
 //! | [`game`] | §2.5, §3.2.2–§3.4.2, ch. 4 | the dynamic-game schemes: coupled Riccati, Nash, Pareto + bargaining, gain exchange |
+//! | [`messages`] | [3.29] | the gain-exchange message a [`Share`] carries (re-exported by `game::exchange`) |
 //! | [`offset_free`] | — | offset-free tracking: an input-disturbance observer around any scheme |
 //! | [`gains`] | [2.48]–[2.49], [3.13]–[3.19], [3.28]–[3.38] | the static K and P of lqr and the game schemes, for `auvtb gains` |
 //! | [`scheme`] | — | the registry of schemes and the team-level design inputs |
 //! | [`stats`] | — | one unit's run statistics and their merge rules, from the design report to metrics.json |
 
 pub mod controller;
+pub mod design_error;
+pub(crate) mod effectiveness;
 pub mod fdi;
 pub mod formation;
 #[doc(hidden)]
@@ -36,6 +40,7 @@ pub mod graph;
 pub mod link;
 pub mod lqr;
 pub mod lqr_distributed;
+pub mod messages;
 pub mod mpc;
 pub mod offset_free;
 pub mod riccati;
@@ -43,6 +48,7 @@ pub mod scheme;
 pub mod stats;
 
 pub use controller::{ControlError, ControlUnit, Controller, Decision, MeasuredState, Observation, Received, Share};
+pub use design_error::DesignError;
 pub use formation::{Formation, FormationError, VirtualLeader};
 pub use graph::{FormationGraph, GraphError, Topology};
 pub use link::{AcousticChannel, Delivery, LinkProfile, LinkStats};
