@@ -3,9 +3,9 @@
 
 mod common;
 
-use common::{Guard, bin, client_config, free_port, missed_runs, scratch, short_scenario};
+use common::{Guard, RealtimePlant, bin, client_config, free_port, missed_runs, scratch, short_scenario, wait_for};
 use std::path::Path;
-use std::process::{Child, Command, Output, Stdio};
+use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
 /// One chaos run at a time (each starts seven processes on two cores).
@@ -26,73 +26,6 @@ fn agent(dir: &Path, id: u32, scenario: &str, cfg: &str, barrier: &str) -> Child
         .stderr(err)
         .spawn()
         .unwrap()
-}
-
-/// A real-time plant whose stderr is read as it comes, so that a test acts a fixed time into the run
-/// itself, not into the process: before its clock starts the plant waits for every unit, and on a loaded
-/// machine that alone can take longer than the test's offsets.
-struct RealtimePlant {
-    child: Child,
-    started: std::sync::mpsc::Receiver<()>,
-    stderr: std::thread::JoinHandle<String>,
-}
-
-/// The line the plant prints when every unit is present and its real-time clock starts.
-const STARTED: &str = "real-time run of";
-
-impl RealtimePlant {
-    fn spawn(scenario: &str, cfg: &str, out: &Path) -> Self {
-        let mut child = Command::new(bin())
-            .args(["plant", "--realtime", "--scheme", "mpc-semi", "--config", scenario, "--zenoh", cfg, "--json"])
-            .args(["--out", out.to_str().unwrap()])
-            .stdout(Stdio::piped())
-            .stderr(Stdio::piped())
-            .spawn()
-            .unwrap();
-        let err = child.stderr.take().unwrap();
-        let (tx, started) = std::sync::mpsc::channel();
-        let stderr = std::thread::spawn(move || {
-            use std::io::BufRead;
-            let mut all = String::new();
-            for line in std::io::BufReader::new(err).lines().map_while(Result::ok) {
-                if line.contains(STARTED) {
-                    let _ = tx.send(());
-                }
-                all.push_str(&line);
-                all.push('\n');
-            }
-            all
-        });
-        Self { child, started, stderr }
-    }
-
-    /// Blocks until the plant's clock has started (every unit present).
-    fn wait_started(&self) {
-        self.started
-            .recv_timeout(Duration::from_secs(60))
-            .expect("the plant did not start its run within 60 s of being spawned");
-    }
-
-    /// Waits for the plant to end, up to `limit`: its exit status, stdout and stderr.
-    fn finish(self, limit: Duration) -> Option<(std::process::ExitStatus, Vec<u8>, String)> {
-        let out = wait_for(self.child, limit)?;
-        let err = self.stderr.join().unwrap_or_default();
-        Some((out.status, out.stdout, err))
-    }
-}
-
-/// Waits for `child` up to `limit`; `None` if it is still running then (it is killed).
-fn wait_for(mut child: Child, limit: Duration) -> Option<Output> {
-    let until = Instant::now() + limit;
-    while Instant::now() < until {
-        if child.try_wait().unwrap().is_some() {
-            return Some(child.wait_with_output().unwrap());
-        }
-        std::thread::sleep(Duration::from_millis(50));
-    }
-    let _ = child.kill();
-    let _ = child.wait();
-    None
 }
 
 fn signal(child: &Child, sig: i32) {

@@ -3,7 +3,7 @@
 
 mod common;
 
-use common::{Guard, bin, client_config, free_port, missed_runs, scratch, short_scenario};
+use common::{Guard, RealtimePlant, bin, client_config, free_port, missed_runs, scratch, short_scenario};
 use std::path::Path;
 use std::process::{Command, Stdio};
 
@@ -352,22 +352,18 @@ fn a_killed_and_restarted_agent_is_survived_and_reported() {
         guard.0.push(agent(id));
     }
     let mut third = agent("3");
-    let plant = Command::new(bin())
-        .args(["plant", "--realtime", "--scheme", "mpc-semi", "--config", &scenario, "--zenoh", &cfg, "--json"])
-        .args(["--out", d.join("o").to_str().unwrap()])
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    // Kill vehicle 3's agent about 2 s into the 8 s run and start it again 2 s later.
-    std::thread::sleep(std::time::Duration::from_millis(3000));
+    let plant = RealtimePlant::spawn(&scenario, &cfg, &d.join("o"));
+    // Kill vehicle 3's agent 2 s into the 8 s run (into the run, not into the process: the plant first
+    // waits for every unit) and start it again 2 s later.
+    plant.wait_started();
+    std::thread::sleep(std::time::Duration::from_millis(2000));
     let _ = third.kill();
     let _ = third.wait();
     std::thread::sleep(std::time::Duration::from_millis(2000));
     guard.0.push(agent("3"));
-    let out = plant.wait_with_output().unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    let m: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let (status, stdout, err) = plant.finish(std::time::Duration::from_secs(120)).expect("the plant did not finish");
+    assert!(status.success(), "{err}");
+    let m: serde_json::Value = serde_json::from_slice(&stdout).unwrap();
     assert_eq!(m["status"], "completed");
     // Vehicle 3 was away for 2 s (10 ticks) plus its restart: one run of missed ticks, ended by its rejoining
     // well before the end (it commanded again, on time, for the last ticks).

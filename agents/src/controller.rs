@@ -116,31 +116,6 @@ pub enum ControlError {
     },
 }
 
-/// Design-time figures a scheme reports once (e.g. t_Iter of the thesis's tables).
-#[derive(Debug, Clone, PartialEq, Default, Serialize)]
-pub struct DesignReport {
-    /// Riccati iterations used by the design (summed over the unit's solves).
-    pub riccati_iterations: usize,
-    /// Spectral radius of the closed loop the design predicts, when it has one.
-    pub predicted_spectral_radius: Option<f64>,
-    /// Bargaining weights α_i of the cooperative game (Algorithm 3.1; after a fault, of the re-bargaining).
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub alpha: Option<Vec<f64>>,
-    /// Online redesigns after FDI estimates (chapter 4).
-    #[serde(skip_serializing_if = "is_zero")]
-    pub redesigns: usize,
-    /// Riccati iterations of those redesigns (already included in `riccati_iterations`).
-    #[serde(skip_serializing_if = "is_zero")]
-    pub redesign_iterations: usize,
-    /// The predicted post-fault performance index [4.14]/[4.24]/[4.37]/[4.49] of the last redesign.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub predicted_cost: Option<crate::game::index::PredictedCost>,
-}
-
-fn is_zero(n: &usize) -> bool {
-    *n == 0
-}
-
 /// A formation-control scheme's controller for one control unit.
 pub trait Controller: Send {
     /// Where it runs and what it commands.
@@ -149,23 +124,16 @@ pub trait Controller: Send {
     /// Decides the command(s) of step `obs.step`.
     fn step(&mut self, obs: &Observation<'_>) -> Result<Decision, ControlError>;
 
-    /// What the design cost and predicts.
-    fn design_report(&self) -> DesignReport {
-        DesignReport::default()
+    /// What the design cost and predicts (e.g. t_Iter of the thesis's tables), as run statistics whose
+    /// counters are zero: the unit's driver adds what it counts itself ([`crate::stats::UnitStats`]).
+    fn design_report(&self) -> crate::stats::UnitStats {
+        crate::stats::UnitStats::default()
     }
 
-    /// The design figures as run statistics (counters zero), for the unit's totals.
-    fn stats(&self) -> crate::stats::UnitStats {
-        let r = self.design_report();
-        crate::stats::UnitStats {
-            riccati_iterations: r.riccati_iterations as u64,
-            predicted_spectral_radius: r.predicted_spectral_radius,
-            redesigns: r.redesigns as u64,
-            redesign_iterations: r.redesign_iterations as u64,
-            predicted_cost: r.predicted_cost.map(|p| p.total),
-            alpha: r.alpha,
-            ..Default::default()
-        }
+    /// The breakdown of the predicted post-fault performance index [4.14]/[4.24]/[4.37]/[4.49] of the last
+    /// redesign (games only; its total is the statistics' `predicted_cost`).
+    fn predicted_cost(&self) -> Option<crate::game::index::PredictedCost> {
+        None
     }
 
     /// An FDI estimate Γ̂ has reached this unit (chapter 4): the runtime calls this at t_f + t_d for the

@@ -3,12 +3,13 @@
 //! δu_i = −K δx_i, u_i = u^* + δu_i, with K from the DARE of (A, B, Cᵀ Q C, R). It ignores the graph and
 //! needs no communication; it is what a user would try first and stays as a comparison row.
 
-use crate::controller::{ControlError, ControlUnit, Controller, Decision, DesignReport, Observation};
+use crate::controller::{ControlError, ControlUnit, Controller, Decision, Observation};
 use crate::design_error::{DesignError, RiccatiProblem};
 use crate::fdi::FaultEstimate;
 use crate::formation::VirtualLeader;
 use crate::riccati;
 use crate::scheme::{TeamDesign, Weights};
+use crate::stats::UnitStats;
 use auv_plant::{Input, VehicleId, model};
 use nalgebra::{DMatrix, Matrix3x6};
 use serde::{Deserialize, Serialize};
@@ -62,7 +63,7 @@ pub(crate) fn redesign_own(
     estimate: &FaultEstimate,
     k: &mut Matrix3x6<f64>,
     gamma_hat: &mut [f64; 3],
-    report: &mut DesignReport,
+    report: &mut UnitStats,
 ) -> Result<(), ControlError> {
     if estimate.vehicle != id {
         return Ok(());
@@ -70,9 +71,9 @@ pub(crate) fn redesign_own(
     let (new_k, sol) = design_gain(design, &estimate.gamma_hat)?;
     *k = new_k;
     *gamma_hat = estimate.gamma_hat;
-    report.riccati_iterations += sol.iterations;
+    report.riccati_iterations += sol.iterations as u64;
     report.redesigns += 1;
-    report.redesign_iterations += sol.iterations;
+    report.redesign_iterations += sol.iterations as u64;
     Ok(())
 }
 
@@ -84,7 +85,7 @@ pub struct LqrAgent {
     k: Matrix3x6<f64>,
     leader: VirtualLeader,
     formation: crate::formation::Formation,
-    report: DesignReport,
+    report: UnitStats,
     design: TeamDesign,
     gamma_hat: [f64; 3],
 }
@@ -92,10 +93,10 @@ pub struct LqrAgent {
 /// One `LqrAgent` per vehicle.
 pub fn build(design: &TeamDesign) -> Result<Vec<Box<dyn Controller>>, ControlError> {
     let (k, sol) = design_gain(design, &[1.0; 3])?;
-    let report = DesignReport {
-        riccati_iterations: sol.iterations,
+    let report = UnitStats {
+        riccati_iterations: sol.iterations as u64,
         predicted_spectral_radius: Some(sol.spectral_radius),
-        ..DesignReport::default()
+        ..UnitStats::default()
     };
     Ok(design
         .graph
@@ -132,7 +133,7 @@ impl Controller for LqrAgent {
         Ok(Decision { commands: vec![(self.id, u)], share: None, fallback: false })
     }
 
-    fn design_report(&self) -> DesignReport {
+    fn design_report(&self) -> UnitStats {
         self.report.clone()
     }
 

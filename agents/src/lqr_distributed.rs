@@ -24,7 +24,7 @@
 //! pinned vehicle always has a stable design; the design is refused (never run) if the minimum is not
 //! below 1. c depends only on the graph, which every agent knows from the mission config.
 
-use crate::controller::{ControlError, ControlUnit, Controller, Decision, DesignReport, Observation, Share};
+use crate::controller::{ControlError, ControlUnit, Controller, Decision, Observation, Share};
 use crate::design_error::DesignError;
 use crate::fdi::FaultEstimate;
 use crate::formation::{LocalView, VirtualLeader};
@@ -33,6 +33,7 @@ use crate::lqr::design_gain;
 use crate::riccati::spectral_radius;
 use crate::scheme::SchemeKind;
 use crate::scheme::TeamDesign;
+use crate::stats::UnitStats;
 use auv_plant::{Input, VehicleId};
 use nalgebra::{DMatrix, Matrix3x6, Matrix6, SymmetricEigen};
 
@@ -128,17 +129,17 @@ pub struct DistributedLqr {
     design: TeamDesign,
     w: DMatrix<f64>,
     gamma_hat: [f64; 3],
-    report: DesignReport,
+    report: UnitStats,
 }
 
 /// One agent per vehicle, with the coupling gain chosen once.
 pub fn build(design: &TeamDesign) -> Result<Vec<Box<dyn Controller>>, ControlError> {
     let (k, sol) = design_gain(design, &[1.0; 3])?;
     let coupling = coupling_gain(design, &k)?;
-    let report = DesignReport {
-        riccati_iterations: sol.iterations,
+    let report = UnitStats {
+        riccati_iterations: sol.iterations as u64,
         predicted_spectral_radius: Some(coupling.spectral_radius),
-        ..DesignReport::default()
+        ..UnitStats::default()
     };
     Ok(design
         .graph
@@ -185,7 +186,7 @@ impl Controller for DistributedLqr {
         Ok(Decision { commands: vec![(self.id, u)], share: Some(share), fallback })
     }
 
-    fn design_report(&self) -> DesignReport {
+    fn design_report(&self) -> UnitStats {
         self.report.clone()
     }
 
@@ -200,7 +201,7 @@ mod tests {
     use crate::graph::{FormationGraph, Topology};
 
     fn design(topology: &Topology, g: &[f64]) -> TeamDesign {
-        let mut d = crate::mpc::closed_loop_tests::thesis_design(g.len(), crate::mpc::MpcParams::default());
+        let mut d = crate::mpc::tests::thesis_design(g.len(), crate::mpc::MpcParams::default());
         d.graph = FormationGraph::new(d.graph.ids(), topology, g).unwrap();
         d
     }

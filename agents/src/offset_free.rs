@@ -23,12 +23,13 @@
 //! estimate is then only predicted. Commands are saturated at ±τ_max before they enter the model, as the
 //! plant saturates them.
 
-use crate::controller::{ControlError, ControlUnit, Controller, Decision, DesignReport, Observation};
+use crate::controller::{ControlError, ControlUnit, Controller, Decision, Observation};
 use crate::design_error::{DesignError, RiccatiProblem};
 use crate::fdi::FaultEstimate;
 use crate::formation::wrap_angle;
 use crate::riccati;
 use crate::scheme::TeamDesign;
+use crate::stats::UnitStats;
 use auv_plant::{Input, State, VehicleId};
 use nalgebra::{DMatrix, SMatrix, SVector};
 use serde::{Deserialize, Serialize};
@@ -246,8 +247,12 @@ impl Controller for OffsetFree {
         Ok(decision)
     }
 
-    fn design_report(&self) -> DesignReport {
+    fn design_report(&self) -> UnitStats {
         self.inner.design_report()
+    }
+
+    fn predicted_cost(&self) -> Option<crate::game::index::PredictedCost> {
+        self.inner.predicted_cost()
     }
 
     fn on_fault_estimate(&mut self, estimate: &FaultEstimate) -> Result<(), ControlError> {

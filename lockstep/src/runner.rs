@@ -146,7 +146,12 @@ impl PlantLoop {
         let reference = (0..self.ids.len()).map(|i| formation.desired(i, &xstar)).collect();
         let v = &self.resolved.plant.vehicle;
         let command = self.held.iter().map(|u| v.saturate(u)).collect();
-        self.recording.samples.push(Sample { t: self.sim.time(), truth: self.sim.truth().to_vec(), reference, command });
+        self.recording.samples.push(Sample {
+            t: self.sim.time(),
+            truth: self.sim.truth().to_vec(),
+            reference,
+            command,
+        });
     }
 
     /// Closes the recording, merges the units' statistics and computes the metrics.
@@ -229,7 +234,7 @@ impl UnitDriver {
     /// after every redesign).
     pub fn stats(&self) -> UnitStats {
         let mut s = self.counted.clone();
-        s.add(&self.controller.stats());
+        s.add(&self.controller.design_report());
         s
     }
 

@@ -4,7 +4,7 @@
 
 mod common;
 
-use auv_agents::controller::{ControlUnit, DesignReport};
+use auv_agents::controller::ControlUnit;
 use auv_agents::fdi::FaultEstimate;
 use auv_agents::game::LqGame;
 use auv_agents::game::centralized::{self, Mode};
@@ -12,6 +12,7 @@ use auv_agents::game::decentralized::local_game;
 use auv_agents::game::exchange::LINGER_ROUNDS;
 use auv_agents::game::model::{VehicleBlocks, sub_game};
 use auv_agents::riccati::dare_residual;
+use auv_agents::stats::UnitStats;
 use auv_agents::{SchemeKind, TeamDesign};
 use auv_plant::{PlantModel, VehicleId};
 use nalgebra::DMatrix;
@@ -74,7 +75,7 @@ fn accommodation_after_a_loss_of_effectiveness() {
 /// afresh, and that solve is a fixed point of the coupled Riccati equations [2.48]–[2.49] (centralized:
 /// [3.13]–[3.14] / [3.18]–[3.19] with B̄_j Γ̂_j, Problems 4.2–4.3; decentralized: [3.37]–[3.38] with B Γ̂_i,
 /// Problem 4.7) to the solver's tolerance; and every count stays below the iteration budget.
-fn check_redesign(scheme: SchemeKind, d: &TeamDesign, est: &FaultEstimate, reports: &[(ControlUnit, DesignReport)]) {
+fn check_redesign(scheme: SchemeKind, d: &TeamDesign, est: &FaultEstimate, reports: &[(ControlUnit, UnitStats)]) {
     let nominal = scheme.build(d).unwrap();
     let opts = d.control.game.solver();
     let i = d.graph.index_of(est.vehicle).unwrap();
@@ -87,7 +88,7 @@ fn check_redesign(scheme: SchemeKind, d: &TeamDesign, est: &FaultEstimate, repor
             ControlUnit::Central => true,
             ControlUnit::Agent(id) => *id == est.vehicle,
         };
-        assert_eq!(r.redesigns, usize::from(told), "{scheme} {:?}: redesigns", unit);
+        assert_eq!(r.redesigns, u64::from(told), "{scheme} {:?}: redesigns", unit);
         assert_eq!(r.riccati_iterations, r0.riccati_iterations + r.redesign_iterations, "{scheme} {:?}", unit);
         if let Some(rho) = r.predicted_spectral_radius {
             assert!(rho < 1.0, "{scheme} {:?}: predicted ρ {rho}", unit);
@@ -127,7 +128,7 @@ fn check_redesign(scheme: SchemeKind, d: &TeamDesign, est: &FaultEstimate, repor
                     assert!(got.iter().zip(&b.alpha).all(|(x, y)| (x - y).abs() < 1e-12), "{got:?} vs {:?}", b.alpha);
                     assert!(b.alpha[i] < 0.2, "the faulty vehicle's weight drops: {:?}", b.alpha);
                 }
-                c.iterations
+                c.iterations as u64
             }
             SchemeKind::GameDecentralized => {
                 let members = d.graph.closed_neighbourhood(i);
@@ -141,13 +142,13 @@ fn check_redesign(scheme: SchemeKind, d: &TeamDesign, est: &FaultEstimate, repor
                     "{scheme}: [3.37]–[3.38] residuals {r48:e} {r49:e}"
                 );
                 assert!(s.iterations > 10, "{scheme}: {} iterations", s.iterations);
-                s.iterations
+                s.iterations as u64
             }
             _ => r.redesign_iterations,
         };
         eprintln!("{scheme} {:?}: redesign iterations {} (nominal design {})", unit, sol_iters, r0.riccati_iterations);
         assert_eq!(r.redesign_iterations, sol_iters, "{scheme}: redesign iterations vs a fresh solve");
-        assert!(sol_iters < opts.max_iter, "{scheme}: {sol_iters} iterations (budget {})", opts.max_iter);
+        assert!(sol_iters < opts.max_iter as u64, "{scheme}: {sol_iters} iterations (budget {})", opts.max_iter);
     }
 }
 

@@ -7,9 +7,11 @@ pub mod report;
 pub mod run;
 pub mod teams;
 
-use anyhow::{Result, anyhow};
+use anyhow::{Context, Result, anyhow};
 use auv_agents::SchemeKind;
+use auv_plant::PlantModel;
 use auv_testbed::config::{DEFAULT_SCENARIO, Resolved, Scenario};
+use auv_testbed::{output, runner};
 use clap::{Parser, Subcommand};
 use std::path::PathBuf;
 
@@ -72,6 +74,31 @@ pub fn load(config: &Option<PathBuf>) -> Result<Scenario> {
         Some(p) => Scenario::load(p).map_err(|e| anyhow!("config {}: {e}", p.display())),
         None => Scenario::parse(DEFAULT_SCENARIO).map_err(|e| anyhow!("embedded default config: {e}")),
     }
+}
+
+/// Writes a run's results and prints its table (or metrics.json); `Ok(false)` if the run stopped early.
+pub fn finish_run(r: &Resolved, result: &runner::RunOutput, out: Option<PathBuf>, json: bool) -> Result<bool> {
+    let dir = out.unwrap_or_else(|| default_dir(r));
+    let written = output::write_all(&dir, r, result).with_context(|| format!("writing {}", dir.display()))?;
+    if json {
+        println!("{}", output::metrics_json(r, result));
+    } else {
+        print!("{}", output::metric_table(r, result));
+        println!("results: {} ({} files)", dir.display(), written.len());
+    }
+    if let Some(e) = &result.failure {
+        eprintln!("error: {e} (partial results in {})", dir.display());
+        return Ok(false);
+    }
+    Ok(true)
+}
+
+fn default_dir(r: &Resolved) -> PathBuf {
+    let model = match r.plant.model {
+        PlantModel::Nonlinear => "",
+        PlantModel::Linear => "-linear",
+    };
+    PathBuf::from("results").join(format!("{}-{}{}-s{}", r.scenario.scenario.name, r.scheme, model, r.plant.seed))
 }
 
 #[derive(Subcommand)]

@@ -2,7 +2,7 @@
 //! Zenoh.
 
 use super::ScenarioArgs;
-use super::run::finish_run;
+use super::finish_run;
 use anyhow::{Result, anyhow};
 use auv_agents::controller::ControlUnit;
 use auv_plant::VehicleId;

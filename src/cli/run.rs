@@ -1,12 +1,11 @@
 //! `auvtb run`: a scenario in one process (in lockstep over an in-process Zenoh, or directly), and the
 //! results every run writes.
 
-use super::ScenarioArgs;
 use super::net::{net_options, runtime};
+use super::{ScenarioArgs, finish_run};
 use anyhow::{Context, Result, anyhow};
 use auv_plant::PlantModel;
-use auv_testbed::config::Resolved;
-use auv_testbed::{output, runner};
+use auv_testbed::runner;
 use clap::ValueEnum;
 use std::path::PathBuf;
 
@@ -47,31 +46,6 @@ pub struct RunArgs {
     /// HIL: directory for one candump log per vehicle bus.
     #[arg(long, requires = "hil")]
     pub can_log: Option<PathBuf>,
-}
-
-/// Writes a run's results and prints its table (or metrics.json); `Ok(false)` if the run stopped early.
-pub fn finish_run(r: &Resolved, result: &runner::RunOutput, out: Option<PathBuf>, json: bool) -> Result<bool> {
-    let dir = out.unwrap_or_else(|| default_dir(r));
-    let written = output::write_all(&dir, r, result).with_context(|| format!("writing {}", dir.display()))?;
-    if json {
-        println!("{}", output::metrics_json(r, result));
-    } else {
-        print!("{}", output::metric_table(r, result));
-        println!("results: {} ({} files)", dir.display(), written.len());
-    }
-    if let Some(e) = &result.failure {
-        eprintln!("error: {e} (partial results in {})", dir.display());
-        return Ok(false);
-    }
-    Ok(true)
-}
-
-fn default_dir(r: &Resolved) -> PathBuf {
-    let model = match r.plant.model {
-        PlantModel::Nonlinear => "",
-        PlantModel::Linear => "-linear",
-    };
-    PathBuf::from("results").join(format!("{}-{}{}-s{}", r.scenario.scenario.name, r.scheme, model, r.plant.seed))
 }
 
 /// `auvtb run`.

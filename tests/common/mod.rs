@@ -2,7 +2,8 @@
 #![allow(dead_code)]
 
 use std::path::{Path, PathBuf};
-use std::process::Child;
+use std::process::{Child, Command, Output, Stdio};
+use std::time::{Duration, Instant};
 
 /// Kills and reaps its processes when dropped (a failing test leaves nothing running).
 pub struct Guard(pub Vec<Child>);
@@ -64,4 +65,71 @@ pub fn missed_runs(m: &serde_json::Value, id: u64) -> Vec<(u64, u64)> {
         .filter(|r| r[0].as_u64() == Some(id))
         .map(|r| (r[1].as_u64().unwrap(), r[2].as_u64().unwrap()))
         .collect()
+}
+
+/// A real-time plant whose stderr is read as it comes, so that a test acts a fixed time into the run
+/// itself, not into the process: before its clock starts the plant waits for every unit, and on a loaded
+/// machine that alone can take longer than the test's offsets.
+pub struct RealtimePlant {
+    pub child: Child,
+    started: std::sync::mpsc::Receiver<()>,
+    stderr: std::thread::JoinHandle<String>,
+}
+
+/// The line the plant prints when every unit is present and its real-time clock starts.
+pub const STARTED: &str = "real-time run of";
+
+impl RealtimePlant {
+    pub fn spawn(scenario: &str, cfg: &str, out: &Path) -> Self {
+        let mut child = Command::new(bin())
+            .args(["plant", "--realtime", "--scheme", "mpc-semi", "--config", scenario, "--zenoh", cfg, "--json"])
+            .args(["--out", out.to_str().unwrap()])
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        let err = child.stderr.take().unwrap();
+        let (tx, started) = std::sync::mpsc::channel();
+        let stderr = std::thread::spawn(move || {
+            use std::io::BufRead;
+            let mut all = String::new();
+            for line in std::io::BufReader::new(err).lines().map_while(Result::ok) {
+                if line.contains(STARTED) {
+                    let _ = tx.send(());
+                }
+                all.push_str(&line);
+                all.push('\n');
+            }
+            all
+        });
+        Self { child, started, stderr }
+    }
+
+    /// Blocks until the plant's clock has started (every unit present).
+    pub fn wait_started(&self) {
+        self.started
+            .recv_timeout(Duration::from_secs(60))
+            .expect("the plant did not start its run within 60 s of being spawned");
+    }
+
+    /// Waits for the plant to end, up to `limit`: its exit status, stdout and stderr.
+    pub fn finish(self, limit: Duration) -> Option<(std::process::ExitStatus, Vec<u8>, String)> {
+        let out = wait_for(self.child, limit)?;
+        let err = self.stderr.join().unwrap_or_default();
+        Some((out.status, out.stdout, err))
+    }
+}
+
+/// Waits for `child` up to `limit`; `None` if it is still running then (it is killed).
+pub fn wait_for(mut child: Child, limit: Duration) -> Option<Output> {
+    let until = Instant::now() + limit;
+    while Instant::now() < until {
+        if child.try_wait().unwrap().is_some() {
+            return Some(child.wait_with_output().unwrap());
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let _ = child.kill();
+    let _ = child.wait();
+    None
 }

@@ -16,11 +16,12 @@ use super::index::{ErrorHistory, IndexInputs, PredictedCost, delay_steps, predic
 use super::lyapunov::expected_cost;
 use super::model::{LeaderTrack, VehicleBlocks, carry_forward, state_error, sub_game};
 use super::{GameParams, feed_forward};
-use crate::controller::{ControlError, ControlUnit, Controller, Decision, DesignReport, Observation};
+use crate::controller::{ControlError, ControlUnit, Controller, Decision, Observation};
 use crate::design_error::{DesignError, GameStage};
 use crate::fdi::FaultEstimate;
 use crate::formation::{VirtualLeader, team_formation_error};
 use crate::scheme::TeamDesign;
+use crate::stats::UnitStats;
 use auv_plant::{Input, State};
 use nalgebra::{DMatrix, DVector};
 
@@ -94,7 +95,9 @@ pub struct GameCentral {
     leader: LeaderTrack,
     gamma: Vec<[f64; 3]>,
     current: CentralDesign,
-    report: DesignReport,
+    report: UnitStats,
+    /// The breakdown of the last redesign's predicted post-fault index (its total is in `report`).
+    predicted: Option<PredictedCost>,
     history: ErrorHistory,
 }
 
@@ -108,11 +111,11 @@ impl GameCentral {
     pub fn new(design: &TeamDesign, mode: Mode) -> Result<Self, ControlError> {
         let gamma = vec![[1.0; 3]; design.graph.len()];
         let current = self::design(design, mode, &gamma)?;
-        let report = DesignReport {
-            riccati_iterations: current.iterations,
+        let report = UnitStats {
+            riccati_iterations: current.iterations as u64,
             predicted_spectral_radius: Some(current.spectral_radius),
             alpha: current.bargain.as_ref().map(|b| b.alpha.clone()),
-            ..DesignReport::default()
+            ..UnitStats::default()
         };
         Ok(Self {
             mode,
@@ -121,6 +124,7 @@ impl GameCentral {
             gamma,
             current,
             report,
+            predicted: None,
             history: ErrorHistory::default(),
         })
     }
@@ -203,8 +207,12 @@ impl Controller for GameCentral {
         Ok(Decision { commands, share: None, fallback: false })
     }
 
-    fn design_report(&self) -> DesignReport {
+    fn design_report(&self) -> UnitStats {
         self.report.clone()
+    }
+
+    fn predicted_cost(&self) -> Option<PredictedCost> {
+        self.predicted.clone()
     }
 
     fn on_fault_estimate(&mut self, estimate: &FaultEstimate) -> Result<(), ControlError> {
@@ -223,12 +231,13 @@ impl Controller for GameCentral {
         let now = self.history.next_step();
         let e_f = self.history.at(now.saturating_sub(d)).cloned();
         if let Some(e_f) = e_f {
-            self.report.predicted_cost =
-                Some(self.performance_index(&self.current, &current, &gamma, &gamma, &e_f, d)?);
+            let p = self.performance_index(&self.current, &current, &gamma, &gamma, &e_f, d)?;
+            self.report.predicted_cost = Some(p.total);
+            self.predicted = Some(p);
         }
-        self.report.riccati_iterations += current.iterations;
+        self.report.riccati_iterations += current.iterations as u64;
         self.report.redesigns += 1;
-        self.report.redesign_iterations += current.iterations;
+        self.report.redesign_iterations += current.iterations as u64;
         self.report.predicted_spectral_radius = Some(current.spectral_radius);
         self.report.alpha = current.bargain.as_ref().map(|b| b.alpha.clone());
         self.current = current;

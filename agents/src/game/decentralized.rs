@@ -12,12 +12,13 @@ use super::coupled::{NashSolution, solve_nash};
 use super::feed_forward;
 use super::index::{ErrorHistory, IndexInputs, PredictedCost, delay_steps, own_cost_weights, predicted_cost};
 use super::model::{LeaderTrack, VehicleBlocks, received_states, sub_game, team_closed_loop};
-use crate::controller::{ControlError, ControlUnit, Controller, Decision, DesignReport, Observation, Share};
+use crate::controller::{ControlError, ControlUnit, Controller, Decision, Observation, Share};
 use crate::design_error::{DesignError, GameStage};
 use crate::fdi::FaultEstimate;
 use crate::formation::{LocalView, VirtualLeader};
 use crate::riccati::spectral_radius;
 use crate::scheme::TeamDesign;
+use crate::stats::UnitStats;
 use auv_plant::{Input, VehicleId};
 use nalgebra::DVector;
 
@@ -43,7 +44,9 @@ pub struct DecAgent {
     leader: LeaderTrack,
     solution: NashSolution,
     gamma_own: [f64; 3],
-    report: DesignReport,
+    report: UnitStats,
+    /// The breakdown of the last redesign's predicted post-fault index (its total is in `report`).
+    predicted: Option<PredictedCost>,
     history: ErrorHistory,
 }
 
@@ -107,10 +110,11 @@ pub fn build(design: &TeamDesign) -> Result<Vec<Box<dyn Controller>>, ControlErr
                     design.leader_initial,
                     design.u_star,
                 )),
-                report: DesignReport {
-                    riccati_iterations: solution.iterations,
+                predicted: None,
+                report: UnitStats {
+                    riccati_iterations: solution.iterations as u64,
                     predicted_spectral_radius: Some(rho),
-                    ..DesignReport::default()
+                    ..UnitStats::default()
                 },
                 solution,
                 gamma_own: [1.0; 3],
@@ -151,8 +155,12 @@ impl Controller for DecAgent {
         Ok(Decision { commands: vec![(self.id, u)], share: Some(share), fallback })
     }
 
-    fn design_report(&self) -> DesignReport {
+    fn design_report(&self) -> UnitStats {
         self.report.clone()
+    }
+
+    fn predicted_cost(&self) -> Option<PredictedCost> {
+        self.predicted.clone()
     }
 
     fn on_fault_estimate(&mut self, estimate: &FaultEstimate) -> Result<(), ControlError> {
@@ -165,11 +173,13 @@ impl Controller for DecAgent {
         let now = self.history.next_step();
         if let Some(e_f) = self.history.at(now.saturating_sub(d)).cloned() {
             let g = self.local_gammas(estimate.gamma_hat);
-            self.report.predicted_cost = Some(self.performance_index(&self.solution, &solution, &g, &g, &e_f, d)?);
+            let p = self.performance_index(&self.solution, &solution, &g, &g, &e_f, d)?;
+            self.report.predicted_cost = Some(p.total);
+            self.predicted = Some(p);
         }
-        self.report.riccati_iterations += solution.iterations;
+        self.report.riccati_iterations += solution.iterations as u64;
         self.report.redesigns += 1;
-        self.report.redesign_iterations += solution.iterations;
+        self.report.redesign_iterations += solution.iterations as u64;
         self.solution = solution;
         self.gamma_own = estimate.gamma_hat;
         Ok(())

@@ -27,14 +27,15 @@ use super::coupled::GameError;
 use super::coupled::solve_nash_best_response;
 use super::exchange::{ExchangeStats, GainExchange, GainMessage, neighbour_delivery, run_exchange};
 use super::feed_forward;
-use super::index::{ErrorHistory, IndexInputs, delay_steps, own_cost_weights, predicted_cost};
+use super::index::{ErrorHistory, IndexInputs, PredictedCost, delay_steps, own_cost_weights, predicted_cost};
 use super::model::{LeaderTrack, VehicleBlocks, carry_forward, received_states, team_closed_loop};
-use crate::controller::{ControlError, ControlUnit, Controller, Decision, DesignReport, Observation, Share};
+use crate::controller::{ControlError, ControlUnit, Controller, Decision, Observation, Share};
 use crate::design_error::{DesignError, GameStage};
 use crate::fdi::FaultEstimate;
 use crate::formation::{LocalView, VirtualLeader};
 use crate::riccati::spectral_radius;
 use crate::scheme::TeamDesign;
+use crate::stats::UnitStats;
 use auv_plant::{Input, State, VehicleId};
 use nalgebra::DVector;
 
@@ -97,7 +98,9 @@ pub struct SemiAgent {
     leader: LeaderTrack,
     exchange: GainExchange,
     gamma_own: [f64; 3],
-    report: DesignReport,
+    report: UnitStats,
+    /// The breakdown of the last redesign's predicted post-fault index (its total is in `report`).
+    predicted: Option<PredictedCost>,
     history: ErrorHistory,
 }
 
@@ -157,10 +160,11 @@ pub fn build(design: &TeamDesign) -> Result<Vec<Box<dyn Controller>>, ControlErr
                     design.leader_initial,
                     design.u_star,
                 )),
-                report: DesignReport {
-                    riccati_iterations: exchange.dare_iterations(),
+                predicted: None,
+                report: UnitStats {
+                    riccati_iterations: exchange.dare_iterations() as u64,
                     predicted_spectral_radius: Some(rho),
-                    ..DesignReport::default()
+                    ..UnitStats::default()
                 },
                 exchange,
                 gamma_own: [1.0; 3],
@@ -191,8 +195,8 @@ impl Controller for SemiAgent {
                 .receive(&msgs)
                 .map_err(|e| ControlError::Solve { step: obs.step, reason: format!("gain exchange round: {e}") })?;
             let used = self.exchange.dare_iterations() - before;
-            self.report.riccati_iterations += used;
-            self.report.redesign_iterations += used; // online rounds only run after a fault estimate
+            self.report.riccati_iterations += used as u64;
+            self.report.redesign_iterations += used as u64; // online rounds only run after a fault estimate
         }
 
         // e_i [3.20] from own and neighbours' states (LocalView: no x^* unless g_i > 0); ē_i from the
@@ -234,8 +238,12 @@ impl Controller for SemiAgent {
         Ok(Decision { commands: vec![(self.id, u)], share: Some(share), fallback })
     }
 
-    fn design_report(&self) -> DesignReport {
+    fn design_report(&self) -> UnitStats {
         self.report.clone()
+    }
+
+    fn predicted_cost(&self) -> Option<PredictedCost> {
+        self.predicted.clone()
     }
 
     fn on_fault_estimate(&mut self, estimate: &FaultEstimate) -> Result<(), ControlError> {
@@ -246,15 +254,16 @@ impl Controller for SemiAgent {
         let k_nominal = self.exchange.local_gains();
         if self.exchange.set_gamma(self.id, estimate.gamma_hat) {
             if let Some(k_nominal) = k_nominal {
-                self.report.predicted_cost = self.performance_index(&k_nominal, estimate.delay)?;
+                self.predicted = self.performance_index(&k_nominal, estimate.delay)?;
+                self.report.predicted_cost = self.predicted.as_ref().map(|p| p.total);
             }
             // Own best response to the gains last heard, at once; the neighbours follow over the links.
             let before = self.exchange.dare_iterations();
             self.exchange.receive(&[]).map_err(DesignError::game(GameStage::SemiAccommodated))?;
             let used = self.exchange.dare_iterations() - before;
-            self.report.riccati_iterations += used;
+            self.report.riccati_iterations += used as u64;
             self.report.redesigns += 1;
-            self.report.redesign_iterations += used;
+            self.report.redesign_iterations += used as u64;
         }
         Ok(())
     }

@@ -400,7 +400,8 @@ fn report_shows_alpha_and_redesign_iterations_after_a_fault() {
     assert!(r.redesign_iterations > 0 && r.riccati_iterations == r0.riccati_iterations + r.redesign_iterations);
     let alpha = r.alpha.unwrap();
     assert!(alpha[1] < 0.2 && alpha[0] > 0.2, "{alpha:?}");
-    let pc = r.predicted_cost.unwrap();
+    let pc = c.predicted_cost().unwrap();
+    assert_eq!(r.predicted_cost, Some(pc.total), "the statistics carry the index's total");
     eprintln!("cooperative, settled team, 40 % LOE, t_d = 4 s: {pc:?}");
     assert_eq!(pc.delay_steps, 20);
     assert!(pc.gamma_assumed && pc.estimation == 0.0 && pc.delay > 0.0 && pc.nominal > 0.0);
@@ -472,7 +473,8 @@ fn semi_agent_reports_its_index_and_it_grows_with_the_delay() {
         agents[1].on_fault_estimate(&est).unwrap();
         let r = agents[1].design_report();
         assert_eq!(r.redesigns, 1);
-        let pc = r.predicted_cost.expect("agent 2 predicts its post-fault cost");
+        let pc = agents[1].predicted_cost().expect("agent 2 predicts its post-fault cost");
+        assert_eq!(r.predicted_cost, Some(pc.total), "the statistics carry the index's total");
         assert_eq!(pc.delay_steps, (t_d / 0.2_f64).round() as u64);
         assert!(pc.gamma_assumed && pc.total.is_finite() && pc.delay > 0.0 && pc.nominal > 0.0, "{pc:?}");
         // Agents without a fault of their own predict nothing.

@@ -13,12 +13,13 @@ use super::{
     ErrorModel, MpcQp, NOMINAL, check_design, checked_gamma, faulty_b, feed_forward, formation_qp_faulty, kron_eye,
     solve_error, vehicle_matrices,
 };
-use crate::controller::{ControlError, ControlUnit, Controller, Decision, DesignReport, Observation};
+use crate::controller::{ControlError, ControlUnit, Controller, Decision, Observation};
 use crate::design_error::DesignError;
 use crate::fdi::FaultEstimate;
 use crate::formation::VirtualLeader;
 use crate::graph::{FormationGraph, Topology};
 use crate::scheme::TeamDesign;
+use crate::stats::UnitStats;
 use auv_plant::Input;
 use nalgebra::{DMatrix, DVector};
 
@@ -29,7 +30,7 @@ pub struct CentralizedMpc {
     w: DMatrix<f64>,
     knowledge: TeamKnowledge,
     qp: MpcQp,
-    report: DesignReport,
+    report: UnitStats,
     design: TeamDesign,
     /// Γ̂_j of every vehicle (1 until its FDI report arrives).
     gammas: Vec<[f64; 3]>,
@@ -75,7 +76,7 @@ impl CentralizedMpc {
             w,
             knowledge,
             qp,
-            report: DesignReport { riccati_iterations: iterations, ..DesignReport::default() },
+            report: UnitStats { riccati_iterations: iterations as u64, ..UnitStats::default() },
             design: design.clone(),
             gammas,
         })
@@ -128,7 +129,7 @@ impl Controller for CentralizedMpc {
         Ok(Decision { commands, share: None, fallback: sol.fallback })
     }
 
-    fn design_report(&self) -> DesignReport {
+    fn design_report(&self) -> UnitStats {
         self.report.clone()
     }
 
@@ -144,9 +145,9 @@ impl Controller for CentralizedMpc {
         self.qp = qp;
         self.gammas = gammas;
         self.knowledge.set_gamma(j, g);
-        self.report.riccati_iterations += iterations;
+        self.report.riccati_iterations += iterations as u64;
         self.report.redesigns += 1;
-        self.report.redesign_iterations += iterations;
+        self.report.redesign_iterations += iterations as u64;
         Ok(())
     }
 }

@@ -20,11 +20,12 @@ use super::{
     ErrorModel, MpcQp, NOMINAL, check_design, checked_gamma, faulty_b, feed_forward, formation_qp_faulty, kron_eye,
     solve_error, vehicle_matrices,
 };
-use crate::controller::{ControlError, ControlUnit, Controller, Decision, DesignReport, Observation, Share};
+use crate::controller::{ControlError, ControlUnit, Controller, Decision, Observation, Share};
 use crate::design_error::DesignError;
 use crate::fdi::FaultEstimate;
 use crate::formation::VirtualLeader;
 use crate::scheme::TeamDesign;
+use crate::stats::UnitStats;
 use auv_plant::{Input, VehicleId};
 use nalgebra::{DMatrix, DVector};
 
@@ -40,7 +41,7 @@ pub struct DecentralizedMpc {
     w: DMatrix<f64>,
     knowledge: TeamKnowledge,
     qp: MpcQp,
-    report: DesignReport,
+    report: UnitStats,
     design: TeamDesign,
     /// Γ̂_i from the own FDI (1 until it reports).
     gamma_hat: [f64; 3],
@@ -100,7 +101,7 @@ impl DecentralizedMpc {
             w,
             knowledge,
             qp,
-            report: DesignReport { riccati_iterations: iterations, ..DesignReport::default() },
+            report: UnitStats { riccati_iterations: iterations as u64, ..UnitStats::default() },
             design: design.clone(),
             gamma_hat: NOMINAL,
         })
@@ -162,7 +163,7 @@ impl Controller for DecentralizedMpc {
         })
     }
 
-    fn design_report(&self) -> DesignReport {
+    fn design_report(&self) -> UnitStats {
         self.report.clone()
     }
 
@@ -179,9 +180,9 @@ impl Controller for DecentralizedMpc {
         self.qp = qp;
         self.gamma_hat = g;
         self.knowledge.set_gamma(self.index, g);
-        self.report.riccati_iterations += iterations;
+        self.report.riccati_iterations += iterations as u64;
         self.report.redesigns += 1;
-        self.report.redesign_iterations += iterations;
+        self.report.redesign_iterations += iterations as u64;
         Ok(())
     }
 }

@@ -25,7 +25,7 @@ pub mod semi;
 pub mod terminal;
 
 #[cfg(test)]
-pub(crate) mod closed_loop_tests;
+pub(crate) mod tests;
 
 pub use centralized::CentralizedMpc;
 pub use decentralized::DecentralizedMpc;
@@ -100,9 +100,6 @@ pub(crate) fn check_design(design: &TeamDesign) -> Result<(), ControlError> {
     }
     Ok(())
 }
-
-#[cfg(test)]
-pub(crate) use crate::formation::wrap_angle as wrap;
 
 /// The error model a scheme predicts with: e(k+1) = A e(k) + B v(k) (+ known terms), with `blocks`
 /// vehicle error blocks in e and `inputs` vehicle input blocks in v.

@@ -21,11 +21,12 @@ use super::{
     ErrorModel, MpcQp, NOMINAL, check_design, checked_gamma, faulty_b, feed_forward, formation_qp_faulty, solve_error,
     vehicle_matrices,
 };
-use crate::controller::{ControlError, ControlUnit, Controller, Decision, DesignReport, Observation, Share};
+use crate::controller::{ControlError, ControlUnit, Controller, Decision, Observation, Share};
 use crate::design_error::DesignError;
 use crate::fdi::FaultEstimate;
 use crate::formation::VirtualLeader;
 use crate::scheme::TeamDesign;
+use crate::stats::UnitStats;
 use auv_plant::{Input, VehicleId};
 use nalgebra::{DMatrix, DVector};
 
@@ -41,7 +42,7 @@ pub struct SemiDecentralizedMpc {
     np: usize,
     knowledge: TeamKnowledge,
     qp: MpcQp,
-    report: DesignReport,
+    report: UnitStats,
     design: TeamDesign,
     /// Γ̂ of every vehicle as this agent knows it: its own from its FDI, its neighbours' from their shares.
     gammas: Vec<[f64; 3]>,
@@ -145,10 +146,10 @@ impl SemiDecentralizedMpc {
             np: design.control.mpc.np,
             knowledge,
             qp,
-            report: DesignReport {
-                riccati_iterations: iterations,
+            report: UnitStats {
+                riccati_iterations: iterations as u64,
                 predicted_spectral_radius: coupling.spectral_radius,
-                ..DesignReport::default()
+                ..UnitStats::default()
             },
             coupling: coupling.c,
             design: design.clone(),
@@ -307,7 +308,7 @@ impl Controller for SemiDecentralizedMpc {
         Ok(Decision { commands: vec![(self.id, u)], share: Some(share), fallback: sol.fallback })
     }
 
-    fn design_report(&self) -> DesignReport {
+    fn design_report(&self) -> UnitStats {
         self.report.clone()
     }
 
@@ -324,9 +325,9 @@ impl Controller for SemiDecentralizedMpc {
         self.qp = qp;
         self.gammas[self.index] = g;
         self.knowledge.set_gamma(self.index, g);
-        self.report.riccati_iterations += iterations;
+        self.report.riccati_iterations += iterations as u64;
         self.report.redesigns += 1;
-        self.report.redesign_iterations += iterations;
+        self.report.redesign_iterations += iterations as u64;
         Ok(())
     }
 }
@@ -344,8 +345,7 @@ mod tests {
     }
 
     fn design_nc(g: &[f64], coupling: Coupling, nc: usize) -> TeamDesign {
-        let mut d =
-            crate::mpc::closed_loop_tests::thesis_design(g.len(), MpcParams { coupling, nc, ..MpcParams::default() });
+        let mut d = crate::mpc::tests::thesis_design(g.len(), MpcParams { coupling, nc, ..MpcParams::default() });
         d.graph = FormationGraph::new(d.graph.ids(), &Topology::Ring, g).unwrap();
         d
     }

@@ -93,7 +93,7 @@ pub struct Outcome {
     /// Steps on which some agent offered a share carrying gain messages.
     pub gain_steps: Vec<u64>,
     /// Every unit's design report after the run, in the scheme's order.
-    pub reports: Vec<(auv_agents::controller::ControlUnit, auv_agents::controller::DesignReport)>,
+    pub reports: Vec<(auv_agents::controller::ControlUnit, auv_agents::stats::UnitStats)>,
     /// The team design the scenario resolved to (the centralized schemes' on their own graph).
     pub design: auv_agents::TeamDesign,
 }
