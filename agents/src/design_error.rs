@@ -19,7 +19,7 @@ use std::fmt;
 pub enum DesignError {
     /// Scheme or observer parameters were rejected by their validation (the text names the field).
     #[error("{0}")]
-    InvalidParameters(String),
+    InvalidParameters(#[from] crate::scheme::ParamError),
     /// A count of effectiveness estimates Γ̂ does not match what it is for.
     #[error("{got} effectiveness estimates for {expected} {per}")]
     EstimateCount {

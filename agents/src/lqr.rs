@@ -32,7 +32,7 @@ impl Default for LqrParams {
 
 impl LqrParams {
     /// Validates the weights.
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), crate::scheme::ParamError> {
         self.weights.validate("control.lqr")
     }
 }

@@ -64,14 +64,17 @@ impl Default for OffsetFreeParams {
 
 impl OffsetFreeParams {
     /// Checks every σ is finite and positive (errors start with the field name).
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), crate::scheme::ParamError> {
         for (name, v) in [
             ("disturbance_sigma", self.disturbance_sigma),
             ("model_sigma", self.model_sigma),
             ("measurement_sigma", self.measurement_sigma),
         ] {
             if !(v.is_finite() && v > 0.0) {
-                return Err(format!("control.offset_free.{name} = {v}: must be a finite number > 0"));
+                return Err(crate::scheme::ParamError::new(
+                    format!("control.offset_free.{name}"),
+                    format!("= {v}: must be a finite number > 0"),
+                ));
             }
         }
         Ok(())

@@ -25,12 +25,18 @@ pub struct Weights {
 
 impl Weights {
     /// Checks Q ⪰ 0 and R ≻ 0; `field` names the config section in the error.
-    pub fn validate(&self, field: &str) -> Result<(), String> {
+    pub fn validate(&self, field: &str) -> Result<(), ParamError> {
         if let Some(v) = self.q.iter().find(|v| !v.is_finite() || **v < 0.0) {
-            return Err(format!("{field}.q contains {v}: Q must be positive semidefinite (finite entries ≥ 0)"));
+            return Err(ParamError::new(
+                format!("{field}.q"),
+                format!("contains {v}: Q must be positive semidefinite (finite entries ≥ 0)"),
+            ));
         }
         if let Some(v) = self.r.iter().find(|v| !v.is_finite() || **v <= 0.0) {
-            return Err(format!("{field}.r contains {v}: R must be positive definite (finite entries > 0)"));
+            return Err(ParamError::new(
+                format!("{field}.r"),
+                format!("contains {v}: R must be positive definite (finite entries > 0)"),
+            ));
         }
         Ok(())
     }
@@ -43,6 +49,24 @@ impl Weights {
     /// R as a matrix.
     pub fn r_matrix(&self) -> DMatrix<f64> {
         DMatrix::from_diagonal(&nalgebra::DVector::from_column_slice(&self.r))
+    }
+}
+
+/// A scheme parameter its validation rejected: the dotted config field and what is wrong with it
+/// (displayed as one line, "control.mpc.np = 0: the prediction horizon must be at least 1").
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{field} {problem}")]
+pub struct ParamError {
+    /// Dotted path of the field in the scenario file, e.g. `control.mpc.np`.
+    pub field: String,
+    /// The value's problem and its fix.
+    pub problem: String,
+}
+
+impl ParamError {
+    /// A rejected `field`.
+    pub fn new(field: impl Into<String>, problem: impl Into<String>) -> Self {
+        Self { field: field.into(), problem: problem.into() }
     }
 }
 
@@ -77,7 +101,7 @@ pub struct ControlConfig {
 
 impl ControlConfig {
     /// Validates every family's parameters.
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), ParamError> {
         self.lqr.validate()?;
         self.mpc.validate()?;
         self.game.validate()?;
@@ -256,8 +280,8 @@ mod tests {
     #[test]
     fn weights_validation_names_the_field() {
         let w = Weights { q: [1.0; 3], r: [1.0, 0.0, 1.0] };
-        assert!(w.validate("control.lqr").unwrap_err().contains("control.lqr.r"));
+        assert_eq!(w.validate("control.lqr").unwrap_err().field, "control.lqr.r");
         let w = Weights { q: [f64::NAN, 1.0, 1.0], r: [1.0; 3] };
-        assert!(w.validate("control.lqr").unwrap_err().contains("control.lqr.q"));
+        assert_eq!(w.validate("control.lqr").unwrap_err().field, "control.lqr.q");
     }
 }

@@ -73,18 +73,21 @@ impl Default for GameParams {
 
 impl GameParams {
     /// Validates the weights and iteration controls (errors start with the field name).
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), crate::scheme::ParamError> {
         crate::scheme::Weights { q: self.q, r: self.r }.validate("control.game")?;
         for (name, v) in [("tolerance", self.tolerance), ("exchange_tolerance", self.exchange_tolerance)] {
             if !(v.is_finite() && v > 0.0 && v < 1.0) {
-                return Err(format!("control.game.{name} = {v}: must lie in (0, 1)"));
+                return Err(crate::scheme::ParamError::new(
+                    format!("control.game.{name}"),
+                    format!("= {v}: must lie in (0, 1)"),
+                ));
             }
         }
         if self.max_iter == 0 {
-            return Err("control.game.max_iter must be ≥ 1".into());
+            return Err(crate::scheme::ParamError::new("control.game.max_iter", "must be ≥ 1"));
         }
         if self.exchange_max_rounds == 0 {
-            return Err("control.game.exchange_max_rounds must be ≥ 1".into());
+            return Err(crate::scheme::ParamError::new("control.game.exchange_max_rounds", "must be ≥ 1"));
         }
         Ok(())
     }

@@ -269,11 +269,11 @@ fn params_parse_default_and_validate() {
     assert_eq!(p.r, [10.0; 3]);
     assert!(p.validate().is_ok());
     let bad = GameParams { r: [10.0, 0.0, 10.0], ..p };
-    assert!(bad.validate().unwrap_err().starts_with("control.game.r"));
+    assert_eq!(bad.validate().unwrap_err().field, "control.game.r");
     let bad = GameParams { tolerance: 0.0, ..p };
-    assert!(bad.validate().unwrap_err().starts_with("control.game.tolerance"));
+    assert_eq!(bad.validate().unwrap_err().field, "control.game.tolerance");
     let bad = GameParams { max_iter: 0, ..p };
-    assert!(bad.validate().unwrap_err().starts_with("control.game.max_iter"));
+    assert_eq!(bad.validate().unwrap_err().field, "control.game.max_iter");
 }
 
 fn toml_like_default() -> GameParams {

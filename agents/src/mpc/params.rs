@@ -1,6 +1,6 @@
 //! `[control.mpc]`: the parameters shared by the three MPC schemes.
 
-use crate::scheme::Weights;
+use crate::scheme::{ParamError, Weights};
 use serde::{Deserialize, Serialize};
 
 /// How the end of the horizon is handled (Theorem 2.1 and the alternatives).
@@ -117,22 +117,28 @@ impl MpcParams {
     }
 
     /// Checks horizons, weights and the penalty; errors name the field.
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), ParamError> {
         if self.np == 0 {
-            return Err("control.mpc.np = 0: the prediction horizon must be at least 1".into());
+            return Err(ParamError::new("control.mpc.np", "= 0: the prediction horizon must be at least 1"));
         }
         if self.nc == 0 || self.nc > self.np {
-            return Err(format!(
-                "control.mpc.nc = {}: the control horizon must satisfy 1 ≤ nc ≤ np = {}",
-                self.nc, self.np
+            return Err(ParamError::new(
+                "control.mpc.nc",
+                format!("= {}: the control horizon must satisfy 1 ≤ nc ≤ np = {}", self.nc, self.np),
             ));
         }
         if self.np > 200 {
-            return Err(format!("control.mpc.np = {}: horizons beyond 200 steps are not supported", self.np));
+            return Err(ParamError::new(
+                "control.mpc.np",
+                format!("= {}: horizons beyond 200 steps are not supported", self.np),
+            ));
         }
         self.weights().validate("control.mpc")?;
         if !(self.soft_penalty.is_finite() && self.soft_penalty > 0.0) {
-            return Err(format!("control.mpc.soft_penalty = {}: must be a finite number > 0", self.soft_penalty));
+            return Err(ParamError::new(
+                "control.mpc.soft_penalty",
+                format!("= {}: must be a finite number > 0", self.soft_penalty),
+            ));
         }
         Ok(())
     }
@@ -147,10 +153,10 @@ mod tests {
         let p = MpcParams::default();
         assert_eq!((p.np, p.nc, p.terminal), (9, 1, TerminalMode::Dare));
         p.validate().unwrap();
-        assert!(MpcParams { nc: 0, ..p }.validate().unwrap_err().contains("control.mpc.nc"));
-        assert!(MpcParams { nc: 10, ..p }.validate().unwrap_err().contains("nc ≤ np"));
-        assert!(MpcParams { np: 0, ..p }.validate().unwrap_err().contains("control.mpc.np"));
-        assert!(MpcParams { r: [1.0, 0.0, 1.0], ..p }.validate().unwrap_err().contains("control.mpc.r"));
+        assert_eq!(MpcParams { nc: 0, ..p }.validate().unwrap_err().field, "control.mpc.nc");
+        assert!(MpcParams { nc: 10, ..p }.validate().unwrap_err().to_string().contains("nc ≤ np"));
+        assert_eq!(MpcParams { np: 0, ..p }.validate().unwrap_err().field, "control.mpc.np");
+        assert_eq!(MpcParams { r: [1.0, 0.0, 1.0], ..p }.validate().unwrap_err().field, "control.mpc.r");
         assert!(MpcParams { soft_penalty: f64::NAN, ..p }.validate().is_err());
         assert_eq!(MpcParams::thesis().terminal, TerminalMode::Equality);
     }

@@ -288,10 +288,7 @@ impl Scenario {
         if !(fdi.error.is_finite() && fdi.error > -1.0 && fdi.error < 1.0) {
             return Err(err("fdi.error", format!("{}: the relative estimation error must lie in (−1, 1)", fdi.error)));
         }
-        self.control.validate().map_err(|m| {
-            let (field, rest) = m.split_once(' ').unwrap_or(("control", m.as_str()));
-            err(field.to_string(), rest.to_string())
-        })?;
+        self.control.validate().map_err(|e| err(e.field, e.problem))?;
         // Metrics window.
         let [t0, t1] = self.metrics.window.unwrap_or([0.0, s.duration]);
         if !(t0.is_finite() && t1.is_finite() && t0 >= 0.0 && t1 > t0 && t1 <= s.duration + 1e-9) {
