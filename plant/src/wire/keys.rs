@@ -1,0 +1,242 @@
+//! Key expressions of the contract: every key is built here, and parsed back here ([`Key::parse`]).
+
+use super::TeamId;
+use crate::ids::VehicleId;
+
+/// The first segment of every key.
+pub const PREFIX: &str = "auvtb";
+
+/// Who publishes under a key: the second-level segment after the team.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub enum Role {
+    /// The plant server (id 0).
+    Plant,
+    /// A vehicle's agent (id = vehicle).
+    Agent,
+    /// The central unit (id 0).
+    Central,
+    /// A vehicle's CAN bridge (id = vehicle).
+    Bridge,
+}
+
+impl Role {
+    /// The key segment.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Role::Plant => "plant",
+            Role::Agent => "agent",
+            Role::Central => "central",
+            Role::Bridge => "bridge",
+        }
+    }
+
+    fn parse(s: &str) -> Option<Role> {
+        [Role::Plant, Role::Agent, Role::Central, Role::Bridge].into_iter().find(|r| r.as_str() == s)
+    }
+}
+
+impl std::fmt::Display for Role {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+/// One concrete key of the contract, without its team.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub enum Key {
+    /// `plant/<id>/measurement`: the noisy measurement of vehicle `id`.
+    Measurement(VehicleId),
+    /// `plant/0/clock`: the plant's step clock.
+    Clock,
+    /// `plant/0/truth`: ground-truth poses (for link distances and monitoring).
+    Truth,
+    /// `plant/0/summary_ack`: the units whose summaries the plant holds (plant → units).
+    SummaryAck,
+    /// `<role>/<id>/command`: the command for vehicle `id` from an agent or the central unit.
+    Command(Role, VehicleId),
+    /// `link/<id>/tx`: what vehicle `id`'s modem transmits.
+    LinkTx(VehicleId),
+    /// `link/<dst>/rx/<src>`: what `dst` received from `src` (reserved for a channel role; nothing
+    /// publishes it today: every unit runs its own copy of the seeded link engine on `link/*/tx`).
+    LinkRx(VehicleId, VehicleId),
+    /// `bridge/<id>/thrust`: achieved thrust reported by a CAN bridge.
+    Thrust(VehicleId),
+    /// `alive/<role>/<id>`: liveliness token of a role.
+    Alive(Role, u16),
+    /// `<role>/<id>/summary`: a control unit's end-of-run statistics (unit → plant).
+    Summary(Role, u16),
+}
+
+/// Why a key is not one of the contract's.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("key {key:?} is not one of the team's keys: {why}")]
+pub struct KeyError {
+    /// The key.
+    pub key: String,
+    /// What is wrong with it.
+    pub why: &'static str,
+}
+
+impl Key {
+    /// The key expression of this key in `team`.
+    pub fn expr(&self, team: &TeamId) -> String {
+        match self {
+            Key::Measurement(id) => format!("{PREFIX}/{team}/plant/{id}/measurement"),
+            Key::Clock => format!("{PREFIX}/{team}/plant/0/clock"),
+            Key::Truth => format!("{PREFIX}/{team}/plant/0/truth"),
+            Key::SummaryAck => format!("{PREFIX}/{team}/plant/0/summary_ack"),
+            Key::Command(role, id) => format!("{PREFIX}/{team}/{role}/{id}/command"),
+            Key::LinkTx(id) => format!("{PREFIX}/{team}/link/{id}/tx"),
+            Key::LinkRx(dst, src) => format!("{PREFIX}/{team}/link/{dst}/rx/{src}"),
+            Key::Thrust(id) => format!("{PREFIX}/{team}/bridge/{id}/thrust"),
+            Key::Alive(role, id) => format!("{PREFIX}/{team}/alive/{role}/{id}"),
+            Key::Summary(role, id) => format!("{PREFIX}/{team}/{role}/{id}/summary"),
+        }
+    }
+
+    /// Parses a key of `team` (the inverse of [`Key::expr`]).
+    pub fn parse(team: &TeamId, key: &str) -> Result<Key, KeyError> {
+        let err = |why| KeyError { key: key.to_string(), why };
+        let mut it = key.split('/');
+        if it.next() != Some(PREFIX) {
+            return Err(err("it does not start with auvtb/"));
+        }
+        if it.next() != Some(team.as_str()) {
+            return Err(err("it belongs to another team"));
+        }
+        let rest: Vec<&str> = it.collect();
+        let vehicle = |s: &str| s.parse::<VehicleId>().map_err(|_| err("its vehicle id is not 1..=65535"));
+        let number = |s: &str| s.parse::<u16>().map_err(|_| err("its id is not a number 0..=65535"));
+        let role = |s: &str| Role::parse(s).ok_or_else(|| err("its role is not plant, agent, central or bridge"));
+        let parsed = match rest[..] {
+            ["plant", id, "measurement"] => Key::Measurement(vehicle(id)?),
+            ["plant", "0", "clock"] => Key::Clock,
+            ["plant", "0", "truth"] => Key::Truth,
+            ["plant", "0", "summary_ack"] => Key::SummaryAck,
+            ["link", id, "tx"] => Key::LinkTx(vehicle(id)?),
+            ["link", dst, "rx", src] => Key::LinkRx(vehicle(dst)?, vehicle(src)?),
+            ["bridge", id, "thrust"] => Key::Thrust(vehicle(id)?),
+            ["alive", r, id] => Key::Alive(role(r)?, number(id)?),
+            [r, id, "command"] => Key::Command(role(r)?, vehicle(id)?),
+            [r, id, "summary"] => Key::Summary(role(r)?, number(id)?),
+            _ => return Err(err("unknown shape")),
+        };
+        Ok(parsed)
+    }
+}
+
+/// `auvtb/<team>/plant/<id>/measurement`.
+pub fn measurement(team: &TeamId, id: VehicleId) -> String {
+    Key::Measurement(id).expr(team)
+}
+/// `auvtb/<team>/plant/0/clock`.
+pub fn clock(team: &TeamId) -> String {
+    Key::Clock.expr(team)
+}
+/// `auvtb/<team>/plant/0/truth`.
+pub fn truth(team: &TeamId) -> String {
+    Key::Truth.expr(team)
+}
+/// Everything the plant publishes: measurements, clock, truth, summary acknowledgements.
+pub fn plant_any(team: &TeamId) -> String {
+    format!("{PREFIX}/{team}/plant/**")
+}
+/// `auvtb/<team>/<role>/<id>/command`.
+pub fn command(team: &TeamId, role: Role, id: VehicleId) -> String {
+    Key::Command(role, id).expr(team)
+}
+/// Every command for vehicle `id`, whoever sends it.
+pub fn command_any(team: &TeamId, id: VehicleId) -> String {
+    format!("{PREFIX}/{team}/*/{id}/command")
+}
+/// Every command of the team.
+pub fn commands(team: &TeamId) -> String {
+    format!("{PREFIX}/{team}/*/*/command")
+}
+/// `auvtb/<team>/link/<id>/tx`.
+pub fn link_tx(team: &TeamId, id: VehicleId) -> String {
+    Key::LinkTx(id).expr(team)
+}
+/// Every modem transmission of the team.
+pub fn link_tx_any(team: &TeamId) -> String {
+    format!("{PREFIX}/{team}/link/*/tx")
+}
+/// `auvtb/<team>/link/<dst>/rx/<src>` (reserved, see [`Key::LinkRx`]).
+pub fn link_rx(team: &TeamId, dst: VehicleId, src: VehicleId) -> String {
+    Key::LinkRx(dst, src).expr(team)
+}
+/// `auvtb/<team>/bridge/<id>/thrust`.
+pub fn thrust(team: &TeamId, id: VehicleId) -> String {
+    Key::Thrust(id).expr(team)
+}
+/// Every bridge's thrust reports.
+pub fn thrust_any(team: &TeamId) -> String {
+    format!("{PREFIX}/{team}/bridge/*/thrust")
+}
+/// `auvtb/<team>/alive/<role>/<id>`.
+pub fn alive(team: &TeamId, role: Role, id: u16) -> String {
+    Key::Alive(role, id).expr(team)
+}
+/// Every liveliness token of the team.
+pub fn alive_any(team: &TeamId) -> String {
+    format!("{PREFIX}/{team}/alive/**")
+}
+/// `auvtb/<team>/<role>/<id>/summary`.
+pub fn summary(team: &TeamId, role: Role, id: u16) -> String {
+    Key::Summary(role, id).expr(team)
+}
+/// Every unit's summary.
+pub fn summary_any(team: &TeamId) -> String {
+    format!("{PREFIX}/{team}/*/*/summary")
+}
+/// `auvtb/<team>/plant/0/summary_ack`.
+pub fn summary_ack(team: &TeamId) -> String {
+    Key::SummaryAck.expr(team)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_key_parses_back_to_itself() {
+        let team = TeamId::new("t1").unwrap();
+        let v = |i| VehicleId::new(i).unwrap();
+        let all = [
+            Key::Measurement(v(3)),
+            Key::Clock,
+            Key::Truth,
+            Key::SummaryAck,
+            Key::Command(Role::Agent, v(2)),
+            Key::Command(Role::Central, v(5)),
+            Key::LinkTx(v(1)),
+            Key::LinkRx(v(1), v(4)),
+            Key::Thrust(v(2)),
+            Key::Alive(Role::Plant, 0),
+            Key::Alive(Role::Bridge, 7),
+            Key::Summary(Role::Central, 0),
+            Key::Summary(Role::Agent, 4),
+        ];
+        for k in all {
+            let e = k.expr(&team);
+            assert_eq!(Key::parse(&team, &e), Ok(k), "{e}");
+        }
+        assert_eq!(Key::Command(Role::Agent, v(2)).expr(&team), "auvtb/t1/agent/2/command");
+    }
+
+    #[test]
+    fn foreign_and_malformed_keys_are_refused() {
+        let team = TeamId::new("t1").unwrap();
+        for bad in [
+            "auvtb/t2/plant/0/clock",
+            "other/t1/plant/0/clock",
+            "auvtb/t1/plant/0/measurement",
+            "auvtb/t1/agent/x/command",
+            "auvtb/t1/pilot/1/command",
+            "auvtb/t1/link/1/rx",
+            "auvtb/t1",
+        ] {
+            assert!(Key::parse(&team, bad).is_err(), "{bad}");
+        }
+    }
+}
