@@ -6,6 +6,9 @@ mod cli;
 use clap::Parser;
 use std::process::ExitCode;
 
+/// The scheme of the main job (`auvtb` with no arguments): one the thesis tabulates (Table 3.6).
+const MAIN_JOB_SCHEME: &str = "mpc-semi";
+
 fn main() -> ExitCode {
     // Like every Unix filter: end quietly when the reader of stdout goes away (`auvtb gains | head`)
     // instead of panicking on the broken pipe.
@@ -14,10 +17,12 @@ fn main() -> ExitCode {
     unsafe {
         libc::signal(libc::SIGPIPE, libc::SIG_DFL);
     }
-    let parsed = match std::env::args_os().len() {
-        // No command: the main job, `auvtb run` on the embedded default.
-        1 => cli::Cli::try_parse_from(["auvtb", "run"]),
-        _ => cli::Cli::try_parse(),
+    // No command: the main job, the thesis's semi-decentralized MPC on the embedded thesis scenario, with
+    // the thesis's numbers beside ours.
+    let main_job = std::env::args_os().len() == 1;
+    let parsed = match main_job {
+        true => cli::Cli::try_parse_from(["auvtb", "run", "--scheme", MAIN_JOB_SCHEME]),
+        false => cli::Cli::try_parse(),
     };
     let cli = match parsed {
         Ok(c) => c,
@@ -38,6 +43,13 @@ fn main() -> ExitCode {
         return ExitCode::from(2);
     };
     match cli::dispatch(command) {
+        Ok(true) if main_job => {
+            println!(
+                "next: `auvtb report thesis` (every thesis table and claim), `auvtb run --scheme S` (`auvtb schemes`), \
+                 the figures in results/<run>/*.svg"
+            );
+            ExitCode::SUCCESS
+        }
         Ok(true) => ExitCode::SUCCESS,
         Ok(false) => ExitCode::from(1),
         Err(e) => {

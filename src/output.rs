@@ -294,6 +294,58 @@ pub fn report_md(r: &Resolved, out: &RunOutput) -> String {
     s
 }
 
+/// The resolved scenario as TOML, overrides applied (scheme, seed, link profile, plant): `auvtb run --config
+/// results/<run>/scenario.toml` repeats the run.
+pub fn scenario_toml(r: &Resolved) -> String {
+    let mut sc = r.scenario.clone();
+    sc.scenario.scheme = r.scheme.name().to_string();
+    let head = "# The resolved scenario of this run (auvtb run --config scenario.toml repeats it).\n";
+    match toml::to_string(&sc) {
+        Ok(t) => format!("{head}{t}"),
+        Err(e) => format!("# the scenario could not be written as TOML: {e}\n"),
+    }
+}
+
+/// Where and when a run was made: the launcher's version and git revision, the host, the start time and
+/// the wall time.
+pub fn manifest_json(out: &RunOutput) -> String {
+    let now = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap_or_default().as_secs_f64();
+    let started = now - out.stats.wall_time;
+    let v = serde_json::json!({
+        "auvtb": env!("CARGO_PKG_VERSION"),
+        "git": option_env!("AUVTB_GIT_DESCRIBE").unwrap_or("unknown"),
+        "host": hostname(),
+        "started_unix_s": started,
+        "started_utc": utc(started),
+        "wall_time_s": out.stats.wall_time,
+        "command": std::env::args().collect::<Vec<_>>(),
+    });
+    serde_json::to_string_pretty(&v).unwrap_or_default() + "\n"
+}
+
+fn hostname() -> String {
+    std::fs::read_to_string("/proc/sys/kernel/hostname")
+        .or_else(|_| std::fs::read_to_string("/etc/hostname"))
+        .map(|s| s.trim().to_string())
+        .unwrap_or_else(|_| "unknown".into())
+}
+
+/// Unix seconds as an ISO 8601 UTC time (days to civil date by Howard Hinnant's algorithm).
+fn utc(unix_s: f64) -> String {
+    let secs = unix_s.max(0.0) as i64;
+    let (days, sod) = (secs.div_euclid(86_400), secs.rem_euclid(86_400));
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z - era * 146_097;
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = doy - (153 * mp + 2) / 5 + 1;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 };
+    let y = yoe + era * 400 + i64::from(m <= 2);
+    format!("{y:04}-{m:02}-{d:02}T{:02}:{:02}:{:02}Z", sod / 3600, sod % 3600 / 60, sod % 60)
+}
+
 /// Writes every result file into `dir` (created if needed) and returns the paths.
 pub fn write_all(dir: &Path, r: &Resolved, out: &RunOutput) -> Result<Vec<PathBuf>, OutputError> {
     std::fs::create_dir_all(dir).map_err(|source| OutputError::Io { path: dir.to_path_buf(), source })?;
@@ -302,6 +354,8 @@ pub fn write_all(dir: &Path, r: &Resolved, out: &RunOutput) -> Result<Vec<PathBu
         ("metrics.json", metrics_json(r, out)),
         ("trajectories.csv", trajectories_csv(out)),
         ("report.md", report_md(r, out)),
+        ("scenario.toml", scenario_toml(r)),
+        ("manifest.json", manifest_json(out)),
     ] {
         let p = dir.join(name);
         write_atomic(&p, text.as_bytes())?;

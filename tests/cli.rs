@@ -25,7 +25,14 @@ fn hash(bytes: &[u8]) -> u64 {
     bytes.iter().fold(0xcbf29ce484222325u64, |h, b| (h ^ u64::from(*b)).wrapping_mul(0x100000001b3))
 }
 
-/// The default run (`auvtb` = `auvtb run`: ch3-nominal, lqr, seed 1, nonlinear plant), as measured.
+/// The main job (`auvtb` alone = `auvtb run --scheme mpc-semi`: ch3-nominal, seed 1, nonlinear plant), as
+/// measured.
+const MAIN_J_X: f64 = 2.502355672620889;
+const MAIN_J_X_S: f64 = 0.13044169500580785;
+const MAIN_J_U: f64 = 15350.20216682562;
+const MAIN_J_TOTAL: f64 = 2470.0692748399088;
+
+/// `auvtb run` on the embedded default (its own scheme, lqr), as measured.
 const DEFAULT_J_X: f64 = 1.870173441843716;
 const DEFAULT_J_X_S: f64 = 0.11051506309907741;
 const DEFAULT_J_U: f64 = 19975.20473571202;
@@ -40,8 +47,13 @@ fn default_run_prints_the_table_and_writes_results() {
     for word in ["J_x", "J_x~", "J_u", "J_total", "t_s"] {
         assert!(stdout.contains(word), "table lacks {word}:\n{stdout}");
     }
-    let run = d.join("results/ch3-nominal-lqr-s1");
+    assert!(stdout.contains("thesis"), "the main job shows the thesis's column:\n{stdout}");
+    assert!(stdout.contains("2.580"), "the thesis's J_x of semi-decentralized MPC (Table 3.6):\n{stdout}");
+    assert!(stdout.contains("auvtb report thesis"), "the main job points to the report:\n{stdout}");
+    let run = d.join("results/ch3-nominal-mpc-semi-s1");
     for f in [
+        "scenario.toml",
+        "manifest.json",
         "metrics.json",
         "trajectories.csv",
         "report.md",
@@ -58,15 +70,23 @@ fn default_run_prints_the_table_and_writes_results() {
     assert_eq!(m["status"], "completed");
     // The run is seeded and deterministic: the measures are pinned (re-measure with `auvtb run --json` after a
     // change that is meant to move them). The tolerance is for floating-point noise across platforms only.
-    for (k, want) in
-        [("j_x", DEFAULT_J_X), ("j_x_s", DEFAULT_J_X_S), ("j_u", DEFAULT_J_U), ("j_total", DEFAULT_J_TOTAL)]
-    {
+    for (k, want) in [("j_x", MAIN_J_X), ("j_x_s", MAIN_J_X_S), ("j_u", MAIN_J_U), ("j_total", MAIN_J_TOTAL)] {
         let got = m["metrics"][k].as_f64().unwrap();
         assert!((got - want).abs() <= 1e-6 * want, "{k} = {got}, pinned {want}");
     }
-    assert_eq!(m["metrics"]["t_s"].as_f64(), Some(6.4));
+    assert_eq!(m["scheme"], "mpc-semi");
     let csv = std::fs::read_to_string(run.join("trajectories.csv")).unwrap();
     assert_eq!(csv.lines().count(), 1 + 201 * 5);
+    // The resolved scenario in the results repeats the run byte for byte, in process.
+    let again = auvtb(&["run", "--config", run.join("scenario.toml").to_str().unwrap(), "--out", "again"], &d);
+    assert!(again.status.success(), "{}", String::from_utf8_lossy(&again.stderr));
+    assert_eq!(std::fs::read_to_string(d.join("again/trajectories.csv")).unwrap(), csv);
+    let manifest: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(run.join("manifest.json")).unwrap()).unwrap();
+    assert_eq!(manifest["auvtb"], env!("CARGO_PKG_VERSION"));
+    assert!(
+        manifest["wall_time_s"].as_f64().unwrap() > 0.0 && manifest["started_utc"].as_str().unwrap().ends_with('Z')
+    );
 }
 
 #[test]
@@ -96,8 +116,13 @@ fn json_flag_prints_metrics_json() {
     assert!(out.status.success());
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("stdout is JSON");
     assert_eq!(v["scheme"], "lqr");
-    let jt = v["metrics"]["j_total"].as_f64().unwrap();
-    assert!((jt - DEFAULT_J_TOTAL).abs() <= 1e-6 * DEFAULT_J_TOTAL, "J_total = {jt}, pinned {DEFAULT_J_TOTAL}");
+    for (k, want) in
+        [("j_x", DEFAULT_J_X), ("j_x_s", DEFAULT_J_X_S), ("j_u", DEFAULT_J_U), ("j_total", DEFAULT_J_TOTAL)]
+    {
+        let got = v["metrics"][k].as_f64().unwrap();
+        assert!((got - want).abs() <= 1e-6 * want, "{k} = {got}, pinned {want}");
+    }
+    assert_eq!(v["metrics"]["t_s"].as_f64(), Some(6.4));
 }
 
 #[test]
