@@ -1,14 +1,71 @@
 //! Fault detection and isolation (chapter 4): emulated, and from actuator feedback.
 //!
-//! [`FdiEmulator`] is the thesis's FDI: the FDI module of each vehicle reports its estimated actuator effectiveness Γ̂_i at t_f + t_d, with a
-//! configured relative estimation error ε: Γ̂ = clamp(Γ · (1 + ε), Γ_min, 1), so ε = 0.2 on a 20 % LOE
-//! (Γ = 0.8) reports 0.96. The estimation error of the thesis's performance index is ε_i = Γ_i − Γ̂_i [4.13].
+//! [`FdiEmulator`] is the thesis's FDI: the FDI module of each vehicle reports its estimated actuator
+//! effectiveness Γ̂_i at t_f + t_d, with a configured estimation error per fault, read by an
+//! [`ErrorModel`]. The default reading, [`ErrorModel::LossRelative`], takes "an x % FDI error" to mean that
+//! the FDI misjudges the *lost fraction* by x % of itself: Γ̂ = 1 − (1 − Γ)(1 − x), so a 20 % error on a
+//! 20 % LOE (Γ = 0.8) reports 0.84 and a 40 % error 0.88. The thesis's estimation error of the performance
+//! indices is ε_i = Γ_i − Γ̂_i [4.13], [4.23], [4.36], [4.48]; it is never parameterised in the thesis, and
+//! only this reading lets every error the thesis reports (up to 40 % at 20 % LOE, text before Tables
+//! 4.2 and 4.8) keep some accommodation (docs/architecture.md, "FDI error").
 
 use auv_plant::{ActuatorFault, VehicleId};
 use serde::Serialize;
 
 /// Smallest effectiveness an estimate reports (a zero would make the redesign singular).
 pub const GAMMA_MIN: f64 = 0.05;
+
+/// How an FDI estimation error e is read (`[fdi] error_model`). In every reading e > 0 means the FDI
+/// under-estimates the fault (Γ̂ > Γ: too little accommodation) and e < 0 that it over-estimates it (Γ̂ < Γ:
+/// too much); e = 0 is a perfect estimate. Γ̂ is clamped to [`GAMMA_MIN`], 1. The thesis's ε_i = Γ_i − Γ̂_i
+/// [4.13] is therefore −(Γ̂ − Γ), whatever the reading.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ErrorModel {
+    /// Γ̂ = 1 − (1 − Γ)(1 − e): the lost fraction is misjudged by e of itself (the default). Reaches no
+    /// accommodation at all only at e = 1, whatever the fault's severity.
+    #[default]
+    LossRelative,
+    /// Γ̂ = Γ (1 + e): the effectiveness is misjudged by e of itself. At 20 % LOE e = 0.25 already reports
+    /// Γ̂ = 1, no fault.
+    GammaRelative,
+    /// Γ̂ = Γ + e: the effectiveness is off by e.
+    Absolute,
+}
+
+impl ErrorModel {
+    /// Every reading, with its config name.
+    pub const ALL: [(ErrorModel, &'static str); 3] = [
+        (ErrorModel::LossRelative, "loss-relative"),
+        (ErrorModel::GammaRelative, "gamma-relative"),
+        (ErrorModel::Absolute, "absolute"),
+    ];
+
+    /// The estimate Γ̂ an FDI with error `error` reports for the true effectiveness `gamma`.
+    pub fn estimate(self, gamma: f64, error: f64) -> f64 {
+        let raw = match self {
+            ErrorModel::LossRelative => 1.0 - (1.0 - gamma) * (1.0 - error),
+            ErrorModel::GammaRelative => gamma * (1.0 + error),
+            ErrorModel::Absolute => gamma + error,
+        };
+        raw.clamp(GAMMA_MIN, 1.0)
+    }
+
+    /// The smallest error e ≥ 0 from which the estimate of `gamma` is clamped at Γ̂ = 1 (the FDI reports no
+    /// fault): every larger error is the same run.
+    pub fn no_fault_error(self, gamma: f64) -> f64 {
+        match self {
+            ErrorModel::LossRelative => 1.0,
+            ErrorModel::GammaRelative => 1.0 / gamma.max(GAMMA_MIN) - 1.0,
+            ErrorModel::Absolute => 1.0 - gamma,
+        }
+    }
+
+    /// The reading's config name.
+    pub fn name(self) -> &'static str {
+        Self::ALL.iter().find(|(m, _)| *m == self).map_or("loss-relative", |(_, n)| n)
+    }
+}
 
 /// One FDI report: from time `t` on, vehicle `vehicle` believes its effectiveness is `gamma_hat`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -28,12 +85,13 @@ pub struct FdiEmulator {
 }
 
 impl FdiEmulator {
-    /// Reports for `faults` with detection delay `delay` and relative estimation error `error`.
-    pub fn new(faults: &[ActuatorFault], delay: f64, error: f64) -> Self {
+    /// Reports for `faults`, with detection delay `delay`; `errors[i]` is the estimation error of fault `i`
+    /// (a missing entry counts as 0, a perfect estimate), read by `model`.
+    pub fn new(faults: &[ActuatorFault], delay: f64, errors: &[f64], model: ErrorModel) -> Self {
         let mut reports: Vec<FdiReport> = Vec::new();
-        for f in faults {
+        for (i, f) in faults.iter().enumerate() {
             let t = f.t_f + delay;
-            let est = (f.effectiveness() * (1.0 + error)).clamp(GAMMA_MIN, 1.0);
+            let est = model.estimate(f.effectiveness(), errors.get(i).copied().unwrap_or(0.0));
             // Faults of one vehicle detected at the same time share one report.
             match reports.iter_mut().find(|r| r.vehicle == f.vehicle && (r.t - t).abs() < 1e-9) {
                 Some(r) => r.gamma_hat[f.axis.index()] = est,
@@ -236,14 +294,58 @@ mod tests {
             ActuatorFault { vehicle: 1, axis: Axis::X, t_f: 40.0, kind: FaultKind::Loe { loss: 0.2 } },
             ActuatorFault { vehicle: 3, axis: Axis::X, t_f: 40.0, kind: FaultKind::Loe { loss: 0.4 } },
         ];
-        let fdi = FdiEmulator::new(&f, 4.0, 0.2);
+        let fdi = FdiEmulator::new(&f, 4.0, &[0.2, 0.2], ErrorModel::GammaRelative);
         assert_eq!(fdi.due(Some(43.8), 43.99).count(), 0);
         let due: Vec<_> = fdi.due(Some(43.8), 44.0).collect();
         assert_eq!(due.len(), 2);
         assert!((due[0].gamma_hat[0] - 0.96).abs() < 1e-12);
         assert!((due[1].gamma_hat[0] - 0.72).abs() < 1e-12);
+        // Per-fault errors, read loss-relative: the thesis's Scenario 5 pair (20 % LOE with 20 %, 40 % LOE
+        // with 7 %) gives 1 − 0.2·0.8 and 1 − 0.4·0.93.
+        let fdi = FdiEmulator::new(&f, 4.0, &[0.2, 0.07], ErrorModel::LossRelative);
+        let g: Vec<f64> = fdi.reports().iter().map(|r| r.gamma_hat[0]).collect();
+        assert!((g[0] - 0.84).abs() < 1e-12 && (g[1] - 0.628).abs() < 1e-12, "{g:?}");
+        // A missing error is a perfect estimate.
+        let fdi = FdiEmulator::new(&f, 4.0, &[], ErrorModel::LossRelative);
+        assert!((fdi.reports()[1].gamma_hat[0] - 0.6).abs() < 1e-12);
         assert_eq!(due[0].gamma_hat[1], 1.0);
         assert_eq!(fdi.due(Some(44.0), 44.2).count(), 0, "delivered once");
+    }
+
+    /// Each reading against its formula, written out by hand, with the clamps and the sign convention.
+    #[test]
+    fn error_models_read_the_error_as_documented() {
+        let cases = [
+            // (model, Γ, e, Γ̂)
+            (ErrorModel::LossRelative, 0.8, 0.2, 0.84),
+            (ErrorModel::LossRelative, 0.8, 0.4, 0.88),
+            (ErrorModel::LossRelative, 0.8, -0.4, 0.72),
+            (ErrorModel::LossRelative, 0.6, 0.07, 0.628),
+            (ErrorModel::LossRelative, 0.6, 1.0, 1.0),
+            (ErrorModel::GammaRelative, 0.8, 0.2, 0.96),
+            (ErrorModel::GammaRelative, 0.8, 0.3, 1.0),
+            (ErrorModel::GammaRelative, 0.6, -0.5, 0.3),
+            (ErrorModel::Absolute, 0.8, 0.1, 0.9),
+            (ErrorModel::Absolute, 0.6, -0.1, 0.5),
+            (ErrorModel::Absolute, 0.1, -0.5, GAMMA_MIN),
+        ];
+        for (m, g, e, want) in cases {
+            let got = m.estimate(g, e);
+            assert!((got - want).abs() < 1e-12, "{m:?} Γ = {g} e = {e}: {got} ≠ {want}");
+            // e > 0 under-estimates the fault, e < 0 over-estimates it.
+            if want < 1.0 && want > GAMMA_MIN {
+                assert_eq!((got - g).signum(), e.signum(), "{m:?} Γ = {g} e = {e}");
+            }
+        }
+        for (m, name) in ErrorModel::ALL {
+            assert_eq!(m.name(), name);
+            for g in [0.6, 0.8, 0.95] {
+                let e0 = m.no_fault_error(g);
+                assert!((m.estimate(g, e0) - 1.0).abs() < 1e-12, "{name} Γ = {g}");
+                assert!(m.estimate(g, e0 - 1e-3) < 1.0, "{name} Γ = {g}: the clamp starts at {e0}");
+            }
+        }
+        assert_eq!(ErrorModel::default(), ErrorModel::LossRelative);
     }
 
     /// A first-order-lag actuator (0.1 s) starting from rest into cruise with a sway/yaw manoeuvre, 40 % LOE

@@ -215,8 +215,7 @@ pub struct UnitDriver {
 impl UnitDriver {
     /// Wraps `controller`; FDI reports are delivered only when the scenario accommodates faults.
     pub fn new(controller: Box<dyn Controller>, r: &Resolved) -> Self {
-        let fdi =
-            r.scenario.fdi.accommodate.then(|| FdiEmulator::new(&r.faults, r.scenario.fdi.delay, r.scenario.fdi.error));
+        let fdi = r.scenario.fdi.accommodate.then(|| r.fdi_emulator());
         Self {
             controller,
             fdi,

@@ -71,7 +71,7 @@ pub fn cmd_gains(
         g[i] = v;
     }
     if estimated {
-        let fdi = auv_agents::fdi::FdiEmulator::new(&r.faults, r.scenario.fdi.delay, r.scenario.fdi.error);
+        let fdi = r.fdi_emulator();
         for rep in fdi.reports() {
             if let Some(slot) = g.get_mut(rep.vehicle) {
                 *slot = rep.gamma_hat;

@@ -32,6 +32,7 @@ impl Claims<'_> {
     ) {
         self.out.push(ClaimResult {
             id,
+            source: ClaimSource::of(id),
             plant: self.plant,
             formulation: Formulation::Thesis,
             statement,
@@ -161,7 +162,7 @@ pub(super) fn evaluate_claims(
         );
         c.push(
             "C2",
-            "MPC: semi J_x within 5 % of centralized, with lower J_u",
+            "MPC: semi J_x close to centralized (\"close\": within 5 %, the project's threshold), with lower J_u (Table 3.6)",
             Verdict::of(within && lower_u),
             detail,
             nums,
@@ -171,19 +172,21 @@ pub(super) fn evaluate_claims(
     {
         let mut nums = Nums::new();
         let v = spec_line(&c, NOMINAL, &MPC, &mut nums);
+        let semi_lowest = v[1].1 < v[0].1 && v[1].1 < v[2].1;
         let semi_ok = v[1].1 <= NOMINAL_SPEC;
         let dec_worst = v[2].1 >= v[0].1 && v[2].1 >= v[1].1;
         let detail = format!(
-            "J_x^s: {}; semi ≤ {NOMINAL_SPEC}: {}; decentralized the worst: {}{}",
+            "J_x^s: {}; semi the lowest: {}; semi ≤ {NOMINAL_SPEC}: {}; decentralized the worst: {}{}",
             fmt_spec(&v),
+            yes(semi_lowest),
             yes(semi_ok),
             yes(dec_worst),
             c.diverged_note(NOMINAL, &MPC)
         );
         c.push(
             "C3",
-            "MPC: semi J_x^s ≤ 0.1; decentralized J_x^s the worst",
-            Verdict::of(semi_ok && dec_worst),
+            "MPC: semi has the lowest J_x^s, within the spec 0.1; decentralized the highest (Table 3.6, §3.6)",
+            Verdict::of(semi_lowest && semi_ok && dec_worst),
             detail,
             nums,
         );
@@ -258,8 +261,8 @@ pub(super) fn evaluate_claims(
                 nums.insert("ratio (medians)".into(), Some(ratio));
                 let detail = format!(
                     "median solve per unit step: centralized {:.3} ms vs semi {:.3} ms (one agent's QP; means {:.3} vs \
-                     {:.3} ms): {:.1}× (thesis 0.53 s vs 0.06 s ≈ 9×; \"much faster\" taken as ≥ 2×; wall-clock, so \
-                     it varies with machine load)",
+                     {:.3} ms): {:.1}× (thesis 0.53 s vs 0.06 s ≈ 9×; its \"lower computation loads\" taken as ≥ 2×, \
+                     the project's threshold; wall-clock, so it varies with machine load)",
                     tc * 1e3,
                     ts * 1e3,
                     mc.unwrap_or(f64::NAN) * 1e3,
@@ -268,7 +271,7 @@ pub(super) fn evaluate_claims(
                 );
                 c.push(
                     "C7",
-                    "Semi MPC solves per step much faster than centralized",
+                    "Semi MPC has lower computation loads than centralized (≥ 2× faster per step: the project's threshold)",
                     Verdict::of(ratio >= 2.0),
                     detail,
                     nums,
@@ -276,7 +279,7 @@ pub(super) fn evaluate_claims(
             }
             _ => c.push(
                 "C7",
-                "Semi MPC solves per step much faster than centralized",
+                "Semi MPC has lower computation loads than centralized (≥ 2× faster per step: the project's threshold)",
                 Verdict::NotEvaluated,
                 "not evaluated: no solve times (a run failed to start)".into(),
                 nums,
@@ -298,7 +301,13 @@ pub(super) fn evaluate_claims(
         LOE20,
         false,
     );
-    fault_spec_claim(&mut c, "C10", "40 % LOE, 7 % FDI error: as C9 (Tables 4.3, 4.9)", LOE40, true);
+    fault_spec_claim(
+        &mut c,
+        "C10",
+        "40 % LOE, 7 % FDI error: as C9, for MPC and games (Tables 4.3, 4.9; the thesis's text says the decentralized game violates the spec, its Table 4.9 gives 0.13 < 0.2)",
+        LOE40,
+        true,
+    );
 
     {
         let mut nums = Nums::new();
@@ -343,7 +352,7 @@ pub(super) fn evaluate_claims(
     }
 
     {
-        let statement = "Largest FDI error meeting J_x^s ≤ 0.2 is smaller for semi than for centralized (sweep)";
+        let statement = "Largest FDI error meeting J_x^s ≤ 0.2 is smaller for semi than for centralized (thesis: 20 % vs 40 % at 20 % LOE, 7 % vs 13 % at 40 %; found by a sweep)";
         let mine: Vec<&Sweep> = sweeps.iter().filter(|s| s.plant == plant).collect();
         if quick || mine.is_empty() {
             c.push(
@@ -412,7 +421,7 @@ pub(super) fn evaluate_claims(
         );
         c.push(
             "C13",
-            "Multiple faulty agents: centralized and semi meet the spec (Tables 4.5, 4.6, 4.11, 4.12)",
+            "Multiple faulty agents: centralized and semi meet the spec (Tables 4.5, 4.6, 4.11, 4.12; the thesis's text says decentralized violates it, its Table 4.12 gives the decentralized game 0.13 < 0.2)",
             Verdict::of(ok),
             detail,
             nums,
@@ -475,7 +484,7 @@ pub(super) fn evaluate_claims(
     }
 
     {
-        let statement = "The performance index predicts the post-fault cost's growth with FDI error and delay";
+        let statement = "Project's hypothesis: the performance index [4.37] orders the post-fault cost over t_d = 2/4/6 s as the simulation does (the thesis derives the indices \"to have a measure of the impact\" of FDI imperfections, never evaluates them)";
         let mut nums = Nums::new();
         let cfgs = [LOE40_TD2, LOE40, LOE40_TD6];
         let scheme = "game-semi";
@@ -564,7 +573,7 @@ pub fn cooperative_alpha() -> AlphaOutcome {
         Ok(d) => d,
         Err(e) => return AlphaOutcome::Unavailable(format!("cooperative design: {e}")),
     };
-    let fdi = FdiEmulator::new(&r.faults, r.scenario.fdi.delay, r.scenario.fdi.error);
+    let fdi = r.fdi_emulator();
     for rep in fdi.reports() {
         let Some(vehicle) = r.ids.get(rep.vehicle).copied() else { continue };
         if let Err(e) = design.on_fault_estimate(&FaultEstimate {

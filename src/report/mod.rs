@@ -14,7 +14,7 @@ use crate::thesis::{self, Measure, ThesisTable};
 use crate::thesis::{LOE5, LOE20, LOE40, LOE40_TD2, LOE40_TD6, MULTI_24, MULTI_245, NOMINAL};
 use auv_agents::SchemeKind;
 use auv_agents::controller::Controller;
-use auv_agents::fdi::{FaultEstimate, FdiEmulator};
+use auv_agents::fdi::{ErrorModel, FaultEstimate};
 use auv_agents::game::centralized::{GameCentral, Mode};
 use auv_plant::PlantModel;
 use auv_plant::metrics::Metrics;
@@ -205,6 +205,9 @@ pub struct ClaimResult {
     pub plant: PlantModel,
     /// Formulation.
     pub formulation: Formulation,
+    /// Whose claim it is: the thesis's, the thesis's decided by a threshold of the project's, or the
+    /// project's hypothesis.
+    pub source: ClaimSource,
     /// The claim, shortly.
     pub statement: &'static str,
     /// Verdict.
@@ -213,6 +216,40 @@ pub struct ClaimResult {
     pub detail: String,
     /// The deciding numbers by name (`null` = not available, e.g. diverged).
     pub numbers: BTreeMap<String, Option<f64>>,
+}
+
+/// Whose claim a report line states (docs/thesis-claims.md, column "whose").
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ClaimSource {
+    /// The thesis's claim, worded as the thesis words it, decided by the thesis's own numbers (its specs
+    /// J_x^s ≤ 0.1 nominal and ≤ 0.2 degraded included).
+    Thesis,
+    /// The thesis's claim, decided by a threshold the project chose where the thesis has only a word
+    /// ("close", "lower computation loads").
+    ProjectThreshold,
+    /// The project's hypothesis: the thesis does not claim it.
+    ProjectHypothesis,
+}
+
+impl ClaimSource {
+    /// The source of claim `id` ("C1" … "C15").
+    pub fn of(id: &str) -> Self {
+        match id {
+            "C2" | "C7" => ClaimSource::ProjectThreshold,
+            "C15" => ClaimSource::ProjectHypothesis,
+            _ => ClaimSource::Thesis,
+        }
+    }
+
+    /// How the report prints it.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            ClaimSource::Thesis => "thesis's claim",
+            ClaimSource::ProjectThreshold => "thesis's claim, project's threshold",
+            ClaimSource::ProjectHypothesis => "project's hypothesis",
+        }
+    }
 }
 
 /// The whole report.

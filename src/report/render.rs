@@ -91,13 +91,14 @@ pub fn markdown(r: &Report) -> String {
             s.push('\n');
         }
         let _ = writeln!(s, "### Claims ({} plant, {} formulation)\n", plant_name(*p), f.name());
-        let _ = writeln!(s, "| claim | verdict | deciding numbers |\n|---|---|---|");
+        let _ = writeln!(s, "| claim | whose | verdict | deciding numbers |\n|---|---|---|---|");
         for c in r.claims.iter().filter(|c| c.plant == *p && c.formulation == f) {
             let _ = writeln!(
                 s,
-                "| {} {} | **{}** | {} |",
+                "| {} {} | {} | **{}** | {} |",
                 c.id,
                 c.statement,
+                c.source.as_str(),
                 c.verdict.as_str(),
                 c.detail.replace('|', "\\|")
             );
@@ -165,7 +166,7 @@ pub fn compact(r: &Report) -> String {
         }
         let _ = writeln!(s, "-- claims ({} plant, {} formulation) --", plant_name(*p), f.name());
         for c in r.claims.iter().filter(|c| c.plant == *p && c.formulation == f) {
-            let _ = writeln!(s, "  {:<4} {:<14} {}", c.id, c.verdict.as_str(), c.detail);
+            let _ = writeln!(s, "  {:<4} {:<14} [{}] {}", c.id, c.verdict.as_str(), c.source.as_str(), c.detail);
         }
     }
     let _ = writeln!(s, "{} distinct runs, {} diverged or failed", r.runs, r.diverged);

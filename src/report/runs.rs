@@ -115,7 +115,11 @@ pub fn resolve(key: &RunKey) -> Result<Resolved, ReportError> {
     let mut sc = Scenario::parse(config_text(key.config)?).map_err(|e| scen(e.to_string()))?;
     sc.plant.model = key.plant;
     if let Some(e) = key.fdi_error {
+        // The swept error applies to every fault: per-fault errors would hide it.
         sc.fdi.error = e;
+        for f in &mut sc.faults {
+            f.fdi_error = None;
+        }
     }
     sc.control.offset_free.enabled = key.formulation == Formulation::OffsetFree;
     sc.resolve(Some(key.scheme)).map_err(|e| scen(e.to_string()))

@@ -41,9 +41,9 @@ impl Boundary {
 
 /// The largest value in [lo, hi] at which `passes` holds: a grid scan with step `grid` downward from `hi`
 /// finds the highest passing grid point, then bisection narrows [pass, fail] to `tol`. The scan runs from
-/// the top because the property need not be monotone: with Γ̂ = Γ(1 + ε) the steady-state error can be
-/// worst at ε = 0 and best at a small positive ε, so an upward scan from 0 would stop at once; and with Γ̂
-/// clamped at 1 every ε beyond the clamp is the same run, so the caller passes the clamp as `hi`.
+/// the top because the property need not be monotone: the steady-state error can be worst at ε = 0 and best
+/// at a small positive ε, so an upward scan from 0 would stop at once; and with Γ̂ clamped at 1 every ε
+/// beyond the clamp is the same run, so the caller passes the clamp as `hi`.
 pub fn largest_passing(lo: f64, hi: f64, grid: f64, tol: f64, mut passes: impl FnMut(f64) -> bool) -> Boundary {
     if passes(hi) {
         return Boundary::HoldsAtTop { hi };
@@ -88,7 +88,10 @@ pub struct Sweep {
     pub scheme: String,
     /// Where the spec first fails.
     pub boundary: Boundary,
-    /// Upper end actually scanned: min(0.95, 1/Γ − 1), beyond which Γ̂ = Γ(1 + ε) is clamped at 1.
+    /// How the FDI error is read (the scenario's `fdi.error_model`).
+    pub error_model: ErrorModel,
+    /// Upper end actually scanned: 0.95, or less where the reading clamps Γ̂ at 1 before (gamma-relative:
+    /// 1/Γ − 1, absolute: 1 − Γ).
     pub scanned_to: f64,
     /// The thesis's value.
     pub thesis: f64,
@@ -149,7 +152,9 @@ pub(super) fn sweep_jobs(plant: PlantModel, formulation: Formulation) -> Vec<Swe
 
 pub(super) fn run_sweep(job: &SweepJob) -> Sweep {
     let (plant, formulation, config, loe, scheme, thesis) = *job;
-    let mut sweep = sweep_with(plant, config, loe, scheme, thesis, |e| {
+    let key = RunKey { config, scheme, plant, fdi_error: Some(0.0), formulation };
+    let model = resolve(&key).map(|r| r.scenario.fdi.error_model).unwrap_or_default();
+    let mut sweep = sweep_with(plant, config, loe, model, scheme, thesis, |e| {
         let key = RunKey { config, scheme, plant, fdi_error: Some(e), formulation };
         run_key(&key).map(|r| r.cost(Measure::JxS)).unwrap_or(f64::INFINITY)
     });
@@ -158,17 +163,20 @@ pub(super) fn run_sweep(job: &SweepJob) -> Sweep {
 }
 
 /// C12's sweep of one scheme with `j_x_s(ε)` giving J_x^s at FDI error ε (+∞ for a diverged run; NaN counts
-/// as failing): the largest ε in [0, min(0.95, 1/Γ − 1)] meeting J_x^s ≤ 0.2, by [`largest_passing`].
+/// as failing): the largest ε in [0, 0.95] meeting J_x^s ≤ 0.2, by [`largest_passing`], the range cut where
+/// `model` clamps Γ̂ = 1 − `loe` at 1.
+#[allow(clippy::too_many_arguments)] // the sweep's identity (plant, config, LOE, reading, scheme, thesis)
 pub fn sweep_with(
     plant: PlantModel,
     config: &str,
     loe: f64,
+    model: ErrorModel,
     scheme: SchemeKind,
     thesis: f64,
     mut j_x_s: impl FnMut(f64) -> f64,
 ) -> Sweep {
-    // Γ̂ = Γ(1 + ε) is clamped at 1: every ε ≥ 1/Γ − 1 is the same run (no accommodation of the X axis).
-    let clamp = 1.0 / (1.0 - loe) - 1.0;
+    // Γ̂ is clamped at 1: every larger ε is the same run (no accommodation of the X axis).
+    let clamp = model.no_fault_error(1.0 - loe);
     let hi = SWEEP_RANGE[1].min(clamp);
     let mut eval = |profile: &mut Vec<(f64, f64)>, e: f64| {
         let j = j_x_s(e);
@@ -189,6 +197,7 @@ pub fn sweep_with(
         loe,
         scheme: scheme.name().to_string(),
         boundary,
+        error_model: model,
         scanned_to: hi,
         thesis,
         runs: profile.len(),

@@ -69,7 +69,7 @@ fn step_at(threshold: f64) -> impl FnMut(f64) -> f64 {
 fn sweep_finds_a_known_threshold_and_records_every_run() {
     // Monotone, threshold inside the range (40 % LOE: scanned up to the clamp 1/0.6 − 1 = 0.667).
     let mut calls = 0;
-    let w = sweep_with(PlantModel::Linear, LOE40, 0.4, SchemeKind::MpcSemi, 0.07, |e| {
+    let w = sweep_with(PlantModel::Linear, LOE40, 0.4, ErrorModel::GammaRelative, SchemeKind::MpcSemi, 0.07, |e| {
         calls += 1;
         step_at(0.2137)(e)
     });
@@ -86,16 +86,43 @@ fn sweep_finds_a_known_threshold_and_records_every_run() {
     assert!(w.profile.iter().all(|(e, j)| (*e <= 0.2137) == (*j <= DEGRADED_SPEC)));
     assert!(!w.flat());
     // A 20 % LOE is scanned only to its clamp 0.25 (every ε beyond is the same run).
-    let w = sweep_with(PlantModel::Linear, LOE20, 0.2, SchemeKind::MpcCentralized, 0.4, step_at(0.3));
+    let w = sweep_with(
+        PlantModel::Linear,
+        LOE20,
+        0.2,
+        ErrorModel::GammaRelative,
+        SchemeKind::MpcCentralized,
+        0.4,
+        step_at(0.3),
+    );
     assert_eq!(w.boundary, Boundary::HoldsAtTop { hi: 0.25 });
     assert!(describe(&w).starts_with("≥ 25.0 %"), "{}", describe(&w));
+    // Read loss-relative (the default) the same 20 % LOE is scanned over the whole range, so the thesis's
+    // 40 % can be found: the threshold 0.43 is.
+    let w = sweep_with(
+        PlantModel::Linear,
+        LOE20,
+        0.2,
+        ErrorModel::LossRelative,
+        SchemeKind::MpcCentralized,
+        0.4,
+        step_at(0.43),
+    );
+    assert_eq!(w.scanned_to, SWEEP_RANGE[1]);
+    let Boundary::Between { pass, fail } = w.boundary else { panic!("{:?}", w.boundary) };
+    assert!(pass <= 0.43 && fail > 0.43 && fail - pass <= SWEEP_TOL, "{pass} {fail}");
+    // Absolute: clamped at 1 − Γ = 0.2.
+    let w =
+        sweep_with(PlantModel::Linear, LOE20, 0.2, ErrorModel::Absolute, SchemeKind::MpcCentralized, 0.4, step_at(0.3));
+    let Boundary::HoldsAtTop { hi } = w.boundary else { panic!("{:?}", w.boundary) };
+    assert!((hi - 0.2).abs() < 1e-12, "{hi}");
 }
 
 #[test]
 fn sweep_handles_non_monotone_diverged_and_flat_profiles() {
     // Worst at ε = 0, passes on [0.04, 0.11], fails above: the upper end is found, and the report says
     // that accurate FDI fails too.
-    let w = sweep_with(PlantModel::Linear, LOE40, 0.4, SchemeKind::GameSemi, 0.07, |e| {
+    let w = sweep_with(PlantModel::Linear, LOE40, 0.4, ErrorModel::GammaRelative, SchemeKind::GameSemi, 0.07, |e| {
         if (0.04..=0.11).contains(&e) { 0.15 } else { 0.25 }
     });
     let Boundary::Between { pass, fail } = w.boundary else { panic!("{:?}", w.boundary) };
@@ -103,21 +130,24 @@ fn sweep_handles_non_monotone_diverged_and_flat_profiles() {
     assert_eq!(w.at_zero(), Some(0.25));
     assert!(describe(&w).contains("fails at ε = 0 too"), "{}", describe(&w));
     // Diverged runs (∞) and NaN fail the spec: passes only below 0.1, diverges above 0.3.
-    let w = sweep_with(PlantModel::Linear, LOE40, 0.4, SchemeKind::GameCentralized, 0.13, |e| {
-        if e < 0.1 {
-            0.1
-        } else if e > 0.3 {
-            f64::INFINITY
-        } else {
-            f64::NAN
-        }
-    });
+    let w =
+        sweep_with(PlantModel::Linear, LOE40, 0.4, ErrorModel::GammaRelative, SchemeKind::GameCentralized, 0.13, |e| {
+            if e < 0.1 {
+                0.1
+            } else if e > 0.3 {
+                f64::INFINITY
+            } else {
+                f64::NAN
+            }
+        });
     let Boundary::Between { pass, fail } = w.boundary else { panic!("{:?}", w.boundary) };
     assert!(pass < 0.1 && fail >= 0.1 - 1e-12 && fail - pass <= SWEEP_TOL, "{pass} {fail}");
     // Never within spec, and a scheme that ignores the FDI report (flat profile).
-    let w = sweep_with(PlantModel::Linear, LOE40, 0.4, SchemeKind::MpcSemi, 0.07, |_| f64::INFINITY);
+    let w = sweep_with(PlantModel::Linear, LOE40, 0.4, ErrorModel::GammaRelative, SchemeKind::MpcSemi, 0.07, |_| {
+        f64::INFINITY
+    });
     assert_eq!(w.boundary.largest_pass(), None);
-    let w = sweep_with(PlantModel::Linear, LOE40, 0.4, SchemeKind::MpcSemi, 0.07, |_| 0.5);
+    let w = sweep_with(PlantModel::Linear, LOE40, 0.4, ErrorModel::GammaRelative, SchemeKind::MpcSemi, 0.07, |_| 0.5);
     assert!(matches!(w.boundary, Boundary::NeverPasses { .. }) && w.flat(), "{w:?}");
     assert!(describe(&w).contains("does not act on the FDI report"), "{}", describe(&w));
 }
@@ -172,7 +202,7 @@ impl Fixture {
         let mut f =
             Fixture { runs: BTreeMap::new(), sweeps: Vec::new(), alpha: AlphaOutcome::Computed(vec![]), quick: false };
         // Chapter 3 (C1–C7).
-        f.put(NOMINAL, "mpc-centralized", M(2.0, 20.0, 0.08, 1.6e4, 100.0));
+        f.put(NOMINAL, "mpc-centralized", M(2.0, 20.0, 0.095, 1.6e4, 100.0));
         f.put(NOMINAL, "mpc-semi", M(2.05, 21.0, 0.09, 1.5e4, 100.0));
         f.put(NOMINAL, "mpc-decentralized", M(2.8, 26.0, 0.2, 1.4e4, 100.0));
         f.put(NOMINAL, "game-centralized", M(1.5, 15.0, 0.05, 3e4, 100.0));
@@ -246,7 +276,7 @@ impl Fixture {
 
     fn sweep(&mut self, config: &str, loe: f64, scheme: SchemeKind, j: impl FnMut(f64) -> f64) {
         self.sweeps.retain(|w| !(w.config == config && w.scheme == scheme.name()));
-        self.sweeps.push(sweep_with(PLANT, config, loe, scheme, 0.0, j));
+        self.sweeps.push(sweep_with(PLANT, config, loe, ErrorModel::default(), scheme, 0.0, j));
     }
 
     fn claims(&self) -> Vec<ClaimResult> {
@@ -285,6 +315,24 @@ fn every_claim_holds_on_the_holding_rows() {
     let quick = f.claims();
     assert_eq!(quick[11].verdict, Unknown);
     assert!(quick.iter().filter(|c| c.id != "C12").all(|c| c.verdict == Yes));
+}
+
+/// Every line says whose claim it is: the project's thresholds (C2's 5 %, C7's 2×) and its hypothesis (C15)
+/// are marked, the rest are the thesis's; the rendered report carries the column.
+#[test]
+fn every_claim_says_whose_it_is() {
+    let claims = Fixture::holding().claims();
+    for c in &claims {
+        let want = match c.id {
+            "C2" | "C7" => ClaimSource::ProjectThreshold,
+            "C15" => ClaimSource::ProjectHypothesis,
+            _ => ClaimSource::Thesis,
+        };
+        assert_eq!(c.source, want, "{}", c.id);
+    }
+    assert!(claims.iter().find(|c| c.id == "C15").unwrap().statement.starts_with("Project's hypothesis"));
+    assert!(claims.iter().find(|c| c.id == "C2").unwrap().statement.contains("project's threshold"));
+    assert!(claims.iter().find(|c| c.id == "C7").unwrap().statement.contains("project's threshold"));
 }
 
 #[test]
@@ -327,8 +375,13 @@ fn c2_semi_within_five_percent_with_lower_control() {
 
 #[test]
 fn c3_semi_steady_state_and_decentralized_worst() {
-    expect("C3", Yes, "semi J_x^s at the spec", |f| f.m(NOMINAL, "mpc-semi").j_x_s = NOMINAL_SPEC);
+    expect("C3", Yes, "semi J_x^s at the spec, still the lowest", |f| {
+        f.m(NOMINAL, "mpc-semi").j_x_s = NOMINAL_SPEC;
+        f.m(NOMINAL, "mpc-centralized").j_x_s = 0.12;
+    });
     expect("C3", No, "semi J_x^s above 0.1", |f| f.m(NOMINAL, "mpc-semi").j_x_s = 0.11);
+    expect("C3", No, "semi not the lowest: centralized below it", |f| f.m(NOMINAL, "mpc-centralized").j_x_s = 0.085);
+    expect("C3", No, "semi tied with centralized", |f| f.m(NOMINAL, "mpc-centralized").j_x_s = 0.09);
     expect("C3", No, "centralized worse than decentralized", |f| f.m(NOMINAL, "mpc-centralized").j_x_s = 0.21);
     expect("C3", No, "semi diverged", |f| f.diverge(NOMINAL, "mpc-semi"));
     expect("C3", No, "centralized diverged", |f| f.diverge(NOMINAL, "mpc-centralized"));

@@ -136,6 +136,8 @@ pub struct Resolved {
     pub window: MetricsWindow,
     /// Faults in plant form (team indices).
     pub faults: Vec<ActuatorFault>,
+    /// The FDI's estimation error of each fault, in `faults` order (its `fdi_error`, else `[fdi] error`).
+    pub fdi_errors: Vec<f64>,
     /// Number of control steps.
     pub steps: u64,
     /// The acoustic link profile.
@@ -144,6 +146,18 @@ pub struct Resolved {
     pub max_age_steps: u64,
     /// Steps between two shares an agent offers (`links.share_period`, ≥ 1).
     pub share_every_steps: u64,
+}
+
+impl Resolved {
+    /// The emulated FDI of this scenario: its faults, detection delay, per-fault errors and error model.
+    pub fn fdi_emulator(&self) -> auv_agents::fdi::FdiEmulator {
+        auv_agents::fdi::FdiEmulator::new(
+            &self.faults,
+            self.scenario.fdi.delay,
+            &self.fdi_errors,
+            self.scenario.fdi.error_model,
+        )
+    }
 }
 
 impl Scenario {
@@ -250,6 +264,14 @@ impl Scenario {
         finite("leader.u_star", &self.leader.u_star)?;
         // Faults.
         let mut faults = Vec::new();
+        let mut fdi_errors = Vec::new();
+        let fdi_error_ok = |field: String, e: f64| {
+            if e.is_finite() && e > -1.0 && e < 1.0 {
+                Ok(e)
+            } else {
+                Err(err(field, format!("{e}: the FDI estimation error must lie in (−1, 1); 0.2 means 20 %")))
+            }
+        };
         for (i, fe) in self.faults.iter().enumerate() {
             let field = format!("faults[{i}]");
             let vehicle = ids
@@ -280,14 +302,16 @@ impl Scenario {
                 return Err(err(field, "a second fault on the same vehicle and axis: give one fault per actuator"));
             }
             faults.push(fault);
+            fdi_errors.push(match fe.fdi_error {
+                Some(e) => fdi_error_ok(format!("{field}.fdi_error"), e)?,
+                None => self.fdi.error,
+            });
         }
         let fdi = &self.fdi;
         if !(fdi.delay.is_finite() && fdi.delay >= 0.0) {
             return Err(err("fdi.delay", format!("{}: the detection delay t_d must be ≥ 0", fdi.delay)));
         }
-        if !(fdi.error.is_finite() && fdi.error > -1.0 && fdi.error < 1.0) {
-            return Err(err("fdi.error", format!("{}: the relative estimation error must lie in (−1, 1)", fdi.error)));
-        }
+        fdi_error_ok("fdi.error".into(), fdi.error)?;
         self.control.validate().map_err(|e| err(e.field, e.problem))?;
         // Metrics window.
         let [t0, t1] = self.metrics.window.unwrap_or([0.0, s.duration]);
@@ -363,6 +387,7 @@ impl Scenario {
             design,
             window,
             faults,
+            fdi_errors,
             steps,
             link_profile,
             max_age_steps,

@@ -219,6 +219,7 @@ pub enum FaultClass {
 /// t_f = 40.0
 /// kind = "loe"      # loe | float | lock-in-place | hard-over
 /// loss = 0.2        # loe: lost fraction;   lock-in-place: value = 50.0;   hard-over: side = "max" | "min"
+/// fdi_error = 0.2   # optional: this fault's FDI estimation error (default: [fdi] error)
 /// ```
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -240,6 +241,10 @@ pub struct FaultEntry {
     /// Hard-over: "max" or "min".
     #[serde(default)]
     pub side: Option<String>,
+    /// The FDI's estimation error for this fault, read by `[fdi] error_model` (default: `[fdi] error`). The
+    /// thesis's Scenario 5 gives each faulty vehicle its own: 7 % for the 40 % faults, 20 % for the 20 % one.
+    #[serde(default)]
+    pub fdi_error: Option<f64>,
 }
 
 /// `[fdi]`: the emulated fault detection and isolation module (chapter 4).
@@ -252,9 +257,14 @@ pub struct FdiSection {
     /// Detection delay t_d [s]: Γ̂ is reported at t_f + t_d.
     #[serde(default = "default_delay")]
     pub delay: f64,
-    /// Relative estimation error ε: the FDI reports Γ̂ = Γ · (1 + ε) (clamped to ≤ 1).
+    /// Estimation error e of every fault without its own `fdi_error`; e > 0 under-estimates the fault
+    /// (Γ̂ > Γ), e < 0 over-estimates it.
     #[serde(default)]
     pub error: f64,
+    /// How e is read: "loss-relative" (default, Γ̂ = 1 − (1 − Γ)(1 − e)), "gamma-relative" (Γ̂ = Γ(1 + e))
+    /// or "absolute" (Γ̂ = Γ + e); Γ̂ clamped to [0.05, 1]. See `auv_agents::fdi::ErrorModel`.
+    #[serde(default)]
+    pub error_model: auv_agents::fdi::ErrorModel,
 }
 
 fn default_true() -> bool {
@@ -266,7 +276,7 @@ fn default_delay() -> f64 {
 
 impl Default for FdiSection {
     fn default() -> Self {
-        Self { accommodate: true, delay: default_delay(), error: 0.0 }
+        Self { accommodate: true, delay: default_delay(), error: 0.0, error_model: Default::default() }
     }
 }
 

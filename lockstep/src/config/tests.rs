@@ -55,6 +55,13 @@ fn broken_configs_name_the_field() {
         (format!("{d}\n[[faults]]\nvehicle = 2\naxis = \"x\"\nt_f = 1.0\nkind = \"loe\"\n"), "faults[0].loss"),
         (format!("{d}\n[[faults]]\nvehicle = 2\naxis = \"x\"\nt_f = 1.0\nkind = \"loe\"\nloss = 1.5\n"), "faults[0]"),
         (format!("{d}\n[fdi]\nerror = 2.0\n"), "fdi.error"),
+        (format!("{d}\n[fdi]\nerror_model = \"guess\"\n"), "line"),
+        (
+            format!(
+                "{d}\n[[faults]]\nvehicle = 2\naxis = \"x\"\nt_f = 1.0\nkind = \"loe\"\nloss = 0.2\nfdi_error = -1.0\n"
+            ),
+            "faults[0].fdi_error",
+        ),
         (d.replace("duration = 40.0", "duration = 1e300"), "scenario.duration"),
         (d.replace("duration = 40.0", "duration = 9e5"), "scenario.duration"),
     ];
@@ -64,4 +71,30 @@ fn broken_configs_name_the_field() {
         assert!(e.field.starts_with(field), "expected field {field}, got {e}");
         assert!(!e.to_string().contains('\n'));
     }
+}
+
+/// The thesis's Scenario 5 as shipped: each fault carries its own FDI error (7 / 20 / 7 %), read
+/// loss-relative by default, and the emulated FDI reports Γ̂ = 1 − (1 − Γ)(1 − e) per vehicle.
+#[test]
+fn per_fault_fdi_errors_reach_the_emulated_fdi() {
+    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../configs/thesis/ch4-multi-2-4-5.toml"))
+        .unwrap();
+    let r = Scenario::parse(&text).unwrap().resolve(None).unwrap();
+    assert_eq!(r.scenario.fdi.error_model, auv_agents::fdi::ErrorModel::LossRelative);
+    assert_eq!(r.fdi_errors, vec![0.07, 0.2, 0.07]);
+    let fdi = r.fdi_emulator();
+    let got: Vec<(usize, f64)> = fdi.reports().iter().map(|p| (p.vehicle, p.gamma_hat[0])).collect();
+    let want = [(1, 1.0 - 0.4 * 0.93), (3, 1.0 - 0.2 * 0.8), (4, 1.0 - 0.4 * 0.93)];
+    assert_eq!(got.len(), 3, "{got:?}");
+    for ((v, g), (wv, wg)) in got.iter().zip(want) {
+        assert_eq!(*v, wv);
+        assert!((g - wg).abs() < 1e-12, "vehicle {v}: Γ̂ {g} ≠ {wg}");
+    }
+    // Without the per-fault entry every fault takes [fdi] error; another reading changes Γ̂.
+    let text = text
+        .replace("fdi_error = 0.2", "")
+        .replace("error_model = \"loss-relative\"", "error_model = \"gamma-relative\"");
+    let r = Scenario::parse(&text).unwrap().resolve(None).unwrap();
+    assert_eq!(r.fdi_errors, vec![0.07; 3]);
+    assert!((r.fdi_emulator().reports()[1].gamma_hat[0] - 0.8 * 1.07).abs() < 1e-12);
 }

@@ -69,7 +69,9 @@ pub fn team(scheme: SchemeKind, plant: PlantModel, steps: u64, n: usize, topolog
 }
 
 /// A 40 % loss of effectiveness on vehicle 2's X axis at `t_f`, reported at t_f + 4 s with a 7 % error
-/// (Γ̂ = 0.6 · 1.07) when `accommodate`; metrics over `window`.
+/// when `accommodate`; metrics over `window`. The error is read gamma-relative (Γ̂ = 0.6 · 1.07 = 0.642),
+/// as when these closed-loop figures were recorded (agents/MPC_NOTES.md): they test the controllers'
+/// accommodation, not the reading, which `auv_agents::fdi`'s tests pin.
 pub fn loe40(sc: &mut Scenario, t_f: f64, accommodate: bool, window: [f64; 2]) {
     let fault = format!("[[faults]]\nvehicle = 2\naxis = \"x\"\nt_f = {t_f}\nkind = \"loe\"\nloss = 0.4\n");
     let extra: Scenario = Scenario::parse(&format!("{}\n{fault}", minimal())).expect("fault entry");
@@ -77,6 +79,7 @@ pub fn loe40(sc: &mut Scenario, t_f: f64, accommodate: bool, window: [f64; 2]) {
     sc.fdi.accommodate = accommodate;
     sc.fdi.delay = 4.0;
     sc.fdi.error = 0.07;
+    sc.fdi.error_model = auv_agents::fdi::ErrorModel::GammaRelative;
     sc.metrics.window = Some(window);
 }
 
