@@ -66,6 +66,11 @@ pub const CHAPTER_3: &[ThesisRow] = &[
     row("3.8", "game-cooperative", [1.9, 43.3, 0.14, 3.8e-15, 9.4e4, 9.05e3, 18.0, 4.2], None, Some(50.0)),
 ];
 
+/// Table 3.8's non-cooperative column, as Table 3.8 prints it (its J_x and J_total differ from Table 3.7's
+/// centralized game row, [`CHAPTER_3`]`[3]`, in the last digit).
+pub const TABLE_3_8_NON_COOPERATIVE: ThesisRow =
+    row("3.8", "game-centralized", [1.8, 43.7, 0.07, 1.8e-13, 8.2e4, 9.11e3, 15.0, 4.4], None, Some(43.0));
+
 /// The thesis's column for `scheme` on the thesis scenario `scenario` (its name, the file stem under
 /// configs/thesis/), with the id of the table it comes from: chapter 3's Tables 3.6–3.8 and chapter 4's
 /// Tables 4.1–4.13 alike. Where several tables have one (Table 3.7's and 3.8's centralized game), the one
@@ -247,7 +252,9 @@ pub const TABLES: &[ThesisTable] = &[
     ThesisTable {
         id: "3.8",
         caption: "Centralized non-cooperative vs cooperative game, nominal (chapter 3)",
-        columns: &[ch3("non-cooperative", &CHAPTER_3[3]), ch3("cooperative", &CHAPTER_3[6])],
+        // Table 3.8 prints the non-cooperative column with J_x 1.8 and J_total 9.11e3 where Table 3.7 gives 1.89
+        // and 9.1e3 for the same run: stored as Table 3.8 prints it.
+        columns: &[ch3("non-cooperative", &TABLE_3_8_NON_COOPERATIVE), ch3("cooperative", &CHAPTER_3[6])],
     },
     // Table 4.1: MPC, 5 % LOE on AUV 2, no FDI and no recovery.
     ThesisTable {
@@ -667,5 +674,9 @@ mod tests {
             assert!(column_for(stem, "", "lqr").is_none());
         }
         assert!(column_for("my-own-scenario", "3", "mpc-semi").is_none());
+        // Table 3.8's non-cooperative column as Table 3.8 prints it, not Table 3.7's row.
+        let (t, c) = column_for("ch3-nominal", "3.8", "game-centralized").unwrap();
+        assert_eq!((t, c.values[0], c.values[5]), ("3.8", Some(1.8), Some(9.11e3)));
+        assert_eq!(column_for("ch3-nominal", "3.7", "game-centralized").unwrap().1.values[0], Some(1.89));
     }
 }

@@ -118,8 +118,11 @@ impl Sweep {
 pub(super) fn describe(w: &Sweep) -> String {
     let mut d = match w.boundary {
         Boundary::NeverPasses { .. } => "no ε in range meets the spec".to_string(),
-        Boundary::HoldsAtTop { .. } => {
+        Boundary::HoldsAtTop { .. } if w.scanned_to < SWEEP_RANGE[1] => {
             format!("≥ {:.1} % (meets the spec up to the clamp Γ̂ = 1 at ε = {:.3})", w.scanned_to * 100.0, w.scanned_to)
+        }
+        Boundary::HoldsAtTop { .. } => {
+            format!("≥ {:.1} % (meets the spec over the whole range scanned)", w.scanned_to * 100.0)
         }
         Boundary::Between { pass, fail } => format!("{:.1} % (fails at {:.1} %)", pass * 100.0, fail * 100.0),
     };

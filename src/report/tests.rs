@@ -109,6 +109,16 @@ fn sweep_finds_a_known_threshold_and_records_every_run() {
         step_at(0.43),
     );
     assert_eq!(w.scanned_to, SWEEP_RANGE[1]);
+    let top = sweep_with(
+        PlantModel::Linear,
+        LOE20,
+        0.2,
+        ErrorModel::LossRelative,
+        SchemeKind::MpcCentralized,
+        0.4,
+        step_at(1.0),
+    );
+    assert!(describe(&top).starts_with("≥ 95.0 % (meets the spec over the whole range scanned)"), "{}", describe(&top));
     let Boundary::Between { pass, fail } = w.boundary else { panic!("{:?}", w.boundary) };
     assert!(pass <= 0.43 && fail > 0.43 && fail - pass <= SWEEP_TOL, "{pass} {fail}");
     // Absolute: clamped at 1 − Γ = 0.2.
