@@ -37,7 +37,7 @@ use crate::riccati::spectral_radius;
 use crate::scheme::TeamDesign;
 use crate::stats::UnitStats;
 use auv_plant::{Input, State, VehicleId};
-use nalgebra::DVector;
+use nalgebra::{DMatrix, DVector};
 
 /// The design-time result of the protocol.
 #[derive(Debug, Clone)]
@@ -46,8 +46,11 @@ pub struct ExchangeDesign {
     pub agents: Vec<GainExchange>,
     /// Rounds, messages, bytes.
     pub stats: ExchangeStats,
-    /// Spectral radius of the team closed loop with every agent's gain.
+    /// Spectral radius of the team closed loop with every agent's gain (fresh errors).
     pub spectral_radius: f64,
+    /// The gain scale c every agent applies, and the spectral radius of the delayed loop with it
+    /// ([`choose_gain_scale`]).
+    pub gain_scale: (f64, f64),
 }
 
 /// Runs the gain-exchange protocol over the graph's ideal links from the own-error LQR gains.
@@ -86,7 +89,87 @@ pub fn design_exchange_with(design: &TeamDesign, gamma: &[[f64; 3]]) -> Result<E
         .map(|a| (a.members().iter().filter_map(|m| graph.index_of(*m)).collect::<Vec<_>>(), a.gain().clone()))
         .collect();
     let rho = spectral_radius(&team_closed_loop(&blocks, &graph.w(), &gains, gamma));
-    Ok(ExchangeDesign { agents, stats, spectral_radius: rho })
+    let gain_scale = choose_gain_scale(&blocks, &graph.w(), &gains, gamma);
+    Ok(ExchangeDesign { agents, stats, spectral_radius: rho, gain_scale })
+}
+
+/// The team closed loop in state errors δX when agent i applies δu_i = −c K_i ē_i as it does at run time
+/// on ideal links: its own e_i [3.20] from its fresh state and its neighbours' states of the last step carried
+/// forward (δx̂_n(k) = A δx_n(k − 1)), and the neighbours' blocks of ē_i from their shared errors of the last
+/// step, themselves formed that way, carried forward by A [3.27]. State [δX(k); δX(k − 1); δX(k − 2)].
+/// With `delayed = false` every quantity is taken fresh, and the loop is similar to [`team_closed_loop`]'s
+/// (the test pins that).
+pub fn delayed_team_closed_loop(
+    blocks: &VehicleBlocks,
+    w: &DMatrix<f64>,
+    gains: &[(Vec<usize>, DMatrix<f64>)],
+    gamma: &[[f64; 3]],
+    c: f64,
+    delayed: bool,
+) -> DMatrix<f64> {
+    let n = w.nrows();
+    let s = 6 * n;
+    let a = &blocks.a;
+    let mut m = DMatrix::zeros(3 * s, 3 * s);
+    // δx_i(k + 1) = A δx_i(k) + B Γ_i δu_i; the history shifts down.
+    for i in 0..n {
+        m.view_mut((6 * i, 6 * i), (6, 6)).copy_from(a);
+    }
+    m.view_mut((s, 0), (s, s)).fill_with_identity();
+    m.view_mut((2 * s, s), (s, s)).fill_with_identity();
+    let eye = DMatrix::<f64>::identity(6, 6);
+    // e_r formed `lag` steps ago from vehicle r's state then and the others' one step older carried by A
+    // (fresh: all at `lag`), mapped through `k · carry` into `row` (3 × 3s).
+    let add_error = |row: &mut DMatrix<f64>, k: &DMatrix<f64>, r: usize, lag: usize, carry: &DMatrix<f64>| {
+        for col in 0..n {
+            let wv = w[(r, col)];
+            if wv == 0.0 {
+                continue;
+            }
+            let (at, by) = if col == r || !delayed { (lag, &eye) } else { (lag + 1, a) };
+            let mut v = row.view_mut((0, s * at + 6 * col), (3, 6));
+            v += k * carry * by * wv;
+        }
+    };
+    for (i, (members, k)) in gains.iter().enumerate() {
+        let mut du = DMatrix::zeros(3, 3 * s);
+        for (p, &j) in members.iter().enumerate() {
+            let kp = k.columns(6 * p, 6).into_owned();
+            if p == 0 {
+                add_error(&mut du, &kp, i, 0, &eye);
+            } else if delayed {
+                add_error(&mut du, &kp, j, 1, a);
+            } else {
+                add_error(&mut du, &kp, j, 0, &eye);
+            }
+        }
+        let bg = &blocks.b * DMatrix::from_diagonal(&DVector::from_row_slice(&gamma[i]));
+        let mut rows = m.view_mut((6 * i, 0), (6, 3 * s));
+        rows -= bg * du * c;
+    }
+    m
+}
+
+/// The gain scale c ∈ (0, 1] every agent applies (δu_i = −c K_i ē_i), and the predicted spectral radius of
+/// the delayed team loop ([`delayed_team_closed_loop`]) with it. c = 1 (the thesis's gains) whenever that loop
+/// is stable with them; otherwise the c of a scan over (0, 1] that minimises the radius: a fully connected
+/// neighbourhood sums many one-step-old errors, and the full gains then drive a delay-induced oscillation
+/// that the fresh-error prediction does not see (agents/FORMATION_NOTES.md, game-semi).
+pub fn choose_gain_scale(
+    blocks: &VehicleBlocks,
+    w: &DMatrix<f64>,
+    gains: &[(Vec<usize>, DMatrix<f64>)],
+    gamma: &[[f64; 3]],
+) -> (f64, f64) {
+    let rho = |c: f64| spectral_radius(&delayed_team_closed_loop(blocks, w, gains, gamma, c, true));
+    let at_one = rho(1.0);
+    if at_one < 1.0 {
+        return (1.0, at_one);
+    }
+    (1..20)
+        .map(|k| 1.0 - 0.05 * k as f64)
+        .map(|c| (c, rho(c)))
+        .fold((1.0, at_one), |b, x| if x.1 < b.1 { x } else { b })
 }
 
 /// One vehicle's controller.
@@ -98,6 +181,8 @@ pub struct SemiAgent {
     leader: LeaderTrack,
     exchange: GainExchange,
     gamma_own: [f64; 3],
+    /// c of δu_i = −c K_i ē_i ([`choose_gain_scale`]; 1 unless the delayed loop needs less).
+    gain_scale: f64,
     report: UnitStats,
     /// The breakdown of the last redesign's predicted post-fault index (its total is in `report`).
     predicted: Option<PredictedCost>,
@@ -145,7 +230,10 @@ impl SemiAgent {
 /// One agent per vehicle, with the gains of the design-time protocol.
 pub fn build(design: &TeamDesign) -> Result<Vec<Box<dyn Controller>>, ControlError> {
     let ex = design_exchange(design)?;
-    let rho = ex.spectral_radius;
+    // The fresh-error radius unless the delayed loop needed a smaller gain: then the delayed radius with it,
+    // so that a team no scale can stabilise is refused (SchemeKind::build).
+    let (gain_scale, rho_delayed) = ex.gain_scale;
+    let rho = if gain_scale < 1.0 { rho_delayed } else { ex.spectral_radius };
     Ok(ex
         .agents
         .into_iter()
@@ -168,6 +256,7 @@ pub fn build(design: &TeamDesign) -> Result<Vec<Box<dyn Controller>>, ControlErr
                 },
                 exchange,
                 gamma_own: [1.0; 3],
+                gain_scale,
                 history: ErrorHistory::default(),
             }) as Box<dyn Controller>
         })
@@ -225,7 +314,7 @@ impl Controller for SemiAgent {
         };
         let e_own = view.error(self.index, |l| est[l].or_else(|| view.absent(l)));
         e_bar.rows_mut(0, 6).copy_from(&e_own);
-        let du = -(self.exchange.gain() * &e_bar);
+        let du = -(self.exchange.gain() * &e_bar) * self.gain_scale;
         self.history.push(obs.step, e_bar);
         let u = feed_forward(self.design.u_star, &self.gamma_own) + Input::new(du[0], du[1], du[2]);
         let share = Share {

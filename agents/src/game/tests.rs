@@ -484,3 +484,49 @@ fn semi_agent_reports_its_index_and_it_grows_with_the_delay() {
     eprintln!("semi agent 2, 40 % LOE surge: [4.37] by t_d = 2/4/6 s: {by_delay:?}");
     assert!(by_delay.windows(2).all(|w| w[1] > w[0]), "{by_delay:?}");
 }
+
+/// The delayed team loop of game-semi ([`super::semi::delayed_team_closed_loop`]): taken fresh it has the
+/// spectral radius of the fresh-error prediction (the same loop in δX instead of E coordinates); with the
+/// protocol's one-step delays it is what a linear run does. On the thesis ring every vehicle pinned it is
+/// stable with the full gains (c = 1, the thesis's design unchanged); on a 5-vehicle complete graph with 2
+/// pins the full gains are unstable once delayed (1.39) although the fresh prediction says 0.905 — a linear
+/// run saturates yaw in a limit cycle — and the chosen scale (0.45) makes the delayed loop stable (0.96).
+#[test]
+fn game_semi_delayed_loop_agrees_fresh_and_finds_the_complete_graph_instability() {
+    use super::semi::{choose_gain_scale, delayed_team_closed_loop};
+    let gains_of = |d: &TeamDesign| {
+        let ex = design_exchange(d).unwrap();
+        let g: Vec<_> = ex
+            .agents
+            .iter()
+            .map(|a| (a.members().iter().filter_map(|m| d.graph.index_of(*m)).collect::<Vec<_>>(), a.gain().clone()))
+            .collect();
+        (ex, g)
+    };
+    let ring = thesis_design(5, &Topology::Ring);
+    let blocks = VehicleBlocks::new(&ring.model, &ring.control.game);
+    let (ex, g) = gains_of(&ring);
+    let gamma = vec![[1.0; 3]; 5];
+    let fresh = riccati::spectral_radius(&delayed_team_closed_loop(&blocks, &ring.graph.w(), &g, &gamma, 1.0, false));
+    assert!((fresh - ex.spectral_radius).abs() < 1e-9, "{fresh} vs {}", ex.spectral_radius);
+    let (c, rho) = choose_gain_scale(&blocks, &ring.graph.w(), &g, &gamma);
+    assert_eq!(c, 1.0);
+    assert!(rho < 1.0 && rho > fresh, "delayed {rho}, fresh {fresh}");
+    assert_eq!(ex.gain_scale, (c, rho));
+
+    // 5 vehicles, complete graph, vehicles 1 and 2 pinned.
+    let n = 5;
+    let ids: Vec<VehicleId> = (1..=n as i64).map(|i| VehicleId::new(i).unwrap()).collect();
+    let pins: Vec<f64> = (0..n).map(|i| if i < 2 { 1.0 } else { 0.0 }).collect();
+    let mut d = thesis_design(n, &Topology::Complete);
+    d.graph = FormationGraph::new(&ids, &Topology::Complete, &pins).unwrap();
+    let (ex, g) = gains_of(&d);
+    let gamma = vec![[1.0; 3]; n];
+    let w = d.graph.w();
+    let fresh = riccati::spectral_radius(&delayed_team_closed_loop(&blocks, &w, &g, &gamma, 1.0, false));
+    assert!((fresh - ex.spectral_radius).abs() < 1e-9 && fresh < 1.0, "{fresh}");
+    let full = riccati::spectral_radius(&delayed_team_closed_loop(&blocks, &w, &g, &gamma, 1.0, true));
+    assert!(full >= 1.0, "delayed loop with the full gains: {full}");
+    let (c, rho) = ex.gain_scale;
+    assert!(c < 1.0 && rho < 1.0, "c = {c}, ρ = {rho}");
+}
