@@ -103,6 +103,64 @@ mod tests {
         }
     }
 
+    /// Independent oracle for A, B, b and `step`: RK4 on ẋ = A_c x + B_c u + c, where the affine c makes the
+    /// linear model agree with the nonlinear f at the operating point (c = f(x_o, u_o) − A_c x_o − B_c u_o).
+    fn rk4_affine(p: &VehicleParams, op: &OperatingPoint, x0: &State, u: &Input, ts: f64) -> State {
+        let ac = model::jacobian_state(p, op);
+        let bc = model::jacobian_input(p);
+        let (xo, uo) = (op.state(), op.input(p));
+        let f0 = model::dynamics(p, &xo, &uo, &Vector3::zeros());
+        let f = |x: &State| ac * (x - xo) + bc * (u - uo) + f0;
+        let n = 2000;
+        let h = ts / n as f64;
+        let mut x = *x0;
+        for _ in 0..n {
+            let k1 = f(&x);
+            let k2 = f(&(x + k1 * (h / 2.0)));
+            let k3 = f(&(x + k2 * (h / 2.0)));
+            let k4 = f(&(x + k3 * h));
+            x += (k1 + k2 * 2.0 + k3 * 2.0 + k4) * (h / 6.0);
+        }
+        x
+    }
+
+    #[test]
+    fn step_matches_the_integrated_affine_model() {
+        let p = VehicleParams::default();
+        // Away from an equilibrium of the positions (ψ ≠ 0, sway and yaw rate ≠ 0), so the affine term is not zero.
+        let op = OperatingPoint { psi: 0.7, velocity: [0.8, -0.3, 0.2] };
+        let d = zoh(&p, &op, 0.5);
+        assert_eq!(d.ts, 0.5);
+        assert!(d.affine.abs().max() > 1e-3, "{}", d.affine);
+        let x0 = Vector6::new(1.0, -2.0, 0.5, 0.6, 0.1, -0.05);
+        let u = Input::new(120.0, -15.0, 4.0);
+        let want = rk4_affine(&p, &op, &x0, &u, 0.5);
+        let got = d.step(&x0, &u);
+        assert!((got - want).abs().max() < 1e-10, "{}", (got - want).abs().max());
+        // From x_o with u_o the affine model follows the nonlinear one to first order: ẋ(0) = f(x_o, u_o).
+        let xo = op.state();
+        let uo = op.input(&p);
+        let f0 = model::dynamics(&p, &xo, &uo, &Vector3::zeros());
+        let tiny = zoh(&p, &op, 1e-6);
+        let slope = (tiny.step(&xo, &uo) - xo) / 1e-6;
+        assert!((slope - f0).abs().max() < 1e-5, "{}", (slope - f0).abs().max());
+    }
+
+    #[test]
+    fn eigenvalues_are_sorted_by_modulus() {
+        let p = VehicleParams::default();
+        let d = zoh(&p, &OperatingPoint { psi: 0.0, velocity: [1.0, 0.0, 0.0] }, 0.2);
+        let ev = d.eigenvalues();
+        assert_eq!(ev.len(), 6);
+        for w in ev.windows(2) {
+            assert!(w[0].0.hypot(w[0].1) <= w[1].0.hypot(w[1].1) + 1e-15, "{ev:?}");
+        }
+        // The product of the eigenvalues is det A = e^{tr(A_c) T_s}.
+        let det = (d.ac.trace() * 0.2).exp();
+        let prod = ev.iter().fold((1.0, 0.0), |(re, im), (a, b)| (re * a - im * b, re * b + im * a));
+        assert!((prod.0 - det).abs() < 1e-12 && prod.1.abs() < 1e-12, "{prod:?} vs {det}");
+    }
+
     #[test]
     fn at_rest_three_modes_on_the_unit_circle() {
         let p = VehicleParams::default();

@@ -224,6 +224,65 @@ mod tests {
         assert_eq!(Key::Command(Role::Agent, v(2)).expr(&team), "auvtb/t1/agent/2/command");
     }
 
+    /// Fixed strings (the contract as written in the module docs), not `Key::expr` compared with itself.
+    #[test]
+    fn every_helper_spells_its_key() {
+        let t = TeamId::new("t1").unwrap();
+        let v = |i| VehicleId::new(i).unwrap();
+        assert_eq!(measurement(&t, v(3)), "auvtb/t1/plant/3/measurement");
+        assert_eq!(clock(&t), "auvtb/t1/plant/0/clock");
+        assert_eq!(truth(&t), "auvtb/t1/plant/0/truth");
+        assert_eq!(plant_any(&t), "auvtb/t1/plant/**");
+        assert_eq!(command(&t, Role::Central, v(4)), "auvtb/t1/central/4/command");
+        assert_eq!(command_any(&t, v(4)), "auvtb/t1/*/4/command");
+        assert_eq!(commands(&t), "auvtb/t1/*/*/command");
+        assert_eq!(link_tx(&t, v(2)), "auvtb/t1/link/2/tx");
+        assert_eq!(link_tx_any(&t), "auvtb/t1/link/*/tx");
+        assert_eq!(link_rx(&t, v(2), v(5)), "auvtb/t1/link/2/rx/5");
+        assert_eq!(thrust(&t, v(6)), "auvtb/t1/bridge/6/thrust");
+        assert_eq!(thrust_any(&t), "auvtb/t1/bridge/*/thrust");
+        assert_eq!(alive(&t, Role::Agent, 7), "auvtb/t1/alive/agent/7");
+        assert_eq!(alive_any(&t), "auvtb/t1/alive/**");
+        assert_eq!(summary(&t, Role::Bridge, 0), "auvtb/t1/bridge/0/summary");
+        assert_eq!(summary_any(&t), "auvtb/t1/*/*/summary");
+        assert_eq!(summary_ack(&t), "auvtb/t1/plant/0/summary_ack");
+        // Every role has its own segment, as text and through Display.
+        let roles =
+            [(Role::Plant, "plant"), (Role::Agent, "agent"), (Role::Central, "central"), (Role::Bridge, "bridge")];
+        for (r, s) in roles {
+            assert_eq!(r.as_str(), s);
+            assert_eq!(r.to_string(), s);
+            assert_eq!(Key::parse(&t, &format!("auvtb/t1/alive/{s}/1")), Ok(Key::Alive(r, 1)));
+        }
+    }
+
+    /// Each concrete key has its own expression (no two kinds collide) and parses back to its own kind.
+    #[test]
+    fn distinct_keys_have_distinct_expressions() {
+        let t = TeamId::new("t1").unwrap();
+        let v = |i| VehicleId::new(i).unwrap();
+        let mut all = vec![Key::Clock, Key::Truth, Key::SummaryAck];
+        for i in 1..=3 {
+            all.extend([Key::Measurement(v(i)), Key::LinkTx(v(i)), Key::Thrust(v(i)), Key::LinkRx(v(i), v(4 - i + 1))]);
+            for r in [Role::Plant, Role::Agent, Role::Central, Role::Bridge] {
+                all.extend([Key::Command(r, v(i)), Key::Alive(r, i as u16), Key::Summary(r, i as u16)]);
+            }
+        }
+        let exprs: std::collections::BTreeSet<String> = all.iter().map(|k| k.expr(&t)).collect();
+        assert_eq!(exprs.len(), all.len());
+        for k in &all {
+            assert_eq!(Key::parse(&t, &k.expr(&t)).as_ref(), Ok(k));
+        }
+        // The reason names what is wrong.
+        let why = |s: &str| Key::parse(&t, s).unwrap_err().why;
+        assert_eq!(why("nope/t1/plant/0/clock"), "it does not start with auvtb/");
+        assert_eq!(why("auvtb/t2/plant/0/clock"), "it belongs to another team");
+        assert_eq!(why("auvtb/t1/plant/0/measurement"), "its vehicle id is not 1..=65535");
+        assert_eq!(why("auvtb/t1/alive/agent/x"), "its id is not a number 0..=65535");
+        assert_eq!(why("auvtb/t1/pilot/1/summary"), "its role is not plant, agent, central or bridge");
+        assert_eq!(why("auvtb/t1/plant/0/clock/x"), "unknown shape");
+    }
+
     #[test]
     fn foreign_and_malformed_keys_are_refused() {
         let team = TeamId::new("t1").unwrap();

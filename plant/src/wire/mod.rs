@@ -334,6 +334,94 @@ mod tests {
         assert!(matches!(decode::<CommandMsg>(&ok[..ok.len() - 3], &t, None), Err(DecodeError::Malformed(_))));
     }
 
+    #[test]
+    fn team_id_text_display_and_strict_deserialisation() {
+        let t = TeamId::new("team_7-a").unwrap();
+        assert_eq!(t.as_str(), "team_7-a");
+        assert_eq!(t.to_string(), "team_7-a");
+        assert!(TeamId::new(&"a".repeat(32)).is_ok());
+        // CBOR text "t1" is 62 74 31; "A" (61 41) is not a valid team id and must not deserialise.
+        let ok: TeamId = cbor4ii::serde::from_slice(&[0x62, 0x74, 0x31]).unwrap();
+        assert_eq!(ok, TeamId::new("t1").unwrap());
+        assert!(cbor4ii::serde::from_slice::<TeamId>(&[0x61, 0x41]).is_err());
+    }
+
+    #[test]
+    fn header_time_must_be_finite() {
+        let t = TeamId::new("t1").unwrap();
+        for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+            let h = Header { v: 0, team: t.clone(), src: 1, seq: 0, k: 0, t: bad };
+            let bytes = encode(h, &ClockMsg { last: false });
+            assert_eq!(decode::<ClockMsg>(&bytes, &t, Some(1)), Err(DecodeError::NonFinite("header.t")));
+        }
+        let bytes = encode(header("t1", 1), &ClockMsg { last: true });
+        let (h, c) = decode::<ClockMsg>(&bytes, &t, Some(1)).unwrap();
+        assert_eq!((h.v, h.src, h.t, c.last), (schemas::CLOCK, 1, 8.4, true));
+        // src None accepts any sender; Some(s) only s.
+        assert!(decode::<ClockMsg>(&bytes, &t, None).is_ok());
+        assert_eq!(decode::<ClockMsg>(&bytes, &t, Some(2)), Err(DecodeError::Source { got: 1, expected: 2 }));
+        let other = TeamId::new("t2").unwrap();
+        assert_eq!(
+            decode::<ClockMsg>(&bytes, &other, None),
+            Err(DecodeError::Team { got: "t1".into(), expected: "t2".into() })
+        );
+    }
+
+    #[test]
+    fn truth_needs_two_coordinates_per_vehicle() {
+        let t = TeamId::new("t1").unwrap();
+        let msg = |ids: Vec<u16>, xy: Vec<f64>| encode(header("t1", 0), &TruthMsg { ids, xy });
+        let (_, ok) = decode::<TruthMsg>(&msg(vec![1, 2, 3], vec![0.0, 1.0, 2.0, 3.0, 4.0, 5.0]), &t, None).unwrap();
+        assert_eq!(ok.xy.len(), 6);
+        assert!(decode::<TruthMsg>(&msg(vec![], vec![]), &t, None).is_ok());
+        assert_eq!(
+            decode::<TruthMsg>(&msg(vec![1, 2, 3], vec![0.0; 5]), &t, None),
+            Err(DecodeError::Size { field: "xy", got: 5, expected: 6 })
+        );
+        assert_eq!(
+            decode::<TruthMsg>(&msg(vec![1], vec![0.0; 1]), &t, None),
+            Err(DecodeError::Size { field: "xy", got: 1, expected: 2 })
+        );
+        assert_eq!(
+            decode::<TruthMsg>(&msg(vec![1], vec![0.0, f64::INFINITY]), &t, None),
+            Err(DecodeError::NonFinite("xy"))
+        );
+        // The measurement: six finite numbers.
+        let m = |x: Vec<f64>| encode(header("t1", 0), &MeasurementMsg { x });
+        assert!(decode::<MeasurementMsg>(&m(vec![0.5; 6]), &t, None).is_ok());
+        assert_eq!(
+            decode::<MeasurementMsg>(&m(vec![0.5; 7]), &t, None),
+            Err(DecodeError::Size { field: "x", got: 7, expected: 6 })
+        );
+        assert_eq!(decode::<MeasurementMsg>(&m(vec![f64::NAN; 6]), &t, None), Err(DecodeError::NonFinite("x")));
+        assert_eq!(check_finite("f", &[1.0, -2.0, 0.0]), Ok(()));
+        assert_eq!(check_finite("f", &[1.0, f64::NAN]), Err(DecodeError::NonFinite("f")));
+    }
+
+    #[test]
+    fn summary_acks_are_bounded() {
+        assert_eq!(SummaryAckMsg::label(keys::Role::Agent, 3), "agent/3");
+        assert_eq!(SummaryAckMsg::label(keys::Role::Central, 0), "central/0");
+        let ack = |units: Vec<String>| SummaryAckMsg { units }.check();
+        assert_eq!(ack(vec!["agent/1".into()]), Ok(()));
+        assert_eq!(ack(vec![]), Ok(()));
+        assert_eq!(ack(vec![String::new(); 65_536]), Ok(()));
+        assert_eq!(
+            ack(vec![String::new(); 65_537]),
+            Err(DecodeError::Size { field: "units", got: 65_537, expected: 65_536 })
+        );
+        assert_eq!(ack(vec!["a".repeat(64)]), Ok(()));
+        assert_eq!(
+            ack(vec!["a".into(), "a".repeat(65)]),
+            Err(DecodeError::Range("units: label of 65 bytes (at most 64)".into()))
+        );
+        // Through the wire too.
+        let t = TeamId::new("t1").unwrap();
+        let bytes = encode(header("t1", 0), &SummaryAckMsg { units: vec!["agent/2".into()] });
+        let (h, m) = decode::<SummaryAckMsg>(&bytes, &t, Some(0)).unwrap();
+        assert_eq!((h.v, m.units), (schemas::SUMMARY_ACK, vec!["agent/2".to_string()]));
+    }
+
     proptest! {
         #[test]
         fn round_trip(x in proptest::collection::vec(-1e6f64..1e6, 6), seq in any::<u64>(), k in any::<u64>()) {
