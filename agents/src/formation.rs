@@ -349,6 +349,149 @@ mod tests {
     }
 
     #[test]
+    fn wrap_angle_and_state_error_known_values() {
+        let pi = std::f64::consts::PI;
+        for (a, want) in
+            [(0.0, 0.0), (0.5, 0.5), (-0.5, -0.5), (3.0 * pi / 2.0, -pi / 2.0), (-3.0 * pi / 2.0, pi / 2.0)]
+        {
+            assert!((wrap_angle(a) - want).abs() < 1e-12, "{a}: {}", wrap_angle(a));
+        }
+        assert!((wrap_angle(7.0) - (7.0 - 2.0 * pi)).abs() < 1e-12);
+        let x = Vector6::new(1.0, 2.0, 3.0, 0.5, 0.25, -0.125);
+        let r = Vector6::new(0.5, -1.0, -3.0, 0.0, 1.0, 0.0);
+        let d = state_error(&x, &r);
+        assert_eq!((d[0], d[1]), (0.5, 3.0));
+        assert!((d[2] - (6.0 - 2.0 * pi)).abs() < 1e-12, "heading wrapped: {}", d[2]);
+        assert_eq!((d[3], d[4], d[5]), (0.5, -0.75, -0.125));
+        // The stacked errors are plain differences (no wrap: [3.5] is linear).
+        let e = state_errors(&[x, r], &[r, r]);
+        assert_eq!(e, vec![x - r, State::zeros()]);
+    }
+
+    #[test]
+    fn offsets_shift_and_desired_states_by_hand() {
+        let f = Formation::from_offsets(vec![Vector3::new(0.0, 0.0, 0.0), Vector3::new(1.0, -2.0, 0.5)]);
+        assert_eq!(f.offsets(), &[Vector3::zeros(), Vector3::new(1.0, -2.0, 0.5)]);
+        assert_eq!(f.pair(1, 0), Vector3::new(1.0, -2.0, 0.5));
+        assert_eq!(f.pair(0, 1), Vector3::new(-1.0, 2.0, -0.5));
+        let leader = Vector6::new(10.0, 20.0, 0.1, 1.0, 0.0, 0.0);
+        assert_eq!(f.desired(1, &leader), Vector6::new(11.0, 18.0, 0.6, 1.0, 0.0, 0.0));
+        assert_eq!(f.desired(0, &leader), leader);
+        let x_o = Vector6::new(1.0, 1.0, 0.0, 0.3, 0.2, 0.1);
+        assert_eq!(shift_offset(&x_o, &f, 0, 1), Vector6::new(2.0, -1.0, 0.5, 0.3, 0.2, 0.1));
+        assert_eq!(shift_offset(&x_o, &f, 1, 0), Vector6::new(0.0, 3.0, -0.5, 0.3, 0.2, 0.1));
+        assert_eq!(shift_offset(&x_o, &f, 1, 1), x_o);
+    }
+
+    #[test]
+    fn from_pairs_rejects_unknown_and_non_finite() {
+        let v = ids(3);
+        let stranger = VehicleId::new(9).unwrap();
+        let pairs = vec![(v[0], v[1], [1.0, 0.0, 0.0]), (v[1], v[2], [1.0, 0.0, 0.0])];
+        let f = Formation::from_pairs(&v, &pairs, (v[1], [5.0, 5.0, 0.0]), 1e-9).unwrap();
+        // d_1 − d_2 = 1 and d_2 − d_3 = 1 around d_2 = 5: d = [6, 5, 4] in x.
+        let xs: Vec<f64> = f.offsets().iter().map(|d| d[0]).collect();
+        assert_eq!(xs, vec![6.0, 5.0, 4.0]);
+        assert!(f.offsets().iter().all(|d| d[1] == 5.0));
+        assert_eq!(
+            Formation::from_pairs(&v, &[(v[0], stranger, [0.0; 3])], (v[0], [0.0; 3]), 1e-9),
+            Err(FormationError::UnknownVehicle(v[0], stranger))
+        );
+        assert_eq!(
+            Formation::from_pairs(&v, &[(stranger, v[0], [0.0; 3])], (v[0], [0.0; 3]), 1e-9),
+            Err(FormationError::UnknownVehicle(stranger, v[0]))
+        );
+        assert_eq!(
+            Formation::from_pairs(&v, &pairs, (stranger, [0.0; 3]), 1e-9),
+            Err(FormationError::UnknownVehicle(stranger, stranger))
+        );
+        assert_eq!(
+            Formation::from_pairs(&v, &[(v[1], v[0], [0.0, f64::NAN, 0.0])], (v[0], [0.0; 3]), 1e-9),
+            Err(FormationError::NotFinite(v[1]))
+        );
+        // A cycle that closes to within the tolerance is accepted, one just outside it is not.
+        let mut cyc = pairs.clone();
+        cyc.push((v[2], v[0], [-2.0 + 1e-7, 0.0, 0.0]));
+        assert!(Formation::from_pairs(&v, &cyc, (v[0], [0.0; 3]), 1e-6).is_ok());
+        assert!(matches!(Formation::from_pairs(&v, &cyc, (v[0], [0.0; 3]), 1e-8), Err(FormationError::NotClosed(..))));
+    }
+
+    /// [3.20] from a unit's view, against numbers written out by hand on a 3-vehicle path 1–2–3 with g = [1, 0, 0].
+    #[test]
+    fn local_view_error_by_hand() {
+        let v = ids(3);
+        let e = |a: usize, b: usize| [v[a], v[b]];
+        let g = FormationGraph::new(&v, &Topology::Edges(vec![e(0, 1), e(1, 2)]), &[2.0, 0.0, 0.0]).unwrap();
+        let w = g.w();
+        let f = Formation::from_offsets(vec![
+            Vector3::new(0.0, 0.0, 0.0),
+            Vector3::new(0.0, -2.0, 0.0),
+            Vector3::new(0.0, -4.0, 0.0),
+        ]);
+        let leader = Vector6::new(1.0, 0.0, 0.0, 1.0, 0.0, 0.0);
+        let xs = [
+            Vector6::new(1.5, 0.0, 0.0, 1.0, 0.0, 0.0),
+            Vector6::new(1.0, -1.0, 0.2, 1.0, 0.0, 0.0),
+            Vector6::new(1.0, -4.5, 0.0, 0.5, 0.0, 0.0),
+        ];
+        let seen = LocalView { w: &w, gains: g.leader_gains(), formation: &f, leader: Some(&leader) };
+        // Row 0: a_01 (x_0 − x_1 − (d_0 − d_1)) + g_0 (x_0 − x_0^*) = [0.5, −1, −0.2, 0…] + 2·[0.5, 0, 0, 0…].
+        let e0 = seen.error(0, |n| Some(xs[n]));
+        assert!((e0 - Vector6::new(1.5, -1.0, -0.2, 0.0, 0.0, 0.0)).abs().max() < 1e-12, "{e0}");
+        // Row 1 (not pinned): (x_1 − x_0 − (−2 e_y)) + (x_1 − x_2 − (2 e_y)) = [−0.5, 1, 0.2, 0] + [0, 1.5, 0.2, 0.5].
+        let e1 = seen.error(1, |n| Some(xs[n]));
+        assert!((e1 - Vector6::new(-0.5, 2.5, 0.4, 0.5, 0.0, 0.0)).abs().max() < 1e-12, "{e1}");
+        // A neighbour not heard from contributes nothing; an unknown own state gives zero.
+        let e1_partial = seen.error(1, |n| (n != 2).then_some(xs[n]));
+        assert!((e1_partial - Vector6::new(-0.5, 1.0, 0.2, 0.0, 0.0, 0.0)).abs().max() < 1e-12);
+        assert_eq!(seen.error(1, |n| (n != 1).then_some(xs[n])), State::zeros());
+        // Without the leader the pinning term is dropped, and nothing is assumed for absent vehicles.
+        let blind = LocalView { leader: None, ..seen };
+        let e0_blind = blind.error(0, |n| Some(xs[n]));
+        assert!((e0_blind - Vector6::new(0.5, -1.0, -0.2, 0.0, 0.0, 0.0)).abs().max() < 1e-12, "{e0_blind}");
+        assert_eq!(blind.absent(2), None);
+        assert_eq!(seen.absent(2), Some(Vector6::new(1.0, -4.0, 0.0, 1.0, 0.0, 0.0)));
+        // Heading differences are wrapped: 3 rad against −3 rad is 6 − 2π, not 6.
+        let turned = [Vector6::new(0.0, 0.0, 3.0, 0.0, 0.0, 0.0), Vector6::new(0.0, 2.0, -3.0, 0.0, 0.0, 0.0), xs[2]];
+        let e_turn = blind.error(0, |n| Some(turned[n]));
+        assert!((e_turn[2] - (6.0 - 2.0 * std::f64::consts::PI)).abs() < 1e-12, "{e_turn}");
+        // The team error stacks every row of (W ⊗ I) δX.
+        let desired: Vec<State> = (0..3).map(|i| f.desired(i, &leader)).collect();
+        let dx = state_errors(&xs, &desired);
+        let big = team_formation_error(&g, &dx);
+        assert_eq!(big.len(), 18);
+        for i in 0..3 {
+            let mut want = State::zeros();
+            for j in 0..3 {
+                want += dx[j] * w[(i, j)];
+            }
+            assert!((big.rows(6 * i, 6) - want).abs().max() < 1e-12);
+        }
+        assert!((big.rows(0, 6) - e0).abs().max() < 1e-12, "the two forms of [3.20]/[3.21] agree");
+    }
+
+    #[test]
+    fn leader_restarts_when_asked_for_an_earlier_step() {
+        let p = VehicleParams::default();
+        let d = zoh(&p, &OperatingPoint::default(), 0.2);
+        let x0 = Vector6::new(1.0, 2.0, 0.0, 0.0, 0.0, 0.0);
+        let u = Input::new(170.0, 0.0, 0.0);
+        let mut l = VirtualLeader::new(d.clone(), x0, u);
+        assert_eq!(l.u_star(), u);
+        assert_eq!(l.at(0), x0);
+        // Surge from rest under τ_u = 170 N, m_u = 200 kg, d_u = 170 kg/s: v_u(t) = 1 − e^{−0.85 t}.
+        let v1 = l.at(1)[3];
+        assert!((v1 - (1.0 - (-0.85f64 * 0.2).exp())).abs() < 1e-12, "{v1}");
+        let far = l.at(50);
+        let t = 50.0 * 0.2;
+        let want_x = 1.0 + t - (1.0 - (-0.85f64 * t).exp()) / 0.85;
+        assert!((far[0] - want_x).abs() < 1e-9, "{} vs {want_x}", far[0]);
+        assert_eq!(l.at(1)[3], v1, "going back restarts from the initial state");
+        assert_eq!(l.at(50), far);
+        assert_eq!(l.at(0), x0);
+    }
+
+    #[test]
     fn leader_cruises_at_one_metre_per_second() {
         let p = VehicleParams::default();
         let d = zoh(&p, &OperatingPoint::default(), 0.2);

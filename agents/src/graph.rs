@@ -287,6 +287,87 @@ mod tests {
         assert!(matches!(FormationGraph::new(&v[..2], &Topology::Ring, &[1.0; 2]), Err(GraphError::RingTooSmall(2))));
     }
 
+    /// Laplacian identities on an explicit path 1–2–3–4 with a chord 2–4: ℒ𝟏 = 0, ℒ = ℒᵀ, tr ℒ = 2|E|,
+    /// ℒ_ii = deg(i), ℒ_ij = −a_ij, W = ℒ + G, and λ₂ of the known spectrum.
+    #[test]
+    fn laplacian_identities_on_explicit_edges() {
+        let v = ids(4);
+        let e = |a: usize, b: usize| [v[a], v[b]];
+        let gains = [0.0, 0.5, 0.0, 2.0];
+        let g = FormationGraph::new(&v, &Topology::Edges(vec![e(0, 1), e(1, 2), e(2, 3), e(1, 3)]), &gains).unwrap();
+        assert_eq!((g.len(), g.is_empty(), g.ids()), (4, false, &v[..]));
+        assert_eq!(g.leader_gains(), &gains[..]);
+        assert_eq!(
+            (g.index_of(v[0]), g.index_of(v[3]), g.index_of(VehicleId::new(9).unwrap())),
+            (Some(0), Some(3), None)
+        );
+        let a = g.adjacency();
+        let want_a = DMatrix::from_row_slice(
+            4,
+            4,
+            &[
+                0.0, 1.0, 0.0, 0.0, //
+                1.0, 0.0, 1.0, 1.0, //
+                0.0, 1.0, 0.0, 1.0, //
+                0.0, 1.0, 1.0, 0.0,
+            ],
+        );
+        assert_eq!(a, &want_a);
+        assert_eq!(g.neighbours(1), vec![0, 2, 3]);
+        assert_eq!(g.neighbours(0), vec![1]);
+        assert_eq!(g.closed_neighbourhood(3), vec![3, 1, 2]);
+        let l = g.laplacian();
+        let deg = [1.0, 3.0, 2.0, 2.0];
+        for i in 0..4 {
+            assert_eq!(l.row(i).sum(), 0.0, "ℒ𝟏 = 0");
+            assert_eq!(l[(i, i)], deg[i]);
+            for j in 0..4 {
+                assert_eq!(l[(i, j)], l[(j, i)]);
+                if i != j {
+                    assert_eq!(l[(i, j)], -want_a[(i, j)]);
+                }
+            }
+        }
+        assert_eq!(l.trace(), 2.0 * 4.0);
+        let w = g.w();
+        for i in 0..4 {
+            for j in 0..4 {
+                assert_eq!(w[(i, j)], l[(i, j)] + if i == j { gains[i] } else { 0.0 });
+            }
+        }
+        // The spectrum of this graph's ℒ is {0, 1, 3, 4}: its characteristic polynomial is λ(λ−1)(λ−3)(λ−4).
+        assert!((g.algebraic_connectivity() - 1.0).abs() < 1e-12, "{}", g.algebraic_connectivity());
+        // A path of 3 (λ₂ = 1) from the ring of another team, and the complete graph of 3 (λ₂ = 3).
+        let p3 = FormationGraph::new(&ids(3), &Topology::Edges(vec![e(0, 1), e(1, 2)]), &[1.0; 3]).unwrap();
+        assert!((p3.algebraic_connectivity() - 1.0).abs() < 1e-12);
+        let k3 = p3.with_topology(&Topology::Complete).unwrap();
+        assert_eq!(k3.leader_gains(), &[1.0; 3]);
+        assert!((k3.algebraic_connectivity() - 3.0).abs() < 1e-12);
+        // A single vehicle: connected, λ₂ undefined (0).
+        let one = FormationGraph::new(&ids(1), &Topology::Complete, &[1.0]).unwrap();
+        assert_eq!((one.len(), one.algebraic_connectivity()), (1, 0.0));
+        assert_eq!(one.neighbours(0), Vec::<usize>::new());
+        assert!(matches!(FormationGraph::new(&[], &Topology::Complete, &[]), Err(GraphError::Empty)));
+    }
+
+    #[test]
+    fn disconnection_names_every_unreached_vehicle() {
+        let v = ids(5);
+        let e = |a: usize, b: usize| [v[a], v[b]];
+        // 1–3 and 2–4–5: from vehicle 1 only 3 is reached.
+        let err = FormationGraph::new(&v, &Topology::Edges(vec![e(0, 2), e(1, 3), e(3, 4)]), &[1.0; 5]).unwrap_err();
+        assert_eq!(err, GraphError::Disconnected("2, 4, 5".into(), v[0]));
+        // An isolated vehicle 5 at the end.
+        let err = FormationGraph::new(&v, &Topology::Edges(vec![e(0, 1), e(1, 2), e(2, 3)]), &[1.0; 5]).unwrap_err();
+        assert_eq!(err, GraphError::Disconnected("5".into(), v[0]));
+        // Reachable only through a chain (depth-first must follow it all the way).
+        assert!(FormationGraph::new(&v, &Topology::Edges(vec![e(4, 3), e(3, 2), e(2, 1), e(1, 0)]), &[1.0; 5]).is_ok());
+        assert!(matches!(
+            FormationGraph::new(&v, &Topology::Ring, &[1.0, f64::NAN, 0.0, 0.0, 0.0]),
+            Err(GraphError::BadGain(1, _))
+        ));
+    }
+
     #[test]
     fn w_is_positive_definite_when_connected_and_pinned() {
         // Single leader: g = [1, 0, 0, 0, 0] (the thesis's other reading).

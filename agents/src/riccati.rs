@@ -226,6 +226,94 @@ mod tests {
         }
     }
 
+    /// The residual against the scalar DARE written out by hand: (a²p − a²b²p²/(r + b²p) + q − p) / max(1, p).
+    #[test]
+    fn residual_of_a_wrong_p_is_the_scalar_formula() {
+        let m = |v: f64| DMatrix::from_element(1, 1, v);
+        let (a, b, q, r) = (2.0f64, 3.0, 5.0, 7.0);
+        for p in [11.0, 0.5, 2.0] {
+            let want = (a * a * p - a * a * b * b * p * p / (r + b * b * p) + q - p).abs() / p.max(1.0);
+            let got = dare_residual(&m(a), &m(b), &m(q), &m(r), &m(p));
+            assert!((got - want).abs() < 1e-12 * want.max(1.0), "p = {p}: {got} vs {want}");
+            assert!(got > 1e-3);
+        }
+        // A 2×2 case with an off-diagonal P and a non-square B, against the equation assembled term by term.
+        let a2 = DMatrix::from_row_slice(2, 2, &[1.0, 0.2, -0.1, 0.9]);
+        let b2 = DMatrix::from_row_slice(2, 1, &[0.0, 0.5]);
+        let q2 = DMatrix::from_row_slice(2, 2, &[2.0, 0.0, 0.0, 1.0]);
+        let r2 = m(0.3);
+        let p2 = DMatrix::from_row_slice(2, 2, &[4.0, 1.0, 1.0, 3.0]);
+        // s = r + bᵀPb = 0.3 + 0.25·3 = 1.05; bᵀPA = [0.5·(1·1 + 3·(−0.1)), 0.5·(1·0.2 + 3·0.9)] = [0.35, 1.45].
+        let s = 1.05f64;
+        let g = [0.35f64, 1.45];
+        let apa = a2.transpose() * &p2 * &a2;
+        let mut worst: f64 = 0.0;
+        for i in 0..2 {
+            for j in 0..2 {
+                worst = worst.max((apa[(i, j)] - g[i] * g[j] / s + q2[(i, j)] - p2[(i, j)]).abs());
+            }
+        }
+        let got = dare_residual(&a2, &b2, &q2, &r2, &p2);
+        assert!((got - worst / 4.0).abs() < 1e-12, "{got} vs {}", worst / 4.0);
+        // A singular R + BᵀPB has no residual.
+        assert_eq!(dare_residual(&m(1.0), &m(1.0), &m(1.0), &m(-1.0), &m(1.0)), f64::INFINITY);
+    }
+
+    #[test]
+    fn solution_solves_the_equation_it_claims() {
+        // Two states, one input, an unstable open loop: P must satisfy the DARE, K must be (R + BᵀPB)⁻¹BᵀPA and
+        // A − BK must have the reported spectral radius < 1.
+        let a = DMatrix::from_row_slice(2, 2, &[1.1, 0.3, 0.0, 0.95]);
+        let b = DMatrix::from_row_slice(2, 1, &[0.0, 1.0]);
+        let q = DMatrix::from_row_slice(2, 2, &[1.0, 0.0, 0.0, 0.5]);
+        let r = DMatrix::from_element(1, 1, 2.0);
+        let s = dare(&a, &b, &q, &r, 1e-14, 100).unwrap();
+        assert!(dare_residual(&a, &b, &q, &r, &s.p) < 1e-12);
+        let k = (&r + b.transpose() * &s.p * &b).try_inverse().unwrap() * b.transpose() * &s.p * &a;
+        assert!((&k - &s.k).abs().max() < 1e-10);
+        let acl = &a - &b * &s.k;
+        // Eigenvalues of a 2×2 from its trace and determinant.
+        let (tr, det) = (acl.trace(), acl.determinant());
+        let disc = tr * tr / 4.0 - det;
+        let rho = if disc >= 0.0 { (tr / 2.0).abs() + disc.sqrt() } else { det.sqrt() };
+        assert!((s.spectral_radius - rho).abs() < 1e-10 && rho < 1.0, "{} vs {rho}", s.spectral_radius);
+        assert!(s.iterations >= 2);
+    }
+
+    #[test]
+    fn spectral_radius_of_known_matrices() {
+        let rot = DMatrix::from_row_slice(2, 2, &[0.0, -2.0, 2.0, 0.0]); // eigenvalues ±2i
+        assert!((spectral_radius(&rot) - 2.0).abs() < 1e-12);
+        let tri = DMatrix::from_row_slice(3, 3, &[0.5, 7.0, 1.0, 0.0, -0.9, 3.0, 0.0, 0.0, 0.2]);
+        assert!((spectral_radius(&tri) - 0.9).abs() < 1e-12);
+        assert_eq!(spectral_radius(&DMatrix::zeros(2, 2)), 0.0);
+        assert_eq!(spectral_radius(&DMatrix::from_element(1, 1, f64::NAN)), f64::INFINITY);
+        assert_eq!(spectral_radius(&DMatrix::from_element(1, 1, -3.0)), 3.0);
+    }
+
+    #[test]
+    fn every_dimension_is_checked() {
+        let m = |r: usize, c: usize| DMatrix::<f64>::identity(r, c);
+        let ok = dare(&(m(2, 2) * 0.5), &m(2, 1), &m(2, 2), &m(1, 1), 1e-12, 50);
+        assert!(ok.is_ok());
+        for (a, b, q, r) in [
+            (m(2, 3), m(2, 1), m(2, 2), m(1, 1)),
+            (m(2, 2), m(3, 1), m(2, 2), m(1, 1)),
+            (m(2, 2), m(2, 1), m(3, 3), m(1, 1)),
+            (m(2, 2), m(2, 1), m(2, 3), m(1, 1)),
+            (m(2, 2), m(2, 1), m(2, 2), m(2, 2)),
+            (m(2, 2), m(2, 1), m(2, 2), m(1, 2)),
+        ] {
+            assert!(matches!(dare(&a, &b, &q, &r, 1e-12, 50), Err(SolveError::Dimensions(_))), "{a} {b} {q} {r}");
+        }
+        // One doubling is not enough for the scalar case.
+        let s = |v: f64| DMatrix::from_element(1, 1, v);
+        assert!(matches!(
+            dare(&s(2.0), &s(1.0), &s(1.0), &s(1.0), 1e-14, 1),
+            Err(SolveError::NotConverged { iterations: 1, .. })
+        ));
+    }
+
     #[test]
     fn failures_are_typed() {
         let a = DMatrix::from_element(1, 1, 2.0);
