@@ -348,6 +348,17 @@ mod tests {
         assert!((big.rows(6, 6) - formation_error(&g, 1, &dx)).abs().max() < 1e-15);
     }
 
+    /// The exact bits of the shift-by-π arithmetic that the trajectory digests depend on (see [`wrap_angle`]),
+    /// computed by hand with IEEE fmod: shifting by −π instead of +π is the same angle but other bits.
+    #[test]
+    #[allow(clippy::approx_constant)] // −3.14 is an angle near −π, not an approximation of it
+    fn wrap_angle_keeps_its_exact_bits() {
+        assert_eq!(wrap_angle(0.1), 0.10000000000000009);
+        assert_eq!(wrap_angle(-3.14), -3.14);
+        assert_eq!(wrap_angle(-15.99), 2.8595559215387585);
+        assert_eq!(wrap_angle(7.0), 0.7168146928204138);
+    }
+
     #[test]
     fn wrap_angle_and_state_error_known_values() {
         let pi = std::f64::consts::PI;
@@ -409,7 +420,11 @@ mod tests {
             Formation::from_pairs(&v, &[(v[1], v[0], [0.0, f64::NAN, 0.0])], (v[0], [0.0; 3]), 1e-9),
             Err(FormationError::NotFinite(v[1]))
         );
-        // A cycle that closes to within the tolerance is accepted, one just outside it is not.
+        // A cycle that closes exactly is accepted even with no tolerance at all; one that closes to within
+        // the tolerance is accepted, one just outside it is not.
+        let mut exact = pairs.clone();
+        exact.push((v[2], v[0], [-2.0, 0.0, 0.0]));
+        assert!(Formation::from_pairs(&v, &exact, (v[0], [0.0; 3]), 0.0).is_ok());
         let mut cyc = pairs.clone();
         cyc.push((v[2], v[0], [-2.0 + 1e-7, 0.0, 0.0]));
         assert!(Formation::from_pairs(&v, &cyc, (v[0], [0.0; 3]), 1e-6).is_ok());
@@ -445,6 +460,18 @@ mod tests {
         let e1_partial = seen.error(1, |n| (n != 2).then_some(xs[n]));
         assert!((e1_partial - Vector6::new(-0.5, 1.0, 0.2, 0.0, 0.0, 0.0)).abs().max() < 1e-12);
         assert_eq!(seen.error(1, |n| (n != 1).then_some(xs[n])), State::zeros());
+        // Vehicle 3 is not vehicle 1's neighbour: even a non-finite estimate of it cannot leak into row 0.
+        let e0_nan = seen.error(0, |n| Some(if n == 2 { State::from_element(f64::NAN) } else { xs[n] }));
+        assert_eq!(e0_nan, e0);
+        // Edge weights scale their terms: W of the same path with a_01 = 3 (ℒ_00 = 3, W_00 = 3 + g_0).
+        let mut w3 = w.clone();
+        w3[(0, 1)] = -3.0;
+        w3[(1, 0)] = -3.0;
+        w3[(0, 0)] = 5.0;
+        w3[(1, 1)] = 4.0;
+        let weighted = LocalView { w: &w3, ..seen };
+        let e0_w = weighted.error(0, |n| Some(xs[n]));
+        assert!((e0_w - Vector6::new(2.5, -3.0, -0.6, 0.0, 0.0, 0.0)).abs().max() < 1e-12, "{e0_w}");
         // Without the leader the pinning term is dropped, and nothing is assumed for absent vehicles.
         let blind = LocalView { leader: None, ..seen };
         let e0_blind = blind.error(0, |n| Some(xs[n]));

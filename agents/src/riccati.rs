@@ -68,6 +68,12 @@ pub fn spectral_radius(m: &DMatrix<f64>) -> f64 {
     if let Some(schur) = nalgebra::linalg::Schur::try_new(m.clone(), f64::EPSILON, 200 * m.nrows().max(1)) {
         return schur.complex_eigenvalues().iter().map(|z| z.norm()).fold(0.0, f64::max);
     }
+    gelfand_radius(m)
+}
+
+/// The fallback of [`spectral_radius`]: Gelfand's ‖M^(2^j)‖^(1/2^j) after 29 squarings, rescaled so that
+/// no power overflows.
+fn gelfand_radius(m: &DMatrix<f64>) -> f64 {
     // M^(2^j) = e^(log_s) · p, with p kept at unit norm.
     let (mut p, mut log_s) = (m.clone(), 0.0f64);
     let mut estimate = f64::INFINITY;
@@ -289,6 +295,43 @@ mod tests {
         assert_eq!(spectral_radius(&DMatrix::zeros(2, 2)), 0.0);
         assert_eq!(spectral_radius(&DMatrix::from_element(1, 1, f64::NAN)), f64::INFINITY);
         assert_eq!(spectral_radius(&DMatrix::from_element(1, 1, -3.0)), 3.0);
+    }
+
+    /// The Schur fallback on its own (nalgebra's bounded Schur iteration converges on every matrix here, so
+    /// `spectral_radius` never reaches it in these tests): known spectral radii, a defective (Jordan) matrix
+    /// whose powers grow like k·λ^k, and a nilpotent one whose square is zero.
+    #[test]
+    fn gelfand_fallback_estimates_known_radii() {
+        let m = |r: usize, v: &[f64]| DMatrix::from_row_slice(r, r, v);
+        let diag = m(3, &[0.5, 0.0, 0.0, 0.0, -2.0, 0.0, 0.0, 0.0, 1.0]);
+        assert!((gelfand_radius(&diag) - 2.0).abs() < 1e-12, "{}", gelfand_radius(&diag));
+        let rot = m(2, &[0.0, -2.0, 2.0, 0.0]);
+        // ‖M^k‖_F = √2 · 2^k here, so the estimate is 2 · 2^(1/2^30): within 2e-9 of 2.
+        assert!((gelfand_radius(&rot) - 2.0).abs() < 2e-9, "{}", gelfand_radius(&rot));
+        let small = m(2, &[0.0, -1e-3, 1e-3, 0.0]);
+        assert!((gelfand_radius(&small) - 1e-3).abs() < 1e-12, "{}", gelfand_radius(&small));
+        let jordan = m(2, &[0.9, 1.0, 0.0, 0.9]);
+        assert!((gelfand_radius(&jordan) - 0.9).abs() < 1e-7, "{}", gelfand_radius(&jordan));
+        assert_eq!(gelfand_radius(&m(2, &[0.0, 1.0, 0.0, 0.0])), 0.0);
+        assert_eq!(gelfand_radius(&DMatrix::zeros(3, 3)), 0.0);
+        assert!((gelfand_radius(&m(1, &[-3.0])) - 3.0).abs() < 1e-12);
+        let full = m(3, &[0.2, 0.7, -0.1, 0.4, -0.3, 0.5, 0.0, 0.6, 0.1]);
+        let want = spectral_radius(&full);
+        assert!((gelfand_radius(&full) - want).abs() < 1e-7 * want, "{} vs {want}", gelfand_radius(&full));
+    }
+
+    /// The stopping test is relative: a tiny and a huge Q give P to full relative accuracy. Scalar a = ½, b = r = 1:
+    /// p² + (¾ − q)p − q = 0.
+    #[test]
+    fn convergence_is_relative_to_the_scale_of_p() {
+        let m = |v: f64| DMatrix::from_element(1, 1, v);
+        for q in [1e-8f64, 1.0, 1e8] {
+            // The positive root, in the form without cancellation.
+            let sq = ((0.75 - q) * (0.75 - q) + 4.0 * q).sqrt();
+            let want = if q < 0.75 { 2.0 * q / (sq + 0.75 - q) } else { ((q - 0.75) + sq) / 2.0 };
+            let s = dare(&m(0.5), &m(1.0), &m(q), &m(1.0), 1e-13, 60).unwrap();
+            assert!((s.p[(0, 0)] - want).abs() <= 1e-10 * want, "q = {q}: {} vs {want}", s.p[(0, 0)]);
+        }
     }
 
     #[test]
