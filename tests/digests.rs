@@ -3,7 +3,7 @@
 //! `tests/digests/trajectories.txt`.
 //!
 //! A refactor must leave every digest unchanged. A change that is meant to alter trajectories re-records
-//! them: `AUVTB_BLESS_DIGESTS=1 cargo test --test digests`, and the diff of the file shows which runs moved.
+//! them: `AUVTB_BLESS_DIGESTS=1 cargo test --workspace --test digests`, and the diff of the file shows which runs moved.
 
 use auv_agents::SchemeKind;
 use auv_testbed::config::{DEFAULT_SCENARIO, Scenario};
