@@ -230,10 +230,11 @@ impl SemiAgent {
 /// One agent per vehicle, with the gains of the design-time protocol.
 pub fn build(design: &TeamDesign) -> Result<Vec<Box<dyn Controller>>, ControlError> {
     let ex = design_exchange(design)?;
-    // The fresh-error radius unless the delayed loop needed a smaller gain: then the delayed radius with it,
+    // The fresh-error radius while the delayed loop is stable with the full gains; otherwise the delayed radius
+    // with the chosen scale (also when no scale below 1 helps),
     // so that a team no scale can stabilise is refused (SchemeKind::build).
     let (gain_scale, rho_delayed) = ex.gain_scale;
-    let rho = if gain_scale < 1.0 { rho_delayed } else { ex.spectral_radius };
+    let rho = if gain_scale < 1.0 || rho_delayed >= 1.0 { rho_delayed } else { ex.spectral_radius };
     Ok(ex
         .agents
         .into_iter()
