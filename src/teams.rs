@@ -35,11 +35,20 @@ pub struct TeamOptions {
     pub duration: f64,
     /// `[control.offset_free] enabled`.
     pub offset_free: bool,
+    /// `[control.leader_observer] enabled`.
+    pub leader_observer: bool,
 }
 
 impl Default for TeamOptions {
     fn default() -> Self {
-        Self { min_vehicles: 2, max_vehicles: 20, fault_probability: 0.3, duration: 60.0, offset_free: true }
+        Self {
+            min_vehicles: 2,
+            max_vehicles: 20,
+            fault_probability: 0.3,
+            duration: 60.0,
+            offset_free: true,
+            leader_observer: true,
+        }
     }
 }
 
@@ -222,6 +231,9 @@ pub fn random_team(seed: u64, opts: &TeamOptions) -> Team {
     let _ = writeln!(t, "[metrics]\nwindow = [0.0, {}]\nstates = \"full\"\n", opts.duration);
     if opts.offset_free {
         let _ = writeln!(t, "[control.offset_free]\nenabled = true");
+    }
+    if opts.leader_observer {
+        let _ = writeln!(t, "[control.leader_observer]\nenabled = true");
     }
     Team { seed, vehicles: n, family, pinned, faulty, toml: t }
 }

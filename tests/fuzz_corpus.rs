@@ -56,6 +56,7 @@ fn write_seeds() {
         gamma_hat: Some([0.642, 1.0, 1.0]),
         error: Some([0.1; 6]),
         gains: Some(gains.clone()),
+        leader: Some(auv_agents::leader::LeaderShare { pose: [10.0, -3.0, 0.1], hops: 2 }),
     };
     write("wire", "measurement", &encode(h(0), &MeasurementMsg { x: vec![1.0, 2.0, 0.3, 0.0, 0.1, -0.1] }));
     write("wire", "command", &encode(h(2), &CommandMsg { id: 2, tau: vec![170.0, 0.0, -1.5] }));

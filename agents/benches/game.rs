@@ -24,6 +24,7 @@ fn design(n: usize, topology: &Topology) -> TeamDesign {
         formation: Formation::from_offsets((0..n).map(|i| Vector3::new(0.0, 2.0 * i as f64, 0.0)).collect()),
         model: zoh(&VehicleParams::default(), &OperatingPoint::default(), 0.2),
         leader_initial: State::new(0.0, 0.0, 0.0, 1.0, 0.0, 0.0),
+        leader_estimated: Vec::new(),
         u_star: Input::new(170.0, 0.0, 0.0),
         vehicle: VehicleParams::default(),
         control: ControlConfig::default(),

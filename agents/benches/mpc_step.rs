@@ -22,6 +22,7 @@ fn design(n: usize) -> TeamDesign {
         formation: Formation::from_offsets(offsets),
         model: zoh(&VehicleParams::default(), &OperatingPoint::default(), 0.2),
         leader_initial: Vector6::new(0.0, 0.0, 0.0, 1.0, 0.0, 0.0),
+        leader_estimated: Vec::new(),
         u_star: Input::new(170.0, 0.0, 0.0),
         vehicle: VehicleParams::default(),
         control: ControlConfig::default(),

@@ -46,6 +46,9 @@ pub struct Share {
     /// The sender's gain-exchange message (semi-decentralized game [3.29]), while its protocol is active.
     #[serde(default)]
     pub gains: Option<crate::messages::GainMessage>,
+    /// The sender's knowledge of the virtual leader, when some neighbour estimates it ([`crate::leader`]).
+    #[serde(default)]
+    pub leader: Option<crate::leader::LeaderShare>,
 }
 
 /// A neighbour's share as received, with its age in steps.

@@ -163,6 +163,15 @@ pub enum DesignError {
         /// The predicted spectral radius.
         rho: f64,
     },
+    /// The leader observer needs the leader's velocities from u^* alone.
+    #[error(
+        "{scheme}: the leader observer needs the model's velocity rows to be independent of the pose and to have \
+         one steady state under u^*, and this model's do not; set control.leader_observer.enabled = false"
+    )]
+    LeaderObserver {
+        /// The scheme.
+        scheme: SchemeKind,
+    },
     /// An MPC scheme has no static gain to print.
     #[error("{scheme} solves a QP every step and has no static gain; gains are printed for lqr and the game schemes")]
     NoStaticGain {

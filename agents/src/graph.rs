@@ -224,6 +224,20 @@ impl FormationGraph {
     pub fn with_topology(&self, topology: &Topology) -> Result<Self, GraphError> {
         Self::new(&self.ids, topology, &self.gains)
     }
+
+    /// The same team and edges with other pinning gains (the leader observer's G′).
+    pub fn with_leader_gains(&self, g: &[f64]) -> Result<Self, GraphError> {
+        if g.len() != self.len() {
+            return Err(GraphError::GainCount { got: g.len(), expected: self.len() });
+        }
+        if let Some((i, v)) = g.iter().enumerate().find(|(_, v)| !v.is_finite() || **v < 0.0) {
+            return Err(GraphError::BadGain(i, *v));
+        }
+        if g.iter().all(|v| *v == 0.0) {
+            return Err(GraphError::NoLeader);
+        }
+        Ok(Self { ids: self.ids.clone(), adjacency: self.adjacency.clone(), gains: g.to_vec() })
+    }
 }
 
 #[cfg(test)]

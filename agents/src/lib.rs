@@ -12,6 +12,7 @@
 //! |---|---|---|
 //! | [`graph`] | §3.2, §3.3 | adjacency 𝒜, Laplacian ℒ, W = ℒ + G, neighbour sets N_i / N̄_i, connectivity |
 //! | [`formation`] | [3.2]–[3.5], [3.20]–[3.22] | formation offsets, virtual leader, formation errors |
+//! | [`leader`] | [3.2] | what a unit knows of the virtual leader: seen, unknown, or estimated (the leader observer) |
 //! | [`controller`] | — | the interface between a scheme and the runtime |
 //! | [`design_error`] | — | why a design failed: [`DesignError`], one variant per cause |
 //! | [`fdi`] | chapter 4 | emulated FDI: Γ̂ at t_f + t_d with an estimation error |
@@ -37,6 +38,7 @@ pub mod fuzzing;
 pub mod gains;
 pub mod game;
 pub mod graph;
+pub mod leader;
 pub mod link;
 pub mod lqr;
 pub mod lqr_distributed;

@@ -27,7 +27,7 @@
 use crate::controller::{ControlError, ControlUnit, Controller, Decision, Observation, Share};
 use crate::design_error::DesignError;
 use crate::fdi::FaultEstimate;
-use crate::formation::{LocalView, VirtualLeader};
+use crate::formation::LocalView;
 use crate::game::model::received_states;
 use crate::lqr::design_gain;
 use crate::riccati::spectral_radius;
@@ -125,7 +125,7 @@ pub struct DistributedLqr {
     k: Matrix3x6<f64>,
     /// c / w_ii.
     c: f64,
-    leader: VirtualLeader,
+    leader: crate::leader::LeaderTrack,
     design: TeamDesign,
     w: DMatrix<f64>,
     gamma_hat: [f64; 3],
@@ -152,7 +152,7 @@ pub fn build(design: &TeamDesign) -> Result<Vec<Box<dyn Controller>>, ControlErr
                 index,
                 k,
                 c: coupling.c / design.graph.w()[(index, index)],
-                leader: VirtualLeader::new(design.model.clone(), design.leader_initial, design.u_star),
+                leader: crate::leader::LeaderTrack::for_unit(design, Some(index)),
                 design: design.clone(),
                 w: design.graph.w(),
                 gamma_hat: [1.0; 3],
@@ -171,7 +171,8 @@ impl Controller for DistributedLqr {
         let m = obs.own(self.id)?;
         let graph = &self.design.graph;
         let (est, fallback) = received_states(obs, &self.design, self.index, m.state, graph.neighbours(self.index));
-        let leader = (graph.leader_gains()[self.index] > 0.0).then(|| self.leader.at(obs.step));
+        self.leader.hear(obs.step, obs.received);
+        let leader = self.leader.at(obs.step);
         let view = LocalView {
             w: &self.w,
             gains: graph.leader_gains(),
@@ -182,7 +183,7 @@ impl Controller for DistributedLqr {
         // δu = u − u^*/Γ̂ [4.2].
         let ff = crate::effectiveness::feed_forward(self.design.u_star, &self.gamma_hat);
         let u: Input = ff - self.k * e * self.c;
-        let share = Share { state: Some(m.state.into()), ..Share::default() };
+        let share = Share { state: Some(m.state.into()), leader: self.leader.share(obs.step), ..Share::default() };
         Ok(Decision { commands: vec![(self.id, u)], share: Some(share), fallback })
     }
 

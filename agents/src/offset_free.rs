@@ -292,6 +292,7 @@ mod tests {
             formation: Formation::from_offsets(vec![Vector3::zeros(); 3]),
             model,
             leader_initial: Vector6::new(0.0, 0.0, 0.0, 1.0, 0.0, 0.0),
+            leader_estimated: Vec::new(),
             u_star: Input::new(170.0, 0.0, 0.0),
             vehicle,
             control,

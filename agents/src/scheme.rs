@@ -97,6 +97,9 @@ pub struct ControlConfig {
     /// Offset-free tracking (every scheme): the input-disturbance observer and its switch.
     #[serde(default)]
     pub offset_free: crate::offset_free::OffsetFreeParams,
+    /// The leader observer of the distributed schemes ([`crate::leader`]).
+    #[serde(default)]
+    pub leader_observer: crate::leader::LeaderObserverParams,
 }
 
 impl ControlConfig {
@@ -105,7 +108,8 @@ impl ControlConfig {
         self.lqr.validate()?;
         self.mpc.validate()?;
         self.game.validate()?;
-        self.offset_free.validate()
+        self.offset_free.validate()?;
+        self.leader_observer.validate()
     }
 }
 
@@ -126,6 +130,41 @@ pub struct TeamDesign {
     pub vehicle: VehicleParams,
     /// Scheme parameters.
     pub control: ControlConfig,
+    /// The agents that estimate the leader from their neighbours' shares (index i: agent i). Empty unless
+    /// [`TeamDesign::with_leader_observer`] made this design; their gains in `graph` are then G′.
+    pub leader_estimated: Vec<bool>,
+}
+
+impl TeamDesign {
+    /// Whether agent i estimates the leader ([`crate::leader`]).
+    pub fn estimates_leader(&self, i: usize) -> bool {
+        self.leader_estimated.get(i).copied().unwrap_or(false)
+    }
+
+    /// The design scheme `kind` runs on. With the leader observer on and some vehicle unpinned: the same team
+    /// with every unpinned vehicle pinned at the observer's gain g′ (W = ℒ + G′); in a distributed scheme
+    /// those agents are marked as estimating the leader, while a central unit, which sees x^* for every
+    /// vehicle, simply forms every vehicle's pinning term. Otherwise (and for the oracle lqr, which uses no
+    /// graph) None: the design as it is.
+    pub fn with_leader_observer(&self, kind: SchemeKind) -> Result<Option<TeamDesign>, ControlError> {
+        let obs = self.control.leader_observer;
+        let g = self.graph.leader_gains();
+        if !obs.enabled || kind == SchemeKind::Lqr || g.iter().all(|v| *v > 0.0) {
+            return Ok(None);
+        }
+        if kind.is_distributed() && crate::leader::cruise_velocity(&self.model, &self.u_star).is_none() {
+            return Err(ControlError::Design(DesignError::LeaderObserver { scheme: kind }));
+        }
+        let g_prime: Vec<f64> = g.iter().map(|v| if *v > 0.0 { *v } else { obs.gain }).collect();
+        let graph = self.graph.with_leader_gains(&g_prime).map_err(|e| {
+            ControlError::Design(DesignError::InvalidParameters(ParamError::new(
+                "control.leader_observer",
+                e.to_string(),
+            )))
+        })?;
+        let leader_estimated = g.iter().map(|v| kind.is_distributed() && *v == 0.0).collect();
+        Ok(Some(TeamDesign { graph, leader_estimated, ..self.clone() }))
+    }
 }
 
 /// The available schemes.
@@ -220,10 +259,20 @@ impl SchemeKind {
         matches!(self, SchemeKind::MpcCentralized | SchemeKind::GameCentralized | SchemeKind::GameCooperative)
     }
 
+    /// Whether its agents run on the vehicles and exchange data with their neighbours (not the oracle lqr,
+    /// not a centralized scheme).
+    pub fn is_distributed(self) -> bool {
+        !self.is_centralized() && self != SchemeKind::Lqr
+    }
+
     /// Builds the scheme's control units.
+    /// With `[control.leader_observer] enabled`, a partially pinned team is built on
+    /// [`TeamDesign::with_leader_observer`].
     /// With `[control.offset_free] enabled`, every unit is wrapped in the disturbance observer
     /// ([`crate::offset_free`]).
     pub fn build(self, design: &TeamDesign) -> Result<Vec<Box<dyn Controller>>, ControlError> {
+        let observed = design.with_leader_observer(self)?;
+        let design = observed.as_ref().unwrap_or(design);
         let units = match self {
             SchemeKind::Lqr => lqr::build(design),
             SchemeKind::LqrDistributed => crate::lqr_distributed::build(design),
@@ -275,6 +324,32 @@ mod tests {
         }
         let e = "mpc-bogus".parse::<SchemeKind>().unwrap_err();
         assert!(e.to_string().contains("lqr"));
+    }
+
+    #[test]
+    fn the_leader_observer_pins_the_unpinned_and_marks_who_estimates() {
+        let mut d = crate::mpc::tests::thesis_design(4, crate::mpc::MpcParams::default());
+        d.graph = d.graph.with_leader_gains(&[0.0, 2.0, 0.0, 0.0]).unwrap();
+        assert!(d.with_leader_observer(SchemeKind::MpcSemi).unwrap().is_none(), "off by default");
+        d.control.leader_observer.enabled = true;
+        d.control.leader_observer.gain = 0.5;
+        let semi = d.with_leader_observer(SchemeKind::GameSemi).unwrap().unwrap();
+        assert_eq!(semi.graph.leader_gains(), &[0.5, 2.0, 0.5, 0.5]);
+        assert_eq!(semi.leader_estimated, vec![true, false, true, true]);
+        assert!(semi.estimates_leader(0) && !semi.estimates_leader(1) && !semi.estimates_leader(9));
+        let central = d.with_leader_observer(SchemeKind::GameCooperative).unwrap().unwrap();
+        assert_eq!(central.graph.leader_gains(), &[0.5, 2.0, 0.5, 0.5]);
+        assert!(central.leader_estimated.iter().all(|e| !e), "a central unit sees x^* itself");
+        assert!(d.with_leader_observer(SchemeKind::Lqr).unwrap().is_none(), "the oracle uses no graph");
+        let mut pinned = d.clone();
+        pinned.graph = d.graph.with_leader_gains(&[1.0; 4]).unwrap();
+        assert!(pinned.with_leader_observer(SchemeKind::MpcSemi).unwrap().is_none(), "nothing to estimate");
+        // A model whose velocity rows see the pose cannot carry x^* in a pose: refused, with the fix.
+        d.model.a[(3, 0)] = 1e-3;
+        let e = d.with_leader_observer(SchemeKind::MpcDecentralized).unwrap_err().to_string();
+        assert!(e.contains("leader_observer.enabled = false"), "{e}");
+        d.control.leader_observer.gain = -1.0;
+        assert_eq!(d.control.validate().unwrap_err().field, "control.leader_observer.gain");
     }
 
     #[test]

@@ -19,11 +19,12 @@ const DISTRIBUTED: [SchemeKind; 5] = [
     SchemeKind::LqrDistributed,
 ];
 
-fn design(topology: &Topology, gains: &[f64], leader: State, offset_free: bool) -> TeamDesign {
+fn design(topology: &Topology, gains: &[f64], leader: State, offset_free: bool, observer: bool) -> TeamDesign {
     let n = gains.len();
     let ids: Vec<VehicleId> = (1..=n as i64).map(|i| VehicleId::new(i).unwrap()).collect();
     let mut control = ControlConfig::default();
     control.offset_free.enabled = offset_free;
+    control.leader_observer.enabled = observer;
     TeamDesign {
         graph: FormationGraph::new(&ids, topology, gains).unwrap(),
         formation: Formation::from_offsets(
@@ -34,6 +35,7 @@ fn design(topology: &Topology, gains: &[f64], leader: State, offset_free: bool) 
         u_star: Input::new(170.0, 0.0, 0.0),
         vehicle: VehicleParams::default(),
         control,
+        leader_estimated: Vec::new(),
     }
 }
 
@@ -44,6 +46,8 @@ fn same(a: &Decision, b: &Decision) -> bool {
             v.extend(s.state.iter().flatten().map(|x| x.to_bits()));
             v.extend(s.plan.iter().flatten().map(|x| x.to_bits()));
             v.extend(s.error.iter().flatten().map(|x| x.to_bits()));
+            v.extend(s.leader.iter().flat_map(|l| l.pose).map(|x| x.to_bits()));
+            v.extend(s.leader.iter().map(|l| u64::from(l.hops)));
         }
         v
     };
@@ -51,12 +55,21 @@ fn same(a: &Decision, b: &Decision) -> bool {
 }
 
 /// Runs copies A (leader 1, which also drives the vehicles) and B (leader 2) of every unit on the same
-/// observations for `steps` steps; returns, per vehicle, whether its two copies ever decided differently.
-fn differs(kind: SchemeKind, topology: &Topology, gains: &[f64], offset_free: bool, steps: u64) -> Vec<bool> {
+/// observations for `steps` steps; returns, per vehicle, whether its two copies ever decided differently, and
+/// per vehicle the largest error of the leader pose it shared in the last step against leader 1 (None: it
+/// shared none).
+fn differs(
+    kind: SchemeKind,
+    topology: &Topology,
+    gains: &[f64],
+    offset_free: bool,
+    observer: bool,
+    steps: u64,
+) -> (Vec<bool>, Vec<Option<f64>>) {
     let l1 = State::new(0.0, 0.0, 0.0, 1.0, 0.0, 0.0);
     let l2 = State::new(37.0, -12.5, 0.4, 1.0, 0.0, 0.0);
-    let da = design(topology, gains, l1, offset_free);
-    let db = design(topology, gains, l2, offset_free);
+    let da = design(topology, gains, l1, offset_free, observer);
+    let db = design(topology, gains, l2, offset_free, observer);
     let mut a: Vec<Box<dyn Controller>> = kind.build(&da).unwrap();
     let mut b: Vec<Box<dyn Controller>> = kind.build(&db).unwrap();
     let n = gains.len();
@@ -67,6 +80,7 @@ fn differs(kind: SchemeKind, topology: &Topology, gains: &[f64], offset_free: bo
         .collect();
     let mut shares: Vec<Option<Received>> = vec![None; n];
     let mut differ = vec![false; n];
+    let mut pose_error = vec![None; n];
     for k in 0..steps {
         let mut next = vec![None; n];
         let mut u = vec![Input::zeros(); n];
@@ -78,6 +92,12 @@ fn differs(kind: SchemeKind, topology: &Topology, gains: &[f64], offset_free: bo
             let (ra, rb) = (a[i].step(&obs).unwrap(), b[i].step(&obs).unwrap());
             differ[i] |= !same(&ra, &rb);
             u[i] = ra.commands[0].1;
+            let truth = leader.at(k);
+            pose_error[i] = ra
+                .share
+                .as_ref()
+                .and_then(|s| s.leader)
+                .map(|l| (0..3).map(|r| (l.pose[r] - truth[r]).abs()).fold(0.0, f64::max));
             next[i] = ra.share.map(|share| Received { from: ids[i], age: 1, share });
         }
         shares = next;
@@ -85,7 +105,7 @@ fn differs(kind: SchemeKind, topology: &Topology, gains: &[f64], offset_free: bo
             x[i] = da.model.a * x[i] + da.model.b * (u[i] + Input::new(4.0, 4.0, 0.0));
         }
     }
-    differ
+    (differ, pose_error)
 }
 
 #[test]
@@ -102,7 +122,7 @@ fn unpinned_agents_decide_without_the_leader_trajectory() {
         for (topology, gains) in &cases {
             // Offset-free tracking on the first team only (it adds nothing the leader could leak through).
             for offset_free in [false, true].into_iter().take(if gains.len() == 5 { 2 } else { 1 }) {
-                let differ = differs(kind, topology, gains, offset_free, 8);
+                let (differ, _) = differs(kind, topology, gains, offset_free, false, 8);
                 for (i, g) in gains.iter().enumerate() {
                     if *g == 0.0 {
                         assert!(!differ[i], "{kind} ({topology:?}, g = {gains:?}): unpinned agent {i} used x^*");
@@ -111,6 +131,38 @@ fn unpinned_agents_decide_without_the_leader_trajectory() {
                     }
                 }
             }
+        }
+    }
+}
+
+/// With the leader observer on, an unpinned agent knows x^* only from what it receives: its copies still
+/// decide alike (they receive the same estimates), and after the team's diameter in steps every agent next
+/// to an unpinned one shares the leader's pose itself. With the observer off nobody shares an estimate.
+#[test]
+fn the_leader_observer_passes_x_star_only_through_the_shares() {
+    let line = Topology::Edges((1..6).map(|i| [VehicleId::new(i).unwrap(), VehicleId::new(i + 1).unwrap()]).collect());
+    let cases: [(Topology, Vec<f64>); 3] = [
+        (Topology::Ring, vec![1.0, 0.0, 0.0, 0.0, 0.0]),
+        (line, vec![0.0, 0.0, 2.0, 0.0, 0.0, 0.0]),
+        (Topology::Complete, vec![0.0, 0.5, 0.0, 1.0]),
+    ];
+    for kind in DISTRIBUTED {
+        for (topology, gains) in &cases {
+            let (differ, pose_error) = differs(kind, topology, gains, true, true, 8);
+            for (i, g) in gains.iter().enumerate() {
+                if *g == 0.0 {
+                    assert!(
+                        !differ[i],
+                        "{kind} ({topology:?}, g = {gains:?}): unpinned agent {i} used x^* with the observer"
+                    );
+                    let e = pose_error[i].unwrap_or_else(|| panic!("{kind}: unpinned agent {i} shares no estimate"));
+                    assert!(e < 1e-9, "{kind} ({topology:?}): agent {i}'s estimate is {e} m off x^*");
+                } else {
+                    assert!(differ[i], "{kind} ({topology:?}, g = {gains:?}): pinned agent {i} ignored the leader");
+                }
+            }
+            let (_, off) = differs(kind, topology, gains, true, false, 3);
+            assert!(off.iter().all(Option::is_none), "{kind}: an estimate was shared with the observer off");
         }
     }
 }

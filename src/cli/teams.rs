@@ -31,6 +31,10 @@ pub struct TeamsArgs {
     /// Offset-free tracking ([control.offset_free]); off is the thesis's formulation.
     #[arg(long, value_enum, default_value = "on")]
     offset_free: Switch,
+    /// The leader observer ([control.leader_observer]): unpinned agents estimate x^* from their neighbours'
+    /// shares; off is the thesis's information structure.
+    #[arg(long, value_enum, default_value = "on")]
+    leader_observer: Switch,
     /// Bound on every vehicle's final position error [m] (default 0.1 with offset-free, 0.3 without).
     #[arg(long)]
     final_bound: Option<f64>,
@@ -67,6 +71,7 @@ pub fn cmd_teams(a: TeamsArgs) -> anyhow::Result<bool> {
         max_vehicles: a.max_vehicles,
         fault_probability: a.fault_probability,
         offset_free: a.offset_free == Switch::On,
+        leader_observer: a.leader_observer == Switch::On,
         ..TeamOptions::default()
     };
     let mut property = Property::for_tracking(a.offset_free == Switch::On);
@@ -90,11 +95,12 @@ pub fn cmd_teams(a: TeamsArgs) -> anyhow::Result<bool> {
         );
     });
     println!(
-        "{} teams, seeds {}..{}, offset-free {}, final bound {} m, J_x ratio {}",
+        "{} teams, seeds {}..{}, offset-free {}, leader observer {}, final bound {} m, J_x ratio {}",
         a.count,
         a.first_seed,
         a.first_seed + a.count,
         if a.offset_free == Switch::On { "on" } else { "off" },
+        if a.leader_observer == Switch::On { "on" } else { "off" },
         property.final_bound,
         property.ratio
     );

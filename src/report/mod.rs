@@ -117,13 +117,14 @@ impl Default for ReportOptions {
 }
 
 /// How the schemes track: the thesis's formulation, or with offset-free tracking
-/// (`[control.offset_free] enabled`, agents/FORMATION_NOTES.md).
+/// (`[control.offset_free] enabled`) and the leader observer (`[control.leader_observer] enabled`, which
+/// acts only on partially pinned teams: the single-leader comparison), agents/FORMATION_NOTES.md.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Serialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Formulation {
     /// As the thesis: no disturbance estimate.
     Thesis,
-    /// Every unit cancels its input-disturbance estimate.
+    /// Every unit cancels its input-disturbance estimate; unpinned agents estimate the leader.
     OffsetFree,
 }
 

@@ -14,7 +14,7 @@ use super::bargaining::{Bargain, nash_bargaining};
 use super::coupled::{NashSolution, solve_nash};
 use super::index::{ErrorHistory, IndexInputs, PredictedCost, delay_steps, predicted_cost};
 use super::lyapunov::expected_cost;
-use super::model::{LeaderTrack, VehicleBlocks, carry_forward, state_error, sub_game};
+use super::model::{VehicleBlocks, carry_forward, state_error, sub_game};
 use super::{GameParams, feed_forward};
 use crate::controller::{ControlError, ControlUnit, Controller, Decision, Observation};
 use crate::design_error::{DesignError, GameStage};
@@ -92,7 +92,7 @@ pub fn design(design: &TeamDesign, mode: Mode, gamma: &[[f64; 3]]) -> Result<Cen
 pub struct GameCentral {
     mode: Mode,
     design: TeamDesign,
-    leader: LeaderTrack,
+    leader: crate::leader::LeaderTrack,
     gamma: Vec<[f64; 3]>,
     current: CentralDesign,
     report: UnitStats,
@@ -120,7 +120,11 @@ impl GameCentral {
         Ok(Self {
             mode,
             design: design.clone(),
-            leader: LeaderTrack::new(VirtualLeader::new(design.model.clone(), design.leader_initial, design.u_star)),
+            leader: crate::leader::LeaderTrack::seen(VirtualLeader::new(
+                design.model.clone(),
+                design.leader_initial,
+                design.u_star,
+            )),
             gamma,
             current,
             report,
@@ -190,7 +194,8 @@ impl Controller for GameCentral {
             // A measurement `age` steps old is compared with the reference of its own time and carried
             // forward by the free error dynamics δx(k) ≈ A^age δx(k − age).
             let sent = obs.step.saturating_sub(m.age);
-            let reference = self.design.formation.desired(i, &self.leader.at(sent));
+            // The central unit sees the leader: `at` is always Some.
+            let reference = self.design.formation.desired(i, &self.leader.at(sent).unwrap_or_else(State::zeros));
             dx.push(carry_forward(&self.design.model.a, state_error(&m.state, &reference), obs.step - sent));
         }
         let e = team_formation_error(&self.design.graph, &dx);

@@ -11,11 +11,11 @@
 use super::coupled::{NashSolution, solve_nash};
 use super::feed_forward;
 use super::index::{ErrorHistory, IndexInputs, PredictedCost, delay_steps, own_cost_weights, predicted_cost};
-use super::model::{LeaderTrack, VehicleBlocks, received_states, sub_game, team_closed_loop};
+use super::model::{VehicleBlocks, received_states, sub_game, team_closed_loop};
 use crate::controller::{ControlError, ControlUnit, Controller, Decision, Observation, Share};
 use crate::design_error::{DesignError, GameStage};
 use crate::fdi::FaultEstimate;
-use crate::formation::{LocalView, VirtualLeader};
+use crate::formation::LocalView;
 use crate::riccati::spectral_radius;
 use crate::scheme::TeamDesign;
 use crate::stats::UnitStats;
@@ -41,7 +41,7 @@ pub struct DecAgent {
     index: usize,
     members: Vec<usize>,
     design: TeamDesign,
-    leader: LeaderTrack,
+    leader: crate::leader::LeaderTrack,
     solution: NashSolution,
     gamma_own: [f64; 3],
     report: UnitStats,
@@ -105,11 +105,7 @@ pub fn build(design: &TeamDesign) -> Result<Vec<Box<dyn Controller>>, ControlErr
                 index,
                 members: design.graph.closed_neighbourhood(index),
                 design: design.clone(),
-                leader: LeaderTrack::new(VirtualLeader::new(
-                    design.model.clone(),
-                    design.leader_initial,
-                    design.u_star,
-                )),
+                leader: crate::leader::LeaderTrack::for_unit(design, Some(index)),
                 predicted: None,
                 report: UnitStats {
                     riccati_iterations: solution.iterations as u64,
@@ -134,8 +130,8 @@ impl Controller for DecAgent {
         // x̂_l for l ∈ N̄_i: own measured, neighbours' shared states carried forward to k.
         let (est, fallback) = received_states(obs, &self.design, self.index, m.state, self.members.iter().copied());
         // The blocks e_m of ē_i [3.31] as this agent can form them (LocalView: no x^* unless g_i > 0).
-        let sees_leader = self.design.graph.leader_gains()[self.index] > 0.0;
-        let leader = sees_leader.then(|| self.leader.at(obs.step));
+        self.leader.hear(obs.step, obs.received);
+        let leader = self.leader.at(obs.step);
         let w = self.design.graph.w();
         let view = LocalView {
             w: &w,
@@ -151,7 +147,7 @@ impl Controller for DecAgent {
         let du = -(&self.solution.k[0] * &e_bar);
         self.history.push(obs.step, e_bar);
         let u = feed_forward(self.design.u_star, &self.gamma_own) + Input::new(du[0], du[1], du[2]);
-        let share = Share { state: Some(m.state.into()), ..Share::default() };
+        let share = Share { state: Some(m.state.into()), leader: self.leader.share(obs.step), ..Share::default() };
         Ok(Decision { commands: vec![(self.id, u)], share: Some(share), fallback })
     }
 

@@ -28,11 +28,11 @@ use super::coupled::solve_nash_best_response;
 use super::exchange::{ExchangeStats, GainExchange, GainMessage, neighbour_delivery, run_exchange};
 use super::feed_forward;
 use super::index::{ErrorHistory, IndexInputs, PredictedCost, delay_steps, own_cost_weights, predicted_cost};
-use super::model::{LeaderTrack, VehicleBlocks, carry_forward, received_states, team_closed_loop};
+use super::model::{VehicleBlocks, carry_forward, received_states, team_closed_loop};
 use crate::controller::{ControlError, ControlUnit, Controller, Decision, Observation, Share};
 use crate::design_error::{DesignError, GameStage};
 use crate::fdi::FaultEstimate;
-use crate::formation::{LocalView, VirtualLeader};
+use crate::formation::LocalView;
 use crate::riccati::spectral_radius;
 use crate::scheme::TeamDesign;
 use crate::stats::UnitStats;
@@ -178,7 +178,7 @@ pub struct SemiAgent {
     id: VehicleId,
     index: usize,
     design: TeamDesign,
-    leader: LeaderTrack,
+    leader: crate::leader::LeaderTrack,
     exchange: GainExchange,
     gamma_own: [f64; 3],
     /// c of δu_i = −c K_i ē_i ([`choose_gain_scale`]; 1 unless the delayed loop needs less).
@@ -244,11 +244,7 @@ pub fn build(design: &TeamDesign) -> Result<Vec<Box<dyn Controller>>, ControlErr
                 id: design.graph.ids()[index],
                 index,
                 design: design.clone(),
-                leader: LeaderTrack::new(VirtualLeader::new(
-                    design.model.clone(),
-                    design.leader_initial,
-                    design.u_star,
-                )),
+                leader: crate::leader::LeaderTrack::for_unit(design, Some(index)),
                 predicted: None,
                 report: UnitStats {
                     riccati_iterations: exchange.dare_iterations() as u64,
@@ -305,8 +301,8 @@ impl Controller for SemiAgent {
                 None => fallback = true,
             }
         }
-        let sees_leader = self.design.graph.leader_gains()[self.index] > 0.0;
-        let leader = sees_leader.then(|| self.leader.at(obs.step));
+        self.leader.hear(obs.step, obs.received);
+        let leader = self.leader.at(obs.step);
         let view = LocalView {
             w: &w,
             gains: self.design.graph.leader_gains(),
@@ -323,6 +319,7 @@ impl Controller for SemiAgent {
             gamma_hat: Some(self.gamma_own),
             error: Some(e_own.into()),
             gains: (!self.exchange.is_quiet()).then(|| self.exchange.outgoing()),
+            leader: self.leader.share(obs.step),
             ..Share::default()
         };
         Ok(Decision { commands: vec![(self.id, u)], share: Some(share), fallback })

@@ -6,7 +6,7 @@
 //! | bytes | field |
 //! |---|---|
 //! | 1 | version (1) |
-//! | 1 | flags: bit 0 state, 1 plan, 2 Γ̂, 3 error, 4 gains |
+//! | 1 | flags: bit 0 state, 1 plan, 2 Γ̂, 3 error, 4 gains, 5 leader |
 //! | 2 | sender id |
 //! | 2 | step k mod 2¹⁶ (the receiver's age reference) |
 //! | 24 | state x_j: 6 × f32 |
@@ -14,11 +14,13 @@
 //! | 6 | Γ̂_j: 3 × u16, Γ̂ = q / 65535 |
 //! | 24 | error e_j: 6 × f32 |
 //! | 2+2+1+2n+1+6+1+4·18n | gains: sender u16, round u16 (mod 2¹⁶), n u8, n ids u16, settled u8, Γ̂ 3 × u16, count check u8 (= 18n / 6), K_j 18n × f32 |
+//! | 13 | leader estimate: pose of x^*(k) 3 × f32, hops u8 (< 255) |
 //!
 //! Numbers are rounded to f32 (relative 6e-8) and Γ̂ to 1/65535, never truncated; the receiver sees exactly
 //! what [`decode`] of [`encode`] gives, which [`quantize`] computes. The semi-decentralized MPC's share is
 //! 50 B (fits the 64 B EvoLogics packet), the semi-decentralized game's 60 B, a state-only share of the
-//! decentralized schemes 30 B (fits the 32 B WHOI FSK frame); a gain message is 222 B for a 3-vehicle
+//! decentralized schemes 30 B (fits the 32 B WHOI FSK frame); the leader observer adds 13 B to the
+//! shares of the vehicles next to an unpinned one (mpc-semi 63 B, still one EvoLogics packet); a gain message is 222 B for a 3-vehicle
 //! neighbourhood and only fits a link with larger packets. The central unit's commands to the vehicles go
 //! as one broadcast command frame ([`encode_commands`], 46 B for five vehicles). Decoding is strict: a wrong version, a truncated
 //! or over-long frame, non-finite numbers or a Γ̂ of 0 are errors, never panics.
@@ -34,6 +36,7 @@ const PLAN: u8 = 2;
 const GAMMA: u8 = 4;
 const ERROR: u8 = 8;
 const GAINS: u8 = 16;
+const LEADER: u8 = 32;
 
 /// Why a frame cannot be encoded or decoded.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -150,6 +153,15 @@ pub fn encode(src: VehicleId, k: u64, share: &Share) -> Result<Vec<u8>, FrameErr
         out.push(n8.wrapping_mul(3)); // 18n / 6: a cheap consistency byte
         put_f32s(&mut out, &m.gain);
     }
+    if let Some(l) = &share.leader {
+        finite("leader.pose", &l.pose)?;
+        if l.hops == u8::MAX {
+            return Err(invalid("leader.hops", "255 (at most 254)"));
+        }
+        flags |= LEADER;
+        put_f32s(&mut out, &l.pose);
+        out.push(l.hops);
+    }
     out[1] = flags;
     Ok(out)
 }
@@ -221,7 +233,7 @@ pub fn decode(bytes: &[u8]) -> Result<Frame, FrameError> {
         return Err(FrameError::Version(version));
     }
     let flags = r.u8()?;
-    if flags & !(STATE | PLAN | GAMMA | ERROR | GAINS) != 0 {
+    if flags & !(STATE | PLAN | GAMMA | ERROR | GAINS | LEADER) != 0 {
         return Err(FrameError::Flags(flags));
     }
     let src = r.id("src")?;
@@ -272,6 +284,14 @@ pub fn decode(bytes: &[u8]) -> Result<Frame, FrameError> {
             gain.extend_from_slice(&r.f32s::<6>("gains.gain")?);
         }
         share.gains = Some(GainMessage { from, round, neighbourhood, gain, gamma_hat, settled });
+    }
+    if flags & LEADER != 0 {
+        let pose = r.f32s::<3>("leader.pose")?;
+        let hops = r.u8()?;
+        if hops == u8::MAX {
+            return Err(invalid("leader.hops", "255 (at most 254)"));
+        }
+        share.leader = Some(crate::leader::LeaderShare { pose, hops });
     }
     if r.at != bytes.len() {
         return Err(FrameError::Trailing(bytes.len() - r.at));
@@ -366,8 +386,21 @@ mod tests {
         let mpc = Share { plan: vec![[3.5, -1.0, 0.25]; 9], gamma_hat: Some([0.642, 1.0, 1.0]), ..s.clone() };
         assert_eq!(encode(id(3), 7, &mpc).unwrap().len(), 50);
         // The semi-decentralized game's: state, Γ̂ and error.
-        let game = Share { gamma_hat: Some([1.0; 3]), error: Some([0.1; 6]), ..s };
+        let game = Share { gamma_hat: Some([1.0; 3]), error: Some([0.1; 6]), ..s.clone() };
         assert_eq!(encode(id(3), 7, &game).unwrap().len(), 60);
+        // The leader observer's 13 bytes: flag bit 5, pose as 3 × f32, hops.
+        let leader = crate::leader::LeaderShare { pose: [2.0, -0.5, 0.25], hops: 3 };
+        let with = Share { leader: Some(leader), ..s.clone() };
+        let b = encode(id(3), 2, &with).unwrap();
+        assert_eq!(b[1], 1 | 32);
+        assert_eq!(&b[30..], &[0x40, 0, 0, 0, 0xbf, 0, 0, 0, 0x3e, 0x80, 0, 0, 3]);
+        assert_eq!(decode(&b).unwrap().share.leader, Some(leader));
+        assert_eq!(encode(id(3), 7, &Share { leader: Some(leader), ..mpc }).unwrap().len(), 63, "one EvoLogics packet");
+        let far = crate::leader::LeaderShare { hops: 255, ..leader };
+        assert!(encode(id(3), 2, &Share { leader: Some(far), ..s }).is_err());
+        let mut bad = b.clone();
+        bad[42] = 255;
+        assert!(matches!(decode(&bad), Err(FrameError::Invalid { field: "leader.hops", .. })));
     }
 
     #[test]
@@ -423,8 +456,9 @@ mod tests {
             proptest::option::of(proptest::array::uniform3(g.clone())),
             proptest::option::of(proptest::array::uniform6(f.clone())),
             proptest::option::of((1usize..5, 1u16..200, any::<bool>(), proptest::array::uniform3(g), any::<u16>())),
+            proptest::option::of((proptest::array::uniform3(f.clone()), 0u8..255)),
         )
-            .prop_map(|(state, plan, gamma_hat, error, gains)| Share {
+            .prop_map(|(state, plan, gamma_hat, error, gains, leader)| Share {
                 state,
                 plan,
                 gamma_hat,
@@ -437,6 +471,7 @@ mod tests {
                     gamma_hat,
                     settled,
                 }),
+                leader: leader.map(|(pose, hops)| crate::leader::LeaderShare { pose, hops }),
             })
     }
 
@@ -457,6 +492,10 @@ mod tests {
                 prop_assert!((a - b).abs() <= 1.0 / 65535.0);
             }
             prop_assert_eq!(back.gains.is_some(), share.gains.is_some());
+            prop_assert_eq!(back.leader.map(|l| l.hops), share.leader.map(|l| l.hops));
+            for (a, b) in back.leader.iter().flat_map(|l| l.pose).zip(share.leader.iter().flat_map(|l| l.pose)) {
+                prop_assert!(close(a, b));
+            }
             let (again, twice) = quantize(id(src), u64::from(k), &back).unwrap();
             prop_assert_eq!(again, bytes);
             prop_assert_eq!(twice, back);

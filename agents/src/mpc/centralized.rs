@@ -16,7 +16,6 @@ use super::{
 use crate::controller::{ControlError, ControlUnit, Controller, Decision, Observation};
 use crate::design_error::DesignError;
 use crate::fdi::FaultEstimate;
-use crate::formation::VirtualLeader;
 use crate::graph::{FormationGraph, Topology};
 use crate::scheme::TeamDesign;
 use crate::stats::UnitStats;
@@ -68,8 +67,7 @@ impl CentralizedMpc {
             &graph,
             design.model.clone(),
             design.formation.clone(),
-            VirtualLeader::new(design.model.clone(), design.leader_initial, design.u_star),
-            None,
+            crate::leader::LeaderTrack::for_unit(design, None),
         );
         Ok(Self {
             graph,

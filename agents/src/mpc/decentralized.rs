@@ -23,7 +23,6 @@ use super::{
 use crate::controller::{ControlError, ControlUnit, Controller, Decision, Observation, Share};
 use crate::design_error::DesignError;
 use crate::fdi::FaultEstimate;
-use crate::formation::VirtualLeader;
 use crate::scheme::TeamDesign;
 use crate::stats::UnitStats;
 use auv_plant::{Input, VehicleId};
@@ -90,8 +89,7 @@ impl DecentralizedMpc {
             graph,
             design.model.clone(),
             design.formation.clone(),
-            VirtualLeader::new(design.model.clone(), design.leader_initial, design.u_star),
-            Some(index),
+            crate::leader::LeaderTrack::for_unit(design, Some(index)),
         );
         Ok(Self {
             id,
@@ -155,7 +153,7 @@ impl Controller for DecentralizedMpc {
             self.knowledge.observe_plan(j, k, plan);
         }
         let state = self.knowledge.state_estimate(self.index, k);
-        let share = Share { state: Some(state.into()), ..Share::default() };
+        let share = Share { state: Some(state.into()), leader: self.knowledge.leader_share(k), ..Share::default() };
         Ok(Decision {
             commands: vec![(self.id, feed_forward(self.knowledge.u_star(), &self.gamma_hat) + own_first)],
             share: Some(share),

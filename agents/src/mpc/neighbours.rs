@@ -13,50 +13,10 @@
 //! any arithmetic.
 
 use crate::controller::{MeasuredState, Received};
-use crate::formation::{Formation, VirtualLeader};
+use crate::formation::Formation;
 use crate::graph::FormationGraph;
+use crate::leader::LeaderTrack;
 use auv_plant::{Discretization, Input, State, VehicleId};
-use std::collections::VecDeque;
-
-/// How many past leader states are kept for stale measurements before recomputing from x^*(0).
-const LEADER_MEMORY: usize = 256;
-
-/// x^*(k) of the virtual leader with random access to the recent past.
-#[derive(Debug, Clone)]
-pub struct LeaderHistory {
-    leader: VirtualLeader,
-    recent: VecDeque<(u64, State)>,
-}
-
-impl LeaderHistory {
-    /// Wraps a leader.
-    pub fn new(leader: VirtualLeader) -> Self {
-        Self { leader, recent: VecDeque::with_capacity(LEADER_MEMORY) }
-    }
-
-    /// u^*.
-    pub fn u_star(&self) -> Input {
-        self.leader.u_star()
-    }
-
-    /// x^*(k).
-    pub fn at(&mut self, k: u64) -> State {
-        if let Some((_, x)) = self.recent.iter().find(|(s, _)| *s == k) {
-            return *x;
-        }
-        let newest = self.recent.back().map(|(s, _)| *s);
-        if newest.is_some_and(|n| k < n) {
-            // Older than the memory: recompute on a copy so the forward cache stays where it is.
-            return self.leader.clone().at(k);
-        }
-        let x = self.leader.at(k);
-        if self.recent.len() == LEADER_MEMORY {
-            self.recent.pop_front();
-        }
-        self.recent.push_back((k, x));
-        x
-    }
-}
 
 /// The freshest knowledge of one vehicle.
 #[derive(Debug, Clone, Default)]
@@ -86,30 +46,22 @@ pub struct TeamKnowledge {
     tracks: Vec<Track>,
     model: Discretization,
     formation: Formation,
-    leader: LeaderHistory,
-    /// Whether the unit sees the virtual leader: the central unit, or an agent with g_i > 0.
-    sees_leader: bool,
+    /// What the unit knows of x^* ([`crate::leader`]).
+    leader: LeaderTrack,
     /// g_i of every vehicle.
     gains: Vec<f64>,
 }
 
 impl TeamKnowledge {
-    /// Nothing known yet, for the central unit (`owner` None) or agent `owner`; what the unit may know of the
-    /// leader follows from its pinning gain in `graph`.
-    pub fn new(
-        graph: &FormationGraph,
-        model: Discretization,
-        formation: Formation,
-        leader: VirtualLeader,
-        owner: Option<usize>,
-    ) -> Self {
+    /// Nothing known yet of the vehicles; `leader` is what the unit knows of x^*
+    /// ([`LeaderTrack::for_unit`]).
+    pub fn new(graph: &FormationGraph, model: Discretization, formation: Formation, leader: LeaderTrack) -> Self {
         Self {
             ids: graph.ids().to_vec(),
             tracks: vec![Track::default(); graph.len()],
             model,
             formation,
-            leader: LeaderHistory::new(leader),
-            sees_leader: owner.is_none_or(|i| graph.leader_gains().get(i).is_some_and(|g| *g > 0.0)),
+            leader,
             gains: graph.leader_gains().to_vec(),
         }
     }
@@ -152,7 +104,13 @@ impl TeamKnowledge {
         }
     }
 
-    /// Records neighbour shares at step `k`: their states, and their plans when `plans` is set.
+    /// What the unit shares of the leader at step k ([`LeaderTrack::share`]).
+    pub fn leader_share(&mut self, k: u64) -> Option<crate::leader::LeaderShare> {
+        self.leader.share(k)
+    }
+
+    /// Records neighbour shares at step `k`: their states, their plans when `plans` is set, and their leader
+    /// estimates.
     pub fn observe_shares(&mut self, k: u64, received: &[Received], plans: bool) {
         self.observe_received(k, received, plans);
     }
@@ -176,6 +134,7 @@ impl TeamKnowledge {
     }
 
     fn observe_received(&mut self, k: u64, received: &[Received], plans: bool) {
+        self.leader.hear(k, received);
         for r in received {
             let Some(j) = self.ids.iter().position(|id| *id == r.from) else { continue };
             let sent = k.saturating_sub(r.age);
@@ -220,11 +179,12 @@ impl TeamKnowledge {
         Some(x)
     }
 
-    /// δx_j(k) = x̂_j(k) − x_j^*(k) (zero if nothing is known of j). Uses x^*: for the central unit, pinned
-    /// agents and tests; the formation errors of an unpinned agent never go through it.
+    /// δx_j(k) = x̂_j(k) − x_j^*(k) (zero if nothing is known of j or of x^*). Uses x^*: for the central
+    /// unit, pinned agents and tests; the formation errors of an unpinned agent never go through it.
     pub fn delta_x(&mut self, j: usize, k: u64) -> State {
         let Some(x) = self.estimate(j, k) else { return State::zeros() };
-        let reference = self.formation.desired(j, &self.leader.at(k));
+        let Some(leader) = self.leader.at(k) else { return State::zeros() };
+        let reference = self.formation.desired(j, &leader);
         crate::formation::state_error(&x, &reference)
     }
 
@@ -234,11 +194,12 @@ impl TeamKnowledge {
         (0..len as u64).map(|h| track.map_or(Input::zeros(), |t| t.plan_at(k + h))).collect()
     }
 
-    /// x̂_j(k) for the shares: the freshest state carried forward (for the own vehicle: its measurement).
+    /// x̂_j(k) for the shares: the freshest state carried forward (for the own vehicle: its measurement); a
+    /// vehicle never heard from is taken on its reference, or at the origin by a unit that knows no x^*.
     pub fn state_estimate(&mut self, j: usize, k: u64) -> State {
         match self.estimate(j, k) {
             Some(x) => x,
-            None => self.formation.desired(j, &self.leader.at(k)),
+            None => self.leader.at(k).map_or_else(State::zeros, |l| self.formation.desired(j, &l)),
         }
     }
 
@@ -247,7 +208,7 @@ impl TeamKnowledge {
     /// that sees the leader (the thesis's assumption for non-neighbours in [3.31]) and in formation relative
     /// to this agent by one that does not; the pinning term is formed only by a unit that sees the leader.
     pub fn formation_error(&mut self, w: &nalgebra::DMatrix<f64>, row: usize, among: &[usize], k: u64) -> State {
-        let leader = self.sees_leader.then(|| self.leader.at(k));
+        let leader = self.leader.at(k);
         let view =
             crate::formation::LocalView { w, gains: &self.gains, formation: &self.formation, leader: leader.as_ref() };
         let known = |j: usize| if among.contains(&j) { self.estimate(j, k) } else { None };
@@ -259,6 +220,7 @@ impl TeamKnowledge {
 mod tests {
     use super::*;
     use crate::controller::Share;
+    use crate::formation::VirtualLeader;
     use crate::formation::wrap_angle as wrap;
     use crate::graph::Topology;
     use auv_plant::{OperatingPoint, VehicleParams, zoh};
@@ -271,7 +233,7 @@ mod tests {
         let f = Formation::from_offsets((0..5).map(|i| Vector3::new(0.0, -(i as f64), 0.0)).collect());
         let l =
             VirtualLeader::new(model.clone(), Vector6::new(0.0, 0.0, 0.0, 1.0, 0.0, 0.0), Input::new(170.0, 0.0, 0.0));
-        TeamKnowledge::new(&g, model, f, l, Some(0))
+        TeamKnowledge::new(&g, model, f, crate::leader::LeaderTrack::seen(l))
     }
 
     #[test]

@@ -24,7 +24,6 @@ use super::{
 use crate::controller::{ControlError, ControlUnit, Controller, Decision, Observation, Share};
 use crate::design_error::DesignError;
 use crate::fdi::FaultEstimate;
-use crate::formation::VirtualLeader;
 use crate::scheme::TeamDesign;
 use crate::stats::UnitStats;
 use auv_plant::{Input, VehicleId};
@@ -133,8 +132,7 @@ impl SemiDecentralizedMpc {
             graph,
             design.model.clone(),
             design.formation.clone(),
-            VirtualLeader::new(design.model.clone(), design.leader_initial, design.u_star),
-            Some(index),
+            crate::leader::LeaderTrack::for_unit(design, Some(index)),
         );
         Ok(Self {
             id,
@@ -302,6 +300,7 @@ impl Controller for SemiDecentralizedMpc {
             state: Some(state.into()),
             plan: plan.iter().map(|u| [u[0], u[1], u[2]]).collect(),
             gamma_hat: (own_gamma != NOMINAL).then_some(own_gamma),
+            leader: self.knowledge.leader_share(k),
             ..Share::default()
         };
         self.knowledge.observe_plan(self.index, k, plan);

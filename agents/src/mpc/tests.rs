@@ -34,6 +34,7 @@ pub(crate) fn thesis_design(n: usize, mpc: MpcParams) -> TeamDesign {
         formation: Formation::from_offsets(offsets),
         model: zoh(&VehicleParams::default(), &OperatingPoint::default(), 0.2),
         leader_initial: Vector6::new(0.0, 0.0, 0.0, 1.0, 0.0, 0.0),
+        leader_estimated: Vec::new(),
         u_star: Input::new(170.0, 0.0, 0.0),
         vehicle: VehicleParams::default(),
         control: ControlConfig { mpc, ..ControlConfig::default() },

@@ -373,6 +373,7 @@ impl Scenario {
             formation,
             model,
             leader_initial: State::from(self.leader.initial),
+            leader_estimated: Vec::new(),
             u_star: Input::from(self.leader.u_star),
             vehicle: self.vehicle.clone(),
             control: self.control.clone(),
