@@ -343,7 +343,7 @@ mod tests {
             .collect();
         let mut last: Vec<Option<LeaderShare>> = vec![None; n];
         for k in 0..12u64 {
-            for i in 0..n {
+            for (i, unit) in units.iter_mut().enumerate() {
                 let received: Vec<Received> = [i.wrapping_sub(1), i + 1]
                     .into_iter()
                     .filter(|j| *j < n)
@@ -355,9 +355,9 @@ mod tests {
                         })
                     })
                     .collect();
-                units[i].hear(k, &received);
+                unit.hear(k, &received);
                 if k < i as u64 {
-                    assert_eq!(units[i].at(k), None, "unit {i} cannot know x^* at step {k}");
+                    assert_eq!(unit.at(k), None, "unit {i} cannot know x^* at step {k}");
                 }
             }
             last = units.iter_mut().map(|u| u.share(k)).collect();
