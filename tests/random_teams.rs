@@ -28,11 +28,17 @@ fn every_scheme_keeps_the_formation_on_random_small_teams() {
     );
 }
 
-/// Without offset-free tracking the same teams are lost under the thesis's 4 N current: the property is
-/// not vacuous, and the switch is what keeps them.
+/// In the thesis's formulation (no offset-free tracking, no leader observer) the same teams are lost under
+/// the thesis's 4 N current: the property is not vacuous, and the switches are what keep them.
 #[test]
 fn without_offset_free_tracking_the_current_wins() {
-    let opts = TeamOptions { min_vehicles: 2, max_vehicles: 6, offset_free: false, ..TeamOptions::default() };
+    let opts = TeamOptions {
+        min_vehicles: 2,
+        max_vehicles: 6,
+        offset_free: false,
+        leader_observer: false,
+        ..TeamOptions::default()
+    };
     let property = Property { ratio: f64::INFINITY, ..Property::for_tracking(true) };
     let results = suite(1..9, &opts, &judged_schemes(), property, 2, &|_| {});
     let lost = results.iter().map(|r| r.violations.len()).sum::<usize>();

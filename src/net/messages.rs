@@ -36,6 +36,12 @@ impl Schema for TxMsg {
                 )));
             }
         }
+        if let Some(l) = &s.leader {
+            check_finite("share.leader.pose", &l.pose)?;
+            if l.hops == u8::MAX {
+                return Err(DecodeError::Range("share.leader.hops 255: at most 254".to_string()));
+            }
+        }
         if s.plan.len() > 1000 {
             return Err(DecodeError::Size { field: "share.plan", got: s.plan.len(), expected: 1000 });
         }
@@ -123,7 +129,22 @@ mod tests {
             Err(DecodeError::NonFinite("share.gains.gain"))
         );
         let zero = GainMessage { gamma_hat: [0.0, 1.0, 1.0], ..gains };
-        assert!(matches!(round_trip(Share { gains: Some(zero), ..ok }), Err(DecodeError::Range(_))));
+        assert!(matches!(round_trip(Share { gains: Some(zero), ..ok.clone() }), Err(DecodeError::Range(_))));
+    }
+
+    #[test]
+    fn leader_estimates_are_checked() {
+        use auv_agents::leader::LeaderShare;
+        let l = LeaderShare { pose: [10.0, -2.0, 0.1], hops: 3 };
+        let back = round_trip(Share { leader: Some(l), ..Share::default() }).unwrap();
+        assert_eq!(back.share.and_then(|s| s.leader), Some(l));
+        let nan = LeaderShare { pose: [f64::NAN, 0.0, 0.0], ..l };
+        assert_eq!(
+            round_trip(Share { leader: Some(nan), ..Share::default() }),
+            Err(DecodeError::NonFinite("share.leader.pose"))
+        );
+        let far = LeaderShare { hops: 255, ..l };
+        assert!(matches!(round_trip(Share { leader: Some(far), ..Share::default() }), Err(DecodeError::Range(_))));
     }
 
     /// Regression: the spectral radius, the FDI delays and the link delays of a summary were not checked, so
