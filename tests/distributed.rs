@@ -427,9 +427,9 @@ fn field_certificates(dir: &Path) -> Option<()> {
 
 /// The hardened field profile of configs/zenoh/ end to end, as shipped (only paths, port and secrets
 /// substituted): TLS with a CA, user/password authentication, and the ACL. A short scenario runs with the
-/// plant and five vehicles each under its own credentials; a wrong password cannot join; and vehicle 3's
-/// credentials cannot speak for vehicle 2 (its liveliness token and commands are denied, so the plant names
-/// agent 2 as missing).
+/// plant and five vehicles each under its own credentials; vehicle 3's credentials cannot speak for vehicle 2
+/// (its liveliness token and commands are denied, so the plant names agent 2 as missing); and a wrong
+/// password cannot join.
 #[test]
 fn field_profile_tls_auth_and_acl() {
     let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
@@ -505,25 +505,7 @@ fn field_profile_tls_auth_and_acl() {
     assert_eq!(m["network"]["missing_summaries"], 0, "{}", String::from_utf8_lossy(&out.stderr));
     drop(agents);
 
-    // 2. A wrong password does not get in: the agent gives up with an error.
-    let bad = Command::new(bin())
-        .args([
-            "agent",
-            "--id",
-            "1",
-            "--config",
-            scenario,
-            "--zenoh",
-            &client("vehicle1", "wrong"),
-            "--startup-timeout",
-            "3",
-        ])
-        .output()
-        .unwrap();
-    assert!(!bad.status.success(), "an agent with a wrong password ran");
-    println!("agent with a wrong password: {}", String::from_utf8_lossy(&bad.stderr).trim());
-
-    // 3. Vehicle 3's credentials used for agent 2: the ACL denies its token and keys.
+    // 2. Vehicle 3's credentials used for agent 2: the ACL denies its token and keys.
     let mut agents = Guard(Vec::new());
     for id in 1..=5 {
         let user = if id == 2 { 3 } else { id };
@@ -542,4 +524,24 @@ fn field_profile_tls_auth_and_acl() {
     assert!(!out.status.success(), "the plant ran although agent 2 spoke with vehicle 3's credentials");
     assert!(err.contains("agent 2") && !err.contains("agent 1,"), "{err}");
     drop(agents);
+
+    // 3. A wrong password does not get in: the agent gives up with an error. Last, because a TLS connect
+    // right after a refused one can wait on the router: with the refusal second, every connect of the ACL
+    // run timed out after 30 s in one CI run (and took over 5 s twice in ten before).
+    let bad = Command::new(bin())
+        .args([
+            "agent",
+            "--id",
+            "1",
+            "--config",
+            scenario,
+            "--zenoh",
+            &client("vehicle1", "wrong"),
+            "--startup-timeout",
+            "3",
+        ])
+        .output()
+        .unwrap();
+    assert!(!bad.status.success(), "an agent with a wrong password ran");
+    println!("agent with a wrong password: {}", String::from_utf8_lossy(&bad.stderr).trim());
 }
