@@ -197,7 +197,8 @@ impl LeaderTrack {
     /// x^*(k) as the unit knows it (None: not known). For an estimating unit, steps before its first estimate
     /// and older than what it keeps are not known.
     pub fn at(&mut self, k: u64) -> Option<State> {
-        if let Some((_, x)) = self.recent.iter().find(|(s, _)| *s == k) {
+        // Newest first: nearly every query is for this step or a message a few steps old.
+        if let Some((_, x)) = self.recent.iter().rev().find(|(s, _)| *s == k) {
             return Some(*x);
         }
         let newest = self.recent.back().map(|(s, _)| *s);
