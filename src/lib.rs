@@ -12,6 +12,7 @@
 //! | [`net`] | the Zenoh runtime: plant server, control units, embedded launcher |
 //! | [`plots`] | the thesis's figure set as SVG |
 //! | [`report`] | `auvtb report thesis`: every thesis table re-run, the claims C1–C15 evaluated |
+//! | [`sweep`] | `auvtb sweep`: a grid of runs over config keys, schemes and seeds; sharding, resume, merge, CSV, plots |
 //! | [`teams`] | random teams (2–20 vehicles, any connected graph, partial pinning, faults) and the formation property |
 //! | [`thesis`] | the thesis's published numbers, for side-by-side reports |
 
@@ -24,5 +25,6 @@ pub mod net;
 pub mod output;
 pub mod plots;
 pub mod report;
+pub mod sweep;
 pub mod teams;
 pub mod thesis;

@@ -17,6 +17,11 @@ fn main() -> ExitCode {
     unsafe {
         libc::signal(libc::SIGPIPE, libc::SIG_DFL);
     }
+    // Zenoh's own diagnostics (session, transport, TLS, ACL) on stderr when RUST_LOG asks for them, e.g.
+    // `RUST_LOG=zenoh=debug auvtb router ...`; silent otherwise. Never on stdout, which carries --json.
+    if let Ok(filter) = tracing_subscriber::EnvFilter::try_from_default_env() {
+        let _ = tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr).try_init();
+    }
     // No command: the main job, the thesis's semi-decentralized MPC on the embedded thesis scenario, with
     // the thesis's numbers beside ours.
     let main_job = std::env::args_os().len() == 1;

@@ -257,6 +257,17 @@ pub fn judged_schemes() -> Vec<SchemeKind> {
     SchemeKind::ALL.iter().copied().filter(|s| *s != SchemeKind::Lqr).collect()
 }
 
+/// The largest distance of any vehicle from its place x_i^* at the last recorded step [m] (∞ if a
+/// position is not finite; None for an empty recording).
+pub fn final_error(out: &RunOutput) -> Option<f64> {
+    out.recording.samples.last().map(|s| {
+        s.truth.iter().zip(&s.reference).fold(0.0f64, |a, (x, r)| {
+            let e = ((x[0] - r[0]).powi(2) + (x[1] - r[1]).powi(2)).sqrt();
+            if e.is_finite() { a.max(e) } else { f64::INFINITY }
+        })
+    })
+}
+
 /// Runs `scheme` on `team` in process (no Zenoh).
 pub fn run_team(team: &Team, scheme: SchemeKind) -> Outcome {
     let fail = |why: String| Outcome { scheme, j_x: f64::INFINITY, final_error: f64::INFINITY, failure: Some(why) };
@@ -272,12 +283,7 @@ pub fn run_team(team: &Team, scheme: SchemeKind) -> Outcome {
         return fail(format!("{f}"));
     }
     let Some(m) = &out.metrics else { return fail("no metrics".into()) };
-    let final_error = out.recording.samples.last().map_or(f64::INFINITY, |s| {
-        s.truth.iter().zip(&s.reference).fold(0.0f64, |a, (x, r)| {
-            let e = ((x[0] - r[0]).powi(2) + (x[1] - r[1]).powi(2)).sqrt();
-            if e.is_finite() { a.max(e) } else { f64::INFINITY }
-        })
-    });
+    let final_error = final_error(&out).unwrap_or(f64::INFINITY);
     Outcome { scheme, j_x: m.j_x, final_error, failure: out.first_control_error.clone() }
 }
 

@@ -115,29 +115,114 @@ fn hil_thesis_scenario_matches_simulated_actuators() {
     }
 }
 
-/// A 40 % LOE injected into AUV 2's ECUs at t_f = 15 s travels through the real CAN path: the bridge's thrust
-/// reports show it, the agent's feedback FDI finds Γ̂_u ≈ 0.6 a few seconds later, the controller is
-/// redesigned, and the team stays within the degraded spec.
+/// When the ECUs of `iface`'s log actually produced less thrust than commanded, in seconds after `start_us`
+/// (the wall time of the plant's "real-time run … started" line): the frames alone decide, each STATUS
+/// frame's thrust against the thrust of the last command frame to the same node, summed over the nodes in
+/// 0.2 s bins. The onset is the first bin from which the ratio stays below 0.8 for a whole second; `None`
+/// if it never does. Also returns the median ratio of the bins before the onset (≈ 1 for healthy ECUs).
+fn thrust_deficit_onset(log: &std::path::Path, start_us: u64) -> (Option<f64>, f64) {
+    use auv_bridge::codec::{Message, VescCodec};
+    let codec = VescCodec::vesc_default().unwrap();
+    let file = auv_bridge::config::BridgeFile::default_for(auv_plant::VehicleParams::default().tau_max);
+    let curve = |node: u8| file.curve.iter().find(|c| c.node == node).unwrap_or_else(|| panic!("node {node}"));
+    let text = std::fs::read_to_string(log).expect("candump log");
+    let mut commanded = std::collections::HashMap::new();
+    // (Σ |reported thrust|, Σ |commanded thrust|) per 0.2 s bin after start_us.
+    let mut bins: Vec<(f64, f64)> = Vec::new();
+    let mut statuses = 0;
+    for line in text.lines() {
+        let (t_us, _, frame) = auv_bridge::codec::parse_candump_line(line).expect("candump line");
+        let Ok((node, msg)) = codec.decode(&frame) else { continue };
+        match msg {
+            Message::Command(c) => {
+                if let Some(v) = curve(node).value_of(&c) {
+                    commanded.insert(node, curve(node).thrust(v));
+                }
+            }
+            Message::Feedback(fb) => {
+                let (Some(reported), Some(&cmd)) = (curve(node).thrust_from_feedback(&fb), commanded.get(&node)) else {
+                    continue;
+                };
+                statuses += 1;
+                let Some(dt) = t_us.checked_sub(start_us) else { continue };
+                let bin = (dt / 200_000) as usize;
+                if bins.len() <= bin {
+                    bins.resize(bin + 1, (0.0, 0.0));
+                }
+                bins[bin].0 += f64::abs(reported);
+                bins[bin].1 += f64::abs(cmd);
+            }
+        }
+    }
+    assert!(statuses > 1000, "{}: {statuses} STATUS frames after a command", log.display());
+    // Bins with almost no commanded thrust say nothing about effectiveness.
+    let ratio: Vec<Option<f64>> = bins.iter().map(|&(r, c)| (c > 5.0).then(|| r / c)).collect();
+    let low = |i: usize| ratio[i].is_some_and(|x| x < 0.8);
+    let onset = (0..ratio.len().saturating_sub(5)).find(|&i| (i..i + 5).all(low));
+    let mut before: Vec<f64> = ratio[..onset.unwrap_or(ratio.len())].iter().flatten().copied().collect();
+    assert!(before.len() > 10, "{}: {} informative bins before the onset", log.display(), before.len());
+    before.sort_by(f64::total_cmp);
+    (onset.map(|i| i as f64 * 0.2), before[before.len() / 2])
+}
+
+/// A 40 % LOE injected into AUV 2's ECUs at t_f = 15 s travels through the real CAN path: the ECUs' own
+/// frames show the thrust deficit starting at t_f (and none on the other vehicles' buses), the agent's
+/// feedback FDI finds Γ̂_u ≈ 0.6 a few seconds later, the controller is redesigned, and the team stays
+/// within the degraded spec.
 #[test]
 #[ignore = "needs vcan1..vcan5: tests/vcan/run-in-qemu.sh runs it (cargo test -- --include-ignored with AUVTB_VCAN=1)"]
 fn hil_ecu_fault_is_detected_and_accommodated() {
+    use std::io::BufRead;
     if !ready() {
         return;
     }
     let cfg = repo().join("configs/hil/ch4-loe40-hil.toml");
     let d = scratch("fault");
-    let hil = run(&["run", "--config", cfg.to_str().unwrap(), "--hil", "vcan{id}", "--out", d.to_str().unwrap()]);
+    let logs = d.join("can");
+    let mut child = Command::new(bin())
+        .args(["run", "--config", cfg.to_str().unwrap(), "--hil", "vcan{id}", "--json"])
+        .args(["--can-log", logs.to_str().unwrap(), "--out", d.join("out").to_str().unwrap()])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("auvtb runs");
+    // Stamp the plant's start line as it arrives: the candump logs use the same wall clock.
+    let stderr = child.stderr.take().unwrap();
+    let reader = std::thread::spawn(move || {
+        let mut start_us = None;
+        let mut text = String::new();
+        for line in std::io::BufReader::new(stderr).lines().map_while(Result::ok) {
+            if start_us.is_none() && line.contains("real-time run") && line.contains("started") {
+                let now = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap();
+                start_us = Some(now.as_micros() as u64);
+            }
+            text.push_str(&line);
+            text.push('\n');
+        }
+        (start_us, text)
+    });
+    let out = child.wait_with_output().unwrap();
+    let (start_us, err) = reader.join().unwrap();
+    assert!(out.status.success(), "auvtb run --hil failed: {err}");
+    let start_us = start_us.unwrap_or_else(|| panic!("no \"real-time run … started\" line: {err}"));
+    let hil: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap_or_else(|e| panic!("metrics JSON: {e}"));
     assert_eq!(hil["status"], "completed", "{hil}");
-    let injected = &hil["hil"][1]["faults_injected_at"];
-    assert!((injected[0].as_f64().expect("fault injected into AUV 2's ECUs") - 15.0).abs() < 0.25, "{injected}");
+
+    let (onset, healthy) = thrust_deficit_onset(&logs.join("vcan2.log"), start_us);
+    let onset = onset.expect("AUV 2's ECUs never produced less thrust than commanded");
+    println!("AUV 2's ECU frames: thrust deficit from t = {onset:.1} s, thrust/command before it {healthy:.3}");
+    assert!((onset - 15.0).abs() <= 0.6, "AUV 2's ECUs applied the fault at t = {onset} s, not at t_f = 15 s");
+    assert!((healthy - 1.0).abs() < 0.1, "AUV 2's ECUs before the fault: thrust/command {healthy}");
+    for id in [1, 3, 4, 5] {
+        let (other, healthy) = thrust_deficit_onset(&logs.join(format!("vcan{id}.log")), start_us);
+        assert_eq!(other, None, "AUV {id}'s ECUs lost thrust too (thrust/command {healthy})");
+    }
+
     let events = hil["stats"]["fdi_events"].as_array().expect("FDI events");
     let e = events.iter().find(|e| e["vehicle"] == 2).unwrap_or_else(|| panic!("no estimate for AUV 2: {events:?}"));
     let g = e["gamma_hat"][0].as_f64().unwrap();
     let t = e["step"].as_f64().unwrap() * 0.2;
-    println!(
-        "HIL fault: injected at {injected}, estimate Γ̂ = {} at t = {t:.1} s; J_x^s {}",
-        e["gamma_hat"], hil["metrics"]["j_x_s"]
-    );
+    println!("HIL fault: estimate Γ̂ = {} at t = {t:.1} s; J_x^s {}", e["gamma_hat"], hil["metrics"]["j_x_s"]);
     assert!((g - 0.6).abs() < 0.1, "Γ̂_u = {g}");
     assert!(t > 15.0 && t < 21.0, "detected at {t} s");
     assert!(events.iter().all(|e| e["vehicle"] == 2), "false alarms: {events:?}");

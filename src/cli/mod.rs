@@ -5,6 +5,7 @@ pub mod design;
 pub mod net;
 pub mod report;
 pub mod run;
+pub mod sweep;
 pub mod teams;
 
 use anyhow::{Context, Result, anyhow};
@@ -172,6 +173,10 @@ pub enum Command {
     /// agents/FORMATION_NOTES.md): it completes, ends within --final-bound m of its place, and has a J_x
     /// within --ratio× of the best scheme on the team. Exits 1 if any run violates it.
     Teams(teams::TeamsArgs),
+    /// Run a grid of experiments in process: the product of --set KEY=V1,V2,… axes, schemes and seeds, in
+    /// parallel; writes results.csv (one row per run), sweep.json, plots and index.html. `sweep merge`
+    /// joins the directories of --shard K/N runs.
+    Sweep(sweep::SweepArgs),
     /// Bridge one vehicle's Zenoh commands to its thruster ECUs on a CAN interface (zeros unless --engaged).
     Bridge {
         /// Vehicle id whose commands are bridged.
@@ -258,6 +263,7 @@ pub fn dispatch(command: Command) -> Result<bool> {
         }),
         Command::Report { what } => report::cmd_report(what),
         Command::Teams(args) => teams::cmd_teams(args),
+        Command::Sweep(args) => sweep::cmd_sweep(args),
         Command::Schemes => design::cmd_schemes(),
     }
 }

@@ -1,0 +1,180 @@
+use super::*;
+
+fn grid(axes: &[(&str, &[&str])], schemes: &[SchemeKind], seeds: std::ops::Range<u64>) -> Grid {
+    Grid {
+        axes: axes
+            .iter()
+            .map(|(k, v)| Axis { key: k.to_string(), values: v.iter().map(|s| s.to_string()).collect() })
+            .collect(),
+        schemes: schemes.to_vec(),
+        seed_start: seeds.start,
+        seed_end: seeds.end,
+    }
+}
+
+/// `--set` splits on top-level commas only, keeps arrays and quoted strings whole, and refuses what cannot
+/// be a key or a value list.
+#[test]
+fn set_arguments_parse() {
+    let a = Axis::parse("team.leader_gains=[1.0, 0.0, 0], [0,1,0] ,\"a,b\"").unwrap();
+    assert_eq!(a.key, "team.leader_gains");
+    assert_eq!(a.values, vec!["[1.0, 0.0, 0]", "[0,1,0]", "\"a,b\""]);
+    assert_eq!(Axis::parse("links.profile=ideal,wl-m64").unwrap().values, vec!["ideal", "wl-m64"]);
+    for bad in [
+        "links.profile",
+        "=1,2",
+        "links..x=1",
+        "links.x=",
+        "links.x=1,,2",
+        "links.x=[1,2",
+        "links.x=1]",
+        "links.x=\"a",
+        "links.x=1,1",
+        "scenario.seed=1,2",
+        "profile.name=a",
+        "lin ks.x=1",
+    ] {
+        assert!(Axis::parse(bad).is_err(), "{bad} parsed");
+    }
+    assert_eq!(toml_value("0.25"), toml::Value::Float(0.25));
+    assert_eq!(toml_value("4"), toml::Value::Integer(4));
+    assert_eq!(toml_value("true"), toml::Value::Boolean(true));
+    assert_eq!(toml_value("evologics-s2c-im"), toml::Value::String("evologics-s2c-im".into()));
+    assert_eq!(toml_value("\"x y\""), toml::Value::String("x y".into()));
+    assert_eq!(toml_value("[1, 0.5]"), toml::Value::Array(vec![toml::Value::Integer(1), toml::Value::Float(0.5)]));
+}
+
+#[test]
+fn seeds_and_shards_parse() {
+    assert_eq!(parse_seeds("1..6").unwrap(), 1..6);
+    assert_eq!(parse_seeds("7").unwrap(), 7..8);
+    for bad in ["5..5", "6..1", "a..3", "", "1..", "18446744073709551615"] {
+        assert!(parse_seeds(bad).is_err(), "{bad}");
+    }
+    assert_eq!(Shard::parse("2/3").unwrap(), Shard { k: 2, n: 3 });
+    for bad in ["0/3", "4/3", "1/0", "1", "a/b"] {
+        assert!(Shard::parse(bad).is_err(), "{bad}");
+    }
+}
+
+/// The grid's order: first axis slowest, then the other axes, the scheme, the seed; its index is the
+/// position; the shards partition it.
+#[test]
+fn grid_order_and_shards() {
+    let g = grid(&[("a", &["1", "2"]), ("b", &["x", "y", "z"])], &[SchemeKind::MpcSemi, SchemeKind::GameSemi], 5..7);
+    let pts = g.points();
+    assert_eq!(pts.len(), 24);
+    assert_eq!(g.len(), 24);
+    let got: Vec<(String, String, SchemeKind, u64)> =
+        pts.iter().map(|p| (p.values[0].clone(), p.values[1].clone(), p.scheme, p.seed)).collect();
+    assert_eq!(got[0], ("1".into(), "x".into(), SchemeKind::MpcSemi, 5));
+    assert_eq!(got[1], ("1".into(), "x".into(), SchemeKind::MpcSemi, 6));
+    assert_eq!(got[2], ("1".into(), "x".into(), SchemeKind::GameSemi, 5));
+    assert_eq!(got[4], ("1".into(), "y".into(), SchemeKind::MpcSemi, 5));
+    assert_eq!(got[12], ("2".into(), "x".into(), SchemeKind::MpcSemi, 5));
+    assert_eq!(got[23], ("2".into(), "z".into(), SchemeKind::GameSemi, 6));
+    assert!(pts.iter().enumerate().all(|(i, p)| p.index == i));
+    let keys: std::collections::BTreeSet<_> = pts.iter().map(Point::key).collect();
+    assert_eq!(keys.len(), 24, "every point is distinct");
+    for n in 1..=5 {
+        let mut owners = vec![0; 24];
+        for k in 1..=n {
+            let s = Shard { k, n };
+            for p in &pts {
+                if s.owns(p.index) {
+                    owners[p.index] += 1;
+                }
+            }
+        }
+        assert!(owners.iter().all(|&o| o == 1), "{n} shards: {owners:?}");
+    }
+    let none = grid(&[], &[SchemeKind::Lqr], 1..2);
+    assert_eq!(none.points().len(), 1);
+    assert_eq!(none.header()[..3], ["scheme", "seed", "status"]);
+    assert_eq!(g.header()[..5], ["scheme", "seed", "a", "b", "status"]);
+}
+
+/// A point's config: the seed and scenario keys set by path (tables created), profile keys applied to the
+/// text of the profile the point's own links.profile names.
+#[test]
+fn point_configs_apply_every_key() {
+    let base: toml::Table = toml::from_str("[scenario]\nseed = 1\n[links]\nprofile = \"wl-m64\"\n").unwrap();
+    let g = grid(
+        &[
+            ("links.profile", &["ideal", "evologics-s2c-im"]),
+            ("profile.loss.bernoulli", &["0.5"]),
+            ("fdi.error", &["0.07"]),
+        ],
+        &[SchemeKind::MpcSemi],
+        3..4,
+    );
+    let profiles = |name: &str| match name {
+        "ideal" => Ok("name = \"ideal\"\nmax_payload = 10\n".to_string()),
+        "evologics-s2c-im" => Ok("name = \"evo\"\n[loss]\nbernoulli = 0.02\nother = 1\n".to_string()),
+        n => Err(format!("unknown {n}")),
+    };
+    let pts = g.points();
+    let c = point_config(&base, &g, &pts[1], &profiles).unwrap();
+    assert_eq!(c.scenario["scenario"]["seed"].as_integer(), Some(3));
+    assert_eq!(c.scenario["links"]["profile"].as_str(), Some("evologics-s2c-im"));
+    assert_eq!(c.scenario["fdi"]["error"].as_float(), Some(0.07));
+    let p: toml::Table = toml::from_str(c.profile.as_deref().unwrap()).unwrap();
+    assert_eq!(p["name"].as_str(), Some("evo"));
+    assert_eq!(p["loss"]["bernoulli"].as_float(), Some(0.5));
+    assert_eq!(p["loss"]["other"].as_integer(), Some(1), "the rest of the profile is kept");
+    let text = c.with_profile_path(Some("/tmp/p.toml"));
+    let back: toml::Table = toml::from_str(&text).unwrap();
+    assert_eq!(back["links"]["profile"].as_str(), Some("/tmp/p.toml"));
+    let c0 = point_config(&base, &g, &pts[0], &profiles).unwrap();
+    let p0: toml::Table = toml::from_str(c0.profile.as_deref().unwrap()).unwrap();
+    assert_eq!(p0["max_payload"].as_integer(), Some(10));
+    assert_eq!(p0["loss"]["bernoulli"].as_float(), Some(0.5), "a missing table is created");
+    // Without profile keys the scenario names its profile as it is and no profile is written.
+    let g2 = grid(&[("links.share_period", &["0.4"])], &[SchemeKind::MpcSemi], 1..2);
+    let c2 = point_config(&base, &g2, &g2.points()[0], &profiles).unwrap();
+    assert_eq!(c2.profile, None);
+    assert_eq!(c2.scenario["links"]["share_period"].as_float(), Some(0.4));
+    assert_eq!(c2.with_profile_path(None), toml::to_string(&c2.scenario).unwrap());
+    // A path through a value, or an unknown profile, names the point and the key.
+    let g3 = grid(&[("links.profile.x", &["1"])], &[SchemeKind::MpcSemi], 1..2);
+    let e = point_config(&base, &g3, &g3.points()[0], &profiles).unwrap_err().to_string();
+    assert!(e.contains("links.profile is a string") && e.contains("mpc-semi seed=1 links.profile.x=1"), "{e}");
+    let g4 = grid(&[("links.profile", &["nope"]), ("profile.range_m", &["1"])], &[SchemeKind::MpcSemi], 1..2);
+    let e = point_config(&base, &g4, &g4.points()[0], &profiles).unwrap_err().to_string();
+    assert!(e.contains("unknown nope"), "{e}");
+}
+
+/// CSV fields round-trip through quoting; a cut last line is counted, not read; another header is refused.
+#[test]
+fn csv_round_trip() {
+    let g = grid(&[("team.leader_gains", &["[1, 0]", "[0, 1]"])], &[SchemeKind::GameSemi], 1..3);
+    let mut rows = Vec::new();
+    for p in g.points() {
+        let mut m = vec![String::new(); METRIC_COLUMNS.len()];
+        m[0] = "completed".into();
+        m[1] = format!("{}", 1.5 + p.index as f64);
+        m[METRIC_COLUMNS.len() - 1] = "said \"no\", twice\nthen stopped".into();
+        rows.push(Row { scheme: p.scheme.name().into(), seed: p.seed, values: p.values.clone(), metrics: m });
+    }
+    let text = csv_text(&g, &rows);
+    assert!(text.starts_with("scheme,seed,team.leader_gains,status,j_x,"), "{text}");
+    assert!(text.contains(",\"[1, 0]\",completed,1.5,"), "{text}");
+    let (back, cut) = read_csv(&g, &text, "t").unwrap();
+    for r in &mut rows {
+        *r.metrics.last_mut().unwrap() = "said \"no\", twice then stopped".into();
+    }
+    assert_eq!((back.clone(), cut), (rows.clone(), 0), "a line break in a field becomes a space");
+    assert_eq!(text.lines().count(), 5, "one line per row");
+    assert_eq!(back[1].metric("j_x"), Some(2.5));
+    assert_eq!(back[1].metric("t_s"), None);
+    assert_eq!(back[1].status(), "completed");
+    // The last row half written.
+    let whole = csv_text(&g, &rows[..3]);
+    let partial = format!("{whole}{}", &csv_line(&rows[3].fields())[..20]);
+    let (back, cut) = read_csv(&g, &partial, "t").unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!((back.len(), cut), (3, 1));
+    let other = grid(&[("links.profile", &["ideal"])], &[SchemeKind::GameSemi], 1..3);
+    assert!(read_csv(&other, &text, "t").unwrap_err().to_string().contains("header"));
+    assert_eq!(parse_csv_line("a,\"b,c\",\"d\"\"e\",").unwrap(), vec!["a", "b,c", "d\"e", ""]);
+    assert_eq!(parse_csv_line("\"open"), None);
+}

@@ -1,0 +1,174 @@
+//! `auvtb sweep`'s contract, end to end through the binary: the CSV's columns and one row per run, the swept
+//! keys reaching the runs (scenario keys and link-profile keys), `--resume` running only what is missing,
+//! and two shards merging to the CSV of one unsharded run.
+
+mod common;
+
+use common::{bin, scratch, short_scenario};
+use std::path::Path;
+use std::process::{Command, Output};
+
+fn auvtb(args: &[&str]) -> Output {
+    Command::new(bin()).args(args).output().expect("auvtb runs")
+}
+
+fn ok(args: &[&str]) -> String {
+    let o = auvtb(args);
+    assert!(o.status.success(), "auvtb {args:?} failed: {}", String::from_utf8_lossy(&o.stderr));
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+/// The CSV as rows of fields, the wall-clock column blanked (it is the only one two runs of one point do
+/// not share).
+fn table(dir: &Path) -> Vec<Vec<String>> {
+    let text = std::fs::read_to_string(dir.join("results.csv")).unwrap();
+    let mut rows: Vec<Vec<String>> = text.lines().map(|l| l.split(',').map(str::to_string).collect()).collect();
+    let t = rows[0].iter().position(|c| c == "t_solve_median_s").expect("t_solve_median_s column");
+    for r in rows.iter_mut().skip(1) {
+        r[t].clear();
+    }
+    rows
+}
+
+fn col(rows: &[Vec<String>], name: &str) -> usize {
+    rows[0].iter().position(|c| c == name).unwrap_or_else(|| panic!("no column {name}: {:?}", rows[0]))
+}
+
+const SET: [&str; 4] = ["--set", "links.share_period=0.2,0.4", "--set", "profile.loss.bernoulli=0,0.6"];
+
+fn sweep(scenario: &str, out: &Path, extra: &[&str]) -> String {
+    let mut args = vec!["sweep", "--config", scenario, "--schemes", "lqr-distributed,mpc-semi", "--seeds", "1..3"];
+    args.extend(SET);
+    args.extend(["--jobs", "2", "--out", out.to_str().unwrap()]);
+    args.extend(extra);
+    ok(&args)
+}
+
+#[test]
+fn sweep_writes_the_csv_contract_resumes_and_merges_shards() {
+    let d = scratch("sweep");
+    let scenario = short_scenario(&d, 4.0);
+    let scenario = scenario.to_str().unwrap();
+    let full = d.join("full");
+    let said = sweep(scenario, &full, &[]);
+    assert!(said.contains("ran 16, skipped 0"), "{said}");
+
+    // The columns, in order, and one row per point of the 2 × 2 × 2 schemes × 2 seeds grid.
+    let rows = table(&full);
+    let header: Vec<&str> = rows[0].iter().map(String::as_str).collect();
+    assert_eq!(
+        header,
+        [
+            "scheme",
+            "seed",
+            "links.share_period",
+            "profile.loss.bernoulli",
+            "status",
+            "j_x",
+            "j_xt",
+            "j_x_s",
+            "j_xt_s",
+            "j_u",
+            "j_total",
+            "t_s",
+            "final_error",
+            "offered",
+            "delivered",
+            "dropped",
+            "bytes_on_air",
+            "mean_delay_s",
+            "t_solve_median_s",
+            "error"
+        ]
+    );
+    assert_eq!(rows.len(), 17);
+    let points: std::collections::BTreeSet<&[String]> = rows[1..].iter().map(|r| &r[..4]).collect();
+    assert_eq!(points.len(), 16, "one row per point");
+    let (status, offered, dropped, jx) =
+        (col(&rows, "status"), col(&rows, "offered"), col(&rows, "dropped"), col(&rows, "j_x"));
+    assert!(rows[1..].iter().all(|r| r[status] == "completed"), "{rows:?}");
+    // The swept keys reach the runs: a 0.4 s share period offers half the shares of 0.2 s; a 60 % loss in
+    // the profile drops about 60 % of the shares, none without it; the seed changes the run.
+    let num = |r: &Vec<String>, c: usize| r[c].parse::<f64>().unwrap_or_else(|_| panic!("{r:?} col {c}"));
+    let find = |scheme: &str, seed: &str, period: &str, loss: &str| {
+        rows[1..].iter().find(|r| r[0] == scheme && r[1] == seed && r[2] == period && r[3] == loss).unwrap()
+    };
+    let base = find("mpc-semi", "1", "0.2", "0");
+    let slow = find("mpc-semi", "1", "0.4", "0");
+    let lossy = find("mpc-semi", "1", "0.2", "0.6");
+    assert_eq!(num(base, dropped), 0.0, "the short scenario's profile is ideal: {base:?}");
+    assert!((num(slow, offered) / num(base, offered) - 0.5).abs() < 0.05, "{slow:?} vs {base:?}");
+    let frac = num(lossy, dropped) / num(lossy, offered);
+    assert!((0.45..0.75).contains(&frac), "60 % loss dropped {frac} of the shares: {lossy:?}");
+    assert_ne!(num(base, jx), num(find("mpc-semi", "2", "0.2", "0"), jx), "seed 2 ran like seed 1");
+    // sweep.json and the figures.
+    let sj: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(full.join("sweep.json")).unwrap()).unwrap();
+    assert_eq!(sj["points"], 16);
+    assert_eq!(sj["grid"]["axes"][1]["key"], "profile.loss.bernoulli");
+    assert!(sj["resolved_base"].as_str().unwrap().contains("[links]"));
+    for f in ["plots/j_x-vs-links_share_period.svg", "plots/delivery-vs-profile_loss_bernoulli.svg", "index.html"] {
+        let text = std::fs::read_to_string(full.join(f)).unwrap_or_else(|e| panic!("{f}: {e}"));
+        assert!(text.contains("svg") || text.contains("<img"), "{f}");
+    }
+
+    // An existing sweep is not overwritten without --resume.
+    let o = auvtb(&["sweep", "--config", scenario, "--out", full.to_str().unwrap()]);
+    assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("--resume"));
+
+    // --resume after a sweep killed mid-write: 5 rows lost, a sixth cut short.
+    let csv = full.join("results.csv");
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+    let kept = format!("{}\n{}", lines[..11].join("\n"), &lines[11][..12]);
+    std::fs::write(&csv, kept).unwrap();
+    let said = sweep(scenario, &full, &["--resume"]);
+    assert!(said.contains("ran 6, skipped 10"), "{said}");
+    assert_eq!(table(&full), rows, "the resumed sweep's CSV");
+    let said = sweep(scenario, &full, &["--resume"]);
+    assert!(said.contains("ran 0, skipped 16"), "{said}");
+
+    // Two shards merge to the unsharded CSV; one shard alone does not merge.
+    let (s1, s2, merged) = (d.join("s1"), d.join("s2"), d.join("merged"));
+    assert!(sweep(scenario, &s1, &["--shard", "1/2"]).contains("ran 8,"));
+    assert!(sweep(scenario, &s2, &["--shard", "2/2"]).contains("ran 8,"));
+    let m = merged.to_str().unwrap();
+    let o = auvtb(&["sweep", "merge", s1.to_str().unwrap(), "--out", m]);
+    assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("8 of the grid's 16"));
+    ok(&["sweep", "merge", s1.to_str().unwrap(), s2.to_str().unwrap(), "--out", m]);
+    assert_eq!(table(&merged), rows, "merged shards");
+    // A directory of another sweep is no shard of this one.
+    let other = d.join("other");
+    ok(&["sweep", "--config", scenario, "--schemes", "lqr", "--out", other.to_str().unwrap()]);
+    let o = auvtb(&["sweep", "merge", s1.to_str().unwrap(), other.to_str().unwrap(), "--out", m]);
+    assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("not a shard"));
+}
+
+/// Bad input stops the sweep before any run, with one line naming the argument or the point and key.
+#[test]
+fn sweep_refuses_bad_input() {
+    let d = scratch("sweep-bad");
+    let scenario = short_scenario(&d, 4.0);
+    let scenario = scenario.to_str().unwrap();
+    let out = d.join("o");
+    let out = out.to_str().unwrap();
+    for (args, says) in [
+        (vec!["--set", "links.nope=1"], "links.nope=1"),
+        (vec!["--set", "profile.loss.bernoulli=2"], "profile.loss.bernoulli=2"),
+        (vec!["--set", "links.profile=atlantis"], "atlantis"),
+        (vec!["--set", "links.share_period"], "KEY=V1"),
+        (vec!["--set", "fdi.error=0.1", "--set", "fdi.error=0.2"], "swept twice"),
+        (vec!["--schemes", "mpc,lqr"], "unknown scheme"),
+        (vec!["--seeds", "3..1"], "--seeds"),
+        (vec!["--shard", "3/2"], "--shard"),
+    ] {
+        let mut a = vec!["sweep", "--config", scenario, "--out", out];
+        a.extend(&args);
+        let o = auvtb(&a);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success(), "{args:?} ran");
+        assert!(err.contains(says), "{args:?}: {err}");
+        assert_eq!(err.trim().lines().count(), 1, "{args:?}: {err}");
+        assert!(!Path::new(out).join("results.csv").exists(), "{args:?} wrote results");
+    }
+}
