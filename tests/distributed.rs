@@ -138,6 +138,8 @@ fn the_plant_names_missing_agents() {
     );
     guard.0.push(Command::new(bin()).args(["agent", "--id", "1", "--zenoh", cfg.to_str().unwrap()]).spawn().unwrap());
     let out = Command::new(bin())
+        // The test counts the plant's stderr lines: no zenoh log in between.
+        .env_remove("RUST_LOG")
         .args([
             "plant",
             "--zenoh",
@@ -474,7 +476,22 @@ fn field_profile_tls_auth_and_acl() {
     let scenario = scenario.to_str().unwrap();
     let mut guard = Guard(Vec::new());
     let rcfg = d.join("router.json5");
-    guard.0.push(Command::new(bin()).args(["router", "--zenoh", rcfg.to_str().unwrap()]).spawn().unwrap());
+    // The router's transport, TLS and ACL log goes to a file, shown when a phase fails: two CI runs (of
+    // about fifteen) saw every connect of the ACL phase time out after 30 s, which no run here reproduced.
+    let router_log = d.join("router.log");
+    guard.0.push(
+        Command::new(bin())
+            .args(["router", "--zenoh", rcfg.to_str().unwrap()])
+            .env("RUST_LOG", "zenoh_transport=debug,zenoh_link_tls=debug,zenoh::net::routing::interceptor=debug")
+            .stderr(std::fs::File::create(&router_log).unwrap())
+            .spawn()
+            .unwrap(),
+    );
+    let router_tail = || {
+        let text = std::fs::read_to_string(&router_log).unwrap_or_default();
+        let lines: Vec<&str> = text.lines().collect();
+        format!("router log, last lines of {}:\n{}", lines.len(), lines[lines.len().saturating_sub(60)..].join("\n"))
+    };
     let plant = |cfg: &str| {
         Command::new(bin())
             .args(["plant", "--config", scenario, "--zenoh", cfg, "--json", "--startup-timeout", "8"])
@@ -498,7 +515,7 @@ fn field_profile_tls_auth_and_acl() {
         );
     }
     let out = plant(&client("plant", "pw-plant"));
-    assert!(out.status.success(), "field run failed: {}", String::from_utf8_lossy(&out.stderr));
+    assert!(out.status.success(), "field run failed: {}\n{}", String::from_utf8_lossy(&out.stderr), router_tail());
     let m: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     println!("field run: network {}; plant stderr: {}", m["network"], String::from_utf8_lossy(&out.stderr).trim());
     assert_eq!(m["stats"]["steps"], 15);
@@ -522,7 +539,7 @@ fn field_profile_tls_auth_and_acl() {
     let err = String::from_utf8_lossy(&out.stderr);
     println!("plant with agent 2 on vehicle 3's credentials: {}", err.trim());
     assert!(!out.status.success(), "the plant ran although agent 2 spoke with vehicle 3's credentials");
-    assert!(err.contains("agent 2") && !err.contains("agent 1,"), "{err}");
+    assert!(err.contains("agent 2") && !err.contains("agent 1,"), "{err}\n{}", router_tail());
     drop(agents);
 
     // 3. A wrong password does not get in: the agent gives up with an error. Last, because a TLS connect

@@ -129,11 +129,17 @@ fn write_seeds() {
 
     // Configs: the shipped files, and the documented bridge config.
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
-    for (target, dir) in
-        [("link_profile", "configs/links"), ("scenario", "configs/thesis"), ("scenario", "configs/hil")]
-    {
+    for (target, dir) in [
+        ("link_profile", "configs/links"),
+        ("scenario", "configs/thesis"),
+        ("scenario", "configs/hil"),
+        ("scenario", "configs/experiments"),
+    ] {
         for e in std::fs::read_dir(root.join(dir)).unwrap() {
             let p = e.unwrap().path();
+            if p.extension().is_none_or(|x| x != "toml") {
+                continue;
+            }
             write(target, p.file_stem().unwrap().to_str().unwrap(), &std::fs::read(&p).unwrap());
         }
     }

@@ -250,15 +250,19 @@ pub struct VesselLink {
     commands: BTreeMap<u64, (u64, Vec<frame::VehicleCommand>)>,
     latest_meas: BTreeMap<VehicleId, (u64, auv_plant::State)>,
     latest_cmd: BTreeMap<VehicleId, u64>,
-    arrived_cmd: Vec<(VehicleId, auv_plant::Input)>,
-    current: BTreeMap<VehicleId, auv_plant::Input>,
+    /// Commands that reached their vehicle this step: (vehicle, step computed for, command).
+    arrived_cmd: Vec<(VehicleId, u64, auv_plant::Input)>,
+    /// The command each vehicle holds, with the step it was computed for.
+    current: BTreeMap<VehicleId, (u64, auv_plant::Input)>,
+    /// Steps a held command stays valid.
+    validity: u64,
     too_large: u64,
     unencodable: u64,
     largest: usize,
 }
 
 impl VesselLink {
-    /// The vessel's links for `ids` under `profile`, or `None` on the ideal profile (no emulation).
+    /// The vessel's links for `ids` under `profile`, or `None` on an ideal profile (no emulation).
     /// Commands are sent saturated to the vehicles' limits `tau_max` (what the vehicles apply anyway), which
     /// must fit the command frame's ±655 N.
     pub fn new(
@@ -267,9 +271,11 @@ impl VesselLink {
         seed: u64,
         ts: f64,
         share_every: u64,
+        validity: u64,
         tau_max: [f64; 3],
     ) -> Result<Option<Self>, String> {
-        if profile.name == "ideal" {
+        // By behaviour, not by name: a sweep's "ideal" with a loss rate goes through the channel.
+        if profile.is_ideal() {
             return Ok(None);
         }
         let range = frame::COMMAND_LSB * f64::from(i16::MAX);
@@ -301,6 +307,7 @@ impl VesselLink {
             latest_cmd: BTreeMap::new(),
             arrived_cmd: Vec::new(),
             current: BTreeMap::new(),
+            validity: validity.max(1),
             too_large: 0,
             unencodable: 0,
             largest: 0,
@@ -369,7 +376,7 @@ impl VesselLink {
                 && let Some((_, tau)) = cmds.iter().find(|(v, _)| *v == d.dst)
             {
                 self.latest_cmd.insert(d.dst, *step);
-                self.arrived_cmd.push((d.dst, auv_plant::Input::new(tau[0], tau[1], tau[2])));
+                self.arrived_cmd.push((d.dst, *step, auv_plant::Input::new(tau[0], tau[1], tau[2])));
             }
         }
         let horizon = k.saturating_sub((600.0 / self.ts) as u64);
@@ -382,13 +389,19 @@ impl VesselLink {
             .collect()
     }
 
-    /// The command each vehicle applies now: the newest that has reached it, or `u_star` (the leader's
-    /// feed-forward, what a vehicle starts with) before any has.
-    pub fn commands_in_effect(&mut self, u_star: auv_plant::Input) -> Vec<(VehicleId, auv_plant::Input)> {
-        for (v, u) in self.arrived_cmd.drain(..) {
-            self.current.insert(v, u);
+    /// The command each vehicle applies at step k: the newest that has reached it while it is valid
+    /// (computed for a step at most `validity` steps ago), otherwise its safe local law `u_star` (the
+    /// mission's feed-forward: cruise without correction, what a vehicle also starts with). A stale
+    /// correction held for a whole outage drove the team further off than no correction at all.
+    pub fn commands_in_effect(&mut self, k: u64, u_star: auv_plant::Input) -> Vec<(VehicleId, auv_plant::Input)> {
+        for (v, step, u) in self.arrived_cmd.drain(..) {
+            self.current.insert(v, (step, u));
         }
-        self.ids.iter().map(|v| (*v, self.current.get(v).copied().unwrap_or(u_star))).collect()
+        let valid = |c: Option<&(u64, auv_plant::Input)>| match c {
+            Some((step, u)) if k.saturating_sub(*step) < self.validity => *u,
+            _ => u_star,
+        };
+        self.ids.iter().map(|v| (*v, valid(self.current.get(v)))).collect()
     }
 
     /// The turn of node `idx` (vehicles in team order, then the vessel) among the N + 1 modems.
@@ -469,13 +482,13 @@ mod tests {
     #[test]
     fn vessel_links_delay_measurements_and_commands() {
         let ids: Vec<VehicleId> = (1..=2).map(|i| VehicleId::new(i).unwrap()).collect();
-        assert!(VesselLink::new(load_profile("ideal").unwrap(), &ids, 1, 0.2, 1, [400.0; 3]).unwrap().is_none());
+        assert!(VesselLink::new(load_profile("ideal").unwrap(), &ids, 1, 0.2, 1, 2, [400.0; 3]).unwrap().is_none());
         let slow = LinkProfile::from_toml_str(
             "name = \"slow\"\nmax_payload = 64\nairtime = { preamble_s = 0.3 }\npropagation = { model = \"fixed\", delay_s = 0.0 }\n\
              half_duplex = false\ncollisions = \"none\"\n",
         )
         .unwrap();
-        let mut v = VesselLink::new(slow.clone(), &ids, 1, 0.2, 1, [400.0; 3]).unwrap().unwrap();
+        let mut v = VesselLink::new(slow.clone(), &ids, 1, 0.2, 1, 5, [400.0; 3]).unwrap().unwrap();
         let xy: Vec<_> = ids.iter().map(|i| (*i, (0.0, f64::from(i.get())))).collect();
         let meas = |k: u64| -> Vec<MeasuredState> {
             ids.iter()
@@ -484,7 +497,7 @@ mod tests {
         };
         let u_star = auv_plant::Input::new(170.0, 0.0, 0.0);
         assert!(v.uplink(0, &xy, &meas(0), 10).is_empty(), "0.3 s on air: nothing at t = 0");
-        assert_eq!(v.commands_in_effect(u_star), vec![(ids[0], u_star), (ids[1], u_star)]);
+        assert_eq!(v.commands_in_effect(0, u_star), vec![(ids[0], u_star), (ids[1], u_star)]);
         v.downlink(
             0,
             &[(ids[0], auv_plant::Input::new(900.0, 1.0, 2.0)), (ids[1], auv_plant::Input::new(1.0, 1.0, 1.0))],
@@ -495,10 +508,13 @@ mod tests {
         // Step 0 arrived at 0.3 s; step 1 waits for the modem (busy until 0.3 s) and arrives at 0.6 s.
         assert!(known.iter().all(|m| m.age == 2 && m.state[0] == 0.0), "{known:?}");
         assert!(v.uplink(3, &xy, &meas(3), 10).iter().all(|m| m.age == 2 && m.state[0] == 1.0));
-        let now = v.commands_in_effect(u_star);
+        let now = v.commands_in_effect(3, u_star);
         assert_eq!(now[0].1, auv_plant::Input::new(400.0, 1.0, 2.0), "saturated to the vehicle's 400 N");
         assert_eq!(now[1].1, auv_plant::Input::new(1.0, 1.0, 1.0));
+        // The step-0 command is valid for 5 steps: applied at step 4, the safe law u^* from step 5 on.
+        assert_eq!(v.commands_in_effect(4, u_star)[1].1, auv_plant::Input::new(1.0, 1.0, 1.0));
+        assert_eq!(v.commands_in_effect(5, u_star), vec![(ids[0], u_star), (ids[1], u_star)]);
         let reserved = [VehicleId::new(999).unwrap()];
-        assert!(VesselLink::new(slow, &reserved, 1, 0.2, 1, [400.0; 3]).is_err());
+        assert!(VesselLink::new(slow, &reserved, 1, 0.2, 1, 5, [400.0; 3]).is_err());
     }
 }

@@ -376,6 +376,7 @@ impl<'r> Lockstep<'r> {
                 r.plant.seed,
                 r.plant.ts,
                 r.share_every_steps,
+                r.command_validity_steps,
                 r.plant.vehicle.tau_max,
             )
             .map_err(RunError::Runtime)?
@@ -432,7 +433,7 @@ impl<'r> Lockstep<'r> {
             let commands = match (&mut self.vessel, u.unit()) {
                 (Some(v), ControlUnit::Central) => {
                     v.downlink(k, &out.commands);
-                    v.commands_in_effect(r.design.u_star)
+                    v.commands_in_effect(k, r.design.u_star)
                 }
                 _ => out.commands,
             };

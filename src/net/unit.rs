@@ -133,6 +133,7 @@ pub async fn run_unit(session: &zenoh::Session, r: &Resolved, mut driver: UnitDr
             r.plant.seed,
             ts,
             r.share_every_steps,
+            r.command_validity_steps,
             r.plant.vehicle.tau_max,
         )
         .map_err(|e| anyhow!(e))?,
@@ -332,7 +333,7 @@ pub async fn run_unit(session: &zenoh::Session, r: &Resolved, mut driver: UnitDr
         let commands = match &mut vessel {
             Some(v) => {
                 v.downlink(k, &out.commands);
-                v.commands_in_effect(r.design.u_star)
+                v.commands_in_effect(k, r.design.u_star)
             }
             None => out.commands,
         };

@@ -368,7 +368,8 @@ pub struct Row {
     pub metrics: Vec<String>,
 }
 
-/// `completed`: the run ended; `diverged`: the plant stopped it; `failed`: a controller or the config failed.
+/// The row of a point: `completed` (the run ended; `error` holds the first controller error, if any),
+/// `diverged` (the plant stopped it) or `failed` (the run could not start: `error` says why).
 pub fn row_of(point: &Point, out: Result<&auv_lockstep::runner::RunOutput, String>) -> Row {
     let f = |x: f64| format!("{x}");
     let opt = |x: Option<f64>| x.map(f).unwrap_or_default();
@@ -380,13 +381,10 @@ pub fn row_of(point: &Point, out: Result<&auv_lockstep::runner::RunOutput, Strin
             m
         }
         Ok(o) => {
-            let status = if o.failure.is_some() {
-                "diverged"
-            } else if o.first_control_error.is_some() {
-                "failed"
-            } else {
-                "completed"
-            };
+            // A controller error holds the previous command for that step and the run goes on (a central
+            // unit has no measurement before the first uplink arrives, for example): the run completed, and
+            // the error column says what happened first.
+            let status = if o.failure.is_some() { "diverged" } else { "completed" };
             let final_error = crate::teams::final_error(o);
             let m = o.metrics.as_ref();
             let l = o.links.as_ref().map(|l| &l.totals);

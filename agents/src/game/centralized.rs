@@ -14,7 +14,7 @@ use super::bargaining::{Bargain, nash_bargaining};
 use super::coupled::{NashSolution, solve_nash};
 use super::index::{ErrorHistory, IndexInputs, PredictedCost, delay_steps, predicted_cost};
 use super::lyapunov::expected_cost;
-use super::model::{VehicleBlocks, carry_forward, state_error, sub_game};
+use super::model::{VehicleBlocks, carry_forward_with, state_error, sub_game};
 use super::{GameParams, feed_forward};
 use crate::controller::{ControlError, ControlUnit, Controller, Decision, Observation};
 use crate::design_error::{DesignError, GameStage};
@@ -99,6 +99,8 @@ pub struct GameCentral {
     /// The breakdown of the last redesign's predicted post-fault index (its total is in `report`).
     predicted: Option<PredictedCost>,
     history: ErrorHistory,
+    /// The input deviations δu it commanded, per step (stacked 3n), to carry stale measurements forward.
+    commanded: ErrorHistory,
 }
 
 /// Row blocks K̄_i of a stacked gain.
@@ -130,6 +132,7 @@ impl GameCentral {
             report,
             predicted: None,
             history: ErrorHistory::default(),
+            commanded: ErrorHistory::default(),
         })
     }
 
@@ -192,15 +195,24 @@ impl Controller for GameCentral {
         for (i, id) in ids.iter().enumerate() {
             let m = obs.own(*id)?;
             // A measurement `age` steps old is compared with the reference of its own time and carried
-            // forward by the free error dynamics δx(k) ≈ A^age δx(k − age).
+            // forward by the error dynamics with the inputs this unit commanded since:
+            // δx(t + 1) = A δx(t) + B Γ̂ δu(t) [2.24], [4.2].
             let sent = obs.step.saturating_sub(m.age);
             // The central unit sees the leader: `at` is always Some.
             let reference = self.design.formation.desired(i, &self.leader.at(sent).unwrap_or_else(State::zeros));
-            dx.push(carry_forward(&self.design.model.a, state_error(&m.state, &reference), obs.step - sent));
+            let g = Input::from(self.gamma[i]);
+            let inputs: Vec<Input> = (sent..obs.step)
+                .map(|t| match self.commanded.at(t).filter(|_| t < self.commanded.next_step()) {
+                    Some(du) => Input::new(du[3 * i], du[3 * i + 1], du[3 * i + 2]).component_mul(&g),
+                    None => Input::zeros(),
+                })
+                .collect();
+            dx.push(carry_forward_with(&self.design.model, state_error(&m.state, &reference), &inputs));
         }
         let e = team_formation_error(&self.design.graph, &dx);
         let du = -(&self.current.k * &e);
         self.history.push(obs.step, e);
+        self.commanded.push(obs.step, du.clone());
         let commands = ids
             .iter()
             .enumerate()

@@ -108,6 +108,15 @@ pub fn carry_forward(a: &nalgebra::Matrix6<f64>, mut d: State, steps: u64) -> St
     d
 }
 
+/// δx(k) from δx(k − a) through the error dynamics δx(t + 1) = A δx(t) + B v(t) [2.24], `inputs` holding
+/// v(k − a) … v(k − 1) (the applied input deviations, B Γ̂ already folded into them by the caller).
+pub fn carry_forward_with(model: &auv_plant::Discretization, mut d: State, inputs: &[auv_plant::Input]) -> State {
+    for v in inputs {
+        d = model.a * d + model.b * v;
+    }
+    d
+}
+
 /// x̂(k) from a state x(k − a) shared a steps ago, carried forward on x(t+1) = A x + B u^*: the free error
 /// dynamics δx(k) = A^a δx(k − a) written on states, so that no x^* is needed.
 pub fn carry_state_forward(

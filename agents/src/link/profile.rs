@@ -407,6 +407,13 @@ impl LinkProfile {
         Self::from_toml_str(&text)
     }
 
+    /// Whether this profile behaves as [`LinkProfile::ideal`] whatever its name: every field but the name
+    /// and description equal (a renamed ideal profile is ideal; an "ideal" with a loss rate is not).
+    pub fn is_ideal(&self) -> bool {
+        let named = Self { name: self.name.clone(), description: self.description.clone(), ..Self::ideal() };
+        *self == named
+    }
+
     /// The thesis's assumption: instant, lossless, unlimited payload, no medium contention.
     pub fn ideal() -> Self {
         Self {

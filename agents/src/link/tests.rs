@@ -67,6 +67,26 @@ fn every_profile_in_configs_parses_and_validates() {
     assert_eq!(LinkProfile::load(&configs_dir().join("ideal.toml")).unwrap().payload_limit(), None);
 }
 
+/// Ideal is a behaviour, not a name: the shipped file is ideal, and so is a renamed copy; the same file
+/// with a loss rate, a delay or a payload limit is not, and no modem profile is.
+#[test]
+fn ideal_is_decided_by_the_fields() {
+    let text = std::fs::read_to_string(configs_dir().join("ideal.toml")).unwrap();
+    let ideal = LinkProfile::from_toml_str(&text).unwrap();
+    assert!(ideal.is_ideal() && LinkProfile::ideal().is_ideal());
+    let renamed = LinkProfile::from_toml_str(&text.replace("name = \"ideal\"", "name = \"lab\"")).unwrap();
+    assert!(renamed.is_ideal());
+    for change in ["loss = { bernoulli = 0.1 }", "max_payload = 64", "processing_s = 0.1"] {
+        let p = LinkProfile::from_toml_str(&format!("{change}\n{text}")).unwrap();
+        assert!(!p.is_ideal(), "{change}");
+    }
+    let delayed = text.replace("delay_s = 0.0", "delay_s = 0.5");
+    assert!(!LinkProfile::from_toml_str(&delayed).unwrap().is_ideal());
+    for name in ["evologics-s2c-im", "whoi-umodem-fsk", "wl-m64"] {
+        assert!(!load(name).is_ideal(), "{name}");
+    }
+}
+
 #[test]
 fn ideal_is_instant_lossless_and_unlimited() {
     let mut ch = AcousticChannel::new(load("ideal"), &team(5), 1).unwrap();

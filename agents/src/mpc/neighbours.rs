@@ -18,11 +18,20 @@ use crate::graph::FormationGraph;
 use crate::leader::LeaderTrack;
 use auv_plant::{Discretization, Input, State, VehicleId};
 
+/// Steps of believed past inputs kept per vehicle (a stale state older than this is carried forward with
+/// zero input deviation over the part before).
+const APPLIED_KEEP: usize = 256;
+
 /// The freshest knowledge of one vehicle.
 #[derive(Debug, Clone, Default)]
 struct Track {
     state: Option<(u64, State)>,
     plan: Option<(u64, Vec<Input>)>,
+    /// The inputs believed applied before the current plan's first step, ascending by step: each replaced
+    /// plan leaves the elements it covered until its successor began. A central unit's plans are the
+    /// commands it sent, so a stale measurement is carried forward with the inputs the vehicle was given
+    /// since, not open loop.
+    applied: std::collections::VecDeque<(u64, Input)>,
     /// The effectiveness Γ̂ this unit believes the vehicle has (None: nominal, Γ = 1).
     gamma_hat: Option<[f64; 3]>,
 }
@@ -34,8 +43,30 @@ impl Track {
                 let idx = usize::try_from(t - start).unwrap_or(usize::MAX).min(plan.len() - 1);
                 plan[idx]
             }
-            _ => Input::zeros(),
+            _ => match self.applied.binary_search_by_key(&t, |(s, _)| *s) {
+                Ok(i) => self.applied[i].1,
+                Err(_) => Input::zeros(),
+            },
         }
+    }
+
+    /// Replaces the plan by one starting at `step` (≥ the current one's start), keeping what the old plan
+    /// said for the steps in between.
+    fn replace_plan(&mut self, step: u64, plan: Vec<Input>) {
+        if let Some((s0, p0)) = &self.plan
+            && step > *s0
+            && !p0.is_empty()
+        {
+            let from = (*s0).max(step.saturating_sub(APPLIED_KEEP as u64));
+            for t in from..step {
+                let idx = usize::try_from(t - s0).unwrap_or(usize::MAX).min(p0.len() - 1);
+                self.applied.push_back((t, p0[idx]));
+            }
+            while self.applied.len() > APPLIED_KEEP {
+                self.applied.pop_front();
+            }
+        }
+        self.plan = Some((step, plan));
     }
 }
 
@@ -91,7 +122,7 @@ impl TeamKnowledge {
         if let Some(t) = self.tracks.get_mut(j)
             && t.plan.as_ref().is_none_or(|(s, _)| step >= *s)
         {
-            t.plan = Some((step, plan));
+            t.replace_plan(step, plan);
         }
     }
 
@@ -129,6 +160,7 @@ impl TeamKnowledge {
             {
                 t.state = None;
                 t.plan = None;
+                t.applied.clear();
             }
         }
     }
@@ -263,6 +295,32 @@ mod tests {
         assert_eq!(kn.delta_x(3, 12), State::zeros());
         kn.observe_state(1, 5, &State::zeros());
         assert!((kn.delta_x(1, 12) - dx).abs().max() < 1e-12);
+    }
+
+    /// A central unit's stale measurement is carried forward with the commands it sent since (each step's
+    /// plan's first element), not only with the newest plan: x(12) from x(9) goes through the plans of steps
+    /// 9, 10 and 11.
+    #[test]
+    fn stale_state_is_carried_forward_with_the_inputs_sent_since() {
+        let mut kn = knowledge();
+        let model = zoh(&VehicleParams::default(), &OperatingPoint::default(), 0.2);
+        let u_star = Input::new(170.0, 0.0, 0.0);
+        let x9 = Vector6::new(1.0, -1.0, 0.1, 0.9, 0.05, 0.0);
+        kn.observe_state(1, 9, &x9);
+        let sent = [Input::new(30.0, -5.0, 1.0), Input::new(-20.0, 4.0, 0.0), Input::new(10.0, 0.0, -2.0)];
+        for (h, u) in sent.iter().enumerate() {
+            // Each step's plan: the command, then a tail that only the newest plan's steps use.
+            kn.observe_plan(1, 9 + h as u64, vec![*u, Input::new(99.0, 99.0, 99.0)]);
+        }
+        let mut x = x9;
+        for u in &sent {
+            x = model.a * x + model.b * (u_star + u);
+        }
+        let got = kn.estimate(1, 12).unwrap();
+        assert!((got - x).abs().max() < 1e-9, "{got} vs {x}");
+        // Before the first plan nothing is known: zero deviation there.
+        assert_eq!(kn.plan_from(1, 5, 1), vec![Input::zeros()]);
+        assert_eq!(kn.plan_from(1, 10, 3), vec![sent[1], sent[2], Input::new(99.0, 99.0, 99.0)]);
     }
 
     /// A neighbour without a share this step is absent: its state and plan are dropped (it is taken on its

@@ -146,6 +146,9 @@ pub struct Resolved {
     pub max_age_steps: u64,
     /// Steps between two shares an agent offers (`links.share_period`, ≥ 1).
     pub share_every_steps: u64,
+    /// Steps a vehicle applies a command received over the acoustic link before it falls back to u^*
+    /// (`links.command_validity`, ≥ 1).
+    pub command_validity_steps: u64,
 }
 
 impl Resolved {
@@ -351,6 +354,18 @@ impl Scenario {
                 n as u64
             }
         };
+        let command_validity_steps = match self.links.command_validity {
+            None => 2 * share_every_steps,
+            Some(v) if v.is_finite() && v >= ts && v / ts <= 1e9 => (v / ts + 1e-9).floor() as u64,
+            Some(v) => {
+                return Err(err(
+                    "links.command_validity",
+                    format!(
+                        "{v}: must be at least one sampling time ({ts} s); leave it out for twice the share period"
+                    ),
+                ));
+            }
+        };
         // The channel checks that overrides, outages and TDMA slots name vehicles of this team.
         auv_agents::link::AcousticChannel::new(link_profile.clone(), &ids, s.seed)
             .map_err(|e| err("links.profile", e.to_string()))?;
@@ -393,6 +408,7 @@ impl Scenario {
             link_profile,
             max_age_steps,
             share_every_steps,
+            command_validity_steps,
             scenario: self,
         })
     }

@@ -302,6 +302,12 @@ pub struct LinksSection {
     /// 0.2 s saturate the shared medium.
     #[serde(default)]
     pub share_period: Option<f64>,
+    /// How long a vehicle of a centralized scheme applies a command received over the acoustic link [s]
+    /// (counted from the step it was computed for); after that it falls back to its safe local law, the
+    /// mission's feed-forward thrust u^* (cruise, no correction), until a newer command arrives. Default:
+    /// twice the vessel's command period (one lost frame is bridged), `links.share_period` × 2.
+    #[serde(default)]
+    pub command_validity: Option<f64>,
 }
 
 fn default_profile() -> String {
@@ -313,7 +319,7 @@ fn default_max_age() -> f64 {
 
 impl Default for LinksSection {
     fn default() -> Self {
-        Self { profile: default_profile(), max_age: default_max_age(), share_period: None }
+        Self { profile: default_profile(), max_age: default_max_age(), share_period: None, command_validity: None }
     }
 }
 
