@@ -64,7 +64,7 @@ fn digest_line(label: &str, text: &str, scheme: SchemeKind, links: Option<&str>)
 }
 
 fn scenarios() -> Vec<(String, String)> {
-    let mut files: Vec<PathBuf> = ["configs/thesis", "configs/hil"]
+    let mut files: Vec<PathBuf> = ["configs/thesis", "configs/hil", "configs/experiments"]
         .iter()
         .flat_map(|d| std::fs::read_dir(d).expect("configs directory").map(|e| e.expect("dir entry").path()))
         .filter(|p| p.extension().is_some_and(|e| e == "toml"))

@@ -37,11 +37,18 @@ struct Track {
 }
 
 impl Track {
+    /// The input deviation believed for step t: the plan's element, its last one held for one step past
+    /// its end (the shift of [3.24b]), then zero: a plan older than the horizon fades to the reference
+    /// instead of holding a stale correction indefinitely.
     fn plan_at(&self, t: u64) -> Input {
         match &self.plan {
             Some((start, plan)) if t >= *start && !plan.is_empty() => {
-                let idx = usize::try_from(t - start).unwrap_or(usize::MAX).min(plan.len() - 1);
-                plan[idx]
+                let idx = usize::try_from(t - start).unwrap_or(usize::MAX);
+                match idx {
+                    i if i < plan.len() => plan[i],
+                    i if i == plan.len() => plan[plan.len() - 1],
+                    _ => Input::zeros(),
+                }
             }
             _ => match self.applied.binary_search_by_key(&t, |(s, _)| *s) {
                 Ok(i) => self.applied[i].1,
@@ -289,8 +296,12 @@ mod tests {
             dx = model.a * dx + model.b * Input::from(*u);
         }
         assert!((got - dx).abs().max() < 1e-12);
-        // Its plan for steps 12, 13, … is the shared one shifted by the age, last element held.
-        assert_eq!(kn.plan_from(1, 11, 3), vec![Input::from(plan[1]); 3]);
+        // Its plan for steps 11, 12, … is the shared one shifted by the age, the last element held one step
+        // past its end, then faded to zero.
+        assert_eq!(
+            kn.plan_from(1, 11, 4),
+            vec![Input::from(plan[1]), Input::from(plan[1]), Input::zeros(), Input::zeros()]
+        );
         // Unknown vehicles are on reference; an older share does not overwrite a newer one.
         assert_eq!(kn.delta_x(3, 12), State::zeros());
         kn.observe_state(1, 5, &State::zeros());
