@@ -172,3 +172,22 @@ pub fn nash_bargaining(
     }
     Err(GameError::Bargaining(max_passes))
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Weights below α_min are lifted to it, then all are scaled to sum to 1.
+    #[test]
+    fn renormalise_lifts_and_scales() {
+        let mut a = [0.0, 2.0, 1.0];
+        renormalise(&mut a);
+        let s = 3.0 + ALPHA_MIN;
+        for (got, want) in a.iter().zip([ALPHA_MIN / s, 2.0 / s, 1.0 / s]) {
+            assert!((got - want).abs() < 1e-15, "{a:?}");
+        }
+        let mut b = [0.25, 0.75];
+        renormalise(&mut b);
+        assert_eq!(b, [0.25, 0.75]);
+    }
+}

@@ -531,3 +531,49 @@ fn game_semi_delayed_loop_agrees_fresh_and_finds_the_complete_graph_instability(
     let (c, rho) = ex.gain_scale;
     assert!(c < 1.0 && rho < 1.0, "c = {c}, ρ = {rho}");
 }
+
+/// α̂ of Algorithm 3.1 line 5 on numbers worked by hand: gains g = J^d − J = (1, 2, 4) give
+/// α̂ ∝ (2·4, 1·4, 1·2) = (8, 4, 2) / 14; no α̂ when a gain is negative, when every product is zero, or
+/// when they overflow.
+#[test]
+fn alpha_hat_by_hand_and_its_refusals() {
+    let a = alpha_hat(&[2.0, 3.0, 5.0], &[1.0, 1.0, 1.0]).unwrap();
+    for (got, want) in a.iter().zip([8.0 / 14.0, 4.0 / 14.0, 2.0 / 14.0]) {
+        assert!((got - want).abs() < 1e-15, "{a:?}");
+    }
+    // Two-player: α̂ ∝ (g_2, g_1).
+    assert_eq!(alpha_hat(&[1.0, 4.0], &[0.0, 1.0]), Some(vec![0.75, 0.25]));
+    // g = (2, 3, −1): products (−3, −2, 6) sum to 1 > 0, but two are negative.
+    assert_eq!(alpha_hat(&[3.0, 4.0, 0.0], &[1.0, 1.0, 1.0]), None);
+    // g = (0, 0, 1): every product is 0.
+    assert_eq!(alpha_hat(&[1.0, 1.0, 2.0], &[1.0, 1.0, 1.0]), None);
+    // Products of 1e200 overflow to ∞.
+    assert_eq!(alpha_hat(&[1e200; 3], &[0.0; 3]), None);
+}
+
+/// Line 3 of Algorithm 3.1: a player who would lose by cooperating at the weights tried gets more weight
+/// until it does not. Player 1's threat is set just below its cost at α = (½, ½): the bargain must end
+/// individually rational (every J_i ≤ J_i^d) with α_1 > ½, and count the Riccati iterations of every pass.
+#[test]
+fn algorithm_3_1_raises_the_weight_of_a_player_who_would_lose() {
+    let opts = SolverOptions::default();
+    let g = centralized_game(2, &[[1.0; 3]; 2]);
+    let nash: Vec<f64> = solve_nash(&g, &opts).unwrap().p.iter().map(expected_cost).collect();
+    let equal = pareto(&g, &[0.5, 0.5], &opts).unwrap();
+    assert!(equal.costs[0] < nash[0], "cooperation pays at equal weights: {:?} vs {nash:?}", equal.costs);
+    // Player 2's threat doubled leaves a wide bargaining set (α_1 ∈ (0.51, 0.9)). With its Nash threat the
+    // set is α_1 ∈ (0.51, 0.58), where α̂ turns so steeply that line 9's relaxation oscillates and the
+    // algorithm does not terminate (measured: no end in 2000 passes).
+    let threat = vec![equal.costs[0] * 0.995, 2.0 * nash[1]];
+    let b = nash_bargaining(&g, &threat, &opts, 500).unwrap();
+    assert!(b.costs_tested.iter().zip(&threat).all(|(j, d)| j <= d), "{:?} vs {threat:?}", b.costs_tested);
+    assert!(b.alpha[0] > 0.5 && (b.alpha.iter().sum::<f64>() - 1.0).abs() < 1e-12, "{:?}", b.alpha);
+    assert!(b.iterations > 1, "line 3 must have run: {} passes", b.iterations);
+    assert!(
+        b.riccati_iterations >= b.solution.iterations + b.iterations,
+        "{} Riccati iterations over {} passes and the final solve of {}",
+        b.riccati_iterations,
+        b.iterations,
+        b.solution.iterations
+    );
+}
