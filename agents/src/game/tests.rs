@@ -552,28 +552,33 @@ fn alpha_hat_by_hand_and_its_refusals() {
 }
 
 /// Line 3 of Algorithm 3.1: a player who would lose by cooperating at the weights tried gets more weight
-/// until it does not. Player 1's threat is set just below its cost at α = (½, ½): the bargain must end
-/// individually rational (every J_i ≤ J_i^d) with α_1 > ½, and count the Riccati iterations of every pass.
+/// until it does not. Player 1's threat is set just below its cost at α = 1/N: the bargain must end
+/// individually rational (every J_i ≤ J_i^d) with α_1 > 1/N, and count the Riccati iterations of every
+/// pass. Two and three players (three tell the weight taken from each of the others, step/(N − 1)).
 #[test]
 fn algorithm_3_1_raises_the_weight_of_a_player_who_would_lose() {
     let opts = SolverOptions::default();
-    let g = centralized_game(2, &[[1.0; 3]; 2]);
-    let nash: Vec<f64> = solve_nash(&g, &opts).unwrap().p.iter().map(expected_cost).collect();
-    let equal = pareto(&g, &[0.5, 0.5], &opts).unwrap();
-    assert!(equal.costs[0] < nash[0], "cooperation pays at equal weights: {:?} vs {nash:?}", equal.costs);
-    // Player 2's threat doubled leaves a wide bargaining set (α_1 ∈ (0.51, 0.9)). With its Nash threat the
-    // set is α_1 ∈ (0.51, 0.58), where α̂ turns so steeply that line 9's relaxation oscillates and the
-    // algorithm does not terminate (measured: no end in 2000 passes).
-    let threat = vec![equal.costs[0] * 0.995, 2.0 * nash[1]];
-    let b = nash_bargaining(&g, &threat, &opts, 500).unwrap();
-    assert!(b.costs_tested.iter().zip(&threat).all(|(j, d)| j <= d), "{:?} vs {threat:?}", b.costs_tested);
-    assert!(b.alpha[0] > 0.5 && (b.alpha.iter().sum::<f64>() - 1.0).abs() < 1e-12, "{:?}", b.alpha);
-    assert!(b.iterations > 1, "line 3 must have run: {} passes", b.iterations);
-    assert!(
-        b.riccati_iterations >= b.solution.iterations + b.iterations,
-        "{} Riccati iterations over {} passes and the final solve of {}",
-        b.riccati_iterations,
-        b.iterations,
-        b.solution.iterations
-    );
+    for n in [2, 3] {
+        let g = centralized_game(n, &vec![[1.0; 3]; n]);
+        let nash: Vec<f64> = solve_nash(&g, &opts).unwrap().p.iter().map(expected_cost).collect();
+        let equal = pareto(&g, &vec![1.0 / n as f64; n], &opts).unwrap();
+        assert!(equal.costs[0] < nash[0], "cooperation pays at equal weights: {:?} vs {nash:?}", equal.costs);
+        // The others' threats doubled leave a wide bargaining set. With their Nash threats (two players:
+        // α_1 ∈ (0.51, 0.58)) α̂ turns so steeply that line 9's relaxation oscillates and the algorithm
+        // does not terminate (measured: no end in 2000 passes).
+        let mut threat: Vec<f64> = nash.iter().map(|c| 2.0 * c).collect();
+        threat[0] = equal.costs[0] * 0.995;
+        let b = nash_bargaining(&g, &threat, &opts, 500).unwrap_or_else(|e| panic!("{n} players: {e}"));
+        assert!(b.costs_tested.iter().zip(&threat).all(|(j, d)| j <= d), "{:?} vs {threat:?}", b.costs_tested);
+        assert!(b.alpha[0] > 1.0 / n as f64 && (b.alpha.iter().sum::<f64>() - 1.0).abs() < 1e-12, "{:?}", b.alpha);
+        assert!(b.iterations > 1, "line 3 must have run: {} passes", b.iterations);
+        assert!(
+            b.riccati_iterations >= b.solution.iterations + b.iterations,
+            "{} Riccati iterations over {} passes and the final solve of {}",
+            b.riccati_iterations,
+            b.iterations,
+            b.solution.iterations
+        );
+        println!("{n} players: α {:?} after {} passes", b.alpha, b.iterations);
+    }
 }
