@@ -532,7 +532,7 @@ mod tests {
             state: Some([1.0; 6]),
             gamma_hat: Some([1.0; 3]),
             error: Some([0.5; 6]),
-            leader: leader.clone(),
+            leader,
             ..Share::default()
         };
         assert_eq!(size(&semi), 73);
@@ -542,7 +542,7 @@ mod tests {
         let (on, t) = fit_to_payload(semi.clone(), 64, true, size);
         assert!(t && on.leader == leader && on.error.is_none() && on.state.is_some() && size(&on) == 49, "{on:?}");
         // A 32 B WHOI frame: the state (30 B) off a leader turn, the estimate alone (19 B) on one.
-        let small = Share { state: Some([1.0; 6]), leader: leader.clone(), ..Share::default() };
+        let small = Share { state: Some([1.0; 6]), leader, ..Share::default() };
         assert_eq!(fit_to_payload(small.clone(), 32, false, size).0.leader, None);
         let (only, _) = fit_to_payload(small.clone(), 32, true, size);
         assert!(only.state.is_none() && only.leader == leader && size(&only) == 19, "{only:?}");
