@@ -7,6 +7,7 @@
 //! run holds its own copy of the same engine and feeds it the same transmissions, so all copies agree with
 //! the in-process run packet for packet; each copy keeps the deliveries addressed to its own vehicle.
 
+pub use crate::payload::{fit_to_payload, leader_turn};
 use auv_agents::controller::{MeasuredState, Share};
 use auv_agents::link::{AcousticChannel, LinkProfile, LinkStats, SendError, frame};
 use auv_plant::VehicleId;
@@ -192,39 +193,6 @@ impl LinkLayer {
         r.trimmed = self.trimmed;
         r
     }
-}
-
-/// Whether a sender's frame this many frames after its leader estimate last changed is a leader turn: the
-/// first three (a lost frame or two do not stall the estimate's spread), then every eighth (for a unit that
-/// joins late or restarts).
-pub fn leader_turn(frames_since_change: u64) -> bool {
-    frames_since_change < 3 || frames_since_change % 8 == 0
-}
-
-/// Fits a share into a modem payload of `limit` bytes (`size` gives a share's frame size). A share that fits
-/// goes whole. One that does not carries the leader estimate only on a leader turn, where it gives way to
-/// nothing: the gains, the plan, the error, Γ̂ and at last the state are dropped, in that order, until the
-/// frame fits. Off a leader turn the estimate is dropped (an unpinned agent needs it only until it has
-/// adopted it: the leader follows a known model, [`auv_agents::leader`]). Returns the share and whether
-/// anything was dropped; a share that still does not fit goes as it is and is rejected as too large.
-pub fn fit_to_payload(share: Share, limit: usize, leader_turn: bool, size: impl Fn(&Share) -> usize) -> (Share, bool) {
-    if size(&share) <= limit {
-        return (share, false);
-    }
-    let mut s = share.clone();
-    if s.leader.is_some() && !leader_turn {
-        s.leader = None;
-        return if size(&s) <= limit { (s, true) } else { (share, false) };
-    }
-    let strips: [fn(&mut Share); 5] =
-        [|s| s.gains = None, |s| s.plan.clear(), |s| s.error = None, |s| s.gamma_hat = None, |s| s.state = None];
-    for strip in strips {
-        strip(&mut s);
-        if size(&s) <= limit {
-            return (s, true);
-        }
-    }
-    (share, false)
 }
 
 /// The report of the directed links `keep(src, dst)` of `channel`; `counts` = (too large, largest frame,
@@ -519,41 +487,6 @@ mod tests {
 
     /// With `share_every` = 5 each of 5 agents offers one share per 5 steps, each on a step of its own (the
     /// half-duplex modems take turns); what arrives is the share as its frame carries it (f32).
-    /// A share that fits goes whole; one that does not carries the leader estimate on leader turns only,
-    /// dropping the other parts in order until it fits (exact frame sizes of docs/wire.md §7), and drops the
-    /// estimate otherwise; nothing helps a frame whose state alone is too large.
-    #[test]
-    fn shares_are_fitted_to_the_payload() {
-        let id = VehicleId::new(2).unwrap();
-        let size = |s: &Share| frame::encode(id, 7, s).unwrap().len();
-        let leader = Some(auv_agents::leader::LeaderShare { pose: [1.0, 2.0, 0.1], hops: 1 });
-        // game-semi: state, Γ̂, error and the leader estimate, 73 B.
-        let semi = Share {
-            state: Some([1.0; 6]),
-            gamma_hat: Some([1.0; 3]),
-            error: Some([0.5; 6]),
-            leader,
-            ..Share::default()
-        };
-        assert_eq!(size(&semi), 73);
-        assert_eq!(fit_to_payload(semi.clone(), 80, false, size), (semi.clone(), false));
-        let (off, t) = fit_to_payload(semi.clone(), 64, false, size);
-        assert!(t && off.leader.is_none() && off.error.is_some() && size(&off) == 60, "{off:?}");
-        let (on, t) = fit_to_payload(semi.clone(), 64, true, size);
-        assert!(t && on.leader == leader && on.error.is_none() && on.state.is_some() && size(&on) == 49, "{on:?}");
-        // A 32 B WHOI frame: the state (30 B) off a leader turn, the estimate alone (19 B) on one.
-        let small = Share { state: Some([1.0; 6]), leader, ..Share::default() };
-        assert_eq!(fit_to_payload(small.clone(), 32, false, size).0.leader, None);
-        let (only, _) = fit_to_payload(small.clone(), 32, true, size);
-        assert!(only.state.is_none() && only.leader == leader && size(&only) == 19, "{only:?}");
-        // An 8 B M64 frame carries nothing: the share goes as it is (and is rejected as too large).
-        assert_eq!(fit_to_payload(small.clone(), 8, true, size), (small.clone(), false));
-        assert_eq!(fit_to_payload(small.clone(), 8, false, size), (small, false));
-        // Leader turns: the first three frames after the estimate changed, then every eighth.
-        let turns: Vec<u64> = (0..20).filter(|n| leader_turn(*n)).collect();
-        assert_eq!(turns, [0, 1, 2, 8, 16]);
-    }
-
     #[test]
     fn agents_take_turns_and_receive_the_framed_share() {
         let ids: Vec<VehicleId> = (1..=5).map(|i| VehicleId::new(i).unwrap()).collect();

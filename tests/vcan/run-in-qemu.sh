@@ -164,10 +164,39 @@ say "initramfs $(du -h "$work/initrd.gz" | cut -f1); booting QEMU (TCG, timeout 
 
 out="$work/console.txt"
 tq=$(date +%s)
+# One boot, watched: returns QEMU's exit code, or 124 on the timeout, or 125 when the guest kernel reports a
+# soft lockup. Once (2026-12-17, one boot in about ten) both emulated CPUs spun in the guest kernel for the
+# rest of the timeout, a few seconds into a HIL run; the guest then never recovers, so the boot is stopped
+# at once and, that one case only, made once more. A test failure or a hang of any other kind is not retried.
+boot() {
+    : >"$out"
+    qemu-system-x86_64 -accel tcg -smp 2 -m 2048 -nographic -no-reboot \
+        -kernel "$vmlinuz" -initrd "$work/initrd.gz" -append "console=ttyS0 quiet panic=-1" </dev/null >"$out" 2>&1 &
+    local pid=$! start
+    start=$(date +%s)
+    while kill -0 "$pid" 2>/dev/null; do
+        if grep -q "soft lockup" "$out"; then
+            kill "$pid" 2>/dev/null; wait "$pid" 2>/dev/null
+            return 125
+        fi
+        if [ $(($(date +%s) - start)) -ge "$TIMEOUT" ]; then
+            kill "$pid" 2>/dev/null; wait "$pid" 2>/dev/null
+            return 124
+        fi
+        sleep 2
+    done
+    wait "$pid"
+}
 set +e
-timeout "$TIMEOUT" qemu-system-x86_64 -accel tcg -smp 2 -m 2048 -nographic -no-reboot \
-    -kernel "$vmlinuz" -initrd "$work/initrd.gz" -append "console=ttyS0 quiet panic=-1" </dev/null >"$out" 2>&1
+boot
 qrc=$?
+if [ "$qrc" = 125 ]; then
+    say "the guest kernel reported a soft lockup (emulated CPUs stuck, console below); booting once more"
+    sed -e 's/\x1b\[[0-9;?]*[a-zA-Z]//g' "$out" | tr -d '\r' | grep -e 'soft lockup' -e '^test ' | head -n 5 || true
+    boot
+    qrc=$?
+    [ "$qrc" = 125 ] && { set -e; die "the guest kernel reported a soft lockup on two boots in a row"; }
+fi
 set -e
 # The console, without the firmware's screen-control noise.
 sed -e 's/\x1b\[[0-9;?]*[a-zA-Z]//g' -e 's/\x1bc//g' "$out" | tr -d '\r' | grep -v -e '^SeaBIOS' -e '^iPXE' -e '^Press Ctrl-B' -e '^Booting from' -e '^$' || true
