@@ -115,12 +115,12 @@ fn hil_thesis_scenario_matches_simulated_actuators() {
     }
 }
 
-/// When the ECUs of `iface`'s log actually produced less thrust than commanded, in seconds after `start_us`
-/// (the wall time of the plant's "real-time run … started" line): the frames alone decide, each STATUS
+/// When the ECUs of `iface`'s log actually produced less thrust than commanded, in simulated seconds: the
+/// wall time after `start_us` (the plant's "real-time run … started" line) over `wall_per_sim`: the frames alone decide, each STATUS
 /// frame's thrust against the thrust of the last command frame to the same node, summed over the nodes in
 /// 0.2 s bins. The onset is the first bin from which the ratio stays below 0.8 for a whole second; `None`
 /// if it never does. Also returns the median ratio of the bins before the onset (≈ 1 for healthy ECUs).
-fn thrust_deficit_onset(log: &std::path::Path, start_us: u64) -> (Option<f64>, f64) {
+fn thrust_deficit_onset(log: &std::path::Path, start_us: u64, wall_per_sim: f64) -> (Option<f64>, f64) {
     use auv_bridge::codec::{Message, VescCodec};
     let codec = VescCodec::vesc_default().unwrap();
     let file = auv_bridge::config::BridgeFile::default_for(auv_plant::VehicleParams::default().tau_max);
@@ -145,7 +145,7 @@ fn thrust_deficit_onset(log: &std::path::Path, start_us: u64) -> (Option<f64>, f
                 };
                 statuses += 1;
                 let Some(dt) = t_us.checked_sub(start_us) else { continue };
-                let bin = (dt / 200_000) as usize;
+                let bin = (dt as f64 / wall_per_sim / 200_000.0) as usize;
                 if bins.len() <= bin {
                     bins.resize(bin + 1, (0.0, 0.0));
                 }
@@ -208,13 +208,20 @@ fn hil_ecu_fault_is_detected_and_accommodated() {
     let hil: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap_or_else(|e| panic!("metrics JSON: {e}"));
     assert_eq!(hil["status"], "completed", "{hil}");
 
-    let (onset, healthy) = thrust_deficit_onset(&logs.join("vcan2.log"), start_us);
+    // Wall seconds per simulated second: a real-time plant that overran some ticks (a loaded machine) ran
+    // its 40 s in more than 40 s of wall time, and the bus log's wall clock is mapped back to sim time.
+    let wall_per_sim = num(&hil, &["stats", "wall_time"]) / (num(&hil, &["stats", "steps"]) * 0.2);
+    assert!((0.9..1.5).contains(&wall_per_sim), "the real-time run took {wall_per_sim}× real time");
+    let (onset, healthy) = thrust_deficit_onset(&logs.join("vcan2.log"), start_us, wall_per_sim);
     let onset = onset.expect("AUV 2's ECUs never produced less thrust than commanded");
-    println!("AUV 2's ECU frames: thrust deficit from t = {onset:.1} s, thrust/command before it {healthy:.3}");
+    println!(
+        "AUV 2's ECU frames: thrust deficit from t = {onset:.1} s, thrust/command before it {healthy:.3} \
+         ({wall_per_sim:.3} wall s per sim s)"
+    );
     assert!((onset - 15.0).abs() <= 0.6, "AUV 2's ECUs applied the fault at t = {onset} s, not at t_f = 15 s");
     assert!((healthy - 1.0).abs() < 0.1, "AUV 2's ECUs before the fault: thrust/command {healthy}");
     for id in [1, 3, 4, 5] {
-        let (other, healthy) = thrust_deficit_onset(&logs.join(format!("vcan{id}.log")), start_us);
+        let (other, healthy) = thrust_deficit_onset(&logs.join(format!("vcan{id}.log")), start_us, wall_per_sim);
         assert_eq!(other, None, "AUV {id}'s ECUs lost thrust too (thrust/command {healthy})");
     }
 
