@@ -45,3 +45,41 @@ fn mpc_semi_degrades_gracefully_with_the_share_period() {
     println!("mpc-semi on ideal links: J_x {fast:.2} every step, {two:.2} every 2 s (final error {fe:.3} m)");
     assert!(two <= 1.5 * fast && fe <= 0.1, "J_x {two} vs {fast}, final error {fe}");
 }
+
+/// Over the WHOI Micro-Modem (32 B, 5 s TDMA slots) and the Water Linked M64 (8 B, 1 s slots) at their
+/// documented share period, once per own slot, every distributed scheme keeps the formation. Offered every
+/// 4 s instead (the EvoLogics period, WHOI's queue holding shares for most of a 25 s cycle) none did on
+/// WHOI, and on the M64 nothing fitted before the 8-byte compact frame (J_x 157, 14.9 m off).
+#[test]
+fn tdma_modems_at_their_documented_period_keep_the_formation() {
+    use SchemeKind::*;
+    for profile in ["whoi-umodem-fsk", "wl-m64"] {
+        for scheme in [LqrDistributed, MpcSemi, MpcDecentralized, GameSemi, GameDecentralized] {
+            let r = resolved(scheme, &[("links.profile", profile)]);
+            assert_eq!(r.share_schedule, auv_testbed::links::ShareSchedule::Slots);
+            let out = auv_testbed::runner::run(&r).unwrap();
+            assert!(out.failure.is_none(), "{scheme}: {:?}", out.failure);
+            let fe = auv_testbed::teams::final_error(&out).unwrap();
+            let j_x = out.metrics.as_ref().unwrap().j_x;
+            println!("{profile} {scheme}: J_x {j_x:.2}, final error {fe:.3} m");
+            assert!(fe <= 0.3, "{profile} {scheme}: final error {fe} m");
+            assert!(j_x < 20.0, "{profile} {scheme}: J_x {j_x}");
+        }
+    }
+}
+
+/// The centralized schemes over every modem profile stay within 1 m (measured ≤ 0.49 m): a vehicle uses the
+/// vessel's command while it is fresh and otherwise tracks its own lane (`runner::SafeLaw`). With the
+/// mission's feed-forward u^* as the safe law (the law before) the team drifted 31.8 m off in 40 s; with the
+/// commands held for twice the 4 s command period (the default before) it ended 30–75 m off on EvoLogics.
+#[test]
+fn centralized_schemes_fall_back_to_their_lanes_between_commands() {
+    use SchemeKind::*;
+    for profile in ["evologics-s2c-im", "whoi-umodem-fsk", "wl-m64"] {
+        for scheme in [MpcCentralized, GameCentralized, GameCooperative] {
+            let (j_x, fe) = run(scheme, &[("links.profile", profile)]);
+            println!("{profile} {scheme}: J_x {j_x:.2}, final error {fe:.3} m");
+            assert!(fe <= 1.0 && j_x < 5.0, "{profile} {scheme}: J_x {j_x}, final error {fe} m");
+        }
+    }
+}

@@ -7,9 +7,9 @@
 //! run holds its own copy of the same engine and feeds it the same transmissions, so all copies agree with
 //! the in-process run packet for packet; each copy keeps the deliveries addressed to its own vehicle.
 
-pub use crate::payload::{fit_to_payload, leader_turn};
+pub use crate::payload::{encode_share, fit_to_payload, frame_len, leader_turn};
 use auv_agents::controller::{MeasuredState, Share};
-use auv_agents::link::{AcousticChannel, LinkProfile, LinkStats, SendError, frame};
+use auv_agents::link::{AcousticChannel, LinkProfile, LinkStats, SendError, compact, frame};
 use auv_plant::VehicleId;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -71,16 +71,75 @@ pub struct LinkRow {
     pub mean_delay_s: Option<f64>,
 }
 
+/// When a vehicle offers its share (resolved from `links.share_period` or the profile's documented period).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum ShareSchedule {
+    /// Every n ≥ 1 steps; node i of N offers at the steps ≡ i·n/N (mod n), so that half-duplex modems are
+    /// not all transmitting (and deaf) at the same moment.
+    Every(u64),
+    /// Once per own TDMA slot, at the step in which the slot begins: the share goes on air at most one
+    /// sampling time old, whatever the length of the TDMA cycle.
+    Slots,
+}
+
+impl ShareSchedule {
+    /// Refuses slots on a channel without TDMA.
+    fn check(self, channel: &AcousticChannel) -> Result<(), String> {
+        if self == Self::Slots && channel.tdma_frame_s().is_none() {
+            return Err(format!("share period \"slot\" needs a TDMA profile and {} has none", channel.profile().name));
+        }
+        Ok(())
+    }
+
+    /// Whether node `idx` of `nodes` (`node` on `channel`) offers at step k.
+    fn turn(self, channel: &AcousticChannel, ts: f64, k: u64, node: VehicleId, idx: usize, nodes: usize) -> bool {
+        match self {
+            Self::Every(n) => {
+                let n = n.max(1);
+                k % n == idx as u64 * n / nodes.max(1) as u64
+            }
+            Self::Slots => channel.slot_begins_in(node, k as f64 * ts, (k + 1) as f64 * ts).unwrap_or(false),
+        }
+    }
+}
+
+/// A share on its way.
+struct InFlight {
+    src: VehicleId,
+    step: u64,
+    share: Share,
+    /// Sent as a compact frame, whose step is carried mod [`compact::STEP_MOD`].
+    compact: bool,
+}
+
+impl InFlight {
+    /// The step the receiver reads at step k: the latest that matches the frame's step field, so a compact
+    /// frame older than [`compact::STEP_MOD`] steps is taken for a newer one (as a real receiver would).
+    fn seen_step(&self, k: u64) -> u64 {
+        seen_step(self.step, k, self.compact)
+    }
+}
+
+/// The send step a receiver reads at step k from a frame sent at `step` (compact frames: the latest step
+/// that matches the field mod [`compact::STEP_MOD`]).
+fn seen_step(step: u64, k: u64, compact: bool) -> u64 {
+    if !compact {
+        return step;
+    }
+    let age = k.saturating_sub(step);
+    step + (age - age % compact::STEP_MOD)
+}
+
 /// The link layer.
 pub struct LinkLayer {
     channel: AcousticChannel,
     ts: f64,
-    in_flight: BTreeMap<u64, (VehicleId, u64, Share)>,
+    in_flight: BTreeMap<u64, InFlight>,
     positions: Vec<BTreeMap<VehicleId, (f64, f64)>>,
     too_large: u64,
     unencodable: u64,
     largest: usize,
-    share_every: u64,
+    schedule: ShareSchedule,
     ids: Vec<VehicleId>,
     /// Per sender: the hop count of the leader estimate it last offered, and its frames offered since that
     /// changed ([`fit_to_payload`]).
@@ -91,13 +150,20 @@ pub struct LinkLayer {
 
 impl LinkLayer {
     /// A layer for `ids` under `profile`, random draws keyed by `seed`.
-    /// Agents offer a share only every `share_every` steps (the others are not sent at all).
-    pub fn new(profile: LinkProfile, ids: &[VehicleId], seed: u64, ts: f64, share_every: u64) -> Result<Self, String> {
+    /// Agents offer a share only on their turns of `schedule` (the others are not sent at all).
+    pub fn new(
+        profile: LinkProfile,
+        ids: &[VehicleId],
+        seed: u64,
+        ts: f64,
+        schedule: ShareSchedule,
+    ) -> Result<Self, String> {
         let channel = AcousticChannel::new(profile, ids, seed).map_err(|e| e.to_string())?;
+        schedule.check(&channel)?;
         Ok(Self {
             channel,
             ts,
-            share_every: share_every.max(1),
+            schedule,
             ids: ids.to_vec(),
             in_flight: BTreeMap::new(),
             positions: Vec::new(),
@@ -127,11 +193,11 @@ impl LinkLayer {
         };
         list.into_iter()
             .filter_map(|d| {
-                self.in_flight.get(&d.msg_id).map(|(src, step, share)| Arrival {
+                self.in_flight.get(&d.msg_id).map(|f| Arrival {
                     dst: d.dst,
-                    src: *src,
-                    sent_step: *step,
-                    share: share.clone(),
+                    src: f.src,
+                    sent_step: f.seen_step(k),
+                    share: f.share.clone(),
                 })
             })
             .collect()
@@ -141,14 +207,12 @@ impl LinkLayer {
     /// carries it (rounded to f32). A frame larger than the modem's payload is rejected and counted; a share
     /// the frame cannot carry is counted as unencodable and not sent.
     pub fn transmit(&mut self, k: u64, src: VehicleId, share: Share) -> Result<(), SendError> {
-        // Agents take turns: agent i offers at steps ≡ i·n/N (mod n), so that half-duplex modems are not all
-        // transmitting (and deaf) at the same moment.
-        let idx = self.ids.iter().position(|v| *v == src).unwrap_or(0) as u64;
-        let phase = idx * self.share_every / self.ids.len().max(1) as u64;
-        if k % self.share_every != phase {
+        let idx = self.ids.iter().position(|v| *v == src).unwrap_or(0);
+        if !self.schedule.turn(&self.channel, self.ts, k, src, idx, self.ids.len()) {
             return Ok(());
         }
-        let share = match self.channel.profile().payload_limit() {
+        let limit = self.channel.profile().payload_limit();
+        let share = match limit {
             Some(limit) => {
                 let entry = self.leader_sent.entry(src).or_insert((None, 0));
                 let hops = share.leader.as_ref().map(|l| l.hops);
@@ -157,15 +221,14 @@ impl LinkLayer {
                 }
                 let since = entry.1;
                 entry.1 += 1;
-                let (fitted, trimmed) = fit_to_payload(share, limit, leader_turn(since), |s| {
-                    frame::quantize(src, k, s).map(|(b, _)| b.len()).unwrap_or(usize::MAX)
-                });
+                let (fitted, trimmed) =
+                    fit_to_payload(share, limit, leader_turn(since), |s| frame_len(src, k, s, Some(limit)));
                 self.trimmed += u64::from(trimmed);
                 fitted
             }
             None => share,
         };
-        let Ok((bytes, share)) = frame::quantize(src, k, &share) else {
+        let Ok((bytes, share, compact)) = encode_share(src, k, &share, limit) else {
             self.unencodable += 1;
             return Ok(());
         };
@@ -175,7 +238,7 @@ impl LinkLayer {
         let r = self.channel.offer(k as f64 * self.ts, src, len, msg_id);
         match r {
             Ok(()) => {
-                self.in_flight.insert(msg_id, (src, k, share));
+                self.in_flight.insert(msg_id, InFlight { src, step: k, share, compact });
             }
             Err(SendError::TooLarge { .. }) => self.too_large += 1,
             Err(_) => {}
@@ -270,8 +333,21 @@ pub fn load_profile(name_or_path: &str) -> Result<LinkProfile, String> {
 /// use it when a centralized scheme runs over non-ideal links).
 pub const VESSEL_ID: u16 = VehicleId::MAX;
 
+/// The default validity of a vessel command [steps]: the longest a command frame for `n` vehicles takes to
+/// reach a vehicle once on air (its airtime, the receiver's processing, and propagation across the profile's
+/// range, 1500 m without one) plus one step. The centralized schemes' commands are feedback designed for one
+/// sampling time; held for a command period (4 s on EvoLogics) they drove the single-leader team 30–75 m
+/// off, where the vehicles' safe law alone keeps it. A command is used while fresh, then the safe law takes
+/// over.
+fn default_command_validity(channel: &AcousticChannel, n: usize, ts: f64) -> u64 {
+    let p = channel.profile();
+    let airtime = channel.airtime(6 + 8 * n).or_else(|| p.max_airtime()).unwrap_or(0.0);
+    let reach = p.range_m.filter(|r| r.is_finite()).unwrap_or(1500.0) / p.sound_speed_mps;
+    ((airtime + p.processing_s + reach) / ts).ceil() as u64 + 1
+}
+
 /// The acoustic links of a centralized scheme: the central unit sits on the support vessel, so every
-/// vehicle's measurement comes up to it over the channel (a state frame, offered every `share_every` steps
+/// vehicle's measurement comes up to it over the channel (a state frame, offered on its turns of the share schedule
 /// in turns) and its commands go down as one broadcast command frame on the vessel's turn
 /// ([`frame::encode_commands`]). A vehicle applies the newest command that has reached it and holds it
 /// otherwise (u^* before the first). The vessel sits at the team's centroid for propagation and range. On the `ideal` profile
@@ -281,10 +357,10 @@ pub struct VesselLink {
     ts: f64,
     vessel: VehicleId,
     ids: Vec<VehicleId>,
-    share_every: u64,
+    schedule: ShareSchedule,
     tau_max: [f64; 3],
     positions: Vec<BTreeMap<VehicleId, (f64, f64)>>,
-    measurements: BTreeMap<u64, (VehicleId, u64, auv_plant::State)>,
+    measurements: BTreeMap<u64, (VehicleId, u64, auv_plant::State, bool)>,
     commands: BTreeMap<u64, (u64, Vec<frame::VehicleCommand>)>,
     latest_meas: BTreeMap<VehicleId, (u64, auv_plant::State)>,
     latest_cmd: BTreeMap<VehicleId, u64>,
@@ -308,8 +384,8 @@ impl VesselLink {
         ids: &[VehicleId],
         seed: u64,
         ts: f64,
-        share_every: u64,
-        validity: u64,
+        schedule: ShareSchedule,
+        validity: Option<u64>,
         tau_max: [f64; 3],
     ) -> Result<Option<Self>, String> {
         // By behaviour, not by name: a sweep's "ideal" with a loss rate goes through the channel.
@@ -331,12 +407,14 @@ impl VesselLink {
         let mut nodes = ids.to_vec();
         nodes.push(vessel);
         let channel = AcousticChannel::new(profile, &nodes, seed).map_err(|e| e.to_string())?;
+        schedule.check(&channel)?;
+        let validity = validity.unwrap_or_else(|| default_command_validity(&channel, ids.len(), ts));
         Ok(Some(Self {
             channel,
             ts,
             vessel,
             ids: ids.to_vec(),
-            share_every: share_every.max(1),
+            schedule,
             tau_max,
             positions: Vec::new(),
             measurements: BTreeMap::new(),
@@ -383,12 +461,13 @@ impl VesselLink {
         }
         self.positions[ku] = truth_xy.iter().copied().chain(std::iter::once((self.vessel, (cx, cy)))).collect();
         for (idx, id) in self.ids.clone().iter().enumerate() {
-            if k % self.share_every != self.phase(idx) {
+            if !self.turn(k, idx) {
                 continue;
             }
             let Some(m) = measured.iter().find(|m| m.vehicle == *id) else { continue };
             let share = Share { state: Some(m.state.into()), ..Share::default() };
-            let Ok((bytes, back)) = frame::quantize(*id, k, &share) else {
+            let limit = self.channel.profile().payload_limit();
+            let Ok((bytes, back, compact)) = encode_share(*id, k, &share, limit) else {
                 self.unencodable += 1;
                 continue;
             };
@@ -396,7 +475,7 @@ impl VesselLink {
             if self.offer(k, *id, bytes.len(), msg_id)
                 && let Some(x) = back.state
             {
-                self.measurements.insert(msg_id, (*id, k, auv_plant::State::from(x)));
+                self.measurements.insert(msg_id, (*id, k, auv_plant::State::from(x), compact));
             }
         }
         let until = k as f64 * self.ts;
@@ -404,7 +483,8 @@ impl VesselLink {
         let list = self.channel.advance(until, |a, b, t| distance(positions, ts, a, b, t)).unwrap_or_default();
         for d in list {
             if d.dst == self.vessel {
-                if let Some((src, step, x)) = self.measurements.get(&d.msg_id).copied()
+                if let Some((src, sent, x, compact)) = self.measurements.get(&d.msg_id).copied()
+                    && let step = seen_step(sent, k, compact)
                     && self.latest_meas.get(&src).is_none_or(|(s, _)| *s <= step)
                 {
                     self.latest_meas.insert(src, (step, x));
@@ -418,7 +498,7 @@ impl VesselLink {
             }
         }
         let horizon = k.saturating_sub((600.0 / self.ts) as u64);
-        self.measurements.retain(|_, (_, s, _)| *s >= horizon);
+        self.measurements.retain(|_, (_, s, _, _)| *s >= horizon);
         self.commands.retain(|_, (s, _)| *s >= horizon);
         self.latest_meas
             .iter()
@@ -428,29 +508,37 @@ impl VesselLink {
     }
 
     /// The command each vehicle applies at step k: the newest that has reached it while it is valid
-    /// (computed for a step at most `validity` steps ago), otherwise its safe local law `u_star` (the
-    /// mission's feed-forward: cruise without correction, what a vehicle also starts with). A stale
-    /// correction held for a whole outage drove the team further off than no correction at all.
-    pub fn commands_in_effect(&mut self, k: u64, u_star: auv_plant::Input) -> Vec<(VehicleId, auv_plant::Input)> {
+    /// (computed for a step at most `validity` steps ago), otherwise its safe local law `safe` (lane
+    /// tracking, [`crate::runner::SafeLaw`]; `u_star`, the mission's feed-forward, for a vehicle missing from
+    /// it). A stale correction held for a whole outage drove the team further off than no correction at all;
+    /// u^* alone (the law before) let the single-leader team drift 32 m off in 40 s.
+    pub fn commands_in_effect(
+        &mut self,
+        k: u64,
+        safe: &[(VehicleId, auv_plant::Input)],
+        u_star: auv_plant::Input,
+    ) -> Vec<(VehicleId, auv_plant::Input)> {
         for (v, step, u) in self.arrived_cmd.drain(..) {
             self.current.insert(v, (step, u));
         }
-        let valid = |c: Option<&(u64, auv_plant::Input)>| match c {
+        let fallback = |v: &VehicleId| safe.iter().find(|(id, _)| id == v).map_or(u_star, |(_, u)| *u);
+        let valid = |v: &VehicleId, c: Option<&(u64, auv_plant::Input)>| match c {
             Some((step, u)) if k.saturating_sub(*step) < self.validity => *u,
-            _ => u_star,
+            _ => fallback(v),
         };
-        self.ids.iter().map(|v| (*v, valid(self.current.get(v)))).collect()
+        self.ids.iter().map(|v| (*v, valid(v, self.current.get(v)))).collect()
     }
 
-    /// The turn of node `idx` (vehicles in team order, then the vessel) among the N + 1 modems.
-    fn phase(&self, idx: usize) -> u64 {
-        idx as u64 * self.share_every / (self.ids.len() + 1) as u64
+    /// Whether node `idx` (vehicles in team order, then the vessel) of the N + 1 modems offers at step k.
+    fn turn(&self, k: u64, idx: usize) -> bool {
+        let node = self.ids.get(idx).copied().unwrap_or(self.vessel);
+        self.schedule.turn(&self.channel, self.ts, k, node, idx, self.ids.len() + 1)
     }
 
     /// Offers the central unit's commands of step k as one broadcast frame from the vessel (on the vessel's
     /// turn; nothing when there are no commands).
     pub fn downlink(&mut self, k: u64, commands: &[(VehicleId, auv_plant::Input)]) {
-        if commands.is_empty() || k % self.share_every != self.phase(self.ids.len()) {
+        if commands.is_empty() || !self.turn(k, self.ids.len()) {
             return;
         }
         let m = self.tau_max;
@@ -485,25 +573,78 @@ mod tests {
     use super::*;
     use auv_agents::controller::Share;
 
-    /// With `share_every` = 5 each of 5 agents offers one share per 5 steps, each on a step of its own (the
+    /// Every vehicle of `ids` (on a line, 1 m apart) offers state `x` at every step of `steps`; returns what
+    /// reached the first, with the step it arrived by.
+    fn run_team(l: &mut LinkLayer, ids: &[VehicleId], x: [f64; 6], steps: u64) -> Vec<(Arrival, u64)> {
+        let mut got = Vec::new();
+        for k in 0..steps {
+            l.set_positions(k, ids.iter().map(|v| (*v, (0.0, f64::from(v.get())))));
+            for id in ids {
+                l.transmit(k, *id, Share { state: Some(x), ..Share::default() }).unwrap();
+            }
+            got.extend(l.receive(k + 1).into_iter().filter(|a| a.dst == ids[0]).map(|a| (a, k + 1)));
+        }
+        got
+    }
+
+    /// On the M64 (8 B packets, 1 s TDMA slots in team order) with `ShareSchedule::Slots`, each vehicle offers
+    /// once per 5 s cycle, at the step its slot begins, and the state goes as the 8-byte compact frame: it
+    /// arrives after the 0.5 s packet, rounded to the frame's 0.05 m. Off slots nothing is offered. A compact
+    /// frame older than 64 steps would be taken for a newer one (checked on `seen_step`).
+    #[test]
+    fn slot_shares_go_fresh_in_the_compact_frame() {
+        let ids: Vec<VehicleId> = (1..=5).map(|i| VehicleId::new(i).unwrap()).collect();
+        let mut profile = load_profile("wl-m64").unwrap();
+        profile.loss = Default::default();
+        let mut l = LinkLayer::new(profile, &ids, 1, 0.2, ShareSchedule::Slots).unwrap();
+        let mut seen = Vec::new();
+        for (a, at) in run_team(&mut l, &ids, [10.02, -3.0, 0.1, 0.5, 0.0, 0.0], 50) {
+            seen.push((a.src.get(), a.sent_step, at));
+            let got = a.share.state.unwrap();
+            assert!((got[0] - 10.0).abs() < 1e-9 && (got[3] - 0.5).abs() < 0.02, "{got:?}");
+        }
+        // Vehicle i's slot begins at (i − 1) s of each 5 s cycle: steps 5(i − 1) + 25c; it arrives 0.5 s
+        // (and a few metres of propagation) later, 3 steps on.
+        let want: Vec<(u16, u64, u64)> = (0..2)
+            .flat_map(|c| {
+                (2..=5u16).map(move |i| (i, 5 * u64::from(i - 1) + 25 * c, 5 * u64::from(i - 1) + 25 * c + 3))
+            })
+            .collect();
+        let mut got = seen.clone();
+        got.sort_by_key(|s| (s.1, s.0));
+        assert_eq!(got, want);
+        let r = l.report(None);
+        assert_eq!((r.largest_share_bytes, r.too_large), (8, 0));
+        assert_eq!(r.totals.offered, 2 * 5 * 4, "one share per vehicle and cycle, 4 receivers each");
+        assert_eq!(seen_step(100, 163, true), 100);
+        assert_eq!(seen_step(100, 164, true), 164);
+        assert_eq!(seen_step(100, 164, false), 100);
+        // "slot" on a profile without TDMA is refused.
+        assert!(LinkLayer::new(load_profile("evologics-s2c-im").unwrap(), &ids, 1, 0.2, ShareSchedule::Slots).is_err());
+    }
+
+    /// The default command validity: EvoLogics, five vehicles: a 46 B frame is 0.661 s on air, 0.05 s of
+    /// processing, 0.667 s across the 1000 m range: 1.378 s, 7 steps, plus one.
+    #[test]
+    fn a_command_is_valid_while_it_can_still_be_on_its_way() {
+        let ids: Vec<VehicleId> = (1..=5).map(|i| VehicleId::new(i).unwrap()).collect();
+        let ch = AcousticChannel::new(load_profile("evologics-s2c-im").unwrap(), &ids, 1).unwrap();
+        assert_eq!(default_command_validity(&ch, 5, 0.2), 8);
+        // The M64's table frame (8 B) is all a packet can be: 0.5 s + 200 m → 4 steps, plus one.
+        let ch = AcousticChannel::new(load_profile("wl-m64").unwrap(), &ids, 1).unwrap();
+        assert_eq!(default_command_validity(&ch, 5, 0.2), 5);
+    }
+
+    /// With `ShareSchedule::Every(5)` each of 5 agents offers one share per 5 steps, each on a step of its own (the
     /// half-duplex modems take turns); what arrives is the share as its frame carries it (f32).
     #[test]
     fn agents_take_turns_and_receive_the_framed_share() {
         let ids: Vec<VehicleId> = (1..=5).map(|i| VehicleId::new(i).unwrap()).collect();
-        let mut l = LinkLayer::new(load_profile("ideal").unwrap(), &ids, 1, 0.2, 5).unwrap();
-        let x = [0.1, 0.2, 0.3, 1.0 / 3.0, 0.0, 0.0];
+        let mut l = LinkLayer::new(load_profile("ideal").unwrap(), &ids, 1, 0.2, ShareSchedule::Every(5)).unwrap();
         let mut sent_at = vec![Vec::new(); 5];
-        for k in 0..20u64 {
-            l.set_positions(k, ids.iter().map(|v| (*v, (0.0, f64::from(v.get())))));
-            for id in &ids {
-                l.transmit(k, *id, Share { state: Some(x), ..Share::default() }).unwrap();
-            }
-            for a in l.receive(k + 1) {
-                if a.dst == ids[0] {
-                    sent_at[ids.iter().position(|v| *v == a.src).unwrap()].push(a.sent_step);
-                    assert_eq!(a.share.state.unwrap()[3], f64::from((1.0f64 / 3.0) as f32));
-                }
-            }
+        for (a, _) in run_team(&mut l, &ids, [0.1, 0.2, 0.3, 1.0 / 3.0, 0.0, 0.0], 20) {
+            sent_at[ids.iter().position(|v| *v == a.src).unwrap()].push(a.sent_step);
+            assert_eq!(a.share.state.unwrap()[3], f64::from((1.0f64 / 3.0) as f32));
         }
         assert!(sent_at[0].is_empty(), "no self-delivery");
         for (i, steps) in sent_at.iter().enumerate().skip(1) {
@@ -520,13 +661,18 @@ mod tests {
     #[test]
     fn vessel_links_delay_measurements_and_commands() {
         let ids: Vec<VehicleId> = (1..=2).map(|i| VehicleId::new(i).unwrap()).collect();
-        assert!(VesselLink::new(load_profile("ideal").unwrap(), &ids, 1, 0.2, 1, 2, [400.0; 3]).unwrap().is_none());
+        assert!(
+            VesselLink::new(load_profile("ideal").unwrap(), &ids, 1, 0.2, ShareSchedule::Every(1), Some(2), [400.0; 3])
+                .unwrap()
+                .is_none()
+        );
         let slow = LinkProfile::from_toml_str(
             "name = \"slow\"\nmax_payload = 64\nairtime = { preamble_s = 0.3 }\npropagation = { model = \"fixed\", delay_s = 0.0 }\n\
              half_duplex = false\ncollisions = \"none\"\n",
         )
         .unwrap();
-        let mut v = VesselLink::new(slow.clone(), &ids, 1, 0.2, 1, 5, [400.0; 3]).unwrap().unwrap();
+        let mut v =
+            VesselLink::new(slow.clone(), &ids, 1, 0.2, ShareSchedule::Every(1), Some(5), [400.0; 3]).unwrap().unwrap();
         let xy: Vec<_> = ids.iter().map(|i| (*i, (0.0, f64::from(i.get())))).collect();
         let meas = |k: u64| -> Vec<MeasuredState> {
             ids.iter()
@@ -535,7 +681,7 @@ mod tests {
         };
         let u_star = auv_plant::Input::new(170.0, 0.0, 0.0);
         assert!(v.uplink(0, &xy, &meas(0), 10).is_empty(), "0.3 s on air: nothing at t = 0");
-        assert_eq!(v.commands_in_effect(0, u_star), vec![(ids[0], u_star), (ids[1], u_star)]);
+        assert_eq!(v.commands_in_effect(0, &[], u_star), vec![(ids[0], u_star), (ids[1], u_star)]);
         v.downlink(
             0,
             &[(ids[0], auv_plant::Input::new(900.0, 1.0, 2.0)), (ids[1], auv_plant::Input::new(1.0, 1.0, 1.0))],
@@ -546,13 +692,13 @@ mod tests {
         // Step 0 arrived at 0.3 s; step 1 waits for the modem (busy until 0.3 s) and arrives at 0.6 s.
         assert!(known.iter().all(|m| m.age == 2 && m.state[0] == 0.0), "{known:?}");
         assert!(v.uplink(3, &xy, &meas(3), 10).iter().all(|m| m.age == 2 && m.state[0] == 1.0));
-        let now = v.commands_in_effect(3, u_star);
+        let now = v.commands_in_effect(3, &[], u_star);
         assert_eq!(now[0].1, auv_plant::Input::new(400.0, 1.0, 2.0), "saturated to the vehicle's 400 N");
         assert_eq!(now[1].1, auv_plant::Input::new(1.0, 1.0, 1.0));
         // The step-0 command is valid for 5 steps: applied at step 4, the safe law u^* from step 5 on.
-        assert_eq!(v.commands_in_effect(4, u_star)[1].1, auv_plant::Input::new(1.0, 1.0, 1.0));
-        assert_eq!(v.commands_in_effect(5, u_star), vec![(ids[0], u_star), (ids[1], u_star)]);
+        assert_eq!(v.commands_in_effect(4, &[], u_star)[1].1, auv_plant::Input::new(1.0, 1.0, 1.0));
+        assert_eq!(v.commands_in_effect(5, &[], u_star), vec![(ids[0], u_star), (ids[1], u_star)]);
         let reserved = [VehicleId::new(999).unwrap()];
-        assert!(VesselLink::new(slow, &reserved, 1, 0.2, 1, 5, [400.0; 3]).is_err());
+        assert!(VesselLink::new(slow, &reserved, 1, 0.2, ShareSchedule::Every(1), Some(5), [400.0; 3]).is_err());
     }
 }

@@ -349,6 +349,60 @@ impl UnitDriver {
     }
 }
 
+/// The safe local law of the vehicles of a centralized scheme on acoustic links
+/// ([`VesselLink::commands_in_effect`]): a vehicle without a valid command from the vessel tracks its own
+/// lane x_i^* = x^* + its formation offset with the single-vehicle LQR of the scheme's weights (the oracle
+/// lane tracker [`auv_agents::lqr`]: its lane is part of the mission the vessel gives it before the dive),
+/// and with `[control.offset_free] enabled` cancels its own disturbance estimate, told the command it really
+/// applied (the vessel's while valid, its own otherwise). Γ̂ = 1: the law does not redesign after a fault.
+pub struct SafeLaw {
+    lanes: Vec<Box<dyn auv_agents::Controller>>,
+    observers: Option<Vec<auv_agents::offset_free::DisturbanceObserver>>,
+    ids: Vec<VehicleId>,
+}
+
+impl SafeLaw {
+    /// The law of every vehicle of `r`.
+    pub fn new(r: &Resolved) -> Result<Self, RunError> {
+        let lanes = auv_agents::lqr::build(&r.design)?;
+        let observers = if r.design.control.offset_free.enabled {
+            let o = auv_agents::offset_free::DisturbanceObserver::new(&r.design, &r.design.control.offset_free)?;
+            Some(vec![o; r.ids.len()])
+        } else {
+            None
+        };
+        Ok(Self { lanes, observers, ids: r.ids.clone() })
+    }
+
+    /// Every vehicle's command under the law at step k, from its own measurement (a vehicle without a
+    /// measurement is left out, and the caller falls back to u^* for it).
+    pub fn commands(&mut self, k: u64, measured: &[MeasuredState]) -> Vec<(VehicleId, Input)> {
+        let mut out = Vec::with_capacity(self.ids.len());
+        for (i, (id, lane)) in self.ids.iter().zip(self.lanes.iter_mut()).enumerate() {
+            let own: Vec<MeasuredState> = measured.iter().filter(|m| m.vehicle == *id).copied().collect();
+            let Ok(d) = lane.step(&Observation { step: k, measurements: &own, received: &[] }) else { continue };
+            let Some(mut u) = d.commands.iter().find(|(v, _)| v == id).map(|(_, u)| *u) else { continue };
+            if let Some(obs) = &mut self.observers {
+                let fresh = own.iter().find(|m| m.age == 0).map(|m| m.state);
+                u -= obs[i].update(k, fresh.as_ref());
+            }
+            out.push((*id, u));
+        }
+        out
+    }
+
+    /// Tells each vehicle's disturbance observer the command it applied at this step.
+    pub fn applied(&mut self, commands: &[(VehicleId, Input)]) {
+        if let Some(obs) = &mut self.observers {
+            for (id, u) in commands {
+                if let Some(i) = self.ids.iter().position(|v| v == id) {
+                    obs[i].applied(*u, [1.0; 3]);
+                }
+            }
+        }
+    }
+}
+
 /// Both halves of the lockstep loop in one process, step by step: the plant, every control unit, and the
 /// scenario's link profile between the agents. [`run`] drives it to the end; a test can drive it itself
 /// and look at what each unit sent ([`Lockstep::step`]) and at the controllers ([`Lockstep::units`]).
@@ -359,7 +413,7 @@ pub struct Lockstep<'r> {
     link: LinkLayer,
     /// What has reached each receiver: dst → src → (send step, share).
     inbox: BTreeMap<VehicleId, BTreeMap<VehicleId, (u64, Share)>>,
-    vessel: Option<VesselLink>,
+    vessel: Option<(VesselLink, SafeLaw)>,
 }
 
 impl<'r> Lockstep<'r> {
@@ -367,7 +421,7 @@ impl<'r> Lockstep<'r> {
     pub fn new(r: &'r Resolved) -> Result<Self, RunError> {
         let plant = PlantLoop::new(r)?;
         let units: Vec<UnitDriver> = r.scheme.build(&r.design)?.into_iter().map(|c| UnitDriver::new(c, r)).collect();
-        let link = LinkLayer::new(r.link_profile.clone(), &r.ids, r.plant.seed, r.plant.ts, r.share_every_steps)
+        let link = LinkLayer::new(r.link_profile.clone(), &r.ids, r.plant.seed, r.plant.ts, r.share_schedule)
             .map_err(RunError::Runtime)?;
         let vessel = if r.scheme.is_centralized() {
             VesselLink::new(
@@ -375,11 +429,13 @@ impl<'r> Lockstep<'r> {
                 &r.ids,
                 r.plant.seed,
                 r.plant.ts,
-                r.share_every_steps,
+                r.share_schedule,
                 r.command_validity_steps,
                 r.plant.vehicle.tau_max,
             )
             .map_err(RunError::Runtime)?
+            .map(|v| SafeLaw::new(r).map(|law| (v, law)))
+            .transpose()?
         } else {
             None
         };
@@ -417,7 +473,9 @@ impl<'r> Lockstep<'r> {
             }
         }
         let mut measured = self.plant.measurements();
-        if let Some(v) = &mut self.vessel {
+        let mut safe = Vec::new();
+        if let Some((v, law)) = &mut self.vessel {
+            safe = law.commands(k, &measured);
             measured = v.uplink(k, &xy, &measured, r.max_age_steps);
         }
         let mut fresh: Vec<Option<Input>> = vec![None; r.ids.len()];
@@ -431,9 +489,11 @@ impl<'r> Lockstep<'r> {
             let (own, received) = u.inputs(graph, k, &measured, mine);
             let out = u.step(k, &own, &received);
             let commands = match (&mut self.vessel, u.unit()) {
-                (Some(v), ControlUnit::Central) => {
+                (Some((v, law)), ControlUnit::Central) => {
                     v.downlink(k, &out.commands);
-                    v.commands_in_effect(k, r.design.u_star)
+                    let applied = v.commands_in_effect(k, &safe, r.design.u_star);
+                    law.applied(&applied);
+                    applied
                 }
                 _ => out.commands,
             };
@@ -466,7 +526,7 @@ impl<'r> Lockstep<'r> {
         }
         let mut out = self.plant.finish(self.r.scheme, totals, first_error)?;
         out.links = Some(match &self.vessel {
-            Some(v) => v.report(),
+            Some((v, _)) => v.report(),
             None => self.link.report(None),
         });
         Ok(out)

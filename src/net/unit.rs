@@ -11,6 +11,7 @@ use super::messages::{SummaryMsg, TxMsg};
 use super::{NetOptions, header};
 use crate::config::Resolved;
 use crate::links::{LinkLayer, VesselLink};
+use crate::runner::SafeLaw;
 use crate::runner::UnitDriver;
 use anyhow::{Result, anyhow};
 use auv_agents::controller::{ControlUnit, MeasuredState, Share};
@@ -123,8 +124,8 @@ pub async fn run_unit(session: &zenoh::Session, r: &Resolved, mut driver: UnitDr
     let plant_sub = session.declare_subscriber(keys::plant_any(team)).await.map_err(zerr)?;
     let tx_sub = session.declare_subscriber(keys::link_tx_any(team)).await.map_err(zerr)?;
     let _token = session.liveliness().declare_token(keys::alive(team, role, my_id)).await.map_err(zerr)?;
-    let mut link = LinkLayer::new(r.link_profile.clone(), &r.ids, r.plant.seed, ts, r.share_every_steps)
-        .map_err(|e| anyhow!(e))?;
+    let mut link =
+        LinkLayer::new(r.link_profile.clone(), &r.ids, r.plant.seed, ts, r.share_schedule).map_err(|e| anyhow!(e))?;
     // A central unit on the support vessel talks to the vehicles over the acoustic links too.
     let mut vessel = match driver.unit() {
         ControlUnit::Central => VesselLink::new(
@@ -132,10 +133,13 @@ pub async fn run_unit(session: &zenoh::Session, r: &Resolved, mut driver: UnitDr
             &r.ids,
             r.plant.seed,
             ts,
-            r.share_every_steps,
+            r.share_schedule,
             r.command_validity_steps,
             r.plant.vehicle.tau_max,
         )
+        .map_err(|e| anyhow!(e))?
+        .map(|v| SafeLaw::new(r).map(|law| (v, law)))
+        .transpose()
         .map_err(|e| anyhow!(e))?,
         ControlUnit::Agent(_) => None,
     };
@@ -289,7 +293,11 @@ pub async fn run_unit(session: &zenoh::Session, r: &Resolved, mut driver: UnitDr
             .iter()
             .filter_map(|v| meas.get(v).map(|x| MeasuredState { vehicle: *v, age: 0, state: *x }))
             .collect();
-        if let Some(v) = &mut vessel {
+        // The vehicles' safe local law runs on their own measurements (emulated here, beside the vessel's
+        // links, as the command validity is).
+        let mut safe = Vec::new();
+        if let Some((v, law)) = &mut vessel {
+            safe = law.commands(k, &measured);
             measured = v.uplink(k, xy.as_deref().unwrap_or(&[]), &measured, r.max_age_steps);
         }
         if let Some(sub) = &thrust_sub {
@@ -331,9 +339,11 @@ pub async fn run_unit(session: &zenoh::Session, r: &Resolved, mut driver: UnitDr
             last_sent.push((keys::link_tx(team, id), bytes));
         }
         let commands = match &mut vessel {
-            Some(v) => {
+            Some((v, law)) => {
                 v.downlink(k, &out.commands);
-                v.commands_in_effect(k, r.design.u_star)
+                let applied = v.commands_in_effect(k, &safe, r.design.u_star);
+                law.applied(&applied);
+                applied
             }
             None => out.commands,
         };
@@ -348,7 +358,7 @@ pub async fn run_unit(session: &zenoh::Session, r: &Resolved, mut driver: UnitDr
     }
     let links = match driver.unit() {
         ControlUnit::Agent(me) => Some(link.report(Some(me))),
-        ControlUnit::Central => vessel.as_ref().map(VesselLink::report),
+        ControlUnit::Central => vessel.as_ref().map(|(v, _)| v.report()),
     };
     let summary = SummaryMsg {
         stats: driver.stats(),

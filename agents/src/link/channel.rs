@@ -136,6 +136,18 @@ impl TdmaPlan {
         }
         earliest // unreachable for a validated profile: every packet fits a fresh slot
     }
+
+    /// Whether one of `node`'s slots begins in [t0, t1).
+    fn begins_in(&self, node: usize, t0: f64, t1: f64) -> bool {
+        let first = (t0 / self.frame_s).floor() as i64;
+        let last = (t1 / self.frame_s).floor() as i64;
+        (first..=last).any(|m| {
+            self.slots[node].iter().any(|&k| {
+                let s0 = m as f64 * self.frame_s + k as f64 * self.slot_s;
+                s0 >= t0 - SLOT_EPS && s0 < t1 - SLOT_EPS
+            })
+        })
+    }
 }
 
 #[derive(Debug, Clone, Copy)]
@@ -249,6 +261,18 @@ impl AcousticChannel {
             node_stats: vec![NodeStats::default(); n],
             drop_log: None,
         })
+    }
+
+    /// With TDMA: whether one of `node`'s slots begins in [t0, t1) (`None` without TDMA or for a node not in
+    /// the team). A sender that offers its data just before its slot sends it fresh, whatever the cycle.
+    pub fn slot_begins_in(&self, node: VehicleId, t0: f64, t1: f64) -> Option<bool> {
+        let i = self.ix(node)?;
+        self.tdma.as_ref().map(|p| p.begins_in(i, t0, t1))
+    }
+
+    /// With TDMA: the length of one TDMA frame (every slot once) [s].
+    pub fn tdma_frame_s(&self) -> Option<f64> {
+        self.tdma.as_ref().map(|p| p.frame_s)
     }
 
     /// The profile.

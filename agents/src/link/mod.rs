@@ -1,6 +1,7 @@
 #![doc = include_str!("README.md")]
 
 mod channel;
+pub mod compact;
 pub mod frame;
 mod gilbert;
 pub mod profile;
@@ -13,7 +14,7 @@ pub use channel::{AcousticChannel, Delivery, SendError};
 pub use gilbert::GilbertChain;
 pub use profile::{
     Airtime, AirtimeEntry, CollisionModel, GilbertElliott, LinkOverride, LinkParams, LinkProfile, LossConfig, Outage,
-    ProfileError, Propagation, QueueConfig, QueuePolicy, Tdma,
+    ProfileError, Propagation, QueueConfig, QueuePolicy, SharePeriod, Tdma,
 };
 pub use stats::{DropCounts, DropReason, Dropped, LinkStats, NodeStats};
 

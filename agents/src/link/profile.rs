@@ -80,6 +80,68 @@ pub struct LinkProfile {
     /// Per-directed-link overrides of the receiver-side parameters.
     #[serde(default)]
     pub links: Vec<LinkOverride>,
+    /// How often a team's vehicles can offer their shares on this modem (documented with the profile: a
+    /// period in seconds that fits the airtime, or `"slot"` for once per own TDMA slot). A scenario's
+    /// `links.share_period` overrides it; without either, a share is offered every step.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub share_period: Option<SharePeriod>,
+}
+
+/// How often a vehicle offers its share to its modem: every `Seconds(p)`, or `Slot`: once in each of its TDMA
+/// slots, at the last step before the slot begins, so the share on air is at most one sampling time old
+/// whatever the cycle. In TOML: a number, or the word `"slot"`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum SharePeriod {
+    /// A period [s].
+    Seconds(f64),
+    /// Once per own TDMA slot.
+    Slot,
+}
+
+impl std::fmt::Display for SharePeriod {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Seconds(p) => write!(f, "{p} s"),
+            Self::Slot => f.write_str("\"slot\""),
+        }
+    }
+}
+
+impl Serialize for SharePeriod {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        match self {
+            Self::Seconds(p) => s.serialize_f64(*p),
+            Self::Slot => s.serialize_str("slot"),
+        }
+    }
+}
+
+impl<'de> Deserialize<'de> for SharePeriod {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V;
+        impl serde::de::Visitor<'_> for V {
+            type Value = SharePeriod;
+            fn expecting(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+                f.write_str("a share period in seconds or \"slot\" (once per own TDMA slot)")
+            }
+            fn visit_f64<E: serde::de::Error>(self, v: f64) -> Result<SharePeriod, E> {
+                Ok(SharePeriod::Seconds(v))
+            }
+            fn visit_i64<E: serde::de::Error>(self, v: i64) -> Result<SharePeriod, E> {
+                Ok(SharePeriod::Seconds(v as f64))
+            }
+            fn visit_u64<E: serde::de::Error>(self, v: u64) -> Result<SharePeriod, E> {
+                Ok(SharePeriod::Seconds(v as f64))
+            }
+            fn visit_str<E: serde::de::Error>(self, v: &str) -> Result<SharePeriod, E> {
+                match v {
+                    "slot" => Ok(SharePeriod::Slot),
+                    _ => Err(E::invalid_value(serde::de::Unexpected::Str(v), &self)),
+                }
+            }
+        }
+        d.deserialize_any(V)
+    }
 }
 
 fn default_sound_speed() -> f64 {
@@ -410,7 +472,12 @@ impl LinkProfile {
     /// Whether this profile behaves as [`LinkProfile::ideal`] whatever its name: every field but the name
     /// and description equal (a renamed ideal profile is ideal; an "ideal" with a loss rate is not).
     pub fn is_ideal(&self) -> bool {
-        let named = Self { name: self.name.clone(), description: self.description.clone(), ..Self::ideal() };
+        let named = Self {
+            name: self.name.clone(),
+            description: self.description.clone(),
+            share_period: self.share_period,
+            ..Self::ideal()
+        };
         *self == named
     }
 
@@ -432,6 +499,7 @@ impl LinkProfile {
             tdma: None,
             outages: Vec::new(),
             links: Vec::new(),
+            share_period: None,
         }
     }
 
@@ -497,6 +565,15 @@ impl LinkProfile {
             if t.order.as_ref().is_some_and(|o| o.is_empty()) {
                 return Err(perr("tdma.order", "is empty: list the owner of each slot, or omit it"));
             }
+        }
+        match self.share_period {
+            Some(SharePeriod::Seconds(p)) if !(p.is_finite() && p > 0.0) => {
+                return Err(perr("share_period", format!("{p}: must be a positive number of seconds, or \"slot\"")));
+            }
+            Some(SharePeriod::Slot) if self.tdma.is_none() => {
+                return Err(perr("share_period", "\"slot\" needs TDMA (tdma = { slot_s, guard_s }): give seconds"));
+            }
+            _ => {}
         }
         for (i, o) in self.outages.iter().enumerate() {
             if !o.start.is_finite() {

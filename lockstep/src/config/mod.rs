@@ -27,6 +27,7 @@
 //! pairs = [{ from = 1, to = 2, offset = [0.0, 2.0, 0.0] }]
 //! ```
 
+use crate::links::ShareSchedule;
 use auv_agents::scheme::ControlConfig;
 use auv_agents::{Formation, FormationGraph, SchemeKind, TeamDesign, Topology};
 use auv_plant::metrics::{ErrorStates, MetricsWindow, SettlingBand};
@@ -144,11 +145,12 @@ pub struct Resolved {
     pub link_profile: auv_agents::link::LinkProfile,
     /// Neighbour data older than this many steps counts as absent.
     pub max_age_steps: u64,
-    /// Steps between two shares an agent offers (`links.share_period`, ≥ 1).
-    pub share_every_steps: u64,
-    /// Steps a vehicle applies a command received over the acoustic link before it falls back to u^*
-    /// (`links.command_validity`, ≥ 1).
-    pub command_validity_steps: u64,
+    /// When an agent offers its share (`links.share_period`, else the profile's documented `share_period`,
+    /// else every step).
+    pub share_schedule: crate::links::ShareSchedule,
+    /// Steps a vehicle applies a command received over the acoustic link before it falls back to its safe
+    /// law (`links.command_validity`, ≥ 1; `None`: the default of [`crate::links::VesselLink::new`]).
+    pub command_validity_steps: Option<u64>,
 }
 
 impl Resolved {
@@ -341,27 +343,44 @@ impl Scenario {
             return Err(err("links.max_age", format!("{max_age}: must be at least one sampling time ({ts} s)")));
         }
         let max_age_steps = (max_age / ts + 1e-9).floor() as u64;
-        let share_every_steps = match self.links.share_period {
-            None => 1,
-            Some(p) => {
+        use auv_agents::link::SharePeriod;
+        let (share_field, share_period) = match (self.links.share_period, link_profile.share_period) {
+            (Some(p), _) => ("links.share_period", Some(p)),
+            (None, p) => ("links.profile", p),
+        };
+        let share_schedule = match share_period {
+            None => ShareSchedule::Every(1),
+            Some(SharePeriod::Seconds(p)) => {
                 let n = (p / ts).round();
                 if !(p.is_finite() && n >= 1.0 && (n * ts - p).abs() <= 1e-6 * p.max(1.0) && n <= 1e6) {
                     return Err(err(
-                        "links.share_period",
-                        format!("{p}: must be a positive multiple of the sampling time ({ts} s)"),
+                        share_field,
+                        format!("share period {p}: must be a positive multiple of the sampling time ({ts} s)"),
                     ));
                 }
-                n as u64
+                ShareSchedule::Every(n as u64)
             }
+            Some(SharePeriod::Slot) => match &link_profile.tdma {
+                None => {
+                    return Err(err(
+                        share_field,
+                        format!(
+                            "share period \"slot\" needs a TDMA profile and {} has none: give a period in seconds",
+                            link_profile.name
+                        ),
+                    ));
+                }
+                Some(_) => ShareSchedule::Slots,
+            },
         };
         let command_validity_steps = match self.links.command_validity {
-            None => 2 * share_every_steps,
-            Some(v) if v.is_finite() && v >= ts && v / ts <= 1e9 => (v / ts + 1e-9).floor() as u64,
+            None => None,
+            Some(v) if v.is_finite() && v >= ts && v / ts <= 1e9 => Some((v / ts + 1e-9).floor() as u64),
             Some(v) => {
                 return Err(err(
                     "links.command_validity",
                     format!(
-                        "{v}: must be at least one sampling time ({ts} s); leave it out for twice the share period"
+                        "{v}: must be at least one sampling time ({ts} s); leave it out for the command frame's time to reach a vehicle plus one step"
                     ),
                 ));
             }
@@ -407,7 +426,7 @@ impl Scenario {
             steps,
             link_profile,
             max_age_steps,
-            share_every_steps,
+            share_schedule,
             command_validity_steps,
             scenario: self,
         })

@@ -286,7 +286,8 @@ impl Default for FdiSection {
 /// [links]
 /// profile = "evologics-s2c-im"   # ideal | evologics-s2c-im | whoi-umodem-fsk | wl-m64 | path/to/profile.toml
 /// max_age = 5.0                  # s: older neighbour data counts as absent
-/// share_period = 4.0             # s: each agent offers its share every 4 s (default: every T_s)
+/// share_period = 4.0             # s: each agent offers its share every 4 s, or "slot" (once per own TDMA
+///                                # slot); default: the profile's documented period, else every T_s
 /// ```
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -297,15 +298,18 @@ pub struct LinksSection {
     /// Neighbour data older than this [s] counts as absent.
     #[serde(default = "default_max_age")]
     pub max_age: f64,
-    /// How often an agent offers its share to its modem [s] (a multiple of T_s; default every step). Slow
-    /// modems need it: an EvoLogics instant message of 44 B is on air 0.64 s, so five agents sending every
-    /// 0.2 s saturate the shared medium.
+    /// How often an agent offers its share to its modem: a period [s] (a multiple of T_s), or `"slot"` on a
+    /// TDMA profile (once per own slot, just before it begins). Default: the profile's documented
+    /// `share_period`, else every step. Slow modems need it: an EvoLogics instant message of 44 B is on air
+    /// 0.64 s, so five agents sending every 0.2 s saturate the shared medium.
     #[serde(default)]
-    pub share_period: Option<f64>,
+    pub share_period: Option<auv_agents::link::SharePeriod>,
     /// How long a vehicle of a centralized scheme applies a command received over the acoustic link [s]
-    /// (counted from the step it was computed for); after that it falls back to its safe local law, the
-    /// mission's feed-forward thrust u^* (cruise, no correction), until a newer command arrives. Default:
-    /// twice the vessel's command period (one lost frame is bridged), `links.share_period` × 2.
+    /// (counted from the step it was computed for); after that it falls back to its safe local law (it
+    /// tracks its own lane with the single-vehicle LQR and, with offset-free tracking, its own disturbance
+    /// estimate: `runner::SafeLaw`) until a newer command arrives. Default: the time a command frame takes to
+    /// reach a vehicle (airtime, processing, propagation across the profile's range) plus one step, so a
+    /// command is used only while fresh.
     #[serde(default)]
     pub command_validity: Option<f64>,
 }

@@ -98,3 +98,27 @@ fn per_fault_fdi_errors_reach_the_emulated_fdi() {
     assert_eq!(r.fdi_errors, vec![0.07; 3]);
     assert!((r.fdi_emulator().reports()[1].gamma_hat[0] - 0.8 * 1.07).abs() < 1e-12);
 }
+
+/// The share schedule: the scenario's `links.share_period`, else the profile's documented one, else every
+/// step; `"slot"` needs a TDMA profile.
+#[test]
+fn the_share_schedule_comes_from_the_scenario_or_the_profile() {
+    let with = |links: &str| {
+        let text = DEFAULT_SCENARIO.replace("[metrics]", &format!("[links]\n{links}\n\n[metrics]"));
+        Scenario::parse(&text).and_then(|s| s.resolve(None))
+    };
+    let r = with("").unwrap();
+    assert_eq!((r.share_schedule, r.command_validity_steps), (ShareSchedule::Every(1), None));
+    let r = with("profile = \"evologics-s2c-im\"\ncommand_validity = 1.0").unwrap();
+    assert_eq!((r.share_schedule, r.command_validity_steps), (ShareSchedule::Every(20), Some(5)));
+    let r = with("profile = \"evologics-s2c-im\"\nshare_period = 2.0").unwrap();
+    assert_eq!(r.share_schedule, ShareSchedule::Every(10));
+    let r = with("profile = \"whoi-umodem-fsk\"").unwrap();
+    assert_eq!(r.share_schedule, ShareSchedule::Slots);
+    let r = with("profile = \"whoi-umodem-fsk\"\nshare_period = 4.0").unwrap();
+    assert_eq!(r.share_schedule, ShareSchedule::Every(20));
+    let e = with("profile = \"evologics-s2c-im\"\nshare_period = \"slot\"").unwrap_err().to_string();
+    assert!(e.contains("links.share_period") && e.contains("TDMA"), "{e}");
+    let e = with("share_period = \"often\"").unwrap_err().to_string();
+    assert!(e.contains("\"slot\""), "{e}");
+}
