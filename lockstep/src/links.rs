@@ -334,15 +334,20 @@ pub fn load_profile(name_or_path: &str) -> Result<LinkProfile, String> {
 pub const VESSEL_ID: u16 = VehicleId::MAX;
 
 /// The default validity of a vessel command [steps]: the longest a command frame for `n` vehicles takes to
-/// reach a vehicle once on air (its airtime, the receiver's processing, and propagation across the profile's
-/// range, 1500 m without one) plus one step. The centralized schemes' commands are feedback designed for one
+/// reach a vehicle once on air (its airtime, the receiver's processing, and propagation: the fixed delay, or
+/// across the profile's range, 1500 m without one) plus one step. The centralized schemes' commands are feedback designed for one
 /// sampling time; held for a command period (4 s on EvoLogics) they drove the single-leader team 30–75 m
 /// off, where the vehicles' safe law alone keeps it. A command is used while fresh, then the safe law takes
 /// over.
 fn default_command_validity(channel: &AcousticChannel, n: usize, ts: f64) -> u64 {
     let p = channel.profile();
     let airtime = channel.airtime(6 + 8 * n).or_else(|| p.max_airtime()).unwrap_or(0.0);
-    let reach = p.range_m.filter(|r| r.is_finite()).unwrap_or(1500.0) / p.sound_speed_mps;
+    let reach = match p.propagation {
+        auv_agents::link::Propagation::Fixed { delay_s } => delay_s,
+        auv_agents::link::Propagation::Distance => {
+            p.range_m.filter(|r| r.is_finite()).unwrap_or(1500.0) / p.sound_speed_mps
+        }
+    };
     ((airtime + p.processing_s + reach) / ts).ceil() as u64 + 1
 }
 
@@ -633,6 +638,11 @@ mod tests {
         // The M64's table frame (8 B) is all a packet can be: 0.5 s + 200 m → 4 steps, plus one.
         let ch = AcousticChannel::new(load_profile("wl-m64").unwrap(), &ids, 1).unwrap();
         assert_eq!(default_command_validity(&ch, 5, 0.2), 5);
+        // Ideal timing with a loss rate: no delay at all, so a command serves the step it was computed for.
+        let mut lossy = load_profile("ideal").unwrap();
+        lossy.loss.bernoulli = 0.3;
+        let ch = AcousticChannel::new(lossy, &ids, 1).unwrap();
+        assert_eq!(default_command_validity(&ch, 5, 0.2), 1);
     }
 
     /// With `ShareSchedule::Every(5)` each of 5 agents offers one share per 5 steps, each on a step of its own (the
