@@ -318,6 +318,23 @@ mod tests {
         assert!((step(1.0) - 0.040).abs() < 0.004, "{}", step(1.0));
     }
 
+    /// Every velocity on a fine grid of each axis's range decodes to within half a code in the companded
+    /// domain, |asinh(v̂/s) − asinh(v/s)| ≤ asinh(v_max/s) / (2 q_max) (the codes are uniform there; in
+    /// metres per second they widen with |v|).
+    #[test]
+    fn velocities_round_to_the_nearest_code() {
+        for axis in 0..3 {
+            let (vmax, sc, bits) = (VELOCITY_MAX[axis], VELOCITY_SCALE[axis], VELOCITY_BITS[axis]);
+            let half = (vmax / sc).asinh() / f64::from((1u32 << (bits - 1)) - 1) / 2.0;
+            for i in -20_000..=20_000 {
+                let v = vmax * f64::from(i) / 20_000.0;
+                let back = velocity_of(axis, velocity_q(axis, v).unwrap()).unwrap();
+                let err = ((back / sc).asinh() - (v / sc).asinh()).abs();
+                assert!(err <= half + 1e-12, "axis {axis}: {v} → {back}");
+            }
+        }
+    }
+
     proptest! {
         /// Any state within range survives to half a step of each field, for any receiver within ±200 m
         /// and 63 steps.
@@ -339,9 +356,10 @@ mod tests {
             for axis in 0..3 {
                 let (vmax, sc, bits) = (VELOCITY_MAX[axis], VELOCITY_SCALE[axis], VELOCITY_BITS[axis]);
                 let qmax = f64::from((1u32 << (bits - 1)) - 1);
-                // Half a code at the value: (s² + v²)^½ · asinh(v_max/s) / q_max / 2, with slack.
-                let half = (sc * sc + s[3 + axis].powi(2)).sqrt() * (vmax / sc).asinh() / qmax * 0.51 + 1e-9;
-                prop_assert!((t[3 + axis] - s[3 + axis]).abs() <= half, "axis {} {} → {}", axis, s[3 + axis], t[3 + axis]);
+                // Half a code in the companded domain, where the codes are uniform.
+                let half = (vmax / sc).asinh() / qmax / 2.0 + 1e-9;
+                let err = ((t[3 + axis] / sc).asinh() - (s[3 + axis] / sc).asinh()).abs();
+                prop_assert!(err <= half, "axis {} {} → {}", axis, s[3 + axis], t[3 + axis]);
             }
             // What quantize gives is what a receiver next to the sender decodes.
             let (qb, qs) = quantize(k, &Share { state: Some(s), ..Share::default() }).unwrap();
