@@ -83,3 +83,26 @@ fn centralized_schemes_fall_back_to_their_lanes_between_commands() {
         }
     }
 }
+
+/// Event-triggered sharing on ideal links with shares every step: a 0.05 m threshold puts at most a fifth
+/// of the bytes on air (measured 9–11 %) for a J_x within 10 % of a share every step (measured +0–4 %).
+/// A trigger that fired on every turn would put all of them on air; one that never fired after the first
+/// share would lose the formation.
+#[test]
+fn event_triggered_sharing_saves_airtime_not_formation() {
+    use SchemeKind::*;
+    let every = [("links.profile", "ideal"), ("links.share_period", "0.2")];
+    for scheme in [MpcSemi, GameDecentralized] {
+        let bytes = |set: &[(&str, &str)]| {
+            let out = auv_testbed::runner::run(&resolved(scheme, set)).unwrap();
+            let fe = auv_testbed::teams::final_error(&out).unwrap();
+            (out.metrics.unwrap().j_x, out.links.unwrap().totals.bytes_on_air, fe)
+        };
+        let (j0, b0, _) = bytes(&every);
+        let triggered = [every[0], every[1], ("links.trigger.threshold", "0.05"), ("links.trigger.heartbeat", "4.0")];
+        let (j1, b1, fe) = bytes(&triggered);
+        println!("{scheme}: J_x {j0:.3} → {j1:.3}, bytes {b0} → {b1}, final error {fe:.3} m");
+        assert!(b1 * 5 <= b0, "{scheme}: {b1} of {b0} bytes");
+        assert!(j1 <= 1.1 * j0 && fe <= 0.1, "{scheme}: J_x {j1} vs {j0}, final error {fe}");
+    }
+}

@@ -55,6 +55,13 @@ pub struct LinkReport {
     /// Shares sent without some of their parts to fit the modem's payload ([`fit_to_payload`]).
     #[serde(default)]
     pub trimmed: u64,
+    /// Turns on which event-triggered sharing held a share back (`links.trigger`; absent when off).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub held_back: u64,
+}
+
+fn is_zero(n: &u64) -> bool {
+    *n == 0
 }
 
 /// One directed link's counters.
@@ -103,6 +110,65 @@ impl ShareSchedule {
     }
 }
 
+/// Event-triggered sharing ([links.trigger]): on its turns a vehicle offers its share only when the share
+/// carries something its neighbours lack (a gain message, a new Γ̂ or leader hop count), when `heartbeat_steps`
+/// have passed since its last offer, or when its position x_j(k) lies more than `threshold` from where its
+/// neighbours predict it: its last offered state carried forward with the model and its shared plan, as
+/// [`auv_agents::mpc::neighbours::TeamKnowledge::estimate`] does, x(t+1) = A x + B (u^* + δu(t)).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Trigger {
+    /// Position deviation [m] that triggers a share.
+    pub threshold: f64,
+    /// Longest gap between two offers [steps].
+    pub heartbeat_steps: u64,
+    /// The prediction model (A, B).
+    pub model: auv_plant::Discretization,
+    /// The mission's feed-forward u^*.
+    pub u_star: auv_plant::Input,
+}
+
+/// What a sender last offered under a trigger.
+#[derive(Debug, Clone)]
+struct LastOffer {
+    step: u64,
+    share: Share,
+}
+
+impl Trigger {
+    /// Where the neighbours put the sender at step k, from its last offer.
+    fn predicted(&self, last: &LastOffer, k: u64) -> Option<auv_plant::State> {
+        let mut x = auv_plant::State::from(last.share.state?);
+        for t in last.step..k {
+            let h = usize::try_from(t - last.step).unwrap_or(usize::MAX);
+            let plan = &last.share.plan;
+            let du = match plan.len() {
+                0 => [0.0; 3],
+                n if h <= n => plan[h.min(n - 1)],
+                _ => [0.0; 3],
+            };
+            let g = auv_plant::Input::from(last.share.gamma_hat.unwrap_or([1.0; 3]));
+            x = self.model.a * x + self.model.b * (self.u_star + auv_plant::Input::from(du).component_mul(&g));
+        }
+        Some(x)
+    }
+
+    /// Whether `share` at step k is worth offering, given the last offer.
+    fn fires(&self, last: Option<&LastOffer>, k: u64, share: &Share) -> bool {
+        let Some(last) = last else { return true };
+        if k.saturating_sub(last.step) >= self.heartbeat_steps
+            || share.gains.is_some()
+            || share.gamma_hat != last.share.gamma_hat
+            || share.leader.map(|l| l.hops) != last.share.leader.map(|l| l.hops)
+        {
+            return true;
+        }
+        match (share.state, self.predicted(last, k)) {
+            (Some(x), Some(p)) => (x[0] - p[0]).hypot(x[1] - p[1]) > self.threshold,
+            _ => true,
+        }
+    }
+}
+
 /// A share on its way.
 struct InFlight {
     src: VehicleId,
@@ -146,6 +212,10 @@ pub struct LinkLayer {
     leader_sent: BTreeMap<VehicleId, (Option<u8>, u64)>,
     /// Shares sent without some of their parts to fit the modem's payload.
     trimmed: u64,
+    /// Event-triggered sharing, with each sender's last offer.
+    trigger: Option<(Trigger, BTreeMap<VehicleId, LastOffer>)>,
+    /// Turns on which the trigger held a share back.
+    held_back: u64,
 }
 
 impl LinkLayer {
@@ -169,10 +239,18 @@ impl LinkLayer {
             positions: Vec::new(),
             leader_sent: BTreeMap::new(),
             trimmed: 0,
+            trigger: None,
+            held_back: 0,
             too_large: 0,
             unencodable: 0,
             largest: 0,
         })
+    }
+
+    /// Turns event-triggered sharing on ([`Trigger`]; `None` leaves every turn's share on).
+    pub fn with_trigger(mut self, trigger: Option<Trigger>) -> Self {
+        self.trigger = trigger.map(|t| (t, BTreeMap::new()));
+        self
     }
 
     /// Records the true horizontal positions of step k (used for propagation delay and range).
@@ -210,6 +288,13 @@ impl LinkLayer {
         let idx = self.ids.iter().position(|v| *v == src).unwrap_or(0);
         if !self.schedule.turn(&self.channel, self.ts, k, src, idx, self.ids.len()) {
             return Ok(());
+        }
+        if let Some((t, last)) = &mut self.trigger {
+            if !t.fires(last.get(&src), k, &share) {
+                self.held_back += 1;
+                return Ok(());
+            }
+            last.insert(src, LastOffer { step: k, share: share.clone() });
         }
         let limit = self.channel.profile().payload_limit();
         let share = match limit {
@@ -254,6 +339,7 @@ impl LinkLayer {
         let counts = (self.too_large, self.largest, self.unencodable);
         let mut r = channel_report(&self.channel, counts, |_, dst| only_dst.is_none_or(|d| d == dst));
         r.trimmed = self.trimmed;
+        r.held_back = self.held_back;
         r
     }
 }
@@ -282,6 +368,7 @@ fn channel_report(
         largest_share_bytes,
         unencodable,
         trimmed: 0,
+        held_back: 0,
     }
 }
 
@@ -305,6 +392,8 @@ impl LinkReport {
             acc.too_large = acc.too_large.max(p.too_large);
             acc.unencodable = acc.unencodable.max(p.unencodable);
             acc.largest_share_bytes = acc.largest_share_bytes.max(p.largest_share_bytes);
+            acc.trimmed = acc.trimmed.max(p.trimmed);
+            acc.held_back = acc.held_back.max(p.held_back);
         }
         acc.links.sort_by_key(|l| (l.src, l.dst));
         let mut totals = LinkStats::default();
@@ -590,6 +679,31 @@ mod tests {
             got.extend(l.receive(k + 1).into_iter().filter(|a| a.dst == ids[0]).map(|a| (a, k + 1)));
         }
         got
+    }
+
+    /// Event-triggered sharing: a vehicle at rest where its neighbours predict it offers its first share,
+    /// then nothing until the heartbeat; a 0.15 m jump (threshold 0.1 m), a new Γ̂ or a gain message sends at
+    /// once. Breaking the prediction (a share on every turn) fails the counts.
+    #[test]
+    fn the_trigger_offers_only_what_the_neighbours_cannot_predict() {
+        let ids: Vec<VehicleId> = (1..=2).map(|i| VehicleId::new(i).unwrap()).collect();
+        let model = auv_plant::zoh(&auv_plant::VehicleParams::default(), &auv_plant::OperatingPoint::default(), 0.2);
+        let trigger = Trigger { threshold: 0.1, heartbeat_steps: 25, model, u_star: auv_plant::Input::zeros() };
+        let mut l = LinkLayer::new(load_profile("ideal").unwrap(), &ids, 1, 0.2, ShareSchedule::Every(1))
+            .unwrap()
+            .with_trigger(Some(trigger));
+        let mut sent = Vec::new();
+        for k in 0..60u64 {
+            l.set_positions(k, ids.iter().map(|v| (*v, (0.0, f64::from(v.get())))));
+            let x = if k >= 40 { [0.15, 0.0, 0.0, 0.0, 0.0, 0.0] } else { [0.0; 6] };
+            let gamma_hat = (k >= 50).then_some([0.7, 1.0, 1.0]);
+            l.transmit(k, ids[0], Share { state: Some(x), gamma_hat, ..Share::default() }).unwrap();
+            sent.extend(l.receive(k + 1).into_iter().filter(|a| a.dst == ids[1]).map(|a| a.sent_step));
+        }
+        // First share, heartbeat at 25, the jump at 40, the new Γ̂ at 50.
+        assert_eq!(sent, [0, 25, 40, 50]);
+        let r = l.report(None);
+        assert_eq!((r.totals.offered, r.held_back), (4, 56));
     }
 
     /// On the M64 (8 B packets, 1 s TDMA slots in team order) with `ShareSchedule::Slots`, each vehicle offers

@@ -151,6 +151,8 @@ pub struct Resolved {
     /// Steps a vehicle applies a command received over the acoustic link before it falls back to its safe
     /// law (`links.command_validity`, ≥ 1; `None`: the default of [`crate::links::VesselLink::new`]).
     pub command_validity_steps: Option<u64>,
+    /// Event-triggered sharing (`links.trigger`), built for this scenario's model.
+    pub trigger: Option<crate::links::Trigger>,
 }
 
 impl Resolved {
@@ -385,6 +387,24 @@ impl Scenario {
                 ));
             }
         };
+        let trigger = match self.links.trigger {
+            None => None,
+            Some(t) => {
+                if !(t.threshold.is_finite() && t.threshold > 0.0) {
+                    return Err(err(
+                        "links.trigger.threshold",
+                        format!("{}: must be a positive distance [m]", t.threshold),
+                    ));
+                }
+                if !(t.heartbeat.is_finite() && t.heartbeat >= ts && t.heartbeat / ts <= 1e9) {
+                    return Err(err(
+                        "links.trigger.heartbeat",
+                        format!("{}: must be at least one sampling time ({ts} s)", t.heartbeat),
+                    ));
+                }
+                Some((t.threshold, (t.heartbeat / ts + 1e-9).floor() as u64))
+            }
+        };
         // The channel checks that overrides, outages and TDMA slots name vehicles of this team.
         auv_agents::link::AcousticChannel::new(link_profile.clone(), &ids, s.seed)
             .map_err(|e| err("links.profile", e.to_string()))?;
@@ -412,6 +432,12 @@ impl Scenario {
             vehicle: self.vehicle.clone(),
             control: self.control.clone(),
         };
+        let trigger = trigger.map(|(threshold, heartbeat_steps)| crate::links::Trigger {
+            threshold,
+            heartbeat_steps,
+            model: design.model.clone(),
+            u_star: design.u_star,
+        });
         let initial = t.vehicles.iter().map(|v| State::from(v.initial)).collect();
         let steps = (s.duration / ts + 1e-9).floor() as u64;
         Ok(Resolved {
@@ -428,6 +454,7 @@ impl Scenario {
             max_age_steps,
             share_schedule,
             command_validity_steps,
+            trigger,
             scenario: self,
         })
     }

@@ -312,6 +312,27 @@ pub struct LinksSection {
     /// command is used only while fresh.
     #[serde(default)]
     pub command_validity: Option<f64>,
+    /// Event-triggered sharing: on its turns, a vehicle offers its share only when its position has moved
+    /// more than `threshold` from where its neighbours predict it (their carry-forward of its last share),
+    /// when the share carries something new (a gain message, Γ̂, a leader estimate), or after `heartbeat`
+    /// seconds without a share. Off by default (a share on every turn).
+    #[serde(default)]
+    pub trigger: Option<TriggerSection>,
+}
+
+/// `[links.trigger]`: event-triggered sharing.
+///
+/// ```toml
+/// [links]
+/// trigger = { threshold = 0.1, heartbeat = 8.0 }   # m, s
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TriggerSection {
+    /// Position deviation [m] from the neighbours' prediction that triggers a share.
+    pub threshold: f64,
+    /// Longest time [s] between two shares whatever the deviation.
+    pub heartbeat: f64,
 }
 
 fn default_profile() -> String {
@@ -323,7 +344,13 @@ fn default_max_age() -> f64 {
 
 impl Default for LinksSection {
     fn default() -> Self {
-        Self { profile: default_profile(), max_age: default_max_age(), share_period: None, command_validity: None }
+        Self {
+            profile: default_profile(),
+            max_age: default_max_age(),
+            share_period: None,
+            command_validity: None,
+            trigger: None,
+        }
     }
 }
 

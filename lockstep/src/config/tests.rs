@@ -51,6 +51,15 @@ fn broken_configs_name_the_field() {
         (d.replace("id = 3", "id = 0"), "line"),
         (format!("{d}\n[bogus]\nx = 1\n"), "line"),
         (d.replace("[metrics]", "[links]\nshare_period = 0.3\n\n[metrics]"), "links.share_period"),
+        (
+            d.replace("[metrics]", "[links]\ntrigger = { threshold = 0.0, heartbeat = 4.0 }\n\n[metrics]"),
+            "links.trigger.threshold",
+        ),
+        (
+            d.replace("[metrics]", "[links]\ntrigger = { threshold = 0.1, heartbeat = 0.1 }\n\n[metrics]"),
+            "links.trigger.heartbeat",
+        ),
+        (d.replace("[metrics]", "[links]\ntrigger = { threshold = 0.1 }\n\n[metrics]"), "line"),
         (format!("{d}\n[[faults]]\nvehicle = 9\naxis = \"x\"\nt_f = 1.0\nkind = \"float\"\n"), "faults[0].vehicle"),
         (format!("{d}\n[[faults]]\nvehicle = 2\naxis = \"x\"\nt_f = 1.0\nkind = \"loe\"\n"), "faults[0].loss"),
         (format!("{d}\n[[faults]]\nvehicle = 2\naxis = \"x\"\nt_f = 1.0\nkind = \"loe\"\nloss = 1.5\n"), "faults[0]"),
@@ -121,4 +130,7 @@ fn the_share_schedule_comes_from_the_scenario_or_the_profile() {
     assert!(e.contains("links.share_period") && e.contains("TDMA"), "{e}");
     let e = with("share_period = \"often\"").unwrap_err().to_string();
     assert!(e.contains("\"slot\""), "{e}");
+    let r = with("trigger = { threshold = 0.05, heartbeat = 4.0 }").unwrap();
+    let t = r.trigger.unwrap();
+    assert_eq!((t.threshold, t.heartbeat_steps), (0.05, 20));
 }
