@@ -6,6 +6,7 @@ pub mod frame;
 mod gilbert;
 pub mod profile;
 pub mod rng;
+mod share_period;
 mod stats;
 #[cfg(test)]
 mod tests;
