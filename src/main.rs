@@ -1,6 +1,7 @@
 //! `auvtb`: the testbed's launcher. Each command family lives in its own module under `cli/`; this file
 //! only parses the command line, dispatches, and turns the outcome into one line and an exit code.
 
+#[macro_use]
 mod cli;
 
 use clap::Parser;
@@ -10,13 +11,8 @@ use std::process::ExitCode;
 const MAIN_JOB_SCHEME: &str = "mpc-semi";
 
 fn main() -> ExitCode {
-    // Like every Unix filter: end quietly when the reader of stdout goes away (`auvtb gains | head`)
-    // instead of panicking on the broken pipe.
-    // SAFETY: restoring the default disposition of SIGPIPE before any thread starts.
-    #[cfg(unix)]
-    unsafe {
-        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
-    }
+    // SIGPIPE stays ignored (Rust's default): a closed stdout is handled where stdout is written
+    // (cli/stdout.rs), and a socket whose peer vanished is an error to handle, never a silent death.
     // Zenoh's own diagnostics (session, transport, TLS, ACL) on stderr when RUST_LOG asks for them, e.g.
     // `RUST_LOG=zenoh=debug auvtb router ...`; silent otherwise. Never on stdout, which carries --json.
     if let Ok(filter) = tracing_subscriber::EnvFilter::try_from_default_env() {
@@ -49,7 +45,7 @@ fn main() -> ExitCode {
     };
     match cli::dispatch(command) {
         Ok(true) if main_job => {
-            println!(
+            outln!(
                 "next: `auvtb report thesis` (every thesis table and claim), `auvtb run --scheme S` (`auvtb schemes`), \
                  the figures in results/<run>/*.svg"
             );

@@ -536,6 +536,35 @@ fn a_closed_stdout_is_not_a_panic() {
     drop(child.stdout.take());
     let mut err = String::new();
     child.stderr.take().unwrap().read_to_string(&mut err).unwrap();
-    let _ = child.wait().unwrap();
+    let status = child.wait().unwrap();
     assert!(!err.contains("panicked"), "{err}");
+    // Ended as a filter ends: by SIGPIPE, with nothing on stderr (a finished command exits 0 instead).
+    use std::os::unix::process::ExitStatusExt;
+    assert!(status.signal() == Some(13) || status.success(), "{status:?} {err}");
+    assert!(err.is_empty(), "{err}");
+}
+
+/// A process on the network ignores SIGPIPE: under the default disposition the first write to a TCP or TLS
+/// peer that had vanished killed the router (status 141, nothing logged), and every later connect timed out
+/// against the dead listener. Read from the kernel's view of the running router (/proc/PID/status, SigIgn).
+#[test]
+fn a_router_survives_a_vanished_peer_by_ignoring_sigpipe() {
+    use std::io::{BufRead, BufReader};
+    let port = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
+    let mut child = Command::new(env!("CARGO_BIN_EXE_auvtb"))
+        .args(["router", "--listen", &format!("tcp/127.0.0.1:{port}")])
+        .env_remove("RUST_LOG")
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut first = String::new();
+    BufReader::new(child.stderr.take().unwrap()).read_line(&mut first).unwrap();
+    let status = std::fs::read_to_string(format!("/proc/{}/status", child.id())).unwrap();
+    let _ = child.kill();
+    let _ = child.wait();
+    assert!(first.contains("router up"), "{first}");
+    let ignored = status.lines().find_map(|l| l.strip_prefix("SigIgn:")).expect("SigIgn in /proc status");
+    let mask = u64::from_str_radix(ignored.trim(), 16).unwrap();
+    assert_ne!(mask & (1 << (13 - 1)), 0, "SIGPIPE is not ignored by the router (SigIgn {ignored})");
 }

@@ -15,10 +15,10 @@ N_c = 1; see agents/MPC_NOTES.md).";
 /// `auvtb schemes`.
 pub fn cmd_schemes() -> Result<bool> {
     for k in SchemeKind::ALL {
-        println!("{:<20} {}", k.name(), k.description());
+        outln!("{:<20} {}", k.name(), k.description());
     }
-    println!();
-    println!("{MPC_TERMINAL_NOTE}");
+    outln!();
+    outln!("{MPC_TERMINAL_NOTE}");
     Ok(true)
 }
 
@@ -27,10 +27,10 @@ fn rows(m: &DMatrix<f64>) -> Vec<Vec<f64>> {
 }
 
 fn print_matrix(name: &str, m: &DMatrix<f64>) {
-    println!("{name} =");
+    outln!("{name} =");
     for r in m.row_iter() {
         let cells: Vec<String> = r.iter().map(|v| format!("{v:>14.6e}")).collect();
-        println!("  [{}]", cells.join(" "));
+        outln!("  [{}]", cells.join(" "));
     }
 }
 
@@ -81,19 +81,19 @@ pub fn cmd_gains(
     let report =
         auv_agents::gains::gains(r.scheme, &r.design, &g).map_err(|e| anyhow!("--scheme {}: {e}", r.scheme.name()))?;
     if json {
-        println!("{}", serde_json::to_string_pretty(&report)?);
+        outln!("{}", serde_json::to_string_pretty(&report)?);
         return Ok(());
     }
-    println!("scheme {} · Γ̂ {:?}", r.scheme.name(), report.gamma_hat);
+    outln!("scheme {} · Γ̂ {:?}", r.scheme.name(), report.gamma_hat);
     if let Some(rho) = report.team_spectral_radius {
-        println!("team closed-loop spectral radius {rho:.6}");
+        outln!("team closed-loop spectral radius {rho:.6}");
     }
     if let Some(x) = &report.exchange {
-        println!("gain exchange: {} rounds, {} messages, {} bytes", x.rounds, x.messages, x.bytes);
+        outln!("gain exchange: {} rounds, {} messages, {} bytes", x.rounds, x.messages, x.bytes);
     }
     let to_m = |rows: &Vec<Vec<f64>>| DMatrix::from_fn(rows.len(), rows.first().map_or(0, Vec::len), |i, j| rows[i][j]);
     for u in &report.units {
-        println!(
+        outln!(
             "\nunit {} · z = {} · members {:?} · t_Iter {}{}",
             u.unit,
             u.state,
@@ -102,7 +102,7 @@ pub fn cmd_gains(
             u.spectral_radius.map(|r| format!(" · ρ {r:.6}")).unwrap_or_default()
         );
         if let Some(a) = &u.alpha {
-            println!("α = {a:.4?}");
+            outln!("α = {a:.4?}");
         }
         for p in &u.players {
             print_matrix(&format!("K_{}{}", p.vehicle, if p.applied { "" } else { " (not applied)" }), &to_m(&p.k));
@@ -136,16 +136,16 @@ pub fn cmd_model(config: Option<PathBuf>, json: bool) -> Result<()> {
             "affine": d.affine.iter().copied().collect::<Vec<f64>>(),
             "eigenvalues": ev.iter().map(|(re, im)| serde_json::json!({"re": re, "im": im})).collect::<Vec<_>>(),
         });
-        println!("{}", serde_json::to_string_pretty(&doc)?);
+        outln!("{}", serde_json::to_string_pretty(&doc)?);
     } else {
-        println!("operating point: psi = {}, velocity = {:?}; Ts = {} s", op.psi, op.velocity, d.ts);
+        outln!("operating point: psi = {}, velocity = {:?}; Ts = {} s", op.psi, op.velocity, d.ts);
         print_matrix("Ac", &ac);
         print_matrix("Bc", &bc);
         print_matrix("A", &a);
         print_matrix("B", &b);
-        println!("eigenvalues of A (|λ|):");
+        outln!("eigenvalues of A (|λ|):");
         for (re, im) in ev {
-            println!("  {re:+.9} {im:+.9}i   ({:.9})", re.hypot(im));
+            outln!("  {re:+.9} {im:+.9}i   ({:.9})", re.hypot(im));
         }
     }
     Ok(())

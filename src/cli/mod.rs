@@ -1,6 +1,9 @@
 //! The `auvtb` command line, one module per command family. The flags every run shares (scenario,
 //! scheme, seed, link profile) are declared once, in [`ScenarioArgs`], and flattened into each command.
 
+#[macro_use]
+pub mod stdout;
+
 pub mod design;
 pub mod net;
 pub mod report;
@@ -82,10 +85,10 @@ pub fn finish_run(r: &Resolved, result: &runner::RunOutput, out: Option<PathBuf>
     let dir = out.unwrap_or_else(|| default_dir(r));
     let written = output::write_all(&dir, r, result).with_context(|| format!("writing {}", dir.display()))?;
     if json {
-        println!("{}", output::metrics_json(r, result));
+        outln!("{}", output::metrics_json(r, result));
     } else {
-        print!("{}", output::metric_table(r, result));
-        println!("results: {} ({} files)", dir.display(), written.len());
+        out!("{}", output::metric_table(r, result));
+        outln!("results: {} ({} files)", dir.display(), written.len());
     }
     if let Some(e) = &result.failure {
         eprintln!("error: {e} (partial results in {})", dir.display());

@@ -65,11 +65,11 @@ pub fn cmd_report(what: ReportCommand) -> Result<bool> {
     let doc = report::build(&opts).map_err(|e| anyhow!("{e}"))?;
     let written = report::write(&out, &doc).with_context(|| format!("writing {}", out.display()))?;
     if json {
-        println!("{}", report::to_json(&doc).map_err(|e| anyhow!("{e}"))?);
+        outln!("{}", report::to_json(&doc).map_err(|e| anyhow!("{e}"))?);
     } else {
-        print!("{}", report::compact(&doc));
+        out!("{}", report::compact(&doc));
         let names: Vec<String> = written.iter().map(|p| p.display().to_string()).collect();
-        println!("report: {}", names.join(", "));
+        outln!("report: {}", names.join(", "));
     }
     Ok(true)
 }

@@ -82,7 +82,7 @@ fn summary(rows: &[Row]) -> String {
 pub fn cmd_sweep(a: SweepArgs) -> anyhow::Result<bool> {
     if let Some(SweepCommand::Merge { dirs, out }) = a.merge {
         let s = exec::merge(&dirs, &out)?;
-        println!("merged {} shard(s): {} rows ({}) into {}", dirs.len(), s.rows.len(), summary(&s.rows), out.display());
+        outln!("merged {} shard(s): {} rows ({}) into {}", dirs.len(), s.rows.len(), summary(&s.rows), out.display());
         return Ok(true);
     }
     let (base, source) = match &a.config {
@@ -132,7 +132,7 @@ pub fn cmd_sweep(a: SweepArgs) -> anyhow::Result<bool> {
     let done = |_: &Row| bar.inc(1);
     let s = exec::run(&plan, &out, jobs, a.resume, &start, &done)?;
     bar.finish_and_clear();
-    println!(
+    outln!(
         "sweep: {} rows ({}); ran {}, skipped {} already done; results in {} (index.html shows the plots)",
         s.rows.len(),
         summary(&s.rows),

@@ -94,7 +94,7 @@ pub fn cmd_teams(a: TeamsArgs) -> anyhow::Result<bool> {
             r.violations.len()
         );
     });
-    println!(
+    outln!(
         "{} teams, seeds {}..{}, offset-free {}, leader observer {}, final bound {} m, J_x ratio {}",
         a.count,
         a.first_seed,
@@ -104,10 +104,10 @@ pub fn cmd_teams(a: TeamsArgs) -> anyhow::Result<bool> {
         property.final_bound,
         property.ratio
     );
-    println!("{:<20} {:>6} {:>6} {:>8}", "scheme", "runs", "lost", "rate");
+    outln!("{:<20} {:>6} {:>6} {:>8}", "scheme", "runs", "lost", "rate");
     for s in &schemes {
         let lost = results.iter().filter(|r| r.violations.iter().any(|(k, _)| k == s)).count();
-        println!(
+        outln!(
             "{:<20} {:>6} {:>6} {:>7.1}%",
             s.name(),
             results.len(),
@@ -117,7 +117,7 @@ pub fn cmd_teams(a: TeamsArgs) -> anyhow::Result<bool> {
     }
     let all: Vec<&String> = results.iter().flat_map(|r| r.violations.iter().map(|(_, v)| v)).collect();
     for v in &all {
-        println!("  {v}");
+        outln!("  {v}");
     }
     if let Some(dir) = &a.dump {
         std::fs::create_dir_all(dir).map_err(|e| anyhow::anyhow!("cannot create {}: {e}", dir.display()))?;
