@@ -84,6 +84,19 @@ fn centralized_schemes_fall_back_to_their_lanes_between_commands() {
     }
 }
 
+/// On ideal timing with 20 % loss the vessel's commands arrive one step after they were computed, and a
+/// vehicle uses them (default validity: one step): mpc-centralized keeps the formation on its own design,
+/// not on the safe law. With the validity counted the other way (age < validity) no command was ever used,
+/// and the run was the lane tracker's, J_x equal to `lqr`'s to the last digit.
+#[test]
+fn vessel_commands_one_step_late_are_used() {
+    let set = [("links.profile", "ideal"), ("profile.loss.bernoulli", "0.2")];
+    let (j_x, fe) = run(SchemeKind::MpcCentralized, &set);
+    let (lanes, _) = run(SchemeKind::Lqr, &set);
+    println!("mpc-centralized J_x {j_x:.4} ({fe:.3} m), lqr {lanes:.4}");
+    assert!(fe <= 0.3 && (j_x - lanes).abs() > 0.05, "J_x {j_x} vs the lanes' {lanes}, final error {fe} m");
+}
+
 /// Event-triggered sharing on ideal links with shares every step: a 0.05 m threshold puts at most a fifth
 /// of the bytes on air (measured 9–11 %) for a J_x within 10 % of a share every step (measured +0–4 %).
 /// A trigger that fired on every turn would put all of them on air; one that never fired after the first

@@ -127,6 +127,8 @@ pub struct LinkLayer {
     trigger: Option<(Trigger, BTreeMap<VehicleId, LastOffer>)>,
     /// Turns on which the trigger held a share back.
     held_back: u64,
+    /// The largest frame that ends before the next turn ([`ShareSchedule::turn_payload`]).
+    turn_payload: Option<usize>,
 }
 
 impl LinkLayer {
@@ -152,6 +154,7 @@ impl LinkLayer {
             trimmed: 0,
             trigger: None,
             held_back: 0,
+            turn_payload: None,
             too_large: 0,
             unencodable: 0,
             largest: 0,
@@ -161,6 +164,13 @@ impl LinkLayer {
     /// Turns event-triggered sharing on ([`Trigger`]; `None` leaves every turn's share on).
     pub fn with_trigger(mut self, trigger: Option<Trigger>) -> Self {
         self.trigger = trigger.map(|t| (t, BTreeMap::new()));
+        self
+    }
+
+    /// Fits every share into `turn_payload` bytes as well as the modem's payload, so that a frame has left
+    /// the air before the next vehicle's turn ([`ShareSchedule::turn_payload`]; `None`: the modem's alone).
+    pub fn with_turn_payload(mut self, turn_payload: Option<usize>) -> Self {
+        self.turn_payload = turn_payload;
         self
     }
 
@@ -207,7 +217,10 @@ impl LinkLayer {
             }
             last.insert(src, LastOffer { step: k, share: share.clone() });
         }
-        let limit = self.channel.profile().payload_limit();
+        let limit = match (self.channel.profile().payload_limit(), self.turn_payload) {
+            (Some(a), Some(b)) => Some(a.min(b)),
+            (a, b) => a.or(b),
+        };
         let share = match limit {
             Some(limit) => {
                 let entry = self.leader_sent.entry(src).or_insert((None, 0));
@@ -335,10 +348,12 @@ pub const VESSEL_ID: u16 = VehicleId::MAX;
 
 /// The default validity of a vessel command [steps]: the longest a command frame for `n` vehicles takes to
 /// reach a vehicle once on air (its airtime, the receiver's processing, and propagation: the fixed delay, or
-/// across the profile's range, 1500 m without one) plus one step. The centralized schemes' commands are feedback designed for one
-/// sampling time; held for a command period (4 s on EvoLogics) they drove the single-leader team 30–75 m
-/// off, where the vehicles' safe law alone keeps it. A command is used while fresh, then the safe law takes
-/// over.
+/// across the profile's range, 1500 m without one), and at least one step, since a command computed at step
+/// k reaches a vehicle at k + 1 at the earliest ([`VesselLink::commands_in_effect`] uses it up to `validity`
+/// steps after k). The centralized schemes' commands are feedback designed for one sampling time; held for a
+/// command period (4 s on EvoLogics) they drove the single-leader team 30–75 m off, where the vehicles' safe
+/// law alone keeps it. A command is used while fresh, then the safe law takes over. (Counted the other way,
+/// a validity of one step on ideal timing with loss let no command be used at all.)
 fn default_command_validity(channel: &AcousticChannel, n: usize, ts: f64) -> u64 {
     let p = channel.profile();
     let airtime = channel.airtime(6 + 8 * n).or_else(|| p.max_airtime()).unwrap_or(0.0);
@@ -348,7 +363,7 @@ fn default_command_validity(channel: &AcousticChannel, n: usize, ts: f64) -> u64
             p.range_m.filter(|r| r.is_finite()).unwrap_or(1500.0) / p.sound_speed_mps
         }
     };
-    ((airtime + p.processing_s + reach) / ts).ceil() as u64 + 1
+    (((airtime + p.processing_s + reach) / ts - 1e-9).ceil() as u64).max(1)
 }
 
 /// The acoustic links of a centralized scheme: the central unit sits on the support vessel, so every
@@ -528,7 +543,7 @@ impl VesselLink {
         }
         let fallback = |v: &VehicleId| safe.iter().find(|(id, _)| id == v).map_or(u_star, |(_, u)| *u);
         let valid = |v: &VehicleId, c: Option<&(u64, auv_plant::Input)>| match c {
-            Some((step, u)) if k.saturating_sub(*step) < self.validity => *u,
+            Some((step, u)) if k.saturating_sub(*step) <= self.validity => *u,
             _ => fallback(v),
         };
         self.ids.iter().map(|v| (*v, valid(v, self.current.get(v)))).collect()

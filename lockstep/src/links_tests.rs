@@ -41,6 +41,41 @@ fn the_trigger_offers_only_what_the_neighbours_cannot_predict() {
     assert_eq!((r.totals.offered, r.held_back), (4, 56));
 }
 
+/// game-semi's 73 B share on EvoLogics every 4 s (turns 0.8 s apart, loss off): fitted to the 64 B payload
+/// alone its 60 B frames take 0.82 s on air and collide with the next vehicle's; fitted to the turn's 58 B
+/// ([`ShareSchedule::turn_payload`]) every frame arrives.
+#[test]
+fn a_frame_fitted_to_its_turn_does_not_collide() {
+    let ids: Vec<VehicleId> = (1..=5).map(|i| VehicleId::new(i).unwrap()).collect();
+    let mut profile = load_profile("evologics-s2c-im").unwrap();
+    profile.loss = Default::default();
+    let schedule = ShareSchedule::Every(20);
+    let bound = schedule.turn_payload(&profile, 0.2, ids.len(), 4.0 / profile.sound_speed_mps);
+    assert_eq!(bound, Some(58));
+    let leader = Some(auv_agents::leader::LeaderShare { pose: [1.0, 2.0, 0.1], hops: 1 });
+    let semi =
+        Share { state: Some([1.0; 6]), gamma_hat: Some([1.0; 3]), error: Some([0.5; 6]), leader, ..Share::default() };
+    let run = |turn: Option<usize>| {
+        let mut l = LinkLayer::new(profile.clone(), &ids, 1, 0.2, schedule).unwrap().with_turn_payload(turn);
+        for k in 0..200u64 {
+            l.set_positions(k, ids.iter().map(|v| (*v, (0.0, f64::from(v.get())))));
+            for id in &ids {
+                l.transmit(k, *id, semi.clone()).unwrap();
+            }
+            l.receive(k + 1);
+        }
+        l.receive(210);
+        let r = l.report(None);
+        (r.totals.offered, r.totals.delivered, r.totals.dropped.collision + r.totals.dropped.half_duplex)
+    };
+    let (offered, delivered, collided) = run(None);
+    assert!(offered == 200 && collided > 0, "{offered} {delivered} {collided}");
+    assert_eq!(run(bound), (200, 200, 0));
+    // The bound is the largest: one byte more would end after the next turn begins.
+    let end = |b: usize| profile.airtime.of(b).unwrap() + 4.0 / profile.sound_speed_mps;
+    assert!(end(58) <= 0.8 && end(59) > 0.8, "{} {}", end(58), end(59));
+}
+
 /// On the M64 (8 B packets, 1 s TDMA slots in team order) with `ShareSchedule::Slots`, each vehicle offers
 /// once per 5 s cycle, at the step its slot begins, and the state goes as the 8-byte compact frame: it
 /// arrives after the 0.5 s packet, rounded to the frame's 0.05 m. Off slots nothing is offered. A compact
@@ -76,16 +111,16 @@ fn slot_shares_go_fresh_in_the_compact_frame() {
 }
 
 /// The default command validity: EvoLogics, five vehicles: a 46 B frame is 0.661 s on air, 0.05 s of
-/// processing, 0.667 s across the 1000 m range: 1.378 s, 7 steps, plus one.
+/// processing, 0.667 s across the 1000 m range: 1.378 s, 7 steps.
 #[test]
 fn a_command_is_valid_while_it_can_still_be_on_its_way() {
     let ids: Vec<VehicleId> = (1..=5).map(|i| VehicleId::new(i).unwrap()).collect();
     let ch = AcousticChannel::new(load_profile("evologics-s2c-im").unwrap(), &ids, 1).unwrap();
-    assert_eq!(default_command_validity(&ch, 5, 0.2), 8);
-    // The M64's table frame (8 B) is all a packet can be: 0.5 s + 200 m → 4 steps, plus one.
+    assert_eq!(default_command_validity(&ch, 5, 0.2), 7);
+    // The M64's table frame (8 B) is all a packet can be: 0.5 s + 200 m → 4 steps.
     let ch = AcousticChannel::new(load_profile("wl-m64").unwrap(), &ids, 1).unwrap();
-    assert_eq!(default_command_validity(&ch, 5, 0.2), 5);
-    // Ideal timing with a loss rate: no delay at all, so a command serves the step it was computed for.
+    assert_eq!(default_command_validity(&ch, 5, 0.2), 4);
+    // Ideal timing with a loss rate: no delay at all, so a command serves the next step, when it arrives.
     let mut lossy = load_profile("ideal").unwrap();
     lossy.loss.bernoulli = 0.3;
     let ch = AcousticChannel::new(lossy, &ids, 1).unwrap();
@@ -147,9 +182,9 @@ fn vessel_links_delay_measurements_and_commands() {
     let now = v.commands_in_effect(3, &[], u_star);
     assert_eq!(now[0].1, auv_plant::Input::new(400.0, 1.0, 2.0), "saturated to the vehicle's 400 N");
     assert_eq!(now[1].1, auv_plant::Input::new(1.0, 1.0, 1.0));
-    // The step-0 command is valid for 5 steps: applied at step 4, the safe law u^* from step 5 on.
-    assert_eq!(v.commands_in_effect(4, &[], u_star)[1].1, auv_plant::Input::new(1.0, 1.0, 1.0));
-    assert_eq!(v.commands_in_effect(5, &[], u_star), vec![(ids[0], u_star), (ids[1], u_star)]);
+    // The step-0 command is valid for 5 steps after it: applied up to step 5, the safe law u^* from step 6.
+    assert_eq!(v.commands_in_effect(5, &[], u_star)[1].1, auv_plant::Input::new(1.0, 1.0, 1.0));
+    assert_eq!(v.commands_in_effect(6, &[], u_star), vec![(ids[0], u_star), (ids[1], u_star)]);
     let reserved = [VehicleId::new(999).unwrap()];
     assert!(VesselLink::new(slow, &reserved, 1, 0.2, ShareSchedule::Every(1), Some(5), [400.0; 3]).is_err());
 }

@@ -93,6 +93,9 @@ mod tests {
         assert_eq!(fit_to_payload(semi.clone(), 80, false, size), (semi.clone(), false));
         let (off, t) = fit_to_payload(semi.clone(), 64, false, size);
         assert!(t && off.leader.is_none() && off.error.is_some() && size(&off) == 60, "{off:?}");
+        // At the 58 B of a 0.8 s EvoLogics turn (ShareSchedule::turn_payload) the error goes too.
+        let (off58, _) = fit_to_payload(semi.clone(), 58, false, size);
+        assert!(off58.error.is_none() && off58.gamma_hat.is_some() && size(&off58) == 36, "{off58:?}");
         let (on, t) = fit_to_payload(semi.clone(), 64, true, size);
         assert!(t && on.leader == leader && on.error.is_none() && on.state.is_some() && size(&on) == 49, "{on:?}");
         // A 32 B WHOI frame: the state (30 B) off a leader turn, the estimate alone (19 B) on one.

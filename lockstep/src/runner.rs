@@ -423,7 +423,8 @@ impl<'r> Lockstep<'r> {
         let units: Vec<UnitDriver> = r.scheme.build(&r.design)?.into_iter().map(|c| UnitDriver::new(c, r)).collect();
         let link = LinkLayer::new(r.link_profile.clone(), &r.ids, r.plant.seed, r.plant.ts, r.share_schedule)
             .map_err(RunError::Runtime)?
-            .with_trigger(r.trigger.clone());
+            .with_trigger(r.trigger.clone())
+            .with_turn_payload(r.share_turn_payload);
         let vessel = if r.scheme.is_centralized() {
             VesselLink::new(
                 r.link_profile.clone(),

@@ -3,7 +3,7 @@
 //! [`crate::links::VesselLink`].
 
 use auv_agents::controller::Share;
-use auv_agents::link::AcousticChannel;
+use auv_agents::link::{AcousticChannel, Airtime, CollisionModel, LinkProfile};
 use auv_plant::VehicleId;
 use serde::{Deserialize, Serialize};
 
@@ -25,6 +25,47 @@ impl ShareSchedule {
             return Err(format!("share period \"slot\" needs a TDMA profile and {} has none", channel.profile().name));
         }
         Ok(())
+    }
+
+    /// The shortest gap [steps] between two nodes' turns of `Every(n)` among `nodes` (the wrap-around gap
+    /// included); `None` for slots, a single node, or nodes sharing a step.
+    fn shortest_gap(self, nodes: usize) -> Option<u64> {
+        let Self::Every(n) = self else { return None };
+        let (n, m) = (n.max(1), nodes as u64);
+        if m < 2 {
+            return None;
+        }
+        let offset = |i: u64| i * n / m;
+        let gap =
+            (0..m).map(|i| if i + 1 < m { offset(i + 1) - offset(i) } else { n + offset(0) - offset(i) }).min()?;
+        (gap > 0).then_some(gap)
+    }
+
+    /// The largest share frame [bytes] that is off the air everywhere before the next node's turn begins,
+    /// when that is tighter than the profile's payload limit; `None` when the schedule needs no bound (slots,
+    /// whose length the profile sets; a channel where overlaps are harmless) or when no frame could fit.
+    ///
+    /// A frame of airtime a sent by A at t and B's turn at t + s: B is deaf while it transmits (half duplex)
+    /// and two arrivals overlapping at a receiver R are lost (destructive), so A's frame must have reached B,
+    /// and ended at every R, by t + s: s ≥ a + max(d_AB, d_AR − d_BR)/c = a + `guard_s`, the propagation
+    /// delay across the team. Without this bound game-semi's 60 B frames (0.82 s at 720 bit/s) overran the
+    /// 0.8 s turn gap of EvoLogics at 4 s and two in three were lost; the frame is fitted instead
+    /// ([`crate::payload::fit_to_payload`]).
+    pub fn turn_payload(self, profile: &LinkProfile, ts: f64, nodes: usize, guard_s: f64) -> Option<usize> {
+        if !profile.half_duplex && profile.collisions == CollisionModel::None {
+            return None;
+        }
+        let budget = self.shortest_gap(nodes)? as f64 * ts - guard_s.max(0.0);
+        let fits = |b: usize| profile.airtime.of(b).is_some_and(|a| a <= budget + 1e-9);
+        let limit = profile.payload_limit();
+        let largest = match (limit, &profile.airtime) {
+            (Some(l), _) => (1..=l).rev().find(|&b| fits(b))?,
+            (None, Airtime { table: None, bitrate_bps: Some(r), preamble_s }) if budget >= *preamble_s => {
+                ((budget - preamble_s) * r / 8.0 + 1e-9).floor() as usize
+            }
+            _ => return None,
+        };
+        (largest >= 1 && limit.is_none_or(|l| largest < l)).then_some(largest)
     }
 
     /// Whether node `idx` of `nodes` (`node` on `channel`) offers at step k.

@@ -126,7 +126,8 @@ pub async fn run_unit(session: &zenoh::Session, r: &Resolved, mut driver: UnitDr
     let _token = session.liveliness().declare_token(keys::alive(team, role, my_id)).await.map_err(zerr)?;
     let mut link = LinkLayer::new(r.link_profile.clone(), &r.ids, r.plant.seed, ts, r.share_schedule)
         .map_err(|e| anyhow!(e))?
-        .with_trigger(r.trigger.clone());
+        .with_trigger(r.trigger.clone())
+        .with_turn_payload(r.share_turn_payload);
     // A central unit on the support vessel talks to the vehicles over the acoustic links too.
     let mut vessel = match driver.unit() {
         ControlUnit::Central => VesselLink::new(

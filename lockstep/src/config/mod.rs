@@ -148,6 +148,10 @@ pub struct Resolved {
     /// When an agent offers its share (`links.share_period`, else the profile's documented `share_period`,
     /// else every step).
     pub share_schedule: crate::links::ShareSchedule,
+    /// The largest share frame [bytes] that ends before the next vehicle's turn
+    /// ([`crate::links::ShareSchedule::turn_payload`], the team's propagation delay taken across the
+    /// formation); `None` when the profile's payload limit is the tighter bound or no bound applies.
+    pub share_turn_payload: Option<usize>,
     /// Steps a vehicle applies a command received over the acoustic link before it falls back to its safe
     /// law (`links.command_validity`, ≥ 1; `None`: the default of [`crate::links::VesselLink::new`]).
     pub command_validity_steps: Option<u64>,
@@ -375,6 +379,18 @@ impl Scenario {
                 Some(_) => ShareSchedule::Slots,
             },
         };
+        let share_turn_payload = {
+            let offsets = formation.offsets();
+            let across = offsets
+                .iter()
+                .flat_map(|a| offsets.iter().map(move |b| (a[0] - b[0]).hypot(a[1] - b[1])))
+                .fold(0.0, f64::max);
+            let guard_s = match link_profile.propagation {
+                auv_agents::link::Propagation::Distance => across / link_profile.sound_speed_mps,
+                auv_agents::link::Propagation::Fixed { delay_s } => delay_s,
+            };
+            share_schedule.turn_payload(&link_profile, ts, ids.len(), guard_s)
+        };
         let command_validity_steps = match self.links.command_validity {
             None => None,
             Some(v) if v.is_finite() && v >= ts && v / ts <= 1e9 => Some((v / ts + 1e-9).floor() as u64),
@@ -453,6 +469,7 @@ impl Scenario {
             link_profile,
             max_age_steps,
             share_schedule,
+            share_turn_payload,
             command_validity_steps,
             trigger,
             scenario: self,

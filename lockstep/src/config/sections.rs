@@ -308,8 +308,8 @@ pub struct LinksSection {
     /// (counted from the step it was computed for); after that it falls back to its safe local law (it
     /// tracks its own lane with the single-vehicle LQR and, with offset-free tracking, its own disturbance
     /// estimate: `runner::SafeLaw`) until a newer command arrives. Default: the time a command frame takes to
-    /// reach a vehicle (airtime, processing, propagation across the profile's range) plus one step, so a
-    /// command is used only while fresh.
+    /// reach a vehicle (airtime, processing, propagation across the profile's range), at least one step (a
+    /// command arrives one step after it was computed at the earliest), so a command is used only while fresh.
     #[serde(default)]
     pub command_validity: Option<f64>,
     /// Event-triggered sharing: on its turns, a vehicle offers its share only when its position has moved

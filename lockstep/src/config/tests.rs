@@ -120,8 +120,14 @@ fn the_share_schedule_comes_from_the_scenario_or_the_profile() {
     assert_eq!((r.share_schedule, r.command_validity_steps), (ShareSchedule::Every(1), None));
     let r = with("profile = \"evologics-s2c-im\"\ncommand_validity = 1.0").unwrap();
     assert_eq!((r.share_schedule, r.command_validity_steps), (ShareSchedule::Every(20), Some(5)));
+    // The frame that fits one turn: 0.8 s between turns at 4 s, 0.4 s at 2 s, less the 0.15 s preamble and
+    // 8 m / 1500 m/s across the formation, at 720 bit/s: 58 B and 22 B; none below the 64 B payload limit on
+    // ideal links or in TDMA slots.
+    assert_eq!(r.share_turn_payload, Some(58));
     let r = with("profile = \"evologics-s2c-im\"\nshare_period = 2.0").unwrap();
-    assert_eq!(r.share_schedule, ShareSchedule::Every(10));
+    assert_eq!((r.share_schedule, r.share_turn_payload), (ShareSchedule::Every(10), Some(22)));
+    assert_eq!(with("").unwrap().share_turn_payload, None);
+    assert_eq!(with("profile = \"whoi-umodem-fsk\"").unwrap().share_turn_payload, None);
     let r = with("profile = \"whoi-umodem-fsk\"").unwrap();
     assert_eq!(r.share_schedule, ShareSchedule::Slots);
     let r = with("profile = \"whoi-umodem-fsk\"\nshare_period = 4.0").unwrap();
