@@ -342,13 +342,27 @@ fn a_killed_and_restarted_agent_is_survived_and_reported() {
     let endpoint = format!("tcp/127.0.0.1:{port}");
     let mut guard = Guard(Vec::new());
     guard.0.push(Command::new(bin()).args(["router", "--listen", &endpoint]).stderr(Stdio::null()).spawn().unwrap());
+    // Each agent's stderr goes to a file, shown when the rejoin fails.
     let agent = |id: &str| {
+        let n = std::fs::read_dir(&d).map_or(0, |r| r.count());
         Command::new(bin())
             .args(["agent", "--id", id, "--scheme", "mpc-semi", "--config", &scenario, "--zenoh", &cfg])
             .args(["--barrier-timeout", "0.1"])
-            .stderr(Stdio::null())
+            .env("RUST_LOG", "warn")
+            .stderr(std::fs::File::create(d.join(format!("agent{id}-{n}.log"))).unwrap())
             .spawn()
             .unwrap()
+    };
+    let logs = || {
+        let mut names: Vec<_> = std::fs::read_dir(&d).unwrap().flatten().map(|e| e.path()).collect();
+        names.retain(|p| p.extension().is_some_and(|x| x == "log"));
+        names.sort();
+        let tail = |p: &Path| {
+            let t = std::fs::read_to_string(p).unwrap_or_default();
+            let lines: Vec<&str> = t.lines().collect();
+            lines[lines.len().saturating_sub(8)..].join("\n")
+        };
+        names.iter().map(|p| format!("{}:\n{}", p.display(), tail(p))).collect::<Vec<_>>().join("\n")
     };
     for id in ["1", "2", "4", "5"] {
         guard.0.push(agent(id));
@@ -372,10 +386,10 @@ fn a_killed_and_restarted_agent_is_survived_and_reported() {
     let net = &m["network"];
     let third = missed_runs(&m, 3);
     let missed: u64 = third.iter().map(|(a, b)| b - a + 1).sum();
-    assert!((8..=25).contains(&missed), "vehicle 3 missed {missed} ticks: {net}");
+    assert!((8..=25).contains(&missed), "vehicle 3 missed {missed} ticks: {net}\n{}", logs());
     let (first, last) = (third[0].0, third.last().unwrap().1);
-    assert!(last - first < 30, "vehicle 3's misses spread over steps {first}..{last}: {net}");
-    assert!(last < 35, "vehicle 3 had not rejoined by step {last} of 40: {net}");
+    assert!(last - first < 30, "vehicle 3's misses spread over steps {first}..{last}: {net}\n{}", logs());
+    assert!(last < 35, "vehicle 3 had not rejoined by step {last} of 40: {net}\n{}", logs());
     for id in [1, 2, 4, 5] {
         let n: u64 = missed_runs(&m, id).iter().map(|(a, b)| b - a + 1).sum();
         assert!(n <= 4, "vehicle {id} missed {n} ticks: {net}");
@@ -458,8 +472,7 @@ fn field_profile_tls_auth_and_acl() {
             .unwrap()
             .replace("/etc/auvtb/tls/", &tls)
             .replace("tls/VESSEL:7448", &format!("tls/localhost:{port}"))
-            // Only the wrong-password client gives up fast; the others keep the shipped 30 s, since a TLS
-            // connect right after a refused one took over 5 s twice in ten CI runs.
+            // Only the wrong-password client gives up fast; the others keep the shipped 30 s.
             .replace("timeout_ms: 30000", if password == "wrong" { "timeout_ms: 5000" } else { "timeout_ms: 30000" })
             .replace(
                 "user: \"vehicle3\", password: \"CHANGE-ME\"",
@@ -476,8 +489,9 @@ fn field_profile_tls_auth_and_acl() {
     let scenario = scenario.to_str().unwrap();
     let mut guard = Guard(Vec::new());
     let rcfg = d.join("router.json5");
-    // The router's transport, TLS and ACL log goes to a file, shown when a phase fails: two CI runs (of
-    // about fifteen) saw every connect of the ACL phase time out after 30 s, which no run here reproduced.
+    // The router's transport, TLS and ACL log goes to a file, shown when a phase fails. (Every connect of
+    // the ACL phase timing out, three CI runs in about fifteen, was the router killed by SIGPIPE when the
+    // first phase's agents went: see cli/stdout.rs.)
     let router_log = d.join("router.log");
     guard.0.push(
         Command::new(bin())
@@ -542,9 +556,7 @@ fn field_profile_tls_auth_and_acl() {
     assert!(err.contains("agent 2") && !err.contains("agent 1,"), "{err}\n{}", router_tail());
     drop(agents);
 
-    // 3. A wrong password does not get in: the agent gives up with an error. Last, because a TLS connect
-    // right after a refused one can wait on the router: with the refusal second, every connect of the ACL
-    // run timed out after 30 s in one CI run (and took over 5 s twice in ten before).
+    // 3. A wrong password does not get in: the agent gives up with an error.
     let bad = Command::new(bin())
         .args([
             "agent",
