@@ -90,7 +90,11 @@ fn centralized_schemes_fall_back_to_their_lanes_between_commands() {
 /// and the run was the lane tracker's, J_x equal to `lqr`'s to the last digit.
 #[test]
 fn vessel_commands_one_step_late_are_used() {
-    let set = [("links.profile", "ideal"), ("profile.loss.bernoulli", "0.2")];
+    let profile = std::env::temp_dir().join(format!("auvtb-ideal-lossy-{}.toml", std::process::id()));
+    let ideal = include_str!("../configs/links/ideal.toml");
+    std::fs::write(&profile, format!("{ideal}\n[loss]\nbernoulli = 0.2\n")).unwrap();
+    let path = format!("{:?}", profile.to_str().unwrap());
+    let set = [("links.profile", path.as_str())];
     let (j_x, fe) = run(SchemeKind::MpcCentralized, &set);
     let (lanes, _) = run(SchemeKind::Lqr, &set);
     println!("mpc-centralized J_x {j_x:.4} ({fe:.3} m), lqr {lanes:.4}");

@@ -170,8 +170,10 @@ impl Controller for DistributedLqr {
     fn step(&mut self, obs: &Observation<'_>) -> Result<Decision, ControlError> {
         let m = obs.own(self.id)?;
         let graph = &self.design.graph;
-        let (est, fallback) = received_states(obs, &self.design, self.index, m.state, graph.neighbours(self.index));
         self.leader.hear(obs.step, obs.received);
+        let lane = Some((&self.k, &mut self.leader));
+        let (est, fallback) =
+            received_states(obs, &self.design, self.index, m.state, graph.neighbours(self.index), lane);
         let leader = self.leader.at(obs.step);
         let view = LocalView {
             w: &self.w,

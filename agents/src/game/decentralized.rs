@@ -128,7 +128,8 @@ impl Controller for DecAgent {
     fn step(&mut self, obs: &Observation<'_>) -> Result<Decision, ControlError> {
         let m = obs.own(self.id)?;
         // x̂_l for l ∈ N̄_i: own measured, neighbours' shared states carried forward to k.
-        let (est, fallback) = received_states(obs, &self.design, self.index, m.state, self.members.iter().copied());
+        let (est, fallback) =
+            received_states(obs, &self.design, self.index, m.state, self.members.iter().copied(), None);
         // The blocks e_m of ē_i [3.31] as this agent can form them (LocalView: no x^* unless g_i > 0).
         self.leader.hear(obs.step, obs.received);
         let leader = self.leader.at(obs.step);

@@ -142,6 +142,7 @@ pub fn received_states(
     own: usize,
     x_own: State,
     members: impl IntoIterator<Item = usize>,
+    mut lane: Option<(&nalgebra::Matrix3x6<f64>, &mut crate::leader::LeaderTrack)>,
 ) -> (Vec<Option<State>>, bool) {
     let graph = &design.graph;
     let mut est: Vec<Option<State>> = vec![None; graph.len()];
@@ -150,9 +151,71 @@ pub fn received_states(
     for j in members.into_iter().filter(|j| *j != own) {
         est[j] = obs.from(graph.ids()[j]).and_then(|r| {
             let x = State::from(r.share.state?);
-            x.iter().all(|v| v.is_finite()).then(|| carry_state_forward(&design.model, x, r.age, &design.u_star))
+            if !x.iter().all(|v| v.is_finite()) {
+                return None;
+            }
+            Some(match lane.as_mut() {
+                Some((gain, leader)) => {
+                    carry_in_lane(design, j, x, obs.step.saturating_sub(r.age), obs.step, gain, leader)
+                }
+                None => carry_state_forward(&design.model, x, r.age, &design.u_star),
+            })
         });
         missing |= est[j].is_none();
     }
     (est, missing)
+}
+
+/// x_j carried from step `from` to `to` as vehicle j's own lane correction would move it:
+/// x(t+1) = A x + B (u^* − K (x − x_j^*(t))), K the single-vehicle LQR gain; open loop
+/// ([`carry_state_forward`]) at the steps where the unit does not know x^*.
+pub fn carry_in_lane(
+    design: &crate::scheme::TeamDesign,
+    j: usize,
+    mut x: State,
+    from: u64,
+    to: u64,
+    gain: &nalgebra::Matrix3x6<f64>,
+    leader: &mut crate::leader::LeaderTrack,
+) -> State {
+    for t in from..to {
+        let du = match leader.at(t) {
+            Some(l) => -(gain * crate::formation::state_error(&x, &design.formation.desired(j, &l))),
+            None => auv_plant::Input::zeros(),
+        };
+        x = design.model.a * x + design.model.b * (design.u_star + du);
+    }
+    x
+}
+
+#[cfg(test)]
+mod tests {
+    use auv_plant::State;
+    /// A stale neighbour state carried in its lane ([`super::carry_in_lane`], lqr-distributed): the
+    /// recursion x(t+1) = A x + B (u^* − K (x − x_j^*(t))) written out, and its meaning: with the lane LQR
+    /// gain a neighbour 1 m and 0.2 m/s off its lane is carried back towards it over 8 s (40 steps), where the
+    /// open-loop carry ([`super::carry_state_forward`]) keeps the metre and adds the velocity error.
+    #[test]
+    fn a_stale_neighbour_is_carried_back_to_its_lane() {
+        let d = crate::game::tests::thesis_design(5, &crate::graph::Topology::Ring);
+        let (gain, _) = crate::lqr::design_gain(&d, &[1.0; 3]).unwrap();
+        let mut leader = crate::leader::LeaderTrack::for_unit(&d, Some(0));
+        let mut reference = crate::formation::VirtualLeader::new(d.model.clone(), d.leader_initial, d.u_star);
+        let lane = |t: u64, l: &mut crate::formation::VirtualLeader| d.formation.desired(2, &l.at(t));
+        let x0 = lane(10, &mut reference) + nalgebra::Vector6::new(1.0, 0.0, 0.0, 0.2, 0.0, 0.0);
+        let got = super::carry_in_lane(&d, 2, x0, 10, 50, &gain, &mut leader);
+        let mut want = x0;
+        for t in 10..50 {
+            let e = crate::formation::state_error(&want, &lane(t, &mut reference));
+            want = d.model.a * want + d.model.b * (d.u_star - gain * e);
+        }
+        assert!((got - want).abs().max() < 1e-9, "{got} vs {want}");
+        let off = |x: &State, r: &mut crate::formation::VirtualLeader| {
+            let e = crate::formation::state_error(x, &lane(50, r));
+            e[0].hypot(e[1])
+        };
+        let open = super::carry_state_forward(&d.model, x0, 40, &d.u_star);
+        let (closed_off, open_off) = (off(&got, &mut reference), off(&open, &mut reference));
+        assert!(closed_off < 0.05 && open_off > 1.0, "closed {closed_off} m, open {open_off} m off the lane");
+    }
 }

@@ -290,7 +290,7 @@ impl Controller for SemiAgent {
         let w = self.design.graph.w();
         let members = self.exchange.members().to_vec();
         let member_index: Vec<usize> = members.iter().filter_map(|id| self.design.graph.index_of(*id)).collect();
-        let (est, mut fallback) = received_states(obs, &self.design, self.index, m.state, member_index);
+        let (est, mut fallback) = received_states(obs, &self.design, self.index, m.state, member_index, None);
         let mut e_bar = DVector::zeros(6 * members.len());
         for (p, id) in members.iter().enumerate().skip(1) {
             let r = obs.from(*id).cloned();

@@ -68,7 +68,8 @@ impl CentralizedMpc {
             design.model.clone(),
             design.formation.clone(),
             crate::leader::LeaderTrack::for_unit(design, None),
-        );
+        )
+        .with_closed_loop(crate::lqr::design_gain(design, &[1.0; 3])?.0);
         Ok(Self {
             graph,
             w,

@@ -41,19 +41,21 @@ impl Track {
     /// its end (the shift of [3.24b]), then zero: a plan older than the horizon fades to the reference
     /// instead of holding a stale correction indefinitely.
     fn plan_at(&self, t: u64) -> Input {
+        self.plan_known(t).unwrap_or_else(Input::zeros)
+    }
+
+    /// The input deviation known for step t ([`Track::plan_at`]), `None` where nothing is known.
+    fn plan_known(&self, t: u64) -> Option<Input> {
         match &self.plan {
             Some((start, plan)) if t >= *start && !plan.is_empty() => {
                 let idx = usize::try_from(t - start).unwrap_or(usize::MAX);
                 match idx {
-                    i if i < plan.len() => plan[i],
-                    i if i == plan.len() => plan[plan.len() - 1],
-                    _ => Input::zeros(),
+                    i if i < plan.len() => Some(plan[i]),
+                    i if i == plan.len() => Some(plan[plan.len() - 1]),
+                    _ => None,
                 }
             }
-            _ => match self.applied.binary_search_by_key(&t, |(s, _)| *s) {
-                Ok(i) => self.applied[i].1,
-                Err(_) => Input::zeros(),
-            },
+            _ => self.applied.binary_search_by_key(&t, |(s, _)| *s).ok().map(|i| self.applied[i].1),
         }
     }
 
@@ -88,6 +90,9 @@ pub struct TeamKnowledge {
     leader: LeaderTrack,
     /// g_i of every vehicle.
     gains: Vec<f64>,
+    /// The lane-tracking gain K with which a vehicle's stale state is carried forward where no input of it
+    /// is known ([`TeamKnowledge::with_closed_loop`]).
+    closed_loop: Option<nalgebra::Matrix3x6<f64>>,
 }
 
 impl TeamKnowledge {
@@ -101,7 +106,17 @@ impl TeamKnowledge {
             formation,
             leader,
             gains: graph.leader_gains().to_vec(),
+            closed_loop: None,
         }
+    }
+
+    /// Carries a stale state forward, where no input of the vehicle is known (past its plan), as the
+    /// vehicle's own correction towards its reference would: δu = −K (x − x_j^*), K the single-vehicle
+    /// lane-tracking LQR gain, instead of open loop on u^*. Needs x^*; without it the carry-forward stays
+    /// open loop.
+    pub fn with_closed_loop(mut self, k: nalgebra::Matrix3x6<f64>) -> Self {
+        self.closed_loop = Some(k);
+        self
     }
 
     /// u^*.
@@ -201,7 +216,7 @@ impl TeamKnowledge {
 
     /// x̂_j(k): the freshest state of vehicle index `j` carried forward to k (None if none is known); a fresh
     /// measurement is passed on unchanged.
-    pub fn estimate(&self, j: usize, k: u64) -> Option<State> {
+    pub fn estimate(&mut self, j: usize, k: u64) -> Option<State> {
         let track = self.tracks.get(j)?;
         let (s, x) = track.state?;
         let s = s.min(k);
@@ -213,7 +228,16 @@ impl TeamKnowledge {
         let u_star = self.leader.u_star();
         let mut x = x;
         for t in s..k {
-            x = self.model.a * x + self.model.b * (u_star + track.plan_at(t).component_mul(&g));
+            let track = &self.tracks[j];
+            let du = match (track.plan_known(t), self.closed_loop) {
+                (Some(du), _) => du,
+                (None, Some(gain)) => match self.leader.at(t) {
+                    Some(l) => -(gain * crate::formation::state_error(&x, &self.formation.desired(j, &l))),
+                    None => Input::zeros(),
+                },
+                (None, None) => Input::zeros(),
+            };
+            x = self.model.a * x + self.model.b * (u_star + du.component_mul(&g));
         }
         Some(x)
     }
@@ -248,10 +272,11 @@ impl TeamKnowledge {
     /// to this agent by one that does not; the pinning term is formed only by a unit that sees the leader.
     pub fn formation_error(&mut self, w: &nalgebra::DMatrix<f64>, row: usize, among: &[usize], k: u64) -> State {
         let leader = self.leader.at(k);
+        let known: Vec<Option<State>> =
+            (0..self.tracks.len()).map(|j| if among.contains(&j) { self.estimate(j, k) } else { None }).collect();
         let view =
             crate::formation::LocalView { w, gains: &self.gains, formation: &self.formation, leader: leader.as_ref() };
-        let known = |j: usize| if among.contains(&j) { self.estimate(j, k) } else { None };
-        view.error(row, |j| known(j).or_else(|| view.absent(j)))
+        view.error(row, |j| known.get(j).copied().flatten().or_else(|| view.absent(j)))
     }
 }
 
@@ -332,6 +357,48 @@ mod tests {
         // Before the first plan nothing is known: zero deviation there.
         assert_eq!(kn.plan_from(1, 5, 1), vec![Input::zeros()]);
         assert_eq!(kn.plan_from(1, 10, 3), vec![sent[1], sent[2], Input::new(99.0, 99.0, 99.0)]);
+    }
+
+    /// Past its plan a stale state is carried forward with the vehicle's own lane correction
+    /// δu = −K (x − x_j^*) when the unit has K ([`TeamKnowledge::with_closed_loop`]) and sees x^*: the
+    /// plan's two elements, the last held one step, then the closed loop, step by step (oracle: the same
+    /// recursion written out). Without K the same share is carried open loop on u^*.
+    #[test]
+    fn past_its_plan_a_stale_state_follows_the_vehicles_closed_loop() {
+        let model = zoh(&VehicleParams::default(), &OperatingPoint::default(), 0.2);
+        let u_star = Input::new(170.0, 0.0, 0.0);
+        let mut leader = VirtualLeader::new(model.clone(), Vector6::new(0.0, 0.0, 0.0, 1.0, 0.0, 0.0), u_star);
+        let gain = nalgebra::Matrix3x6::from_fn(|r, c| if r == c { 40.0 } else { 0.5 * (r + c) as f64 });
+        let x10 = leader.at(10) + Vector6::new(0.4, -1.0 + 0.3, 0.05, 0.1, 0.02, 0.0);
+        let plan = vec![[5.0, -3.0, 1.0], [4.0, 0.0, 0.0]];
+        let share = Received {
+            from: VehicleId::new(2).unwrap(),
+            age: 10,
+            share: Share { state: Some(x10.into()), plan: plan.clone(), ..Share::default() },
+        };
+        let offset = Vector6::new(0.0, -1.0, 0.0, 0.0, 0.0, 0.0);
+        let mut want = x10;
+        for t in 10..20u64 {
+            let du = match t - 10 {
+                0 => Input::from(plan[0]),
+                1 | 2 => Input::from(plan[1]),
+                _ => -(gain * crate::formation::state_error(&want, &(leader.at(t) + offset))),
+            };
+            want = model.a * want + model.b * (u_star + du);
+        }
+        let mut kn = knowledge().with_closed_loop(gain);
+        kn.observe_shares(20, std::slice::from_ref(&share), true);
+        let got = kn.estimate(1, 20).unwrap();
+        assert!((got - want).abs().max() < 1e-9, "{got} vs {want}");
+        let mut open = knowledge();
+        open.observe_shares(20, &[share], true);
+        let mut x = x10;
+        for h in 0..10 {
+            let du = if h < 3 { Input::from(plan[h.min(1)]) } else { Input::zeros() };
+            x = model.a * x + model.b * (u_star + du);
+        }
+        assert!((open.estimate(1, 20).unwrap() - x).abs().max() < 1e-9);
+        assert!((got - x).abs().max() > 1e-3, "the closed loop changed nothing");
     }
 
     /// A neighbour without a share this step is absent: its state and plan are dropped (it is taken on its

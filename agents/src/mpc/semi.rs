@@ -133,7 +133,8 @@ impl SemiDecentralizedMpc {
             design.model.clone(),
             design.formation.clone(),
             crate::leader::LeaderTrack::for_unit(design, Some(index)),
-        );
+        )
+        .with_closed_loop(crate::lqr::design_gain(design, &[1.0; 3])?.0);
         Ok(Self {
             id,
             index,
