@@ -234,6 +234,19 @@ pub fn state_error(x: &State, reference: &State) -> State {
     d
 }
 
+/// The correction vehicle j makes towards its lane x_j^* = x^* + its offset, δu = −K (x − x_j^*), K the
+/// single-vehicle LQR gain; zero when x^* (`leader`) is unknown. Used to carry a stale neighbour state
+/// forward where none of its inputs is known.
+pub fn lane_correction(
+    gain: &nalgebra::Matrix3x6<f64>,
+    formation: &Formation,
+    j: usize,
+    x: &State,
+    leader: Option<State>,
+) -> Input {
+    leader.map_or_else(Input::zeros, |l| -(gain * state_error(x, &formation.desired(j, &l))))
+}
+
 /// δX = [(x_1 − x_1^*)ᵀ … (x_N − x_N^*)ᵀ]ᵀ, the augmented state error [3.5].
 pub fn state_errors(states: &[State], desired: &[State]) -> Vec<State> {
     states.iter().zip(desired).map(|(x, r)| x - r).collect()

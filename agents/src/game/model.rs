@@ -179,10 +179,7 @@ pub fn carry_in_lane(
     leader: &mut crate::leader::LeaderTrack,
 ) -> State {
     for t in from..to {
-        let du = match leader.at(t) {
-            Some(l) => -(gain * crate::formation::state_error(&x, &design.formation.desired(j, &l))),
-            None => auv_plant::Input::zeros(),
-        };
+        let du = crate::formation::lane_correction(gain, &design.formation, j, &x, leader.at(t));
         x = design.model.a * x + design.model.b * (design.u_star + du);
     }
     x

@@ -231,10 +231,9 @@ impl TeamKnowledge {
             let track = &self.tracks[j];
             let du = match (track.plan_known(t), self.closed_loop) {
                 (Some(du), _) => du,
-                (None, Some(gain)) => match self.leader.at(t) {
-                    Some(l) => -(gain * crate::formation::state_error(&x, &self.formation.desired(j, &l))),
-                    None => Input::zeros(),
-                },
+                (None, Some(gain)) => {
+                    crate::formation::lane_correction(&gain, &self.formation, j, &x, self.leader.at(t))
+                }
                 (None, None) => Input::zeros(),
             };
             x = self.model.a * x + self.model.b * (u_star + du.component_mul(&g));
