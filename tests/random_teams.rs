@@ -66,3 +66,140 @@ fn the_single_leader_team_stays_within_one_and_a_half_times_the_all_pinned_one()
     }
     assert!(thesis_misses >= 4, "only {thesis_misses} schemes miss the bar in the thesis's formulation");
 }
+
+/// The MPC fast path (issue 16) against Clarabel, closed loop, on every shipped thesis scenario in both
+/// formulations and on random teams, for every MPC scheme:
+/// - per step: with `solver = "checked"` Clarabel solves each step's QP beside the fast path (whose input is
+///   applied), and the two inputs agree to 1e-6 N on every step of every run;
+/// - per run, on the offset-free formulation and the random teams: a Clarabel-only run gives the same
+///   commands as the fast run to 1e-6 N at every step and the same measures to 1e-6 relative, wherever the
+///   formation is kept (where it is lost the loop amplifies any round-off, and two runs part as two Clarabel
+///   runs with other tolerances would);
+/// - the fast runs solve no QP by Clarabel unless the scenario asks for the terminal equality, and the bounds
+///   are active somewhere (the active set is exercised, not only the interior law).
+#[test]
+fn the_mpc_fast_path_agrees_with_clarabel_on_every_scenario_and_random_teams() {
+    use auv_agents::mpc::QpSolverKind;
+    use auv_lockstep::config::Scenario;
+    let mut scenarios: Vec<(String, Scenario, bool)> = Vec::new();
+    for (name, text) in auv_testbed::report::THESIS_CONFIGS {
+        for offset_free in [false, true] {
+            let mut sc = Scenario::parse(text).unwrap();
+            sc.control.offset_free.enabled = offset_free;
+            sc.control.leader_observer.enabled = offset_free;
+            scenarios.push((format!("{name} (offset-free {offset_free})"), sc, offset_free));
+        }
+    }
+    let opts = TeamOptions { min_vehicles: 2, max_vehicles: 6, duration: 30.0, ..TeamOptions::default() };
+    for seed in 1..5 {
+        let team = auv_testbed::teams::random_team(seed, &opts);
+        scenarios.push((format!("random team {seed}"), Scenario::parse(&team.toml).unwrap(), true));
+    }
+    let cases: Vec<(&(String, Scenario, bool), SchemeKind)> = scenarios
+        .iter()
+        .flat_map(|s| [SchemeKind::MpcSemi, SchemeKind::MpcDecentralized, SchemeKind::MpcCentralized].map(|k| (s, k)))
+        .collect();
+    // (failures, active-set solves, whole-run comparisons) of one case.
+    let check = |((name, sc, whole), scheme): &(&(String, Scenario, bool), SchemeKind)| {
+        let run = |solver| {
+            let mut sc = sc.clone();
+            sc.control.mpc.solver = solver;
+            auv_lockstep::runner::run(&sc.resolve(Some(*scheme)).unwrap()).unwrap()
+        };
+        let what = format!("{name}, {scheme}");
+        let mut failures = Vec::new();
+        let fast = run(QpSolverKind::Checked);
+        let s = &fast.stats.units;
+        let equality = matches!(sc.control.mpc.terminal.name(), "equality" | "soft");
+        if !equality && (s.qp_clarabel != 0 || s.qp_unconstrained == 0) {
+            failures.push(format!("{what}: {} Clarabel and {} interior solves", s.qp_clarabel, s.qp_unconstrained));
+        }
+        if s.qp_unconstrained + s.qp_active_set > 0 {
+            match s.qp_check_difference {
+                Some(d) if d <= 1e-6 => {}
+                d => failures.push(format!("{what}: per-step |Δu| {d:?} N")),
+            }
+        }
+        let kept = auv_testbed::teams::final_error(&fast).is_some_and(|e| e <= 0.1);
+        if !(*whole && kept) {
+            return (failures, s.qp_active_set, 0);
+        }
+        let reference = run(QpSolverKind::Clarabel);
+        let sb = &reference.stats.units;
+        if sb.qp_unconstrained + sb.qp_active_set != 0 || sb.qp_check_difference.is_some() {
+            failures.push(format!("{what}: the reference took the fast path"));
+        }
+        if s.qp_unconstrained + s.qp_active_set + s.qp_clarabel != sb.qp_clarabel
+            || fast.recording.samples.len() != reference.recording.samples.len()
+        {
+            failures.push(format!("{what}: the runs differ in length"));
+        }
+        let worst = fast
+            .recording
+            .samples
+            .iter()
+            .zip(&reference.recording.samples)
+            .flat_map(|(a, b)| a.command.iter().zip(&b.command).map(|(u, v)| (u - v).amax()))
+            .fold(0.0f64, f64::max);
+        if worst > 1e-6 {
+            failures.push(format!("{what}: run commands differ by {worst:e} N"));
+        }
+        match (fast.metrics.as_ref(), reference.metrics.as_ref()) {
+            (Some(ma), Some(mb)) => {
+                for (key, x, y) in numbers(&serde_json::to_value(ma).unwrap(), &serde_json::to_value(mb).unwrap()) {
+                    if (x - y).abs() > 1e-6 * x.abs().max(y.abs()).max(1e-9) {
+                        failures.push(format!("{what}: {key} {x} vs {y}"));
+                    }
+                }
+            }
+            _ => failures.push(format!("{what}: metrics of one run only")),
+        }
+        (failures, s.qp_active_set, 1)
+    };
+    let (cases, check) = (&cases, &check);
+    let results: Vec<(Vec<String>, u64, usize)> = std::thread::scope(|scope| {
+        let workers: Vec<_> = (0..2)
+            .map(|w| scope.spawn(move || cases.iter().skip(w).step_by(2).map(check).collect::<Vec<_>>()))
+            .collect();
+        workers.into_iter().flat_map(|h| h.join().unwrap()).collect()
+    });
+    let failures: Vec<&String> = results.iter().flat_map(|r| &r.0).collect();
+    let active_set: u64 = results.iter().map(|r| r.1).sum();
+    let whole: usize = results.iter().map(|r| r.2).sum();
+    assert!(
+        failures.is_empty(),
+        "{} disagreement(s):\n{}",
+        failures.len(),
+        failures.iter().map(|s| s.as_str()).collect::<Vec<_>>().join("\n")
+    );
+    assert_eq!(results.len(), scenarios.len() * 3);
+    assert!(whole >= 30, "only {whole} runs kept the formation and were compared whole");
+    assert!(active_set > 0, "no run saturated an input: the active set was never exercised");
+    eprintln!("{} runs checked per step, {whole} compared whole; {active_set} active-set solves", results.len());
+}
+
+/// Pairs of numbers at the same place in two JSON values (key paths joined by '.').
+fn numbers(a: &serde_json::Value, b: &serde_json::Value) -> Vec<(String, f64, f64)> {
+    fn walk(a: &serde_json::Value, b: &serde_json::Value, path: String, out: &mut Vec<(String, f64, f64)>) {
+        use serde_json::Value::*;
+        match (a, b) {
+            (Number(x), Number(y)) => out.push((path, x.as_f64().unwrap(), y.as_f64().unwrap())),
+            (Object(x), Object(y)) => {
+                assert_eq!(x.len(), y.len(), "{path}");
+                for (k, v) in x {
+                    walk(v, &y[k], format!("{path}.{k}"), out);
+                }
+            }
+            (Array(x), Array(y)) => {
+                assert_eq!(x.len(), y.len(), "{path}");
+                for (i, (v, w)) in x.iter().zip(y).enumerate() {
+                    walk(v, w, format!("{path}[{i}]"), out);
+                }
+            }
+            _ => assert_eq!(a, b, "{path}"),
+        }
+    }
+    let mut out = Vec::new();
+    walk(a, b, String::new(), &mut out);
+    out
+}

@@ -116,6 +116,15 @@ unit_stats! {
     solve_times: Vec<f64> => extend,
     /// Steps on which a unit fell back from its nominal problem.
     fallbacks: u64 => sum,
+    /// MPC solves by the unconstrained minimiser (the fast path, bounds inactive).
+    qp_unconstrained: u64 => sum,
+    /// MPC solves by the warm-started active set (the fast path, bounds active).
+    qp_active_set: u64 => sum,
+    /// MPC solves by Clarabel (the equality forms, `solver = "clarabel"`, and the fast path's fallbacks).
+    qp_clarabel: u64 => sum,
+    /// `solver = "checked"`: the largest |Δu| [N, N·m] between the fast path and Clarabel on the same QP.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    qp_check_difference: Option<f64> => max,
     /// Unit steps that failed and held the previous command.
     failed_steps: u64 => sum,
     /// Share messages offered to the links.

@@ -116,6 +116,7 @@ impl Controller for CentralizedMpc {
             e0.rows_mut(6 * i, 6).copy_from(&e);
         }
         let sol = self.qp.solve(&e0, &[]).map_err(|e| solve_error(k, e))?;
+        sol.count_in(&mut self.report);
         let u_star = self.knowledge.u_star();
         let mut commands = Vec::with_capacity(n);
         for (j, id) in self.graph.ids().iter().enumerate() {

@@ -144,6 +144,7 @@ impl Controller for DecentralizedMpc {
             e0.rows_mut(6 * r, 6).copy_from(&e);
         }
         let sol = self.qp.solve(&e0, &[]).map_err(|e| solve_error(k, e))?;
+        sol.count_in(&mut self.report);
         let mut own_first = Input::zeros();
         for (c, &j) in self.closed.iter().enumerate() {
             let plan: Vec<Input> =

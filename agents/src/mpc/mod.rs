@@ -15,6 +15,7 @@
 //! Every scheme predicts with the formation-error dynamics e_i(k+1) = A e_i(k) + Σ_j w_ij B δu_j(k)
 //! [3.4a]/[3.22a], δu_j = u_j − u^*, and bounds δu by the saturation limits: δu ∈ [−τ_max − u^*, τ_max − u^*].
 
+pub mod box_qp;
 pub mod centralized;
 pub mod decentralized;
 pub mod neighbours;
@@ -29,8 +30,8 @@ pub(crate) mod tests;
 
 pub use centralized::CentralizedMpc;
 pub use decentralized::DecentralizedMpc;
-pub use params::{Coupling, MpcParams, TerminalMode};
-pub use qp::{MpcQp, QpError, QpSolution, QpSpec};
+pub use params::{Coupling, MpcParams, QpSolverKind, TerminalMode};
+pub use qp::{MpcQp, QpError, QpPath, QpPathCounts, QpSolution, QpSpec};
 pub use semi::SemiDecentralizedMpc;
 pub use terminal::{InvariantSplit, TerminalCost};
 
@@ -164,6 +165,7 @@ pub(crate) fn formation_qp_faulty(
         ub: &ub,
         mode: p.terminal,
         soft_penalty: p.soft_penalty,
+        solver: p.solver,
     })
     .map_err(|e| ControlError::Design(DesignError::QpSetup(e)))?;
     Ok((qp, iterations))

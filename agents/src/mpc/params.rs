@@ -56,6 +56,7 @@ impl TerminalMode {
 /// terminal = "dare"           # "equality" (thesis, with soft fallback) | "soft" | "cost-only" | "dare"
 /// soft_penalty = 1e9          # L1 weight ρ of the softened terminal equality (per metre / radian)
 /// coupling = "graph"          # semi-decentralized: "graph" (own-input gain from the graph) | "thesis"
+/// solver = "fast"             # "fast" (exact box-QP path, Clarabel as fallback) | "clarabel" | "checked"
 /// ```
 ///
 /// The literal thesis configuration is [`MpcParams::thesis`]: `terminal = "equality"`, `nc = 1`.
@@ -76,6 +77,36 @@ pub struct MpcParams {
     pub soft_penalty: f64,
     /// Semi-decentralized MPC: the own-input gain of each agent's prediction (see `MPC_NOTES.md`).
     pub coupling: Coupling,
+    /// How the bound-constrained QP is solved.
+    pub solver: QpSolverKind,
+}
+
+/// How an MPC step solves its QP.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum QpSolverKind {
+    /// The exact fast path of [`super::box_qp`] (unconstrained minimiser, then a warm-started active set)
+    /// for the forms with box bounds only; Clarabel for the terminal-equality forms and whenever the fast
+    /// path gives up.
+    #[default]
+    Fast,
+    /// Clarabel's interior-point method on every step: the reference the fast path is tested against.
+    Clarabel,
+    /// The fast path, with Clarabel solving the same QP beside it on every step; the largest difference
+    /// between the two inputs is reported (`qp_check_difference`). For verifying the fast path on a new
+    /// scenario; costs Clarabel's time on top of the fast path's.
+    Checked,
+}
+
+impl QpSolverKind {
+    /// Config name.
+    pub fn name(self) -> &'static str {
+        match self {
+            QpSolverKind::Fast => "fast",
+            QpSolverKind::Clarabel => "clarabel",
+            QpSolverKind::Checked => "checked",
+        }
+    }
 }
 
 /// How a semi-decentralized agent weighs its own input in its prediction e_i(h+1) = A e_i + κ_i B δu_i + …
@@ -101,6 +132,7 @@ impl Default for MpcParams {
             terminal: TerminalMode::default(),
             soft_penalty: 1e9,
             coupling: Coupling::default(),
+            solver: QpSolverKind::default(),
         }
     }
 }
@@ -167,6 +199,12 @@ mod tests {
         assert_eq!((p.np, p.nc, p.terminal), (12, 1, TerminalMode::CostOnly));
         assert!(toml::from_str::<MpcParams>("horizon = 3").is_err());
         assert!(toml::from_str::<MpcParams>("terminal = \"hard\"").is_err());
+        for s in [QpSolverKind::Fast, QpSolverKind::Clarabel, QpSolverKind::Checked] {
+            let p: MpcParams = toml::from_str(&format!("solver = \"{}\"", s.name())).unwrap();
+            assert_eq!(p.solver, s);
+        }
+        assert_eq!(MpcParams::default().solver, QpSolverKind::Fast);
+        assert!(toml::from_str::<MpcParams>("solver = \"osqp\"").is_err());
         for m in TerminalMode::ALL {
             let p: MpcParams = toml::from_str(&format!("terminal = \"{}\"", m.name())).unwrap();
             assert_eq!(p.terminal, m);

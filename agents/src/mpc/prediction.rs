@@ -11,7 +11,7 @@
 //! d(h) carries inputs the problem does not decide, e.g. the neighbours' previous plans Σ_j w_ij B δũ_j in
 //! the semi-decentralized prediction [3.24b].
 
-use nalgebra::{DMatrix, DVector};
+use nalgebra::{DMatrix, DVector, DVectorView, DVectorViewMut};
 
 /// The condensed prediction matrices of one model.
 #[derive(Debug, Clone)]
@@ -81,19 +81,22 @@ impl Prediction {
     /// The free response f = [f(1); …; f(N_p)] from e(0) with known additive terms d(0 … N_p − 1) (missing
     /// entries count as zero).
     pub fn free_response(&self, e0: &DVector<f64>, d: &[DVector<f64>]) -> DVector<f64> {
-        let mut f = DVector::zeros(self.n * self.np);
-        let mut cur = e0.clone();
+        // e(h+1) = A e(h) + d(h), written straight into f's blocks (no temporary per step of the horizon).
+        let n = self.n;
+        let mut f = DVector::zeros(n * self.np);
+        let fs = f.as_mut_slice();
         for h in 0..self.np {
-            cur = &self.a * &cur;
+            let (done, rest) = fs.split_at_mut(h * n);
+            let prev: &[f64] = if h == 0 { e0.as_slice() } else { &done[(h - 1) * n..] };
+            let mut cur = DVectorViewMut::from_slice(&mut rest[..n], n);
+            cur.gemv(1.0, &self.a, &DVectorView::from_slice(prev, n), 0.0);
             if let Some(dh) = d.get(h) {
                 cur += dh;
             }
-            f.rows_mut(h * self.n, self.n).copy_from(&cur);
         }
         f
     }
 
-    /// The full input sequence v(0 … N_p − 1) of a decision U (held after N_c).
     pub fn expand(&self, u: &DVector<f64>) -> Vec<DVector<f64>> {
         (0..self.np).map(|h| u.rows(h.min(self.nc - 1) * self.m, self.m).into_owned()).collect()
     }

@@ -13,8 +13,14 @@
 //! penalty ρ‖Ṽ_u e(N_p)‖₁ (slacks t ≥ ±Ṽ_u e(N_p), cost ρ 1ᵀt). The hessian and constraint matrices are
 //! fixed for a controller's life, so each form keeps one Clarabel solver and only q and b are updated
 //! per step (`update_q`, `update_b`).
+//!
+//! The forms with box bounds only (terminal cost, no equality: the default) are solved first by the exact
+//! fast path of [`super::box_qp`]: the unconstrained minimiser when it is feasible, else a warm-started
+//! active set. Clarabel stays the reference ([`QpSolverKind::Clarabel`]) and the fallback when the active
+//! set gives up. Each solve says which path produced it ([`QpPath`]); the controller counts them.
 
-use super::params::TerminalMode;
+use super::box_qp::{BoxPath, BoxQp};
+use super::params::{QpSolverKind, TerminalMode};
 use super::prediction::Prediction;
 use super::terminal::TerminalCost;
 use clarabel::algebra::CscMatrix;
@@ -78,7 +84,7 @@ fn csc(m: &DMatrix<f64>, upper_only: bool) -> CscMatrix<f64> {
 }
 
 impl PersistentQp {
-    fn new(form: QpForm, name: &'static str) -> Result<Self, QpError> {
+    fn new(form: QpForm, name: &'static str, tight: bool) -> Result<Self, QpError> {
         let n = form.p.nrows();
         let m = form.a.nrows();
         let mut cones = Vec::new();
@@ -88,7 +94,18 @@ impl PersistentQp {
         if m > form.n_eq {
             cones.push(SupportedConeT::NonnegativeConeT(m - form.n_eq));
         }
-        let settings = DefaultSettings::<f64> { verbose: false, presolve_enable: false, ..DefaultSettings::default() };
+        let mut settings =
+            DefaultSettings::<f64> { verbose: false, presolve_enable: false, ..DefaultSettings::default() };
+        if tight {
+            // The bound-only form: 1e-8 → 1e-12. Clarabel's default answer lies up to 1e-4 N from the exact
+            // minimiser on the thesis's thrust scale, which the fast path's agreement test (1e-6 N) could not
+            // tell from a bug; 1e-13 stalls (InsufficientProgress) on a zero linear term. The equality forms
+            // keep the defaults: a stalled hard solve would be taken for an infeasible one.
+            settings.tol_gap_abs = 1e-12;
+            settings.tol_gap_rel = 1e-12;
+            settings.tol_feas = 1e-12;
+            settings.tol_ktratio = 1e-10;
+        }
         let solver = DefaultSolver::new(
             &csc(&form.p, true),
             &vec![0.0; n],
@@ -128,6 +145,59 @@ pub enum QpKind {
     Soft,
 }
 
+/// Which method produced a solution.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum QpPath {
+    /// The unconstrained minimiser, feasible for the bounds (fast path).
+    Unconstrained,
+    /// The warm-started active set (fast path).
+    ActiveSet,
+    /// Clarabel's interior-point method.
+    Clarabel,
+}
+
+impl QpSolution {
+    /// Counts this solve (its path, and its check difference) in a unit's statistics.
+    pub fn count_in(&self, stats: &mut crate::stats::UnitStats) {
+        if let Some(d) = self.check_difference {
+            stats.qp_check_difference = Some(stats.qp_check_difference.map_or(d, |m| m.max(d)));
+        }
+        match self.path {
+            QpPath::Unconstrained => stats.qp_unconstrained += 1,
+            QpPath::ActiveSet => stats.qp_active_set += 1,
+            QpPath::Clarabel => stats.qp_clarabel += 1,
+        }
+    }
+}
+
+/// How many solves each path produced.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct QpPathCounts {
+    /// Solves by the unconstrained minimiser.
+    pub unconstrained: u64,
+    /// Solves by the active set.
+    pub active_set: u64,
+    /// Solves by Clarabel (every solve of the equality forms, and the fast path's fallbacks).
+    pub clarabel: u64,
+}
+
+impl QpPathCounts {
+    fn count(&mut self, path: QpPath) {
+        match path {
+            QpPath::Unconstrained => self.unconstrained += 1,
+            QpPath::ActiveSet => self.active_set += 1,
+            QpPath::Clarabel => self.clarabel += 1,
+        }
+    }
+
+    /// Adds another problem's counts.
+    pub fn add(&mut self, o: &QpPathCounts) {
+        self.unconstrained += o.unconstrained;
+        self.active_set += o.active_set;
+        self.clarabel += o.clarabel;
+    }
+}
+
 /// The result of one MPC solve.
 #[derive(Debug, Clone)]
 pub struct QpSolution {
@@ -141,6 +211,10 @@ pub struct QpSolution {
     pub fallback: bool,
     /// ‖Ṽ_u e(N_p)‖_∞ of the solution (0 without equality).
     pub terminal_violation: f64,
+    /// The method that produced it.
+    pub path: QpPath,
+    /// With [`QpSolverKind::Checked`]: max |u_fast − u_Clarabel| over the decision (fast-path solves only).
+    pub check_difference: Option<f64>,
 }
 
 /// What an [`MpcQp`] is built from.
@@ -162,12 +236,13 @@ pub struct QpSpec<'a> {
     pub mode: TerminalMode,
     /// L1 weight ρ of the softened equality.
     pub soft_penalty: f64,
+    /// Whether the bound-only form tries the exact fast path first.
+    pub solver: QpSolverKind,
 }
 
 /// One MPC problem: prediction, weights, bounds, terminal handling, persistent solvers.
 pub struct MpcQp {
     pred: Prediction,
-    qbar_gamma: DMatrix<f64>,
     scale: f64,
     lb: DVector<f64>,
     ub: DVector<f64>,
@@ -178,6 +253,11 @@ pub struct MpcQp {
     plain: Option<PersistentQp>,
     hard: Option<PersistentQp>,
     soft: Option<PersistentQp>,
+    /// (2 / scale) Γᵀ Q̄, so that the linear term is one product with the free response.
+    g_map: DMatrix<f64>,
+    fast: Option<BoxQp>,
+    checked: bool,
+    paths: QpPathCounts,
 }
 
 impl std::fmt::Debug for MpcQp {
@@ -195,7 +275,7 @@ impl std::fmt::Debug for MpcQp {
 impl MpcQp {
     /// Builds the QP of `spec`.
     pub fn new(spec: QpSpec<'_>) -> Result<Self, QpError> {
-        let QpSpec { pred, q_state, r, terminal, lb, ub, mode, soft_penalty } = spec;
+        let QpSpec { pred, q_state, r, terminal, lb, ub, mode, soft_penalty, solver } = spec;
         let (n, m, np, nc) = (pred.n(), pred.m(), pred.np(), pred.nc());
         if q_state.shape() != (n, n) || r.shape() != (m, m) || terminal.qn.shape() != (n, n) {
             return Err(QpError::Dimensions(format!(
@@ -239,9 +319,14 @@ impl MpcQp {
         };
         let vu_gamma_n = terminal.vu.as_ref().map(|vu| vu * pred.gamma_terminal());
         let hard_first = mode == TerminalMode::Equality;
-        let (mut plain, mut hard, mut soft) = (None, None, None);
+        let (mut plain, mut hard, mut soft, mut fast) = (None, None, None, None);
         match &vu_gamma_n {
-            None => plain = Some(PersistentQp::new(QpForm { p: p.clone(), a: bounds.clone(), n_eq: 0 }, "plain")?),
+            None => {
+                if solver != QpSolverKind::Clarabel {
+                    fast = BoxQp::new(&p, &lb_all, &ub_all);
+                }
+                plain = Some(PersistentQp::new(QpForm { p: p.clone(), a: bounds.clone(), n_eq: 0 }, "plain", true)?)
+            }
             Some(vg) => {
                 let r_eq = vg.nrows();
                 let nu = m * nc;
@@ -249,7 +334,7 @@ impl MpcQp {
                     let mut a = DMatrix::zeros(r_eq + 2 * nu, nu);
                     a.rows_mut(0, r_eq).copy_from(vg);
                     a.rows_mut(r_eq, 2 * nu).copy_from(&bounds);
-                    hard = Some(PersistentQp::new(QpForm { p: p.clone(), a, n_eq: r_eq }, "hard")?);
+                    hard = Some(PersistentQp::new(QpForm { p: p.clone(), a, n_eq: r_eq }, "hard", false)?);
                 }
                 let mut ps = DMatrix::zeros(nu + r_eq, nu + r_eq);
                 ps.view_mut((0, 0), (nu, nu)).copy_from(&p);
@@ -260,12 +345,12 @@ impl MpcQp {
                 a.view_mut((r_eq, 0), (r_eq, nu)).copy_from(&(-vg));
                 a.view_mut((r_eq, nu), (r_eq, r_eq)).copy_from(&(-&id_r));
                 a.view_mut((2 * r_eq, 0), (2 * nu, nu)).copy_from(&bounds);
-                soft = Some(PersistentQp::new(QpForm { p: ps, a, n_eq: 0 }, "soft")?);
+                soft = Some(PersistentQp::new(QpForm { p: ps, a, n_eq: 0 }, "soft", false)?);
             }
         }
+        let g_map = qbar_gamma.transpose() * (2.0 / scale);
         Ok(Self {
             pred,
-            qbar_gamma,
             scale,
             lb: lb_all,
             ub: ub_all,
@@ -276,7 +361,21 @@ impl MpcQp {
             plain,
             hard,
             soft,
+            g_map,
+            fast,
+            checked: solver == QpSolverKind::Checked,
+            paths: QpPathCounts::default(),
         })
+    }
+
+    /// How many solves each path has produced so far.
+    pub fn path_counts(&self) -> QpPathCounts {
+        self.paths
+    }
+
+    /// Whether the bound-only fast path is in use.
+    pub fn has_fast_path(&self) -> bool {
+        self.fast.is_some()
     }
 
     /// The prediction.
@@ -297,7 +396,7 @@ impl MpcQp {
     /// The per-step vectors (q, b) of a form for e(0) and the known additive terms d.
     pub fn vectors(&self, kind: QpKind, e0: &DVector<f64>, d: &[DVector<f64>]) -> (DVector<f64>, DVector<f64>) {
         let f = self.pred.free_response(e0, d);
-        let g = self.qbar_gamma.transpose() * &f * (2.0 / self.scale);
+        let g = &self.g_map * &f;
         let bounds = {
             let nu = self.lb.len();
             let mut b = DVector::zeros(2 * nu);
@@ -342,7 +441,7 @@ impl MpcQp {
     /// As [`MpcQp::unconstrained`], the decision U itself (N_c input blocks).
     pub fn unconstrained_decision(&self, e0: &DVector<f64>, d: &[DVector<f64>]) -> Option<DVector<f64>> {
         let f = self.pred.free_response(e0, d);
-        let g = self.qbar_gamma.transpose() * &f * (2.0 / self.scale);
+        let g = &self.g_map * &f;
         let nu = g.len();
         let p = match (&self.plain, &self.hard, &self.soft) {
             (Some(q), _, _) | (None, Some(q), _) => q.form.p.view((0, 0), (nu, nu)).into_owned(),
@@ -399,6 +498,32 @@ impl MpcQp {
             return Err(QpError::Dimensions("e(0) or the known inputs are not finite".into()));
         }
         let nu = self.lb.len();
+        if let Some(fast) = self.fast.as_mut() {
+            let g = &self.g_map * self.pred.free_response(e0, d);
+            if let Some((u, path)) = fast.solve(&g) {
+                let path = match path {
+                    BoxPath::Unconstrained => QpPath::Unconstrained,
+                    BoxPath::ActiveSet { .. } => QpPath::ActiveSet,
+                };
+                self.paths.count(path);
+                let check_difference = if self.checked {
+                    let (x, _) = self.run(QpKind::Plain, e0, d)?;
+                    Some(DVector::from_fn(nu, |i, _| x[i].clamp(self.lb[i], self.ub[i]) - u[i]).amax())
+                } else {
+                    None
+                };
+                return Ok(QpSolution {
+                    check_difference,
+                    sequence: self.pred.expand(&u),
+                    u,
+                    kind: QpKind::Plain,
+                    fallback: false,
+                    terminal_violation: 0.0,
+                    path,
+                });
+            }
+        }
+        self.paths.count(QpPath::Clarabel);
         let (x, kind, fallback) = if self.vu.is_none() {
             (self.run(QpKind::Plain, e0, d)?.0, QpKind::Plain, false)
         } else if self.hard_first {
@@ -419,7 +544,15 @@ impl MpcQp {
             }
             _ => 0.0,
         };
-        Ok(QpSolution { sequence: self.pred.expand(&u), u, kind, fallback, terminal_violation })
+        Ok(QpSolution {
+            sequence: self.pred.expand(&u),
+            u,
+            kind,
+            fallback,
+            terminal_violation,
+            path: QpPath::Clarabel,
+            check_difference: None,
+        })
     }
 }
 

@@ -288,11 +288,12 @@ impl Controller for SemiDecentralizedMpc {
             let wij = self.w[(self.index, j)];
             let bj = faulty_b(&self.b, &self.gammas[j]);
             for (h, u) in self.knowledge.plan_from(j, k, self.np).into_iter().enumerate() {
-                d[h] += &bj * DVector::from_column_slice(u.as_slice()) * wij;
+                d[h].gemv(wij, &bj, &u, 1.0);
             }
         }
         let e0 = DVector::from_column_slice(e0.as_slice());
         let sol = self.qp.solve(&e0, &d).map_err(|e| solve_error(k, e))?;
+        sol.count_in(&mut self.report);
         let plan: Vec<Input> = sol.sequence.iter().map(|v| Input::new(v[0], v[1], v[2])).collect();
         let own_gamma = self.gammas[self.index];
         let u = feed_forward(self.knowledge.u_star(), &own_gamma) + plan.first().copied().unwrap_or_default();

@@ -83,6 +83,7 @@ fn kkt_conditions_hold_for_every_form() {
             ub: &s.ub,
             mode,
             soft_penalty: 1e7,
+            solver: QpSolverKind::Clarabel,
         })
         .unwrap();
         let e = if kind == QpKind::Hard { &e0 * 0.05 } else { e0.clone() };
@@ -108,7 +109,7 @@ fn kkt_conditions_hold_for_every_form() {
 }
 
 /// The literal thesis problem: N_p = 9, N_c = 1, Theorem 2.1 terminal cost and hard equality first.
-fn equality_qp(s: &Setup) -> MpcQp {
+fn equality_qp(s: &Setup, solver: QpSolverKind) -> MpcQp {
     MpcQp::new(QpSpec {
         pred: Prediction::new(&s.a, &s.b, 9, 1),
         q_state: &s.q,
@@ -118,14 +119,25 @@ fn equality_qp(s: &Setup) -> MpcQp {
         ub: &s.ub,
         mode: TerminalMode::Equality,
         soft_penalty: 1e7,
+        solver,
     })
     .unwrap()
+}
+
+/// Uniform numbers in [−1, 1) from a seeded xorshift64 (the tests' own, independent of any crate).
+fn uniform(mut state: u64) -> impl FnMut() -> f64 {
+    move || {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        (state >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+    }
 }
 
 #[test]
 fn infeasible_equality_falls_back_to_the_exact_penalty() {
     let s = setup();
-    let mut qp = equality_qp(&s);
+    let mut qp = equality_qp(&s, QpSolverKind::Clarabel);
     // Small error: N_c = 1 and three equality rows fix δu, and it is within bounds.
     let small = DVector::from_vec(vec![0.01, -0.01, 0.002, 0.0, 0.0, 0.0]);
     let sol = qp.solve(&small, &[]).unwrap();
@@ -151,14 +163,8 @@ fn infeasible_equality_falls_back_to_the_exact_penalty() {
 fn terminal_equality_holds_whenever_the_hard_problem_was_feasible() {
     let s = setup();
     let vu = TerminalCost::theorem_2_1(&s.a, &s.q, 1, true).unwrap().vu.unwrap();
-    let mut qp = equality_qp(&s);
-    let mut state = 0x9e37_79b9_7f4a_7c15u64;
-    let mut uniform = move || {
-        state ^= state << 13;
-        state ^= state >> 7;
-        state ^= state << 17;
-        (state >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
-    };
+    let mut qp = equality_qp(&s, QpSolverKind::Clarabel);
+    let mut uniform = uniform(0x9e37_79b9_7f4a_7c15u64);
     let (mut hard, mut fell_back) = (0, 0);
     for i in 0..400 {
         let scale = 10f64.powf(-2.0 + 3.8 * f64::from(i) / 400.0);
@@ -196,6 +202,7 @@ fn bad_dimensions_are_errors_not_panics() {
         ub: &s.ub,
         mode: TerminalMode::Dare,
         soft_penalty: 1e7,
+        solver: QpSolverKind::Clarabel,
     })
     .unwrap();
     assert!(matches!(qp.solve(&DVector::zeros(5), &[]), Err(QpError::Dimensions(_))));
@@ -211,8 +218,72 @@ fn bad_dimensions_are_errors_not_panics() {
             lb: &DVector::zeros(2),
             ub: &s.ub,
             mode: TerminalMode::Dare,
-            soft_penalty: 1e7
+            soft_penalty: 1e7,
+            solver: QpSolverKind::Clarabel
         })
         .is_err()
     );
+}
+
+/// The bound-only form solved by the fast path and by Clarabel alone, over 600 seeded errors from 1 cm to
+/// 60 m (N_c = 1 and 3): every fast answer is a KKT point of the form by the independent check above, its
+/// cost is never above Clarabel's, the two inputs agree to 1e-6 N with N_c = 1 (the thesis's problem) and to
+/// 1e-4 N with N_c = 3 (deep saturation of 9 inputs, where Clarabel's 1e-12 gap still leaves 1e-5 N), and
+/// both fast paths (interior and saturated) occur.
+#[test]
+fn the_fast_path_is_a_kkt_point_and_agrees_with_clarabel() {
+    let s = setup();
+    for nc in [1, 3] {
+        let build = |solver| {
+            MpcQp::new(QpSpec {
+                pred: Prediction::new(&s.a, &s.b, 9, nc),
+                q_state: &s.q,
+                r: &s.r,
+                terminal: TerminalCost::dare(&s.a, &s.b, &s.q, &s.r).unwrap(),
+                lb: &s.lb,
+                ub: &s.ub,
+                mode: TerminalMode::Dare,
+                soft_penalty: 1e7,
+                solver,
+            })
+            .unwrap()
+        };
+        let mut fast = build(QpSolverKind::Fast);
+        let mut reference = build(QpSolverKind::Clarabel);
+        assert!(fast.has_fast_path() && !reference.has_fast_path());
+        let mut uniform = uniform(0x2545_f491_4f6c_dd1du64);
+        let mut worst = 0.0f64;
+        for i in 0..600 {
+            let scale = 10f64.powf(-2.0 + 3.8 * f64::from(i % 300) / 300.0);
+            let e0 = DVector::from_fn(6, |r, _| uniform() * scale * if r < 3 { 1.0 } else { 0.1 });
+            let a = fast.solve(&e0, &[]).unwrap();
+            let b = reference.solve(&e0, &[]).unwrap();
+            assert_eq!(b.path, QpPath::Clarabel);
+            assert_ne!(a.path, QpPath::Clarabel, "the fast path gave up at {e0:?}");
+            let (q, bv) = fast.vectors(QpKind::Plain, &e0, &[]);
+            let form = fast.form(QpKind::Plain).unwrap();
+            check_kkt(form, &q, &bv, &a.u);
+            let cost = |x: &DVector<f64>| 0.5 * x.dot(&(&form.p * x)) + q.dot(x);
+            assert!(cost(&a.u) <= cost(&b.u) + 1e-12 * (1.0 + cost(&b.u).abs()), "fast path costlier at {e0:?}");
+            let d = (&a.u - &b.u).amax();
+            worst = worst.max(d);
+        }
+        eprintln!("N_c = {nc}: largest |Δu| {worst:e} N, paths {:?}", fast.path_counts());
+        let bound = if nc == 1 { 1e-6 } else { 1e-4 };
+        assert!(worst <= bound, "N_c = {nc}: fast and Clarabel inputs differ by {worst:e} N");
+        let c = fast.path_counts();
+        assert_eq!(c.clarabel, 0);
+        assert!(c.unconstrained > 50 && c.active_set > 50, "N_c = {nc}: {c:?}");
+        assert_eq!(reference.path_counts(), QpPathCounts { clarabel: 600, ..QpPathCounts::default() });
+    }
+}
+
+/// The equality forms never take the fast path: it knows box bounds only.
+#[test]
+fn the_equality_forms_are_left_to_clarabel() {
+    let s = setup();
+    let mut qp = equality_qp(&s, QpSolverKind::Fast);
+    assert!(!qp.has_fast_path());
+    let sol = qp.solve(&DVector::from_vec(vec![0.01, -0.01, 0.002, 0.0, 0.0, 0.0]), &[]).unwrap();
+    assert_eq!((sol.path, sol.kind), (QpPath::Clarabel, QpKind::Hard));
 }

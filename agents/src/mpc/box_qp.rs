@@ -1,0 +1,404 @@
+//! The exact fast path of the bound-constrained MPC QP: min ½ Uᵀ H U + gᵀ U s.t. δu_min ≤ U ≤ δu_max
+//! ([2.34]–[2.35] with the DARE or Lyapunov terminal cost and no terminal equality).
+//!
+//! 1. **Unconstrained minimiser.** U° = −H⁻¹ g is one matrix–vector product with the inverse kept from the
+//!    design. If it lies in the box it is the solution: the bounds are inactive, the KKT conditions hold
+//!    with zero multipliers. This is the linear law the MPC applies away from saturation.
+//! 2. **Primal active set** (Nocedal & Wright, *Numerical Optimization*, Algorithm 16.3, specialised to
+//!    bounds). A working set W fixes some inputs at a bound; the free inputs F solve the reduced
+//!    equality-constrained problem H_FF U_F = −(g_F + H_FW U_W). A step towards it stops at the first bound it
+//!    meets, which joins W; at the reduced minimiser the multipliers of W are the gradient entries
+//!    λ_i = (H U + g)_i at a lower bound and −(H U + g)_i at an upper one, and the most negative leaves W.
+//!    It ends when every λ_i ≥ 0: then U satisfies the KKT conditions of the QP exactly (up to round-off),
+//!    and since H ≻ 0 it is the unique minimiser. The working set is warm-started from the previous solve,
+//!    so a saturation that lasts several steps costs one reduced solve per step.
+//!
+//! Each iteration either adds a bound (at most n in a row) or strictly lowers the cost and drops one; a
+//! budget of iterations guards against cycling on degenerate problems, and the caller falls back to the
+//! interior-point solver (Clarabel) when it is spent. Everything here is pure and allocation-light; the
+//! problem sizes are m·N_c (3 for the thesis's semi-decentralized step, 3·N·N_c centralized).
+
+use nalgebra::{DMatrix, DVector};
+
+/// Where an input of the box QP sits.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Bound {
+    Free,
+    Lower,
+    Upper,
+}
+
+/// How a solve ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum BoxPath {
+    /// The unconstrained minimiser was feasible.
+    Unconstrained,
+    /// The active-set iterations ended at a KKT point (`iterations` reduced solves).
+    ActiveSet {
+        /// Reduced solves it took.
+        iterations: usize,
+    },
+}
+
+/// A strictly convex QP with box bounds, its inverse hessian, and the working set of its last solve.
+#[derive(Debug, Clone)]
+pub struct BoxQp {
+    h: DMatrix<f64>,
+    h_inv: DMatrix<f64>,
+    lb: DVector<f64>,
+    ub: DVector<f64>,
+    working: Vec<Bound>,
+    max_iterations: usize,
+}
+
+/// Relative tolerance of the optimality (multiplier sign) and step-size tests, in units of the gradient's
+/// and the iterate's size: far below Clarabel's 1e-8, far above round-off of these small solves.
+const TOL: f64 = 1e-12;
+
+impl BoxQp {
+    /// The QP of hessian `h` (symmetric positive definite) and bounds `lb ≤ U ≤ ub`; `None` when `h` is not
+    /// positive definite, the bounds are empty or cross, or the sizes differ.
+    pub fn new(h: &DMatrix<f64>, lb: &DVector<f64>, ub: &DVector<f64>) -> Option<Self> {
+        let n = h.nrows();
+        if n == 0 || h.ncols() != n || lb.len() != n || ub.len() != n {
+            return None;
+        }
+        if lb.iter().zip(ub.iter()).any(|(l, u)| l > u || !l.is_finite() || !u.is_finite()) {
+            return None;
+        }
+        let h_inv = h.clone().cholesky()?.inverse();
+        if h_inv.iter().any(|v| !v.is_finite()) {
+            return None;
+        }
+        Some(Self {
+            h: h.clone(),
+            h_inv,
+            lb: lb.clone(),
+            ub: ub.clone(),
+            working: vec![Bound::Free; n],
+            max_iterations: 4 * n + 10,
+        })
+    }
+
+    /// The number of inputs.
+    pub fn len(&self) -> usize {
+        self.h.nrows()
+    }
+
+    /// Always false: a box QP has at least one input.
+    pub fn is_empty(&self) -> bool {
+        self.h.nrows() == 0
+    }
+
+    /// The minimiser for the linear term `g`, or `None` when `g` does not fit or is not finite, or the
+    /// iteration budget ran out (the caller then solves by another method). Remembers the final working
+    /// set for the next call.
+    pub fn solve(&mut self, g: &DVector<f64>) -> Option<(DVector<f64>, BoxPath)> {
+        let n = self.len();
+        if g.len() != n || g.iter().any(|v| !v.is_finite()) {
+            return None;
+        }
+        let x = -(&self.h_inv * g);
+        if (0..n).all(|i| self.lb[i] <= x[i] && x[i] <= self.ub[i]) {
+            self.working.fill(Bound::Free);
+            return Some((x, BoxPath::Unconstrained));
+        }
+        let start = self.warm_start(g, &x);
+        match start.and_then(|start| self.active_set(g, start)) {
+            Some((x, iterations)) => Some((x, BoxPath::ActiveSet { iterations })),
+            None => {
+                self.working.fill(Bound::Free);
+                None
+            }
+        }
+    }
+
+    /// A feasible starting point. With a remembered working set, its inputs at their bounds and the others at
+    /// the reduced minimiser of that set; without one, the unconstrained minimiser `x`. Either is clipped onto
+    /// the box, and inputs the clip put on a bound join the working set. When the remembered set is still the
+    /// optimal one, the first iteration finds a zero step and stops at the multiplier check.
+    fn warm_start(&mut self, g: &DVector<f64>, x: &DVector<f64>) -> Option<DVector<f64>> {
+        let n = self.len();
+        let mut x0 = x.clone();
+        if self.working.iter().any(|b| *b != Bound::Free) {
+            for i in 0..n {
+                match self.working[i] {
+                    Bound::Lower => x0[i] = self.lb[i],
+                    Bound::Upper => x0[i] = self.ub[i],
+                    Bound::Free => {}
+                }
+            }
+            let free: Vec<usize> = (0..n).filter(|&i| self.working[i] == Bound::Free).collect();
+            x0 = self.reduced_minimiser(g, &x0, &free)?;
+        }
+        for i in 0..n {
+            if self.working[i] == Bound::Free {
+                if x0[i] < self.lb[i] {
+                    x0[i] = self.lb[i];
+                    self.working[i] = Bound::Lower;
+                } else if x0[i] > self.ub[i] {
+                    x0[i] = self.ub[i];
+                    self.working[i] = Bound::Upper;
+                }
+            }
+        }
+        Some(x0)
+    }
+
+    /// Algorithm 16.3 from the feasible `x` with the working set `self.working` (every member at its bound).
+    fn active_set(&mut self, g: &DVector<f64>, mut x: DVector<f64>) -> Option<(DVector<f64>, usize)> {
+        let n = self.len();
+        let scale = 1.0 + g.amax();
+        for iteration in 1..=self.max_iterations {
+            let free: Vec<usize> = (0..n).filter(|&i| self.working[i] == Bound::Free).collect();
+            let target = self.reduced_minimiser(g, &x, &free)?;
+            let step_size = free.iter().map(|&i| (target[i] - x[i]).abs()).fold(0.0, f64::max);
+            if step_size <= TOL * (1.0 + x.amax()) {
+                for &i in &free {
+                    x[i] = target[i];
+                }
+                // Multipliers of the working set: λ_i = ±(H x + g)_i.
+                let grad = &self.h * &x + g;
+                let worst = (0..n)
+                    .filter_map(|i| match self.working[i] {
+                        Bound::Free => None,
+                        Bound::Lower => Some((i, grad[i])),
+                        Bound::Upper => Some((i, -grad[i])),
+                    })
+                    .min_by(|a, b| a.1.total_cmp(&b.1));
+                match worst {
+                    Some((i, lambda)) if lambda < -TOL * scale => self.working[i] = Bound::Free,
+                    _ => return Some((x, iteration)),
+                }
+            } else {
+                // Longest step towards the target that stays in the box; the bound that blocks it joins W.
+                let mut alpha = 1.0;
+                let mut blocking = None;
+                for &i in &free {
+                    let p = target[i] - x[i];
+                    let (room, side) = if p < 0.0 {
+                        (self.lb[i] - x[i], Bound::Lower)
+                    } else if p > 0.0 {
+                        (self.ub[i] - x[i], Bound::Upper)
+                    } else {
+                        continue;
+                    };
+                    let t = room / p;
+                    if t < alpha {
+                        alpha = t.max(0.0);
+                        blocking = Some((i, side));
+                    }
+                }
+                for &i in &free {
+                    x[i] += alpha * (target[i] - x[i]);
+                    x[i] = x[i].clamp(self.lb[i], self.ub[i]);
+                }
+                if let Some((i, side)) = blocking {
+                    x[i] = if side == Bound::Lower { self.lb[i] } else { self.ub[i] };
+                    self.working[i] = side;
+                }
+            }
+        }
+        None
+    }
+
+    /// The minimiser over the free inputs with the others held where `x` has them: H_FF y_F = −(g_F + H_FW x_W).
+    /// Returned as a full vector (the held entries copied from `x`).
+    fn reduced_minimiser(&self, g: &DVector<f64>, x: &DVector<f64>, free: &[usize]) -> Option<DVector<f64>> {
+        let n = self.len();
+        let mut y = x.clone();
+        if free.is_empty() {
+            return Some(y);
+        }
+        if free.len() == n {
+            return Some(-(&self.h_inv * g));
+        }
+        let nf = free.len();
+        let h_ff = DMatrix::from_fn(nf, nf, |r, c| self.h[(free[r], free[c])]);
+        let rhs = DVector::from_fn(nf, |r, _| {
+            let i = free[r];
+            -(g[i] + (0..n).filter(|&j| self.working[j] != Bound::Free).map(|j| self.h[(i, j)] * x[j]).sum::<f64>())
+        });
+        let sol = h_ff.cholesky()?.solve(&rhs);
+        for (r, &i) in free.iter().enumerate() {
+            y[i] = sol[r];
+        }
+        Some(y)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    /// The KKT conditions of the box QP at `x`, checked independently of the solver: feasibility, and
+    /// stationarity H x + g = λ_lower − λ_upper with λ ≥ 0 supported on the bounds x touches.
+    fn kkt_residual(h: &DMatrix<f64>, g: &DVector<f64>, lb: &DVector<f64>, ub: &DVector<f64>, x: &DVector<f64>) -> f64 {
+        let grad = h * x + g;
+        let mut worst = 0.0f64;
+        for i in 0..x.len() {
+            assert!(x[i] >= lb[i] && x[i] <= ub[i], "input {i} = {} outside [{}, {}]", x[i], lb[i], ub[i]);
+            let r = if x[i] == lb[i] && x[i] == ub[i] {
+                0.0
+            } else if x[i] == lb[i] {
+                (-grad[i]).max(0.0) // at a lower bound the gradient must point inwards (≥ 0)
+            } else if x[i] == ub[i] {
+                grad[i].max(0.0)
+            } else {
+                grad[i].abs()
+            };
+            worst = worst.max(r);
+        }
+        worst / (1.0 + g.amax())
+    }
+
+    fn spd(n: usize, seed: &[f64]) -> DMatrix<f64> {
+        let m = DMatrix::from_fn(n, n, |r, c| seed[(r * n + c) % seed.len()]);
+        &m * m.transpose() + DMatrix::identity(n, n) * 0.5
+    }
+
+    #[test]
+    fn an_interior_minimiser_is_taken_without_iterations() {
+        let h = DMatrix::from_row_slice(2, 2, &[2.0, 0.5, 0.5, 1.0]);
+        let lb = DVector::from_vec(vec![-10.0, -10.0]);
+        let ub = DVector::from_vec(vec![10.0, 10.0]);
+        let mut qp = BoxQp::new(&h, &lb, &ub).unwrap();
+        let g = DVector::from_vec(vec![1.0, -2.0]);
+        let (x, path) = qp.solve(&g).unwrap();
+        assert_eq!(path, BoxPath::Unconstrained);
+        // By hand: det H = 1.75, H⁻¹ = [[1, −0.5], [−0.5, 2]] / 1.75, so x = H⁻¹(−g) = (−2, 4.5) / 1.75.
+        let expect = DVector::from_vec(vec![-2.0 / 1.75, 4.5 / 1.75]);
+        assert!((&x - expect).amax() < 1e-14, "{x}");
+    }
+
+    #[test]
+    fn a_known_saturated_solution() {
+        // min ½(x₁² + x₂²) − 3x₁ − x₂ on [−1, 1]²: the unconstrained (3, 1) clips to (1, 1), both bounds active
+        // with multipliers 2 and 0 (degenerate on x₂).
+        let h = DMatrix::identity(2, 2);
+        let lb = DVector::from_element(2, -1.0);
+        let ub = DVector::from_element(2, 1.0);
+        let mut qp = BoxQp::new(&h, &lb, &ub).unwrap();
+        let (x, path) = qp.solve(&DVector::from_vec(vec![-3.0, -1.0])).unwrap();
+        assert_eq!(x, DVector::from_vec(vec![1.0, 1.0]));
+        assert!(matches!(path, BoxPath::ActiveSet { .. }));
+        // Coupled: H = [[2, 1], [1, 2]], g = (−6, 0): unconstrained (4, −2); with x₁ ≤ 1 the reduced minimiser
+        // of x₂ is −(0 + 1·1)/2 = −0.5, and λ₁ = −(2 − 0.5 − 6) = 4.5 > 0.
+        let h = DMatrix::from_row_slice(2, 2, &[2.0, 1.0, 1.0, 2.0]);
+        let mut qp = BoxQp::new(&h, &lb, &DVector::from_element(2, 1.0)).unwrap();
+        let (x, _) = qp.solve(&DVector::from_vec(vec![-6.0, 0.0])).unwrap();
+        assert!((x[0] - 1.0).abs() < 1e-15 && (x[1] + 0.5).abs() < 1e-15, "{x}");
+    }
+
+    #[test]
+    fn a_bound_the_clip_would_keep_is_released() {
+        // Unconstrained (2, −3) on [−1, 1]²; clipping gives (1, −1), but with H coupling x₁ strongly to x₂
+        // the optimum has x₁ interior: H = [[1, 0.9], [0.9, 1]], g = −H (2, −3).
+        let h = DMatrix::from_row_slice(2, 2, &[1.0, 0.9, 0.9, 1.0]);
+        let g = -(&h * DVector::from_vec(vec![2.0, -3.0]));
+        let lb = DVector::from_element(2, -1.0);
+        let ub = DVector::from_element(2, 1.0);
+        let mut qp = BoxQp::new(&h, &lb, &ub).unwrap();
+        let (x, _) = qp.solve(&g).unwrap();
+        // x₂ = −1 active; x₁ = −(g₁ + 0.9·(−1)) = −(−(2 − 2.7) − 0.9) = 0.2.
+        assert!((x[0] - 0.2).abs() < 1e-14 && x[1] == -1.0, "{x}");
+        assert!(kkt_residual(&h, &g, &lb, &ub, &x) < 1e-14);
+    }
+
+    #[test]
+    fn the_warm_start_keeps_a_lasting_saturation_to_one_solve() {
+        let h = spd(3, &[1.0, 0.3, -0.2, 0.1, 0.9, 0.4, -0.5, 0.2, 1.1]);
+        let lb = DVector::from_element(3, -1.0);
+        let ub = DVector::from_element(3, 1.0);
+        let mut qp = BoxQp::new(&h, &lb, &ub).unwrap();
+        let g = DVector::from_vec(vec![-20.0, 0.1, 0.2]);
+        let (x1, p1) = qp.solve(&g).unwrap();
+        let (x2, p2) = qp.solve(&(&g * 1.01)).unwrap();
+        let BoxPath::ActiveSet { iterations: cold } = p1 else { panic!("{p1:?}") };
+        assert_eq!(p2, BoxPath::ActiveSet { iterations: 1 }, "cold start took {cold}");
+        assert!(kkt_residual(&h, &g, &lb, &ub, &x1) < 1e-12);
+        assert!(kkt_residual(&h, &(&g * 1.01), &lb, &ub, &x2) < 1e-12);
+    }
+
+    #[test]
+    fn bad_problems_are_refused() {
+        let lb = DVector::from_element(2, -1.0);
+        let ub = DVector::from_element(2, 1.0);
+        let indefinite = DMatrix::from_row_slice(2, 2, &[1.0, 2.0, 2.0, 1.0]);
+        assert!(BoxQp::new(&indefinite, &lb, &ub).is_none());
+        assert!(BoxQp::new(&DMatrix::identity(2, 2), &ub, &lb).is_none(), "crossed bounds");
+        assert!(BoxQp::new(&DMatrix::identity(3, 3), &lb, &ub).is_none(), "sizes");
+        assert!(BoxQp::new(&DMatrix::identity(2, 2), &DVector::from_element(2, f64::NEG_INFINITY), &ub).is_none());
+        let mut qp = BoxQp::new(&DMatrix::identity(2, 2), &lb, &ub).unwrap();
+        assert!(qp.solve(&DVector::from_vec(vec![f64::NAN, 0.0])).is_none());
+        assert!(qp.solve(&DVector::zeros(3)).is_none());
+    }
+
+    proptest! {
+        /// On random strictly convex problems every answer is a KKT point, and therefore the unique minimiser;
+        /// it also equals the brute-force minimum over every active-set guess (an independent oracle for n ≤ 4).
+        #[test]
+        fn every_answer_is_the_kkt_point(
+            n in 1usize..5,
+            seed in proptest::collection::vec(-2.0f64..2.0, 16),
+            g in proptest::collection::vec(-30.0f64..30.0, 4),
+            width in proptest::collection::vec(0.1f64..3.0, 4),
+            repeat in 0usize..3,
+        ) {
+            let h = spd(n, &seed);
+            let lb = DVector::from_fn(n, |i, _| -width[i]);
+            let ub = DVector::from_fn(n, |i, _| width[(i + 1) % 4]);
+            let mut qp = BoxQp::new(&h, &lb, &ub).unwrap();
+            let mut g = DVector::from_fn(n, |i, _| g[i]);
+            for _ in 0..=repeat {
+                let (x, _) = qp.solve(&g).expect("converges");
+                prop_assert!(kkt_residual(&h, &g, &lb, &ub, &x) < 1e-10);
+                let best = brute_force(&h, &g, &lb, &ub);
+                let cost = |x: &DVector<f64>| 0.5 * x.dot(&(&h * x)) + g.dot(x);
+                prop_assert!((&x - &best).amax() < 1e-8 * (1.0 + best.amax()), "{x} vs {best}");
+                prop_assert!(cost(&x) <= cost(&best) + 1e-9 * (1.0 + cost(&best).abs()));
+                g = g.map(|v| v * 0.7 + 1.0); // the next solve is warm-started from this one's working set
+            }
+        }
+    }
+
+    /// Every assignment of {free, lower, upper} to the inputs: solve the reduced system, keep the feasible
+    /// candidates, return the cheapest.
+    fn brute_force(h: &DMatrix<f64>, g: &DVector<f64>, lb: &DVector<f64>, ub: &DVector<f64>) -> DVector<f64> {
+        let n = g.len();
+        let cost = |x: &DVector<f64>| 0.5 * x.dot(&(h * x)) + g.dot(x);
+        let mut best: Option<DVector<f64>> = None;
+        for code in 0..3usize.pow(n as u32) {
+            let mut x = DVector::zeros(n);
+            let mut free = Vec::new();
+            let mut c = code;
+            for i in 0..n {
+                match c % 3 {
+                    0 => free.push(i),
+                    1 => x[i] = lb[i],
+                    _ => x[i] = ub[i],
+                }
+                c /= 3;
+            }
+            if !free.is_empty() {
+                let nf = free.len();
+                let hff = DMatrix::from_fn(nf, nf, |r, c| h[(free[r], free[c])]);
+                let rhs = DVector::from_fn(nf, |r, _| {
+                    let i = free[r];
+                    -(g[i] + (0..n).filter(|j| !free.contains(j)).map(|j| h[(i, j)] * x[j]).sum::<f64>())
+                });
+                let y = hff.lu().solve(&rhs).unwrap();
+                for (r, &i) in free.iter().enumerate() {
+                    x[i] = y[r];
+                }
+            }
+            if (0..n).all(|i| x[i] >= lb[i] - 1e-12 && x[i] <= ub[i] + 1e-12)
+                && best.as_ref().is_none_or(|b| cost(&x) < cost(b))
+            {
+                best = Some(x);
+            }
+        }
+        best.expect("the box is not empty")
+    }
+}
