@@ -60,50 +60,39 @@ fn setup(kind: SchemeKind, n: usize) -> (Box<dyn Controller>, Vec<MeasuredState>
     }
 }
 
-fn bench_step(c: &mut Criterion, group: &str, kind: SchemeKind, n: usize) {
-    let (mut unit, meas, received) = setup(kind, n);
+/// One step of `kind`'s unit on an `n`-vehicle ring. The design is built on first use, so a filtered run
+/// (`-- mpc_step_n5`) does not pay for the large teams' designs.
+fn bench_step(c: &mut Criterion, group: &str, kind: SchemeKind, n: usize, samples: usize) {
+    let mut state = None;
     let mut k = 1u64;
-    c.benchmark_group(group).bench_function(BenchmarkId::new(kind.name(), n), |b| {
+    let mut g = c.benchmark_group(group);
+    g.sample_size(samples);
+    g.bench_function(BenchmarkId::new(kind.name(), n), |b| {
+        let (unit, meas, received) = state.get_or_insert_with(|| setup(kind, n));
         b.iter(|| {
-            let obs = Observation { step: k, measurements: &meas, received: &received };
+            let obs = Observation { step: k, measurements: meas, received };
             k += 1;
             black_box(unit.step(black_box(&obs)).expect("step"))
         })
     });
+    g.finish();
 }
 
 fn schemes(c: &mut Criterion) {
     for kind in [SchemeKind::MpcCentralized, SchemeKind::MpcSemi, SchemeKind::MpcDecentralized] {
-        bench_step(c, "mpc_step_n5", kind, 5);
+        bench_step(c, "mpc_step_n5", kind, 5, 100);
     }
 }
 
+/// Team sizes 5 … 100 on a ring. At N = 100 the centralized QP has 300 variables and a 5 400-row
+/// prediction (its design takes a minute), so the large sizes take few samples.
 fn scaling(c: &mut Criterion) {
     for kind in [SchemeKind::MpcCentralized, SchemeKind::MpcSemi] {
-        for n in [5, 10, 20] {
-            bench_step(c, "mpc_step_scaling", kind, n);
+        for n in [5, 10, 20, 50, 100] {
+            bench_step(c, "mpc_step_scaling", kind, n, if n >= 50 { 10 } else { 100 });
         }
     }
 }
 
-/// N = 50 on a ring: the centralized QP has 150 variables and a 300-state prediction, so it gets its own
-/// group with few samples.
-fn scaling_50(c: &mut Criterion) {
-    for kind in [SchemeKind::MpcCentralized, SchemeKind::MpcSemi] {
-        let (mut unit, meas, received) = setup(kind, 50);
-        let mut k = 1u64;
-        let mut g = c.benchmark_group("mpc_step_scaling_50");
-        g.sample_size(10);
-        g.bench_function(BenchmarkId::new(kind.name(), 50), |b| {
-            b.iter(|| {
-                let obs = Observation { step: k, measurements: &meas, received: &received };
-                k += 1;
-                black_box(unit.step(black_box(&obs)).expect("step"))
-            })
-        });
-        g.finish();
-    }
-}
-
-criterion_group!(benches, schemes, scaling, scaling_50);
+criterion_group!(benches, schemes, scaling);
 criterion_main!(benches);

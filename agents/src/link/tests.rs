@@ -264,6 +264,126 @@ fn range_cut_off_and_unknown_distances() {
     assert_eq!((s.delivered, s.dropped.out_of_range), (5, 0));
 }
 
+/// TDMA slot starts as the share scheduler asks for them: half-open windows [t0, t1), any frame. Slots of
+/// 2 s for 3 nodes: node 1's start at 0, 6, 12 …, node 2's at 2, 8 …, node 3's at 4, 10 …
+#[test]
+fn slot_begins_in_finds_each_slot_start_in_half_open_windows() {
+    let ch = channel("tdma = { slot_s = 2.0, guard_s = 0.5 }\n", 3);
+    assert_eq!(ch.tdma_frame_s(), Some(6.0));
+    let b = |v, t0, t1| ch.slot_begins_in(id(v), t0, t1).unwrap();
+    assert!(b(2, 1.5, 2.5));
+    assert!(b(2, 2.0, 2.1), "t0 is inside the window");
+    assert!(!b(2, 1.0, 2.0), "t1 is outside it");
+    assert!(!b(2, 2.1, 7.9));
+    assert!(b(2, 7.9, 8.1), "the next frame");
+    assert!(b(2, 602.0, 602.5), "frame 100");
+    assert!(!b(2, 603.0, 607.9));
+    assert!(b(1, 0.0, 0.1) && !b(1, 0.1, 5.9) && b(1, 5.9, 6.1));
+    assert!(b(3, 3.0, 5.0) && !b(3, 4.5, 9.9) && b(3, 9.9, 10.0 + 1e-6));
+    assert!(b(1, 0.5, 13.0), "a window over several frames");
+    assert_eq!(ch.slot_begins_in(id(9), 0.0, 1.0), None);
+    let plain = channel("", 3);
+    assert_eq!((plain.slot_begins_in(id(1), 0.0, 10.0), plain.tdma_frame_s()), (None, None));
+}
+
+/// Every counter of a sender and of each of its links, exactly, on a 3-node team where node 2 sends (so a
+/// link index that ignores the sender shows): two packets of 8 and 20 B, 1 s each, one oversized offer and
+/// one dropped for a full queue.
+#[test]
+fn sender_and_link_counters_are_exact() {
+    let mut ch =
+        AcousticChannel::new(profile("queue = { capacity = 1, policy = \"drop-newest\" }\n"), &team(3), 42).unwrap();
+    assert_eq!((ch.nodes(), ch.seed(), ch.horizon()), (&team(3)[..], 42, f64::NEG_INFINITY));
+    assert_eq!((ch.airtime(64), ch.airtime(65)), (Some(1.0), None), "the payload limit itself fits");
+    assert_eq!(ch.queue_len(id(2)), Some(0));
+    ch.offer(0.0, id(2), 8, 1).unwrap(); // on air [0, 1]
+    ch.offer(0.0, id(2), 20, 2).unwrap(); // queued
+    assert_eq!(ch.queue_len(id(2)), Some(1));
+    assert_eq!(ch.offer(0.0, id(2), 4, 3), Err(SendError::QueueFull));
+    assert!(ch.offer(0.5, id(2), 65, 4).is_err());
+    let d = ch.drain(near).unwrap();
+    assert_eq!(ch.horizon(), 2.0);
+    assert_eq!(d.len(), 4);
+    let ns = *ch.node_stats(id(2)).unwrap();
+    assert_eq!((ns.offered, ns.too_large, ns.queue_full, ns.transmitted, ns.bytes_on_air), (4, 1, 1, 2, 28));
+    assert!((ns.airtime_s - 2.0).abs() < 1e-12);
+    for dst in [1, 3] {
+        let s = *ch.stats(id(2), id(dst)).unwrap();
+        assert_eq!((s.offered, s.delivered, s.bytes_on_air, s.bytes_delivered), (4, 2, 28, 28), "2 → {dst}");
+        assert_eq!((s.dropped.too_large, s.dropped.queue_full, s.dropped.total()), (1, 1, 2));
+        // Delays: 1 s for the first (on air at once), 2 s for the second (queued behind it).
+        assert!((s.delay_sum_s - 3.0).abs() < 1e-12 && (s.max_delay_s - 2.0).abs() < 1e-12, "{s:?}");
+    }
+    for (src, dst) in [(1, 2), (1, 3), (3, 1), (3, 2)] {
+        assert_eq!(*ch.stats(id(src), id(dst)).unwrap(), LinkStats::default(), "{src} → {dst}");
+    }
+}
+
+/// Per-link receiver parameters belong to their link only, for any sender: node 2's link to 3 loses
+/// everything (Bernoulli 1, and separately a Gilbert–Elliott chain that loses in both states), its link to
+/// 1 and node 1's links lose nothing. Loss rules combine by "or": Bernoulli 1 with a lossless chain loses all.
+#[test]
+fn link_overrides_apply_to_their_own_link() {
+    for loss in [
+        "{ bernoulli = 1.0 }",
+        "{ gilbert_elliott = { mean_good_s = 5.0, mean_bad_s = 1.0, loss_good = 1.0, loss_bad = 1.0 } }",
+        "{ bernoulli = 1.0, gilbert_elliott = { mean_good_s = 5.0, mean_bad_s = 1.0, loss_good = 0.0, loss_bad = 0.0 } }",
+    ] {
+        let mut ch = channel(&format!("[[links]]\nsrc = 2\ndst = 3\nloss = {loss}\n"), 3);
+        for k in 0..10u32 {
+            ch.offer(f64::from(k) * 2.0, id(2), 8, u64::from(k)).unwrap();
+            ch.offer(f64::from(k) * 2.0, id(1), 8, 100 + u64::from(k)).unwrap();
+        }
+        ch.drain(near).unwrap();
+        let got = |s, d| {
+            let st = ch.stats(id(s), id(d)).unwrap();
+            (st.delivered, st.dropped.loss)
+        };
+        assert_eq!(got(2, 3), (0, 10), "{loss}");
+        for (s, d) in [(2, 1), (1, 2), (1, 3)] {
+            assert_eq!(got(s, d), (10, 0), "{loss}: {s} → {d}");
+        }
+    }
+}
+
+/// The range cut-off is strict (exactly at range arrives), decided per packet; under distance-based
+/// propagation an unknown distance is out of range and its drop is logged at the end of its airtime, not at
+/// a time computed from the unknown distance.
+#[test]
+fn range_is_decided_per_packet_and_unknown_distances_drop_at_a_finite_time() {
+    let mut ch = channel("range_m = 1000.0\npropagation = { model = \"distance\" }\n", 2);
+    ch.record_drops(true);
+    for (k, d) in [1000.0, 1000.5, 999.0, f64::NAN].into_iter().enumerate() {
+        let t = k as f64 * 10.0;
+        ch.offer(t, id(1), 8, k as u64).unwrap();
+        ch.advance(t + 5.0, move |_, _, _| d).unwrap();
+    }
+    let drops = ch.take_drops();
+    assert_eq!(
+        drops.iter().map(|d| (d.msg_id, d.reason)).collect::<Vec<_>>(),
+        [(1, DropReason::OutOfRange), (3, DropReason::OutOfRange)]
+    );
+    assert_eq!(drops[1].time, 31.0, "the unknown-distance drop is logged at the end of its airtime");
+    assert_eq!(ch.stats(id(1), id(2)).unwrap().delivered, 2);
+}
+
+/// An outage is the half-open [start, end): an arrival that begins exactly at its end is heard, one that
+/// ends exactly at its start is lost (the reception interval is closed).
+#[test]
+fn outage_edges() {
+    let mut ch = channel("[[outages]]\nstart = 10.0\nend = 20.0\ndst = 2\n", 2);
+    ch.record_drops(true);
+    for (k, t) in [9.0, 20.0, 8.5].into_iter().enumerate() {
+        let mut c = ch.clone();
+        c.offer(t, id(1), 8, k as u64).unwrap();
+        c.drain(near).unwrap();
+        let lost = !c.take_drops().is_empty();
+        assert_eq!(lost, t == 9.0, "packet on air from {t} s");
+    }
+    ch.offer(0.0, id(1), 8, 0).unwrap();
+    assert_eq!(ch.drain(near).unwrap().len(), 1);
+}
+
 #[test]
 fn bad_times_nodes_and_teams_are_errors_not_panics() {
     let mut ch = channel("", 2);

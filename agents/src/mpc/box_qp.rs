@@ -48,6 +48,8 @@ pub struct BoxQp {
     lb: DVector<f64>,
     ub: DVector<f64>,
     working: Vec<Bound>,
+    /// The unconstrained minimiser −H⁻¹g of the solve in progress.
+    x_unc: DVector<f64>,
     max_iterations: usize,
 }
 
@@ -76,18 +78,14 @@ impl BoxQp {
             lb: lb.clone(),
             ub: ub.clone(),
             working: vec![Bound::Free; n],
+            x_unc: DVector::zeros(n),
             max_iterations: 4 * n + 10,
         })
     }
 
     /// The number of inputs.
-    pub fn len(&self) -> usize {
+    fn len(&self) -> usize {
         self.h.nrows()
-    }
-
-    /// Always false: a box QP has at least one input.
-    pub fn is_empty(&self) -> bool {
-        self.h.nrows() == 0
     }
 
     /// The minimiser for the linear term `g`, or `None` when `g` does not fit or is not finite, or the
@@ -103,6 +101,7 @@ impl BoxQp {
             self.working.fill(Bound::Free);
             return Some((x, BoxPath::Unconstrained));
         }
+        self.x_unc.copy_from(&x);
         let start = self.warm_start(g, &x);
         match start.and_then(|start| self.active_set(g, start)) {
             Some((x, iterations)) => Some((x, BoxPath::ActiveSet { iterations })),
@@ -202,23 +201,36 @@ impl BoxQp {
         None
     }
 
-    /// The minimiser over the free inputs with the others held where `x` has them: H_FF y_F = −(g_F + H_FW x_W).
-    /// Returned as a full vector (the held entries copied from `x`).
+    /// The minimiser over the free inputs with the others held where `x` has them, as a full vector (the held
+    /// entries copied from `x`). Of the two exact ways to it, the cheaper for the working set's size:
+    /// - range space (few held, w ≤ n − w): with U° = −H⁻¹g and S = (H⁻¹)_WW, the multipliers of the held
+    ///   inputs solve S λ = U°_W − x_W and y = U° − (H⁻¹)_{·W} λ (a w × w solve);
+    /// - null space (many held): H_FF y_F = −(g_F + H_FW x_W) (an (n − w) × (n − w) solve).
     fn reduced_minimiser(&self, g: &DVector<f64>, x: &DVector<f64>, free: &[usize]) -> Option<DVector<f64>> {
         let n = self.len();
+        if free.len() == n {
+            return Some(self.x_unc.clone());
+        }
         let mut y = x.clone();
         if free.is_empty() {
             return Some(y);
         }
-        if free.len() == n {
-            return Some(-(&self.h_inv * g));
+        let held: Vec<usize> = (0..n).filter(|&j| self.working[j] != Bound::Free).collect();
+        if held.len() <= free.len() {
+            let w = held.len();
+            let s = DMatrix::from_fn(w, w, |r, c| self.h_inv[(held[r], held[c])]);
+            let rhs = DVector::from_fn(w, |r, _| self.x_unc[held[r]] - x[held[r]]);
+            let lambda = s.cholesky()?.solve(&rhs);
+            for &i in free {
+                y[i] =
+                    self.x_unc[i] - held.iter().zip(lambda.iter()).map(|(&j, l)| self.h_inv[(i, j)] * l).sum::<f64>();
+            }
+            return Some(y);
         }
         let nf = free.len();
         let h_ff = DMatrix::from_fn(nf, nf, |r, c| self.h[(free[r], free[c])]);
-        let rhs = DVector::from_fn(nf, |r, _| {
-            let i = free[r];
-            -(g[i] + (0..n).filter(|&j| self.working[j] != Bound::Free).map(|j| self.h[(i, j)] * x[j]).sum::<f64>())
-        });
+        let rhs =
+            DVector::from_fn(nf, |r, _| -(g[free[r]] + held.iter().map(|&j| self.h[(free[r], j)] * x[j]).sum::<f64>()));
         let sol = h_ff.cholesky()?.solve(&rhs);
         for (r, &i) in free.iter().enumerate() {
             y[i] = sol[r];

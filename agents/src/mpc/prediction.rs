@@ -68,6 +68,11 @@ impl Prediction {
         self.nc
     }
 
+    /// A (n × n).
+    pub fn a(&self) -> &DMatrix<f64> {
+        &self.a
+    }
+
     /// Γ (n N_p × m N_c).
     pub fn gamma(&self) -> &DMatrix<f64> {
         &self.gamma

@@ -255,6 +255,9 @@ pub struct MpcQp {
     soft: Option<PersistentQp>,
     /// (2 / scale) Γᵀ Q̄, so that the linear term is one product with the free response.
     g_map: DMatrix<f64>,
+    /// g_map Φ with Φ = [A; A²; …; A^N_p]: the linear term of an error e(0) without known additive terms,
+    /// in one product of m N_c × n (the centralized step's case: its d is empty).
+    g_e0: DMatrix<f64>,
     fast: Option<BoxQp>,
     checked: bool,
     paths: QpPathCounts,
@@ -349,6 +352,12 @@ impl MpcQp {
             }
         }
         let g_map = qbar_gamma.transpose() * (2.0 / scale);
+        // Horner: Σ_h G_h A^{h+1} = ((G_{N_p−1} A + G_{N_p−2}) A + …) A.
+        let mut g_e0 = DMatrix::zeros(g_map.nrows(), n);
+        for h in (0..np).rev() {
+            g_e0 += g_map.columns(h * n, n);
+            g_e0 = &g_e0 * pred.a();
+        }
         Ok(Self {
             pred,
             scale,
@@ -362,6 +371,7 @@ impl MpcQp {
             hard,
             soft,
             g_map,
+            g_e0,
             fast,
             checked: solver == QpSolverKind::Checked,
             paths: QpPathCounts::default(),
@@ -499,7 +509,7 @@ impl MpcQp {
         }
         let nu = self.lb.len();
         if let Some(fast) = self.fast.as_mut() {
-            let g = &self.g_map * self.pred.free_response(e0, d);
+            let g = if d.is_empty() { &self.g_e0 * e0 } else { &self.g_map * self.pred.free_response(e0, d) };
             if let Some((u, path)) = fast.solve(&g) {
                 let path = match path {
                     BoxPath::Unconstrained => QpPath::Unconstrained,
