@@ -234,8 +234,40 @@ impl LqGame {
     }
 }
 
+/// max_i ‖new_i − old_i‖_max / ‖new_i‖_max, in one pass without temporaries.
 fn rel_change(new: &[DMatrix<f64>], old: &[DMatrix<f64>]) -> f64 {
-    new.iter().zip(old).map(|(a, b)| (a - b).abs().max() / a.abs().max().max(f64::MIN_POSITIVE)).fold(0.0, f64::max)
+    new.iter()
+        .zip(old)
+        .map(|(a, b)| {
+            let (d, m) =
+                a.iter().zip(b.iter()).fold((0.0f64, 0.0f64), |(d, m), (x, y)| (d.max((x - y).abs()), m.max(x.abs())));
+            d / m.max(f64::MIN_POSITIVE)
+        })
+        .fold(0.0, f64::max)
+}
+
+/// One step of [2.49] for player i: Acl_ᵀ P_i Acl + Q_i + K_iᵀ R_i K_i, symmetrised. `acl_t` is Acl_ᵀ, formed
+/// once for every player (a product with an explicit transpose runs the blocked kernel; `tr_mul` does not).
+fn riccati_step(
+    acl: &DMatrix<f64>,
+    acl_t: &DMatrix<f64>,
+    p: &DMatrix<f64>,
+    q: &DMatrix<f64>,
+    k: &DMatrix<f64>,
+    r: &DMatrix<f64>,
+) -> DMatrix<f64> {
+    let mut pi = acl_t * (p * acl);
+    pi += q;
+    pi += k.transpose() * (r * k);
+    let n = pi.nrows();
+    for c in 0..n {
+        for row in 0..c {
+            let v = 0.5 * (pi[(row, c)] + pi[(c, row)]);
+            pi[(row, c)] = v;
+            pi[(c, row)] = v;
+        }
+    }
+    pi
 }
 
 /// Feedback Nash equilibrium by the backward coupled-Riccati recursion from P_i = Q_i.
@@ -246,12 +278,9 @@ pub fn solve_nash(game: &LqGame, opts: &SolverOptions) -> Result<NashSolution, G
     for it in 1..=opts.max_iter {
         let k = game.gains_from(&p).ok_or(GameError::Singular(it))?;
         let acl = game.closed_loop(&k);
-        let next: Vec<DMatrix<f64>> = (0..game.players())
-            .map(|i| {
-                let pi = acl.transpose() * &p[i] * &acl + &game.q[i] + k[i].transpose() * &game.r[i] * &k[i];
-                (&pi + pi.transpose()) * 0.5
-            })
-            .collect();
+        let acl_t = acl.transpose();
+        let next: Vec<DMatrix<f64>> =
+            (0..game.players()).map(|i| riccati_step(&acl, &acl_t, &p[i], &game.q[i], &k[i], &game.r[i])).collect();
         change = rel_change(&next, &p);
         if next.iter().any(|m| m.iter().any(|v| !v.is_finite())) {
             return Err(GameError::NotConverged { iterations: it, change: f64::INFINITY });
