@@ -189,13 +189,6 @@ impl QpPathCounts {
             QpPath::Clarabel => self.clarabel += 1,
         }
     }
-
-    /// Adds another problem's counts.
-    pub fn add(&mut self, o: &QpPathCounts) {
-        self.unconstrained += o.unconstrained;
-        self.active_set += o.active_set;
-        self.clarabel += o.clarabel;
-    }
 }
 
 /// The result of one MPC solve.

@@ -184,3 +184,47 @@ fn shifted_bounds_keep_the_command_inside_the_saturation_limits() {
     assert!(u[0] <= 400.0 + 1e-6 && u[0] > 399.0, "u_x = {}", u[0]);
     assert_eq!(d.share.unwrap().gamma_hat, Some(g));
 }
+
+/// Each scheme counts every solve in its unit statistics by the path that produced it (interior, active set
+/// or Clarabel), and with `solver = "checked"` reports a difference to Clarabel; the reference mode takes no
+/// fast path. A large first error saturates the thrusters, so the active set is among the paths.
+#[test]
+fn every_solve_is_counted_by_its_path() {
+    use super::QpSolverKind;
+    for solver in [QpSolverKind::Fast, QpSolverKind::Clarabel, QpSolverKind::Checked] {
+        let design = thesis_design(5, MpcParams { solver, ..MpcParams::default() });
+        for kind in [SchemeKind::MpcSemi, SchemeKind::MpcDecentralized, SchemeKind::MpcCentralized] {
+            let mut units = kind.build(&design).unwrap();
+            let ids = design.graph.ids().to_vec();
+            let all: Vec<MeasuredState> = (0..5)
+                .map(|i| MeasuredState {
+                    vehicle: ids[i],
+                    age: 0,
+                    state: State::new(8.0, -3.0 + i as f64, 0.4, 0.0, 0.0, 0.0),
+                })
+                .collect();
+            let steps = 4u64;
+            for k in 0..steps {
+                for (i, u) in units.iter_mut().enumerate() {
+                    let meas = if kind.is_centralized() { all.clone() } else { vec![all[i]] };
+                    u.step(&Observation { step: k, measurements: &meas, received: &[] }).unwrap();
+                }
+            }
+            let r = units[0].design_report();
+            let what = format!("{kind} {}", solver.name());
+            assert_eq!(r.qp_unconstrained + r.qp_active_set + r.qp_clarabel, steps, "{what}");
+            match solver {
+                QpSolverKind::Clarabel => assert_eq!((r.qp_clarabel, r.qp_check_difference), (steps, None), "{what}"),
+                _ => {
+                    assert_eq!(r.qp_clarabel, 0, "{what}");
+                    assert!(r.qp_active_set > 0, "{what}: the first steps saturate");
+                }
+            }
+            match (solver, r.qp_check_difference) {
+                (QpSolverKind::Checked, Some(d)) => assert!(d <= 1e-6, "{what}: {d:e}"),
+                (QpSolverKind::Checked, None) => panic!("{what}: no difference reported"),
+                (_, d) => assert_eq!(d, None, "{what}"),
+            }
+        }
+    }
+}

@@ -287,3 +287,17 @@ fn the_equality_forms_are_left_to_clarabel() {
     let sol = qp.solve(&DVector::from_vec(vec![0.01, -0.01, 0.002, 0.0, 0.0, 0.0]), &[]).unwrap();
     assert_eq!((sol.path, sol.kind), (QpPath::Clarabel, QpKind::Hard));
 }
+
+/// A form's solver refuses vectors of the wrong size (either one), and the debug print names the sizes.
+#[test]
+fn a_form_refuses_vectors_of_the_wrong_size() {
+    let s = setup();
+    let mut qp = equality_qp(&s, QpSolverKind::Clarabel);
+    let (q, b) = qp.vectors(QpKind::Hard, &DVector::zeros(6), &[]);
+    let hard = qp.hard.as_mut().unwrap();
+    assert!(hard.solve(&q, &b).is_ok());
+    assert!(matches!(hard.solve(&DVector::zeros(q.len() + 1), &b), Err(QpError::Dimensions(_))));
+    assert!(matches!(hard.solve(&q, &DVector::zeros(b.len() + 1)), Err(QpError::Dimensions(_))));
+    let text = format!("{qp:?}");
+    assert!(text.contains("MpcQp") && text.contains("np: 9") && text.contains("equality: Some(3)"), "{text}");
+}
