@@ -49,6 +49,8 @@ pub struct SemiDecentralizedMpc {
     neighbour_updates: usize,
     /// The coupling c of κ_i = c·w_ii.
     coupling: f64,
+    /// The known additive terms d(0 … N_p − 1) of the step in progress (kept to spare N_p allocations a step).
+    d: Vec<DVector<f64>>,
 }
 
 fn own_model(design: &TeamDesign, w: &DMatrix<f64>, index: usize, gamma: &[f64; 3], coupling: f64) -> ErrorModel {
@@ -143,6 +145,7 @@ impl SemiDecentralizedMpc {
             w,
             b,
             np: design.control.mpc.np,
+            d: vec![DVector::zeros(6); design.control.mpc.np],
             knowledge,
             qp,
             report: UnitStats {
@@ -283,7 +286,8 @@ impl Controller for SemiDecentralizedMpc {
         self.observe_neighbour_gammas(obs.received);
         let e0 = self.knowledge.formation_error(&self.w, self.index, &self.closed, k);
         // Σ_{j∈N_i} w_ij B δũ_j(k+h | k−1), h = 0 … N_p − 1 [3.24b].
-        let mut d = vec![DVector::zeros(6); self.np];
+        let d = &mut self.d;
+        d.iter_mut().for_each(|v| v.fill(0.0));
         for &j in &self.neighbours {
             let wij = self.w[(self.index, j)];
             let bj = faulty_b(&self.b, &self.gammas[j]);
@@ -292,7 +296,7 @@ impl Controller for SemiDecentralizedMpc {
             }
         }
         let e0 = DVector::from_column_slice(e0.as_slice());
-        let sol = self.qp.solve(&e0, &d).map_err(|e| solve_error(k, e))?;
+        let sol = self.qp.solve(&e0, &self.d).map_err(|e| solve_error(k, e))?;
         sol.count_in(&mut self.report);
         let plan: Vec<Input> = sol.sequence.iter().map(|v| Input::new(v[0], v[1], v[2])).collect();
         let own_gamma = self.gammas[self.index];
