@@ -146,8 +146,50 @@ fn failures_are_typed() {
     );
     let neg = LqGame { r: vec![m1(1.0), m1(-1.0)], ..bad.clone() };
     assert_eq!(solve_nash(&neg, &SolverOptions::default()), Err(GameError::RNotPositiveDefinite(1)));
-    let dims = LqGame { q: vec![m1(1.0)], ..bad };
+    let dims = LqGame { q: vec![m1(1.0)], ..bad.clone() };
     assert!(matches!(solve_nash(&dims, &SolverOptions::default()), Err(GameError::Dimensions(_))));
+}
+
+/// Each size check on its own: one wrong dimension, everything else right, is refused (and the right game
+/// passes).
+#[test]
+fn every_size_check_refuses_on_its_own() {
+    let ok = LqGame {
+        a: DMatrix::identity(2, 2),
+        b: vec![DMatrix::from_element(2, 1, 1.0), DMatrix::from_element(2, 1, 0.5)],
+        q: vec![DMatrix::identity(2, 2), DMatrix::identity(2, 2)],
+        r: vec![m1(1.0), m1(2.0)],
+    };
+    assert_eq!(ok.validate(), Ok(()));
+    let wrong = [
+        LqGame { a: DMatrix::zeros(2, 3), ..ok.clone() },
+        LqGame { b: vec![], q: vec![], r: vec![], ..ok.clone() },
+        LqGame { q: vec![DMatrix::identity(2, 2)], ..ok.clone() },
+        LqGame { r: vec![m1(1.0)], ..ok.clone() },
+        LqGame { b: vec![DMatrix::from_element(3, 1, 1.0), ok.b[1].clone()], ..ok.clone() },
+        LqGame { q: vec![DMatrix::identity(3, 3), ok.q[1].clone()], ..ok.clone() },
+        LqGame { r: vec![DMatrix::identity(2, 2), ok.r[1].clone()], ..ok.clone() },
+    ];
+    for (k, g) in wrong.iter().enumerate() {
+        assert!(matches!(g.validate(), Err(GameError::Dimensions(_))), "case {k}: {:?}", g.validate());
+    }
+}
+
+/// The residuals of [2.48] and [2.49] of a scalar two-player game at a P, K that is not a solution, worked out
+/// by hand: a = 1.2, b = (1, 0.5), q = (1, 2), r = (1, 1), P = (3, 4), K = (0.5, 0.2). [2.48]: M = [[4, 1.5],
+/// [2, 2]], right side (3.6, 2.4), M K − rhs = (−1.3, −1.0), relative 1.3 / 3.6. [2.49]: A_cl = 0.6, so
+/// 0.36·3 + 1 + 0.25 − 3 = −0.67 (relative 0.67 / 3) and 0.36·4 + 2 + 0.04 − 4 = −0.52 (relative 0.13).
+#[test]
+fn residuals_of_a_non_solution_by_hand() {
+    let g = LqGame { a: m1(1.2), b: vec![m1(1.0), m1(0.5)], q: vec![m1(1.0), m1(2.0)], r: vec![m1(1.0), m1(1.0)] };
+    let (r48, r49) = g.residuals(&[m1(0.5), m1(0.2)], &[m1(3.0), m1(4.0)]);
+    assert!((r48 - 1.3 / 3.6).abs() < 1e-14, "{r48}");
+    assert!((r49 - 0.67 / 3.0).abs() < 1e-14, "{r49}");
+    // Below 1, the normalisation is by 1: P = (0.5, 0.5), K = (0, 0): M K − rhs = −(0.6, 0.3), A_cl = 1.2.
+    let (r48, r49) = g.residuals(&[m1(0.0), m1(0.0)], &[m1(0.5), m1(0.5)]);
+    assert!((r48 - 0.6).abs() < 1e-14, "{r48}");
+    // 1.44·0.5 + 2 − 0.5 = 2.22 for player 2, 1.44·0.5 + 1 − 0.5 = 1.22 for player 1.
+    assert!((r49 - 2.22).abs() < 1e-14, "{r49}");
 }
 
 #[test]
