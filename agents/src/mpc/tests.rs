@@ -185,6 +185,11 @@ fn shifted_bounds_keep_the_command_inside_the_saturation_limits() {
     assert_eq!(d.share.unwrap().gamma_hat, Some(g));
 }
 
+/// The virtual leader x^*(k) of `design`.
+fn units_leader(design: &TeamDesign, k: u64) -> State {
+    crate::formation::VirtualLeader::new(design.model.clone(), design.leader_initial, design.u_star).at(k)
+}
+
 /// Each scheme counts every solve in its unit statistics by the path that produced it (interior, active set
 /// or Clarabel), and with `solver = "checked"` reports a difference to Clarabel; the reference mode takes no
 /// fast path. A large first error saturates the thrusters, so the active set is among the paths.
@@ -196,15 +201,23 @@ fn every_solve_is_counted_by_its_path() {
         for kind in [SchemeKind::MpcSemi, SchemeKind::MpcDecentralized, SchemeKind::MpcCentralized] {
             let mut units = kind.build(&design).unwrap();
             let ids = design.graph.ids().to_vec();
-            let all: Vec<MeasuredState> = (0..5)
-                .map(|i| MeasuredState {
-                    vehicle: ids[i],
-                    age: 0,
-                    state: State::new(8.0, -3.0 + i as f64, 0.4, 0.0, 0.0, 0.0),
-                })
-                .collect();
+            // Two steps 8 m off (saturated), then two on the reference (the interior law).
+            let at = |k: u64| -> Vec<MeasuredState> {
+                (0..5)
+                    .map(|i| MeasuredState {
+                        vehicle: ids[i],
+                        age: 0,
+                        state: if k < 2 {
+                            State::new(8.0, -3.0 + i as f64, 0.4, 0.0, 0.0, 0.0)
+                        } else {
+                            design.formation.desired(i, &units_leader(&design, k))
+                        },
+                    })
+                    .collect()
+            };
             let steps = 4u64;
             for k in 0..steps {
+                let all = at(k);
                 for (i, u) in units.iter_mut().enumerate() {
                     let meas = if kind.is_centralized() { all.clone() } else { vec![all[i]] };
                     u.step(&Observation { step: k, measurements: &meas, received: &[] }).unwrap();
@@ -217,7 +230,7 @@ fn every_solve_is_counted_by_its_path() {
                 QpSolverKind::Clarabel => assert_eq!((r.qp_clarabel, r.qp_check_difference), (steps, None), "{what}"),
                 _ => {
                     assert_eq!(r.qp_clarabel, 0, "{what}");
-                    assert!(r.qp_active_set > 0, "{what}: the first steps saturate");
+                    assert!(r.qp_active_set > 0 && r.qp_unconstrained > 0, "{what}: both fast paths: {r:?}");
                 }
             }
             match (solver, r.qp_check_difference) {
