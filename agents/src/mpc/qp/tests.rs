@@ -301,3 +301,43 @@ fn a_form_refuses_vectors_of_the_wrong_size() {
     let text = format!("{qp:?}");
     assert!(text.contains("MpcQp") && text.contains("np: 9") && text.contains("equality: Some(3)"), "{text}");
 }
+
+/// The linear law of the design-time checks (`unconstrained`, `unconstrained_decision`) is the QP's own
+/// solution wherever no bound is active: for the plain form it equals the fast path's interior answer, for the
+/// hard terminal equality it equals Clarabel's solve of the equality-constrained QP (an independent solver),
+/// and its expansion is the held sequence.
+#[test]
+fn the_linear_law_is_the_qp_solution_away_from_the_bounds() {
+    let s = setup();
+    let e0 = DVector::from_vec(vec![0.01, -0.01, 0.002, 0.0, 0.0, 0.0]);
+    let d: Vec<DVector<f64>> = (0..9).map(|h| DVector::from_fn(6, |i, _| 1e-4 * (h as f64 - i as f64))).collect();
+    for kind in [QpKind::Plain, QpKind::Hard] {
+        let mut qp = if kind == QpKind::Hard {
+            equality_qp(&s, QpSolverKind::Clarabel)
+        } else {
+            MpcQp::new(QpSpec {
+                pred: Prediction::new(&s.a, &s.b, 9, 3),
+                q_state: &s.q,
+                r: &s.r,
+                terminal: TerminalCost::dare(&s.a, &s.b, &s.q, &s.r).unwrap(),
+                lb: &s.lb,
+                ub: &s.ub,
+                mode: TerminalMode::Dare,
+                soft_penalty: 1e7,
+                solver: QpSolverKind::Fast,
+            })
+            .unwrap()
+        };
+        let law = qp.unconstrained_decision(&e0, &d).unwrap();
+        let sol = qp.solve(&e0, &d).unwrap();
+        assert_eq!(sol.kind, kind);
+        if kind == QpKind::Plain {
+            assert_eq!(sol.path, QpPath::Unconstrained);
+        }
+        assert!((&law - &sol.u).amax() < 1e-6 * (1.0 + sol.u.amax()), "{kind:?}: law {law} vs QP {}", sol.u);
+        assert!(law.amax() > 1e-3, "{kind:?}: a trivial law would pass");
+        let seq = qp.unconstrained(&e0, &d).unwrap();
+        assert_eq!(seq.len(), 9);
+        assert_eq!(seq, qp.prediction().expand(&law));
+    }
+}
