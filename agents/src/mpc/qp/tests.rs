@@ -312,22 +312,24 @@ fn the_linear_law_is_the_qp_solution_away_from_the_bounds() {
     let e0 = DVector::from_vec(vec![0.01, -0.01, 0.002, 0.0, 0.0, 0.0]);
     let d: Vec<DVector<f64>> = (0..9).map(|h| DVector::from_fn(6, |i, _| 1e-4 * (h as f64 - i as f64))).collect();
     for kind in [QpKind::Plain, QpKind::Hard] {
-        let mut qp = if kind == QpKind::Hard {
-            equality_qp(&s, QpSolverKind::Clarabel)
-        } else {
-            MpcQp::new(QpSpec {
-                pred: Prediction::new(&s.a, &s.b, 9, 3),
-                q_state: &s.q,
-                r: &s.r,
-                terminal: TerminalCost::dare(&s.a, &s.b, &s.q, &s.r).unwrap(),
-                lb: &s.lb,
-                ub: &s.ub,
-                mode: TerminalMode::Dare,
-                soft_penalty: 1e7,
-                solver: QpSolverKind::Fast,
-            })
-            .unwrap()
+        // N_c = 4 for the hard form: with N_c = 1 its three equality rows fix δu alone, and the cost would not
+        // enter the law at all.
+        let (terminal, mode, nc) = match kind {
+            QpKind::Hard => (TerminalCost::theorem_2_1(&s.a, &s.q, 1, true).unwrap(), TerminalMode::Equality, 4),
+            _ => (TerminalCost::dare(&s.a, &s.b, &s.q, &s.r).unwrap(), TerminalMode::Dare, 3),
         };
+        let mut qp = MpcQp::new(QpSpec {
+            pred: Prediction::new(&s.a, &s.b, 9, nc),
+            q_state: &s.q,
+            r: &s.r,
+            terminal,
+            lb: &s.lb,
+            ub: &s.ub,
+            mode,
+            soft_penalty: 1e7,
+            solver: QpSolverKind::Fast,
+        })
+        .unwrap();
         let law = qp.unconstrained_decision(&e0, &d).unwrap();
         let sol = qp.solve(&e0, &d).unwrap();
         assert_eq!(sol.kind, kind);
