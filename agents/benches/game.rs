@@ -10,26 +10,13 @@ use auv_agents::game::model::{VehicleBlocks, sub_game};
 use auv_agents::game::semi::design_exchange;
 use auv_agents::game::{decentralized, solve_nash};
 use auv_agents::scheme::ControlConfig;
-use auv_agents::{Formation, FormationGraph, SchemeKind, TeamDesign, Topology};
-use auv_plant::{Input, OperatingPoint, State, VehicleId, VehicleParams, zoh};
+use auv_agents::{SchemeKind, Topology};
+use auv_plant::State;
+use common::design;
 use criterion::{Criterion, criterion_group, criterion_main};
-use nalgebra::Vector3;
 use std::hint::black_box;
 
-fn design(n: usize, topology: &Topology) -> TeamDesign {
-    let ids: Vec<VehicleId> = (1..=n as i64).filter_map(|i| VehicleId::new(i).ok()).collect();
-    let graph = FormationGraph::new(&ids, topology, &vec![1.0; n]).expect("valid graph");
-    TeamDesign {
-        graph,
-        formation: Formation::from_offsets((0..n).map(|i| Vector3::new(0.0, 2.0 * i as f64, 0.0)).collect()),
-        model: zoh(&VehicleParams::default(), &OperatingPoint::default(), 0.2),
-        leader_initial: State::new(0.0, 0.0, 0.0, 1.0, 0.0, 0.0),
-        leader_estimated: Vec::new(),
-        u_star: Input::new(170.0, 0.0, 0.0),
-        vehicle: VehicleParams::default(),
-        control: ControlConfig::default(),
-    }
-}
+mod common;
 
 fn central_game(n: usize) -> auv_agents::game::LqGame {
     let d = design(n, &Topology::Complete);

@@ -5,12 +5,13 @@
 //! `cargo bench -p auv-agents --bench memory` prints one line per scheme and team size.
 
 use auv_agents::controller::{MeasuredState, Observation, Received};
-use auv_agents::scheme::ControlConfig;
-use auv_agents::{Formation, FormationGraph, SchemeKind, TeamDesign, Topology};
-use auv_plant::{Input, OperatingPoint, State, VehicleId, VehicleParams, zoh};
-use nalgebra::Vector3;
+use auv_agents::{SchemeKind, Topology};
+use auv_plant::State;
+use common::design;
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicIsize, Ordering};
+
+mod common;
 
 /// System allocator that keeps the number of bytes currently allocated.
 struct Counting;
@@ -49,24 +50,9 @@ fn live() -> isize {
     LIVE.load(Ordering::Relaxed)
 }
 
-fn design(n: usize) -> TeamDesign {
-    let ids: Vec<VehicleId> = (1..=n as i64).filter_map(|i| VehicleId::new(i).ok()).collect();
-    let graph = FormationGraph::new(&ids, &Topology::Ring, &vec![1.0; n]).expect("valid graph");
-    TeamDesign {
-        graph,
-        formation: Formation::from_offsets((0..n).map(|i| Vector3::new(0.0, 2.0 * i as f64, 0.0)).collect()),
-        model: zoh(&VehicleParams::default(), &OperatingPoint::default(), 0.2),
-        leader_initial: State::new(0.0, 0.0, 0.0, 1.0, 0.0, 0.0),
-        leader_estimated: Vec::new(),
-        u_star: Input::new(170.0, 0.0, 0.0),
-        vehicle: VehicleParams::default(),
-        control: ControlConfig::default(),
-    }
-}
-
 /// (bytes per unit after the design, after 50 steps; peak bytes above the start while designing and stepping).
 fn per_unit(scheme: SchemeKind, n: usize) -> (f64, f64, f64) {
-    let d = design(n);
+    let d = design(n, &Topology::Ring);
     let ids = d.graph.ids().to_vec();
     let before = live();
     PEAK.store(before, Ordering::Relaxed);
