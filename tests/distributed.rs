@@ -460,8 +460,10 @@ fn field_certificates(dir: &Path) -> Option<()> {
 }
 
 /// The hardened field profile of configs/zenoh/ end to end, as shipped (only paths, port and secrets
-/// substituted): TLS with a CA, user/password authentication, and the ACL. A short scenario runs with the
-/// plant and five vehicles each under its own credentials; vehicle 3's credentials cannot speak for vehicle 2
+/// substituted): TLS with a CA, user/password authentication, and the ACL, which denies the vehicles ground
+/// truth (`plant/0/truth`, both ways) as a real vehicle has none. A short scenario runs with the plant (its
+/// channel task the only reader of truth besides it) and five vehicles each under its own credentials;
+/// vehicle 3's credentials cannot speak for vehicle 2
 /// (its liveliness token and commands are denied, so the plant names agent 2 as missing); and a wrong
 /// password cannot join.
 #[test]

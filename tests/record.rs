@@ -50,7 +50,12 @@ fn pythons_mcap_reader_finds_every_channel_with_steps_times_vehicles_messages() 
         shares += count(&format!("auvtb/t1/link/{id}/tx"));
         // One summary per unit, written once however often it was repeated.
         assert_eq!(count(&format!("auvtb/t1/agent/{id}/summary")), 1);
+        // The channel's bundle for this vehicle, every step, empty or not.
+        assert_eq!(count(&format!("auvtb/t1/link/{id}/rx")), steps);
     }
+    // The channel's per-packet outcomes, every step, and its summary (the run's link figures).
+    assert_eq!(count("auvtb/t1/link/0/events"), steps);
+    assert_eq!(count("auvtb/t1/channel/0/summary"), 1);
     assert_eq!(measurements, steps * vehicles);
     assert_eq!(commands, steps * vehicles);
     // mpc-semi shares every step on the ideal link.
@@ -69,8 +74,9 @@ fn pythons_mcap_reader_finds_every_channel_with_steps_times_vehicles_messages() 
     assert_eq!(ch["auvtb/t1/plant/0/clock"]["last_log_time"], 9_800_000_000u64);
     // Every channel found, and the file's own statistics agree.
     let topics = ch.as_object().unwrap().len() as u64;
-    // truth, clock, summary_ack, 2 Foxglove, and per vehicle: measurement, command, tx, summary.
-    assert_eq!(topics, 5 + 4 * vehicles, "{ch}");
+    // truth, clock, summary_ack, 2 Foxglove, the channel's events and summary, and per vehicle:
+    // measurement, command, tx, rx, summary.
+    assert_eq!(topics, 7 + 5 * vehicles, "{ch}");
     assert_eq!(v["statistics_channel_count"], topics);
     let total: u64 = ch.as_object().unwrap().values().map(|c| c["count"].as_u64().unwrap()).sum();
     assert_eq!(v["statistics_message_count"], total);
@@ -215,4 +221,55 @@ fn bad_record_and_replay_arguments_are_one_line_errors() {
     let o = Command::new(bin()).args(["run", "--record", "loud"]).output().unwrap();
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("unknown record level \"loud\""));
+}
+
+/// The channel's per-packet outcomes (`link/0/events`) account for every packet of the formation graph's
+/// links: on a lossy profile, the deliveries and drops the recording lists per directed link are the
+/// engine's own counters in metrics.json (an independent tally: counters kept by the engine, events
+/// logged packet by packet), every delay is positive, and something was dropped, with a reason.
+#[test]
+fn link_events_account_for_every_packet_of_the_graphs_links() {
+    use auv_plant::wire::{TeamId, decode};
+    use auv_testbed::net::messages::LinkEventsMsg;
+    let (d, file) = recorded_run("link-events", 20.0, &["--links", "evologics-s2c-im"]);
+    let rec = replay::read_file(&file).unwrap();
+    let team = TeamId::new("t1").unwrap();
+    let mut delivered: std::collections::BTreeMap<(u64, u64), u64> = Default::default();
+    let mut dropped_at_receiver: std::collections::BTreeMap<(u64, u64), u64> = Default::default();
+    let mut reasons = std::collections::BTreeSet::new();
+    let mut steps = 0;
+    for m in rec.messages.iter().filter(|m| m.topic == "auvtb/t1/link/0/events") {
+        let (_, ev) = decode::<LinkEventsMsg>(&m.data, &team, Some(0)).unwrap();
+        steps += 1;
+        for e in ev.delivered {
+            assert!(e.delay_s > 0.0, "{e:?}");
+            *delivered.entry((u64::from(e.src), u64::from(e.dst))).or_default() += 1;
+        }
+        for e in ev.dropped {
+            reasons.insert(format!("{:?}", e.reason));
+            if let Some(dst) = e.dst {
+                *dropped_at_receiver.entry((u64::from(e.src.get()), u64::from(dst.get()))).or_default() += 1;
+            }
+        }
+    }
+    assert_eq!(steps, 100);
+    assert!(!reasons.is_empty(), "nothing was dropped on the lossy profile");
+    let metrics: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("o/metrics.json")).unwrap()).unwrap();
+    let mut compared = 0;
+    for l in metrics["links"]["links"].as_array().unwrap() {
+        let key = (l["src"].as_u64().unwrap(), l["dst"].as_u64().unwrap());
+        // The ring: only neighbours' links are in the events.
+        if !(key.0.abs_diff(key.1) == 1 || key.0.abs_diff(key.1) == 4) {
+            continue;
+        }
+        compared += 1;
+        assert_eq!(delivered.get(&key).copied().unwrap_or(0), l["delivered"].as_u64().unwrap(), "{key:?}: {l}");
+        let at_receiver: u64 = ["loss", "collision", "out_of_range", "outage", "half_duplex"]
+            .iter()
+            .map(|r| l["dropped"][r].as_u64().unwrap_or(0))
+            .sum();
+        assert_eq!(dropped_at_receiver.get(&key).copied().unwrap_or(0), at_receiver, "{key:?}: {l}");
+    }
+    assert_eq!(compared, 10, "the ring of five has ten directed links");
 }

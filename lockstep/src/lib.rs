@@ -7,6 +7,7 @@
 //! |---|---|
 //! | [`config`] | scenario TOML: typed sections with the thesis's defaults, validation naming field and fix |
 //! | [`links`] | the acoustic link layer of a run: channel engine, ground-truth distances, link figures |
+//! | [`modem`] | the emulated channel as an `auv_modem::Modem`: the team's shared water, one modem handle per node |
 //! | [`payload`] | fitting a share to a modem's payload: the leader estimate on leader turns, the rest in order |
 //! | [`schedule`] | when a vehicle offers its share: a period, its own TDMA slots, event-triggered sharing |
 //! | [`runner`] | the lockstep loop: the plant's half ([`runner::PlantLoop`]), a unit's half ([`runner::UnitDriver`]), and both in one process ([`runner::run`]) |
@@ -14,6 +15,7 @@
 
 pub mod config;
 pub mod links;
+pub mod modem;
 pub mod payload;
 pub mod runner;
 pub mod schedule;

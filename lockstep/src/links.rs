@@ -35,6 +35,23 @@ pub struct Arrival {
     pub sent_step: u64,
     /// Content.
     pub share: Share,
+    /// Arrival time − send time [s].
+    pub delay_s: f64,
+}
+
+/// A packet that did not reach a receiver ([`LinkLayer::take_drops`]).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct PacketDrop {
+    /// Sender.
+    pub src: VehicleId,
+    /// Receiver; `None` for a drop at the sender (queue, size), which concerns every receiver.
+    pub dst: Option<VehicleId>,
+    /// Step the sender sent it at.
+    pub sent_step: u64,
+    /// Why.
+    pub reason: auv_agents::link::DropReason,
+    /// When it was decided [s].
+    pub time: f64,
 }
 
 /// Per-link figures for metrics.json.
@@ -197,6 +214,7 @@ impl LinkLayer {
                     src: f.src,
                     sent_step: f.seen_step(k),
                     share: f.share.clone(),
+                    delay_s: d.arrival - d.sent,
                 })
             })
             .collect()
@@ -253,9 +271,26 @@ impl LinkLayer {
             Err(_) => {}
         }
         // Forget what can no longer arrive (anything older than the longest conceivable delay: 10 min).
+        // Ids are ordered by step: everything below the horizon's first id goes at once.
         let horizon = k.saturating_sub((600.0 / self.ts) as u64);
-        self.in_flight.retain(|id, _| (id >> 16) >= horizon);
+        if self.in_flight.first_key_value().is_some_and(|(id, _)| (id >> 16) < horizon) {
+            self.in_flight = self.in_flight.split_off(&(horizon << 16));
+        }
         r
+    }
+
+    /// Starts logging every packet drop, for [`Self::take_drops`].
+    pub fn log_drops(&mut self) {
+        self.channel.record_drops(true);
+    }
+
+    /// The drops decided since the last call (nothing unless [`Self::log_drops`] was called).
+    pub fn take_drops(&mut self) -> Vec<PacketDrop> {
+        self.channel
+            .take_drops()
+            .into_iter()
+            .map(|d| PacketDrop { src: d.src, dst: d.dst, sent_step: d.msg_id >> 16, reason: d.reason, time: d.time })
+            .collect()
     }
 
     /// The figures for metrics.json; `only_dst` keeps the links into one receiver.

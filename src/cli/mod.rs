@@ -134,14 +134,31 @@ pub enum Command {
         /// What of the traffic the plant records into <out>/run.mcap: off, summary or full.
         #[arg(long, value_parser = run::parse_level, default_value = "full")]
         record: auv_testbed::record::RecordLevel,
+        /// Where the acoustic channel of a distributed scheme runs: `here` (a task of this process, on its
+        /// session) or `external` (an `auvtb channel` process of its own).
+        #[arg(long, value_enum, default_value = "here")]
+        channel: net::ChannelPlace,
     },
     /// Run the controller of vehicle N over Zenoh (distributed schemes).
     Agent {
         /// Vehicle id.
         #[arg(long)]
         id: auv_plant::VehicleId,
+        /// Send and receive this vehicle's shares through a real acoustic modem instead of the channel role:
+        /// evologics://HOST[:PORT] (the S2C AT interface over TCP, port 9200 by default).
+        #[arg(long)]
+        modem: Option<String>,
         #[command(flatten)]
         net: net::NetArgs,
+    },
+    /// Run the acoustic channel over Zenoh (distributed schemes): the only role besides the plant that reads
+    /// ground truth; it takes every agent's transmission and hands each agent what reached it.
+    Channel {
+        #[command(flatten)]
+        net: net::NetArgs,
+        /// Do not publish the per-packet outcomes on link/0/events (deliveries with delay, drops with reason).
+        #[arg(long)]
+        no_link_events: bool,
     },
     /// Run the central unit over Zenoh (centralized schemes).
     Central {
@@ -260,11 +277,12 @@ pub enum Command {
 pub fn dispatch(command: Command) -> Result<bool> {
     match command {
         Command::Run(a) => run::cmd_run(a),
-        Command::Plant { net, out, json, record } => net::cmd_plant(net, out, json, record),
+        Command::Plant { net, out, json, record, channel } => net::cmd_plant(net, out, json, record, channel),
         Command::Record(args) => record::cmd_record(args),
         Command::Replay(args) => record::cmd_replay(args),
-        Command::Agent { id, net } => net::cmd_unit(net::Role::Agent(id), net),
-        Command::Central { net } => net::cmd_unit(net::Role::Central, net),
+        Command::Agent { id, net, modem } => net::cmd_unit(net::Role::Agent(id), net, modem),
+        Command::Central { net } => net::cmd_unit(net::Role::Central, net, None),
+        Command::Channel { net, no_link_events } => net::cmd_channel(net, !no_link_events),
         Command::Router { listen, zenoh } => net::cmd_router(listen, zenoh),
         Command::Model { config, json } => design::cmd_model(config, json).map(|()| true),
         Command::Gains { config, scheme, gamma, estimated, json } => {

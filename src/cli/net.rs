@@ -1,4 +1,4 @@
-//! `auvtb plant`, `auvtb agent`, `auvtb central` and `auvtb router`: the roles of a distributed run over
+//! `auvtb plant`, `auvtb agent`, `auvtb channel`, `auvtb central` and `auvtb router`: the roles of a distributed run over
 //! Zenoh.
 
 use super::ScenarioArgs;
@@ -63,6 +63,7 @@ pub fn net_options(team: &str, barrier: f64, startup: f64, realtime: bool, hil: 
         realtime,
         hil,
         feedback_fdi: auv_agents::fdi::FeedbackFdiConfig::default(),
+        link_events: false,
     })
 }
 
@@ -80,8 +81,8 @@ pub enum Role {
     Central,
 }
 
-/// `auvtb agent` and `auvtb central`.
-pub fn cmd_unit(role: Role, net: NetArgs) -> Result<bool> {
+/// `auvtb agent` (with `modem`: `--modem URL`) and `auvtb central`.
+pub fn cmd_unit(role: Role, net: NetArgs, modem: Option<String>) -> Result<bool> {
     let r = net.scenario.resolve()?;
     let opts = net.options()?;
     let want = match role {
@@ -101,9 +102,26 @@ pub fn cmd_unit(role: Role, net: NetArgs) -> Result<bool> {
             ControlUnit::Central
         }
     };
+    let endpoint = match (&modem, want) {
+        (Some(url), ControlUnit::Agent(_)) => {
+            Some(auv_modem::evologics::parse_url(url).map_err(|e| anyhow!("--modem {url}: {e}"))?)
+        }
+        _ => None,
+    };
     let cfg = auv_testbed::net::role_config(net.zenoh.as_deref())?;
     let rt = runtime()?;
     rt.block_on(async {
+        let link = match (endpoint, want) {
+            (Some(endpoint), ControlUnit::Agent(vid)) => {
+                let label = format!("evologics://{}", endpoint.socket_addr());
+                let config = auv_modem::evologics::DriverConfig::new(endpoint);
+                let m = auv_modem::evologics::EvoLogicsModem::connect(config)
+                    .await
+                    .map_err(|e| anyhow!("--modem {label}: {e} (is the modem reachable and in command mode?)"))?;
+                Some(auv_testbed::net::modem_link::ModemLink::new(Box::new(m), vid, label))
+            }
+            _ => None,
+        };
         let session = auv_testbed::net::open(cfg).await?;
         let units = r.scheme.build(&r.design).map_err(|e| anyhow!("{e}"))?;
         let controller = units
@@ -111,14 +129,49 @@ pub fn cmd_unit(role: Role, net: NetArgs) -> Result<bool> {
             .find(|u| u.unit() == want)
             .ok_or_else(|| anyhow!("scheme {} has no unit for {want:?}", r.scheme))?;
         let driver = runner::UnitDriver::new(controller, &r);
-        auv_testbed::net::unit::run_unit(&session, &r, driver, &opts).await?;
+        auv_testbed::net::unit::run_unit_with_modem(&session, &r, driver, &opts, link).await?;
         let _ = session.close().await;
         Ok(true)
     })
 }
 
+/// `auvtb channel`.
+pub fn cmd_channel(net: NetArgs, link_events: bool) -> Result<bool> {
+    let r = net.scenario.resolve()?;
+    let mut opts = net.options()?;
+    opts.link_events = link_events;
+    if !auv_testbed::net::channel::has_channel(&r) {
+        return Err(anyhow!(
+            "scheme {} is centralized: it has no acoustic channel between agents; run only `auvtb plant` and `auvtb central`",
+            r.scheme
+        ));
+    }
+    let cfg = auv_testbed::net::role_config(net.zenoh.as_deref())?;
+    runtime()?.block_on(async {
+        let session = auv_testbed::net::open(cfg).await?;
+        auv_testbed::net::channel::run_channel(&session, &r, &opts).await?;
+        let _ = session.close().await;
+        Ok(true)
+    })
+}
+
+/// Where `auvtb plant` expects the acoustic channel.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum ChannelPlace {
+    /// A task of the plant's process, on its session (the simulation machine is the water).
+    Here,
+    /// A separate `auvtb channel` process.
+    External,
+}
+
 /// `auvtb plant`; `record` chooses what of the traffic its session records into `<out>/run.mcap`.
-pub fn cmd_plant(net: NetArgs, out: Option<PathBuf>, json: bool, record: RecordLevel) -> Result<bool> {
+pub fn cmd_plant(
+    net: NetArgs,
+    out: Option<PathBuf>,
+    json: bool,
+    record: RecordLevel,
+    channel: ChannelPlace,
+) -> Result<bool> {
     let r = net.scenario.resolve()?;
     let opts = net.options()?;
     let cfg = auv_testbed::net::role_config(net.zenoh.as_deref())?;
@@ -126,7 +179,24 @@ pub fn cmd_plant(net: NetArgs, out: Option<PathBuf>, json: bool, record: RecordL
     let (result, recording) = rt.block_on(async {
         let session = auv_testbed::net::open(cfg).await?;
         let live = auv_testbed::record::live::start_in_memory(&session, &r, &opts.team, record).await?;
+        let channel_task = (channel == ChannelPlace::Here && auv_testbed::net::channel::has_channel(&r)).then(|| {
+            let (s, r2) = (session.clone(), r.clone());
+            let mut o2 = opts.clone();
+            o2.link_events = record == RecordLevel::Full;
+            tokio::spawn(async move { auv_testbed::net::channel::run_channel(&s, &r2, &o2).await })
+        });
         let served = auv_testbed::net::plant_server::serve(&session, &r, &opts).await;
+        if let Some(t) = channel_task {
+            if served.is_err() {
+                t.abort();
+            }
+            match t.await {
+                Err(e) if e.is_cancelled() => {}
+                Ok(Ok(())) => {}
+                Ok(Err(e)) => eprintln!("warning: channel: {e:#}"),
+                Err(e) => eprintln!("warning: channel task: {e}"),
+            }
+        }
         let recording = match live {
             Some(l) => l.finish_in_memory().await,
             None => None,

@@ -1,5 +1,5 @@
-//! The embedded default: an in-process Zenoh router on a free loopback port, the plant server and every
-//! control unit as tasks, each over its own real Zenoh session — one command, no external daemon.
+//! The embedded default: an in-process Zenoh router on a free loopback port, the plant server, the
+//! acoustic channel and every control unit as tasks, each over its own real Zenoh session — one command, no external daemon.
 
 use super::plant_server::{NetStats, serve};
 use super::unit::run_unit;
@@ -88,9 +88,21 @@ pub async fn run_with(
             hardware.push(task);
         }
     }
+    let mut opts = opts.clone();
+    opts.link_events |= record == RecordLevel::Full;
+    let opts = &opts;
     let units: Vec<UnitDriver> =
         r.scheme.build(&r.design).map_err(|e| anyhow!("{e}"))?.into_iter().map(|c| UnitDriver::new(c, r)).collect();
     let mut tasks = Vec::new();
+    if super::channel::has_channel(r) {
+        let session = open(config("client", &endpoint)?).await?;
+        let (r2, o2) = (r.clone(), opts.clone());
+        tasks.push(tokio::spawn(async move {
+            let out = super::channel::run_channel(&session, &r2, &o2).await.map_err(|e| anyhow!("channel: {e}"));
+            let _ = session.close().await;
+            out
+        }));
+    }
     for driver in units {
         let session = open(config("client", &endpoint)?).await?;
         let (r2, o2) = (r.clone(), opts.clone());

@@ -17,40 +17,121 @@ pub struct TxMsg {
 impl Schema for TxMsg {
     const SCHEMA: u16 = wire::schemas::TX;
     fn check(&self) -> Result<(), DecodeError> {
-        let Some(s) = &self.share else { return Ok(()) };
-        if let Some(x) = &s.state {
-            check_finite("share.state", x)?;
+        self.share.as_ref().map_or(Ok(()), check_share)
+    }
+}
+
+/// Sizes, finiteness and ranges of a share received off the wire.
+fn check_share(s: &Share) -> Result<(), DecodeError> {
+    if let Some(x) = &s.state {
+        check_finite("share.state", x)?;
+    }
+    for p in &s.plan {
+        check_finite("share.plan", p)?;
+    }
+    if let Some(e) = &s.error {
+        check_finite("share.error", e)?;
+    }
+    if let Some(g) = &s.gains {
+        check_finite("share.gains.gain", &g.gain)?;
+        if g.gamma_hat.iter().any(|v| !(v.is_finite() && *v > 0.0 && *v <= 1.0)) {
+            return Err(DecodeError::Range(format!(
+                "share.gains.gamma_hat {:?}: each Γ̂ must lie in (0, 1]",
+                g.gamma_hat
+            )));
         }
-        for p in &s.plan {
-            check_finite("share.plan", p)?;
+    }
+    if let Some(l) = &s.leader {
+        check_finite("share.leader.pose", &l.pose)?;
+        if l.hops == u8::MAX {
+            return Err(DecodeError::Range("share.leader.hops 255: at most 254".to_string()));
         }
-        if let Some(e) = &s.error {
-            check_finite("share.error", e)?;
+    }
+    if s.plan.len() > 1000 {
+        return Err(DecodeError::Size { field: "share.plan", got: s.plan.len(), expected: 1000 });
+    }
+    if let Some(g) = &s.gamma_hat
+        && g.iter().any(|v| !(v.is_finite() && *v > 0.0 && *v <= 1.0))
+    {
+        return Err(DecodeError::Range(format!("share.gamma_hat {g:?}: each Γ̂ must lie in (0, 1]")));
+    }
+    Ok(())
+}
+
+/// A share that reached a receiver, as the channel hands it over.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RxShare {
+    /// Sender.
+    pub src: u16,
+    /// Step the sender sent it at (as the receiver reads it off the frame).
+    pub sent_step: u64,
+    /// The share as the frame carried it.
+    pub share: Share,
+}
+
+/// What reached one receiver by step k (schema 13, channel → agent on `link/<dst>/rx`): every share that
+/// arrived in ((k−1)·T_s, k·T_s], in arrival order; sent every step, empty included, so the receiver knows
+/// the step's deliveries are complete.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RxMsg {
+    /// The deliveries.
+    pub arrivals: Vec<RxShare>,
+}
+
+/// The most shares one bundle may carry (one per sender of a 65 535-vehicle team would be more than any
+/// acoustic channel delivers in a step; this bounds what a decoder allocates).
+pub const MAX_ARRIVALS: usize = 4096;
+
+impl Schema for RxMsg {
+    const SCHEMA: u16 = wire::schemas::RX;
+    fn check(&self) -> Result<(), DecodeError> {
+        if self.arrivals.len() > MAX_ARRIVALS {
+            return Err(DecodeError::Size { field: "arrivals", got: self.arrivals.len(), expected: MAX_ARRIVALS });
         }
-        if let Some(g) = &s.gains {
-            check_finite("share.gains.gain", &g.gain)?;
-            if g.gamma_hat.iter().any(|v| !(v.is_finite() && *v > 0.0 && *v <= 1.0)) {
-                return Err(DecodeError::Range(format!(
-                    "share.gains.gamma_hat {:?}: each Γ̂ must lie in (0, 1]",
-                    g.gamma_hat
-                )));
+        for a in &self.arrivals {
+            if a.src == 0 {
+                return Err(DecodeError::Range("arrivals.src 0: vehicle ids are 1..=65535".to_string()));
             }
-        }
-        if let Some(l) = &s.leader {
-            check_finite("share.leader.pose", &l.pose)?;
-            if l.hops == u8::MAX {
-                return Err(DecodeError::Range("share.leader.hops 255: at most 254".to_string()));
-            }
-        }
-        if s.plan.len() > 1000 {
-            return Err(DecodeError::Size { field: "share.plan", got: s.plan.len(), expected: 1000 });
-        }
-        if let Some(g) = &s.gamma_hat
-            && g.iter().any(|v| !(v.is_finite() && *v > 0.0 && *v <= 1.0))
-        {
-            return Err(DecodeError::Range(format!("share.gamma_hat {g:?}: each Γ̂ must lie in (0, 1]")));
+            check_share(&a.share)?;
         }
         Ok(())
+    }
+}
+
+/// One packet's delivery: `[src, dst, sent step]` and its delay.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DeliveryEvent {
+    /// Sender.
+    pub src: u16,
+    /// Receiver.
+    pub dst: u16,
+    /// Step it was sent at.
+    pub sent_step: u64,
+    /// Arrival − send [s].
+    pub delay_s: f64,
+}
+
+/// What the channel did in ((k−1)·T_s, k·T_s] on the formation graph's links (schema 14, `link/0/events`):
+/// every delivery with its delay and every drop with its reason, for recordings, link timelines and monitors. Nobody needs it to run.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LinkEventsMsg {
+    /// Deliveries.
+    pub delivered: Vec<DeliveryEvent>,
+    /// Drops.
+    pub dropped: Vec<crate::links::PacketDrop>,
+}
+
+impl Schema for LinkEventsMsg {
+    const SCHEMA: u16 = wire::schemas::LINK_EVENTS;
+    fn check(&self) -> Result<(), DecodeError> {
+        let delays: Vec<f64> = self.delivered.iter().map(|d| d.delay_s).collect();
+        check_finite("delivered.delay_s", &delays)?;
+        let times: Vec<f64> = self.dropped.iter().map(|d| d.time).collect();
+        check_finite("dropped.time", &times)
     }
 }
 

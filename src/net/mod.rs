@@ -5,8 +5,11 @@
 //! [`crate::runner::UnitDriver`], the same halves the in-process runner uses, so a scenario gives the
 //! same trajectories whether it runs in one process or across machines.
 
+pub mod channel;
+pub mod digest;
 pub mod embedded;
 pub mod messages;
+pub mod modem_link;
 pub mod plant_server;
 pub mod unit;
 
@@ -33,6 +36,8 @@ pub struct NetOptions {
     pub hil: bool,
     /// Settings of the feedback FDI of HIL runs.
     pub feedback_fdi: auv_agents::fdi::FeedbackFdiConfig,
+    /// The channel publishes every step's per-packet outcomes on `link/0/events` (for recordings).
+    pub link_events: bool,
 }
 
 impl Default for NetOptions {
@@ -44,6 +49,7 @@ impl Default for NetOptions {
             realtime: false,
             hil: false,
             feedback_fdi: auv_agents::fdi::FeedbackFdiConfig::default(),
+            link_events: false,
         }
     }
 }
@@ -112,15 +118,122 @@ pub async fn put_lockstep(session: &zenoh::Session, key: impl Into<String>, byte
 /// does not flush), so the last message before a lockstep wait could sit there until a barrier expired.
 pub const RESEND_EVERY: Duration = Duration::from_secs(1);
 
-/// Re-publishes `messages` (key, bytes) with [`put_lockstep`].
-pub async fn resend(session: &zenoh::Session, messages: &[(String, Vec<u8>)]) -> Result<()> {
-    for (key, bytes) in messages {
-        put_lockstep(session, key.clone(), bytes.clone()).await?;
+/// A role's publishers, one per key it publishes, declared on first use: a declared publisher has its
+/// route cached by the session, where a bare `put` on a key resolves the matching subscriptions again
+/// every time (measured: at 100 vehicles that resolution was the largest single cost of a step).
+/// Lockstep delivery as [`put_lockstep`]: reliable, blocking under congestion.
+pub struct Outbox {
+    session: zenoh::Session,
+    publishers: std::sync::Mutex<std::collections::HashMap<String, std::sync::Arc<zenoh::pubsub::Publisher<'static>>>>,
+}
+
+impl Outbox {
+    /// An outbox on `session`.
+    pub fn new(session: &zenoh::Session) -> Self {
+        Self { session: session.clone(), publishers: Default::default() }
     }
-    Ok(())
+
+    async fn publisher(&self, key: &str) -> Result<std::sync::Arc<zenoh::pubsub::Publisher<'static>>> {
+        if let Some(p) = self.publishers.lock().map_err(|_| anyhow!("outbox lock poisoned"))?.get(key) {
+            return Ok(p.clone());
+        }
+        let p = self
+            .session
+            .declare_publisher(key.to_string())
+            .congestion_control(zenoh::qos::CongestionControl::Block)
+            .await
+            .map_err(|e| anyhow!("zenoh: cannot declare a publisher on {key}: {e}"))?;
+        let p = std::sync::Arc::new(p);
+        self.publishers.lock().map_err(|_| anyhow!("outbox lock poisoned"))?.insert(key.to_string(), p.clone());
+        Ok(p)
+    }
+
+    /// Publishes `bytes` on `key`.
+    pub async fn put(&self, key: &str, bytes: Vec<u8>) -> Result<()> {
+        self.publisher(key).await?.put(bytes).await.map_err(|e| anyhow!("zenoh: {e}"))
+    }
+
+    /// Publishes (or re-publishes) `messages` (key, bytes) in order.
+    pub async fn resend(&self, messages: &[(String, Vec<u8>)]) -> Result<()> {
+        for (key, bytes) in messages {
+            self.put(key, bytes.clone()).await?;
+        }
+        Ok(())
+    }
 }
 
 /// Opens a session.
 pub async fn open(cfg: zenoh::Config) -> Result<zenoh::Session> {
     zenoh::open(cfg).await.map_err(|e| anyhow!("cannot open the zenoh session: {e}")).context("zenoh")
+}
+
+/// Samples of several subscriptions, in the order they arrived.
+pub type Samples = tokio::sync::mpsc::UnboundedReceiver<zenoh::sample::Sample>;
+
+/// Subscribes to every key expression of `exprs` into one queue (a role that needs a few exact keys, not a
+/// whole subtree, so that it receives nothing it does not use). The subscriptions last as long as the
+/// returned handles.
+pub async fn subscribe_all(
+    session: &zenoh::Session,
+    exprs: &[String],
+) -> Result<(Samples, Vec<zenoh::pubsub::Subscriber<()>>)> {
+    let (tx, rx) = tokio::sync::mpsc::unbounded_channel();
+    let mut subs = Vec::new();
+    for e in exprs {
+        let tx = tx.clone();
+        let sub = session
+            .declare_subscriber(e.clone())
+            .callback(move |s| {
+                // The receiver is gone only when the role has ended.
+                let _ = tx.send(s);
+            })
+            .await
+            .map_err(|err| anyhow!("zenoh: cannot subscribe to {e}: {err}"))?;
+        subs.push(sub);
+    }
+    Ok((rx, subs))
+}
+
+/// Horizontal positions of the team at one step.
+pub type Positions = Vec<(auv_plant::VehicleId, (f64, f64))>;
+
+/// What the plant's clock or ground truth tells a role at step k ([`plant_news`]).
+pub enum PlantNews {
+    /// The plant stopped early, after this step.
+    Stop(u64),
+    /// The ground truth of a step to come (or this one).
+    Truth(u64, Positions),
+    /// Nothing for this role (an old step, an ordinary clock, another key).
+    Nothing,
+    /// A message that failed strict decoding (to be counted).
+    Rejected,
+}
+
+/// Reads a clock or ground-truth message (`key` already parsed) as a role at step k reads it: a `last`
+/// clock of an earlier step stops the role, a truth of step ≥ k is kept.
+pub fn plant_news(team: &TeamId, key: &auv_plant::wire::keys::Key, bytes: &[u8], k: u64) -> PlantNews {
+    use auv_plant::wire::keys::Key;
+    use auv_plant::wire::{ClockMsg, TruthMsg, decode};
+    match key {
+        Key::Clock => match decode::<ClockMsg>(bytes, team, Some(0)) {
+            Ok((h, c)) if c.last && h.k < k => PlantNews::Stop(h.k),
+            _ => PlantNews::Nothing,
+        },
+        Key::Truth => match decode::<TruthMsg>(bytes, team, Some(0)) {
+            Ok((h, t)) if h.k >= k => {
+                let xy = t
+                    .ids
+                    .iter()
+                    .enumerate()
+                    .filter_map(|(i, id)| {
+                        auv_plant::VehicleId::new(i64::from(*id)).ok().map(|v| (v, (t.xy[2 * i], t.xy[2 * i + 1])))
+                    })
+                    .collect();
+                PlantNews::Truth(h.k, xy)
+            }
+            Ok(_) => PlantNews::Nothing,
+            Err(_) => PlantNews::Rejected,
+        },
+        _ => PlantNews::Nothing,
+    }
 }

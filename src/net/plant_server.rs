@@ -1,6 +1,7 @@
 //! The plant server: the team's clock in lockstep.
 //!
-//! It waits until every expected unit is present (liveliness), then for each step k publishes ground
+//! It waits until every expected unit is present (liveliness) and agrees on what to run
+//! ([`super::digest`]), then for each step k publishes ground
 //! truth, every vehicle's measurement and the clock, waits for one command per vehicle (barrier with a
 //! timeout: a missing command holds the previous one and is counted), and integrates to k+1. At the end
 //! it collects every unit's summary and computes the metrics.
@@ -29,9 +30,20 @@ pub fn expected_units(r: &Resolved) -> Vec<ControlUnit> {
     }
 }
 
-/// The labels of the expected units as a summary acknowledgement names them (`agent/3`, `central/0`).
+/// Every role the plant waits for and takes a summary from, as (role, id): the control units and, for a
+/// distributed scheme, the channel ([`super::channel`]).
+pub fn expected_roles(r: &Resolved) -> Vec<(Role, u16)> {
+    let mut roles: Vec<(Role, u16)> = expected_units(r).iter().map(alive_key).collect();
+    if super::channel::has_channel(r) {
+        roles.push((Role::Channel, 0));
+    }
+    roles
+}
+
+/// The labels of the expected roles as a summary acknowledgement names them (`agent/3`, `central/0`,
+/// `channel/0`).
 pub fn expected_labels(r: &Resolved) -> Vec<String> {
-    expected_units(r).iter().map(alive_key).map(|(role, id)| SummaryAckMsg::label(role, id)).collect()
+    expected_roles(r).into_iter().map(|(role, id)| SummaryAckMsg::label(role, id)).collect()
 }
 
 fn alive_key(u: &ControlUnit) -> (Role, u16) {
@@ -79,10 +91,9 @@ pub async fn serve(session: &zenoh::Session, r: &Resolved, opts: &NetOptions) ->
     };
 
     // Presence of every expected unit (and, in HIL, every vehicle's bridge).
-    let expected = expected_units(r);
+    let expected = expected_roles(r);
     let mut present: BTreeSet<String> = BTreeSet::new();
-    let mut want: BTreeSet<String> =
-        expected.iter().map(alive_key).map(|(role, id)| keys::alive(team, role, id)).collect();
+    let mut want: BTreeSet<String> = expected.iter().map(|(role, id)| keys::alive(team, *role, *id)).collect();
     if opts.hil {
         want.extend(r.ids.iter().map(|id| keys::alive(team, Role::Bridge, id.get())));
     }
@@ -105,13 +116,16 @@ pub async fn serve(session: &zenoh::Session, r: &Resolved, opts: &NetOptions) ->
                     })
                     .collect();
                 return Err(anyhow!(
-                    "plant: {} not present after {:?}: start them (e.g. `auvtb agent --id N`, `auvtb bridge --vehicle N`) against the same router",
+                    "plant: {} not present after {:?}: start them (e.g. `auvtb agent --id N`, `auvtb channel`, `auvtb bridge --vehicle N`) against the same router",
                     missing.join(", "),
                     opts.startup_timeout
                 ));
             }
         }
     }
+    // Config agreement: every unit runs what the plant runs, or the run does not start.
+    super::digest::check_agreement(session, team, r, &expected, opts.startup_timeout.min(summary_timeout(opts)))
+        .await?;
 
     if opts.realtime || opts.hil {
         // The operator's (and the chaos tests') sign that the wall clock now runs.
@@ -129,6 +143,7 @@ pub async fn serve(session: &zenoh::Session, r: &Resolved, opts: &NetOptions) ->
     let n = r.ids.len();
     let index: BTreeMap<VehicleId, usize> = r.ids.iter().enumerate().map(|(i, id)| (*id, i)).collect();
     let mut seq = 0u64;
+    let outbox = super::Outbox::new(session);
     // The commands taken for the last steps, by (step, vehicle index): a unit repeats its last commands while
     // it waits, and a repeat of a command already taken is not a late command.
     let mut taken: BTreeMap<(u64, usize), Input> = BTreeMap::new();
@@ -147,7 +162,7 @@ pub async fn serve(session: &zenoh::Session, r: &Resolved, opts: &NetOptions) ->
         }
         let last = k + 1 == r.steps;
         step_msgs.push((keys::clock(team), wire::encode(header(team, 0, seq, k, ts), &ClockMsg { last })));
-        super::resend(session, &step_msgs).await?;
+        outbox.resend(&step_msgs).await?;
         seq += 1;
         let mut fresh: Vec<Option<Input>> = vec![None; n];
         let deadline = if realtime { tick + tick_len } else { Instant::now() + opts.barrier_timeout };
@@ -157,7 +172,7 @@ pub async fn serve(session: &zenoh::Session, r: &Resolved, opts: &NetOptions) ->
             let sample = match timeout_at(deadline.min(next_resend), cmd_sub.recv_async()).await {
                 Ok(Ok(sample)) => sample,
                 Err(_) if Instant::now() < deadline => {
-                    super::resend(session, &step_msgs).await?;
+                    outbox.resend(&step_msgs).await?;
                     next_resend = Instant::now() + super::RESEND_EVERY;
                     continue;
                 }
@@ -260,8 +275,7 @@ pub async fn serve(session: &zenoh::Session, r: &Resolved, opts: &NetOptions) ->
     let mut link_parts = Vec::new();
     let labels: BTreeMap<String, (String, u16)> = expected
         .iter()
-        .map(alive_key)
-        .map(|(role, id)| (keys::summary(team, role, id), (SummaryAckMsg::label(role, id), id)))
+        .map(|(role, id)| (keys::summary(team, *role, *id), (SummaryAckMsg::label(*role, *id), *id)))
         .collect();
     let collect_for = summary_timeout(opts);
     let deadline = Instant::now() + collect_for;
@@ -301,8 +315,7 @@ pub async fn serve(session: &zenoh::Session, r: &Resolved, opts: &NetOptions) ->
                 SampleKind::Delete => present.remove(&k),
             };
         }
-        let units_left =
-            expected.iter().map(alive_key).all(|(role, id)| !present.contains(&keys::alive(team, role, id)));
+        let units_left = expected.iter().all(|(role, id)| !present.contains(&keys::alive(team, *role, *id)));
         if units_left || Instant::now() >= linger_until {
             break;
         }

@@ -1,16 +1,16 @@
 //! A control unit over Zenoh: an agent (one vehicle) or the central unit (the whole team).
 //!
-//! Step k: wait for the plant's ground truth and measurement(s) of step k and for every agent's modem
-//! transmission of step k−1 (an agent silent past the barrier timeout is treated as not having
-//! transmitted), feed the transmissions to this unit's copy of the acoustic channel, take the shares that
-//! reached this vehicle by k·T_s, step the controller, then transmit on `link/<id>/tx` and publish the
-//! command(s). Every agent's copy of the channel sees the same transmissions in the same order, so the
-//! distributed run reproduces the in-process one.
+//! Step k: wait for the plant's measurement(s) of step k and, for an agent, the channel's bundle of what
+//! reached its vehicle by k·T_s (`link/<id>/rx`, [`super::channel`]); step the controller, then transmit
+//! on `link/<id>/tx` and publish the command(s). An agent reads neither ground truth nor other agents'
+//! transmissions: what it knows of its neighbours is what the channel delivered, as on a real vehicle.
+//! The central unit of a centralized scheme over non-ideal links emulates the vessel's acoustic links
+//! itself ([`crate::links::VesselLink`]) and so reads ground truth for their distances.
 
-use super::messages::{SummaryMsg, TxMsg};
-use super::{NetOptions, header};
+use super::messages::{RxMsg, SummaryMsg, TxMsg};
+use super::{NetOptions, Positions, Samples, header};
 use crate::config::Resolved;
-use crate::links::{LinkLayer, VesselLink};
+use crate::links::VesselLink;
 use crate::runner::SafeLaw;
 use crate::runner::UnitDriver;
 use anyhow::{Result, anyhow};
@@ -18,7 +18,7 @@ use auv_agents::controller::{ControlUnit, MeasuredState, Share};
 use auv_agents::fdi::FeedbackFdi;
 use auv_bridge::msg::ThrustMsg;
 use auv_plant::wire::keys::{self, Key, Role};
-use auv_plant::wire::{self, ClockMsg, CommandMsg, MeasurementMsg, SummaryAckMsg, TruthMsg};
+use auv_plant::wire::{self, CommandMsg, MeasurementMsg, SummaryAckMsg};
 use auv_plant::{State, VehicleId};
 use std::collections::{BTreeMap, HashMap};
 use tokio::time::{Instant, timeout_at};
@@ -28,44 +28,36 @@ use zenoh::sample::SampleKind;
 /// too, and gives it back on reconnection).
 const PLANT_GRACE: std::time::Duration = std::time::Duration::from_secs(5);
 
-/// Horizontal positions of the team at one step.
-type Positions = Vec<(VehicleId, (f64, f64))>;
-
 /// What the unit has buffered for coming steps.
 #[derive(Default)]
 struct Inbox {
     meas: BTreeMap<u64, HashMap<VehicleId, State>>,
     truth: BTreeMap<u64, Positions>,
-    tx: BTreeMap<u64, BTreeMap<VehicleId, Option<Share>>>,
+    /// The channel's bundles by step: (sender, send step, share).
+    rx: BTreeMap<u64, Vec<(VehicleId, u64, Share)>>,
     rejected: u64,
     stop_at: Option<u64>,
 }
 
+/// What a step needs besides the measurements of the watched vehicles.
+#[derive(Clone, Copy)]
+struct Needs {
+    /// Ground truth (the central unit's vessel links).
+    truth: bool,
+    /// The channel's bundle (an agent).
+    rx: bool,
+}
+
 impl Inbox {
-    fn plant_sample(&mut self, team: &wire::TeamId, key: &str, bytes: &[u8], k: u64) {
+    fn sample(&mut self, team: &wire::TeamId, key: &str, bytes: &[u8], k: u64) {
         match Key::parse(team, key) {
-            Ok(Key::Clock) => {
-                if let Ok((h, c)) = wire::decode::<ClockMsg>(bytes, team, Some(0))
-                    && c.last
-                    && h.k < k
-                {
-                    self.stop_at = Some(h.k);
+            Ok(key @ (Key::Clock | Key::Truth)) => match super::plant_news(team, &key, bytes, k) {
+                super::PlantNews::Stop(step) => self.stop_at = Some(step),
+                super::PlantNews::Truth(step, xy) => {
+                    self.truth.insert(step, xy);
                 }
-            }
-            Ok(Key::Truth) => match wire::decode::<TruthMsg>(bytes, team, Some(0)) {
-                Ok((h, t)) if h.k >= k => {
-                    let xy = t
-                        .ids
-                        .iter()
-                        .enumerate()
-                        .filter_map(|(i, id)| {
-                            VehicleId::new(i64::from(*id)).ok().map(|v| (v, (t.xy[2 * i], t.xy[2 * i + 1])))
-                        })
-                        .collect();
-                    self.truth.insert(h.k, xy);
-                }
-                Ok(_) => {}
-                Err(_) => self.rejected += 1,
+                super::PlantNews::Nothing => {}
+                super::PlantNews::Rejected => self.rejected += 1,
             },
             Ok(Key::Measurement(id)) => match wire::decode::<MeasurementMsg>(bytes, team, Some(0)) {
                 Ok((h, m)) if h.k >= k => {
@@ -74,17 +66,35 @@ impl Inbox {
                 Ok(_) => {}
                 Err(_) => self.rejected += 1,
             },
+            Ok(Key::LinkRx(_)) => match wire::decode::<RxMsg>(bytes, team, Some(0)) {
+                // Any step's: one already merged merges again to the same shares (the newest per sender wins).
+                Ok((h, b)) => {
+                    let arrivals = b
+                        .arrivals
+                        .into_iter()
+                        .filter_map(|a| VehicleId::new(i64::from(a.src)).ok().map(|v| (v, a.sent_step, a.share)))
+                        .collect();
+                    self.rx.insert(h.k, arrivals);
+                }
+                Err(_) => self.rejected += 1,
+            },
             _ => {}
         }
     }
 
-    /// Moves `k` to the newest step after it whose measurements (of every `watched` vehicle) and ground
-    /// truth are all here, forgets the steps before it, and returns how many steps were skipped.
-    fn catch_up(&mut self, watched: &[VehicleId], k: &mut u64) -> u64 {
-        let complete = |step: &u64, m: &HashMap<VehicleId, State>| {
-            *step > *k && watched.iter().all(|v| m.contains_key(v)) && self.truth.contains_key(step)
-        };
-        let Some(newest) = self.meas.iter().rev().find(|(s, m)| complete(s, m)).map(|(s, _)| *s) else {
+    /// Whether step `step` has everything it needs.
+    fn complete(&self, step: u64, watched: &[VehicleId], needs: Needs) -> bool {
+        self.meas.get(&step).is_some_and(|m| watched.iter().all(|v| m.contains_key(v)))
+            && (!needs.truth || self.truth.contains_key(&step))
+            && (!needs.rx || self.rx.contains_key(&step))
+    }
+
+    /// Moves `k` to the newest step after it that is complete, forgets the measurements and truth of the
+    /// steps before it (the channel's bundles stay: their shares are still news), and returns how many
+    /// steps were skipped.
+    fn catch_up(&mut self, watched: &[VehicleId], needs: Needs, k: &mut u64) -> u64 {
+        let Some(newest) = self.meas.keys().rev().find(|s| **s > *k && self.complete(**s, watched, needs)).copied()
+        else {
             return 0;
         };
         let skipped = newest - *k;
@@ -93,21 +103,22 @@ impl Inbox {
         self.truth.retain(|s, _| *s >= newest);
         skipped
     }
-
-    fn tx_sample(&mut self, team: &wire::TeamId, key: &str, bytes: &[u8], k: u64) {
-        let Ok(Key::LinkTx(src)) = Key::parse(team, key) else { return };
-        match wire::decode::<TxMsg>(bytes, team, Some(src.get())) {
-            Ok((h, tx)) if h.k + 1 >= k => {
-                self.tx.entry(h.k).or_default().insert(src, tx.share);
-            }
-            Ok(_) => {}
-            Err(_) => self.rejected += 1,
-        }
-    }
 }
 
 /// Runs one unit to the end of the scenario and sends its summary.
-pub async fn run_unit(session: &zenoh::Session, r: &Resolved, mut driver: UnitDriver, opts: &NetOptions) -> Result<()> {
+pub async fn run_unit(session: &zenoh::Session, r: &Resolved, driver: UnitDriver, opts: &NetOptions) -> Result<()> {
+    run_unit_with_modem(session, r, driver, opts, None).await
+}
+
+/// As [`run_unit`]; an agent given a `modem` sends its shares through it and takes its neighbours' shares
+/// from it as well as from the channel's bundles ([`super::modem_link`]).
+pub async fn run_unit_with_modem(
+    session: &zenoh::Session,
+    r: &Resolved,
+    mut driver: UnitDriver,
+    opts: &NetOptions,
+    mut modem: Option<super::modem_link::ModemLink>,
+) -> Result<()> {
     let team = &opts.team;
     let graph = &r.design.graph;
     let ts = r.plant.ts;
@@ -116,18 +127,6 @@ pub async fn run_unit(session: &zenoh::Session, r: &Resolved, mut driver: UnitDr
         ControlUnit::Agent(id) => (Role::Agent, id.get(), vec![id]),
         ControlUnit::Central => (Role::Central, 0, r.ids.clone()),
     };
-    // Agents of a distributed scheme all transmit every step; the central unit has no modem peers.
-    let transmitters: Vec<VehicleId> = match driver.unit() {
-        ControlUnit::Agent(_) => r.ids.clone(),
-        ControlUnit::Central => Vec::new(),
-    };
-    let plant_sub = session.declare_subscriber(keys::plant_any(team)).await.map_err(zerr)?;
-    let tx_sub = session.declare_subscriber(keys::link_tx_any(team)).await.map_err(zerr)?;
-    let _token = session.liveliness().declare_token(keys::alive(team, role, my_id)).await.map_err(zerr)?;
-    let mut link = LinkLayer::new(r.link_profile.clone(), &r.ids, r.plant.seed, ts, r.share_schedule)
-        .map_err(|e| anyhow!(e))?
-        .with_trigger(r.trigger.clone())
-        .with_turn_payload(r.share_turn_payload);
     // A central unit on the support vessel talks to the vehicles over the acoustic links too.
     let mut vessel = match driver.unit() {
         ControlUnit::Central => VesselLink::new(
@@ -145,6 +144,19 @@ pub async fn run_unit(session: &zenoh::Session, r: &Resolved, mut driver: UnitDr
         .map_err(|e| anyhow!(e))?,
         ControlUnit::Agent(_) => None,
     };
+    let needs = Needs { truth: vessel.is_some(), rx: matches!(driver.unit(), ControlUnit::Agent(_)) };
+    // Exactly the keys this unit uses: an agent its own measurement and bundle, never ground truth.
+    let mut exprs = vec![keys::clock(team), keys::summary_ack(team)];
+    match driver.unit() {
+        ControlUnit::Agent(id) => exprs.extend([keys::measurement(team, id), keys::link_rx(team, id)]),
+        ControlUnit::Central => exprs.extend(r.ids.iter().map(|id| keys::measurement(team, *id))),
+    }
+    if needs.truth {
+        exprs.push(keys::truth(team));
+    }
+    let (mut samples, _subs) = super::subscribe_all(session, &exprs).await?;
+    let _digest = super::digest::answer(session, team, role, my_id, r).await?;
+    let _token = session.liveliness().declare_token(keys::alive(team, role, my_id)).await.map_err(zerr)?;
     let mut inbox = Inbox::default();
     // HIL: fault estimates from the bridges' feedback instead of the emulated FDI.
     let thrust_sub = match opts.hil {
@@ -160,7 +172,6 @@ pub async fn run_unit(session: &zenoh::Session, r: &Resolved, mut driver: UnitDr
     }
     let started = Instant::now();
     let mut shares: BTreeMap<VehicleId, (u64, Share)> = BTreeMap::new();
-    let mut silent = 0u64;
 
     let mut k = 0u64;
     let mut joined = false;
@@ -170,26 +181,23 @@ pub async fn run_unit(session: &zenoh::Session, r: &Resolved, mut driver: UnitDr
     let mut plant_gone: Option<Instant> = None;
     // What this unit published for its last step, and when to repeat it while waiting.
     let mut last_sent: Vec<(String, Vec<u8>)> = Vec::new();
+    let outbox = super::Outbox::new(session);
     let mut next_resend = Instant::now() + super::RESEND_EVERY;
     while k < r.steps {
-        // 1. ground truth and measurements of step k (the plant publishes them only after step k−1's
-        //    commands, so no deadline but the startup one: the plant may still be waiting for peers).
+        // 1. measurements (and the channel's bundle) of step k. The plant publishes them only after step
+        //    k−1's commands, so no deadline but the startup one: the plant may still be waiting for peers.
         let wait_until = Instant::now() + opts.startup_timeout + opts.barrier_timeout;
         // A unit that fell behind (paused, or slower than a real-time plant) decides the plant's newest step,
         // not the stale ones queued behind it: the plant publishes step k+1 only once step k is over, so in
         // lockstep this never skips anything.
         if joined {
-            while let Ok(Some(sample)) = plant_sub.try_recv() {
-                inbox.plant_sample(team, sample.key_expr().as_str(), &sample.payload().to_bytes(), k);
+            while let Ok(sample) = samples.try_recv() {
+                inbox.sample(team, sample.key_expr().as_str(), &sample.payload().to_bytes(), k);
             }
-            skipped += inbox.catch_up(&watched, &mut k);
+            skipped += inbox.catch_up(&watched, needs, &mut k);
         }
         loop {
-            if inbox.stop_at.is_some_and(|s| s < k) {
-                break;
-            }
-            let have_meas = inbox.meas.get(&k).is_some_and(|m| watched.iter().all(|v| m.contains_key(v)));
-            if have_meas && inbox.truth.contains_key(&k) {
+            if inbox.stop_at.is_some_and(|s| s < k) || inbox.complete(k, &watched, needs) {
                 break;
             }
             let until = match plant_gone {
@@ -199,18 +207,18 @@ pub async fn run_unit(session: &zenoh::Session, r: &Resolved, mut driver: UnitDr
             let sample = tokio::select! {
                 // While waiting, repeat what this unit last sent (see `RESEND_EVERY`).
                 _ = tokio::time::sleep_until(next_resend), if !last_sent.is_empty() => {
-                    super::resend(session, &last_sent).await?;
+                    outbox.resend(&last_sent).await?;
                     next_resend = Instant::now() + super::RESEND_EVERY;
                     continue;
                 }
-                s = timeout_at(until, plant_sub.recv_async()) => match s {
-                    Ok(Ok(sample)) => sample,
+                s = timeout_at(until, samples.recv()) => match s {
+                    Ok(Some(sample)) => sample,
                     _ if plant_gone.is_some() => {
                         return Err(anyhow!(
                             "{role} {my_id}: the plant left at step {k} (its liveliness token was withdrawn {PLANT_GRACE:?} ago and nothing came since); the run ended without this unit"
                         ));
                     }
-                    _ => return Err(anyhow!("{role} {my_id}: nothing from the plant for step {k}; is `auvtb plant` running?")),
+                    _ => return Err(anyhow!("{role} {my_id}: {}", missing_for(&inbox, k, &watched, needs))),
                 },
                 a = plant_alive.recv_async() => {
                     if let Ok(a) = a {
@@ -222,7 +230,7 @@ pub async fn run_unit(session: &zenoh::Session, r: &Resolved, mut driver: UnitDr
                     continue;
                 }
             };
-            inbox.plant_sample(team, sample.key_expr().as_str(), &sample.payload().to_bytes(), k);
+            inbox.sample(team, sample.key_expr().as_str(), &sample.payload().to_bytes(), k);
             // A unit started (or restarted) mid-run joins at the plant's current step; one whose step-k data
             // were lost (its router was away) moves on to the newest step the plant has published.
             if !joined {
@@ -232,61 +240,27 @@ pub async fn run_unit(session: &zenoh::Session, r: &Resolved, mut driver: UnitDr
                     k = first;
                 }
             } else {
-                skipped += inbox.catch_up(&watched, &mut k);
+                skipped += inbox.catch_up(&watched, needs, &mut k);
             }
         }
         joined = true;
         if inbox.stop_at.is_some_and(|s| s < k) {
             break;
         }
-        // 2. every agent's transmission of step k − 1.
-        if k > 0 && !transmitters.is_empty() {
-            let deadline = Instant::now() + opts.barrier_timeout;
-            while !inbox.tx.get(&(k - 1)).is_some_and(|m| transmitters.iter().all(|v| m.contains_key(v))) {
-                match timeout_at(deadline.min(next_resend), tx_sub.recv_async()).await {
-                    Ok(Ok(sample)) => {
-                        inbox.tx_sample(team, sample.key_expr().as_str(), &sample.payload().to_bytes(), k)
-                    }
-                    Err(_) if Instant::now() < deadline => {
-                        super::resend(session, &last_sent).await?;
-                        next_resend = Instant::now() + super::RESEND_EVERY;
-                    }
-                    _ => {
-                        silent += 1;
-                        if !opts.realtime {
-                            let have = inbox.tx.get(&(k - 1));
-                            let missing: Vec<String> = transmitters
-                                .iter()
-                                .filter(|v| !have.is_some_and(|m| m.contains_key(v)))
-                                .map(ToString::to_string)
-                                .collect();
-                            eprintln!(
-                                "warning: {role} {my_id}: step {k}: no transmission of step {} from agent(s) {} within {:?}; going on without",
-                                k - 1,
-                                missing.join(", "),
-                                opts.barrier_timeout
-                            );
-                        }
-                        break;
-                    }
-                }
-            }
-            let txs = inbox.tx.remove(&(k - 1)).unwrap_or_default();
-            for (src, share) in txs {
-                if let Some(s) = share {
-                    let _ = link.transmit(k - 1, src, s);
-                }
-            }
-            inbox.tx.retain(|step, _| *step + 1 >= k);
-        }
         let xy = inbox.truth.remove(&k);
-        if let Some(xy) = &xy {
-            link.set_positions(k, xy.clone());
+        // 2. what reached this vehicle by k·T_s (every bundle up to step k, in step order).
+        let later = inbox.rx.split_off(&(k + 1));
+        for (_, bundle) in std::mem::replace(&mut inbox.rx, later) {
+            for (src, sent, share) in bundle {
+                if shares.get(&src).is_none_or(|(s, _)| *s <= sent) {
+                    shares.insert(src, (sent, share));
+                }
+            }
         }
-        if let ControlUnit::Agent(me) = driver.unit() {
-            for a in link.receive(k).into_iter().filter(|a| a.dst == me) {
-                if shares.get(&a.src).is_none_or(|(sent, _)| *sent <= a.sent_step) {
-                    shares.insert(a.src, (a.sent_step, a.share));
+        if let Some(m) = &mut modem {
+            for (src, sent, share) in m.receive(k) {
+                if shares.get(&src).is_none_or(|(s, _)| *s <= sent) {
+                    shares.insert(src, (sent, share));
                 }
             }
         }
@@ -329,15 +303,18 @@ pub async fn run_unit(session: &zenoh::Session, r: &Resolved, mut driver: UnitDr
         }
         let (own, received) = driver.inputs(graph, k, &measured, &shares);
         let out = driver.step(k, &own, &received);
-        // 3. transmit, then command. Kept to be repeated while the next step is awaited, with the previous
-        // step's transmission: a neighbour that lost it (its session was reconnecting) still needs it for
-        // its step k, while this unit already waits for step k + 1.
-        let previous_tx =
-            last_sent.iter().rev().find(|(key, _)| matches!(Key::parse(team, key), Ok(Key::LinkTx(_)))).cloned();
+        // 3. transmit, then command; kept to be repeated while the next step is awaited.
         last_sent.clear();
-        last_sent.extend(previous_tx);
         if let ControlUnit::Agent(id) = driver.unit() {
-            let bytes = wire::encode(header(team, id.get(), k, k, ts), &TxMsg { share: out.share });
+            // Over a real modem the share goes on air there; the channel is told this vehicle sent nothing.
+            let share = match (&mut modem, out.share) {
+                (Some(m), Some(s)) => {
+                    m.transmit(k, &s);
+                    None
+                }
+                (_, s) => s,
+            };
+            let bytes = wire::encode(header(team, id.get(), k, k, ts), &TxMsg { share });
             last_sent.push((keys::link_tx(team, id), bytes));
         }
         let commands = match &mut vessel {
@@ -354,36 +331,46 @@ pub async fn run_unit(session: &zenoh::Session, r: &Resolved, mut driver: UnitDr
             let bytes = wire::encode(header(team, my_id, k, k, ts), &msg);
             last_sent.push((keys::command(team, role, id), bytes));
         }
-        super::resend(session, &last_sent).await?;
+        outbox.resend(&last_sent).await?;
         next_resend = Instant::now() + super::RESEND_EVERY;
         k += 1;
     }
-    let links = match driver.unit() {
-        ControlUnit::Agent(me) => Some(link.report(Some(me))),
-        ControlUnit::Central => vessel.as_ref().map(|(v, _)| v.report()),
-    };
     let summary = SummaryMsg {
         stats: driver.stats(),
-        silent_steps: silent,
+        silent_steps: 0,
         skipped_steps: skipped,
         rejected: inbox.rejected,
         first_error: driver.first_error.clone(),
-        links,
+        links: vessel.as_ref().map(|(v, _)| v.report()),
     };
     let bytes = wire::encode(header(team, my_id, r.steps, r.steps, ts), &summary);
-    deliver_summary(session, team, role, my_id, bytes, &plant_sub, opts).await
+    if let Some(m) = &mut modem {
+        m.receive(r.steps);
+        eprintln!("{role} {my_id}: {}", m.report());
+    }
+    deliver_summary(session, team, role, my_id, bytes, &mut samples, opts).await
+}
+
+/// Why a unit gave up waiting for step k: what of it never came.
+fn missing_for(inbox: &Inbox, k: u64, watched: &[VehicleId], needs: Needs) -> String {
+    let have_meas = inbox.meas.get(&k).is_some_and(|m| watched.iter().all(|v| m.contains_key(v)));
+    if !have_meas || (needs.truth && !inbox.truth.contains_key(&k)) {
+        format!("nothing from the plant for step {k}; is `auvtb plant` running?")
+    } else {
+        format!("no delivery bundle from the channel for step {k}; is `auvtb channel` running?")
+    }
 }
 
 /// Sends this unit's summary until the plant acknowledges it (`plant/0/summary_ack` naming this unit),
 /// repeating it with a growing interval; fails with a clear error if no acknowledgement comes within
 /// [`super::plant_server::summary_timeout`].
-async fn deliver_summary(
+pub async fn deliver_summary(
     session: &zenoh::Session,
     team: &wire::TeamId,
     role: Role,
     id: u16,
     bytes: Vec<u8>,
-    plant_sub: &zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>>,
+    samples: &mut Samples,
     opts: &NetOptions,
 ) -> Result<()> {
     let me = SummaryAckMsg::label(role, id);
@@ -397,16 +384,16 @@ async fn deliver_summary(
         let resend = (Instant::now() + interval).min(deadline);
         interval = (interval * 2).min(std::time::Duration::from_secs(1));
         loop {
-            match timeout_at(resend, plant_sub.recv_async()).await {
-                Ok(Ok(sample)) if sample.key_expr().as_str() == ack_key => {
+            match timeout_at(resend, samples.recv()).await {
+                Ok(Some(sample)) if sample.key_expr().as_str() == ack_key => {
                     if let Ok((_, ack)) = wire::decode::<SummaryAckMsg>(&sample.payload().to_bytes(), team, Some(0))
                         && ack.units.contains(&me)
                     {
                         return Ok(());
                     }
                 }
-                Ok(Ok(_)) => {}
-                Ok(Err(_)) => {
+                Ok(Some(_)) => {}
+                Ok(None) => {
                     return Err(anyhow!(
                         "{role} {id}: the zenoh session closed before the plant acknowledged this unit's summary"
                     ));

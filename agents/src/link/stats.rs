@@ -4,7 +4,7 @@ use auv_plant::VehicleId;
 use serde::{Deserialize, Serialize};
 
 /// Why a packet did not reach a receiver.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum DropReason {
     /// Larger than the payload limit: rejected at send.

@@ -17,6 +17,8 @@ pub enum Role {
     Central,
     /// A vehicle's CAN bridge (id = vehicle).
     Bridge,
+    /// The acoustic channel (id 0): the only unit besides the plant that reads ground truth.
+    Channel,
 }
 
 impl Role {
@@ -27,11 +29,12 @@ impl Role {
             Role::Agent => "agent",
             Role::Central => "central",
             Role::Bridge => "bridge",
+            Role::Channel => "channel",
         }
     }
 
     fn parse(s: &str) -> Option<Role> {
-        [Role::Plant, Role::Agent, Role::Central, Role::Bridge].into_iter().find(|r| r.as_str() == s)
+        [Role::Plant, Role::Agent, Role::Central, Role::Bridge, Role::Channel].into_iter().find(|r| r.as_str() == s)
     }
 }
 
@@ -56,15 +59,20 @@ pub enum Key {
     Command(Role, VehicleId),
     /// `link/<id>/tx`: what vehicle `id`'s modem transmits.
     LinkTx(VehicleId),
-    /// `link/<dst>/rx/<src>`: what `dst` received from `src` (reserved for a channel role; nothing
-    /// publishes it today: every unit runs its own copy of the seeded link engine on `link/*/tx`).
-    LinkRx(VehicleId, VehicleId),
+    /// `link/<dst>/rx`: what reached vehicle `dst` by step k, one bundle per step (channel → agent).
+    LinkRx(VehicleId),
+    /// `link/0/events`: the channel's per-packet outcomes of step k (deliveries with delay, drops with
+    /// reason), for recordings and monitors.
+    LinkEvents,
     /// `bridge/<id>/thrust`: achieved thrust reported by a CAN bridge.
     Thrust(VehicleId),
     /// `alive/<role>/<id>`: liveliness token of a role.
     Alive(Role, u16),
     /// `<role>/<id>/summary`: a control unit's end-of-run statistics (unit → plant).
     Summary(Role, u16),
+    /// `<role>/<id>/config`: a unit's queryable answering with the digest of its resolved scenario
+    /// (config agreement: the plant asks before the first step).
+    Config(Role, u16),
 }
 
 /// Why a key is not one of the contract's.
@@ -87,10 +95,12 @@ impl Key {
             Key::SummaryAck => format!("{PREFIX}/{team}/plant/0/summary_ack"),
             Key::Command(role, id) => format!("{PREFIX}/{team}/{role}/{id}/command"),
             Key::LinkTx(id) => format!("{PREFIX}/{team}/link/{id}/tx"),
-            Key::LinkRx(dst, src) => format!("{PREFIX}/{team}/link/{dst}/rx/{src}"),
+            Key::LinkRx(dst) => format!("{PREFIX}/{team}/link/{dst}/rx"),
+            Key::LinkEvents => format!("{PREFIX}/{team}/link/0/events"),
             Key::Thrust(id) => format!("{PREFIX}/{team}/bridge/{id}/thrust"),
             Key::Alive(role, id) => format!("{PREFIX}/{team}/alive/{role}/{id}"),
             Key::Summary(role, id) => format!("{PREFIX}/{team}/{role}/{id}/summary"),
+            Key::Config(role, id) => format!("{PREFIX}/{team}/{role}/{id}/config"),
         }
     }
 
@@ -107,18 +117,21 @@ impl Key {
         let rest: Vec<&str> = it.collect();
         let vehicle = |s: &str| s.parse::<VehicleId>().map_err(|_| err("its vehicle id is not 1..=65535"));
         let number = |s: &str| s.parse::<u16>().map_err(|_| err("its id is not a number 0..=65535"));
-        let role = |s: &str| Role::parse(s).ok_or_else(|| err("its role is not plant, agent, central or bridge"));
+        let role =
+            |s: &str| Role::parse(s).ok_or_else(|| err("its role is not plant, agent, central, bridge or channel"));
         let parsed = match rest[..] {
             ["plant", id, "measurement"] => Key::Measurement(vehicle(id)?),
             ["plant", "0", "clock"] => Key::Clock,
             ["plant", "0", "truth"] => Key::Truth,
             ["plant", "0", "summary_ack"] => Key::SummaryAck,
             ["link", id, "tx"] => Key::LinkTx(vehicle(id)?),
-            ["link", dst, "rx", src] => Key::LinkRx(vehicle(dst)?, vehicle(src)?),
+            ["link", "0", "events"] => Key::LinkEvents,
+            ["link", dst, "rx"] => Key::LinkRx(vehicle(dst)?),
             ["bridge", id, "thrust"] => Key::Thrust(vehicle(id)?),
             ["alive", r, id] => Key::Alive(role(r)?, number(id)?),
             [r, id, "command"] => Key::Command(role(r)?, vehicle(id)?),
             [r, id, "summary"] => Key::Summary(role(r)?, number(id)?),
+            [r, id, "config"] => Key::Config(role(r)?, number(id)?),
             _ => return Err(err("unknown shape")),
         };
         Ok(parsed)
@@ -161,9 +174,13 @@ pub fn link_tx(team: &TeamId, id: VehicleId) -> String {
 pub fn link_tx_any(team: &TeamId) -> String {
     format!("{PREFIX}/{team}/link/*/tx")
 }
-/// `auvtb/<team>/link/<dst>/rx/<src>` (reserved, see [`Key::LinkRx`]).
-pub fn link_rx(team: &TeamId, dst: VehicleId, src: VehicleId) -> String {
-    Key::LinkRx(dst, src).expr(team)
+/// `auvtb/<team>/link/<dst>/rx`.
+pub fn link_rx(team: &TeamId, dst: VehicleId) -> String {
+    Key::LinkRx(dst).expr(team)
+}
+/// `auvtb/<team>/link/0/events`.
+pub fn link_events(team: &TeamId) -> String {
+    Key::LinkEvents.expr(team)
 }
 /// `auvtb/<team>/bridge/<id>/thrust`.
 pub fn thrust(team: &TeamId, id: VehicleId) -> String {
@@ -189,6 +206,14 @@ pub fn summary(team: &TeamId, role: Role, id: u16) -> String {
 pub fn summary_any(team: &TeamId) -> String {
     format!("{PREFIX}/{team}/*/*/summary")
 }
+/// `auvtb/<team>/<role>/<id>/config`.
+pub fn config(team: &TeamId, role: Role, id: u16) -> String {
+    Key::Config(role, id).expr(team)
+}
+/// Every unit's config queryable.
+pub fn config_any(team: &TeamId) -> String {
+    format!("{PREFIX}/{team}/*/*/config")
+}
 /// `auvtb/<team>/plant/0/summary_ack`.
 pub fn summary_ack(team: &TeamId) -> String {
     Key::SummaryAck.expr(team)
@@ -210,12 +235,16 @@ mod tests {
             Key::Command(Role::Agent, v(2)),
             Key::Command(Role::Central, v(5)),
             Key::LinkTx(v(1)),
-            Key::LinkRx(v(1), v(4)),
+            Key::LinkRx(v(1)),
+            Key::LinkEvents,
+            Key::Alive(Role::Channel, 0),
             Key::Thrust(v(2)),
             Key::Alive(Role::Plant, 0),
             Key::Alive(Role::Bridge, 7),
             Key::Summary(Role::Central, 0),
             Key::Summary(Role::Agent, 4),
+            Key::Config(Role::Channel, 0),
+            Key::Config(Role::Agent, 9),
         ];
         for k in all {
             let e = k.expr(&team);
@@ -238,7 +267,8 @@ mod tests {
         assert_eq!(commands(&t), "auvtb/t1/*/*/command");
         assert_eq!(link_tx(&t, v(2)), "auvtb/t1/link/2/tx");
         assert_eq!(link_tx_any(&t), "auvtb/t1/link/*/tx");
-        assert_eq!(link_rx(&t, v(2), v(5)), "auvtb/t1/link/2/rx/5");
+        assert_eq!(link_rx(&t, v(2)), "auvtb/t1/link/2/rx");
+        assert_eq!(link_events(&t), "auvtb/t1/link/0/events");
         assert_eq!(thrust(&t, v(6)), "auvtb/t1/bridge/6/thrust");
         assert_eq!(thrust_any(&t), "auvtb/t1/bridge/*/thrust");
         assert_eq!(alive(&t, Role::Agent, 7), "auvtb/t1/alive/agent/7");
@@ -246,9 +276,16 @@ mod tests {
         assert_eq!(summary(&t, Role::Bridge, 0), "auvtb/t1/bridge/0/summary");
         assert_eq!(summary_any(&t), "auvtb/t1/*/*/summary");
         assert_eq!(summary_ack(&t), "auvtb/t1/plant/0/summary_ack");
+        assert_eq!(config(&t, Role::Agent, 3), "auvtb/t1/agent/3/config");
+        assert_eq!(config_any(&t), "auvtb/t1/*/*/config");
         // Every role has its own segment, as text and through Display.
-        let roles =
-            [(Role::Plant, "plant"), (Role::Agent, "agent"), (Role::Central, "central"), (Role::Bridge, "bridge")];
+        let roles = [
+            (Role::Plant, "plant"),
+            (Role::Agent, "agent"),
+            (Role::Central, "central"),
+            (Role::Bridge, "bridge"),
+            (Role::Channel, "channel"),
+        ];
         for (r, s) in roles {
             assert_eq!(r.as_str(), s);
             assert_eq!(r.to_string(), s);
@@ -261,11 +298,16 @@ mod tests {
     fn distinct_keys_have_distinct_expressions() {
         let t = TeamId::new("t1").unwrap();
         let v = |i| VehicleId::new(i).unwrap();
-        let mut all = vec![Key::Clock, Key::Truth, Key::SummaryAck];
+        let mut all = vec![Key::Clock, Key::Truth, Key::SummaryAck, Key::LinkEvents];
         for i in 1..=3 {
-            all.extend([Key::Measurement(v(i)), Key::LinkTx(v(i)), Key::Thrust(v(i)), Key::LinkRx(v(i), v(4 - i + 1))]);
-            for r in [Role::Plant, Role::Agent, Role::Central, Role::Bridge] {
-                all.extend([Key::Command(r, v(i)), Key::Alive(r, i as u16), Key::Summary(r, i as u16)]);
+            all.extend([Key::Measurement(v(i)), Key::LinkTx(v(i)), Key::Thrust(v(i)), Key::LinkRx(v(i))]);
+            for r in [Role::Plant, Role::Agent, Role::Central, Role::Bridge, Role::Channel] {
+                all.extend([
+                    Key::Command(r, v(i)),
+                    Key::Alive(r, i as u16),
+                    Key::Summary(r, i as u16),
+                    Key::Config(r, i as u16),
+                ]);
             }
         }
         let exprs: std::collections::BTreeSet<String> = all.iter().map(|k| k.expr(&t)).collect();
@@ -279,7 +321,7 @@ mod tests {
         assert_eq!(why("auvtb/t2/plant/0/clock"), "it belongs to another team");
         assert_eq!(why("auvtb/t1/plant/0/measurement"), "its vehicle id is not 1..=65535");
         assert_eq!(why("auvtb/t1/alive/agent/x"), "its id is not a number 0..=65535");
-        assert_eq!(why("auvtb/t1/pilot/1/summary"), "its role is not plant, agent, central or bridge");
+        assert_eq!(why("auvtb/t1/pilot/1/summary"), "its role is not plant, agent, central, bridge or channel");
         assert_eq!(why("auvtb/t1/plant/0/clock/x"), "unknown shape");
     }
 
@@ -292,7 +334,8 @@ mod tests {
             "auvtb/t1/plant/0/measurement",
             "auvtb/t1/agent/x/command",
             "auvtb/t1/pilot/1/command",
-            "auvtb/t1/link/1/rx",
+            "auvtb/t1/link/1/rx/2",
+            "auvtb/t1/link/0/rx",
             "auvtb/t1",
         ] {
             assert!(Key::parse(&team, bad).is_err(), "{bad}");

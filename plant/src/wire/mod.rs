@@ -310,7 +310,7 @@ mod tests {
         }
         let t = TeamId::new("t1").unwrap();
         assert_eq!(keys::measurement(&t, VehicleId::new(3).unwrap()), "auvtb/t1/plant/3/measurement");
-        assert_eq!(keys::link_rx(&t, VehicleId::new(2).unwrap(), VehicleId::new(3).unwrap()), "auvtb/t1/link/2/rx/3");
+        assert_eq!(keys::link_rx(&t, VehicleId::new(2).unwrap()), "auvtb/t1/link/2/rx");
     }
 
     #[test]

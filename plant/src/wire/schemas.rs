@@ -17,11 +17,17 @@ pub const THRUST: u16 = 9;
 pub const SUMMARY_ACK: u16 = 10;
 /// A unit's end-of-run `SummaryMsg` (`src/net/messages.rs`): its statistics as one `UnitStats`.
 pub const SUMMARY: u16 = 12;
+/// The channel's delivery bundle for one receiver, `RxMsg` of the launcher (`src/net/messages.rs`).
+pub const RX: u16 = 13;
+/// The channel's per-packet outcomes of a step, `LinkEventsMsg` of the launcher.
+pub const LINK_EVENTS: u16 = 14;
+/// A unit's answer to the plant's config-agreement query, `ConfigDigestMsg` of the launcher.
+pub const CONFIG_DIGEST: u16 = 15;
 /// Numbers of earlier shapes, never to be used again: 6 (the thrust report before schema 9), 7, 8 and
 /// 11 (earlier summary layouts; 11 spelled its statistics out field by field).
 pub const RETIRED: [u16; 4] = [6, 7, 8, 11];
 /// Every number in use, by name.
-pub const IN_USE: [(&str, u16); 8] = [
+pub const IN_USE: [(&str, u16); 11] = [
     ("measurement", MEASUREMENT),
     ("command", COMMAND),
     ("tx", TX),
@@ -30,6 +36,9 @@ pub const IN_USE: [(&str, u16); 8] = [
     ("thrust", THRUST),
     ("summary_ack", SUMMARY_ACK),
     ("summary", SUMMARY),
+    ("rx", RX),
+    ("link_events", LINK_EVENTS),
+    ("config_digest", CONFIG_DIGEST),
 ];
 
 #[cfg(test)]
