@@ -1,6 +1,6 @@
 //! Tests of the link layer ([`super`]): schedules, frames, triggers, the vessel's links.
 use super::*;
-use auv_agents::controller::Share;
+use auv_agents::controller::{MeasuredState, Share};
 
 /// Every vehicle of `ids` (on a line, 1 m apart) offers state `x` at every step of `steps`; returns what
 /// reached the first, with the step it arrived by.
