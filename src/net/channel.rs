@@ -104,13 +104,12 @@ pub async fn run_channel(session: &zenoh::Session, r: &Resolved, opts: &NetOptio
     let mut inbox = Inbox::default();
     let mut silent = 0u64;
     // In real time the plant publishes truth(k) at tick k whatever came, and an agent on time sent its
-    // transmission of step k − 1 before its command, so by then it is here: a transmission later than that
-    // (T_s/10 of grace) is lost, as on the water. Waiting longer for a silent agent would make every agent
-    // miss the tick (measured: a paused agent cost all five agents 23 ticks with a wait of one tick).
-    let barrier = match opts.realtime || opts.hil {
-        true => opts.barrier_timeout.min(std::time::Duration::from_secs_f64(ts / 10.0)),
-        false => opts.barrier_timeout,
-    };
+    // transmission of step k − 1 before its command, so by then it is here: the channel takes what has
+    // come and hands out the bundles at once; a later transmission is lost, as on the water. Waiting for a
+    // silent agent delays every agent's bundle: a wait of one tick made all five agents miss 23 ticks
+    // while one was paused, and one of T_s/10 cost the HIL run in QEMU 121 deadline misses.
+    let realtime = opts.realtime || opts.hil;
+    let barrier = if realtime { std::time::Duration::ZERO } else { opts.barrier_timeout };
     let mut last_sent: Vec<(String, Vec<u8>)> = Vec::new();
     let outbox = super::Outbox::new(session);
     let mut next_resend = Instant::now() + super::RESEND_EVERY;
@@ -147,7 +146,7 @@ pub async fn run_channel(session: &zenoh::Session, r: &Resolved, opts: &NetOptio
                     }
                     Err(_) => {
                         silent += 1;
-                        if !opts.realtime {
+                        if !realtime {
                             let have = inbox.tx.get(&(k - 1));
                             let missing: Vec<String> = r
                                 .ids
