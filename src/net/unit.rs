@@ -144,7 +144,12 @@ pub async fn run_unit_with_modem(
         .map_err(|e| anyhow!(e))?,
         ControlUnit::Agent(_) => None,
     };
-    let needs = Needs { truth: vessel.is_some(), rx: matches!(driver.unit(), ControlUnit::Agent(_)) };
+    // In lockstep an agent waits for the channel's bundle of its step (determinism). On the wall clock
+    // (real time, HIL) it decides on its measurement at once with the shares it has, as a vehicle does:
+    // a bundle merges when it comes. Waiting put the channel's extra hop into every command's latency
+    // (the HIL run in QEMU: 121 deadline misses, J_x +68 %).
+    let on_the_clock = opts.realtime || opts.hil;
+    let needs = Needs { truth: vessel.is_some(), rx: matches!(driver.unit(), ControlUnit::Agent(_)) && !on_the_clock };
     // Exactly the keys this unit uses: an agent its own measurement and bundle, never ground truth.
     let mut exprs = vec![keys::clock(team), keys::summary_ack(team)];
     match driver.unit() {
