@@ -122,7 +122,7 @@ fn agents_with_modems_share_through_the_evologics_protocol() {
     let port = free_port();
     let cfg = client_config(&d, port);
     let cfg = cfg.to_str().unwrap();
-    let mut guard = Guard(vec![common::router(port)]);
+    let guard = Guard(vec![common::router(port)]);
     let mut agents = Vec::new();
     for id in 1..=5u8 {
         let url = format!("evologics://{}", sim.endpoint_for(id).unwrap().socket_addr());
@@ -166,5 +166,7 @@ fn agents_with_modems_share_through_the_evologics_protocol() {
     let s = sim.stats();
     assert!(s.sends >= 5 * (steps - 1), "{s:?}");
     assert!(s.deliveries >= 4 * (s.sends - 5), "{s:?}");
-    drop(guard.0.drain(..));
+    // The router is killed here, by the guard: `drain` would hand its `Child` out, and dropping a `Child`
+    // does not end the process (a leaked router holds the test's stdout open, and CI's pipe with it).
+    drop(guard);
 }

@@ -22,6 +22,38 @@ if [ "${AUVTB_ALLOW_SKIPS:-0}" != 1 ]; then
   export AUVTB_REQUIRE_NETNS=1
 fi
 
+# Every process a test starts must end with it. One left behind (a router whose `Child` was dropped without
+# a kill) keeps this script's stdout open, so whoever reads it through a pipe (CI's `tee`) waits for ever:
+# that was a CI timeout with every test passed. Each process of this run carries AUVTB_TEST_RUN in its
+# environment; on exit, any still alive is named, killed, and fails the run.
+AUVTB_TEST_RUN="$$-$(date +%s%N)"
+export AUVTB_TEST_RUN
+leftovers() {
+  local p line
+  for p in /proc/[0-9]*; do
+    [ "${p#/proc/}" = "$$" ] && continue
+    # A process may end while it is read, or be unreadable: that is no error here.
+    { while IFS= read -r -d '' line; do
+        if [ "$line" = "AUVTB_TEST_RUN=$AUVTB_TEST_RUN" ]; then echo "${p#/proc/}"; break; fi
+      done < "$p/environ"; } 2>/dev/null || true
+  done
+}
+reap() {
+  local rc=$? pids
+  # Collected in this shell: an external command in the pipeline would carry the mark and be named.
+  mapfile -t pids < <(leftovers)
+  if [ "${#pids[@]}" -gt 0 ]; then
+    echo "run-all: tests left processes running (killed now; a test must end what it starts):" >&2
+    ps -o pid=,etime=,args= -p "$(IFS=,; echo "${pids[*]}")" | cut -c1-200 >&2 || true
+    kill "${pids[@]}" 2>/dev/null || true
+    sleep 1
+    kill -9 "${pids[@]}" 2>/dev/null || true
+    [ "$rc" = 0 ] && rc=1
+  fi
+  exit "$rc"
+}
+trap reap EXIT
+
 echo "== cargo test --workspace (target dir $CARGO_TARGET_DIR)"
 cargo test --workspace --locked
 # The CAN bus suite on vcan: directly where the host has vcan, otherwise in a QEMU guest (tests/vcan/).
