@@ -117,16 +117,27 @@ fn hil_thesis_scenario_matches_simulated_actuators() {
 
 /// When the ECUs of `iface`'s log actually produced less thrust than commanded, in simulated seconds: the
 /// wall time after `start_us` (the plant's "real-time run … started" line) over `wall_per_sim`: the frames alone decide, each STATUS
-/// frame's thrust against the thrust of the last command frame to the same node, summed over the nodes in
-/// 0.2 s bins. The onset is the first bin from which the ratio stays below 0.8 for a whole second; `None`
-/// if it never does. Also returns the median ratio of the bins before the onset (≈ 1 for healthy ECUs).
+/// frame's thrust against the thrust a healthy ECU would report by then — the command frames to the same
+/// node passed through the ECUs' nominal first-order lag (0.1 s, on the frames' own wall-clock times) —
+/// summed over the nodes in 0.2 s bins. The onset is the first bin from which the ratio stays below 0.8 for
+/// a whole second; `None` if it never does. Also returns the median ratio of the bins before the onset (≈ 1
+/// for healthy ECUs). Against the raw last command, a healthy ECU still ramping up after a step of the
+/// command (the formation's first seconds, and longer on a loaded host, where commands come late) read as
+/// a deficit: once an onset was found before any healthy bin (vcan suite under load, 2026-12-22).
 fn thrust_deficit_onset(log: &std::path::Path, start_us: u64, wall_per_sim: f64) -> (Option<f64>, f64) {
     use auv_bridge::codec::{Message, VescCodec};
     let codec = VescCodec::vesc_default().unwrap();
     let file = auv_bridge::config::BridgeFile::default_for(auv_plant::VehicleParams::default().tau_max);
     let curve = |node: u8| file.curve.iter().find(|c| c.node == node).unwrap_or_else(|| panic!("node {node}"));
     let text = std::fs::read_to_string(log).expect("candump log");
-    let mut commanded = std::collections::HashMap::new();
+    const LAG_S: f64 = 0.1;
+    // Per node: the last commanded thrust, and the healthy ECU's thrust (the lagged command) at time t.
+    let mut commanded: std::collections::HashMap<u8, (f64, f64, u64)> = std::collections::HashMap::new();
+    let advance = |e: &mut (f64, f64, u64), t_us: u64| {
+        let dt = t_us.saturating_sub(e.2) as f64 * 1e-6;
+        e.1 += (e.0 - e.1) * (1.0 - (-dt / LAG_S).exp());
+        e.2 = e.2.max(t_us);
+    };
     // (Σ |reported thrust|, Σ |commanded thrust|) per 0.2 s bin after start_us.
     let mut bins: Vec<(f64, f64)> = Vec::new();
     let mut statuses = 0;
@@ -136,13 +147,18 @@ fn thrust_deficit_onset(log: &std::path::Path, start_us: u64, wall_per_sim: f64)
         match msg {
             Message::Command(c) => {
                 if let Some(v) = curve(node).value_of(&c) {
-                    commanded.insert(node, curve(node).thrust(v));
+                    let e = commanded.entry(node).or_insert((0.0, 0.0, t_us));
+                    advance(e, t_us);
+                    e.0 = curve(node).thrust(v);
                 }
             }
             Message::Feedback(fb) => {
-                let (Some(reported), Some(&cmd)) = (curve(node).thrust_from_feedback(&fb), commanded.get(&node)) else {
+                let (Some(reported), Some(e)) = (curve(node).thrust_from_feedback(&fb), commanded.get_mut(&node))
+                else {
                     continue;
                 };
+                advance(e, t_us);
+                let cmd = e.1;
                 statuses += 1;
                 let Some(dt) = t_us.checked_sub(start_us) else { continue };
                 let bin = (dt as f64 / wall_per_sim / 200_000.0) as usize;
@@ -160,7 +176,15 @@ fn thrust_deficit_onset(log: &std::path::Path, start_us: u64, wall_per_sim: f64)
     let low = |i: usize| ratio[i].is_some_and(|x| x < 0.8);
     let onset = (0..ratio.len().saturating_sub(5)).find(|&i| (i..i + 5).all(low));
     let mut before: Vec<f64> = ratio[..onset.unwrap_or(ratio.len())].iter().flatten().copied().collect();
-    assert!(before.len() > 10, "{}: {} informative bins before the onset", log.display(), before.len());
+    let first: Vec<String> =
+        ratio.iter().take(25).map(|r| r.map_or_else(|| "-".to_string(), |x| format!("{x:.2}"))).collect();
+    assert!(
+        before.len() > 10,
+        "{}: {} informative bins before the onset {onset:?}; the first bins' ratios: {}",
+        log.display(),
+        before.len(),
+        first.join(" ")
+    );
     before.sort_by(f64::total_cmp);
     (onset.map(|i| i as f64 * 0.2), before[before.len() / 2])
 }

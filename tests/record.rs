@@ -273,3 +273,53 @@ fn link_events_account_for_every_packet_of_the_graphs_links() {
     }
     assert_eq!(compared, 10, "the ring of five has ten directed links");
 }
+
+/// Fault estimates are their own channel: a loss-of-effectiveness fault at t = 2 s with a 1 s FDI delay
+/// gives `<role>/<id>/fdi` messages in run.mcap (at the summary level too) that are, estimate for estimate,
+/// the `fdi_events` of metrics.json, each logged at the step its controller took it; a nominal run has none.
+#[test]
+fn fault_estimates_are_recorded_on_their_own_channel() {
+    use auv_plant::wire::{TeamId, decode};
+    use auv_testbed::net::messages::FdiMsg;
+    let d = scratch("fdi-channel");
+    let sc = short_scenario(&d, 8.0);
+    let text = std::fs::read_to_string(&sc).unwrap();
+    assert!(!text.contains("[fdi]") && !text.contains("[[faults]]"), "the short scenario already has faults");
+    let faulty = d.join("faulty.toml");
+    let fault = "\n[[faults]]\nvehicle = 2\naxis = \"x\"\nt_f = 2.0\nkind = \"loe\"\nloss = 0.4\n\n[fdi]\naccommodate = true\ndelay = 1.0\nerror = 0.07\n";
+    std::fs::write(&faulty, format!("{text}{fault}")).unwrap();
+    let team = TeamId::new("t1").unwrap();
+    let recorded = |config: &Path, level: &str| {
+        let out = d.join(format!("o-{level}-{}", config.file_stem().unwrap().to_str().unwrap()));
+        let run = Command::new(bin())
+            .args(["run", "--config", config.to_str().unwrap(), "--scheme", "mpc-semi", "--record", level])
+            .args(["--out", out.to_str().unwrap()])
+            .output()
+            .unwrap();
+        assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+        let rec = replay::read_file(&out.join("run.mcap")).unwrap();
+        let mut got = Vec::new();
+        for m in rec.messages.iter().filter(|m| m.topic.ends_with("/fdi")) {
+            let unit: u16 = m.topic.rsplit('/').nth(1).unwrap().parse().unwrap();
+            let (h, FdiMsg(e)) = decode::<FdiMsg>(&m.data, &team, Some(unit)).unwrap();
+            assert_eq!(h.k, e.step, "{}: logged at another step than the one its controller took it", m.topic);
+            assert_eq!(m.log_time, (h.t * 1e9).round() as u64, "{}", m.topic);
+            got.push(serde_json::to_value(&e).unwrap());
+        }
+        let metrics: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(out.join("metrics.json")).unwrap()).unwrap();
+        let mut want = metrics["stats"]["fdi_events"].as_array().cloned().unwrap_or_default();
+        let key = |v: &serde_json::Value| (v["step"].as_u64(), v["vehicle"].as_u64(), v.to_string());
+        got.sort_by_key(key);
+        want.sort_by_key(key);
+        (got, want)
+    };
+    let (got, want) = recorded(&faulty, "full");
+    assert!(!want.is_empty(), "the fault was never estimated: no fdi_events in metrics.json");
+    assert!(want.iter().all(|e| e["vehicle"] == 2), "{want:?}");
+    assert_eq!(got, want, "the fdi channel differs from metrics.json's fdi_events");
+    let (got, want) = recorded(&faulty, "summary");
+    assert_eq!(got, want, "the summary level lost fault estimates");
+    let (got, want) = recorded(&sc, "full");
+    assert!(got.is_empty() && want.is_empty(), "a nominal run has fault estimates: {got:?}");
+}

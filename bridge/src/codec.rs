@@ -12,6 +12,7 @@ use can_dbc::{ByteOrder, Dbc, MessageId, ValueType};
 
 mod candump;
 pub use candump::{CAN_ERR_FLAG, CandumpError, candump_line, parse_candump_line};
+pub(crate) use candump::{from_socketcan, to_socketcan};
 
 /// The default DBC profile, compiled in (the same text as `configs/can/vesc.dbc`).
 pub const VESC_DBC: &str = include_str!("../../configs/can/vesc.dbc");

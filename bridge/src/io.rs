@@ -9,11 +9,11 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, SystemTime, UNIX_EPOCH};
 
 use nalgebra::Vector3;
-use socketcan::{CanFrame, EmbeddedFrame, ExtendedId, Frame as _, Id, SocketOptions, StandardId, id::ERR_MASK_ALL};
+use socketcan::{SocketOptions, id::ERR_MASK_ALL};
 use tokio::sync::{mpsc, watch};
 
 use crate::allocation::ThrusterAllocation;
-use crate::codec::{Command, DecodeStats, Frame, Message, VescCodec, candump_line};
+use crate::codec::{Command, DecodeStats, Frame, Message, VescCodec, candump_line, from_socketcan, to_socketcan};
 use crate::curve::ThrustCurve;
 use crate::ecu_sim::{EcuFault, EcuSim};
 use crate::safety::{CommandGate, FeedbackHealth, Health, SafetyConfig, ZeroReason};
@@ -56,31 +56,6 @@ impl CandumpLog {
         if let Ok(mut w) = self.0.lock() {
             let _ = w.flush();
         }
-    }
-}
-
-fn to_socketcan(f: &Frame) -> Option<CanFrame> {
-    let id =
-        if f.extended { Id::Extended(ExtendedId::new(f.id)?) } else { Id::Standard(StandardId::new(f.id as u16)?) };
-    if f.rtr { CanFrame::new_remote(id, usize::from(f.len)) } else { CanFrame::new(id, f.payload()) }
-}
-
-fn from_socketcan(f: &CanFrame) -> Frame {
-    let mut data = [0u8; 8];
-    let payload = f.data();
-    let len = payload.len().min(8);
-    data[..len].copy_from_slice(&payload[..len]);
-    let (id, error) = match f {
-        CanFrame::Error(e) => (e.error_bits(), true),
-        _ => (f.raw_id(), false),
-    };
-    Frame {
-        id,
-        extended: f.is_extended() || error,
-        rtr: matches!(f, CanFrame::Remote(_)),
-        error,
-        len: if matches!(f, CanFrame::Remote(_)) { f.dlc().min(8) as u8 } else { len as u8 },
-        data,
     }
 }
 
@@ -415,7 +390,7 @@ pub async fn run_ecu_sim(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use socketcan::CanErrorFrame;
+    use socketcan::{CanErrorFrame, CanFrame, EmbeddedFrame};
 
     #[test]
     fn frames_convert_both_ways() {
@@ -429,6 +404,8 @@ mod tests {
         let rtr = Frame { rtr: true, len: 4, data: [0; 8], ..std };
         assert_eq!(from_socketcan(&to_socketcan(&rtr).unwrap()), rtr);
         assert!(to_socketcan(&Frame { id: 0x800, ..std }).is_none());
+        let err = Frame { id: CAN_ERR_BUSOFF, extended: true, rtr: false, error: true, len: 8, data: [0; 8] };
+        assert_eq!(from_socketcan(&to_socketcan(&err).unwrap()), err);
     }
 
     #[test]

@@ -8,7 +8,7 @@
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
-use auv_bridge::codec::{Frame, VescCodec, parse_candump_line};
+use auv_bridge::codec::{Command, Frame, VescCodec, parse_candump_line};
 use auv_bridge::curve::{CommandMode, ThrustCurve};
 use auv_bridge::ecu_sim::{EcuConfig, EcuFault, EcuSim};
 use auv_bridge::io::{
@@ -45,16 +45,154 @@ fn current_of(f: &Frame) -> f64 {
 #[test]
 #[ignore = "needs a vcan interface: tests/vcan/run-in-qemu.sh runs it (AUVTB_VCAN=vcan0, --include-ignored)"]
 fn bridge_and_ecus_on_vcan() {
+    let iface = vcan_iface();
+    let rt = tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build().unwrap();
+    rt.block_on(scenario(&iface));
+}
+
+/// The interface `AUVTB_VCAN` names; asked for and missing is a failure, never a skip.
+fn vcan_iface() -> String {
     let iface = std::env::var("AUVTB_VCAN").expect(
         "the bus test needs a vcan interface: run tests/vcan/run-in-qemu.sh, or set AUVTB_VCAN=vcan0 with it up",
     );
-    // Asked for and missing is a failure, never a skip.
     assert!(
         std::path::Path::new("/sys/class/net").join(&iface).exists(),
         "AUVTB_VCAN={iface} but {iface} does not exist: `ip link add dev {iface} type vcan && ip link set {iface} up`"
     );
+    iface
+}
+
+/// A standard-id frame without data, as a marker around the replay.
+fn marker(id: u32) -> Frame {
+    Frame { id, extended: false, rtr: false, error: false, len: 0, data: [0; 8] }
+}
+
+/// The frames strictly between the last `start` marker and the first `end` marker after it.
+fn between(frames: &[Frame], start: u32, end: u32) -> Option<Vec<Frame>> {
+    let from = frames.iter().rposition(|f| *f == marker(start))? + 1;
+    let to = from + frames[from..].iter().position(|f| *f == marker(end))?;
+    Some(frames[from..to].to_vec())
+}
+
+/// can-utils against the bridge's log format, both ways: a log the bridge wrote while it sent (VESC current
+/// commands and every classic frame form: standard and extended ids, no data and eight bytes, remote
+/// frames with and without a length) is replayed by `canplayer` onto the bus, and what comes back, read by
+/// the bridge's socket and printed by `candump -L`, is frame for frame what was sent.
+#[test]
+#[ignore = "needs a vcan interface and can-utils: tests/vcan/run-in-qemu.sh runs it (AUVTB_VCAN=vcan0, --include-ignored)"]
+fn canplayer_replays_a_log_the_bridge_wrote() {
+    let iface = vcan_iface();
     let rt = tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build().unwrap();
-    rt.block_on(scenario(&iface));
+    rt.block_on(replay(&iface));
+}
+
+async fn replay(iface: &str) {
+    const START: u32 = 0x7A0;
+    const END: u32 = 0x7A1;
+    let dir = std::env::temp_dir().join(format!("auvtb-canplayer-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let recorded = dir.join("recorded.log");
+    let codec = VescCodec::vesc_default().unwrap();
+    let mut sent: Vec<Frame> = (1..=4u8)
+        .flat_map(|n| [10.5, -3.25].map(|a| codec.encode_command(n, &Command::Current(a * f64::from(n))).unwrap()))
+        .collect();
+    let std_frame = |id, data: &[u8]| {
+        let mut f = marker(id);
+        f.data[..data.len()].copy_from_slice(data);
+        f.len = data.len() as u8;
+        f
+    };
+    sent.extend([
+        std_frame(0x123, &[]),
+        std_frame(0x7FF, &[1, 2, 3, 4, 5, 6, 7, 8]),
+        Frame { rtr: true, len: 2, ..Frame::extended(0x117, &[]) },
+        Frame { rtr: true, ..std_frame(0x321, &[]) },
+        Frame::extended(0x1FFF_FFFF, &[0xAB]),
+    ]);
+    {
+        let log = CandumpLog::create(&recorded).unwrap();
+        let tx = CanBus::open(iface, Some(log)).unwrap();
+        for f in &sent {
+            tx.send(f).await.unwrap();
+            tokio::time::sleep(Duration::from_millis(2)).await;
+        }
+        tx.flush_log();
+    }
+    let text = std::fs::read_to_string(&recorded).unwrap();
+    let logged: Vec<Frame> = text.lines().map(|l| parse_candump_line(l).unwrap().2).collect();
+    assert_eq!(logged, sent, "the bridge's log does not hold what it sent:\n{text}");
+
+    // Two listeners: the bridge's socket and candump.
+    let rx = CanBus::open(iface, None).unwrap();
+    let got: Arc<Mutex<Vec<Frame>>> = Arc::default();
+    let got2 = got.clone();
+    let rx_task = tokio::spawn(async move {
+        while let Ok(f) = rx.recv().await {
+            got2.lock().unwrap().push(f);
+        }
+    });
+    let mut candump = std::process::Command::new("candump")
+        .args(["-L", iface])
+        .stdout(std::process::Stdio::piped())
+        .spawn()
+        .expect("candump (can-utils) is needed: apt-get install can-utils");
+    let printed: Arc<Mutex<Vec<String>>> = Arc::default();
+    let printed2 = printed.clone();
+    let out = candump.stdout.take().unwrap();
+    std::thread::spawn(move || {
+        use std::io::BufRead;
+        for line in std::io::BufReader::new(out).lines().map_while(Result::ok) {
+            printed2.lock().unwrap().push(line);
+        }
+    });
+    let parsed = |p: &Mutex<Vec<String>>| -> Vec<Frame> {
+        p.lock()
+            .unwrap()
+            .iter()
+            .map(|l| parse_candump_line(l).unwrap_or_else(|e| panic!("candump printed: {e}")).2)
+            .collect()
+    };
+    // candump is listening once it has printed a start marker (its socket binds after it starts).
+    let probe = CanBus::open(iface, None).unwrap();
+    let mut ready = false;
+    for _ in 0..100 {
+        probe.send(&marker(START)).await.unwrap();
+        tokio::time::sleep(Duration::from_millis(50)).await;
+        if parsed(&printed).contains(&marker(START)) && got.lock().unwrap().contains(&marker(START)) {
+            ready = true;
+            break;
+        }
+    }
+    assert!(ready, "candump printed no frame within 5 s");
+
+    let log_iface = text.split_whitespace().nth(1).unwrap().to_string();
+    let player = std::process::Command::new("canplayer")
+        .arg("-I")
+        .arg(&recorded)
+        .arg(format!("{iface}={log_iface}"))
+        .output()
+        .expect("canplayer (can-utils) is needed: apt-get install can-utils");
+    assert!(player.status.success(), "canplayer failed: {}", String::from_utf8_lossy(&player.stderr));
+    probe.send(&marker(END)).await.unwrap();
+    let mut replayed = None;
+    let mut dumped = None;
+    for _ in 0..100 {
+        tokio::time::sleep(Duration::from_millis(50)).await;
+        replayed = between(&got.lock().unwrap(), START, END);
+        dumped = between(&parsed(&printed), START, END);
+        if replayed.is_some() && dumped.is_some() {
+            break;
+        }
+    }
+    let _ = candump.kill();
+    let _ = candump.wait();
+    rx_task.abort();
+    let replayed = replayed.expect("the bridge's socket never saw the end marker");
+    let dumped = dumped.expect("candump never printed the end marker");
+    assert_eq!(replayed, sent, "canplayer's replay, read by the bridge's socket, differs from what was sent");
+    assert_eq!(dumped, sent, "candump -L's lines of the replay differ from what was sent");
+    println!("canplayer replayed {} frames of {}; candump -L printed them identically", sent.len(), recorded.display());
+    let _ = std::fs::remove_dir_all(&dir);
 }
 
 async fn scenario(iface: &str) {

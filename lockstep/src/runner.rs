@@ -237,6 +237,11 @@ impl UnitDriver {
         s
     }
 
+    /// The fault estimates the controller took so far, in the order it took them.
+    pub fn fdi_events(&self) -> &[FdiEvent] {
+        &self.counted.fdi_events
+    }
+
     /// Turns the emulated FDI off: estimates come from outside through [`UnitDriver::deliver`] (the feedback
     /// FDI of a hardware-in-the-loop run).
     pub fn disable_emulated_fdi(&mut self) {

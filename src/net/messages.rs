@@ -135,6 +135,33 @@ impl Schema for LinkEventsMsg {
     }
 }
 
+/// A fault estimate as a unit's controller took it before step k (schema 16, `<role>/<id>/fdi`): the
+/// vehicle, the estimated effectiveness Γ̂ and the detection delay behind it. Published once per estimate,
+/// when the redesign took it (not repeated: the summary's `fdi_events` are the authoritative list), so a
+/// recording shows when each unit's controller changed its model.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(transparent)]
+pub struct FdiMsg(pub auv_agents::stats::FdiEvent);
+
+impl Schema for FdiMsg {
+    const SCHEMA: u16 = wire::schemas::FDI;
+    fn check(&self) -> Result<(), DecodeError> {
+        let e = &self.0;
+        check_finite("fdi.gamma_hat", &e.gamma_hat)?;
+        check_finite("fdi.delay", e.delay.as_slice())?;
+        if e.vehicle == 0 {
+            return Err(DecodeError::Range("fdi.vehicle 0: vehicle ids are 1..=65535".to_string()));
+        }
+        if e.gamma_hat.iter().any(|g| !(*g > 0.0 && *g <= 1.0)) {
+            return Err(DecodeError::Range(format!("fdi.gamma_hat {:?}: each Γ̂ must lie in (0, 1]", e.gamma_hat)));
+        }
+        if let Some(d) = e.delay.filter(|d| *d < 0.0) {
+            return Err(DecodeError::Range(format!("fdi.delay {d}: a detection delay is not negative")));
+        }
+        Ok(())
+    }
+}
+
 /// A unit's statistics at the end of a run (schema 12; 11 spelled them out field by field, 8 lacked `skipped_steps`, 7 the redesign figures),
 /// merged by the plant into metrics.json. Repeated until the plant acknowledges it
 /// ([`auv_plant::wire::SummaryAckMsg`]).
@@ -226,6 +253,28 @@ mod tests {
         );
         let far = LeaderShare { hops: 255, ..l };
         assert!(matches!(round_trip(Share { leader: Some(far), ..Share::default() }), Err(DecodeError::Range(_))));
+    }
+
+    /// An FDI message round-trips; a NaN, a Γ̂ outside (0, 1], a negative delay or vehicle 0 is refused.
+    #[test]
+    fn fdi_messages_are_checked() {
+        use auv_agents::stats::FdiEvent;
+        let team = TeamId::new("t1").unwrap();
+        let h = Header { v: 0, team: team.clone(), src: 2, seq: 1, k: 220, t: 44.0 };
+        let ok = FdiMsg(FdiEvent { vehicle: 2, step: 220, gamma_hat: [0.63, 1.0, 1.0], delay: Some(4.0) });
+        let bytes = encode(h.clone(), &ok);
+        assert_eq!(decode::<FdiMsg>(&bytes, &team, Some(2)).unwrap().1, ok);
+        let bad = |f: fn(&mut FdiEvent)| {
+            let mut m = ok.clone();
+            f(&mut m.0);
+            decode::<FdiMsg>(&encode(h.clone(), &m), &team, Some(2)).unwrap_err()
+        };
+        assert_eq!(bad(|e| e.gamma_hat[1] = f64::NAN), DecodeError::NonFinite("fdi.gamma_hat"));
+        assert_eq!(bad(|e| e.delay = Some(f64::INFINITY)), DecodeError::NonFinite("fdi.delay"));
+        assert!(matches!(bad(|e| e.gamma_hat[0] = 0.0), DecodeError::Range(_)));
+        assert!(matches!(bad(|e| e.gamma_hat[2] = 1.5), DecodeError::Range(_)));
+        assert!(matches!(bad(|e| e.delay = Some(-1.0)), DecodeError::Range(_)));
+        assert!(matches!(bad(|e| e.vehicle = 0), DecodeError::Range(_)));
     }
 
     /// Regression: the spectral radius, the FDI delays and the link delays of a summary were not checked, so

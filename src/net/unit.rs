@@ -7,7 +7,7 @@
 //! The central unit of a centralized scheme over non-ideal links emulates the vessel's acoustic links
 //! itself ([`crate::links::VesselLink`]) and so reads ground truth for their distances.
 
-use super::messages::{RxMsg, SummaryMsg, TxMsg};
+use super::messages::{FdiMsg, RxMsg, SummaryMsg, TxMsg};
 use super::{NetOptions, Positions, Samples, header};
 use crate::config::Resolved;
 use crate::links::VesselLink;
@@ -187,6 +187,7 @@ pub async fn run_unit_with_modem(
     // What this unit published for its last step, and when to repeat it while waiting.
     let mut last_sent: Vec<(String, Vec<u8>)> = Vec::new();
     let outbox = super::Outbox::new(session);
+    let mut fdi_published = 0;
     let mut next_resend = Instant::now() + super::RESEND_EVERY;
     while k < r.steps {
         // 1. measurements (and the channel's bundle) of step k. The plant publishes them only after step
@@ -308,6 +309,13 @@ pub async fn run_unit_with_modem(
         }
         let (own, received) = driver.inputs(graph, k, &measured, &shares);
         let out = driver.step(k, &own, &received);
+        // Every fault estimate the controller took this step (delivered above, or by the emulated FDI
+        // inside the step), once each on `<role>/<id>/fdi`.
+        for e in &driver.fdi_events()[fdi_published..] {
+            let bytes = wire::encode(header(team, my_id, k, k, ts), &FdiMsg(e.clone()));
+            outbox.put(&keys::fdi(team, role, my_id), bytes).await?;
+        }
+        fdi_published = driver.fdi_events().len();
         // 3. transmit, then command; kept to be repeated while the next step is awaited.
         last_sent.clear();
         if let ControlUnit::Agent(id) = driver.unit() {

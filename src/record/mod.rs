@@ -29,8 +29,8 @@ use std::io::{Seek, Write};
 pub enum RecordLevel {
     /// Nothing: no `run.mcap`.
     Off,
-    /// The clock, ground truth, summaries and acknowledgements, and the Foxglove poses: what a run did,
-    /// without the per-vehicle traffic.
+    /// The clock, ground truth, fault estimates, summaries and acknowledgements, and the Foxglove poses:
+    /// what a run did, without the per-vehicle traffic.
     Summary,
     /// Every message.
     Full,
@@ -52,7 +52,7 @@ impl RecordLevel {
             RecordLevel::Off => false,
             RecordLevel::Full => true,
             RecordLevel::Summary => {
-                matches!(key, Some(Key::Clock | Key::Truth | Key::Summary(..) | Key::SummaryAck))
+                matches!(key, Some(Key::Clock | Key::Truth | Key::Summary(..) | Key::SummaryAck | Key::Fdi(..)))
             }
         }
     }

@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# Runs the CAN suite on vcan: the bus test (bridge/tests/vcan.rs, on vcan0) and the hardware-in-the-loop
+# Runs the CAN suite on vcan: the bus tests (bridge/tests/vcan.rs, on vcan0: the bridge with simulated ECUs,
+# and can-utils' canplayer replaying a log the bridge wrote, read back by candump -L) and the hardware-in-the-loop
 # runs (tests/hil.rs: the release `auvtb` with bridges and simulated ECUs on vcan1..vcan5, in real time).
 #
 # Where the host kernel has vcan it runs directly. Otherwise (CI machines have no AF_CAN at all) it boots
@@ -8,7 +9,7 @@
 # modules; /init creates vcan0..vcan5, runs both tests and prints a verdict line on the serial console,
 # which this script reads back.
 #
-# Fails if the suite failed or did not run. Installs what it needs with apt-get (qemu-system-x86,
+# Fails if the suite failed or did not run. Installs what it needs with apt-get (can-utils, qemu-system-x86,
 # busybox-static, cpio; the kernel with `apt-get download`) into ~/.cache/auv-testbed/qemu.
 # Environment: CARGO_TARGET_DIR, AUVTB_QEMU_CACHE (cache dir), AUVTB_QEMU_TIMEOUT (seconds, default 300),
 # AUVTB_VCAN_MODE=qemu|host|auto (default auto).
@@ -51,6 +52,19 @@ host_vcan() {
     done
 }
 
+# can-utils: canplayer and candump, for the replay test (in the guest too: copied into the initramfs).
+SUDO=""
+[ "$(id -u)" = 0 ] || SUDO="sudo"
+APT_UPDATED=""
+apt_update() { [ -n "$APT_UPDATED" ] || { $SUDO apt-get update -qq; APT_UPDATED=1; }; }
+if ! command -v canplayer >/dev/null || ! command -v candump >/dev/null; then
+    say "installing can-utils"
+    apt_update
+    DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq --no-install-recommends can-utils >/dev/null
+fi
+canplayer_bin=$(command -v canplayer) || die "no canplayer after installing can-utils"
+candump_bin=$(command -v candump) || die "no candump after installing can-utils"
+
 if [ "$MODE" != qemu ] && host_vcan; then
     say "host has vcan0..vcan5: running directly"
     AUVTB_VCAN=vcan0 "$bin" --include-ignored --nocapture --test-threads=1
@@ -61,14 +75,10 @@ fi
 [ "$MODE" = host ] && die "AUVTB_VCAN_MODE=host but the host has no vcan"
 
 # --- tools ---
-SUDO=""
-[ "$(id -u)" = 0 ] || SUDO="sudo"
 need=()
 command -v qemu-system-x86_64 >/dev/null || need+=(qemu-system-x86)
 dpkg -s busybox-static >/dev/null 2>&1 || need+=(busybox-static)
 command -v cpio >/dev/null || need+=(cpio)
-APT_UPDATED=""
-apt_update() { [ -n "$APT_UPDATED" ] || { $SUDO apt-get update -qq; APT_UPDATED=1; }; }
 if [ ${#need[@]} -gt 0 ]; then
     say "installing ${need[*]}"
     apt_update
@@ -122,10 +132,12 @@ strip_to() { objcopy --strip-debug "$1" "$2" 2>/dev/null || cp "$1" "$2"; }
 strip_to "$bin" "$root/bin/vcan-test"
 strip_to "$hil_bin" "$root/bin/hil-test"
 strip_to "$auvtb_bin" "$root/bin/auvtb"
+cp "$canplayer_bin" "$root/bin/canplayer"
+cp "$candump_bin" "$root/bin/candump"
 mkdir -p "$root/repo"
 cp -r configs "$root/repo/"
 # The shared libraries the binaries need, at the same paths (the dynamic loader included).
-for lib in $( (ldd "$bin"; ldd "$hil_bin"; ldd "$auvtb_bin") | grep -o '/[^ ]*' | sort -u); do
+for lib in $( (ldd "$bin"; ldd "$hil_bin"; ldd "$auvtb_bin"; ldd "$canplayer_bin"; ldd "$candump_bin") | grep -o '/[^ ]*' | sort -u); do
     cp -L --parents "$lib" "$root/"
 done
 cat >"$root/init" <<EOF

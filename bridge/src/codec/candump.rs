@@ -1,30 +1,71 @@
-//! candump log lines, `(sec.usec) iface ID#DATA`: one [`Frame`] formatted or parsed per line.
+//! candump log lines, `(sec.usec) iface ID#DATA`, read and written by socketcan's `dump` module: the
+//! `candump -L` spelling of can-utils, which `canplayer` replays. One [`Frame`] per line; the conversions
+//! between the codec's socket-free [`Frame`] and socketcan's frame types live here too, for the bus I/O.
+//!
+//! The bridge speaks classic CAN only: a CAN FD line parses (the format allows it) but is refused here with
+//! its own reason. A candump `-x` direction field (`R`/`T`) is accepted and dropped; anything after it is
+//! refused, since socketcan's reader would ignore it.
 
-use std::fmt::Write as _;
+use socketcan::dump::{CanDumpRecord, ParseError, Reader};
+use socketcan::{
+    CanAnyFrame, CanErrorFrame, CanFrame, EmbeddedFrame, ExtendedId, Frame as _, Id, StandardId, id::CAN_ERR_MASK,
+};
 
 use super::Frame;
 
 /// CAN_ERR_FLAG, as candump prints it in error frames' ids.
-pub const CAN_ERR_FLAG: u32 = 0x2000_0000;
+pub const CAN_ERR_FLAG: u32 = socketcan::id::CAN_ERR_FLAG;
 
-/// Formats one frame as a candump log line: `(sec.usec) iface ID#DATA`.
+/// The socketcan frame of a codec frame; `None` if the id does not fit its width (11 or 29 bits) or the
+/// frame cannot be built.
+pub(crate) fn to_socketcan(f: &Frame) -> Option<CanFrame> {
+    if f.error {
+        return CanErrorFrame::new_error(f.id & CAN_ERR_MASK, f.payload()).ok().map(CanFrame::Error);
+    }
+    let id =
+        if f.extended { Id::Extended(ExtendedId::new(f.id)?) } else { Id::Standard(StandardId::new(f.id as u16)?) };
+    if f.rtr { CanFrame::new_remote(id, usize::from(f.len)) } else { CanFrame::new(id, f.payload()) }
+}
+
+/// The codec frame of a socketcan frame. An error frame keeps its class bits in `id` and counts as
+/// extended (its id is printed with eight digits).
+pub(crate) fn from_socketcan(f: &CanFrame) -> Frame {
+    let mut data = [0u8; 8];
+    let payload = f.data();
+    let len = payload.len().min(8);
+    data[..len].copy_from_slice(&payload[..len]);
+    let (id, error) = match f {
+        CanFrame::Error(e) => (e.error_bits(), true),
+        _ => (f.raw_id(), false),
+    };
+    let rtr = matches!(f, CanFrame::Remote(_));
+    Frame {
+        id,
+        extended: f.is_extended() || error,
+        rtr,
+        error,
+        len: if rtr { f.dlc().min(8) as u8 } else { len as u8 },
+        data,
+    }
+}
+
+/// Formats one frame as a candump log line: `(sec.usec) iface ID#DATA`. The id is cut to its width (11 or
+/// 29 bits) first, so every frame has a line; a remote frame carries its length as `#R<len>` when it is not
+/// zero, as candump writes it.
 pub fn candump_line(t_us: u64, iface: &str, frame: &Frame) -> String {
-    let mut s = format!("({}.{:06}) {iface} ", t_us / 1_000_000, t_us % 1_000_000);
-    if frame.error {
-        let _ = write!(s, "{:08X}#", (frame.id & 0x1FFF_FFFF) | CAN_ERR_FLAG);
-    } else if frame.extended {
-        let _ = write!(s, "{:08X}#", frame.id & 0x1FFF_FFFF);
-    } else {
-        let _ = write!(s, "{:03X}#", frame.id & 0x7FF);
-    }
-    if frame.rtr {
-        s.push('R');
-    } else {
-        for b in frame.payload() {
-            let _ = write!(s, "{b:02X}");
-        }
-    }
-    s
+    let mask = if frame.extended || frame.error { CAN_ERR_MASK } else { 0x7FF };
+    let masked = Frame { id: frame.id & mask, ..*frame };
+    let Some(frame) = to_socketcan(&masked) else {
+        // Unreachable with the id masked and `len` ≤ 8 (the payload is cut to 8 bytes), but a line that
+        // names the frame is better than a panic.
+        return format!(
+            "({}.{:06}) {iface} <frame id {:#x} unrepresentable>",
+            t_us / 1_000_000,
+            t_us % 1_000_000,
+            masked.id
+        );
+    };
+    CanDumpRecord { t_us, device: iface.to_string(), frame: CanAnyFrame::from(frame), direction: None }.to_string()
 }
 
 /// A candump log line that could not be parsed.
@@ -37,45 +78,45 @@ pub struct CandumpError {
     pub what: &'static str,
 }
 
+/// Why socketcan's reader refused a line, in words that say what a line must look like.
+fn reason(e: &ParseError) -> &'static str {
+    match e {
+        ParseError::InvalidTimestamp => "timestamp must be (sec.usec) with 6 microsecond digits, within u64 µs",
+        ParseError::UnexpectedEndOfLine => "a line is (sec.usec) iface ID#DATA: a field is missing",
+        ParseError::InvalidDeviceName => "bad interface name",
+        ParseError::InvalidFrameDirection => "the field after the frame must be R or T (candump -x) or nothing",
+        ParseError::InvalidCanFrame | ParseError::ConstructionError(_) => {
+            "frame must be ID#DATA: a 3-digit (11-bit) or 8-digit (29-bit) hex id, 0..8 data bytes as hex pairs, or #R[len]"
+        }
+        ParseError::Io(_) => "not text",
+    }
+}
+
 /// Parses a candump log line into (time [µs], interface, frame).
 pub fn parse_candump_line(line: &str) -> Result<(u64, String, Frame), CandumpError> {
     let err = |what| CandumpError { line: line.to_string(), what };
-    let mut parts = line.split_whitespace();
-    let ts = parts.next().ok_or(err("empty line"))?;
-    let ts = ts.strip_prefix('(').and_then(|t| t.strip_suffix(')')).ok_or(err("timestamp must be (sec.usec)"))?;
-    let (sec, usec) = ts.split_once('.').ok_or(err("timestamp must be (sec.usec)"))?;
-    if usec.len() != 6 {
-        return Err(err("timestamp needs 6 microsecond digits"));
+    let text = line.trim();
+    if text.is_empty() {
+        return Err(err("empty line"));
     }
-    let sec: u64 = sec.parse().map_err(|_| err("bad seconds"))?;
-    let usec: u64 = usec.parse().map_err(|_| err("bad microseconds"))?;
-    let iface = parts.next().ok_or(err("missing interface"))?.to_string();
-    let body = parts.next().ok_or(err("missing ID#DATA"))?;
-    if parts.next().is_some() {
-        return Err(err("trailing text"));
+    // socketcan's reader reads a line as four fields and ignores the rest: refuse a fifth here, and a line
+    // break inside (two records in one line would lose the second).
+    if text.contains(['\n', '\r']) {
+        return Err(err("more than one line"));
     }
-    let (id_s, data_s) = body.split_once('#').ok_or(err("missing '#'"))?;
-    let id = u32::from_str_radix(id_s, 16).map_err(|_| err("id is not hex"))?;
-    let (extended, error, id) = match id_s.len() {
-        3 if id <= 0x7FF => (false, false, id),
-        8 if id & CAN_ERR_FLAG != 0 => (true, true, id & 0x1FFF_FFFF),
-        8 if id <= 0x1FFF_FFFF => (true, false, id),
-        _ => return Err(err("id must be 3 hex digits (11-bit) or 8 (29-bit)")),
+    if text.split(' ').count() > 4 {
+        return Err(err("trailing text after the frame and its direction"));
+    }
+    let record = match Reader::from_reader(text.as_bytes()).next_record() {
+        Ok(Some(r)) => r,
+        Ok(None) => return Err(err("empty line")),
+        Err(e) => return Err(err(reason(&e))),
     };
-    let mut frame = Frame { id, extended, rtr: false, error, len: 0, data: [0; 8] };
-    if data_s.starts_with('R') {
-        frame.rtr = true;
-    } else {
-        if data_s.len() % 2 != 0 || data_s.len() > 16 {
-            return Err(err("data must be 0..8 bytes of two hex digits"));
-        }
-        for (i, chunk) in data_s.as_bytes().chunks(2).enumerate() {
-            let hex = std::str::from_utf8(chunk).map_err(|_| err("data is not hex"))?;
-            frame.data[i] = u8::from_str_radix(hex, 16).map_err(|_| err("data is not hex"))?;
-        }
-        frame.len = (data_s.len() / 2) as u8;
-    }
-    // Seconds beyond u64::MAX µs (≈ 5.8e5 years) would overflow: reject them rather than wrap.
-    let t = sec.checked_mul(1_000_000).and_then(|us| us.checked_add(usec)).ok_or(err("timestamp out of range"))?;
-    Ok((t, iface, frame))
+    let frame = match &record.frame {
+        CanAnyFrame::Normal(f) => CanFrame::Data(*f),
+        CanAnyFrame::Remote(f) => CanFrame::Remote(*f),
+        CanAnyFrame::Error(f) => CanFrame::Error(*f),
+        CanAnyFrame::Fd(_) => return Err(err("a CAN FD frame: the bridge speaks classic CAN only")),
+    };
+    Ok((record.t_us, record.device, from_socketcan(&frame)))
 }

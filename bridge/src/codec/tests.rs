@@ -112,7 +112,7 @@ fn candump_lines() {
     }
     // Regression (found by fuzzing): seconds whose µs overflow u64 were a multiply-overflow panic.
     let e = parse_candump_line("(170000012000615.120000) vcan0 123#0102").unwrap_err();
-    assert_eq!(e.what, "timestamp out of range");
+    assert_eq!(e.what, "timestamp must be (sec.usec) with 6 microsecond digits, within u64 µs");
     let max = parse_candump_line("(18446744073709.551615) vcan0 123#").unwrap();
     assert_eq!(max.0, u64::MAX);
     assert!(parse_candump_line("(18446744073709.551616) vcan0 123#").is_err());
@@ -350,28 +350,40 @@ fn candump_formats_and_rejects_exactly() {
     let err = Frame { id: 0x40, extended: true, rtr: false, error: true, len: 8, data: [0; 8] };
     assert_eq!(candump_line(0, "can0", &err), "(0.000000) can0 20000040#0000000000000000");
     let rtr = Frame { rtr: true, ..Frame::extended(0x117, &[1, 2]) };
-    assert_eq!(candump_line(0, "can0", &rtr), "(0.000000) can0 00000117#R");
+    // A remote frame's length follows the R, as can-utils writes it (`#R` alone is length 0).
+    assert_eq!(candump_line(0, "can0", &rtr), "(0.000000) can0 00000117#R2");
+    assert_eq!(parse_candump_line("(0.000000) can0 00000117#R2").unwrap().2, Frame { data: [0; 8], ..rtr });
     // Parsing: eight data bytes are the maximum; every failure names its reason.
     let (t, i, f) = parse_candump_line("(12.000345) vcan7 1FFFFFFF#0102030405060708").unwrap();
     assert_eq!((t, i.as_str()), (12_000_345, "vcan7"));
     assert_eq!((f.id, f.extended, f.error, f.len, f.data), (0x1FFF_FFFF, true, false, 8, [1, 2, 3, 4, 5, 6, 7, 8]));
     let what = |l: &str| parse_candump_line(l).unwrap_err().what;
+    let time = "timestamp must be (sec.usec) with 6 microsecond digits, within u64 µs";
+    let field = "a line is (sec.usec) iface ID#DATA: a field is missing";
+    let body = "frame must be ID#DATA: a 3-digit (11-bit) or 8-digit (29-bit) hex id, 0..8 data bytes as hex pairs, or #R[len]";
     assert_eq!(what(""), "empty line");
-    assert_eq!(what("1.000000 can0 123#"), "timestamp must be (sec.usec)");
-    assert_eq!(what("(1000000) can0 123#"), "timestamp must be (sec.usec)");
-    assert_eq!(what("(1.00000) can0 123#"), "timestamp needs 6 microsecond digits");
-    assert_eq!(what("(x.000000) can0 123#"), "bad seconds");
-    assert_eq!(what("(1.00000x) can0 123#"), "bad microseconds");
-    assert_eq!(what("(1.000000)"), "missing interface");
-    assert_eq!(what("(1.000000) can0"), "missing ID#DATA");
-    assert_eq!(what("(1.000000) can0 123# extra"), "trailing text");
-    assert_eq!(what("(1.000000) can0 123"), "missing '#'");
-    assert_eq!(what("(1.000000) can0 12G#"), "id is not hex");
-    assert_eq!(what("(1.000000) can0 800#"), "id must be 3 hex digits (11-bit) or 8 (29-bit)");
-    assert_eq!(what("(1.000000) can0 0123#"), "id must be 3 hex digits (11-bit) or 8 (29-bit)");
-    assert_eq!(what("(1.000000) can0 123#010203040506070809"), "data must be 0..8 bytes of two hex digits");
-    assert_eq!(what("(1.000000) can0 123#012"), "data must be 0..8 bytes of two hex digits");
-    assert_eq!(what("(1.000000) can0 123#0G"), "data is not hex");
+    assert_eq!(what("  "), "empty line");
+    for l in [
+        "1.000000 can0 123#",
+        "(1000000) can0 123#",
+        "(1.00000) can0 123#",
+        "(x.000000) can0 123#",
+        "(1.00000x) can0 123#",
+    ] {
+        assert_eq!(what(l), time, "{l}");
+    }
+    assert_eq!(what("(1.000000)"), field);
+    assert_eq!(what("(1.000000) can0"), field);
+    for l in ["123", "12G#", "800#", "0123#", "123#010203040506070809", "123#012", "123#0G", "123#R9"] {
+        assert_eq!(what(&format!("(1.000000) can0 {l}")), body, "{l}");
+    }
+    // candump -x's direction field is read and dropped; anything else after the frame is refused.
+    assert_eq!(parse_candump_line("(1.000000) can0 123#01 T").unwrap().2, frame("123#01"));
+    assert_eq!(parse_candump_line("(1.000000) can0 123#01 R").unwrap().2, frame("123#01"));
+    assert_eq!(what("(1.000000) can0 123# extra"), "the field after the frame must be R or T (candump -x) or nothing");
+    assert_eq!(what("(1.000000) can0 123# R extra"), "trailing text after the frame and its direction");
+    assert_eq!(what("(1.000000) can0 123#\n(2.000000) can0 124#"), "more than one line");
+    assert_eq!(what("(1.000000) can0 123##1AABB"), "a CAN FD frame: the bridge speaks classic CAN only");
     // An error flag with a 29-bit class keeps the class bits.
     let e = parse_candump_line("(1.000000) can0 3FFFFFFF#").unwrap().2;
     assert_eq!((e.id, e.error, e.extended), (0x1FFF_FFFF, true, true));

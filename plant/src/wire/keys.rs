@@ -70,6 +70,9 @@ pub enum Key {
     Alive(Role, u16),
     /// `<role>/<id>/summary`: a control unit's end-of-run statistics (unit → plant).
     Summary(Role, u16),
+    /// `<role>/<id>/fdi`: a fault estimate as the unit's controller took it (online redesign), one message
+    /// per estimate, for recordings and monitors; the end-of-run summary holds them all too.
+    Fdi(Role, u16),
     /// `<role>/<id>/config`: a unit's queryable answering with the digest of its resolved scenario
     /// (config agreement: the plant asks before the first step).
     Config(Role, u16),
@@ -101,6 +104,7 @@ impl Key {
             Key::Alive(role, id) => format!("{PREFIX}/{team}/alive/{role}/{id}"),
             Key::Summary(role, id) => format!("{PREFIX}/{team}/{role}/{id}/summary"),
             Key::Config(role, id) => format!("{PREFIX}/{team}/{role}/{id}/config"),
+            Key::Fdi(role, id) => format!("{PREFIX}/{team}/{role}/{id}/fdi"),
         }
     }
 
@@ -132,6 +136,7 @@ impl Key {
             [r, id, "command"] => Key::Command(role(r)?, vehicle(id)?),
             [r, id, "summary"] => Key::Summary(role(r)?, number(id)?),
             [r, id, "config"] => Key::Config(role(r)?, number(id)?),
+            [r, id, "fdi"] => Key::Fdi(role(r)?, number(id)?),
             _ => return Err(err("unknown shape")),
         };
         Ok(parsed)
@@ -214,6 +219,10 @@ pub fn config(team: &TeamId, role: Role, id: u16) -> String {
 pub fn config_any(team: &TeamId) -> String {
     format!("{PREFIX}/{team}/*/*/config")
 }
+/// `auvtb/<team>/<role>/<id>/fdi`.
+pub fn fdi(team: &TeamId, role: Role, id: u16) -> String {
+    Key::Fdi(role, id).expr(team)
+}
 /// `auvtb/<team>/plant/0/summary_ack`.
 pub fn summary_ack(team: &TeamId) -> String {
     Key::SummaryAck.expr(team)
@@ -245,6 +254,8 @@ mod tests {
             Key::Summary(Role::Agent, 4),
             Key::Config(Role::Channel, 0),
             Key::Config(Role::Agent, 9),
+            Key::Fdi(Role::Agent, 2),
+            Key::Fdi(Role::Central, 0),
         ];
         for k in all {
             let e = k.expr(&team);
