@@ -10,7 +10,7 @@
 //! | [`output`] | `results/<run>/`: metrics.json, trajectories.csv, report.md, written atomically |
 //! | [`hil`] | hardware in the loop: the CAN bridge of a vehicle, simulated ECUs, fault injection into them |
 //! | [`net`] | the Zenoh runtime: plant server, control units, embedded launcher |
-//! | [`plots`] | the thesis's figure set as SVG |
+//! | [`plots`] | the thesis's figure set as SVG, and the link timeline from a recording's link events |
 //! | [`record`] | MCAP recording of a run's traffic (Foxglove), replay onto Zenoh, the byte-for-byte replay check |
 //! | [`report`] | `auvtb report thesis`: every thesis table re-run, the claims C1–C15 evaluated |
 //! | [`sweep`] | `auvtb sweep`: a grid of runs over config keys, schemes and seeds; sharding, resume, merge, CSV, plots |

@@ -4,7 +4,8 @@
 //! - `metrics.json`: scenario, scheme, status, the Table 3.5 measures, run statistics, thesis values;
 //! - `trajectories.csv`: one row per (step, vehicle): truth, reference, command — deterministic text;
 //! - `report.md`: the metric table, with the thesis's numbers beside it where the scenario has them;
-//! - `*.svg`: the thesis's figure set (see [`crate::plots`]).
+//! - `*.svg`: the thesis's figure set (see [`crate::plots`]);
+//! - `links.svg`: the link timeline, from the recording's link events ([`write_link_timeline`]).
 
 use crate::config::Resolved;
 use crate::runner::RunOutput;
@@ -29,6 +30,9 @@ pub enum OutputError {
     /// Plot failure.
     #[error(transparent)]
     Plot(#[from] crate::plots::PlotError),
+    /// The recording could not be read back (for the link timeline).
+    #[error("reading the recording back: {0}")]
+    Record(#[from] crate::record::RecordError),
 }
 
 /// Writes `bytes` to `path` atomically ([`crate::atomic::write_atomic`]).
@@ -361,9 +365,33 @@ pub fn write_all(dir: &Path, r: &Resolved, out: &RunOutput) -> Result<Vec<PathBu
         write_atomic(&p, text.as_bytes())?;
         written.push(p);
     }
-    let labels: Vec<String> = out.ids.iter().map(|id| format!("AUV {id}")).collect();
+    let labels: Vec<String> = out.ids.iter().map(|id| vehicle_label(*id)).collect();
     if out.recording.samples.len() >= 2 {
         written.extend(crate::plots::write_figures(&out.recording, &labels, dir)?);
     }
     Ok(written)
+}
+
+/// A vehicle's name in the figures' legends.
+fn vehicle_label(id: auv_plant::VehicleId) -> String {
+    format!("AUV {id}")
+}
+
+/// Writes `links.svg` into `dir` from a run's recording (the bytes of its `run.mcap`) when the recording
+/// holds the channel's link events (`link/0/events`: a distributed scheme recorded at `--record full`) and
+/// they name a link; returns its path, or `None` when nothing was written.
+pub fn write_link_timeline(
+    dir: &Path,
+    r: &Resolved,
+    out: &RunOutput,
+    mcap: &[u8],
+) -> Result<Option<PathBuf>, OutputError> {
+    use crate::plots::links::{StepEvents, write_links};
+    let steps: Vec<StepEvents> =
+        crate::record::replay::link_events(mcap)?.into_iter().map(|(k, events)| StepEvents { k, events }).collect();
+    if steps.is_empty() {
+        return Ok(None);
+    }
+    let labels = out.ids.iter().map(|id| (id.get(), vehicle_label(*id))).collect();
+    Ok(write_links(r.plant.ts, &steps, &labels, dir)?)
 }

@@ -62,9 +62,18 @@ fn default_run_prints_the_table_and_writes_results() {
         "error_psi.svg",
         "error_surge.svg",
         "thrust_x.svg",
+        "formation_xy.svg",
+        "run.mcap",
+        // The link timeline: mpc-semi is distributed, and the channel's link events are recorded by default.
+        "links.svg",
     ] {
         assert!(run.join(f).is_file(), "missing {f}");
     }
+    let count = std::fs::read_dir(&run).unwrap().count();
+    assert!(
+        stdout.contains(&format!("({count} files)")),
+        "the file count printed is the folder's ({count}):\n{stdout}"
+    );
     let m: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(run.join("metrics.json")).unwrap()).unwrap();
     assert_eq!(m["status"], "completed");

@@ -273,3 +273,42 @@ fn link_events_account_for_every_packet_of_the_graphs_links() {
     }
     assert_eq!(compared, 10, "the ring of five has ten directed links");
 }
+
+/// `links.svg`, the link timeline, is drawn from the recording's link events: a distributed scheme on a
+/// lossy link gets one, with a row per directed link of the ring and the drop reasons in its legend; a
+/// centralized scheme (no channel, no link events) gets none. The printed file count is the folder's.
+#[test]
+fn the_link_timeline_is_written_for_a_distributed_scheme_only() {
+    let d = scratch("links-svg");
+    let sc = short_scenario(&d, 20.0);
+    let run = |scheme: &str, extra: &[&str]| {
+        let out = d.join(scheme);
+        let mut args =
+            vec!["run", "--config", sc.to_str().unwrap(), "--scheme", scheme, "--out", out.to_str().unwrap()];
+        args.extend_from_slice(extra);
+        let o = Command::new(bin()).args(&args).output().unwrap();
+        assert!(o.status.success(), "{scheme}: {}", String::from_utf8_lossy(&o.stderr));
+        let stdout = String::from_utf8_lossy(&o.stdout).into_owned();
+        let count = std::fs::read_dir(&out).unwrap().count();
+        assert!(stdout.contains(&format!("({count} files)")), "{scheme}: the folder holds {count} files:\n{stdout}");
+        assert!(out.join("run.mcap").is_file(), "{scheme}: recorded");
+        out
+    };
+    let semi = run("mpc-semi", &["--links", "evologics-s2c-im"]);
+    let svg = std::fs::read_to_string(semi.join("links.svg")).expect("links.svg for mpc-semi on a lossy link");
+    let text = |t: &str| svg.matches(&format!(">\n{t}\n</text>")).count();
+    // The ring of five: i → i±1, ten directed links, a row each.
+    for i in 1..=5u16 {
+        for j in [i % 5 + 1, (i + 3) % 5 + 1] {
+            assert_eq!(text(&format!("AUV {i} → AUV {j}")), 1, "row {i} → {j}");
+        }
+    }
+    assert_eq!(svg.matches(" → ").count(), 10, "a row per link of the graph, no other");
+    assert_eq!(text("delivered"), 1);
+    let reasons = ["too large", "queue full", "loss", "collision", "out of range", "outage", "half duplex"];
+    assert!(reasons.iter().any(|r| text(r) == 1), "something is dropped on the lossy profile, and in the legend");
+    assert!(svg.matches("<circle").count() > 10, "deliveries are marked");
+    let lqr = run("lqr", &[]);
+    assert!(!lqr.join("links.svg").exists(), "a centralized scheme has no link events, so no timeline");
+    assert!(lqr.join("formation_xy.svg").is_file());
+}

@@ -95,6 +95,10 @@ pub fn finish_run(
         let path = dir.join("run.mcap");
         auv_testbed::atomic::write_atomic(&path, &bytes).with_context(|| format!("writing {}", path.display()))?;
         written.push(path);
+        // The link timeline, from the channel's link events in the recording (distributed schemes only).
+        let links = output::write_link_timeline(&dir, r, result, &bytes)
+            .with_context(|| format!("writing the link timeline into {}", dir.display()))?;
+        written.extend(links);
     }
     if json {
         outln!("{}", output::metrics_json(r, result));

@@ -3,6 +3,7 @@
 //! `auvtb replay --check`).
 
 use super::{RecordError, RecordLevel, SCENARIO_METADATA, ScenarioRecord};
+use crate::net::messages::LinkEventsMsg;
 use anyhow::{Result, anyhow};
 use auv_plant::wire::TeamId;
 use auv_plant::wire::keys::Key;
@@ -46,6 +47,21 @@ impl Recording {
 
 /// Reads a recording from the bytes of an MCAP file.
 pub fn read(bytes: &[u8]) -> Result<Recording, RecordError> {
+    let scenario = scenario_record(bytes)?;
+    let mut messages = Vec::new();
+    for m in mcap::MessageStream::new(bytes)? {
+        let m = m?;
+        messages.push(RecordedMessage {
+            topic: m.channel.topic.clone(),
+            log_time: m.log_time,
+            data: m.data.into_owned(),
+        });
+    }
+    Ok(Recording { scenario, messages })
+}
+
+/// The scenario metadata of a recording.
+fn scenario_record(bytes: &[u8]) -> Result<ScenarioRecord, RecordError> {
     let mut scenario = None;
     for record in mcap::read::LinearReader::new(bytes)? {
         if let mcap::records::Record::Metadata(m) = record?
@@ -61,19 +77,30 @@ pub fn read(bytes: &[u8]) -> Result<Recording, RecordError> {
             scenario = Some(ScenarioRecord { toml: field("toml")?, team: field("team")?, level });
         }
     }
-    let scenario = scenario.ok_or_else(|| {
+    scenario.ok_or_else(|| {
         RecordError::Content("no scenario metadata: not a recording made by auvtb (run, plant or record)".into())
-    })?;
-    let mut messages = Vec::new();
+    })
+}
+
+/// The channel's per-step link outcomes (`link/0/events`) in a recording, as (step k of the header,
+/// outcomes) in file order, decoded strictly; the rest of the file is not copied. Empty when the recording
+/// has none (a centralized scheme, `--record summary`, a channel run with `--no-link-events`).
+pub fn link_events(bytes: &[u8]) -> Result<Vec<(u64, LinkEventsMsg)>, RecordError> {
+    let scenario = scenario_record(bytes)?;
+    let team = TeamId::new(&scenario.team)
+        .map_err(|e| RecordError::Content(format!("the recording's team {:?}: {e}", scenario.team)))?;
+    let topic = auv_plant::wire::keys::link_events(&team);
+    let mut out = Vec::new();
     for m in mcap::MessageStream::new(bytes)? {
         let m = m?;
-        messages.push(RecordedMessage {
-            topic: m.channel.topic.clone(),
-            log_time: m.log_time,
-            data: m.data.into_owned(),
-        });
+        if m.channel.topic != topic {
+            continue;
+        }
+        let (h, events) = auv_plant::wire::decode::<LinkEventsMsg>(&m.data, &team, Some(0))
+            .map_err(|e| RecordError::Content(format!("{topic} at t = {:.3} s: {e}", m.log_time as f64 * 1e-9)))?;
+        out.push((h.k, events));
     }
-    Ok(Recording { scenario, messages })
+    Ok(out)
 }
 
 /// Reads a recording file.

@@ -8,6 +8,7 @@
 //! | `error_surge.svg` | v_u − v_u^* | m/s |
 //! | `thrust_x.svg` | τ_u command | N |
 //! | `formation_xy.svg` | the XY map: each vehicle's true path p_y against p_x (solid) and its desired path (dashed), a dot where it ended | m |
+//! | `links.svg` | the link timeline ([`links`]): deliveries and drops per directed link, and each link's data age | s |
 //!
 //! Every figure but the map has time [s] on the x axis and one line per vehicle, with a legend. The y range is taken
 //! from the data with a small margin; a constant signal gets a range around its value. Non-finite samples
@@ -15,6 +16,11 @@
 //!
 //! Text is emitted as SVG `<text>` elements, so no font files are needed (plotters' `ttf` feature stays
 //! off); label widths used for layout are plotters' built-in estimate.
+//!
+//! The link timeline is drawn from the recording's link events, not from the samples, and only for runs
+//! whose recording has them ([`links::write_links`]).
+
+pub mod links;
 
 use std::path::{Path, PathBuf};
 
@@ -61,6 +67,9 @@ pub enum PlotError {
         /// Largest finite value.
         hi: f64,
     },
+    /// The step period is not a positive finite number of seconds.
+    #[error("T_s = {0} s: the step period must be positive and finite")]
+    StepPeriod(f64),
     /// plotters failed while drawing.
     #[error("{figure}: drawing failed: {message}")]
     Draw {
