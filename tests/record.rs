@@ -322,6 +322,8 @@ fn fault_estimates_are_recorded_on_their_own_channel() {
     assert_eq!(got, want, "the summary level lost fault estimates");
     let (got, want) = recorded(&sc, "full");
     assert!(got.is_empty() && want.is_empty(), "a nominal run has fault estimates: {got:?}");
+}
+
 /// `links.svg`, the link timeline, is drawn from the recording's link events: a distributed scheme on a
 /// lossy link gets one, with a row per directed link of the ring and the drop reasons in its legend; a
 /// centralized scheme (no channel, no link events) gets none. The printed file count is the folder's.
