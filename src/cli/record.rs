@@ -76,8 +76,10 @@ pub fn cmd_record(a: RecordArgs) -> Result<bool> {
     let expected: BTreeSet<String> = auv_testbed::net::plant_server::expected_labels(&r).into_iter().collect();
     let (summary, ended) = runtime()?.block_on(async {
         let session = auv_testbed::net::open(cfg).await?;
-        let acks = session.declare_subscriber(keys::summary_ack(&team)).await.map_err(|e| anyhow!("zenoh: {e}"))?;
-        let rec = live::start(&session, &team, rec).await?;
+        // The acknowledgements come from the recorder itself, each once it is in the file (`live::Tap`).
+        let (tap, mut acks) = tokio::sync::mpsc::unbounded_channel();
+        let rec = live::start_tapped(&session, &team, rec, Some(live::Tap { key: keys::summary_ack(&team), tx: tap }))
+            .await?;
         live::confirm(&session, &team).await?;
         eprintln!("recording team {} into {}: start the plant now; Ctrl-C to stop", team.as_str(), a.out.display());
         let limit = a.max_seconds.map(std::time::Duration::from_secs_f64).unwrap_or(std::time::Duration::MAX);
@@ -92,9 +94,9 @@ pub fn cmd_record(a: RecordArgs) -> Result<bool> {
             tokio::select! {
                 _ = tokio::signal::ctrl_c() => break false,
                 _ = sleep => break false,
-                s = acks.recv_async() => {
-                    let Ok(s) = s else { break false };
-                    if let Ok((_, ack)) = wire::decode::<SummaryAckMsg>(&s.payload().to_bytes(), &team, Some(0))
+                s = acks.recv() => {
+                    let Some(bytes) = s else { break false };
+                    if let Ok((_, ack)) = wire::decode::<SummaryAckMsg>(&bytes, &team, Some(0))
                         && expected.iter().all(|l| ack.units.contains(l))
                     {
                         break true;

@@ -30,11 +30,33 @@ pub fn everything(team: &TeamId) -> String {
     format!("auvtb/{}/**", team.as_str())
 }
 
+/// A copy of every sample on one key, handed out only once the recorder has filed it: whoever stops the
+/// recording on a message it saw there (`auvtb record` on the final summary acknowledgement) stops after
+/// that message is in the file. A second subscriber on the same session gives no such order: its sample
+/// could wake the stopper before the recorder's callback had queued the same sample, and the final
+/// acknowledgement was then missing from the file (CI, 2026-12-22: 471 of 472 messages).
+pub struct Tap {
+    /// The full key expression to copy (e.g. `keys::summary_ack(team)`).
+    pub key: String,
+    /// Where the copies go.
+    pub tx: mpsc::UnboundedSender<Vec<u8>>,
+}
+
 /// Subscribes `recorder` to every message of `team` on `session`.
 pub async fn start<W: Write + Seek + Send + 'static>(
     session: &zenoh::Session,
     team: &TeamId,
+    recorder: Recorder<W>,
+) -> Result<Live<W>> {
+    start_tapped(session, team, recorder, None).await
+}
+
+/// [`start`], with the samples on `tap.key` copied to `tap.tx` after the recorder filed each.
+pub async fn start_tapped<W: Write + Seek + Send + 'static>(
+    session: &zenoh::Session,
+    team: &TeamId,
     mut recorder: Recorder<W>,
+    tap: Option<Tap>,
 ) -> Result<Live<W>> {
     let (tx, mut rx) = mpsc::unbounded_channel::<Item>();
     let sink = tx.clone();
@@ -51,7 +73,13 @@ pub async fn start<W: Write + Seek + Send + 'static>(
     let task = tokio::task::spawn_blocking(move || {
         while let Some(item) = rx.blocking_recv() {
             match item {
-                Item::Sample(key, bytes, at) => recorder.message_at(&key, &bytes, at)?,
+                Item::Sample(key, bytes, at) => {
+                    recorder.message_at(&key, &bytes, at)?;
+                    if let Some(t) = tap.as_ref().filter(|t| t.key == key) {
+                        // The stopper may have gone (Ctrl-C); then nobody needs the copy.
+                        let _ = t.tx.send(bytes);
+                    }
+                }
                 Item::Stop => break,
             }
         }
