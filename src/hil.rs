@@ -7,9 +7,9 @@ use auv_bridge::codec::VescCodec;
 use auv_bridge::config::BridgeFile;
 use auv_bridge::ecu_sim::{EcuConfig, EcuFault, EcuSim};
 use auv_bridge::io::{
-    BridgeConfig, BridgeInput, BridgeReport, CanBus, CandumpLog, EcuControl, run_bridge, run_ecu_sim,
+    BridgeConfig, BridgeInput, BridgeReport, CanBus, CandumpLog, EcuControl, FrameTap, run_bridge, run_ecu_sim,
 };
-use auv_bridge::msg::ThrustMsg;
+use auv_bridge::msg::{CanFramesMsg, ThrustMsg};
 use auv_plant::VehicleId;
 use auv_plant::wire::{self, CommandMsg, Header, TeamId, keys};
 use std::path::{Path, PathBuf};
@@ -66,8 +66,9 @@ pub struct BridgeOutcome {
 }
 
 /// The bridge of one vehicle on an open session and bus: subscribes to the vehicle's commands, drives its
-/// thrusters, publishes achieved and commanded thrust and health after every period, until `stop` turns
-/// true (or its sender is dropped); then sends zeros and returns.
+/// thrusters, publishes achieved and commanded thrust and health after every period, and the period's CAN
+/// frames as its socket saw them (`bridge/<id>/can`), until `stop` turns true (or its sender is dropped);
+/// then sends zeros and returns.
 #[allow(clippy::too_many_arguments)]
 pub async fn bridge_vehicle(
     session: &zenoh::Session,
@@ -86,8 +87,11 @@ pub async fn bridge_vehicle(
         session.liveliness().declare_token(keys::alive(team, keys::Role::Bridge, id.get())).await.map_err(zerr)?;
     let (cmd_tx, cmd_rx) = mpsc::channel(64);
     let (rep_tx, mut rep_rx) = watch::channel(BridgeReport::default());
-    let bridge = tokio::spawn(run_bridge(bus, codec, cfg, cmd_rx, rep_tx));
+    let tap = FrameTap::new();
+    let iface = bus.iface().to_string();
+    let bridge = tokio::spawn(run_bridge(bus.with_tap(tap.clone()), codec, cfg, cmd_rx, rep_tx));
     let (mut seq, mut last_k, mut last_t, mut rejected) = (0u64, 0u64, 0.0f64, 0u64);
+    let mut can_seq = 0u64;
     loop {
         tokio::select! {
             changed = stop.changed() => if changed.is_err() || *stop.borrow() { break },
@@ -120,11 +124,26 @@ pub async fn bridge_vehicle(
                 seq += 1;
                 let h = Header { v: 0, team: team.clone(), src: id.get(), seq, k: last_k, t: last_t };
                 session.put(keys::thrust(team, id), wire::encode(h, &msg)).await.map_err(zerr)?;
+                // The period's bus traffic, filed at the last command's step (recordings, monitors).
+                let (frames, lost) = tap.take();
+                if !frames.is_empty() || lost > 0 {
+                    can_seq += 1;
+                    let h = Header { v: 0, team: team.clone(), src: id.get(), seq: can_seq, k: last_k, t: last_t };
+                    let msg = CanFramesMsg { id: id.get(), iface: iface.clone(), frames, lost };
+                    session.put(keys::can(team, id), wire::encode(h, &msg)).await.map_err(zerr)?;
+                }
             }
         }
     }
     drop(cmd_tx);
     let last = bridge.await.map_err(|e| anyhow!("bridge task: {e}"))??;
+    // The zeros sent on the way out, for whoever still records.
+    let (frames, lost) = tap.take();
+    if !frames.is_empty() || lost > 0 {
+        let h = Header { v: 0, team: team.clone(), src: id.get(), seq: can_seq + 1, k: last_k, t: last_t };
+        let msg = CanFramesMsg { id: id.get(), iface, frames, lost };
+        session.put(keys::can(team, id), wire::encode(h, &msg)).await.map_err(zerr)?;
+    }
     Ok(BridgeOutcome { last, rejected, published: seq })
 }
 

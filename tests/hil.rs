@@ -55,6 +55,66 @@ fn scratch(name: &str) -> PathBuf {
     d
 }
 
+/// What a HIL run's recording (`run.mcap` of its `--out`) says of its buses: every vehicle's CAN frames as
+/// its bridge's socket saw them (`bridge/<i>/can`), and the plant's clock, which maps the frames' wall-clock
+/// times to simulation time.
+struct Recorded {
+    /// Per vehicle, its frames in the order the bridge saw them.
+    frames: std::collections::BTreeMap<u16, Vec<auv_bridge::msg::CanFrameRecord>>,
+    /// Frames the bridges could not fit into their messages.
+    lost: u64,
+    /// Per vehicle, the bytes of its `bridge/<i>/can` messages.
+    bytes: std::collections::BTreeMap<u16, usize>,
+    /// (wall clock [ns] when the recorder received clock k, t_k [s]), in step order.
+    clock: Vec<(u64, f64)>,
+}
+
+impl Recorded {
+    fn read(out: &std::path::Path) -> Recorded {
+        use auv_plant::wire::keys::{self, Key};
+        let rec = auv_testbed::record::replay::read_file(&out.join("run.mcap")).expect("the run's recording");
+        let team = auv_plant::wire::TeamId::new(&rec.scenario.team).unwrap();
+        let mut frames: std::collections::BTreeMap<u16, Vec<_>> = Default::default();
+        let (mut lost, mut clock, mut bytes) = (0, Vec::new(), std::collections::BTreeMap::new());
+        for m in &rec.messages {
+            match Key::parse(&team, &m.topic) {
+                Ok(Key::Can(id)) => {
+                    let (_, msg) =
+                        auv_plant::wire::decode::<auv_bridge::msg::CanFramesMsg>(&m.data, &team, Some(id.get()))
+                            .unwrap_or_else(|e| panic!("{}: {e}", m.topic));
+                    assert_eq!(msg.id, id.get());
+                    lost += msg.lost;
+                    *bytes.entry(id.get()).or_default() += m.data.len();
+                    frames.entry(id.get()).or_default().extend(msg.frames);
+                }
+                Ok(Key::Clock) => clock.push((m.publish_time, m.log_time as f64 * 1e-9)),
+                _ => {}
+            }
+        }
+        assert_eq!(rec.counts().get(keys::clock(&team).as_str()).copied(), Some(clock.len() as u64));
+        clock.sort_by(|a, b| a.1.total_cmp(&b.1));
+        assert!(clock.len() > 100, "{} clock messages in the recording", clock.len());
+        Recorded { frames, lost, bytes, clock }
+    }
+
+    /// Simulation time at wall-clock time `t_us`: linear between the clock messages around it; `None` before
+    /// the first step or after the last.
+    fn sim_of(&self, t_us: u64) -> Option<f64> {
+        let w = t_us * 1000;
+        let i = self.clock.partition_point(|c| c.0 <= w);
+        let (a, b) = (self.clock.get(i.checked_sub(1)?)?, self.clock.get(i)?);
+        if b.0 <= a.0 {
+            return Some(a.1);
+        }
+        Some(a.1 + (b.1 - a.1) * (w - a.0) as f64 / (b.0 - a.0) as f64)
+    }
+
+    /// Vehicle `id`'s frames as (wall µs, frame).
+    fn of(&self, id: u16) -> Vec<(u64, auv_bridge::codec::Frame)> {
+        self.frames.get(&id).map_or_else(Vec::new, |f| f.iter().map(|r| (r.t_us, r.frame())).collect())
+    }
+}
+
 /// The chapter-3 thesis scenario with the `lqr` baseline, HIL against simulated actuators: the run
 /// completes, the thrust reports cover almost every tick, the formation settles within the spec, and J_x
 /// stays close to the simulated actuators' (the ECUs' 0.1 s thrust lag and the 20 ms bridge period make the
@@ -103,7 +163,9 @@ fn hil_thesis_scenario_matches_simulated_actuators() {
         assert!(v["commands_accepted"].as_u64().unwrap() > 0, "{v}");
         assert_eq!(v["rejected"].as_u64(), Some(0), "{v}");
     }
-    for id in 1..=5 {
+    let recorded = Recorded::read(&d.join("hil"));
+    assert_eq!(recorded.lost, 0, "frames the bridges could not publish");
+    for id in 1..=5u16 {
         let text = std::fs::read_to_string(logs.join(format!("vcan{id}.log"))).expect("candump log");
         let lines: Vec<&str> = text.lines().collect();
         assert!(lines.len() > 1000, "vcan{id}: {} frames", lines.len());
@@ -112,24 +174,55 @@ fn hil_thesis_scenario_matches_simulated_actuators() {
             lines.iter().any(|l| l.contains(" vcan") && l.contains("00000101#")),
             "vcan{id}: no SET_CURRENT to node 1"
         );
+        // The recording's frames of this vehicle are the bridge socket's lines of the log (which also holds
+        // the ECUs' socket's), same times and bytes, in the same order: the log written by the bus, the
+        // recording by the bridge over Zenoh.
+        let mut logged: std::collections::HashMap<(u64, String), usize> = Default::default();
+        for (t, _, f) in lines.iter().map(|l| auv_bridge::codec::parse_candump_line(l).unwrap()) {
+            *logged.entry((t, format!("{f:?}"))).or_default() += 1;
+        }
+        let mine = recorded.of(id);
+        assert!(mine.len() > 1000, "vcan{id}: {} frames in the recording", mine.len());
+        assert!(mine.windows(2).all(|w| w[0].0 <= w[1].0), "vcan{id}: recorded frames out of time order");
+        for (t, f) in &mine {
+            let n = logged.get_mut(&(*t, format!("{f:?}"))).unwrap_or_else(|| {
+                panic!("vcan{id}: the recording has ({t} µs, {f:?}), which the candump log does not")
+            });
+            assert!(*n > 0, "vcan{id}: ({t} µs, {f:?}) recorded more often than logged");
+            *n -= 1;
+        }
+        let sent = recorded.frames[&id].iter().filter(|r| r.tx).count();
+        let wall = num(&hil, &["stats", "wall_time"]);
+        println!("vcan{id}: bridge/{id}/can carried {:.1} kB/s", recorded.bytes[&id] as f64 / wall / 1e3);
+        println!(
+            "vcan{id}: {} frames in the log, {} in the recording ({sent} sent by the bridge)",
+            lines.len(),
+            mine.len()
+        );
+        assert!(sent > 0 && sent < mine.len(), "vcan{id}: {sent} of {} recorded frames sent", mine.len());
     }
 }
 
-/// When the ECUs of `iface`'s log actually produced less thrust than commanded, in simulated seconds: the
-/// wall time after `start_us` (the plant's "real-time run … started" line) over `wall_per_sim`: the frames alone decide, each STATUS
-/// frame's thrust against the thrust a healthy ECU would report by then — the command frames to the same
-/// node passed through the ECUs' nominal first-order lag (0.1 s, on the frames' own wall-clock times) —
-/// summed over the nodes in 0.2 s bins. The onset is the first bin from which the ratio stays below 0.8 for
-/// a whole second; `None` if it never does. Also returns the median ratio of the bins before the onset (≈ 1
-/// for healthy ECUs). Against the raw last command, a healthy ECU still ramping up after a step of the
+/// When the ECUs on a bus actually produced less thrust than commanded, in simulated seconds (`sim_of` maps
+/// a frame's wall-clock time to simulation time through the plant's clock): the frames alone decide, each
+/// STATUS frame's thrust against the thrust a healthy ECU would report by then — the command frames to the
+/// same node passed through the ECUs' nominal first-order lag (0.1 s, on the frames' own wall-clock times)
+/// — summed over the nodes in 0.2 s bins. The onset is the first bin from which the ratio stays below 0.8
+/// for a whole second; `None` if it never does. Also returns the median ratio of the bins before the onset
+/// (≈ 1 for healthy ECUs). Against the raw last command, a healthy ECU still ramping up after a step of the
 /// command (the formation's first seconds, and longer on a loaded host, where commands come late) read as
-/// a deficit: once an onset was found before any healthy bin (vcan suite under load, 2026-12-22).
-fn thrust_deficit_onset(log: &std::path::Path, start_us: u64, wall_per_sim: f64) -> (Option<f64>, f64) {
+/// a deficit: once an onset was found before any healthy bin (vcan suite under load, 2026-12-22). And wall
+/// time after the plant's start line over the mean wall seconds per simulated second put the onset at 14 s
+/// on a loaded host whose slow ticks came early: simulated time is what the plant's clock says it is.
+fn thrust_deficit_onset(
+    what: &str,
+    frames: &[(u64, auv_bridge::codec::Frame)],
+    sim_of: &dyn Fn(u64) -> Option<f64>,
+) -> (Option<f64>, f64) {
     use auv_bridge::codec::{Message, VescCodec};
     let codec = VescCodec::vesc_default().unwrap();
     let file = auv_bridge::config::BridgeFile::default_for(auv_plant::VehicleParams::default().tau_max);
     let curve = |node: u8| file.curve.iter().find(|c| c.node == node).unwrap_or_else(|| panic!("node {node}"));
-    let text = std::fs::read_to_string(log).expect("candump log");
     const LAG_S: f64 = 0.1;
     // Per node: the last commanded thrust, and the healthy ECU's thrust (the lagged command) at time t.
     let mut commanded: std::collections::HashMap<u8, (f64, f64, u64)> = std::collections::HashMap::new();
@@ -141,8 +234,7 @@ fn thrust_deficit_onset(log: &std::path::Path, start_us: u64, wall_per_sim: f64)
     // (Σ |reported thrust|, Σ |commanded thrust|) per 0.2 s bin after start_us.
     let mut bins: Vec<(f64, f64)> = Vec::new();
     let mut statuses = 0;
-    for line in text.lines() {
-        let (t_us, _, frame) = auv_bridge::codec::parse_candump_line(line).expect("candump line");
+    for &(t_us, frame) in frames {
         let Ok((node, msg)) = codec.decode(&frame) else { continue };
         match msg {
             Message::Command(c) => {
@@ -160,8 +252,8 @@ fn thrust_deficit_onset(log: &std::path::Path, start_us: u64, wall_per_sim: f64)
                 advance(e, t_us);
                 let cmd = e.1;
                 statuses += 1;
-                let Some(dt) = t_us.checked_sub(start_us) else { continue };
-                let bin = (dt as f64 / wall_per_sim / 200_000.0) as usize;
+                let Some(t) = sim_of(t_us) else { continue };
+                let bin = (t / 0.2) as usize;
                 if bins.len() <= bin {
                     bins.resize(bin + 1, (0.0, 0.0));
                 }
@@ -170,7 +262,7 @@ fn thrust_deficit_onset(log: &std::path::Path, start_us: u64, wall_per_sim: f64)
             }
         }
     }
-    assert!(statuses > 1000, "{}: {statuses} STATUS frames after a command", log.display());
+    assert!(statuses > 1000, "{what}: {statuses} STATUS frames after a command");
     // Bins with almost no commanded thrust say nothing about effectiveness.
     let ratio: Vec<Option<f64>> = bins.iter().map(|&(r, c)| (c > 5.0).then(|| r / c)).collect();
     let low = |i: usize| ratio[i].is_some_and(|x| x < 0.8);
@@ -180,8 +272,7 @@ fn thrust_deficit_onset(log: &std::path::Path, start_us: u64, wall_per_sim: f64)
         ratio.iter().take(25).map(|r| r.map_or_else(|| "-".to_string(), |x| format!("{x:.2}"))).collect();
     assert!(
         before.len() > 10,
-        "{}: {} informative bins before the onset {onset:?}; the first bins' ratios: {}",
-        log.display(),
+        "{what}: {} informative bins before the onset {onset:?}; the first bins' ratios: {}",
         before.len(),
         first.join(" ")
     );
@@ -196,58 +287,52 @@ fn thrust_deficit_onset(log: &std::path::Path, start_us: u64, wall_per_sim: f64)
 #[test]
 #[ignore = "needs vcan1..vcan5: tests/vcan/run-in-qemu.sh runs it (cargo test -- --include-ignored with AUVTB_VCAN=1)"]
 fn hil_ecu_fault_is_detected_and_accommodated() {
-    use std::io::BufRead;
     if !ready() {
         return;
     }
     let cfg = repo().join("configs/hil/ch4-loe40-hil.toml");
     let d = scratch("fault");
     let logs = d.join("can");
-    let mut child = Command::new(bin())
-        .args(["run", "--config", cfg.to_str().unwrap(), "--hil", "vcan{id}", "--json"])
-        .args(["--can-log", logs.to_str().unwrap(), "--out", d.join("out").to_str().unwrap()])
-        .stdout(std::process::Stdio::piped())
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .expect("auvtb runs");
-    // Stamp the plant's start line as it arrives: the candump logs use the same wall clock.
-    let stderr = child.stderr.take().unwrap();
-    let reader = std::thread::spawn(move || {
-        let mut start_us = None;
-        let mut text = String::new();
-        for line in std::io::BufReader::new(stderr).lines().map_while(Result::ok) {
-            if start_us.is_none() && line.contains("real-time run") && line.contains("started") {
-                let now = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap();
-                start_us = Some(now.as_micros() as u64);
-            }
-            text.push_str(&line);
-            text.push('\n');
-        }
-        (start_us, text)
-    });
-    let out = child.wait_with_output().unwrap();
-    let (start_us, err) = reader.join().unwrap();
-    assert!(out.status.success(), "auvtb run --hil failed: {err}");
-    let start_us = start_us.unwrap_or_else(|| panic!("no \"real-time run … started\" line: {err}"));
-    let hil: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap_or_else(|e| panic!("metrics JSON: {e}"));
+    let out = d.join("out");
+    let hil = run(&[
+        "run",
+        "--config",
+        cfg.to_str().unwrap(),
+        "--hil",
+        "vcan{id}",
+        "--can-log",
+        logs.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
     assert_eq!(hil["status"], "completed", "{hil}");
 
-    // Wall seconds per simulated second: a real-time plant that overran some ticks (a loaded machine) ran
-    // its 40 s in more than 40 s of wall time, and the bus log's wall clock is mapped back to sim time.
-    let wall_per_sim = num(&hil, &["stats", "wall_time"]) / (num(&hil, &["stats", "steps"]) * 0.2);
-    assert!((0.9..1.5).contains(&wall_per_sim), "the real-time run took {wall_per_sim}× real time");
-    let (onset, healthy) = thrust_deficit_onset(&logs.join("vcan2.log"), start_us, wall_per_sim);
+    // The buses as the bridges published them, on the plant's clock.
+    let recorded = Recorded::read(&out);
+    assert_eq!(recorded.lost, 0, "frames the bridges could not publish");
+    let sim_of = |t_us: u64| recorded.sim_of(t_us);
+    let (onset, healthy) = thrust_deficit_onset("vcan2", &recorded.of(2), &sim_of);
     let onset = onset.expect("AUV 2's ECUs never produced less thrust than commanded");
-    println!(
-        "AUV 2's ECU frames: thrust deficit from t = {onset:.1} s, thrust/command before it {healthy:.3} \
-         ({wall_per_sim:.3} wall s per sim s)"
-    );
+    println!("AUV 2's ECU frames: thrust deficit from t = {onset:.1} s, thrust/command before it {healthy:.3}");
     assert!((onset - 15.0).abs() <= 0.6, "AUV 2's ECUs applied the fault at t = {onset} s, not at t_f = 15 s");
     assert!((healthy - 1.0).abs() < 0.1, "AUV 2's ECUs before the fault: thrust/command {healthy}");
     for id in [1, 3, 4, 5] {
-        let (other, healthy) = thrust_deficit_onset(&logs.join(format!("vcan{id}.log")), start_us, wall_per_sim);
+        let (other, healthy) = thrust_deficit_onset(&format!("vcan{id}"), &recorded.of(id), &sim_of);
         assert_eq!(other, None, "AUV {id}'s ECUs lost thrust too (thrust/command {healthy})");
     }
+    // The candump log and the recording agree on the bus (checked frame by frame in the nominal test): the
+    // log, judged on the same clock, finds the same onset.
+    let text = std::fs::read_to_string(logs.join("vcan2.log")).expect("candump log");
+    let logged: Vec<(u64, auv_bridge::codec::Frame)> = text
+        .lines()
+        .map(|l| auv_bridge::codec::parse_candump_line(l).map(|(t, _, f)| (t, f)).expect("candump line"))
+        .collect();
+    // (The log also holds the ECUs' socket's copies of every frame, received a few µs off the bridge's.)
+    let (onset_log, _) = thrust_deficit_onset("vcan2.log", &logged, &sim_of);
+    assert!(
+        onset_log.is_some_and(|t| (t - onset).abs() <= 0.21),
+        "the candump log puts the onset at {onset_log:?}, the recording at {onset} s"
+    );
 
     let events = hil["stats"]["fdi_events"].as_array().expect("FDI events");
     let e = events.iter().find(|e| e["vehicle"] == 2).unwrap_or_else(|| panic!("no estimate for AUV 2: {events:?}"));

@@ -16,6 +16,7 @@ use crate::allocation::ThrusterAllocation;
 use crate::codec::{Command, DecodeStats, Frame, Message, VescCodec, candump_line, from_socketcan, to_socketcan};
 use crate::curve::ThrustCurve;
 use crate::ecu_sim::{EcuFault, EcuSim};
+use crate::msg::{CanFrameRecord, MAX_FRAMES};
 use crate::safety::{CommandGate, FeedbackHealth, Health, SafetyConfig, ZeroReason};
 
 /// Wall-clock time in µs since the Unix epoch (0 if the clock is before 1970).
@@ -59,12 +60,41 @@ impl CandumpLog {
     }
 }
 
+/// The frames a bus sent and received since its owner last took them, for publishing
+/// ([`crate::msg::CanFramesMsg`]). Bounded: past [`MAX_FRAMES`] a frame is counted as lost, not kept, and
+/// the bus never waits for the tap.
+#[derive(Debug, Clone, Default)]
+pub struct FrameTap(Arc<Mutex<(Vec<CanFrameRecord>, u64)>>);
+
+impl FrameTap {
+    /// An empty tap.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    fn push(&self, t_us: u64, tx: bool, f: &Frame) {
+        if let Ok(mut b) = self.0.lock() {
+            if b.0.len() < MAX_FRAMES {
+                b.0.push(CanFrameRecord::of(t_us, tx, f));
+            } else {
+                b.1 += 1;
+            }
+        }
+    }
+
+    /// The frames since the last call, in the order the bus saw them, and how many did not fit.
+    pub fn take(&self) -> (Vec<CanFrameRecord>, u64) {
+        self.0.lock().map(|mut b| (std::mem::take(&mut b.0), std::mem::take(&mut b.1))).unwrap_or_default()
+    }
+}
+
 /// One CAN interface, opened with error frames enabled.
 #[derive(Debug)]
 pub struct CanBus {
     sock: socketcan::tokio::CanSocket,
     iface: String,
     log: Option<CandumpLog>,
+    tap: Option<FrameTap>,
 }
 
 impl CanBus {
@@ -74,7 +104,13 @@ impl CanBus {
             .map_err(|e| std::io::Error::new(e.kind(), format!("opening CAN interface {iface}: {e}")))?;
         sock.set_error_filter(ERR_MASK_ALL)?;
         sock.set_recv_timestamp(true)?;
-        Ok(Self { sock, iface: iface.to_string(), log })
+        Ok(Self { sock, iface: iface.to_string(), log, tap: None })
+    }
+
+    /// Also hands every frame sent and received to `tap`.
+    pub fn with_tap(mut self, tap: FrameTap) -> Self {
+        self.tap = Some(tap);
+        self
     }
 
     /// The interface name.
@@ -86,8 +122,12 @@ impl CanBus {
     pub async fn send(&self, f: &Frame) -> std::io::Result<()> {
         let cf = to_socketcan(f).ok_or_else(|| std::io::Error::other(format!("frame id {:#x} out of range", f.id)))?;
         self.sock.write_frame(cf).await?;
+        let t = now_us();
         if let Some(l) = &self.log {
-            l.write(now_us(), &self.iface, f);
+            l.write(t, &self.iface, f);
+        }
+        if let Some(tap) = &self.tap {
+            tap.push(t, true, f);
         }
         Ok(())
     }
@@ -109,6 +149,9 @@ impl CanBus {
         let f = from_socketcan(&cf);
         if let Some(l) = &self.log {
             l.write(t, &self.iface, &f);
+        }
+        if let Some(tap) = &self.tap {
+            tap.push(t, false, &f);
         }
         Ok((t, f))
     }
@@ -414,5 +457,22 @@ mod tests {
         let f = from_socketcan(&e);
         assert!(f.error && f.id & CAN_ERR_BUSOFF != 0);
         assert_eq!(candump_line(0, "can0", &f), "(0.000000) can0 20000040#0000000000000000");
+    }
+
+    #[test]
+    fn the_tap_keeps_order_and_counts_what_does_not_fit() {
+        let tap = FrameTap::new();
+        let f = |i: u32| Frame::extended(i, &[i as u8]);
+        for i in 0..(MAX_FRAMES as u32 + 3) {
+            tap.push(u64::from(i), i % 2 == 0, &f(i));
+        }
+        let (frames, lost) = tap.take();
+        assert_eq!((frames.len(), lost), (MAX_FRAMES, 3));
+        assert!(frames.iter().enumerate().all(|(i, r)| r.t_us == i as u64 && r.frame() == f(i as u32)));
+        assert!(frames[0].tx && !frames[1].tx);
+        // Taken means gone: the next period starts empty, with nothing lost.
+        assert_eq!(tap.take(), (Vec::new(), 0));
+        tap.push(7, false, &f(7));
+        assert_eq!(tap.take().0.len(), 1);
     }
 }

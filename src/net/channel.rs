@@ -16,6 +16,7 @@
 //! asked for: recordings) are those of the same links, the graph's.
 
 use super::messages::{DeliveryEvent, LinkEventsMsg, RxMsg, RxShare, SummaryMsg, TxMsg};
+use super::presence::{PLANT_GRACE, PlantWatch};
 use super::{NetOptions, Positions, header};
 use crate::config::Resolved;
 use crate::links::LinkLayer;
@@ -84,6 +85,7 @@ pub async fn run_channel(session: &zenoh::Session, r: &Resolved, opts: &NetOptio
     )
     .await?;
     let mut samples = samples;
+    let mut plant = PlantWatch::new(session, team).await?;
     let zerr = |e: zenoh::Error| anyhow!("zenoh: {e}");
     let _token = session.liveliness().declare_token(keys::alive(team, Role::Channel, 0)).await.map_err(zerr)?;
     let _digest = super::digest::answer(session, team, Role::Channel, 0, r).await?;
@@ -116,8 +118,9 @@ pub async fn run_channel(session: &zenoh::Session, r: &Resolved, opts: &NetOptio
     let mut k = 0u64;
     while k < r.steps {
         // 1. ground truth of step k (published after step k − 1's commands: no deadline but the startup one).
-        let until = Instant::now() + opts.startup_timeout + opts.barrier_timeout;
+        let began = Instant::now();
         while !inbox.truth.contains_key(&k) && inbox.stop_at.is_none_or(|s| s >= k) {
+            let until = plant.presence.deadline(began, k > 0, opts);
             tokio::select! {
                 _ = tokio::time::sleep_until(next_resend), if !last_sent.is_empty() => {
                     outbox.resend(&last_sent).await?;
@@ -126,7 +129,13 @@ pub async fn run_channel(session: &zenoh::Session, r: &Resolved, opts: &NetOptio
                 s = timeout_at(until, samples.recv()) => match s {
                     Ok(Some(s)) => inbox.sample(team, s.key_expr().as_str(), &s.payload().to_bytes(), k),
                     Ok(None) => return Err(anyhow!("channel: the zenoh session closed at step {k}")),
+                    Err(_) if plant.presence.gone().is_some() => return Err(anyhow!(
+                        "channel: the plant left at step {k} (its liveliness token was withdrawn {PLANT_GRACE:?} ago and nothing came since)"
+                    )),
                     Err(_) => return Err(anyhow!("channel: no ground truth from the plant for step {k}; is `auvtb plant` running?")),
+                },
+                open = plant.changed() => if !open {
+                    return Err(anyhow!("channel: the zenoh session closed at step {k}"));
                 },
             }
         }

@@ -11,6 +11,7 @@ pub mod embedded;
 pub mod messages;
 pub mod modem_link;
 pub mod plant_server;
+pub mod presence;
 pub mod unit;
 
 use anyhow::{Context, Result, anyhow};

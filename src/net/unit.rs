@@ -8,6 +8,7 @@
 //! itself ([`crate::links::VesselLink`]) and so reads ground truth for their distances.
 
 use super::messages::{FdiMsg, RxMsg, SummaryMsg, TxMsg};
+use super::presence::{PLANT_GRACE, PlantWatch};
 use super::{NetOptions, Positions, Samples, header};
 use crate::config::Resolved;
 use crate::links::VesselLink;
@@ -22,11 +23,6 @@ use auv_plant::wire::{self, CommandMsg, MeasurementMsg, SummaryAckMsg};
 use auv_plant::{State, VehicleId};
 use std::collections::{BTreeMap, HashMap};
 use tokio::time::{Instant, timeout_at};
-use zenoh::sample::SampleKind;
-
-/// How long a unit waits for a plant whose liveliness token was withdrawn (a router restart withdraws it
-/// too, and gives it back on reconnection).
-const PLANT_GRACE: std::time::Duration = std::time::Duration::from_secs(5);
 
 /// What the unit has buffered for coming steps.
 #[derive(Default)]
@@ -181,9 +177,7 @@ pub async fn run_unit_with_modem(
     let mut k = 0u64;
     let mut joined = false;
     let mut skipped = 0u64;
-    let plant_alive =
-        session.liveliness().declare_subscriber(keys::alive(team, Role::Plant, 0)).history(true).await.map_err(zerr)?;
-    let mut plant_gone: Option<Instant> = None;
+    let mut plant = PlantWatch::new(session, team).await?;
     // What this unit published for its last step, and when to repeat it while waiting.
     let mut last_sent: Vec<(String, Vec<u8>)> = Vec::new();
     let outbox = super::Outbox::new(session);
@@ -192,7 +186,7 @@ pub async fn run_unit_with_modem(
     while k < r.steps {
         // 1. measurements (and the channel's bundle) of step k. The plant publishes them only after step
         //    k−1's commands, so no deadline but the startup one: the plant may still be waiting for peers.
-        let wait_until = Instant::now() + opts.startup_timeout + opts.barrier_timeout;
+        let began = Instant::now();
         // A unit that fell behind (paused, or slower than a real-time plant) decides the plant's newest step,
         // not the stale ones queued behind it: the plant publishes step k+1 only once step k is over, so in
         // lockstep this never skips anything.
@@ -206,10 +200,7 @@ pub async fn run_unit_with_modem(
             if inbox.stop_at.is_some_and(|s| s < k) || inbox.complete(k, &watched, needs) {
                 break;
             }
-            let until = match plant_gone {
-                Some(t) => wait_until.min(t + PLANT_GRACE),
-                None => wait_until,
-            };
+            let until = plant.presence.deadline(began, joined, opts);
             let sample = tokio::select! {
                 // While waiting, repeat what this unit last sent (see `RESEND_EVERY`).
                 _ = tokio::time::sleep_until(next_resend), if !last_sent.is_empty() => {
@@ -219,19 +210,16 @@ pub async fn run_unit_with_modem(
                 }
                 s = timeout_at(until, samples.recv()) => match s {
                     Ok(Some(sample)) => sample,
-                    _ if plant_gone.is_some() => {
+                    _ if plant.presence.gone().is_some() => {
                         return Err(anyhow!(
                             "{role} {my_id}: the plant left at step {k} (its liveliness token was withdrawn {PLANT_GRACE:?} ago and nothing came since); the run ended without this unit"
                         ));
                     }
                     _ => return Err(anyhow!("{role} {my_id}: {}", missing_for(&inbox, k, &watched, needs))),
                 },
-                a = plant_alive.recv_async() => {
-                    if let Ok(a) = a {
-                        plant_gone = match a.kind() {
-                            SampleKind::Delete => Some(Instant::now()),
-                            SampleKind::Put => None,
-                        };
+                open = plant.changed() => {
+                    if !open {
+                        return Err(anyhow!("{role} {my_id}: the zenoh session closed at step {k}"));
                     }
                     continue;
                 }

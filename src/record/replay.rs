@@ -16,6 +16,8 @@ pub struct RecordedMessage {
     pub topic: String,
     /// Simulation time [ns].
     pub log_time: u64,
+    /// When the recorder received it: wall clock [ns since the Unix epoch].
+    pub publish_time: u64,
     /// The bytes (the wire message itself on a key's channel).
     pub data: Vec<u8>,
 }
@@ -54,6 +56,7 @@ pub fn read(bytes: &[u8]) -> Result<Recording, RecordError> {
         messages.push(RecordedMessage {
             topic: m.channel.topic.clone(),
             log_time: m.log_time,
+            publish_time: m.publish_time,
             data: m.data.into_owned(),
         });
     }
@@ -183,6 +186,11 @@ pub fn scenario_of(rec: &Recording) -> Result<crate::config::Resolved> {
 pub async fn check(rec: &Recording) -> Result<CheckReport> {
     let r = scenario_of(rec)?;
     let team = TeamId::new(&rec.scenario.team).map_err(|e| anyhow!("the recording's team: {e}"))?;
+    if rec.messages.iter().any(|m| matches!(Key::parse(&team, &m.topic), Ok(Key::Thrust(_) | Key::Can(_)))) {
+        return Err(anyhow!(
+            "the recording is of a HIL run (it holds bridge thrust and CAN traffic): it ran in real time against its ECUs and no re-run can match it byte for byte; --check takes recordings of lockstep runs"
+        ));
+    }
     let opts =
         crate::net::NetOptions { team, barrier_timeout: std::time::Duration::from_secs(10), ..Default::default() };
     let run = crate::net::embedded::run_with(&r, &opts, None, rec.scenario.level).await?;

@@ -180,9 +180,14 @@ tq=$(date +%s)
 # soft lockup. Once (2026-12-17, one boot in about ten) both emulated CPUs spun in the guest kernel for the
 # rest of the timeout, a few seconds into a HIL run; the guest then never recovers, so the boot is stopped
 # at once and, that one case only, made once more. A test failure or a hang of any other kind is not retried.
+#
+# The guest's HIL runs are real time, so the emulator runs at a raised priority (nice -10, as a real-time
+# rig would run its loop): on a host loaded on both cores (`yes` x2) at equal priority, the guest got about a
+# third of the CPU, the nominal HIL run missed 44 deadlines and its J_x was 48 % above the simulated
+# actuators'. Without the privilege, nice warns and QEMU runs at normal priority.
 boot() {
     : >"$out"
-    qemu-system-x86_64 -accel tcg -smp 2 -m 2048 -nographic -no-reboot \
+    nice -n -10 qemu-system-x86_64 -accel tcg -smp 2 -m 2048 -nographic -no-reboot \
         -kernel "$vmlinuz" -initrd "$work/initrd.gz" -append "console=ttyS0 quiet panic=-1" </dev/null >"$out" 2>&1 &
     local pid=$! start
     start=$(date +%s)

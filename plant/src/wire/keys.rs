@@ -66,6 +66,8 @@ pub enum Key {
     LinkEvents,
     /// `bridge/<id>/thrust`: achieved thrust reported by a CAN bridge.
     Thrust(VehicleId),
+    /// `bridge/<id>/can`: the CAN frames a bridge sent and received in one bridge period (HIL recordings).
+    Can(VehicleId),
     /// `alive/<role>/<id>`: liveliness token of a role.
     Alive(Role, u16),
     /// `<role>/<id>/summary`: a control unit's end-of-run statistics (unit → plant).
@@ -101,6 +103,7 @@ impl Key {
             Key::LinkRx(dst) => format!("{PREFIX}/{team}/link/{dst}/rx"),
             Key::LinkEvents => format!("{PREFIX}/{team}/link/0/events"),
             Key::Thrust(id) => format!("{PREFIX}/{team}/bridge/{id}/thrust"),
+            Key::Can(id) => format!("{PREFIX}/{team}/bridge/{id}/can"),
             Key::Alive(role, id) => format!("{PREFIX}/{team}/alive/{role}/{id}"),
             Key::Summary(role, id) => format!("{PREFIX}/{team}/{role}/{id}/summary"),
             Key::Config(role, id) => format!("{PREFIX}/{team}/{role}/{id}/config"),
@@ -132,6 +135,7 @@ impl Key {
             ["link", "0", "events"] => Key::LinkEvents,
             ["link", dst, "rx"] => Key::LinkRx(vehicle(dst)?),
             ["bridge", id, "thrust"] => Key::Thrust(vehicle(id)?),
+            ["bridge", id, "can"] => Key::Can(vehicle(id)?),
             ["alive", r, id] => Key::Alive(role(r)?, number(id)?),
             [r, id, "command"] => Key::Command(role(r)?, vehicle(id)?),
             [r, id, "summary"] => Key::Summary(role(r)?, number(id)?),
@@ -191,6 +195,10 @@ pub fn link_events(team: &TeamId) -> String {
 pub fn thrust(team: &TeamId, id: VehicleId) -> String {
     Key::Thrust(id).expr(team)
 }
+/// `auvtb/<team>/bridge/<id>/can`.
+pub fn can(team: &TeamId, id: VehicleId) -> String {
+    Key::Can(id).expr(team)
+}
 /// Every bridge's thrust reports.
 pub fn thrust_any(team: &TeamId) -> String {
     format!("{PREFIX}/{team}/bridge/*/thrust")
@@ -248,6 +256,7 @@ mod tests {
             Key::LinkEvents,
             Key::Alive(Role::Channel, 0),
             Key::Thrust(v(2)),
+            Key::Can(v(2)),
             Key::Alive(Role::Plant, 0),
             Key::Alive(Role::Bridge, 7),
             Key::Summary(Role::Central, 0),
@@ -282,6 +291,7 @@ mod tests {
         assert_eq!(link_events(&t), "auvtb/t1/link/0/events");
         assert_eq!(thrust(&t, v(6)), "auvtb/t1/bridge/6/thrust");
         assert_eq!(thrust_any(&t), "auvtb/t1/bridge/*/thrust");
+        assert_eq!(can(&t, v(6)), "auvtb/t1/bridge/6/can");
         assert_eq!(alive(&t, Role::Agent, 7), "auvtb/t1/alive/agent/7");
         assert_eq!(alive_any(&t), "auvtb/t1/alive/**");
         assert_eq!(summary(&t, Role::Bridge, 0), "auvtb/t1/bridge/0/summary");
@@ -311,7 +321,13 @@ mod tests {
         let v = |i| VehicleId::new(i).unwrap();
         let mut all = vec![Key::Clock, Key::Truth, Key::SummaryAck, Key::LinkEvents];
         for i in 1..=3 {
-            all.extend([Key::Measurement(v(i)), Key::LinkTx(v(i)), Key::Thrust(v(i)), Key::LinkRx(v(i))]);
+            all.extend([
+                Key::Measurement(v(i)),
+                Key::LinkTx(v(i)),
+                Key::Thrust(v(i)),
+                Key::Can(v(i)),
+                Key::LinkRx(v(i)),
+            ]);
             for r in [Role::Plant, Role::Agent, Role::Central, Role::Bridge, Role::Channel] {
                 all.extend([
                     Key::Command(r, v(i)),

@@ -25,11 +25,13 @@ pub const LINK_EVENTS: u16 = 14;
 pub const CONFIG_DIGEST: u16 = 15;
 /// A fault estimate as a unit's controller took it, `FdiMsg` of the launcher.
 pub const FDI: u16 = 16;
+/// The CAN frames of one bridge period, `CanFramesMsg` of the bridge.
+pub const CAN_FRAMES: u16 = 17;
 /// Numbers of earlier shapes, never to be used again: 6 (the thrust report before schema 9), 7, 8 and
 /// 11 (earlier summary layouts; 11 spelled its statistics out field by field).
 pub const RETIRED: [u16; 4] = [6, 7, 8, 11];
 /// Every number in use, by name.
-pub const IN_USE: [(&str, u16); 12] = [
+pub const IN_USE: [(&str, u16); 13] = [
     ("measurement", MEASUREMENT),
     ("command", COMMAND),
     ("tx", TX),
@@ -42,6 +44,7 @@ pub const IN_USE: [(&str, u16); 12] = [
     ("link_events", LINK_EVENTS),
     ("config_digest", CONFIG_DIGEST),
     ("fdi", FDI),
+    ("can_frames", CAN_FRAMES),
 ];
 
 #[cfg(test)]
