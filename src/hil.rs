@@ -65,9 +65,14 @@ pub struct BridgeOutcome {
     pub published: u64,
 }
 
+/// How often a bridge publishes the CAN frames its socket saw (`bridge/<id>/can`): one message per 200 ms
+/// (ten periods of 20 ms, about 120 frames of the four-thruster layout) rather than one per period, which
+/// cost the emulated HIL guest 250 more messages a second for the five vehicles.
+pub const CAN_BATCH: Duration = Duration::from_millis(200);
+
 /// The bridge of one vehicle on an open session and bus: subscribes to the vehicle's commands, drives its
-/// thrusters, publishes achieved and commanded thrust and health after every period, and the period's CAN
-/// frames as its socket saw them (`bridge/<id>/can`), until `stop` turns true (or its sender is dropped);
+/// thrusters, publishes achieved and commanded thrust and health after every period, and the CAN frames its
+/// socket saw every [`CAN_BATCH`] (`bridge/<id>/can`), until `stop` turns true (or its sender is dropped);
 /// then sends zeros and returns.
 #[allow(clippy::too_many_arguments)]
 pub async fn bridge_vehicle(
@@ -91,7 +96,7 @@ pub async fn bridge_vehicle(
     let iface = bus.iface().to_string();
     let bridge = tokio::spawn(run_bridge(bus.with_tap(tap.clone()), codec, cfg, cmd_rx, rep_tx));
     let (mut seq, mut last_k, mut last_t, mut rejected) = (0u64, 0u64, 0.0f64, 0u64);
-    let mut can_seq = 0u64;
+    let (mut can_seq, mut can_sent) = (0u64, std::time::Instant::now());
     loop {
         tokio::select! {
             changed = stop.changed() => if changed.is_err() || *stop.borrow() { break },
@@ -124,7 +129,12 @@ pub async fn bridge_vehicle(
                 seq += 1;
                 let h = Header { v: 0, team: team.clone(), src: id.get(), seq, k: last_k, t: last_t };
                 session.put(keys::thrust(team, id), wire::encode(h, &msg)).await.map_err(zerr)?;
-                // The period's bus traffic, filed at the last command's step (recordings, monitors).
+                // The bus traffic since the last batch, filed at the last command's step (recordings,
+                // monitors), every CAN_BATCH: ten bridge periods in one message.
+                if can_sent.elapsed() < CAN_BATCH {
+                    continue;
+                }
+                can_sent = std::time::Instant::now();
                 let (frames, lost) = tap.take();
                 if !frames.is_empty() || lost > 0 {
                     can_seq += 1;

@@ -594,3 +594,53 @@ fn field_profile_tls_auth_and_acl() {
     assert!(!bad.status.success(), "an agent with a wrong password ran");
     println!("agent with a wrong password: {}", String::from_utf8_lossy(&bad.stderr).trim());
 }
+
+/// A unit may be up long before the run starts. Agent 1 waits with a startup timeout of 6 s (its own
+/// deadline for step 0: 7 s, with the 1 s barrier) while the plant, up from second 1, waits for agents 2–5,
+/// which come at second 9. A present plant makes agent 1 wait out the plant's own startup budget (presence
+/// and config agreement, 2 × 6 s + 1 s from its appearance), and the run completes with all five. Before,
+/// agent 1 gave up at step 0 with "nothing from the plant for step 0", as the HIL agents did on a loaded
+/// QEMU guest while their plant was still checking agreement.
+#[test]
+fn an_early_unit_waits_for_a_plant_that_is_still_starting() {
+    let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let d = scratch("early-unit");
+    let scenario = short_scenario(&d, 2.0);
+    let scenario = scenario.to_str().unwrap();
+    let port = free_port();
+    let cfg = client_config(&d, port);
+    let cfg = cfg.to_str().unwrap();
+    let mut guard = Guard(vec![common::router(port)]);
+    let agent = |id: &str, startup: &str| {
+        Command::new(bin())
+            .args(["agent", "--id", id, "--zenoh", cfg, "--config", scenario, "--scheme", "mpc-semi"])
+            .args(["--startup-timeout", startup, "--barrier-timeout", "1"])
+            .env_remove("RUST_LOG")
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap()
+    };
+    let t0 = std::time::Instant::now();
+    let first = agent("1", "6");
+    std::thread::sleep(std::time::Duration::from_secs(1));
+    let plant = Command::new(bin())
+        .args(["plant", "--config", scenario, "--scheme", "mpc-semi", "--zenoh", cfg, "--json"])
+        .args(["--startup-timeout", "30", "--out", d.join("o").to_str().unwrap()])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_secs(9).saturating_sub(t0.elapsed()));
+    for id in ["2", "3", "4", "5"] {
+        guard.0.push(agent(id, "30"));
+    }
+    let out = common::wait_for(plant, std::time::Duration::from_secs(120)).expect("the plant finished");
+    let first = common::wait_for(first, std::time::Duration::from_secs(30)).expect("agent 1 finished");
+    let err = String::from_utf8_lossy(&first.stderr);
+    assert!(first.status.success(), "agent 1 gave up on a plant that was still starting: {err}");
+    assert!(out.status.success(), "plant: {}", String::from_utf8_lossy(&out.stderr));
+    let m: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(m["status"], "completed", "{m}");
+    assert_eq!(m["stats"]["steps"], 10, "{m}");
+}

@@ -175,15 +175,15 @@ fn hil_thesis_scenario_matches_simulated_actuators() {
             "vcan{id}: no SET_CURRENT to node 1"
         );
         // The recording's frames of this vehicle are the bridge socket's lines of the log (which also holds
-        // the ECUs' socket's), same times and bytes, in the same order: the log written by the bus, the
-        // recording by the bridge over Zenoh.
+        // the ECUs' socket's), same times and bytes: the log written by the bus, the recording by the
+        // bridge over Zenoh. (In the order the bridge handled them: a received frame's time is the kernel's
+        // receive stamp, so it can be earlier than that of a frame the bridge sent just before reading it.)
         let mut logged: std::collections::HashMap<(u64, String), usize> = Default::default();
         for (t, _, f) in lines.iter().map(|l| auv_bridge::codec::parse_candump_line(l).unwrap()) {
             *logged.entry((t, format!("{f:?}"))).or_default() += 1;
         }
         let mine = recorded.of(id);
         assert!(mine.len() > 1000, "vcan{id}: {} frames in the recording", mine.len());
-        assert!(mine.windows(2).all(|w| w[0].0 <= w[1].0), "vcan{id}: recorded frames out of time order");
         for (t, f) in &mine {
             let n = logged.get_mut(&(*t, format!("{f:?}"))).unwrap_or_else(|| {
                 panic!("vcan{id}: the recording has ({t} µs, {f:?}), which the candump log does not")

@@ -1,8 +1,8 @@
 //! The bridge's Zenoh messages, in the same CBOR envelope as every other message:
 //! - achieved thrust and per-thruster health on `auvtb/<team>/bridge/<id>/thrust` (schema 9; schema 6 lacked
 //!   the commanded τ);
-//! - the CAN frames its socket sent and received in one bridge period on `auvtb/<team>/bridge/<id>/can`
-//!   (schema 17), so that a recording of a HIL run or of a field deployment holds the bus traffic.
+//! - the CAN frames its socket sent and received since its last such message on
+//!   `auvtb/<team>/bridge/<id>/can` (schema 17), so that a recording of a HIL run or of a field deployment holds the bus traffic.
 
 use auv_plant::wire::{DecodeError, Schema, check_finite};
 use serde::{Deserialize, Serialize};
@@ -62,8 +62,8 @@ impl Schema for ThrustMsg {
     }
 }
 
-/// The most frames one [`CanFramesMsg`] carries: a 20 ms period of a 1 Mbit/s bus holds at most about 180
-/// classic frames, so this is room for a much longer period.
+/// The most frames one [`CanFramesMsg`] carries: 200 ms of a fully loaded 1 Mbit/s bus hold about 1 800
+/// classic frames, the four-thruster VESC layout about 120.
 pub const MAX_FRAMES: usize = 4096;
 
 /// One CAN frame as a bridge's socket saw it.
@@ -128,7 +128,8 @@ impl CanFrameRecord {
     }
 }
 
-/// The frames one bridge sent and received in one period, in the order its socket saw them (schema 17).
+/// The frames one bridge sent and received since its last such message, in the order it handled them
+/// (schema 17).
 /// The header carries the step and simulation time of the last command the bridge took, so a recording
 /// files the frames on the scenario's timeline; each frame keeps its own wall-clock time.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
