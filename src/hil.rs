@@ -135,12 +135,8 @@ pub async fn bridge_vehicle(
                     continue;
                 }
                 can_sent = std::time::Instant::now();
-                let (frames, lost) = tap.take();
-                if !frames.is_empty() || lost > 0 {
+                if publish_frames(session, team, id, &iface, &tap, (can_seq + 1, last_k, last_t)).await? {
                     can_seq += 1;
-                    let h = Header { v: 0, team: team.clone(), src: id.get(), seq: can_seq, k: last_k, t: last_t };
-                    let msg = CanFramesMsg { id: id.get(), iface: iface.clone(), frames, lost };
-                    session.put(keys::can(team, id), wire::encode(h, &msg)).await.map_err(zerr)?;
                 }
             }
         }
@@ -148,13 +144,28 @@ pub async fn bridge_vehicle(
     drop(cmd_tx);
     let last = bridge.await.map_err(|e| anyhow!("bridge task: {e}"))??;
     // The zeros sent on the way out, for whoever still records.
-    let (frames, lost) = tap.take();
-    if !frames.is_empty() || lost > 0 {
-        let h = Header { v: 0, team: team.clone(), src: id.get(), seq: can_seq + 1, k: last_k, t: last_t };
-        let msg = CanFramesMsg { id: id.get(), iface, frames, lost };
-        session.put(keys::can(team, id), wire::encode(h, &msg)).await.map_err(zerr)?;
-    }
+    publish_frames(session, team, id, &iface, &tap, (can_seq + 1, last_k, last_t)).await?;
     Ok(BridgeOutcome { last, rejected, published: seq })
+}
+
+/// Publishes the frames `tap` holds on `bridge/<id>/can` with the header's (seq, k, t); nothing when it holds
+/// none. Returns whether it published.
+async fn publish_frames(
+    session: &zenoh::Session,
+    team: &TeamId,
+    id: VehicleId,
+    iface: &str,
+    tap: &FrameTap,
+    (seq, k, t): (u64, u64, f64),
+) -> Result<bool> {
+    let (frames, lost) = tap.take();
+    if frames.is_empty() && lost == 0 {
+        return Ok(false);
+    }
+    let h = Header { v: 0, team: team.clone(), src: id.get(), seq, k, t };
+    let msg = CanFramesMsg { id: id.get(), iface: iface.to_string(), frames, lost };
+    session.put(keys::can(team, id), wire::encode(h, &msg)).await.map_err(|e| anyhow!("zenoh: {e}"))?;
+    Ok(true)
 }
 
 /// The bridge configuration of a bridge file (allocation included).

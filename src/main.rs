@@ -47,7 +47,8 @@ fn main() -> ExitCode {
         Ok(true) if main_job => {
             outln!(
                 "next: `auvtb report thesis` (every thesis table and claim), `auvtb run --scheme S` (`auvtb schemes`), \
-                 `auvtb sweep`, the figures in results/<run>/*.svg (formation_xy.svg: the XY map), and \
+                 `auvtb sweep`, the figures in results/<run>/*.svg (formation_xy.svg: the XY map; links.svg: each acoustic \
+                 link's deliveries, drops and data age), and \
                  results/<run>/run.mcap in Foxglove or `auvtb replay --check`"
             );
             ExitCode::SUCCESS

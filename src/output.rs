@@ -183,12 +183,13 @@ pub fn metric_rows(m: &Metrics, stats: &RunStats, th: Option<Thesis>) -> Vec<[St
     ]
 }
 
-/// One line on the acoustic links.
+/// One line on the acoustic links. Offered = delivered + dropped + in flight (still queued, on air or being
+/// decoded when the run ended), each counted per directed link.
 pub fn link_line(l: &crate::links::LinkReport) -> String {
     let t = &l.totals;
     let d = &t.dropped;
     format!(
-        "links ({}): offered {} · delivered {} · dropped {} (too large {}, queue {}, loss {}, collision {}, range {}, outage {}, half-duplex {}) · {} B on air · largest share {} B",
+        "links ({}): offered {} · delivered {} · dropped {} (too large {}, queue {}, loss {}, collision {}, range {}, outage {}, half-duplex {}) · in flight at the end {} · {} B on air · largest share {} B",
         l.profile,
         t.offered,
         t.delivered,
@@ -200,6 +201,7 @@ pub fn link_line(l: &crate::links::LinkReport) -> String {
         d.out_of_range,
         d.outage,
         d.half_duplex,
+        t.in_flight(),
         t.bytes_on_air,
         l.largest_share_bytes
     )

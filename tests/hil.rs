@@ -165,6 +165,12 @@ fn hil_thesis_scenario_matches_simulated_actuators() {
     }
     let recorded = Recorded::read(&d.join("hil"));
     assert_eq!(recorded.lost, 0, "frames the bridges could not publish");
+    let mcap = d.join("hil").join("run.mcap");
+    let export =
+        Command::new(bin()).args(["replay", mcap.to_str().unwrap(), "--candump"]).arg(d.join("exported")).output();
+    let export = export.expect("auvtb replay runs");
+    assert!(export.status.success(), "replay --candump: {}", String::from_utf8_lossy(&export.stderr));
+    println!("{}", String::from_utf8_lossy(&export.stdout).trim());
     for id in 1..=5u16 {
         let text = std::fs::read_to_string(logs.join(format!("vcan{id}.log"))).expect("candump log");
         let lines: Vec<&str> = text.lines().collect();
@@ -190,6 +196,14 @@ fn hil_thesis_scenario_matches_simulated_actuators() {
             });
             assert!(*n > 0, "vcan{id}: ({t} µs, {f:?}) recorded more often than logged");
             *n -= 1;
+        }
+        // `auvtb replay --candump` writes the recording's frames back as a log: the same lines, character
+        // for character.
+        let exported = std::fs::read_to_string(d.join("exported").join(format!("vcan{id}.log"))).expect("exported log");
+        let logged_lines: std::collections::HashSet<&str> = lines.iter().copied().collect();
+        assert_eq!(exported.lines().count(), mine.len(), "vcan{id}: exported lines");
+        if let Some(l) = exported.lines().find(|l| !logged_lines.contains(l)) {
+            panic!("vcan{id}: replay --candump wrote {l:?}, which the candump log does not hold");
         }
         let sent = recorded.frames[&id].iter().filter(|r| r.tx).count();
         let wall = num(&hil, &["stats", "wall_time"]);

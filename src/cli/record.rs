@@ -49,6 +49,10 @@ pub struct ReplayArgs {
     /// Zenoh config (JSON5) to publish with; default $ZENOH_CONFIG, else a client of tcp/127.0.0.1:7447.
     #[arg(long, conflicts_with = "check")]
     pub zenoh: Option<PathBuf>,
+    /// Instead of publishing: write the CAN traffic of a HIL recording into DIR as one candump log per
+    /// interface (`DIR/vcan2.log`: what `canplayer -I` replays onto a bus).
+    #[arg(long, value_name = "DIR", conflicts_with_all = ["check", "zenoh", "speed"])]
+    pub candump: Option<PathBuf>,
 }
 
 fn partial(out: &std::path::Path) -> PathBuf {
@@ -140,6 +144,32 @@ pub fn cmd_replay(a: ReplayArgs) -> Result<bool> {
         }
         outln!("replay check: {} of {} topics differ", report.differences.len(), report.topics);
         return Ok(false);
+    }
+    if let Some(dir) = &a.candump {
+        let (logs, lost) = replay::candump_logs(&rec).map_err(|e| anyhow!("{}: {e}", a.file.display()))?;
+        if logs.is_empty() {
+            return Err(anyhow!(
+                "{}: no CAN traffic recorded (bridge/<i>/can comes from HIL runs recorded at --record full)",
+                a.file.display()
+            ));
+        }
+        std::fs::create_dir_all(dir).with_context(|| format!("--candump {}", dir.display()))?;
+        for (iface, lines) in &logs {
+            let path = dir.join(format!("{iface}.log"));
+            let mut text = lines.join("\n");
+            text.push('\n');
+            auv_testbed::atomic::write_atomic(&path, text.as_bytes())
+                .with_context(|| format!("--candump: {}", path.display()))?;
+        }
+        let frames: usize = logs.values().map(Vec::len).sum();
+        outln!(
+            "wrote {frames} frames of {} into {} ({}){}",
+            logs.keys().map(|i| format!("{i}.log")).collect::<Vec<_>>().join(", "),
+            dir.display(),
+            a.file.display(),
+            if lost > 0 { format!("; {lost} frames the bridges could not publish are missing") } else { String::new() }
+        );
+        return Ok(true);
     }
     if a.speed.is_nan() || a.speed <= 0.0 {
         return Err(anyhow!("--speed {}: give a positive factor (inf for as fast as possible)", a.speed));

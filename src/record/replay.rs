@@ -106,6 +106,28 @@ pub fn link_events(bytes: &[u8]) -> Result<Vec<(u64, LinkEventsMsg)>, RecordErro
     Ok(out)
 }
 
+/// The CAN traffic of a HIL recording as candump logs (`auvtb replay --candump`), one per interface: every
+/// frame the bridges published on `bridge/<i>/can`, in the order they handled them, as the lines
+/// `(sec.usec) iface ID#DATA` that `canplayer -I` replays onto a bus. Each message is decoded strictly;
+/// `lost` sums the frames the bridges could not fit into their messages. Empty when the recording has no CAN
+/// traffic (not a HIL run, or recorded at `--record summary`).
+pub fn candump_logs(rec: &Recording) -> Result<(BTreeMap<String, Vec<String>>, u64), RecordError> {
+    use auv_bridge::msg::CanFramesMsg;
+    let team = TeamId::new(&rec.scenario.team)
+        .map_err(|e| RecordError::Content(format!("the recording's team {:?}: {e}", rec.scenario.team)))?;
+    let mut logs: BTreeMap<String, Vec<String>> = BTreeMap::new();
+    let mut lost = 0;
+    for m in &rec.messages {
+        let Ok(Key::Can(id)) = Key::parse(&team, &m.topic) else { continue };
+        let (_, msg) = auv_plant::wire::decode::<CanFramesMsg>(&m.data, &team, Some(id.get()))
+            .map_err(|e| RecordError::Content(format!("{} at t = {:.3} s: {e}", m.topic, m.log_time as f64 * 1e-9)))?;
+        lost += msg.lost;
+        let log = logs.entry(msg.iface.clone()).or_default();
+        log.extend(msg.frames.iter().map(|f| auv_bridge::codec::candump_line(f.t_us, &msg.iface, &f.frame())));
+    }
+    Ok((logs, lost))
+}
+
 /// Reads a recording file.
 pub fn read_file(path: &std::path::Path) -> Result<Recording, RecordError> {
     let bytes = std::fs::read(path).map_err(|source| RecordError::Io { path: path.to_path_buf(), source })?;

@@ -194,3 +194,44 @@ fn a_file_that_is_not_a_recording_is_refused_with_its_reason() {
     assert!(e.contains("no scenario metadata"), "{e}");
     assert_eq!("loud".parse::<RecordLevel>().unwrap_err(), "unknown record level \"loud\": give off, summary or full");
 }
+
+/// `replay --candump`: the recorded CAN batches of two buses become one candump log per interface, line for
+/// line as can-utils writes them (fixed strings), in the order published; a batch that did not fit is
+/// counted; a recording without CAN traffic gives none, and a malformed batch is refused with its topic.
+#[test]
+fn recorded_can_traffic_becomes_candump_logs() {
+    use auv_bridge::codec::Frame;
+    use auv_bridge::msg::{CanFrameRecord, CanFramesMsg};
+    let t = team();
+    let set_current = Frame::extended(0x0000_0102, &[0x00, 0x00, 0x13, 0x88]);
+    let remote = Frame { id: 0x123, extended: false, rtr: true, error: false, len: 2, data: [0; 8] };
+    let batch = |id: u16, seq: u64, frames: Vec<CanFrameRecord>, lost: u64| {
+        let msg = CanFramesMsg { id, iface: format!("vcan{id}"), frames, lost };
+        (keys::can(&t, vid(id)), wire::encode(h(id, seq, seq), &msg))
+    };
+    let msgs = vec![
+        batch(2, 1, vec![CanFrameRecord::of(1_700_000_000_000_001, true, &set_current)], 0),
+        batch(1, 1, vec![CanFrameRecord::of(1_700_000_000_250_000, false, &remote)], 0),
+        batch(2, 2, vec![CanFrameRecord::of(1_700_000_000_020_002, true, &set_current)], 3),
+    ];
+    let (bytes, _) = record(RecordLevel::Full, &msgs);
+    let (logs, lost) = replay::candump_logs(&replay::read(&bytes).unwrap()).unwrap();
+    assert_eq!(lost, 3);
+    assert_eq!(logs.keys().collect::<Vec<_>>(), ["vcan1", "vcan2"]);
+    assert_eq!(logs["vcan1"], ["(1700000000.250000) vcan1 123#R2"]);
+    assert_eq!(
+        logs["vcan2"],
+        ["(1700000000.000001) vcan2 00000102#00001388", "(1700000000.020002) vcan2 00000102#00001388"]
+    );
+    // Summary level keeps no CAN traffic; other traffic is not CAN.
+    let (bytes, _) = record(RecordLevel::Summary, &msgs);
+    assert!(replay::candump_logs(&replay::read(&bytes).unwrap()).unwrap().0.is_empty());
+    let (bytes, _) = record(RecordLevel::Full, &traffic());
+    assert!(replay::candump_logs(&replay::read(&bytes).unwrap()).unwrap().0.is_empty());
+    // A batch that breaks the message's checks (a standard id above 0x7FF) names its topic.
+    let mut bad = remote;
+    bad.id = 0x800;
+    let (bytes, _) = record(RecordLevel::Full, &[batch(1, 1, vec![CanFrameRecord::of(0, true, &bad)], 0)]);
+    let e = replay::candump_logs(&replay::read(&bytes).unwrap()).unwrap_err().to_string();
+    assert!(e.contains("auvtb/t1/bridge/1/can") && e.contains("0x800"), "{e}");
+}
