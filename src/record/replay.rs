@@ -85,13 +85,17 @@ fn scenario_record(bytes: &[u8]) -> Result<ScenarioRecord, RecordError> {
     })
 }
 
+/// The team of a recording's keys.
+fn team_of(scenario: &ScenarioRecord) -> Result<TeamId, RecordError> {
+    TeamId::new(&scenario.team)
+        .map_err(|e| RecordError::Content(format!("the recording's team {:?}: {e}", scenario.team)))
+}
+
 /// The channel's per-step link outcomes (`link/0/events`) in a recording, as (step k of the header,
 /// outcomes) in file order, decoded strictly; the rest of the file is not copied. Empty when the recording
 /// has none (a centralized scheme, `--record summary`, a channel run with `--no-link-events`).
 pub fn link_events(bytes: &[u8]) -> Result<Vec<(u64, LinkEventsMsg)>, RecordError> {
-    let scenario = scenario_record(bytes)?;
-    let team = TeamId::new(&scenario.team)
-        .map_err(|e| RecordError::Content(format!("the recording's team {:?}: {e}", scenario.team)))?;
+    let team = team_of(&scenario_record(bytes)?)?;
     let topic = auv_plant::wire::keys::link_events(&team);
     let mut out = Vec::new();
     for m in mcap::MessageStream::new(bytes)? {
@@ -113,8 +117,7 @@ pub fn link_events(bytes: &[u8]) -> Result<Vec<(u64, LinkEventsMsg)>, RecordErro
 /// traffic (not a HIL run, or recorded at `--record summary`).
 pub fn candump_logs(rec: &Recording) -> Result<(BTreeMap<String, Vec<String>>, u64), RecordError> {
     use auv_bridge::msg::CanFramesMsg;
-    let team = TeamId::new(&rec.scenario.team)
-        .map_err(|e| RecordError::Content(format!("the recording's team {:?}: {e}", rec.scenario.team)))?;
+    let team = team_of(&rec.scenario)?;
     let mut logs: BTreeMap<String, Vec<String>> = BTreeMap::new();
     let mut lost = 0;
     for m in &rec.messages {
@@ -207,7 +210,7 @@ pub fn scenario_of(rec: &Recording) -> Result<crate::config::Resolved> {
 /// Re-runs a recording's scenario over the embedded Zenoh, recorded at the same level, and compares.
 pub async fn check(rec: &Recording) -> Result<CheckReport> {
     let r = scenario_of(rec)?;
-    let team = TeamId::new(&rec.scenario.team).map_err(|e| anyhow!("the recording's team: {e}"))?;
+    let team = team_of(&rec.scenario)?;
     if rec.messages.iter().any(|m| matches!(Key::parse(&team, &m.topic), Ok(Key::Thrust(_) | Key::Can(_)))) {
         return Err(anyhow!(
             "the recording is of a HIL run (it holds bridge thrust and CAN traffic): it ran in real time against its ECUs and no re-run can match it byte for byte; --check takes recordings of lockstep runs"
