@@ -7,9 +7,6 @@ mod cli;
 use clap::Parser;
 use std::process::ExitCode;
 
-/// The scheme of the main job (`auvtb` with no arguments): one the thesis tabulates (Table 3.6).
-const MAIN_JOB_SCHEME: &str = "mpc-semi";
-
 fn main() -> ExitCode {
     // SIGPIPE stays ignored (Rust's default): a closed stdout is handled where stdout is written
     // (cli/stdout.rs), and a socket whose peer vanished is an error to handle, never a silent death.
@@ -18,11 +15,11 @@ fn main() -> ExitCode {
     if let Ok(filter) = tracing_subscriber::EnvFilter::try_from_default_env() {
         let _ = tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr).try_init();
     }
-    // No command: the main job, the thesis's semi-decentralized MPC on the embedded thesis scenario, with
-    // the thesis's numbers beside ours.
+    // No command: the main job, `auvtb run` on the embedded thesis scenario, whose own scheme is the thesis's
+    // semi-decentralized MPC (Table 3.6), with the thesis's numbers beside ours.
     let main_job = std::env::args_os().len() == 1;
     let parsed = match main_job {
-        true => cli::Cli::try_parse_from(["auvtb", "run", "--scheme", MAIN_JOB_SCHEME]),
+        true => cli::Cli::try_parse_from(["auvtb", "run"]),
         false => cli::Cli::try_parse(),
     };
     let cli = match parsed {

@@ -1,7 +1,7 @@
 //! Result files of a run, each written atomically (temporary file, then rename), so a crash never leaves a
 //! half-written `metrics.json`.
 //!
-//! - `metrics.json`: scenario, scheme, status, the Table 3.5 measures, run statistics, thesis values;
+//! - `metrics.json`: scenario, scheme, formulation, status, the Table 3.5 measures, run statistics, thesis values;
 //! - `trajectories.csv`: one row per (step, vehicle): truth, reference, command — deterministic text;
 //! - `report.md`: the metric table, with the thesis's numbers beside it where the scenario has them;
 //! - `*.svg`: the thesis's figure set (see [`crate::plots`]);
@@ -49,6 +49,8 @@ pub struct MetricsDoc<'a> {
     pub scheme: &'a str,
     /// Seed.
     pub seed: u64,
+    /// `[control] formulation` and the switches as they took effect.
+    pub formulation: auv_agents::scheme::FormulationReport,
     /// "nonlinear" or "linear".
     pub plant_model: auv_plant::PlantModel,
     /// "completed" or "diverged".
@@ -122,6 +124,7 @@ pub fn metrics_json(r: &Resolved, out: &RunOutput) -> String {
         scenario: &r.scenario.scenario.name,
         scheme: out.scheme.name(),
         seed: r.plant.seed,
+        formulation: r.design.control.formulation_report(),
         plant_model: r.plant.model,
         status: if out.failure.is_some() { "diverged" } else { "completed" },
         failure: out.failure.as_ref().map(|e| e.to_string()),
@@ -212,9 +215,10 @@ pub fn metric_table(r: &Resolved, out: &RunOutput) -> String {
     let mut s = String::new();
     let _ = writeln!(
         s,
-        "scenario {} · scheme {} · plant {:?} · seed {} · {} vehicles · {} steps",
+        "scenario {} · scheme {} · formulation {} · plant {:?} · seed {} · {} vehicles · {} steps",
         r.scenario.scenario.name,
         out.scheme,
+        r.design.control.formulation_report().label,
         r.plant.model,
         r.plant.seed,
         out.ids.len(),
@@ -314,7 +318,7 @@ pub fn scenario_toml(r: &Resolved) -> String {
 
 /// Where and when a run was made: the launcher's version and git revision, the host, the start time and
 /// the wall time.
-pub fn manifest_json(out: &RunOutput) -> String {
+pub fn manifest_json(r: &Resolved, out: &RunOutput) -> String {
     let now = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap_or_default().as_secs_f64();
     let started = now - out.stats.wall_time;
     let v = serde_json::json!({
@@ -324,6 +328,8 @@ pub fn manifest_json(out: &RunOutput) -> String {
         "started_unix_s": started,
         "started_utc": utc(started),
         "wall_time_s": out.stats.wall_time,
+        "scheme": out.scheme.name(),
+        "formulation": r.design.control.formulation_report().label,
         "command": std::env::args().collect::<Vec<_>>(),
     });
     serde_json::to_string_pretty(&v).unwrap_or_default() + "\n"
@@ -361,7 +367,7 @@ pub fn write_all(dir: &Path, r: &Resolved, out: &RunOutput) -> Result<Vec<PathBu
         ("trajectories.csv", trajectories_csv(out)),
         ("report.md", report_md(r, out)),
         ("scenario.toml", scenario_toml(r)),
-        ("manifest.json", manifest_json(out)),
+        ("manifest.json", manifest_json(r, out)),
     ] {
         let p = dir.join(name);
         write_atomic(&p, text.as_bytes())?;

@@ -23,7 +23,7 @@ use rand_distr::{Distribution, Uniform};
 use std::fmt::Write as _;
 
 /// What the generator may draw.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct TeamOptions {
     /// Smallest team.
     pub min_vehicles: usize,
@@ -33,10 +33,37 @@ pub struct TeamOptions {
     pub fault_probability: f64,
     /// Mission length [s].
     pub duration: f64,
-    /// `[control.offset_free] enabled`.
-    pub offset_free: bool,
-    /// `[control.leader_observer] enabled`.
-    pub leader_observer: bool,
+    /// `[control] formulation`; `None` writes no key (what a user gets: the default, robust).
+    pub formulation: Option<auv_agents::Formulation>,
+    /// `[control.offset_free] enabled`; `None` writes no key (the formulation decides).
+    pub offset_free: Option<bool>,
+    /// `[control.leader_observer] enabled`; `None` writes no key (the formulation decides).
+    pub leader_observer: Option<bool>,
+    /// `[links] profile` (a built-in name or a file); `None`: no `[links]` section (ideal links). The profile's
+    /// documented share period applies, as for a user who names only the profile.
+    pub profile: Option<String>,
+}
+
+impl TeamOptions {
+    /// The control section the drawn teams get: the TOML lines, empty when every option is `None`.
+    fn control_toml(&self) -> String {
+        let mut t = String::new();
+        if let Some(f) = self.formulation {
+            let _ = writeln!(t, "[control]\nformulation = \"{f}\"");
+        }
+        if let Some(on) = self.offset_free {
+            let _ = writeln!(t, "[control.offset_free]\nenabled = {on}");
+        }
+        if let Some(on) = self.leader_observer {
+            let _ = writeln!(t, "[control.leader_observer]\nenabled = {on}");
+        }
+        t
+    }
+
+    /// Whether the drawn teams run with offset-free tracking (the default formulation's choice unless set).
+    pub fn offset_free_enabled(&self) -> bool {
+        self.offset_free.unwrap_or(self.formulation.unwrap_or_default() == auv_agents::Formulation::Robust)
+    }
 }
 
 impl Default for TeamOptions {
@@ -46,8 +73,10 @@ impl Default for TeamOptions {
             max_vehicles: 20,
             fault_probability: 0.3,
             duration: 60.0,
-            offset_free: true,
-            leader_observer: true,
+            formulation: None,
+            offset_free: None,
+            leader_observer: None,
+            profile: None,
         }
     }
 }
@@ -229,12 +258,10 @@ pub fn random_team(seed: u64, opts: &TeamOptions) -> Team {
         );
     }
     let _ = writeln!(t, "[metrics]\nwindow = [0.0, {}]\nstates = \"full\"\n", opts.duration);
-    if opts.offset_free {
-        let _ = writeln!(t, "[control.offset_free]\nenabled = true");
+    if let Some(p) = &opts.profile {
+        let _ = writeln!(t, "[links]\nprofile = \"{p}\"\n");
     }
-    if opts.leader_observer {
-        let _ = writeln!(t, "[control.leader_observer]\nenabled = true");
-    }
+    t.push_str(&opts.control_toml());
     Team { seed, vehicles: n, family, pinned, faulty, toml: t }
 }
 
@@ -398,5 +425,76 @@ mod tests {
         }
         assert_eq!(families.len(), 6, "{families:?}");
         assert_ne!(random_team(1, &opts).toml, random_team(2, &opts).toml);
+    }
+
+    /// With no option set a drawn team has no [control] section (what a user who writes a team gets); each
+    /// option writes its own key, and the keys are what the scenario then runs.
+    #[test]
+    fn options_write_only_the_keys_they_set() {
+        let plain = random_team(3, &TeamOptions::default());
+        assert!(!plain.toml.contains("[control") && !plain.toml.contains("[links]"), "{}", plain.toml);
+        let r = Scenario::parse(&plain.toml).unwrap().resolve(Some(SchemeKind::MpcSemi)).unwrap();
+        assert_eq!(r.design.control.formulation_report().label, "robust");
+        let opts = TeamOptions {
+            formulation: Some(auv_agents::Formulation::Thesis),
+            offset_free: Some(true),
+            profile: Some("wl-m64".into()),
+            ..TeamOptions::default()
+        };
+        let t = random_team(3, &opts);
+        let sc = Scenario::parse(&t.toml).unwrap();
+        assert_eq!(sc.links.profile, "wl-m64");
+        let r = sc.resolve(Some(SchemeKind::MpcSemi)).unwrap();
+        assert_eq!(r.design.control.formulation_report().label, "thesis (offset-free on, leader observer off)");
+        assert!(opts.offset_free_enabled() && TeamOptions::default().offset_free_enabled());
+        let thesis = TeamOptions { formulation: Some(auv_agents::Formulation::Thesis), ..TeamOptions::default() };
+        assert!(!thesis.offset_free_enabled());
+    }
+
+    fn team() -> Team {
+        Team { seed: 9, vehicles: 4, family: Family::Ring, pinned: 1, faulty: true, toml: String::new() }
+    }
+
+    fn outcome(scheme: SchemeKind, j_x: f64, final_error: f64, failure: Option<&str>) -> Outcome {
+        Outcome { scheme, j_x, final_error, failure: failure.map(str::to_string) }
+    }
+
+    /// Every branch of the property: a run that did not complete, a final error over the bound (and NaN),
+    /// a J_x over the ratio times the best (and NaN); the bounds themselves pass; the best is the smallest
+    /// J_x of the team, a failed run's ∞ never the best; one violation per run, the first that applies.
+    #[test]
+    fn violations_names_each_branch_and_passes_the_bounds_themselves() {
+        use SchemeKind::*;
+        let names = |v: &[(SchemeKind, String)]| v.iter().map(|(k, _)| *k).collect::<Vec<_>>();
+        let ok = [outcome(MpcSemi, 2.0, 0.05, None), outcome(GameSemi, 6.0, 0.1, None)];
+        assert!(violations(&team(), &ok, 0.1, 3.0).is_empty(), "J_x exactly 3× the best, error exactly at the bound");
+        // J_x just over the ratio: the rule fires, and its line says by how much.
+        let v =
+            violations(&team(), &[outcome(MpcSemi, 2.0, 0.05, None), outcome(GameSemi, 6.001, 0.0, None)], 0.1, 3.0);
+        assert_eq!(names(&v), vec![GameSemi]);
+        assert!(v[0].1.contains("J_x 6.001 > 3× the best 2.000"), "{v:?}");
+        assert!(v[0].1.starts_with("team 9 (4 vehicles, Ring, 1 pinned, LOE fault) game-semi"), "{v:?}");
+        // A tighter ratio catches what 3× lets through.
+        assert_eq!(names(&violations(&team(), &ok, 0.1, 2.5)), vec![GameSemi]);
+        // The final-error bound: over it, and NaN; the 0.3 m bound of the thesis formulation lets 0.25 through.
+        let far = [outcome(MpcSemi, 2.0, 0.25, None), outcome(LqrDistributed, 2.0, f64::NAN, None)];
+        let v = violations(&team(), &far, 0.1, 3.0);
+        assert_eq!(names(&v), vec![MpcSemi, LqrDistributed]);
+        assert!(v[0].1.contains("final error 0.250 m > 0.1 m"), "{v:?}");
+        let thesis_bound = Property::for_tracking(false).final_bound;
+        assert_eq!(thesis_bound, 0.3);
+        assert_eq!(names(&violations(&team(), &far, thesis_bound, 3.0)), vec![LqrDistributed]);
+        // A failed run: named as such (not as a final error), and its ∞ does not become the best.
+        let failed = [outcome(MpcSemi, f64::INFINITY, f64::INFINITY, Some("diverged at step 9")), ok[0].clone()];
+        let v = violations(&team(), &failed, 0.1, 3.0);
+        assert_eq!(names(&v), vec![MpcSemi]);
+        assert!(v[0].1.contains("did not complete: diverged at step 9"), "{v:?}");
+        // NaN J_x is a violation, not a pass (comparisons with NaN are false).
+        let v = violations(&team(), &[ok[0].clone(), outcome(GameSemi, f64::NAN, 0.0, None)], 0.1, 3.0);
+        assert_eq!(names(&v), vec![GameSemi]);
+        // Far and slow: one line, the final error's.
+        let v = violations(&team(), &[ok[0].clone(), outcome(GameSemi, 100.0, 5.0, None)], 0.1, 3.0);
+        assert_eq!(v.len(), 1);
+        assert!(v[0].1.contains("final error"), "{v:?}");
     }
 }

@@ -25,14 +25,14 @@ fn hash(bytes: &[u8]) -> u64 {
     bytes.iter().fold(0xcbf29ce484222325u64, |h, b| (h ^ u64::from(*b)).wrapping_mul(0x100000001b3))
 }
 
-/// The main job (`auvtb` alone = `auvtb run --scheme mpc-semi`: ch3-nominal, seed 1, nonlinear plant), as
-/// measured.
+/// The main job (`auvtb` alone = `auvtb run`: ch3-nominal's own scheme, mpc-semi, seed 1, nonlinear plant,
+/// the thesis formulation the file states), as measured.
 const MAIN_J_X: f64 = 2.502355672620889;
 const MAIN_J_X_S: f64 = 0.13044169500580785;
 const MAIN_J_U: f64 = 15350.20216682562;
 const MAIN_J_TOTAL: f64 = 2470.0692748399088;
 
-/// `auvtb run` on the embedded default (its own scheme, lqr), as measured.
+/// `auvtb run --scheme lqr` on the embedded default (the oracle baseline), as measured.
 const DEFAULT_J_X: f64 = 1.870173441843716;
 const DEFAULT_J_X_S: f64 = 0.11051506309907741;
 const DEFAULT_J_U: f64 = 19975.20473571202;
@@ -84,6 +84,8 @@ fn default_run_prints_the_table_and_writes_results() {
         assert!((got - want).abs() <= 1e-6 * want, "{k} = {got}, pinned {want}");
     }
     assert_eq!(m["scheme"], "mpc-semi");
+    assert_eq!(m["formulation"]["label"], "thesis");
+    assert!(stdout.lines().next().unwrap().contains("· scheme mpc-semi · formulation thesis ·"), "{stdout}");
     let csv = std::fs::read_to_string(run.join("trajectories.csv")).unwrap();
     assert_eq!(csv.lines().count(), 1 + 201 * 5);
     // The resolved scenario in the results repeats the run byte for byte, in process.
@@ -93,6 +95,14 @@ fn default_run_prints_the_table_and_writes_results() {
     let manifest: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(run.join("manifest.json")).unwrap()).unwrap();
     assert_eq!(manifest["auvtb"], env!("CARGO_PKG_VERSION"));
+    assert_eq!((manifest["scheme"].as_str(), manifest["formulation"].as_str()), (Some("mpc-semi"), Some("thesis")));
+    // `auvtb run` is the main job without its closing hint: the same scheme, the same numbers.
+    let run_out = auvtb(&["run", "--json", "--out", "plain-run"], &d);
+    assert!(run_out.status.success(), "{}", String::from_utf8_lossy(&run_out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&run_out.stdout).expect("stdout is JSON");
+    assert_eq!(v["scheme"], "mpc-semi");
+    assert_eq!(v["metrics"]["j_x"], m["metrics"]["j_x"]);
+    assert_eq!(v["thesis"]["j_x"].as_f64(), Some(2.580), "`auvtb run` has the thesis column too");
     assert!(
         manifest["wall_time_s"].as_f64().unwrap() > 0.0 && manifest["started_utc"].as_str().unwrap().ends_with('Z')
     );
@@ -121,10 +131,16 @@ fn same_seed_is_byte_identical_other_seed_differs() {
 #[test]
 fn json_flag_prints_metrics_json() {
     let d = scratch("json");
-    let out = auvtb(&["run", "--json", "--out", "r"], &d);
+    let out = auvtb(&["run", "--json", "--scheme", "lqr", "--out", "r"], &d);
     assert!(out.status.success());
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("stdout is JSON");
     assert_eq!(v["scheme"], "lqr");
+    assert_eq!(v["formulation"]["name"], "thesis", "the embedded default states the thesis's formulation");
+    assert_eq!(v["formulation"]["label"], "thesis");
+    assert_eq!(
+        (v["formulation"]["offset_free"].as_bool(), v["formulation"]["leader_observer"].as_bool()),
+        (Some(false), Some(false))
+    );
     for (k, want) in
         [("j_x", DEFAULT_J_X), ("j_x_s", DEFAULT_J_X_S), ("j_u", DEFAULT_J_U), ("j_total", DEFAULT_J_TOTAL)]
     {
@@ -189,7 +205,15 @@ fn broken_configs_exit_nonzero_with_one_line() {
             "not connected",
         ),
         ("dup", base.replace("id = 2", "id = 1"), "duplicate"),
-        ("scheme", base.replace("scheme = \"lqr\"", "scheme = \"nope\""), "unknown scheme"),
+        ("scheme", base.replace("scheme = \"mpc-semi\"", "scheme = \"nope\""), "unknown scheme"),
+        (
+            "formulation",
+            base.replace("formulation = \"thesis\"", "formulation = \"offset-free\""),
+            "unknown variant `offset-free`, expected `thesis` or `robust`",
+        ),
+        ("cycle", format!("extends = \"cycle.toml\"\n{base}"), "the chain comes back to a file already in it"),
+        ("orphan", format!("extends = \"no-such-base.toml\"\n{base}"), "no-such-base.toml does not exist"),
+        ("partial", "[scenario]\nname = \"p\"\nduration = 5.0\n".to_string(), "extends = \"PATH\""),
         ("offsets", base.replace("offset = [0.0, -6.0, 0.0]", "offset = [0.0, -5.0, 0.0]"), "do not close"),
         ("r", base.replace("r = [1.0, 1.0, 1.0]", "r = [0.0, 1.0, 1.0]"), "positive definite"),
         ("syntax", base.replace("[plant]", "[plant"), "line"),

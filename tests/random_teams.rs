@@ -11,14 +11,14 @@ use auv_plant::PlantModel;
 use auv_testbed::report::{Formulation, RunKey, run_key};
 use auv_testbed::teams::{Property, TeamOptions, judged_schemes, suite};
 
-#[test]
-fn every_scheme_keeps_the_formation_on_random_small_teams() {
-    let opts = TeamOptions { min_vehicles: 2, max_vehicles: 6, duration: 60.0, ..TeamOptions::default() };
-    let property = Property::for_tracking(true);
-    let results = suite(1..9, &opts, &judged_schemes(), property, 2, &|_| {});
-    assert_eq!(results.len(), 8);
-    let families: std::collections::BTreeSet<String> = results.iter().map(|r| format!("{:?}", r.team.family)).collect();
-    assert!(families.len() >= 3, "the subset covers too few graph families: {families:?}");
+/// The first faulty team of 10–12 vehicles from seed 1 on (the draw is a function of the seed: the same team
+/// every run).
+fn large_faulty_team() -> auv_testbed::teams::Team {
+    let opts = TeamOptions { min_vehicles: 10, max_vehicles: 12, duration: 60.0, ..TeamOptions::default() };
+    (1..).map(|seed| auv_testbed::teams::random_team(seed, &opts)).find(|t| t.faulty).expect("some seed draws a fault")
+}
+
+fn assert_kept(results: &[auv_testbed::teams::TeamResult]) {
     let violations: Vec<&String> = results.iter().flat_map(|r| r.violations.iter().map(|(_, v)| v)).collect();
     assert!(
         violations.is_empty(),
@@ -28,6 +28,33 @@ fn every_scheme_keeps_the_formation_on_random_small_teams() {
     );
 }
 
+/// What a user gets: the teams carry no [control] section, so they run the default formulation.
+#[test]
+fn every_scheme_keeps_the_formation_on_random_small_teams() {
+    let opts = TeamOptions { min_vehicles: 2, max_vehicles: 6, duration: 60.0, ..TeamOptions::default() };
+    let property = Property::for_tracking(true);
+    let results = suite(1..9, &opts, &judged_schemes(), property, 2, &|_| {});
+    assert_eq!(results.len(), 8);
+    assert!(results.iter().all(|r| !r.team.toml.contains("[control")), "the teams state no formulation");
+    let families: std::collections::BTreeSet<String> = results.iter().map(|r| format!("{:?}", r.team.family)).collect();
+    assert!(families.len() >= 3, "the subset covers too few graph families: {families:?}");
+    assert!(results.iter().any(|r| r.team.faulty), "the subset has no faulty team");
+    assert!(results.iter().any(|r| r.team.pinned < r.team.vehicles), "the subset has no partially pinned team");
+    assert_kept(&results);
+}
+
+/// A team of 10–12 vehicles with an LOE fault, partially pinned or not, every judged scheme, no [control].
+#[test]
+fn every_scheme_keeps_the_formation_on_a_large_faulty_team() {
+    let team = large_faulty_team();
+    assert!(team.vehicles >= 10 && team.faulty && !team.toml.contains("[control"));
+    let outcomes: Vec<auv_testbed::teams::Outcome> =
+        judged_schemes().into_iter().map(|s| auv_testbed::teams::run_team(&team, s)).collect();
+    let property = Property::for_tracking(true);
+    let violations = auv_testbed::teams::violations(&team, &outcomes, property.final_bound, property.ratio);
+    assert!(violations.is_empty(), "{violations:#?}");
+}
+
 /// In the thesis's formulation (no offset-free tracking, no leader observer) the same teams are lost under
 /// the thesis's 4 N current: the property is not vacuous, and the switches are what keep them.
 #[test]
@@ -35,8 +62,7 @@ fn without_offset_free_tracking_the_current_wins() {
     let opts = TeamOptions {
         min_vehicles: 2,
         max_vehicles: 6,
-        offset_free: false,
-        leader_observer: false,
+        formulation: Some(auv_agents::Formulation::Thesis),
         ..TeamOptions::default()
     };
     let property = Property { ratio: f64::INFINITY, ..Property::for_tracking(true) };
@@ -55,10 +81,20 @@ fn the_single_leader_team_stays_within_one_and_a_half_times_the_all_pinned_one()
         let m = run_key(&key).unwrap().metrics.unwrap_or_else(|| panic!("{config} {scheme} did not complete"));
         (m.j_x, m.j_x_s)
     };
+    // The shipped files as a user would run them with the `formulation` line taken out: the default.
+    let as_user = |config: &str, scheme: SchemeKind| {
+        let text = std::fs::read_to_string(format!("configs/thesis/{config}")).unwrap();
+        let without = text.replace("formulation = \"thesis\"\n", "");
+        assert_ne!(without, text, "{config} states the thesis formulation");
+        let r = auv_lockstep::config::Scenario::parse(&without).unwrap().resolve(Some(scheme)).unwrap();
+        assert_eq!(r.design.control.formulation_report().label, "robust");
+        let m = auv_lockstep::runner::run(&r).unwrap().metrics.unwrap_or_else(|| panic!("{config} {scheme}"));
+        (m.j_x, m.j_x_s)
+    };
     let mut thesis_misses = 0;
     for scheme in judged_schemes() {
-        let (all, _) = run("ch3-nominal.toml", scheme, Formulation::OffsetFree);
-        let (one, one_s) = run("ch3-single-leader.toml", scheme, Formulation::OffsetFree);
+        let (all, _) = as_user("ch3-nominal.toml", scheme);
+        let (one, one_s) = as_user("ch3-single-leader.toml", scheme);
         assert!(one <= 1.5 * all && one_s <= 0.2, "{scheme}: J_x {all:.3} → {one:.3}, J_x^s {one_s:.3}");
         let (all_t, _) = run("ch3-nominal.toml", scheme, Formulation::Thesis);
         let (one_t, one_ts) = run("ch3-single-leader.toml", scheme, Formulation::Thesis);
@@ -85,8 +121,7 @@ fn the_mpc_fast_path_agrees_with_clarabel_on_every_scenario_and_random_teams() {
     for (name, text) in auv_testbed::report::THESIS_CONFIGS {
         for offset_free in [false, true] {
             let mut sc = Scenario::parse(text).unwrap();
-            sc.control.offset_free.enabled = offset_free;
-            sc.control.leader_observer.enabled = offset_free;
+            sc.control.set_formulation(if offset_free { Formulation::Robust } else { Formulation::Thesis });
             scenarios.push((format!("{name} (offset-free {offset_free})"), sc, offset_free));
         }
     }

@@ -50,8 +50,7 @@ fn report_thesis_linear_writes_md_and_json_with_every_claim() {
     let all_claims = json["claims"].as_array().expect("claims array");
     assert_eq!(all_claims.len(), 30, "15 claims in each of two formulations");
     let claims: Vec<&serde_json::Value> = all_claims.iter().filter(|c| c["formulation"] == "thesis").collect();
-    let offset_free: Vec<&serde_json::Value> =
-        all_claims.iter().filter(|c| c["formulation"] == "offset-free").collect();
+    let offset_free: Vec<&serde_json::Value> = all_claims.iter().filter(|c| c["formulation"] == "robust").collect();
     assert_eq!((claims.len(), offset_free.len()), (15, 15));
     for c in &offset_free {
         let v = c["verdict"].as_str().expect("verdict");
@@ -124,7 +123,7 @@ fn report_thesis_linear_writes_md_and_json_with_every_claim() {
             let jx = |k: &str, i: usize| r[k][i].as_f64().unwrap_or_else(|| panic!("{k}[{i}] of {r}"));
             let (all, single) = (jx("all_pinned", 0), jx("single_leader", 0));
             assert!((r["ratio"].as_f64().unwrap() - single / all).abs() < 1e-9 * single, "{r}");
-            if t["formulation"] == "offset-free" {
+            if t["formulation"] == "robust" {
                 assert!(
                     jx("all_pinned", 1) <= 0.1 && jx("single_leader", 1) <= 0.1 || r["scheme"] == "lqr-distributed",
                     "{r}"

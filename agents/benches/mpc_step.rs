@@ -25,7 +25,7 @@ fn design(n: usize) -> TeamDesign {
         leader_estimated: Vec::new(),
         u_star: Input::new(170.0, 0.0, 0.0),
         vehicle: VehicleParams::default(),
-        control: ControlConfig::default(),
+        control: ControlConfig::thesis(),
     }
 }
 

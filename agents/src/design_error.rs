@@ -166,7 +166,8 @@ pub enum DesignError {
     /// The leader observer needs the leader's velocities from u^* alone.
     #[error(
         "{scheme}: the leader observer needs the model's velocity rows to be independent of the pose and to have \
-         one steady state under u^*, and this model's do not; set control.leader_observer.enabled = false"
+         one steady state under u^*, and this model's do not; set control.leader_observer.enabled = false (the \
+         robust formulation turns it on)"
     )]
     LeaderObserver {
         /// The scheme.

@@ -29,8 +29,8 @@
 //! leader-independence property (agents/tests/leader_independence.rs) holds with the observer on.
 //! A central unit sees x^* for every vehicle; with the switch on it forms every vehicle's pinning term as well
 //! (the same G′), since the weak pinning of its cost on a partially pinned team is the same slow mode
-//! (agents/FORMATION_NOTES.md) and nothing it would have to estimate. Off (the default) keeps the thesis's
-//! formulation.
+//! (agents/FORMATION_NOTES.md) and nothing it would have to estimate. On in the default `robust`
+//! formulation; off in `formulation = "thesis"`, which keeps the thesis's.
 
 use crate::controller::Received;
 use crate::formation::VirtualLeader;
@@ -44,21 +44,23 @@ use std::collections::VecDeque;
 ///
 /// ```toml
 /// [control.leader_observer]
-/// enabled = true   # default false: the thesis's formulation (an unpinned agent never knows x^*)
+/// enabled = true   # default: the formulation's ("robust": on, "thesis": off — an unpinned agent never knows x^*)
 /// gain = 1.0       # g′_i of an agent that estimates the leader, in W = ℒ + G′
 /// ```
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct LeaderObserverParams {
-    /// Whether agents with g_i = 0 estimate x^* from their neighbours' shares.
-    pub enabled: bool,
+    /// Whether agents with g_i = 0 estimate x^* from their neighbours' shares; `None` (not in the file): as
+    /// `[control] formulation` says ([`crate::scheme::ControlConfig::leader_observer_enabled`]).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub enabled: Option<bool>,
     /// The pinning gain g′_i an estimating agent's design and errors use.
     pub gain: f64,
 }
 
 impl Default for LeaderObserverParams {
     fn default() -> Self {
-        Self { enabled: false, gain: 1.0 }
+        Self { enabled: None, gain: 1.0 }
     }
 }
 

@@ -55,4 +55,4 @@ pub use formation::{Formation, FormationError, VirtualLeader};
 pub use graph::{FormationGraph, GraphError, Topology};
 pub use link::{AcousticChannel, Delivery, LinkProfile, LinkStats};
 pub use riccati::{DareSolution, SolveError};
-pub use scheme::{SchemeKind, TeamDesign, Weights};
+pub use scheme::{Formulation, SchemeKind, TeamDesign, Weights};

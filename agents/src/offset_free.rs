@@ -38,7 +38,7 @@ use serde::{Deserialize, Serialize};
 ///
 /// ```toml
 /// [control.offset_free]
-/// enabled = true              # default false: the thesis's formulation, no disturbance estimate
+/// enabled = true              # default: the formulation's ("robust": on, "thesis": off)
 /// disturbance_sigma = 2.0     # N per step: random-walk intensity of d (speed of the estimate)
 /// model_sigma = 1e-3          # per step: model error on every state
 /// measurement_sigma = 1e-2    # measurement noise on every state (m, rad, m/s, rad/s)
@@ -46,8 +46,10 @@ use serde::{Deserialize, Serialize};
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct OffsetFreeParams {
-    /// Whether each control unit estimates and cancels the input disturbance.
-    pub enabled: bool,
+    /// Whether each control unit estimates and cancels the input disturbance; `None` (not in the file):
+    /// as `[control] formulation` says ([`crate::scheme::ControlConfig::offset_free_enabled`]).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub enabled: Option<bool>,
     /// Standard deviation of the per-step change of d (N; N·m on yaw).
     pub disturbance_sigma: f64,
     /// Standard deviation of the per-step model error on each state.
@@ -58,7 +60,7 @@ pub struct OffsetFreeParams {
 
 impl Default for OffsetFreeParams {
     fn default() -> Self {
-        Self { enabled: false, disturbance_sigma: 2.0, model_sigma: 1e-3, measurement_sigma: 1e-2 }
+        Self { enabled: None, disturbance_sigma: 2.0, model_sigma: 1e-3, measurement_sigma: 1e-2 }
     }
 }
 
@@ -216,12 +218,13 @@ impl OffsetFree {
     }
 }
 
-/// Wraps every unit when `[control.offset_free] enabled`; returns them unchanged otherwise.
+/// Wraps every unit when offset-free tracking is on ([`crate::scheme::ControlConfig::offset_free_enabled`]);
+/// returns them unchanged otherwise.
 pub fn wrap_all(
     units: Vec<Box<dyn Controller>>,
     design: &TeamDesign,
 ) -> Result<Vec<Box<dyn Controller>>, ControlError> {
-    if !design.control.offset_free.enabled {
+    if !design.control.offset_free_enabled() {
         return Ok(units);
     }
     units.into_iter().map(|u| OffsetFree::new(u, design).map(|c| Box::new(c) as Box<dyn Controller>)).collect()
@@ -286,7 +289,7 @@ mod tests {
         let vehicle = VehicleParams::default();
         let model = zoh(&vehicle, &OperatingPoint::default(), 0.2);
         let mut control = crate::scheme::ControlConfig::default();
-        control.offset_free.enabled = true;
+        control.offset_free.enabled = Some(true);
         TeamDesign {
             graph: FormationGraph::new(&ids, &Topology::Ring, &[1.0, 0.0, 0.0]).unwrap(),
             formation: Formation::from_offsets(vec![Vector3::zeros(); 3]),
@@ -325,7 +328,7 @@ mod tests {
         let dist = Input::new(4.0, 4.0, 0.0);
         let run = |offset_free: bool| {
             let mut dd = d.clone();
-            dd.control.offset_free.enabled = offset_free;
+            dd.control.offset_free.enabled = Some(offset_free);
             let units = wrap_all(crate::lqr::build(&dd).unwrap(), &dd).unwrap();
             let mut unit = units.into_iter().next().unwrap();
             let mut leader = crate::formation::VirtualLeader::new(dd.model.clone(), dd.leader_initial, dd.u_star);

@@ -70,9 +70,84 @@ impl ParamError {
     }
 }
 
+/// `[control] formulation`: the problem every scheme solves.
+///
+/// `robust` (the default) is what keeps a team a user writes in formation at sea: offset-free tracking
+/// ([`crate::offset_free`], an input-disturbance observer in every unit) and the leader observer
+/// ([`crate::leader`], unpinned agents learn x^* from their neighbours' shares). With both, seeded random
+/// teams of 2–20 vehicles on any connected graph, partially pinned, with and without LOE faults, keep the
+/// formation in every scheme (`auvtb teams`, agents/FORMATION_NOTES.md). `thesis` is the thesis's literal
+/// formulation (no integral action, an unpinned agent never knows x^*), kept for reproducing its tables:
+/// every file in `configs/thesis/` states it. The switches `[control.offset_free] enabled` and
+/// `[control.leader_observer] enabled` override the formulation one by one.
+///
+/// ```toml
+/// [control]
+/// formulation = "thesis"   # or "robust" (the default)
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Formulation {
+    /// The thesis's formulation (chapters 3–4 as written).
+    Thesis,
+    /// Offset-free tracking and the leader observer on (the default).
+    #[default]
+    Robust,
+}
+
+impl Formulation {
+    /// Both, in report order.
+    pub const ALL: &'static [Formulation] = &[Formulation::Thesis, Formulation::Robust];
+
+    /// The config name.
+    pub fn name(self) -> &'static str {
+        match self {
+            Formulation::Thesis => "thesis",
+            Formulation::Robust => "robust",
+        }
+    }
+}
+
+impl fmt::Display for Formulation {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl FromStr for Formulation {
+    type Err = ParamError;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s {
+            "thesis" => Ok(Formulation::Thesis),
+            "robust" => Ok(Formulation::Robust),
+            other => Err(ParamError::new(
+                "control.formulation",
+                format!("= {other:?} is not a formulation: use \"robust\" (the default) or \"thesis\""),
+            )),
+        }
+    }
+}
+
+/// The formulation a run used, as the result files state it (metrics.json's `formulation`).
+#[derive(Debug, Clone, PartialEq, Eq, Serialize)]
+pub struct FormulationReport {
+    /// `[control] formulation`.
+    pub name: Formulation,
+    /// The name, or the name with the switches where a config overrode one ("thesis (offset-free on, leader
+    /// observer off)").
+    pub label: String,
+    /// Whether offset-free tracking ran.
+    pub offset_free: bool,
+    /// Whether the leader observer ran (it acts only on partially pinned teams).
+    pub leader_observer: bool,
+}
+
 /// Parameters of every scheme, by family; each has the thesis's defaults.
 ///
 /// ```toml
+/// [control]
+/// formulation = "robust"
+///
 /// [control.lqr]
 /// q = [1e5, 1e5, 1e5]
 /// r = [1.0, 1.0, 1.0]
@@ -85,6 +160,9 @@ impl ParamError {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
 #[serde(deny_unknown_fields)]
 pub struct ControlConfig {
+    /// The formulation (offset-free tracking and the leader observer on or off together).
+    #[serde(default)]
+    pub formulation: Formulation,
     /// The baseline LQR.
     #[serde(default)]
     pub lqr: LqrParams,
@@ -110,6 +188,44 @@ impl ControlConfig {
         self.game.validate()?;
         self.offset_free.validate()?;
         self.leader_observer.validate()
+    }
+
+    /// The thesis's literal formulation: both switches follow it unless set.
+    pub fn thesis() -> Self {
+        Self { formulation: Formulation::Thesis, ..Self::default() }
+    }
+
+    /// Whether every unit estimates and cancels the input disturbance: `[control.offset_free] enabled`
+    /// where the config sets it, else the formulation's choice.
+    pub fn offset_free_enabled(&self) -> bool {
+        self.offset_free.enabled.unwrap_or(self.formulation == Formulation::Robust)
+    }
+
+    /// Whether unpinned agents estimate the leader: `[control.leader_observer] enabled` where the config
+    /// sets it, else the formulation's choice.
+    pub fn leader_observer_enabled(&self) -> bool {
+        self.leader_observer.enabled.unwrap_or(self.formulation == Formulation::Robust)
+    }
+
+    /// What ran, for the result files: the formulation and the two switches as they took effect.
+    pub fn formulation_report(&self) -> FormulationReport {
+        let (offset_free, leader_observer) = (self.offset_free_enabled(), self.leader_observer_enabled());
+        let robust = self.formulation == Formulation::Robust;
+        let label = if offset_free == robust && leader_observer == robust {
+            self.formulation.name().to_string()
+        } else {
+            let on = |b: bool| if b { "on" } else { "off" };
+            format!("{} (offset-free {}, leader observer {})", self.formulation, on(offset_free), on(leader_observer))
+        };
+        FormulationReport { name: self.formulation, label, offset_free, leader_observer }
+    }
+
+    /// Sets both switches, explicitly, as the formulation `f` would (the report and the random-team
+    /// property compare the two formulations on the same scenario).
+    pub fn set_formulation(&mut self, f: Formulation) {
+        self.formulation = f;
+        self.offset_free.enabled = None;
+        self.leader_observer.enabled = None;
     }
 }
 
@@ -149,7 +265,7 @@ impl TeamDesign {
     pub fn with_leader_observer(&self, kind: SchemeKind) -> Result<Option<TeamDesign>, ControlError> {
         let obs = self.control.leader_observer;
         let g = self.graph.leader_gains();
-        if !obs.enabled || kind == SchemeKind::Lqr || g.iter().all(|v| *v > 0.0) {
+        if !self.control.leader_observer_enabled() || kind == SchemeKind::Lqr || g.iter().all(|v| *v > 0.0) {
             return Ok(None);
         }
         if kind.is_distributed() && crate::leader::cruise_velocity(&self.model, &self.u_star).is_none() {
@@ -266,9 +382,9 @@ impl SchemeKind {
     }
 
     /// Builds the scheme's control units.
-    /// With `[control.leader_observer] enabled`, a partially pinned team is built on
-    /// [`TeamDesign::with_leader_observer`].
-    /// With `[control.offset_free] enabled`, every unit is wrapped in the disturbance observer
+    /// With the leader observer on ([`ControlConfig::leader_observer_enabled`]), a partially pinned team is
+    /// built on [`TeamDesign::with_leader_observer`].
+    /// With offset-free tracking on ([`ControlConfig::offset_free_enabled`]), every unit is wrapped in the disturbance observer
     /// ([`crate::offset_free`]).
     pub fn build(self, design: &TeamDesign) -> Result<Vec<Box<dyn Controller>>, ControlError> {
         let observed = design.with_leader_observer(self)?;
@@ -330,8 +446,8 @@ mod tests {
     fn the_leader_observer_pins_the_unpinned_and_marks_who_estimates() {
         let mut d = crate::mpc::tests::thesis_design(4, crate::mpc::MpcParams::default());
         d.graph = d.graph.with_leader_gains(&[0.0, 2.0, 0.0, 0.0]).unwrap();
-        assert!(d.with_leader_observer(SchemeKind::MpcSemi).unwrap().is_none(), "off by default");
-        d.control.leader_observer.enabled = true;
+        assert!(d.with_leader_observer(SchemeKind::MpcSemi).unwrap().is_none(), "off in the thesis formulation");
+        d.control.leader_observer.enabled = Some(true);
         d.control.leader_observer.gain = 0.5;
         let semi = d.with_leader_observer(SchemeKind::GameSemi).unwrap().unwrap();
         assert_eq!(semi.graph.leader_gains(), &[0.5, 2.0, 0.5, 0.5]);
@@ -350,6 +466,35 @@ mod tests {
         assert!(e.contains("leader_observer.enabled = false"), "{e}");
         d.control.leader_observer.gain = -1.0;
         assert_eq!(d.control.validate().unwrap_err().field, "control.leader_observer.gain");
+    }
+
+    #[test]
+    fn the_formulation_sets_both_switches_and_each_switch_overrides_it() {
+        let robust = ControlConfig::default();
+        assert_eq!(robust.formulation, Formulation::Robust, "robust unless a config says otherwise");
+        assert!(robust.offset_free_enabled() && robust.leader_observer_enabled());
+        let thesis = ControlConfig::thesis();
+        assert!(!thesis.offset_free_enabled() && !thesis.leader_observer_enabled());
+        let mut c = ControlConfig::thesis();
+        c.offset_free.enabled = Some(true);
+        assert!(c.offset_free_enabled() && !c.leader_observer_enabled(), "one switch at a time");
+        let mut c = ControlConfig::default();
+        c.leader_observer.enabled = Some(false);
+        assert!(c.offset_free_enabled() && !c.leader_observer_enabled());
+        c.set_formulation(Formulation::Thesis);
+        assert!(!c.offset_free_enabled() && !c.leader_observer_enabled(), "set_formulation clears the overrides");
+        assert_eq!(c.formulation_report().label, "thesis");
+        c.offset_free.enabled = Some(true);
+        let r = c.formulation_report();
+        assert_eq!(r.label, "thesis (offset-free on, leader observer off)");
+        assert!(r.offset_free && !r.leader_observer && r.name == Formulation::Thesis);
+        assert_eq!(ControlConfig::default().formulation_report().label, "robust");
+        for f in Formulation::ALL {
+            assert_eq!(f.name().parse::<Formulation>().unwrap(), *f);
+        }
+        let e = "offset-free".parse::<Formulation>().unwrap_err();
+        assert_eq!(e.field, "control.formulation");
+        assert!(e.problem.contains("\"robust\"") && e.problem.contains("\"thesis\""), "{e}");
     }
 
     #[test]

@@ -23,8 +23,8 @@ fn design(topology: &Topology, gains: &[f64], leader: State, offset_free: bool, 
     let n = gains.len();
     let ids: Vec<VehicleId> = (1..=n as i64).map(|i| VehicleId::new(i).unwrap()).collect();
     let mut control = ControlConfig::default();
-    control.offset_free.enabled = offset_free;
-    control.leader_observer.enabled = observer;
+    control.offset_free.enabled = Some(offset_free);
+    control.leader_observer.enabled = Some(observer);
     TeamDesign {
         graph: FormationGraph::new(&ids, topology, gains).unwrap(),
         formation: Formation::from_offsets(

@@ -358,7 +358,7 @@ impl UnitDriver {
 /// ([`VesselLink::commands_in_effect`]): a vehicle without a valid command from the vessel tracks its own
 /// lane x_i^* = x^* + its formation offset with the single-vehicle LQR of the scheme's weights (the oracle
 /// lane tracker [`auv_agents::lqr`]: its lane is part of the mission the vessel gives it before the dive),
-/// and with `[control.offset_free] enabled` cancels its own disturbance estimate, told the command it really
+/// and with offset-free tracking on cancels its own disturbance estimate, told the command it really
 /// applied (the vessel's while valid, its own otherwise). Γ̂ = 1: the law does not redesign after a fault.
 pub struct SafeLaw {
     lanes: Vec<Box<dyn auv_agents::Controller>>,
@@ -370,7 +370,7 @@ impl SafeLaw {
     /// The law of every vehicle of `r`.
     pub fn new(r: &Resolved) -> Result<Self, RunError> {
         let lanes = auv_agents::lqr::build(&r.design)?;
-        let observers = if r.design.control.offset_free.enabled {
+        let observers = if r.design.control.offset_free_enabled() {
             let o = auv_agents::offset_free::DisturbanceObserver::new(&r.design, &r.design.control.offset_free)?;
             Some(vec![o; r.ids.len()])
         } else {

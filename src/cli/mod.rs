@@ -69,7 +69,11 @@ impl ScenarioArgs {
             None => None,
         };
         let name = self.config.as_ref().map(|p| p.display().to_string()).unwrap_or_else(|| "embedded default".into());
-        sc.resolve(kind).map_err(|e| anyhow!("config {name}: {e}"))
+        let r = sc.resolve(kind).map_err(|e| anyhow!("config {name}: {e}"))?;
+        for w in r.warnings() {
+            eprintln!("warning: {w}");
+        }
+        Ok(r)
     }
 }
 

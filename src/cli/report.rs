@@ -25,7 +25,8 @@ pub enum ReportCommand {
         /// Worker threads.
         #[arg(long, default_value_t = 2)]
         threads: usize,
-        /// Formulation(s): the thesis's, with offset-free tracking, or both.
+        /// Formulation(s) (`[control] formulation`): the thesis's, the robust one (offset-free tracking and the
+        /// leader observer), or both.
         #[arg(long, value_enum, default_value = "both")]
         formulation: ReportFormulation,
     },
@@ -34,7 +35,8 @@ pub enum ReportCommand {
 #[derive(Clone, Copy, ValueEnum)]
 pub enum ReportFormulation {
     Thesis,
-    OffsetFree,
+    #[value(alias = "offset-free")]
+    Robust,
     Both,
 }
 
@@ -58,8 +60,8 @@ pub fn cmd_report(what: ReportCommand) -> Result<bool> {
     };
     let formulations = match formulation {
         ReportFormulation::Thesis => vec![report::Formulation::Thesis],
-        ReportFormulation::OffsetFree => vec![report::Formulation::OffsetFree],
-        ReportFormulation::Both => vec![report::Formulation::Thesis, report::Formulation::OffsetFree],
+        ReportFormulation::Robust => vec![report::Formulation::Robust],
+        ReportFormulation::Both => report::Formulation::ALL.to_vec(),
     };
     let opts = report::ReportOptions { plants, formulations, quick, threads };
     let doc = report::build(&opts).map_err(|e| anyhow!("{e}"))?;

@@ -1,6 +1,6 @@
 //! `auvtb sweep`: a grid of in-process runs (see `auv_testbed::sweep`).
 
-use anyhow::{Context, anyhow};
+use anyhow::anyhow;
 use auv_agents::SchemeKind;
 use auv_testbed::sweep::exec::{self, Plan};
 use auv_testbed::sweep::{Axis, Grid, Row, Shard, parse_seeds};
@@ -87,13 +87,19 @@ pub fn cmd_sweep(a: SweepArgs) -> anyhow::Result<bool> {
     }
     let (base, source) = match &a.config {
         Some(p) => (
-            std::fs::read_to_string(p).with_context(|| format!("--config {}: cannot read it", p.display()))?,
+            auv_testbed::config::Scenario::load_text(p).map_err(|e| anyhow!("--config {}: {e}", p.display()))?,
             p.display().to_string(),
         ),
         None => (auv_testbed::config::DEFAULT_SCENARIO.to_string(), "embedded default".to_string()),
     };
     let sc = auv_testbed::config::Scenario::parse(&base).map_err(|e| anyhow!("config {source}: {e}"))?;
     let schemes = schemes(a.schemes.as_deref(), &sc.scenario.scheme)?;
+    // The base's warnings once for the sweep, not once per point (the oracle lqr has none).
+    if let Some(r) = schemes.iter().find(|s| **s != SchemeKind::Lqr).and_then(|s| sc.clone().resolve(Some(*s)).ok()) {
+        for w in r.warnings() {
+            eprintln!("warning: {w}");
+        }
+    }
     let seeds = match &a.seeds {
         Some(s) => parse_seeds(s)?,
         None => sc.scenario.seed..sc.scenario.seed + 1,

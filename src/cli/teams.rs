@@ -28,13 +28,22 @@ pub struct TeamsArgs {
     /// Comma-separated schemes (default: every scheme but the oracle `lqr`).
     #[arg(long, value_delimiter = ',')]
     schemes: Option<Vec<SchemeKind>>,
-    /// Offset-free tracking ([control.offset_free]); off is the thesis's formulation.
-    #[arg(long, value_enum, default_value = "on")]
-    offset_free: Switch,
-    /// The leader observer ([control.leader_observer]): unpinned agents estimate x^* from their neighbours'
-    /// shares; off is the thesis's information structure.
-    #[arg(long, value_enum, default_value = "on")]
-    leader_observer: Switch,
+    /// `[control] formulation` of every team (default: none written, so the teams run what a config without
+    /// a `[control]` section gets: robust).
+    #[arg(long)]
+    formulation: Option<auv_agents::Formulation>,
+    /// Offset-free tracking ([control.offset_free] enabled), overriding the formulation; off with the leader
+    /// observer off is the thesis's formulation.
+    #[arg(long, value_enum)]
+    offset_free: Option<Switch>,
+    /// The leader observer ([control.leader_observer] enabled), overriding the formulation: unpinned agents
+    /// estimate x^* from their neighbours' shares; off is the thesis's information structure.
+    #[arg(long, value_enum)]
+    leader_observer: Option<Switch>,
+    /// Link profile of every team ([links] profile: a built-in name such as evologics-s2c-im or wl-m64, or a
+    /// file), at the profile's documented share period (default: ideal links).
+    #[arg(long)]
+    profile: Option<String>,
     /// Bound on every vehicle's final position error [m] (default 0.1 with offset-free, 0.3 without).
     #[arg(long)]
     final_bound: Option<f64>,
@@ -70,11 +79,16 @@ pub fn cmd_teams(a: TeamsArgs) -> anyhow::Result<bool> {
         min_vehicles: a.min_vehicles,
         max_vehicles: a.max_vehicles,
         fault_probability: a.fault_probability,
-        offset_free: a.offset_free == Switch::On,
-        leader_observer: a.leader_observer == Switch::On,
+        formulation: a.formulation,
+        offset_free: a.offset_free.map(|s| s == Switch::On),
+        leader_observer: a.leader_observer.map(|s| s == Switch::On),
+        profile: a.profile.clone(),
         ..TeamOptions::default()
     };
-    let mut property = Property::for_tracking(a.offset_free == Switch::On);
+    if let Some(p) = &opts.profile {
+        auv_lockstep::links::load_profile(p).map_err(|e| anyhow::anyhow!("--profile {p}: {e}"))?;
+    }
+    let mut property = Property::for_tracking(opts.offset_free_enabled());
     property.ratio = a.ratio;
     if let Some(b) = a.final_bound {
         property.final_bound = b;
@@ -94,13 +108,21 @@ pub fn cmd_teams(a: TeamsArgs) -> anyhow::Result<bool> {
             r.violations.len()
         );
     });
+    let switch = |s: Option<Switch>| match s {
+        None => "as the formulation",
+        Some(Switch::On) => "on",
+        Some(Switch::Off) => "off",
+    };
     outln!(
-        "{} teams, seeds {}..{}, offset-free {}, leader observer {}, final bound {} m, J_x ratio {}",
+        "{} teams, seeds {}..{}, formulation {}, offset-free {}, leader observer {}, links {}, final bound {} m, J_x ratio {}",
         a.count,
         a.first_seed,
         a.first_seed + a.count,
-        if a.offset_free == Switch::On { "on" } else { "off" },
-        if a.leader_observer == Switch::On { "on" } else { "off" },
+        a.formulation
+            .map_or_else(|| format!("{} (the default)", auv_agents::Formulation::default()), |f| f.to_string()),
+        switch(a.offset_free),
+        switch(a.leader_observer),
+        opts.profile.as_deref().unwrap_or("ideal"),
         property.final_bound,
         property.ratio
     );

@@ -97,7 +97,7 @@ pub enum ReportError {
 pub struct ReportOptions {
     /// Plant models, in report order.
     pub plants: Vec<PlantModel>,
-    /// Formulations, in report order: the thesis's, and with offset-free tracking.
+    /// Formulations, in report order: the thesis's, and the robust one.
     pub formulations: Vec<Formulation>,
     /// Skip C12's FDI-error sweep (C12 is then "not evaluated").
     pub quick: bool,
@@ -109,34 +109,17 @@ impl Default for ReportOptions {
     fn default() -> Self {
         Self {
             plants: vec![PlantModel::Nonlinear, PlantModel::Linear],
-            formulations: vec![Formulation::Thesis, Formulation::OffsetFree],
+            formulations: Formulation::ALL.to_vec(),
             quick: false,
             threads: 2,
         }
     }
 }
 
-/// How the schemes track: the thesis's formulation, or with offset-free tracking
-/// (`[control.offset_free] enabled`) and the leader observer (`[control.leader_observer] enabled`, which
-/// acts only on partially pinned teams: the single-leader comparison), agents/FORMATION_NOTES.md.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Serialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum Formulation {
-    /// As the thesis: no disturbance estimate.
-    Thesis,
-    /// Every unit cancels its input-disturbance estimate; unpinned agents estimate the leader.
-    OffsetFree,
-}
-
-impl Formulation {
-    /// "thesis" or "offset-free".
-    pub fn name(self) -> &'static str {
-        match self {
-            Formulation::Thesis => "thesis",
-            Formulation::OffsetFree => "offset-free",
-        }
-    }
-}
+/// How the schemes track: the `[control] formulation` key ([`auv_agents::Formulation`]): the thesis's, or
+/// robust (offset-free tracking and the leader observer, which acts only on partially pinned teams: the
+/// single-leader comparison), agents/FORMATION_NOTES.md.
+pub use auv_agents::Formulation;
 
 /// A claim's verdict.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]

@@ -121,10 +121,9 @@ pub fn resolve(key: &RunKey) -> Result<Resolved, ReportError> {
             f.fdi_error = None;
         }
     }
-    sc.control.offset_free.enabled = key.formulation == Formulation::OffsetFree;
     // The leader observer changes nothing on an all-pinned team; on the single-leader one it is half of what
     // keeps the formation.
-    sc.control.leader_observer.enabled = key.formulation == Formulation::OffsetFree;
+    sc.control.set_formulation(key.formulation);
     sc.resolve(Some(key.scheme)).map_err(|e| scen(e.to_string()))
 }
 

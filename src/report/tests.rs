@@ -51,9 +51,9 @@ fn every_embedded_config_resolves_for_every_table_scheme() {
                 scheme: c.scheme.parse().unwrap_or(SchemeKind::Lqr),
                 plant: PlantModel::Linear,
                 fdi_error: None,
-                formulation: Formulation::OffsetFree,
+                formulation: Formulation::Robust,
             };
-            assert!(resolve(&key).is_ok_and(|r| r.design.control.offset_free.enabled), "{} {}", c.config, c.scheme);
+            assert!(resolve(&key).is_ok_and(|r| r.design.control.offset_free_enabled()), "{} {}", c.config, c.scheme);
         }
     }
 }

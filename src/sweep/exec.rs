@@ -130,11 +130,12 @@ pub fn prepare(plan: &Plan, out: &Path) -> Result<Vec<Prepared>, ExecError> {
 
 /// Runs one prepared point in process.
 pub fn run_point(p: &Prepared) -> Row {
-    let out = crate::config::Scenario::parse(&p.scenario)
+    let resolved = crate::config::Scenario::parse(&p.scenario)
         .and_then(|s| s.resolve(Some(p.point.scheme)))
-        .map_err(|e| e.to_string())
-        .and_then(|r| crate::runner::run(&r).map_err(|e| e.to_string()));
-    row_of(&p.point, out.as_ref().map_err(Clone::clone))
+        .map_err(|e| e.to_string());
+    let formulation = resolved.as_ref().map(|r| r.design.control.formulation_report().label).unwrap_or_default();
+    let out = resolved.and_then(|r| crate::runner::run(&r).map_err(|e| e.to_string()));
+    row_of(&p.point, &formulation, out.as_ref().map_err(Clone::clone))
 }
 
 /// The files of a sweep directory.

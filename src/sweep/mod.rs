@@ -335,6 +335,7 @@ pub fn point_config(
 /// The measured columns after the keys, in order.
 pub const METRIC_COLUMNS: &[&str] = &[
     "status",
+    "formulation",
     "j_x",
     "j_xt",
     "j_x_s",
@@ -369,14 +370,17 @@ pub struct Row {
 }
 
 /// The row of a point: `completed` (the run ended; `error` holds the first controller error, if any),
-/// `diverged` (the plant stopped it) or `failed` (the run could not start: `error` says why).
-pub fn row_of(point: &Point, out: Result<&auv_lockstep::runner::RunOutput, String>) -> Row {
+/// `diverged` (the plant stopped it) or `failed` (the run could not start: `error` says why);
+/// `formulation` is the label of the formulation that ran (`FormulationReport::label`; empty when the
+/// scenario did not resolve).
+pub fn row_of(point: &Point, formulation: &str, out: Result<&auv_lockstep::runner::RunOutput, String>) -> Row {
     let f = |x: f64| format!("{x}");
     let opt = |x: Option<f64>| x.map(f).unwrap_or_default();
     let metrics: Vec<String> = match out {
         Err(e) => {
             let mut m = vec![String::new(); METRIC_COLUMNS.len()];
             m[0] = "failed".into();
+            m[1] = formulation.to_string();
             m[METRIC_COLUMNS.len() - 1] = e;
             m
         }
@@ -395,6 +399,7 @@ pub fn row_of(point: &Point, out: Result<&auv_lockstep::runner::RunOutput, Strin
             };
             vec![
                 status.to_string(),
+                formulation.to_string(),
                 opt(m.map(|m| m.j_x)),
                 opt(m.map(|m| m.j_xt)),
                 opt(m.map(|m| m.j_x_s)),

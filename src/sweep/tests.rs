@@ -152,13 +152,14 @@ fn csv_round_trip() {
     for p in g.points() {
         let mut m = vec![String::new(); METRIC_COLUMNS.len()];
         m[0] = "completed".into();
-        m[1] = format!("{}", 1.5 + p.index as f64);
+        m[1] = "robust".into();
+        m[2] = format!("{}", 1.5 + p.index as f64);
         m[METRIC_COLUMNS.len() - 1] = "said \"no\", twice\nthen stopped".into();
         rows.push(Row { scheme: p.scheme.name().into(), seed: p.seed, values: p.values.clone(), metrics: m });
     }
     let text = csv_text(&g, &rows);
-    assert!(text.starts_with("scheme,seed,team.leader_gains,status,j_x,"), "{text}");
-    assert!(text.contains(",\"[1, 0]\",completed,1.5,"), "{text}");
+    assert!(text.starts_with("scheme,seed,team.leader_gains,status,formulation,j_x,"), "{text}");
+    assert!(text.contains(",\"[1, 0]\",completed,robust,1.5,"), "{text}");
     let (back, cut) = read_csv(&g, &text, "t").unwrap();
     for r in &mut rows {
         *r.metrics.last_mut().unwrap() = "said \"no\", twice then stopped".into();

@@ -17,6 +17,6 @@ pub fn design(n: usize, topology: &Topology) -> TeamDesign {
         leader_estimated: Vec::new(),
         u_star: Input::new(170.0, 0.0, 0.0),
         vehicle: VehicleParams::default(),
-        control: ControlConfig::default(),
+        control: ControlConfig::thesis(),
     }
 }

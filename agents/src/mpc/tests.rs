@@ -37,7 +37,7 @@ pub(crate) fn thesis_design(n: usize, mpc: MpcParams) -> TeamDesign {
         leader_estimated: Vec::new(),
         u_star: Input::new(170.0, 0.0, 0.0),
         vehicle: VehicleParams::default(),
-        control: ControlConfig { mpc, ..ControlConfig::default() },
+        control: ControlConfig { mpc, ..ControlConfig::thesis() },
     }
 }
 

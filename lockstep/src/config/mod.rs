@@ -56,6 +56,7 @@ fn err(field: impl Into<String>, message: impl Into<String>) -> ConfigError {
     ConfigError { field: field.into(), message: message.into() }
 }
 
+mod extends;
 mod sections;
 #[cfg(test)]
 mod tests;
@@ -160,6 +161,38 @@ pub struct Resolved {
 }
 
 impl Resolved {
+    /// Warnings for the start of a run (one line each): a partially pinned team in a formulation known to
+    /// lose it. In the thesis's formulation the constant current pushes the team's slowest mode, which the
+    /// relative errors of a partially pinned team hardly see (agents/FORMATION_NOTES.md): most such teams end
+    /// far from the formation. Not an error: the thesis's single-leader scenario is reproduced this way.
+    pub fn warnings(&self) -> Vec<String> {
+        let c = &self.design.control;
+        let unpinned: Vec<String> = self
+            .ids
+            .iter()
+            .zip(self.design.graph.leader_gains())
+            .filter(|(_, g)| **g == 0.0)
+            .map(|(id, _)| id.to_string())
+            .collect();
+        let (offset_free, observer) = (c.offset_free_enabled(), c.leader_observer_enabled());
+        if unpinned.is_empty() || self.scheme == SchemeKind::Lqr || (offset_free && observer) {
+            return Vec::new();
+        }
+        let off: Vec<&str> = [(!offset_free, "offset-free tracking"), (!observer, "the leader observer")]
+            .iter()
+            .filter(|(o, _)| *o)
+            .map(|(_, n)| *n)
+            .collect();
+        vec![format!(
+            "vehicle(s) {} unpinned (team.leader_gains = 0) and {} off (control.formulation = \"{}\"): a partially \
+             pinned team in this formulation is often lost under a current; remove the key (the default, \
+             \"robust\", turns both on) unless you are reproducing the thesis",
+            unpinned.join(", "),
+            off.join(" and "),
+            c.formulation
+        )]
+    }
+
     /// The emulated FDI of this scenario: its faults, detection delay, per-fault errors and error model.
     pub fn fdi_emulator(&self) -> auv_agents::fdi::FdiEmulator {
         auv_agents::fdi::FdiEmulator::new(
@@ -172,23 +205,44 @@ impl Resolved {
 }
 
 impl Scenario {
-    /// Parses TOML text; `origin` names the source in errors.
+    /// Parses TOML text (an `extends` in it is relative to the working directory).
     pub fn parse(text: &str) -> Result<Self, ConfigError> {
-        toml::from_str(text).map_err(|e| {
-            let msg = e.message().replace('\n', " ");
-            let at = e.span().map(|s| {
+        Self::from_flat(extends::flatten_text(text)?)
+    }
+
+    /// Reads and parses a file, with every base it `extends` merged in ([`extends`]).
+    pub fn load(path: &Path) -> Result<Self, ConfigError> {
+        Self::from_flat(extends::flatten_file(path)?)
+    }
+
+    /// The file's TOML with every base it `extends` merged in (its own text when it extends nothing): what
+    /// [`Scenario::load`] parses, for callers that edit the scenario as a table (the sweep's points).
+    pub fn load_text(path: &Path) -> Result<String, ConfigError> {
+        match extends::flatten_file(path)? {
+            extends::Flat::Text(t) => Ok(t),
+            extends::Flat::Merged(t) => toml::to_string(&t).map_err(|e| err(path.display().to_string(), e.to_string())),
+        }
+    }
+
+    fn from_flat(flat: extends::Flat) -> Result<Self, ConfigError> {
+        let (parsed, text) = match &flat {
+            extends::Flat::Text(text) => (toml::from_str::<Scenario>(text), Some(text.as_str())),
+            extends::Flat::Merged(table) => (toml::Value::Table(table.clone()).try_into::<Scenario>(), None),
+        };
+        parsed.map_err(|e| {
+            let mut msg = e.message().replace('\n', " ");
+            if ["scenario", "team", "formation"].iter().any(|s| msg.contains(&format!("missing field `{s}`"))) {
+                msg.push_str(
+                    "; a scenario needs [scenario], [team] and [formation], in the file or in a base it names with \
+                     extends = \"PATH\" (every other section has the thesis's defaults)",
+                );
+            }
+            let at = text.zip(e.span()).map(|(text, s)| {
                 let line = text[..s.start.min(text.len())].matches('\n').count() + 1;
                 format!("line {line}")
             });
             err(at.unwrap_or_else(|| "toml".into()), msg)
         })
-    }
-
-    /// Reads and parses a file.
-    pub fn load(path: &Path) -> Result<Self, ConfigError> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| err(path.display().to_string(), format!("cannot read the config file: {e}")))?;
-        Self::parse(&text)
     }
 
     /// Validates everything and derives the run's inputs; `scheme` overrides the file's choice.

@@ -140,3 +140,128 @@ fn the_share_schedule_comes_from_the_scenario_or_the_profile() {
     let t = r.trigger.unwrap();
     assert_eq!((t.threshold, t.heartbeat_steps), (0.05, 20));
 }
+
+/// A scratch directory of this test process (removed by the caller's last line, left on failure to look at).
+fn extends_dir(name: &str) -> std::path::PathBuf {
+    let d = std::env::temp_dir().join(format!("auvtb-extends-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// A file that extends the thesis's scenario states only what differs, and resolves to the same scenario
+/// with those keys changed (a chain of two, the base in another directory, relative paths).
+#[test]
+fn extends_lays_a_file_over_its_base_and_chains() {
+    let d = extends_dir("chain");
+    std::fs::create_dir_all(d.join("thesis")).unwrap();
+    std::fs::write(d.join("thesis/base.toml"), DEFAULT_SCENARIO).unwrap();
+    std::fs::write(d.join("mid.toml"), "extends = \"thesis/base.toml\"\n[scenario]\nname = \"mid\"\nseed = 7\n")
+        .unwrap();
+    std::fs::create_dir_all(d.join("mine")).unwrap();
+    std::fs::write(
+        d.join("mine/top.toml"),
+        "extends = \"../mid.toml\"\n[scenario]\nname = \"top\"\n[team]\nleader_gains = [1, 0, 0, 0, 0]\n[control]\nformulation = \"robust\"\n",
+    )
+    .unwrap();
+    let top = Scenario::load(&d.join("mine/top.toml")).unwrap();
+    let mut want = Scenario::parse(DEFAULT_SCENARIO).unwrap();
+    want.scenario.name = "top".into();
+    want.scenario.seed = 7;
+    want.team.leader_gains = vec![1.0, 0.0, 0.0, 0.0, 0.0];
+    want.control.formulation = auv_agents::Formulation::Robust;
+    assert_eq!(top, want);
+    // The flattened text is the same scenario (the sweep edits it as a table).
+    let text = Scenario::load_text(&d.join("mine/top.toml")).unwrap();
+    assert!(!text.contains("extends"), "{text}");
+    assert_eq!(Scenario::parse(&text).unwrap(), want);
+    // A file without `extends` is read as it is, line numbers in its errors.
+    std::fs::write(d.join("bad.toml"), "[scenario]\nname = \"x\"\nduration = 1.0\nbogus = 1\n").unwrap();
+    let e = Scenario::load(&d.join("bad.toml")).unwrap_err();
+    assert_eq!(e.field, "line 4", "{e}");
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+/// A cycle is refused with the chain named; a missing base names the file and the rule for paths; a
+/// non-string `extends` says what to write; a file that misses a required section says which and how.
+#[test]
+fn extends_refuses_cycles_missing_bases_and_bad_values() {
+    let d = extends_dir("refuse");
+    std::fs::write(d.join("a.toml"), "extends = \"b.toml\"\n").unwrap();
+    std::fs::write(d.join("b.toml"), "extends = \"c.toml\"\n").unwrap();
+    std::fs::write(d.join("c.toml"), "extends = \"a.toml\"\n").unwrap();
+    let e = Scenario::load(&d.join("a.toml")).unwrap_err().to_string();
+    assert!(e.starts_with("extends: the chain comes back"), "{e}");
+    let [a, b, c] =
+        ["a", "b", "c"].map(|n| std::fs::canonicalize(d.join(format!("{n}.toml"))).unwrap().display().to_string());
+    assert!(e.contains(&format!("{a} → {b} → {c} → {a}")), "{e}");
+    std::fs::write(d.join("self.toml"), "extends = \"self.toml\"\n").unwrap();
+    assert!(Scenario::load(&d.join("self.toml")).unwrap_err().to_string().contains("comes back"));
+
+    std::fs::write(d.join("orphan.toml"), "extends = \"nowhere/base.toml\"\n").unwrap();
+    let e = Scenario::load(&d.join("orphan.toml")).unwrap_err();
+    assert!(e.field.ends_with("orphan.toml: extends"), "{e}");
+    assert!(
+        e.message.contains("nowhere/base.toml does not exist") && e.message.contains("relative to the file"),
+        "{e}"
+    );
+
+    std::fs::write(d.join("number.toml"), "extends = 3\n").unwrap();
+    let e = Scenario::load(&d.join("number.toml")).unwrap_err();
+    assert!(e.message.contains("must be a path string"), "{e}");
+
+    let e = Scenario::parse("[scenario]\nname = \"x\"\nduration = 1.0\n").unwrap_err();
+    assert!(e.message.contains("missing field `team`") && e.message.contains("extends = \"PATH\""), "{e}");
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+/// The shipped example of a team of one's own extends the shipped base, runs the robust formulation with no
+/// [control] section, and has nothing to warn about; the same team in the thesis formulation is warned of.
+#[test]
+fn the_shipped_seven_vehicle_team_extends_the_base_and_runs_robust() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs/teams");
+    let sc = Scenario::load(&root.join("seven-line.toml")).unwrap();
+    assert_eq!(sc.team.vehicles.len(), 7);
+    assert_eq!(sc.vehicle, Scenario::parse(DEFAULT_SCENARIO).unwrap().vehicle, "the thesis's AUV from the base");
+    let r = sc.clone().resolve(None).unwrap();
+    assert_eq!(r.design.control.formulation_report().label, "robust");
+    assert!(r.warnings().is_empty(), "{:?}", r.warnings());
+    let mut thesis = sc;
+    thesis.control.formulation = auv_agents::Formulation::Thesis;
+    let w = thesis.resolve(None).unwrap().warnings();
+    assert_eq!(w.len(), 1, "{w:?}");
+    assert!(
+        w[0].contains("vehicle(s) 1, 2, 3, 5, 6, 7 unpinned") && w[0].contains("control.formulation = \"thesis\""),
+        "{w:?}"
+    );
+}
+
+/// `formulation` takes the two names only, and the error names the field.
+#[test]
+fn a_bad_formulation_is_refused_with_the_field_named() {
+    let e = Scenario::parse(
+        &format!("{DEFAULT_SCENARIO}\n").replace("formulation = \"thesis\"", "formulation = \"offset-free\""),
+    )
+    .unwrap_err();
+    assert!(e.message.contains("unknown variant `offset-free`") && e.message.contains("robust"), "{e}");
+}
+
+/// The thesis's single-leader file warns (it is the thesis's formulation with unpinned vehicles); its
+/// all-pinned sibling does not; the oracle lqr uses no graph and never warns.
+#[test]
+fn the_thesis_formulation_warns_only_where_vehicles_are_unpinned() {
+    let single = include_str!("../../../configs/thesis/ch3-single-leader.toml");
+    let w = Scenario::parse(single).unwrap().resolve(Some(SchemeKind::MpcSemi)).unwrap().warnings();
+    assert_eq!(w.len(), 1);
+    assert!(w[0].contains("offset-free tracking and the leader observer off"), "{w:?}");
+    assert!(Scenario::parse(single).unwrap().resolve(Some(SchemeKind::Lqr)).unwrap().warnings().is_empty());
+    assert!(Scenario::parse(DEFAULT_SCENARIO).unwrap().resolve(None).unwrap().warnings().is_empty());
+    let mut one_off = Scenario::parse(single).unwrap();
+    one_off.control.formulation = auv_agents::Formulation::Robust;
+    one_off.control.leader_observer.enabled = Some(false);
+    let w = one_off.resolve(Some(SchemeKind::MpcSemi)).unwrap().warnings();
+    assert!(
+        w.len() == 1 && w[0].contains(" the leader observer off") && !w[0].contains("offset-free tracking"),
+        "{w:?}"
+    );
+}
