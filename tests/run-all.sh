@@ -56,6 +56,20 @@ trap reap EXIT
 
 echo "== cargo test --workspace (target dir $CARGO_TARGET_DIR)"
 cargo test --workspace --locked
+# ---- The book (docs/, mdBook) -------------------------------------------------------------------------------
+# tests/book.rs (in the cargo test above) checks its links offline, its config reference against the config
+# types and runs its walk-through; here it is built and its Rust blocks are tested. mdBook is pinned and built
+# from crates.io once into ~/.cargo/bin (≈ 300 s of CPU cold: 8 min on a busy 2-core machine), in its own
+# temporary target dir so that it neither waits on nor fills the workspace's.
+MDBOOK_VERSION=0.5.4
+if [ "$(mdbook --version 2>/dev/null)" != "mdbook v$MDBOOK_VERSION" ]; then
+    echo "== installing mdbook $MDBOOK_VERSION (crates.io)"
+    env -u CARGO_TARGET_DIR cargo install mdbook --locked --version "$MDBOOK_VERSION" --no-default-features --features search
+fi
+echo "== mdbook build docs && mdbook test docs"
+mdbook build docs --dest-dir "$CARGO_TARGET_DIR/book"
+mdbook test docs
+# ------------------------------------------------------------------------------------------------------------
 # The CAN bus suite on vcan: directly where the host has vcan, otherwise in a QEMU guest (tests/vcan/).
 if [ -x tests/vcan/run-in-qemu.sh ]; then
     echo "== CAN bus suite on vcan"
