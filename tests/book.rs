@@ -4,6 +4,8 @@
 
 #[path = "book/checks.rs"]
 mod checks;
+#[path = "book/library.rs"]
+mod library;
 #[path = "book/markdown.rs"]
 mod markdown;
 

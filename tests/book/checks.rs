@@ -171,10 +171,16 @@ pub fn reference_problems(page: &Page, repo: &Path) -> Vec<String> {
     problems
 }
 
-/// A cell that states a figure: not code, and a number at its start (`2.10 → 311`, `≥ 8 s`, `90 %`).
+/// A cell that states a figure: not code, a number at its start (`2.10 → 311`, `≥ 8 s`, `90 %`) and at least
+/// half of it digits and number punctuation (so "5 % LOE on AUV 2's X-axis" is prose, not a figure).
 fn is_figure(cell: &str) -> bool {
     let t = cell.trim_start_matches(['*', '≥', '≤', '≈', '~', '<', '>', '−', '-', ' ']);
-    !cell.starts_with('`') && t.chars().next().is_some_and(|c| c.is_ascii_digit())
+    if cell.starts_with('`') || !t.chars().next().is_some_and(|c| c.is_ascii_digit()) {
+        return false;
+    }
+    let chars: Vec<char> = t.chars().filter(|c| !c.is_whitespace() && *c != '*').collect();
+    let numeric = chars.iter().filter(|c| c.is_ascii_digit() || ".,%/×·−-–→".contains(**c)).count();
+    2 * numeric >= chars.len()
 }
 
 fn has_date(s: &str) -> bool {
@@ -185,14 +191,17 @@ fn has_date(s: &str) -> bool {
     })
 }
 
-fn has_command(s: &str) -> bool {
-    s.split('`')
-        .skip(1)
-        .step_by(2)
-        .any(|code| ["auvtb", "cargo ", "scripts/", "tests/"].iter().any(|c| code.contains(c)))
+/// A code span on one of `lines` that names a command (per line: a fence's backticks do not pair up).
+fn has_command(lines: &[String]) -> bool {
+    lines.iter().any(|l| {
+        l.split('`')
+            .skip(1)
+            .step_by(2)
+            .any(|code| ["auvtb", "cargo ", "scripts/", "tests/"].iter().any(|c| code.contains(c)))
+    })
 }
 
-/// Tables of measured figures (a quarter of their body cells, first column aside, are figures) whose
+/// Tables of measured figures (at least 3 and over 40 % of their body cells, first column aside, are figures) whose
 /// source is not stated within the 15 lines before them: a date and a command in backticks.
 pub fn unsourced_tables(page: &Page) -> Vec<(usize, String)> {
     let mut tables: Vec<Vec<&Row>> = Vec::new();
@@ -206,12 +215,12 @@ pub fn unsourced_tables(page: &Page) -> Vec<(usize, String)> {
     for t in tables.iter().filter(|t| t.len() > 2) {
         let cells: Vec<&String> = t[2..].iter().flat_map(|r| r.cells.iter().skip(1)).collect();
         let figures = cells.iter().filter(|c| is_figure(c)).count();
-        if cells.is_empty() || figures * 4 < cells.len() {
+        if figures < 3 || figures * 10 <= cells.len() * 4 {
             continue;
         }
         let start = t[0].line;
-        let before = page.lines[start.saturating_sub(16)..start - 1].join("\n");
-        if !(has_date(&before) && has_command(&before)) {
+        let before = &page.lines[start.saturating_sub(16)..start - 1];
+        if !(has_date(&before.join("\n")) && has_command(before)) {
             out.push((start, "a table of measured figures: say the command that regenerates it and the date (YYYY-MM-DD) in the 15 lines before it".to_string()));
         }
     }
