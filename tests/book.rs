@@ -45,16 +45,16 @@ fn link_problems() -> Vec<String> {
     let root = repo();
     let docs = root.join("docs");
     let mut problems = Vec::new();
-    let mut report = |file: &Path, page: &Page, bound: &Path| {
+    let report = |problems: &mut Vec<String>, file: &Path, page: &Page, bound: &Path| {
         for (line, target, why) in broken_links(file, page, bound) {
             problems.push(format!("{}:{line}: ({target}) {why}", file.strip_prefix(&root).unwrap_or(file).display()));
         }
     };
     let readme = root.join("README.md");
-    report(&readme, &parse(&read(&readme)), &root);
+    report(&mut problems, &readme, &parse(&read(&readme)), &root);
     let summary = parse(&read(&docs.join("SUMMARY.md")));
     for p in book_pages() {
-        report(&p, &parse(&read(&p)), &docs);
+        report(&mut problems, &p, &parse(&read(&p)), &docs);
         let rel = p.strip_prefix(&docs).unwrap().to_string_lossy().into_owned();
         if rel != "SUMMARY.md" && !summary.links.iter().any(|l| l.target == rel) {
             problems.push(format!("docs/{rel}: not in docs/SUMMARY.md (mdbook would not build it)"));
@@ -65,7 +65,7 @@ fn link_problems() -> Vec<String> {
         for inc in parse(&read(&p)).includes {
             let f = markdown::normalize(&p.parent().unwrap().join(&inc.target));
             if let Ok(text) = std::fs::read_to_string(&f) {
-                report(&f, &parse(&text), &root);
+                report(&mut problems, &f, &parse(&text), &root);
             }
         }
     }

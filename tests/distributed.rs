@@ -4,7 +4,7 @@
 mod common;
 
 use auv_testbed::record::replay;
-use common::{Guard, RealtimePlant, bin, client_config, free_port, missed_runs, scratch, short_scenario};
+use common::{Guard, RealtimePlant, bin, client_config, free_port, missed_runs, scratch, short_scenario, wait_until_alive};
 use std::path::Path;
 use std::process::{Command, Stdio};
 
@@ -155,6 +155,8 @@ fn the_plant_names_missing_agents() {
             .unwrap(),
     );
     guard.0.push(Command::new(bin()).args(["agent", "--id", "1", "--zenoh", cfg.to_str().unwrap()]).spawn().unwrap());
+    // Agent 1 must be up before the plant's 3 s start, so that only 2–5 are missing.
+    wait_until_alive(&cfg, "agent", 1);
     let out = Command::new(bin())
         // The test counts the plant's stderr lines: no zenoh log in between.
         .env_remove("RUST_LOG")

@@ -12,7 +12,7 @@ const LOADER_KEYS: &[&str] = &["extends"];
 
 /// Keys documented ahead of their code (work being merged). Each must land in the types: once it does, this
 /// test fails until the key is taken off this list, so the list cannot hide a key that never comes.
-const PENDING: &[&str] = &["control.formulation"];
+const PENDING: &[&str] = &[];
 
 /// What a path of a serialized value is.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -156,3 +156,26 @@ pub fn recorder(args: &[&str]) -> (Child, StderrLines) {
     assert!(ready, "auvtb record {args:?} never reported that it records");
     (child, lines)
 }
+
+/// Waits until the unit `role` `id` of team t1 has joined the router that `zenoh_config` (a client config)
+/// connects to: its liveliness token `auvtb/t1/alive/<role>/<id>` answers. A test that needs a unit up
+/// before its next step waits for the unit itself, not for a guessed time (a unit declares its token only
+/// once its controller is designed, which a debug build under load may take seconds to do).
+pub fn wait_until_alive(zenoh_config: &Path, role: &str, id: u16) {
+    let key = format!("auvtb/t1/alive/{role}/{id}");
+    let rt = tokio::runtime::Builder::new_multi_thread().worker_threads(1).enable_all().build().unwrap();
+    rt.block_on(async {
+        let config = zenoh::Config::from_file(zenoh_config).expect("the test's zenoh client config");
+        let session = zenoh::open(config).await.expect("a zenoh session to the test's router");
+        let deadline = Instant::now() + Duration::from_secs(300);
+        loop {
+            let replies = session.liveliness().get(&key).await.expect("a liveliness query");
+            if replies.recv_async().await.is_ok() {
+                break;
+            }
+            assert!(Instant::now() < deadline, "{key} never appeared on the router");
+            tokio::time::sleep(Duration::from_millis(100)).await;
+        }
+        session.close().await.expect("closing the test's zenoh session");
+    });
+}
