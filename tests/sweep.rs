@@ -64,6 +64,7 @@ fn sweep_writes_the_csv_contract_resumes_and_merges_shards() {
             "links.share_period",
             "profile.loss.bernoulli",
             "status",
+            "formulation",
             "j_x",
             "j_xt",
             "j_x_s",
@@ -87,6 +88,9 @@ fn sweep_writes_the_csv_contract_resumes_and_merges_shards() {
     let (status, offered, dropped, jx) =
         (col(&rows, "status"), col(&rows, "offered"), col(&rows, "dropped"), col(&rows, "j_x"));
     assert!(rows[1..].iter().all(|r| r[status] == "completed"), "{rows:?}");
+    // The short scenario is cut from ch3-nominal, which states the thesis's formulation.
+    let formulation = col(&rows, "formulation");
+    assert!(rows[1..].iter().all(|r| r[formulation] == "thesis"), "{rows:?}");
     // The swept keys reach the runs: a 0.4 s share period offers half the shares of 0.2 s; a 60 % loss in
     // the profile drops about 60 % of the shares, none without it; the seed changes the run.
     let num = |r: &Vec<String>, c: usize| r[c].parse::<f64>().unwrap_or_else(|_| panic!("{r:?} col {c}"));

@@ -36,7 +36,7 @@ fn broken_configs_name_the_field() {
     let lqr = "[control.lqr]\nq = [1e5, 1e5, 1e5]\nr = [1.0, 1.0, 1.0]";
     let cases = [
         (d.replace("ts = 0.2", "ts = -0.2"), "model.ts"),
-        (d.replace("scheme = \"lqr\"", "scheme = \"warp-drive\""), "scenario.scheme"),
+        (d.replace("scheme = \"mpc-semi\"", "scheme = \"warp-drive\""), "scenario.scheme"),
         (d.replace("id = 5", "id = 4"), "team.vehicles[4].id"),
         (
             d.replace("leader_gains = [1.0, 1.0, 1.0, 1.0, 1.0]", "leader_gains = [0.0, 0.0, 0.0, 0.0, 0.0]"),
