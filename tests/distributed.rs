@@ -4,7 +4,9 @@
 mod common;
 
 use auv_testbed::record::replay;
-use common::{Guard, RealtimePlant, bin, client_config, free_port, missed_runs, scratch, short_scenario, wait_until_alive};
+use common::{
+    Guard, RealtimePlant, bin, client_config, free_port, missed_runs, scratch, short_scenario, wait_until_alive,
+};
 use std::path::Path;
 use std::process::{Command, Stdio};
 

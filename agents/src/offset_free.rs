@@ -307,7 +307,8 @@ mod tests {
     #[test]
     fn estimates_a_constant_input_disturbance() {
         let d = design();
-        let mut o = DisturbanceObserver::new(&d, &OffsetFreeParams { enabled: Some(true), ..Default::default() }).unwrap();
+        let mut o =
+            DisturbanceObserver::new(&d, &OffsetFreeParams { enabled: Some(true), ..Default::default() }).unwrap();
         assert!(o.error_spectral_radius() < 1.0);
         let dist = Input::new(4.0, -3.0, 0.5);
         let mut x = Vector6::new(1.0, -2.0, 0.1, 0.5, 0.0, 0.0);
