@@ -601,3 +601,62 @@ fn a_router_survives_a_vanished_peer_by_ignoring_sigpipe() {
     let mask = u64::from_str_radix(ignored.trim(), 16).unwrap();
     assert_ne!(mask & (1 << (13 - 1)), 0, "SIGPIPE is not ignored by the router (SigIgn {ignored})");
 }
+
+/// `auvtb zenoh-config field` writes a kit for the units asked for: a distinct random password per user,
+/// the same in its client file and in users.txt, files with passwords readable by their owner only, the
+/// ACL in the team's keys. It never overwrites a kit, and bad arguments exit 2 with one line naming the
+/// flag and the fix.
+#[test]
+fn zenoh_config_field_writes_a_kit_and_refuses_bad_arguments() {
+    use std::os::unix::fs::PermissionsExt;
+    let d = scratch("kit");
+    let args = ["zenoh-config", "field", "--vehicles", "2-4", "--central", "--team", "f2", "--out", "kit"];
+    let out = auvtb(&args, &d);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let kit = d.join("kit");
+    let mut names: Vec<String> =
+        std::fs::read_dir(&kit).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
+    names.sort();
+    let want = ["README.md", "central.json5", "make-certs.sh", "plant.json5", "router.json5", "users.txt"]
+        .into_iter()
+        .map(String::from)
+        .chain((2..=4).map(|i| format!("vehicle{i}.json5")));
+    let mut want: Vec<String> = want.collect();
+    want.sort();
+    assert_eq!(names, want);
+    let users = std::fs::read_to_string(kit.join("users.txt")).unwrap();
+    let mut seen = std::collections::BTreeSet::new();
+    for line in users.lines() {
+        let (user, pw) = line.split_once(':').unwrap();
+        assert!(pw.len() == 32 && pw.bytes().all(|b| b.is_ascii_hexdigit()), "{line}");
+        assert!(seen.insert(pw.to_string()), "{user} shares a password");
+        let client = std::fs::read_to_string(kit.join(format!("{user}.json5"))).unwrap();
+        assert!(client.contains(&format!("user: \"{user}\", password: \"{pw}\"")), "{client}");
+    }
+    assert_eq!(seen.len(), 5);
+    let mode = |f: &str| std::fs::metadata(kit.join(f)).unwrap().permissions().mode() & 0o777;
+    assert_eq!((mode("users.txt"), mode("vehicle3.json5"), mode("make-certs.sh")), (0o600, 0o600, 0o755));
+    let router = std::fs::read_to_string(kit.join("router.json5")).unwrap();
+    assert!(router.contains("\"auvtb/f2/agent/4/**\"") && router.contains("\"auvtb/f2/central/**\""), "{router}");
+    assert!(!router.contains("vehicle5") && !router.contains("auvtb/t1/"), "{router}");
+    let again = auvtb(&args, &d);
+    assert_eq!(again.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&again.stderr).contains("exists"), "{}", String::from_utf8_lossy(&again.stderr));
+    assert_eq!(std::fs::read_to_string(kit.join("users.txt")).unwrap(), users, "the kit was overwritten");
+
+    for (extra, says) in [
+        (&["--vehicles", "5-2"][..], "--vehicles \"5-2\": the range runs backwards; give 2-5"),
+        (&["--vehicles", "0-3"], "--vehicles \"0-3\": vehicle ids start at 1"),
+        (&["--vehicles", "1-5000"], "above the largest"),
+        (&["--vehicles", "1-5", "--team", "T*"], "--team \"T*\": use 1 to 32 characters"),
+        (&["--vehicles", "1-5", "--listen", "vessel:7448"], "--listen \"vessel:7448\": not an IP address"),
+        (&["--vehicles", "1-5", "--connect", "a b"], "--connect \"a b\""),
+    ] {
+        let o = auvtb(&[&["zenoh-config", "field", "--out", "bad"][..], extra].concat(), &d);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{extra:?}: {err}");
+        assert!(err.contains(says), "{extra:?}: {err}");
+        assert_eq!(err.trim().lines().count(), 1, "{extra:?}: {err}");
+        assert!(!d.join("bad").exists(), "{extra:?} wrote a kit");
+    }
+}

@@ -164,15 +164,56 @@ fn sweep_refuses_bad_input() {
         (vec!["--set", "fdi.error=0.1", "--set", "fdi.error=0.2"], "swept twice"),
         (vec!["--schemes", "mpc,lqr"], "unknown scheme"),
         (vec!["--seeds", "3..1"], "--seeds"),
+        (vec!["--seeds", "5-2"], "--seeds \"5-2\": 5-2 runs backwards: give 2-5"),
+        (vec!["--seeds", "1,,3"], "--seeds \"1,,3\": an empty item"),
+        (vec!["--seeds", "1-3,2"], "seed 2 is named twice"),
         (vec!["--shard", "3/2"], "--shard"),
+        (vec!["--shard", "auto"], "--shard auto: SLURM_ARRAY_TASK_ID is not set"),
     ] {
         let mut a = vec!["sweep", "--config", scenario, "--out", out];
         a.extend(&args);
-        let o = auvtb(&a);
+        let o = Command::new(bin())
+            .args(&a)
+            .env_remove("SLURM_ARRAY_TASK_ID")
+            .env_remove("SLURM_ARRAY_TASK_MIN")
+            .env_remove("SLURM_ARRAY_TASK_COUNT")
+            .output()
+            .unwrap();
+        assert_eq!(o.status.code(), Some(2), "{args:?}");
         let err = String::from_utf8_lossy(&o.stderr);
         assert!(!o.status.success(), "{args:?} ran");
         assert!(err.contains(says), "{args:?}: {err}");
         assert_eq!(err.trim().lines().count(), 1, "{args:?}: {err}");
         assert!(!Path::new(out).join("results.csv").exists(), "{args:?} wrote results");
     }
+}
+
+/// `--shard auto` in a Slurm array task (task 2 of 2, array 1-2) runs that task's half of the grid, and
+/// the header, sweep.json and the page list the seeds as resolved (`1-3,7`: four seeds).
+#[test]
+fn shard_auto_takes_the_slurm_array_task_and_lists_the_seeds() {
+    let d = scratch("sweep-auto");
+    let scenario = short_scenario(&d, 2.0);
+    let out = d.join("o");
+    let o = Command::new(bin())
+        .args(["sweep", "--config", scenario.to_str().unwrap(), "--schemes", "lqr", "--seeds", "1-3,7"])
+        .args(["--shard", "auto", "--jobs", "1", "--out", out.to_str().unwrap()])
+        .env("SLURM_ARRAY_TASK_ID", "2")
+        .env("SLURM_ARRAY_TASK_MIN", "1")
+        .env("SLURM_ARRAY_TASK_COUNT", "2")
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    assert!(err.contains("4 points in the grid (4 seeds: 1, 2, 3, 7), 2 to run here (shard 2/2)"), "{err}");
+    // Points 1 and 3 of the grid (0-based): seeds 2 and 7.
+    let rows = table(&out);
+    let seeds: Vec<&str> = rows.iter().skip(1).map(|r| r[col(&rows, "seed")].as_str()).collect();
+    assert_eq!(seeds, ["2", "7"]);
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("sweep.json")).unwrap()).unwrap();
+    assert_eq!(json["grid"]["seeds"], serde_json::json!([1, 2, 3, 7]));
+    assert_eq!(json["shard"], serde_json::json!({"k": 2, "n": 2}));
+    let page = std::fs::read_to_string(out.join("index.html")).unwrap();
+    assert!(page.contains("4 seeds: 1, 2, 3, 7."), "{page}");
 }

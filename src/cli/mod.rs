@@ -11,6 +11,7 @@ pub mod report;
 pub mod run;
 pub mod sweep;
 pub mod teams;
+pub mod zenoh_config;
 
 use anyhow::{Context, Result, anyhow};
 use auv_agents::SchemeKind;
@@ -274,6 +275,12 @@ pub enum Command {
         #[arg(long)]
         log: Option<PathBuf>,
     },
+    /// Write Zenoh configs: `auvtb zenoh-config field --vehicles 1-5 --out DIR` writes a team's hardened
+    /// field kit (TLS, user/password, an ACL with a user per unit) and a README of which file goes where.
+    ZenohConfig {
+        #[command(subcommand)]
+        what: zenoh_config::ZenohConfigCommand,
+    },
     /// Reproduce a document's results: `auvtb report thesis` re-runs every thesis table and evaluates its claims.
     Report {
         #[command(subcommand)]
@@ -314,6 +321,7 @@ pub fn dispatch(command: Command) -> Result<bool> {
             )
         }),
         Command::Report { what } => report::cmd_report(what),
+        Command::ZenohConfig { what } => zenoh_config::cmd_zenoh_config(what),
         Command::Teams(args) => teams::cmd_teams(args),
         Command::Sweep(args) => sweep::cmd_sweep(args),
         Command::Schemes => design::cmd_schemes(),

@@ -3,7 +3,7 @@
 use anyhow::anyhow;
 use auv_agents::SchemeKind;
 use auv_testbed::sweep::exec::{self, Plan};
-use auv_testbed::sweep::{Axis, Grid, Row, Shard, parse_seeds};
+use auv_testbed::sweep::{Axis, Grid, Row, Shard, format_seeds, parse_seeds};
 use std::path::PathBuf;
 
 /// `auvtb sweep` arguments.
@@ -23,13 +23,15 @@ pub struct SweepArgs {
     /// (profile.loss.bernoulli, profile.max_payload, …). Values are TOML literals or bare words.
     #[arg(long = "set", value_name = "KEY=V1,V2,…")]
     set: Vec<String>,
-    /// Seeds A..B (B exclusive) or one seed (default: the config's seed).
+    /// Seeds: A-B (inclusive, as a Slurm --array), A..B (B exclusive), one seed, or a list of these such as
+    /// 1-3,7 (default: the config's seed).
     #[arg(long)]
     seeds: Option<String>,
     /// Runs in parallel (default: every core).
     #[arg(long)]
     jobs: Option<usize>,
-    /// This machine's part of the grid: K/N (1 ≤ K ≤ N), e.g. a Slurm array index; join with `sweep merge`.
+    /// This machine's part of the grid: K/N (1 ≤ K ≤ N), or `auto` in a Slurm job array (K and N from
+    /// SLURM_ARRAY_TASK_ID, _MIN and _COUNT); join the parts with `sweep merge`.
     #[arg(long)]
     shard: Option<String>,
     /// Output directory (default: results/sweep-<scenario>).
@@ -102,7 +104,7 @@ pub fn cmd_sweep(a: SweepArgs) -> anyhow::Result<bool> {
     }
     let seeds = match &a.seeds {
         Some(s) => parse_seeds(s)?,
-        None => sc.scenario.seed..sc.scenario.seed + 1,
+        None => vec![sc.scenario.seed],
     };
     let mut axes: Vec<Axis> = Vec::new();
     for s in &a.set {
@@ -112,8 +114,8 @@ pub fn cmd_sweep(a: SweepArgs) -> anyhow::Result<bool> {
         }
         axes.push(ax);
     }
-    let shard = a.shard.as_deref().map(Shard::parse).transpose()?.unwrap_or(Shard::ALL);
-    let grid = Grid { axes, schemes, seed_start: seeds.start, seed_end: seeds.end };
+    let shard = a.shard.as_deref().map(Shard::parse_arg).transpose()?.unwrap_or(Shard::ALL);
+    let grid = Grid { axes, schemes, seeds };
     let out = a.out.unwrap_or_else(|| PathBuf::from("results").join(format!("sweep-{}", sc.scenario.name)));
     let jobs = a.jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
     if jobs == 0 {
@@ -123,9 +125,15 @@ pub fn cmd_sweep(a: SweepArgs) -> anyhow::Result<bool> {
     let bar = indicatif::ProgressBar::hidden();
     let start = |n: usize| {
         eprintln!(
-            "sweep: {} points in the grid, {} to run here on {jobs} thread(s) into {}",
+            "sweep: {} points in the grid ({}), {} to run here{} on {jobs} thread(s) into {}",
             plan.grid.len(),
+            format_seeds(&plan.grid.seeds),
             n,
+            if plan.shard == Shard::ALL {
+                String::new()
+            } else {
+                format!(" (shard {}/{})", plan.shard.k, plan.shard.n)
+            },
             out.display()
         );
         bar.set_length(n as u64);

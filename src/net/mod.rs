@@ -8,6 +8,7 @@
 pub mod channel;
 pub mod digest;
 pub mod embedded;
+pub mod field_kit;
 pub mod messages;
 pub mod modem_link;
 pub mod plant_server;

@@ -27,7 +27,13 @@ pub struct Live<W: Write + Seek + Send + 'static> {
 
 /// The key expression a recorder subscribes to.
 pub fn everything(team: &TeamId) -> String {
-    format!("auvtb/{}/**", team.as_str())
+    auv_plant::wire::keys::everything(team)
+}
+
+/// The key of the recorder's probe query ([`confirm`]): nobody answers it; the field ACL lets the recorder
+/// send it.
+pub fn probe(team: &TeamId) -> String {
+    format!("{}/{}/record/probe", auv_plant::wire::keys::PREFIX, team.as_str())
 }
 
 /// A copy of every sample on one key, handed out only once the recorder has filed it: whoever stops the
@@ -93,7 +99,7 @@ pub async fn start_tapped<W: Write + Seek + Send + 'static>(
 /// the router has handled it.
 pub async fn confirm(session: &zenoh::Session, team: &TeamId) -> Result<()> {
     let replies = session
-        .get(format!("auvtb/{}/record/probe", team.as_str()))
+        .get(probe(team))
         .timeout(std::time::Duration::from_secs(10))
         .await
         .map_err(|e| anyhow!("zenoh: recorder probe: {e}"))?;

@@ -144,9 +144,10 @@ fn draw(grid: &Grid, a: usize, desc: &str, lines: &[Series]) -> Result<String, S
             .y_label_area_size(80)
             .build_cartesian_2d(x0..x1, y0..y1)
             .map_err(e)?;
+        let decimals = decimals(&labels);
         let fmt_x = move |x: &f64| {
             if numeric {
-                format!("{x}")
+                tick_label(*x, decimals)
             } else {
                 let i = x.round();
                 if (x - i).abs() < 1e-6 && i >= 0.0 {
@@ -215,13 +216,12 @@ pub fn write_all(out: &Path, grid: &Grid, rows: &[Row]) -> Result<Vec<PathBuf>, 
          table{border-collapse:collapse}td,th{border:1px solid #ccc;padding:2px 6px}</style></head><body>\n",
     );
     html.push_str(&format!(
-        "<h1>Sweep: {} runs</h1>\n<p>Schemes: {}. Seeds {}..{}. Each point is the mean over the seeds' completed \
+        "<h1>Sweep: {} runs</h1>\n<p>Schemes: {}. {}. Each point is the mean over the seeds' completed \
          runs; the bar spans their min and max; a red × marks a point where runs diverged or failed. Data: \
          <a href=\"results.csv\">results.csv</a>, <a href=\"sweep.json\">sweep.json</a>.</p>\n",
         rows.len(),
         grid.schemes.iter().map(|s| s.name()).collect::<Vec<_>>().join(", "),
-        grid.seed_start,
-        grid.seed_end
+        escape(&super::format_seeds(&grid.seeds))
     ));
     for (a, axis) in grid.axes.iter().enumerate() {
         html.push_str(&format!("<h2>against {}</h2>\n", escape(&axis.key)));
@@ -253,6 +253,33 @@ pub fn write_all(out: &Path, grid: &Grid, rows: &[Row]) -> Result<Vec<PathBuf>, 
     crate::atomic::write_atomic(&page, html.as_bytes()).map_err(|e| format!("{}: {e}", page.display()))?;
     files.push(page);
     Ok(files)
+}
+
+/// The decimals the grid's values are written with: the most of any value that is a number (`0.1, 0.25`
+/// → 2), 0 when none is.
+pub fn decimals(values: &[String]) -> usize {
+    values
+        .iter()
+        .filter_map(|v| v.trim().parse::<f64>().ok().filter(|x| x.is_finite()))
+        .map(|x| format!("{x}").split_once('.').map_or(0, |(_, d)| d.len()))
+        .max()
+        .unwrap_or(0)
+}
+
+/// A tick at `x` on a numeric axis whose values have `decimals` decimals: with those decimals when they
+/// name the tick (0.30000000000000004 → `0.3`), else with as few more as do (a tick between grid values,
+/// 0.25 on a grid of 0.1 steps → `0.25`).
+pub fn tick_label(x: f64, decimals: usize) -> String {
+    let scale = x.abs().max(1.0);
+    let text = (decimals..decimals + 8)
+        .map(|p| format!("{x:.p$}"))
+        .find(|t| t.parse::<f64>().is_ok_and(|y| (y - x).abs() <= 1e-9 * scale))
+        .unwrap_or_else(|| format!("{x}"));
+    // -0.0 from a tick just below zero.
+    match text.trim_start_matches('-').chars().all(|c| c == '0' || c == '.') {
+        true => text.trim_start_matches('-').to_string(),
+        false => text,
+    }
 }
 
 fn escape(s: &str) -> String {

@@ -15,8 +15,11 @@
 //! This module is pure (grid, configs, rows, CSV); [`exec`] runs the grid and writes the results,
 //! [`figures`] draws them.
 
+pub mod args;
 pub mod exec;
 pub mod figures;
+
+pub use args::{format_seeds, parse_seeds};
 
 use auv_agents::SchemeKind;
 use serde::{Deserialize, Serialize};
@@ -31,11 +34,19 @@ pub enum SweepError {
     #[error("--set {0:?}: {1}")]
     Set(String, String),
     /// A `--seeds` argument is malformed.
-    #[error("--seeds {0:?}: expected A..B (B exclusive, A < B) or a single seed")]
-    Seeds(String),
+    #[error("--seeds {arg:?}: {why}")]
+    Seeds {
+        /// The argument.
+        arg: String,
+        /// What is wrong and the fix.
+        why: String,
+    },
     /// A `--shard` argument is malformed.
-    #[error("--shard {0:?}: expected K/N with 1 ≤ K ≤ N")]
+    #[error("--shard {0:?}: expected K/N with 1 ≤ K ≤ N, or auto (in a Slurm job array)")]
     Shard(String),
+    /// `--shard auto` outside a Slurm job array, or in one it cannot divide.
+    #[error("--shard auto: {0}")]
+    ShardAuto(String),
     /// The base config is not valid TOML.
     #[error("base config: {0}")]
     Base(String),
@@ -146,19 +157,6 @@ pub fn set_path(table: &mut toml::Table, path: &str, value: toml::Value) -> Resu
     Ok(())
 }
 
-/// Seeds `A..B` (B exclusive) or a single seed `A`.
-pub fn parse_seeds(arg: &str) -> Result<std::ops::Range<u64>, SweepError> {
-    let bad = || SweepError::Seeds(arg.to_string());
-    let r = match arg.split_once("..") {
-        Some((a, b)) => a.trim().parse::<u64>().map_err(|_| bad())?..b.trim().parse::<u64>().map_err(|_| bad())?,
-        None => {
-            let a = arg.trim().parse::<u64>().map_err(|_| bad())?;
-            a..a.checked_add(1).ok_or_else(bad)?
-        }
-    };
-    if r.start >= r.end { Err(bad()) } else { Ok(r) }
-}
-
 /// `--shard K/N`: this machine's part of the grid.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Shard {
@@ -193,10 +191,8 @@ pub struct Grid {
     pub axes: Vec<Axis>,
     /// The schemes.
     pub schemes: Vec<SchemeKind>,
-    /// First seed.
-    pub seed_start: u64,
-    /// One past the last seed.
-    pub seed_end: u64,
+    /// The seeds, in the order given.
+    pub seeds: Vec<u64>,
 }
 
 /// One run of the grid.
@@ -231,9 +227,7 @@ impl Point {
 impl Grid {
     /// Number of points.
     pub fn len(&self) -> usize {
-        self.axes.iter().map(|a| a.values.len()).product::<usize>()
-            * self.schemes.len()
-            * (self.seed_end - self.seed_start) as usize
+        self.axes.iter().map(|a| a.values.len()).product::<usize>() * self.schemes.len() * self.seeds.len()
     }
 
     /// Whether the grid has no point.
@@ -243,7 +237,7 @@ impl Grid {
 
     /// Every point, in the grid's order.
     pub fn points(&self) -> Vec<Point> {
-        let seeds = (self.seed_end - self.seed_start) as usize;
+        let seeds = self.seeds.len();
         let per_combo = self.schemes.len() * seeds;
         (0..self.len())
             .map(|index| {
@@ -253,12 +247,7 @@ impl Grid {
                     values[i] = a.values[combo % a.values.len()].clone();
                     combo /= a.values.len();
                 }
-                Point {
-                    index,
-                    values,
-                    scheme: self.schemes[rest / seeds],
-                    seed: self.seed_start + (rest % seeds) as u64,
-                }
+                Point { index, values, scheme: self.schemes[rest / seeds], seed: self.seeds[rest % seeds] }
             })
             .collect()
     }

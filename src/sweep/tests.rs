@@ -7,8 +7,7 @@ fn grid(axes: &[(&str, &[&str])], schemes: &[SchemeKind], seeds: std::ops::Range
             .map(|(k, v)| Axis { key: k.to_string(), values: v.iter().map(|s| s.to_string()).collect() })
             .collect(),
         schemes: schemes.to_vec(),
-        seed_start: seeds.start,
-        seed_end: seeds.end,
+        seeds: seeds.collect(),
     }
 }
 
@@ -44,17 +43,82 @@ fn set_arguments_parse() {
     assert_eq!(toml_value("[1, 0.5]"), toml::Value::Array(vec![toml::Value::Integer(1), toml::Value::Float(0.5)]));
 }
 
+/// Every form of `--seeds` resolves to its list; every malformed one is refused with the fix.
 #[test]
-fn seeds_and_shards_parse() {
-    assert_eq!(parse_seeds("1..6").unwrap(), 1..6);
-    assert_eq!(parse_seeds("7").unwrap(), 7..8);
-    for bad in ["5..5", "6..1", "a..3", "", "1..", "18446744073709551615"] {
-        assert!(parse_seeds(bad).is_err(), "{bad}");
+fn seeds_parse_in_every_form() {
+    let ok = |a: &str| parse_seeds(a).unwrap_or_else(|e| panic!("{a}: {e}"));
+    assert_eq!(ok("1..6"), vec![1, 2, 3, 4, 5]);
+    assert_eq!(ok("1-5"), vec![1, 2, 3, 4, 5]);
+    assert_eq!(ok("7"), vec![7]);
+    assert_eq!(ok("0-0"), vec![0]);
+    assert_eq!(ok("1,3,7"), vec![1, 3, 7]);
+    assert_eq!(ok("1-3,7"), vec![1, 2, 3, 7]);
+    assert_eq!(ok(" 9, 2..4 ,5-5"), vec![9, 2, 3, 5]);
+    assert_eq!(ok("18446744073709551615"), vec![u64::MAX]);
+    for (bad, says) in [
+        ("5-2", "give 2-5"),
+        ("6..1", "A < B"),
+        ("5..5", "give 5..6 or 5"),
+        ("a..3", "\"a\" is not a seed"),
+        ("1..", "\"\" is not a seed"),
+        ("", "an empty item"),
+        ("1,,3", "an empty item"),
+        ("1,", "an empty item"),
+        ("-1", "is not a seed"),
+        ("1.5", "is not a seed"),
+        ("1-3,2", "seed 2 is named twice"),
+        ("4,4", "seed 4 is named twice"),
+        ("0-1000000", "more than 1000000 seeds"),
+        ("1-18446744073709551615", "more than 1000000 seeds"),
+    ] {
+        let e = parse_seeds(bad).expect_err(bad).to_string();
+        assert!(e.starts_with(&format!("--seeds {bad:?}: ")) && e.contains(says), "{bad}: {e}");
     }
+    assert_eq!(format_seeds(&[1, 2, 3, 4, 5]), "5 seeds: 1, 2, 3, 4, 5");
+    assert_eq!(format_seeds(&[7]), "1 seed: 7");
+    let long: Vec<u64> = (1..=20).chain([30, 40, 41]).collect();
+    assert_eq!(format_seeds(&long), "23 seeds: 1–20, 30, 40–41");
+}
+
+#[test]
+fn shards_parse() {
     assert_eq!(Shard::parse("2/3").unwrap(), Shard { k: 2, n: 3 });
     for bad in ["0/3", "4/3", "1/0", "1", "a/b"] {
         assert!(Shard::parse(bad).is_err(), "{bad}");
     }
+}
+
+/// `--shard auto` takes K/N from a Slurm array's variables (any first index, a step), and refuses
+/// outside an array or in an array it cannot divide.
+#[test]
+fn shard_auto_reads_a_slurm_array() {
+    let from = |vars: &[(&str, &str)]| {
+        let vars: Vec<(String, String)> = vars.iter().map(|(k, v)| (k.to_string(), v.to_string())).collect();
+        Shard::from_slurm(&move |name| vars.iter().find(|(k, _)| k == name).map(|(_, v)| v.clone()))
+    };
+    let array = |id: &str, min: &str, count: &str| {
+        from(&[("SLURM_ARRAY_TASK_ID", id), ("SLURM_ARRAY_TASK_MIN", min), ("SLURM_ARRAY_TASK_COUNT", count)])
+    };
+    assert_eq!(array("1", "1", "4").unwrap(), Shard { k: 1, n: 4 });
+    assert_eq!(array("4", "1", "4").unwrap(), Shard { k: 4, n: 4 });
+    assert_eq!(array("0", "0", "3").unwrap(), Shard { k: 1, n: 3 });
+    assert_eq!(array("12", "10", "3").unwrap(), Shard { k: 3, n: 3 });
+    let stepped = from(&[
+        ("SLURM_ARRAY_TASK_ID", "4"),
+        ("SLURM_ARRAY_TASK_MIN", "0"),
+        ("SLURM_ARRAY_TASK_COUNT", "3"),
+        ("SLURM_ARRAY_TASK_STEP", "2"),
+    ]);
+    assert_eq!(stepped.unwrap(), Shard { k: 3, n: 3 });
+    let err = |r: Result<Shard, SweepError>| r.expect_err("refused").to_string();
+    let outside = err(from(&[]));
+    assert!(outside.starts_with("--shard auto: SLURM_ARRAY_TASK_ID is not set") && outside.contains("--array=1-N"));
+    assert!(err(from(&[("SLURM_ARRAY_TASK_ID", "2")])).contains("SLURM_ARRAY_TASK_MIN is not set"));
+    assert!(err(array("x", "1", "2")).contains("SLURM_ARRAY_TASK_ID=\"x\" is not a whole number"));
+    // A list array (--array=1,5,9: MIN 1, COUNT 3) gives no K for task 5 or 9.
+    assert!(err(array("5", "1", "3")).contains("not one of 3 evenly stepped tasks"));
+    assert!(err(array("0", "1", "3")).contains("not one of"));
+    assert!(err(array("1", "1", "0")).contains("not one of"));
 }
 
 /// The grid's order: first axis slowest, then the other axes, the scheme, the seed; its index is the
@@ -178,4 +242,32 @@ fn csv_round_trip() {
     assert!(read_csv(&other, &text, "t").unwrap_err().to_string().contains("header"));
     assert_eq!(parse_csv_line("a,\"b,c\",\"d\"\"e\",").unwrap(), vec!["a", "b,c", "d\"e", ""]);
     assert_eq!(parse_csv_line("\"open"), None);
+}
+
+/// Ticks on a numeric axis read as the grid writes its values: 0.30000000000000004 is `0.3` on a grid of
+/// tenths; a tick between the grid's values keeps the decimals it needs.
+#[test]
+fn ticks_are_written_to_the_grid_precision() {
+    use figures::{decimals, tick_label};
+    let tenths: Vec<String> = ["0.1", "0.3", "0.5", "0.8"].map(String::from).to_vec();
+    assert_eq!(decimals(&tenths), 1);
+    assert_eq!(decimals(&["0.10".to_string(), "1e-3".to_string(), "x".to_string()]), 3);
+    assert_eq!(decimals(&["1".to_string(), "4".to_string()]), 0);
+    assert_eq!(decimals(&["ideal".to_string()]), 0);
+    assert_eq!(tick_label(0.1 * 3.0, 1), "0.3");
+    assert_eq!(tick_label(0.7999999999999999, 1), "0.8");
+    assert_eq!(tick_label(0.25, 1), "0.25");
+    assert_eq!(tick_label(-1e-17, 1), "0.0");
+    assert_eq!(tick_label(2.0, 0), "2");
+    assert_eq!(tick_label(1.5, 0), "1.5");
+    assert_eq!(tick_label(-0.2, 1), "-0.2");
+    // The figure itself: the tick labels of a grid of tenths.
+    let g = grid(&[("fdi.error", &["0.1", "0.3", "0.5", "0.8"])], &[SchemeKind::Lqr], 1..2);
+    let out = std::env::temp_dir().join(format!("auvtb-ticks-{}", std::process::id()));
+    let files = figures::write_all(&out, &g, &[]).unwrap();
+    let svg =
+        std::fs::read_to_string(files.iter().find(|f| f.extension().is_some_and(|e| e == "svg")).unwrap()).unwrap();
+    let _ = std::fs::remove_dir_all(&out);
+    assert!(svg.contains(">0.3<") && svg.contains(">0.8<"), "{svg}");
+    assert!(!svg.contains("0000000") && !svg.contains("9999999"), "{svg}");
 }

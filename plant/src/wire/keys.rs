@@ -235,6 +235,22 @@ pub fn fdi(team: &TeamId, role: Role, id: u16) -> String {
 pub fn summary_ack(team: &TeamId) -> String {
     Key::SummaryAck.expr(team)
 }
+/// Every key of the team: `auvtb/<team>/**` (a recorder's subscription; the field ACL's read rule).
+pub fn everything(team: &TeamId) -> String {
+    format!("{PREFIX}/{team}/**")
+}
+/// Every key under one unit: `auvtb/<team>/<role>/<id>/**` (what the field ACL lets that unit publish).
+pub fn unit_any(team: &TeamId, role: Role, id: u16) -> String {
+    format!("{PREFIX}/{team}/{role}/{id}/**")
+}
+/// Every key of a role, whatever the id: `auvtb/<team>/<role>/**` (the central unit's commands for every vehicle).
+pub fn role_any(team: &TeamId, role: Role) -> String {
+    format!("{PREFIX}/{team}/{role}/**")
+}
+/// Every receiver's bundle of the acoustic channel: `auvtb/<team>/link/*/rx`.
+pub fn link_rx_any(team: &TeamId) -> String {
+    format!("{PREFIX}/{team}/link/*/rx")
+}
 
 #[cfg(test)]
 mod tests {
