@@ -8,6 +8,11 @@ mod common;
 use common::{Guard, bin, free_port, scratch, short_scenario};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output, Stdio};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use zenoh::Wait;
+use auv_plant::wire::TeamId;
+use auv_plant::wire::keys;
 
 /// One field run at a time: each starts up to ten processes doing TLS on a small machine.
 static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
@@ -116,8 +121,48 @@ fn completed(out: &Output, kit: &Kit, steps: u64) -> serde_json::Value {
     m
 }
 
+/// A Zenoh session of its own under a kit client's credentials, counting what the router delivers to it:
+/// `plant` every sample on `auvtb/<team>/plant/**`, `truth` those on ground truth (through that
+/// subscription and through one to the truth key itself).
+struct Listener {
+    _subs: Vec<zenoh::pubsub::Subscriber<()>>,
+    _session: zenoh::Session,
+    plant: Arc<AtomicUsize>,
+    truth: Arc<AtomicUsize>,
+}
+
+impl Listener {
+    fn open(cfg: &str, team: &str) -> Listener {
+        let session = zenoh::open(zenoh::Config::from_file(cfg).unwrap()).wait().unwrap();
+        let team = TeamId::new(team).unwrap();
+        let (plant, truth) = (Arc::new(AtomicUsize::new(0)), Arc::new(AtomicUsize::new(0)));
+        let (p, t, key) = (plant.clone(), truth.clone(), keys::truth(&team));
+        let all = session
+            .declare_subscriber(keys::plant_any(&team))
+            .callback(move |s| {
+                p.fetch_add(1, Ordering::SeqCst);
+                if s.key_expr().as_str() == key {
+                    t.fetch_add(1, Ordering::SeqCst);
+                }
+            })
+            .wait()
+            .unwrap();
+        let t = truth.clone();
+        let direct =
+            session.declare_subscriber(keys::truth(&team)).callback(move |_| _ = t.fetch_add(1, Ordering::SeqCst));
+        let direct = direct.wait().unwrap();
+        Listener { _subs: vec![all, direct], _session: session, plant, truth }
+    }
+
+    /// (samples on the plant's keys, samples of ground truth) so far.
+    fn counts(&self) -> (usize, usize) {
+        (self.plant.load(Ordering::SeqCst), self.truth.load(Ordering::SeqCst))
+    }
+}
+
 /// A kit for vehicles 1–5 and a central unit: a distributed run with five vehicles each under its own
-/// credentials; vehicle 3's credentials cannot speak for vehicle 2 (its liveliness token and commands are
+/// credentials, in which a session under a vehicle's credentials receives the plant's keys but no ground
+/// truth while one under the central unit's receives both; vehicle 3's credentials cannot speak for vehicle 2 (its liveliness token and commands are
 /// denied, so the plant names agent 2 as missing); a wrong password cannot join; and mpc-centralized runs
 /// with the central unit under user `central` (the field profile had no subject for it before the kit).
 #[test]
@@ -130,10 +175,19 @@ fn field_kit_for_five_vehicles_and_a_central_unit() {
     let _router = Guard(vec![kit.router()]);
     let out = d.join("o");
 
-    // 1. Everybody with their own credentials: the run completes over TLS.
+    // 1. Everybody with their own credentials: the run completes over TLS. Vehicle 4's credentials get the
+    // clock and the measurements but no truth; the central unit's (not a vehicle) get truth too.
+    let vehicle = Listener::open(&kit.client("vehicle4"), "t1");
+    let central = Listener::open(&kit.client("central"), "t1");
     let a = agents(1..=5, scenario, &|id| kit.client(&format!("vehicle{id}")));
     completed(&plant(scenario, &kit.client("plant"), &out, &[]), &kit, 15);
     drop(a);
+    std::thread::sleep(std::time::Duration::from_millis(500));
+    let (v, c) = (vehicle.counts(), central.counts());
+    println!("samples on plant/** (all, truth): vehicle4 {v:?}, central {c:?}");
+    assert!(v.0 >= 15 * 6 && v.1 == 0, "vehicle 4's credentials: {v:?} (plant keys, truth)");
+    assert!(c.0 >= 15 * 7 && c.1 >= 2 * 15, "the central unit's credentials: {c:?} (plant keys, truth)");
+    drop((vehicle, central));
 
     // 2. Vehicle 3's credentials used for agent 2: the ACL denies its token and keys.
     let a = agents(1..=5, scenario, &|id| kit.client(&format!("vehicle{}", if id == 2 { 3 } else { id })));
@@ -214,7 +268,10 @@ fn field_kit_for_a_team_of_seven_with_a_recorder() {
     let err = String::from_utf8_lossy(&rec.stderr);
     assert!(rec.status.success(), "recorder: {err}");
     let recording = auv_testbed::record::replay::read_file(&file).unwrap();
-    // Every step's measurements, clock and commands of seven vehicles at least.
+    // Every step's measurements, clock and commands of seven vehicles at least, and ground truth: the
+    // recorder, not a vehicle, may read it.
     assert!(recording.messages.len() > 15 * 15, "{} messages recorded", recording.messages.len());
+    let truth = recording.messages.iter().filter(|m| m.topic == "auvtb/fleet-7/plant/0/truth").count();
+    assert!(truth >= 15, "{truth} truth messages recorded");
     drop(a);
 }

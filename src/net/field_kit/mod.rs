@@ -212,10 +212,13 @@ pub fn parse_vehicles(arg: &str) -> Result<Vec<VehicleId>, FieldKitError> {
         .collect()
 }
 
-/// `--listen ADDR`: an IP socket address, e.g. `0.0.0.0:7448` or `[::]:7448`.
+/// `--listen ADDR`: an IP socket address, e.g. `0.0.0.0:7448` or `[::]:7448`, with or without Zenoh's
+/// `tls/` prefix (the router always listens on TLS).
 pub fn parse_listen(arg: &str) -> Result<SocketAddr, FieldKitError> {
-    let a = arg
-        .trim()
+    let trimmed = arg.trim();
+    let a = trimmed
+        .strip_prefix("tls/")
+        .unwrap_or(trimmed)
         .parse::<SocketAddr>()
         .map_err(|_| bad("listen", arg, "not an IP address with a port; give e.g. 0.0.0.0:7448 or 10.0.0.1:7448"))?;
     if a.port() == 0 {

@@ -157,7 +157,8 @@ fn arguments_parse_or_name_the_fix() {
         assert!(e.starts_with("--vehicles ") && e.contains(says), "{arg}: {e}");
     }
     assert_eq!(parse_listen("[::]:7448").unwrap().port(), 7448);
-    for bad in ["0.0.0.0", "vessel:7448", "0.0.0.0:0", "1.2.3.4:99999"] {
+    assert_eq!(parse_listen("tls/0.0.0.0:7448").unwrap(), parse_listen("0.0.0.0:7448").unwrap());
+    for bad in ["0.0.0.0", "vessel:7448", "0.0.0.0:0", "1.2.3.4:99999", "tcp/0.0.0.0:7448", "tls/"] {
         assert!(parse_listen(bad).unwrap_err().to_string().starts_with("--listen "), "{bad}");
     }
     let any: SocketAddr = "0.0.0.0:7448".parse().unwrap();
@@ -187,8 +188,13 @@ fn the_shipped_kit_is_generated() {
             std::fs::write(dir.join(&f.name), &f.text).unwrap();
         }
     }
-    let mut shipped: Vec<String> =
-        std::fs::read_dir(&dir).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
+    // Files only: `sh make-certs.sh` run in place makes a tls/ directory beside them.
+    let mut shipped: Vec<String> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap())
+        .filter(|e| e.file_type().is_ok_and(|t| t.is_file()))
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .collect();
     shipped.sort();
     let mut names: Vec<String> = files.iter().map(|f| f.name.clone()).collect();
     names.sort();

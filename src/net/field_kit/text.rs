@@ -284,8 +284,8 @@ pub fn readme(spec: &FieldSpec) -> String {
     let mut s = format!(
         "# Field kit of team {t}\n\n\
          Zenoh over TLS on {listen}, user/password authentication, and an access-control list with one user per unit:\n\
-         {who}. Vehicles {first}–{last}. Made by `auvtb zenoh-config field` (see README.md, \"Deploying on several\n\
-         machines\"; the keys each unit may publish are those of docs/wire.md §2).\n\n",
+         {who}. Vehicles {first}–{last}. Made by `auvtb zenoh-config field` (see docs/deploying.md in the\n\
+         repository; the keys each unit may publish are those of docs/wire.md §2).\n\n",
         listen = spec.listen,
         who = who(spec),
         first = ids.first().map_or("", String::as_str),
