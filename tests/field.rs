@@ -5,14 +5,14 @@
 
 mod common;
 
+use auv_plant::wire::TeamId;
+use auv_plant::wire::keys;
 use common::{Guard, bin, free_port, scratch, short_scenario};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output, Stdio};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use zenoh::Wait;
-use auv_plant::wire::TeamId;
-use auv_plant::wire::keys;
 
 /// One field run at a time: each starts up to ten processes doing TLS on a small machine.
 static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
@@ -96,7 +96,10 @@ fn unit(args: &[&str], scenario: &str, cfg: &str) -> Command {
 /// The plant with `cfg`, its metrics.json on stdout.
 fn plant(scenario: &str, cfg: &str, out: &Path, extra: &[&str]) -> Output {
     unit(&["plant"], scenario, cfg)
-        .args(["--json", "--startup-timeout", "8", "--out", out.to_str().unwrap()])
+        // Up to eleven debug-build processes doing TLS on a shared two-core machine: 30 s for every unit to
+        // appear, unless the caller expects one to stay missing.
+        .args(if extra.contains(&"--startup-timeout") { &[][..] } else { &["--startup-timeout", "30"][..] })
+        .args(["--json", "--out", out.to_str().unwrap()])
         .args(extra)
         .output()
         .unwrap()
@@ -191,7 +194,7 @@ fn field_kit_for_five_vehicles_and_a_central_unit() {
 
     // 2. Vehicle 3's credentials used for agent 2: the ACL denies its token and keys.
     let a = agents(1..=5, scenario, &|id| kit.client(&format!("vehicle{}", if id == 2 { 3 } else { id })));
-    let o = plant(scenario, &kit.client("plant"), &out, &[]);
+    let o = plant(scenario, &kit.client("plant"), &out, &["--startup-timeout", "8"]);
     let err = String::from_utf8_lossy(&o.stderr);
     println!("plant with agent 2 on vehicle 3's credentials: {}", err.trim());
     assert!(!o.status.success(), "the plant ran although agent 2 spoke with vehicle 3's credentials");
@@ -253,6 +256,8 @@ fn field_kit_for_a_team_of_seven_with_a_recorder() {
     let file = d.join("live.mcap");
     let rec_args = ["--config", scenario, "--zenoh", &kit.client("recorder"), "--out", file.to_str().unwrap()];
     let (recorder, _lines) = common::recorder(&[&rec_args[..], &team].concat());
+    // Killed if the test fails before it waits for it (an orphan would hold the test's output open).
+    let mut recorder = Guard(vec![recorder]);
     let mut a = Guard(Vec::new());
     for id in 1..=7u16 {
         let cfg = kit.client(&format!("vehicle{id}"));
@@ -264,6 +269,7 @@ fn field_kit_for_a_team_of_seven_with_a_recorder() {
     let csv = std::fs::read_to_string(d.join("o/trajectories.csv")).unwrap();
     let vehicles: std::collections::BTreeSet<&str> = csv.lines().skip(1).filter_map(|l| l.split(',').nth(1)).collect();
     assert_eq!(vehicles.len(), 7, "{vehicles:?}");
+    let recorder = recorder.0.pop().unwrap();
     let rec = common::wait_for(recorder, std::time::Duration::from_secs(60)).expect("the recorder ended");
     let err = String::from_utf8_lossy(&rec.stderr);
     assert!(rec.status.success(), "recorder: {err}");

@@ -269,7 +269,12 @@ fn ticks_are_written_to_the_grid_precision() {
         std::fs::read_to_string(files.iter().find(|f| f.extension().is_some_and(|e| e == "svg")).unwrap()).unwrap();
     let _ = std::fs::remove_dir_all(&out);
     // Every text element's content (plotters writes it on a line of its own).
-    let texts: Vec<&str> = svg.split("<text").skip(1).filter_map(|t| t.split_once('>')?.1.split_once('<')).map(|(t, _)| t.trim()).collect();
+    let texts: Vec<&str> = svg
+        .split("<text")
+        .skip(1)
+        .filter_map(|t| t.split_once('>')?.1.split_once('<'))
+        .map(|(t, _)| t.trim())
+        .collect();
     assert!(texts.contains(&"0.3") && texts.contains(&"0.8") && texts.contains(&"fdi.error"), "{texts:?}");
     assert!(texts.iter().all(|t| !t.contains("0000000") && !t.contains("9999999")), "{texts:?}");
 }

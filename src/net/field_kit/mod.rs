@@ -216,11 +216,10 @@ pub fn parse_vehicles(arg: &str) -> Result<Vec<VehicleId>, FieldKitError> {
 /// `tls/` prefix (the router always listens on TLS).
 pub fn parse_listen(arg: &str) -> Result<SocketAddr, FieldKitError> {
     let trimmed = arg.trim();
-    let a = trimmed
-        .strip_prefix("tls/")
-        .unwrap_or(trimmed)
-        .parse::<SocketAddr>()
-        .map_err(|_| bad("listen", arg, "not an IP address with a port; give e.g. 0.0.0.0:7448 or 10.0.0.1:7448"))?;
+    let a =
+        trimmed.strip_prefix("tls/").unwrap_or(trimmed).parse::<SocketAddr>().map_err(|_| {
+            bad("listen", arg, "not an IP address with a port; give e.g. 0.0.0.0:7448 or 10.0.0.1:7448")
+        })?;
     if a.port() == 0 {
         return Err(bad("listen", arg, "port 0 is no fixed port for the units to dial; give e.g. 7448"));
     }
