@@ -7,6 +7,8 @@
 //!   injection.
 
 pub mod codec;
+#[doc(hidden)]
+pub mod fuzzing;
 pub mod url;
 
 #[cfg(feature = "tcp")]

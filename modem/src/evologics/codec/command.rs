@@ -1,6 +1,7 @@
-//! Commands to the modem: encoded by the driver, parsed incrementally by the simulator.
+//! Commands to the modem: encoded by the driver, and parsed back incrementally (the simulator has its own
+//! parser, `sim::at`).
 
-use super::{CodecError, Frame, Framed, ImFlag, parse_addr, take_framed, take_line, text_line};
+use super::{CodecError, Frame, Framed, ImFlag, parse_addr, skip_rest_of_line, take_framed, take_line, text_line};
 
 /// A command to the modem.
 #[derive(Debug, Clone, PartialEq)]
@@ -51,12 +52,14 @@ impl Command {
     }
 }
 
-/// Incremental parser of commands written to a modem (the simulator's side of the protocol).
+/// Incremental parser of commands written to a modem.
 ///
 /// `AT*SENDIM` is framed by its length field; every other command is one line starting with `AT`.
 #[derive(Debug, Default, Clone)]
 pub struct CommandParser {
     buf: Vec<u8>,
+    /// The rest of a line an error consumed in part is still to come, and is dropped.
+    skip: bool,
 }
 
 const SENDIM_PREFIX: &[u8] = b"AT*SENDIM,";
@@ -75,13 +78,16 @@ impl CommandParser {
     /// The next complete command, an error for a garbled one (consumed), or `None` when more bytes are needed.
     pub fn next_item(&mut self) -> Option<Result<Command, CodecError>> {
         loop {
-            if self.buf.is_empty() {
+            if !skip_rest_of_line(&mut self.buf, &mut self.skip) || self.buf.is_empty() {
                 return None;
             }
             if self.buf.starts_with(SENDIM_PREFIX) {
                 return match take_framed(&mut self.buf, SENDIM_PREFIX.len(), "AT*SENDIM", 3) {
                     Frame::Incomplete => None,
-                    Frame::Broken(e) => Some(Err(e)),
+                    Frame::Broken(e, ended) => {
+                        self.skip = !ended;
+                        Some(Err(e))
+                    }
                     Frame::Done(framed) => Some(sendim(framed)),
                 };
             }
@@ -90,7 +96,10 @@ impl CommandParser {
             }
             let line = match take_line(&mut self.buf)? {
                 Ok(line) => line,
-                Err(e) => return Some(Err(e)),
+                Err(e) => {
+                    self.skip = true;
+                    return Some(Err(e));
+                }
             };
             if line.is_empty() {
                 continue;

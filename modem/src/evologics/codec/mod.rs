@@ -1,12 +1,13 @@
 //! The EvoLogics S2C AT protocol, sans I/O: commands encoded to bytes, and incremental parsers that turn a
-//! byte stream (in pieces of any size) into replies and notifications, or into commands (for the simulator).
+//! byte stream (in pieces of any size) into replies and notifications, or into commands.
 //!
 //! Framing: a line ends in `\r\n` (a bare `\n` is accepted). The data field of `RECVIM`, `RECVIMS`, `RECVPBM`,
 //! `RECV` and `AT*SENDIM` is raw bytes that may contain `,`, `\r` and `\n`: those are framed by their length
 //! field, never by separators. Anything else must be printable ASCII; a line that is not gives
 //! [`CodecError::NonText`], and the parser carries on after it.
 //!
-//! - `command`: [`Command`] (encoded by the driver) and [`CommandParser`] (the simulator's side).
+//! - `command`: [`Command`] (encoded by the driver) and [`CommandParser`] (commands read back; the
+//!   simulator does not use it: it reads commands with its own `sim::at`, so the two sides stay independent).
 //! - `reply`: [`Reply`], [`Notification`], [`Incoming`] and [`ReplyParser`] (the driver's side).
 //! - here: what both share — the limits, [`ImFlag`], [`CodecError`], [`escape`] and the line and
 //!   length-field framing.
@@ -178,8 +179,9 @@ enum Frame {
     Incomplete,
     /// Found (and consumed).
     Done(Framed),
-    /// Broken (and consumed).
-    Broken(CodecError),
+    /// Broken (and consumed); `true` when the consumed bytes reached the end of the broken line, `false`
+    /// when the buffer ended first (the parser then discards the rest of that line as it arrives).
+    Broken(CodecError, bool),
 }
 
 /// Looks for `<keyword>[p<pid>,]<f1>,…,<fn>,<data><eol>` at the start of `buf`, where `f1` is the data
@@ -193,8 +195,8 @@ fn take_framed(buf: &mut Vec<u8>, prefix_len: usize, keyword: &'static str, fiel
         if pos >= buf.len() {
             if pos - prefix_len > MAX_HEADER {
                 let quoted = escape(buf);
-                discard_line(buf, 0);
-                return Frame::Broken(CodecError::TruncatedHeader { keyword, line: quoted, fields });
+                let ended = discard_line(buf, 0);
+                return Frame::Broken(CodecError::TruncatedHeader { keyword, line: quoted, fields }, ended);
             }
             return Frame::Incomplete;
         }
@@ -210,8 +212,8 @@ fn take_framed(buf: &mut Vec<u8>, prefix_len: usize, keyword: &'static str, fiel
             }
         } else if !printable(b) || pos - prefix_len > MAX_HEADER {
             let quoted = escape(&buf[..=pos]);
-            discard_line(buf, pos);
-            return Frame::Broken(CodecError::TruncatedHeader { keyword, line: quoted, fields });
+            let ended = discard_line(buf, pos);
+            return Frame::Broken(CodecError::TruncatedHeader { keyword, line: quoted, fields }, ended);
         }
         pos += 1;
     };
@@ -224,14 +226,17 @@ fn take_framed(buf: &mut Vec<u8>, prefix_len: usize, keyword: &'static str, fiel
         Ok(len) if len <= MAX_DATA => len,
         _ => {
             let value = texts[0].clone();
-            discard_line(buf, data_start);
-            return Frame::Broken(CodecError::BadField {
-                keyword,
-                line: header_quote,
-                field: "length",
-                value,
-                expected: "a number of bytes up to 2048",
-            });
+            let ended = discard_line(buf, data_start);
+            return Frame::Broken(
+                CodecError::BadField {
+                    keyword,
+                    line: header_quote,
+                    field: "length",
+                    value,
+                    expected: "a number of bytes up to 2048",
+                },
+                ended,
+            );
         }
     };
     let end = data_start + len;
@@ -258,17 +263,36 @@ fn missing_terminator(buf: &mut Vec<u8>, keyword: &'static str, len: usize, end:
     let found_end = (end + 8).min(buf.len());
     let found = escape(&buf[end..found_end]);
     let line = escape(&buf[..end]);
-    discard_line(buf, end);
-    Frame::Broken(CodecError::MissingTerminator { keyword, line, len, found })
+    let ended = discard_line(buf, end);
+    Frame::Broken(CodecError::MissingTerminator { keyword, line, len, found }, ended)
 }
 
-/// Drops the buffer up to and including the first `\n` at or after `from` (all of it if there is none).
-fn discard_line(buf: &mut Vec<u8>, from: usize) {
+/// Drops the buffer up to and including the first `\n` at or after `from` (all of it if there is none);
+/// true when it found that `\n` (false: the rest of the line is still to come).
+fn discard_line(buf: &mut Vec<u8>, from: usize) -> bool {
     let from = from.min(buf.len());
     match buf[from..].iter().position(|&b| b == b'\n') {
-        Some(i) => drop(buf.drain(..from + i + 1)),
-        None => buf.clear(),
+        Some(i) => {
+            buf.drain(..from + i + 1);
+            true
+        }
+        None => {
+            buf.clear();
+            false
+        }
     }
+}
+
+/// After an error that consumed a line only in part (its end had not arrived), drops the rest of that line
+/// as it arrives: false while the end is still missing (the buffer is then empty).
+fn skip_rest_of_line(buf: &mut Vec<u8>, skipping: &mut bool) -> bool {
+    if *skipping {
+        if !discard_line(buf, 0) {
+            return false;
+        }
+        *skipping = false;
+    }
+    true
 }
 
 /// Takes the next `\n`-terminated line (without `\r\n`/`\n`) off the buffer, or reports an overlong one.

@@ -1,9 +1,9 @@
-//! The modem's output: replies and notifications, parsed incrementally by the driver and encoded by the
-//! simulator.
+//! The modem's output: replies and notifications, parsed incrementally by the driver (and encoded, for
+//! tests; the simulator writes its lines with its own `sim::at`).
 
 use std::fmt::Write as _;
 
-use super::{CodecError, Frame, Framed, ImFlag, parse_addr, take_framed, take_line, text_line};
+use super::{CodecError, Frame, Framed, ImFlag, parse_addr, skip_rest_of_line, take_framed, take_line, text_line};
 
 /// The synchronous answer to a command.
 #[derive(Debug, Clone, PartialEq)]
@@ -351,6 +351,8 @@ fn recv_frame(kind: RecvKind, framed: Framed) -> Result<RecvFrame, CodecError> {
 #[derive(Debug, Default, Clone)]
 pub struct ReplyParser {
     buf: Vec<u8>,
+    /// The rest of a line an error consumed in part is still to come, and is dropped.
+    skip: bool,
 }
 
 impl ReplyParser {
@@ -373,14 +375,17 @@ impl ReplyParser {
     /// when more bytes are needed.
     pub fn next_item(&mut self) -> Option<Result<Incoming, CodecError>> {
         loop {
-            if self.buf.is_empty() {
+            if !skip_rest_of_line(&mut self.buf, &mut self.skip) || self.buf.is_empty() {
                 return None;
             }
             for (prefix, kind) in RECV_PREFIXES {
                 if self.buf.starts_with(prefix) {
                     return match take_framed(&mut self.buf, prefix.len(), kind.keyword(), kind.header_fields()) {
                         Frame::Incomplete => None,
-                        Frame::Broken(e) => Some(Err(e)),
+                        Frame::Broken(e, ended) => {
+                            self.skip = !ended;
+                            Some(Err(e))
+                        }
                         Frame::Done(framed) => {
                             Some(recv_frame(kind, framed).map(|f| Incoming::Notification(Notification::Recv(f))))
                         }
@@ -392,7 +397,10 @@ impl ReplyParser {
             }
             let line = match take_line(&mut self.buf)? {
                 Ok(line) => line,
-                Err(e) => return Some(Err(e)),
+                Err(e) => {
+                    self.skip = true;
+                    return Some(Err(e));
+                }
             };
             if line.is_empty() {
                 continue;

@@ -204,8 +204,35 @@ fn an_overlong_line_is_reported_and_dropped() {
     let mut p = ReplyParser::new();
     p.push(&vec![b'A'; MAX_LINE + 1]);
     assert!(matches!(p.next_item(), Some(Err(CodecError::Overlong { len, .. })) if len == MAX_LINE + 1));
-    p.push(b"OK\r\n");
+    // The rest of the overlong line is dropped when it arrives, not read as a line of its own.
+    p.push(b"AOK");
+    assert_eq!(p.next_item(), None);
+    p.push(b"\r\nOK\r\n");
     assert_eq!(p.next_item(), Some(Ok(Incoming::Reply(Reply::Ok))));
+    assert_eq!(p.next_item(), None);
+}
+
+/// A line broken before its end arrived (a header longer than the limit, here) is dropped to its end
+/// whether the bytes come at once or one by one: the tail is never read as a line of its own (the byte-wise
+/// reader used to resynchronise mid-line and report the tail as a value).
+#[test]
+fn a_line_broken_before_its_end_is_dropped_to_its_end_however_it_arrives() {
+    let mut stream = b"RECVIM,".to_vec();
+    stream.extend(std::iter::repeat_n(b'7', 200));
+    stream.extend_from_slice(b"tail\r\nOK\r\n");
+    let whole = parse_all(&stream);
+    let mut p = ReplyParser::new();
+    let mut split = Vec::new();
+    for b in &stream {
+        p.push(std::slice::from_ref(b));
+        split.extend(std::iter::from_fn(|| p.next_item()));
+    }
+    assert_eq!(whole.len(), 2, "{whole:?}");
+    assert!(matches!(whole[0], Err(CodecError::TruncatedHeader { .. })), "{whole:?}");
+    assert_eq!(whole[1], Ok(Incoming::Reply(Reply::Ok)));
+    assert_eq!(split.len(), 2, "{split:?}");
+    assert!(matches!(split[0], Err(CodecError::TruncatedHeader { .. })), "{split:?}");
+    assert_eq!(split[1], Ok(Incoming::Reply(Reply::Ok)));
 }
 
 #[test]

@@ -14,6 +14,11 @@
 //!
 //! Faults ([`Fault`], injected per address with [`Sim::inject`], consumed in order) and a seeded,
 //! deterministic fraction of dropped deliveries ([`SimConfig::drop_fraction`]).
+//!
+//! The simulator reads the commands and writes its lines with its own reading of the S2C grammar
+//! ([`at`]), never with the driver's codec: a framing bug shared by both would pass every driver test.
+
+pub mod at;
 
 use std::collections::{BTreeMap, VecDeque};
 use std::net::SocketAddr;
@@ -25,10 +30,8 @@ use tokio::net::{TcpListener, TcpStream};
 use tokio::sync::mpsc;
 use tokio::task::AbortHandle;
 
-use super::codec::{
-    Command, CommandParser, ImFlag, Incoming, MAX_IM_PAYLOAD, Notification, RecvFrame, RecvKind, Reply,
-};
 use super::url::Endpoint;
+use at::{Flag, HostCommand, HostReader, IM_PAYLOAD_MAX, RecvIm};
 
 /// How the simulated modems behave.
 #[derive(Debug, Clone, PartialEq)]
@@ -141,9 +144,7 @@ impl State {
     }
 
     fn line(&self, address: u8, line: &str) -> bool {
-        let mut bytes = line.as_bytes().to_vec();
-        bytes.extend_from_slice(b"\r\n");
-        self.write(address, bytes)
+        self.write(address, at::line(line))
     }
 }
 
@@ -282,7 +283,7 @@ async fn accept_loop(listener: TcpListener, assign: Assign, state: Shared) {
 /// One modem's connection.
 async fn serve(stream: TcpStream, address: u8, id: u64, mut rx: mpsc::UnboundedReceiver<Out>, state: Shared) {
     let (mut rd, mut wr) = stream.into_split();
-    let mut parser = CommandParser::new();
+    let mut parser = HostReader::default();
     let mut buf = vec![0u8; 4096];
     'conn: loop {
         tokio::select! {
@@ -297,8 +298,8 @@ async fn serve(stream: TcpStream, address: u8, id: u64, mut rx: mpsc::UnboundedR
             r = rd.read(&mut buf) => match r {
                 Ok(0) | Err(_) => break 'conn,
                 Ok(n) => {
-                    parser.push(&buf[..n]);
-                    while let Some(cmd) = parser.next_item() {
+                    parser.feed(&buf[..n]);
+                    while let Some(cmd) = parser.next_command() {
                         if !command(&state, address, id, cmd) {
                             break 'conn;
                         }
@@ -316,14 +317,14 @@ async fn serve(stream: TcpStream, address: u8, id: u64, mut rx: mpsc::UnboundedR
 }
 
 /// Executes one command from `address`; false: close the connection.
-fn command(state: &Shared, address: u8, id: u64, cmd: Result<Command, super::codec::CodecError>) -> bool {
+fn command(state: &Shared, address: u8, id: u64, cmd: HostCommand) -> bool {
     let mut st = lock(state);
     if st.conns.get(&address).is_none_or(|c| c.id != id) {
         // Replaced by a newer connection.
         return false;
     }
     st.stats.commands += 1;
-    let is_send = matches!(cmd, Ok(Command::SendIm { .. }));
+    let is_send = matches!(cmd, HostCommand::SendIm { .. });
     // The fault that applies to this command, if any.
     let mut fault = None;
     if let Some(queue) = st.faults.get_mut(&address)
@@ -355,22 +356,18 @@ fn command(state: &Shared, address: u8, id: u64, cmd: Result<Command, super::cod
         }
         _ => {}
     }
-    let cmd = match cmd {
-        Ok(cmd) => cmd,
-        Err(_) => {
+    match cmd {
+        HostCommand::Malformed => {
             st.stats.command_errors += 1;
             st.line(address, "ERROR WRONG FORMAT");
-            return true;
         }
-    };
-    match cmd {
-        Command::QueryAddress => {
+        HostCommand::QueryAddress => {
             st.line(address, &address.to_string());
         }
-        Command::Other(_) => {
+        HostCommand::Unsupported => {
             st.line(address, "ERROR UNSUPPORTED COMMAND");
         }
-        Command::SendIm { dst, flag, data } => {
+        HostCommand::SendIm { dst, flag, data } => {
             match &fault {
                 Some(Fault::BusyNextSend) => {
                     st.stats.busy += 1;
@@ -384,7 +381,7 @@ fn command(state: &Shared, address: u8, id: u64, cmd: Result<Command, super::cod
                 }
                 _ => {}
             }
-            if data.len() > MAX_IM_PAYLOAD {
+            if data.len() > IM_PAYLOAD_MAX {
                 st.line(address, "ERROR WRONG FORMAT");
                 return true;
             }
@@ -394,7 +391,7 @@ fn command(state: &Shared, address: u8, id: u64, cmd: Result<Command, super::cod
                 *s += 1;
                 *s
             };
-            st.write(address, Incoming::Reply(Reply::Ok).encode());
+            st.line(address, "OK");
             let duration_us = airtime_us(data.len());
             if st.cfg.notifications {
                 st.line(address, &format!("SENDSTART,{dst},im,{duration_us},0"));
@@ -421,7 +418,7 @@ fn command(state: &Shared, address: u8, id: u64, cmd: Result<Command, super::cod
 struct Delivery {
     src: u8,
     dst: u8,
-    flag: ImFlag,
+    flag: Flag,
     data: Vec<u8>,
     seq: u64,
     duration_us: u64,
@@ -454,21 +451,17 @@ async fn deliver(state: Shared, delay: Duration, d: Delivery) {
             st.line(r, "RECVSTART");
             st.line(r, &format!("RECVEND,{},{},{rssi},{integrity}", d.seq * 1_000_000, d.duration_us));
         }
-        let frame = RecvFrame {
-            kind: RecvKind::Im,
+        let frame = RecvIm {
             src: d.src,
             dst: d.dst,
-            flag: Some(d.flag),
-            duration_us: Some(d.duration_us),
-            timestamp_us: None,
-            bitrate: None,
-            propagation_us: None,
+            flag: d.flag,
+            duration_us: d.duration_us,
             rssi,
             integrity,
             velocity: 0.0,
-            data: d.data.clone(),
+            data: &d.data,
         };
-        if st.write(r, Incoming::Notification(Notification::Recv(frame)).encode()) {
+        if st.write(r, frame.bytes()) {
             st.stats.deliveries += 1;
             delivered = true;
         }
@@ -476,10 +469,8 @@ async fn deliver(state: Shared, delay: Duration, d: Delivery) {
     if st.cfg.notifications {
         st.line(d.src, &format!("SENDEND,{},im,{},{}", d.dst, d.seq * 1_000_000, d.duration_us));
     }
-    if d.flag == ImFlag::Ack && d.dst != 255 {
-        let report =
-            if delivered { Notification::DeliveredIm { dst: d.dst } } else { Notification::FailedIm { dst: d.dst } };
-        if d.lose_report || !st.write(d.src, Incoming::Notification(report).encode()) {
+    if d.flag == Flag::Ack && d.dst != 255 {
+        if d.lose_report || !st.write(d.src, at::delivery_report(d.dst, delivered)) {
             st.stats.lost_reports += 1;
         } else if delivered {
             st.stats.delivered_reports += 1;
