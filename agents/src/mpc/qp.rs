@@ -560,4 +560,6 @@ impl MpcQp {
 }
 
 #[cfg(test)]
+mod oracle;
+#[cfg(test)]
 mod tests;
