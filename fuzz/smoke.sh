@@ -1,19 +1,25 @@
 #!/usr/bin/env bash
 # Fuzz smoke: every cargo-fuzz target for a bounded number of runs (default 20000; FUZZ_RUNS overrides),
 # starting from the committed corpus, which it does not modify. Needs the nightly toolchain and cargo-fuzz;
-# without them it says so on one line and exits 0.
+# without them it fails (exit 2) naming what is missing: a smoke that did not run must never look like one
+# that passed. It is run by hand (see README.md, "Commands"), not by tests/run-all.sh, whose stable
+# corpus replay needs neither.
 # Usage: fuzz/smoke.sh [target...]       (from anywhere)
 set -euo pipefail
 cd "$(dirname "$0")"
-if ! cargo +nightly --version >/dev/null 2>&1 || ! cargo +nightly fuzz --version >/dev/null 2>&1; then
-    echo "fuzz smoke: skipped (no nightly toolchain)"
-    exit 0
+if ! cargo +nightly --version >/dev/null 2>&1; then
+    echo "fuzz smoke: cannot run: no nightly toolchain (rustup toolchain install nightly)" >&2
+    exit 2
+fi
+if ! cargo +nightly fuzz --version >/dev/null 2>&1; then
+    echo "fuzz smoke: cannot run: no cargo-fuzz (cargo install cargo-fuzz)" >&2
+    exit 2
 fi
 export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-$HOME/.cache/auv-testbed/fuzz-target}"
 runs="${FUZZ_RUNS:-20000}"
 targets=("$@")
 [ ${#targets[@]} -gt 0 ] || mapfile -t targets < <(cargo +nightly fuzz list)
-declare -A max_len=([wire]=512 [frame]=1024 [vesc]=16 [candump]=128 [bridge_config]=4096 [link_profile]=4096 [scenario]=4096)
+declare -A max_len=([wire]=512 [frame]=1024 [vesc]=16 [candump]=128 [bridge_config]=4096 [link_profile]=4096 [scenario]=4096 [at_reply]=1024)
 nice -n 19 cargo +nightly fuzz build -a --target-dir "$CARGO_TARGET_DIR"
 for t in "${targets[@]}"; do
     work="$(mktemp -d)"

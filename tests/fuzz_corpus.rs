@@ -19,6 +19,26 @@ fn scenario_corpus() {
     replay(&corpus("scenario"), |b| utf8(b, fuzzing::scenario));
 }
 
+#[test]
+fn at_reply_corpus() {
+    replay(&corpus("at_reply"), auv_modem::evologics::fuzzing::at_reply);
+}
+
+/// The replay cannot pass on a decoder that rejects everything: a corpus of one seed that does not decode
+/// fails it, and so does a corpus without seeds.
+#[test]
+fn a_seed_that_does_not_decode_fails_the_replay() {
+    let d = std::env::temp_dir().join(format!("auvtb-fuzz-replay-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    std::fs::write(d.join("seed-garbage"), b"\xff\x00 not a message").unwrap();
+    let replayed = |dir: &std::path::Path| std::panic::catch_unwind(|| replay(dir, fuzzing::wire));
+    assert!(replayed(&d).is_err(), "a seed that does not decode passed");
+    std::fs::rename(d.join("seed-garbage"), d.join("0123abcd")).unwrap();
+    assert!(replayed(&d).is_err(), "a corpus without seeds passed");
+    let _ = std::fs::remove_dir_all(&d);
+}
+
 /// Writes the hand-made seeds of every target into `fuzz/corpus/<target>/seed-*` (real encoded messages,
 /// frames and lines, and the shipped config files). Run once before fuzzing a fresh corpus:
 /// `cargo test --test fuzz_corpus -- --ignored write_seeds`.
@@ -31,7 +51,8 @@ fn write_seeds() {
     use auv_bridge::codec::{Command, Feedback, Frame, VescCodec, candump_line};
     use auv_plant::VehicleId;
     use auv_plant::wire::{ClockMsg, CommandMsg, Header, MeasurementMsg, TeamId, TruthMsg, encode};
-    use auv_testbed::net::messages::{SummaryMsg, TxMsg};
+    use auv_testbed::net::digest::ConfigDigestMsg;
+    use auv_testbed::net::messages::{DeliveryEvent, FdiMsg, LinkEventsMsg, RxMsg, RxShare, SummaryMsg, TxMsg};
 
     let write = |target: &str, name: &str, bytes: &[u8]| {
         let dir = corpus(target);
@@ -75,16 +96,74 @@ fn write_seeds() {
     write("wire", "tx", &encode(h(3), &TxMsg { share: Some(share.clone()) }));
     write("wire", "tx-none", &encode(h(3), &TxMsg { share: None }));
     let summary: SummaryMsg = serde_json::from_value(serde_json::json!({
-        "solve_times": [0.001, 0.002], "fallbacks": 0, "failed_steps": 0, "messages_offered": 10,
-        "fdi_deliveries": 1, "riccati_iterations": 12, "predicted_spectral_radius": 0.9, "absent_neighbours": 0,
-        "redesigns": 1, "redesign_iterations": 9, "predicted_cost": 12.5, "alpha": [0.2, 0.8],
-        "fdi_events": [{ "vehicle": 2, "step": 80, "gamma_hat": [0.6, 1.0, 1.0], "delay": 1.4 }],
-        "silent_steps": 0, "rejected": 0, "first_error": "none",
+        "stats": {
+            "solve_times": [0.001, 0.002], "fallbacks": 0, "failed_steps": 0, "messages_offered": 10,
+            "fdi_deliveries": 1, "riccati_iterations": 12, "predicted_spectral_radius": 0.9,
+            "absent_neighbour_steps": 0, "redesigns": 1, "redesign_iterations": 9, "predicted_cost": 12.5,
+            "alpha": [0.2, 0.8],
+            "fdi_events": [{ "vehicle": 2, "step": 80, "gamma_hat": [0.6, 1.0, 1.0], "delay": 1.4 }]
+        },
+        "silent_steps": 0, "skipped_steps": 0, "rejected": 0, "first_error": "none",
         "links": { "profile": "wl-m64", "totals": auv_agents::link::LinkStats::default(), "links": [],
                    "too_large": 0, "largest_share_bytes": 50, "unencodable": 0 }
     }))
     .unwrap();
     write("wire", "summary", &encode(h(1), &summary));
+    let rx = RxMsg { arrivals: vec![RxShare { src: 2, sent_step: 41, share: share.clone() }] };
+    write("wire", "rx", &encode(h(0), &rx));
+    write("wire", "rx-empty", &encode(h(0), &RxMsg { arrivals: Vec::new() }));
+    let events = LinkEventsMsg {
+        delivered: vec![DeliveryEvent { src: 1, dst: 2, sent_step: 41, delay_s: 0.35 }],
+        dropped: vec![auv_lockstep::links::PacketDrop {
+            src: id(3),
+            dst: Some(id(4)),
+            sent_step: 40,
+            reason: auv_agents::link::DropReason::Collision,
+            time: 8.3,
+        }],
+    };
+    write("wire", "link-events", &encode(h(0), &events));
+    let fdi = auv_agents::stats::FdiEvent { vehicle: 2, step: 80, gamma_hat: [0.6, 1.0, 1.0], delay: Some(1.4) };
+    write("wire", "fdi", &encode(h(2), &FdiMsg(fdi)));
+    let digest = ConfigDigestMsg {
+        config: "0123456789abcdef".into(),
+        scheme: "mpc-semi".into(),
+        seed: 1,
+        version: "auvtb 0.1.0 (abc1234)".into(),
+    };
+    write("wire", "config-digest", &encode(h(3), &digest));
+    let can = auv_bridge::msg::CanFramesMsg {
+        id: 2,
+        iface: "vcan0".into(),
+        frames: vec![auv_bridge::msg::CanFrameRecord {
+            t_us: 1_700_000_000_000_000,
+            tx: true,
+            id: 0x117,
+            extended: true,
+            rtr: false,
+            error: false,
+            len: 4,
+            data: vec![0, 0, 0xc7, 0x38],
+        }],
+        lost: 0,
+    };
+    write("wire", "can-frames", &encode(h(2), &can));
+
+    // at_reply: what an S2C modem writes (replies, delivery reports, a RECVIM whose data holds the line
+    // separators, a notification), as one stream and line by line.
+    let at_lines: [(&str, &[u8]); 7] = [
+        ("ok", b"OK\r\n"),
+        ("error", b"ERROR WRONG FORMAT\r\n"),
+        ("busy", b"BUSY delivering data to address 2\r\n"),
+        ("address", b"3\r\n"),
+        ("delivered", b"DELIVEREDIM,2\r\nFAILEDIM,4\r\n"),
+        ("recvim", b"RECVIM,6,1,2,ack,420000,-50,180,0.00,a,\r\nb\n\r\n"),
+        ("sendstart", b"SENDSTART,2,im,400000,0\r\n"),
+    ];
+    for (name, bytes) in at_lines {
+        write("at_reply", name, bytes);
+    }
+    write("at_reply", "stream", &at_lines.iter().flat_map(|(_, b)| b.iter().copied()).collect::<Vec<u8>>());
 
     // frame: the shares of each scheme family, a gain message, a command frame.
     let state = Share { state: share.state, ..Share::default() };
@@ -122,7 +201,14 @@ fn write_seeds() {
         let mut b = f.id.to_be_bytes().to_vec();
         b.extend([flags, f.len]);
         b.extend(f.data);
-        write("vesc", name, &b);
+        // The standard, RTR and error frames are not VESC messages: kept as inputs the decoder must refuse
+        // (not `seed-*`, which the replay requires to decode).
+        if f.extended && !f.rtr && !f.error {
+            write("vesc", name, &b);
+        } else {
+            let dir = corpus("vesc");
+            std::fs::write(dir.join(format!("reject-{name}")), &b).unwrap();
+        }
         let t = 1_700_000_000_000_000 + 20_000 * i as u64;
         write("candump", name, candump_line(t, "vcan0", f).as_bytes());
     }

@@ -1,6 +1,6 @@
 //! Fuzzing oracles for this crate's decoders, shared by the cargo-fuzz targets (`fuzz/`) and the stable
 //! corpus-replay tests. Each function takes arbitrary input, must never panic on it, and panics only when
-//! an oracle fails: that is a bug.
+//! an oracle fails: that is a bug. Each returns whether the input decoded.
 
 use crate::link::{AcousticChannel, LinkProfile, frame};
 use auv_plant::VehicleId;
@@ -9,9 +9,11 @@ use auv_plant::VehicleId;
 ///
 /// A share frame that decodes must re-encode; the re-encoded frame decodes to the same share and is a fixed
 /// point of encode ∘ decode (the encoder may merge equal plan runs, so it need not equal the input). A
-/// command frame that decodes must re-encode to exactly the input bytes.
-pub fn frame(bytes: &[u8]) {
-    if let Ok(f) = frame::decode(bytes) {
+/// command frame that decodes must re-encode to exactly the input bytes. True when either decoded.
+pub fn frame(bytes: &[u8]) -> bool {
+    let share = frame::decode(bytes);
+    if let Ok(f) = &share {
+        let f = f.clone();
         let again = frame::encode(f.src, u64::from(f.step), &f.share)
             .unwrap_or_else(|e| panic!("decoded share frame does not re-encode: {e}"));
         assert!(again.len() <= bytes.len(), "re-encoding grew the frame");
@@ -20,18 +22,20 @@ pub fn frame(bytes: &[u8]) {
         let third = frame::encode(back.src, u64::from(back.step), &back.share);
         assert_eq!(third.as_ref(), Ok(&again), "share frame encoding is not a fixed point");
     }
-    if let Ok((src, step, commands)) = frame::decode_commands(bytes) {
-        let again = frame::encode_commands(src, u64::from(step), &commands)
+    let commands = frame::decode_commands(bytes);
+    if let Ok((src, step, commands)) = &commands {
+        let again = frame::encode_commands(*src, u64::from(*step), commands)
             .unwrap_or_else(|e| panic!("decoded command frame does not re-encode: {e}"));
         assert_eq!(again, bytes, "command frame round trip changed the bytes");
     }
+    share.is_ok() || commands.is_ok()
 }
 
 /// A link profile that parses and validates must be usable: the channel accepts it for a team holding every
 /// vehicle it names (exactly the TDMA slot owners when it lists them), and the derived figures are
-/// well-formed.
-pub fn link_profile(text: &str) {
-    let Ok(p) = LinkProfile::from_toml_str(text) else { return };
+/// well-formed. True when the profile parsed and validated.
+pub fn link_profile(text: &str) -> bool {
+    let Ok(p) = LinkProfile::from_toml_str(text) else { return false };
     let named: Vec<VehicleId> = p
         .links
         .iter()
@@ -65,4 +69,5 @@ pub fn link_profile(text: &str) {
     if let (true, Err(e)) = (complete, AcousticChannel::new(p, &ids, 1)) {
         panic!("validated profile rejected by the channel for team {ids:?}: {e}");
     }
+    true
 }

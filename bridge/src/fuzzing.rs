@@ -1,6 +1,6 @@
 //! Fuzzing oracles for this crate's decoders, shared by the cargo-fuzz targets (`fuzz/`) and the stable
 //! corpus-replay tests. Each function takes arbitrary input, must never panic on it, and panics only when
-//! an oracle fails: that is a bug.
+//! an oracle fails: that is a bug. Each returns whether the input decoded.
 
 use crate::codec::{Frame, Message, VescCodec, candump_line, parse_candump_line};
 use crate::config::BridgeFile;
@@ -29,8 +29,9 @@ thread_local! {
 }
 
 /// The VESC codec on an arbitrary frame: exactly one counter moves per decode, and a frame that decodes
-/// re-encodes (by signals and as a typed message) to a frame that decodes to the same values.
-pub fn vesc(bytes: &[u8]) {
+/// re-encodes (by signals and as a typed message) to a frame that decodes to the same values. True when
+/// the frame decoded.
+pub fn vesc(bytes: &[u8]) -> bool {
     let f = frame_from_bytes(bytes);
     CODEC.with(|c| {
         let total = |c: &VescCodec| {
@@ -40,7 +41,7 @@ pub fn vesc(bytes: &[u8]) {
         let before = total(c);
         let r = c.decode_signals(&f);
         assert_eq!(total(c), before + 1, "a decode must move exactly one counter");
-        let Ok((cmd, node, name, values)) = r else { return };
+        let Ok((cmd, node, name, values)) = r else { return false };
         let re = c.encode_signals(cmd, node, &values).unwrap_or_else(|e| panic!("{name} does not re-encode: {e}"));
         assert_eq!((re.id, re.len, re.extended), (f.id & 0x1FFF_FFFF, f.len, true), "{name}: frame header changed");
         let back = c.decode_signals(&re).unwrap_or_else(|e| panic!("re-encoded {name} rejected: {e}"));
@@ -52,29 +53,32 @@ pub fn vesc(bytes: &[u8]) {
         };
         let typed = typed.unwrap_or_else(|e| panic!("{name}: typed message does not re-encode: {e}"));
         assert_eq!(c.decode(&typed), Ok((n, msg)), "{name}: typed round trip changed the message");
-    });
+        true
+    })
 }
 
 /// A candump line that parses re-formats to a line that parses to the same (time, interface, frame), and
-/// formatting that gives the same line again.
-pub fn candump(text: &str) {
-    let Ok((t, iface, frame)) = parse_candump_line(text) else { return };
+/// formatting that gives the same line again. True when the line parsed.
+pub fn candump(text: &str) -> bool {
+    let Ok((t, iface, frame)) = parse_candump_line(text) else { return false };
     let line = candump_line(t, &iface, &frame);
     let back = parse_candump_line(&line).unwrap_or_else(|e| panic!("re-formatted line rejected: {e}"));
     assert_eq!(back, (t, iface.clone(), frame), "candump round trip changed the frame");
     assert_eq!(candump_line(back.0, &back.1, &back.2), line, "candump formatting is not a fixed point");
+    true
 }
 
 /// A bridge config that parses and validates drives its curves and, when its layout has full rank, an
-/// allocation whose thrusts stay finite and inside each thruster's range.
-pub fn bridge_config(text: &str) {
-    let Ok(file) = BridgeFile::parse(text) else { return };
+/// allocation whose thrusts stay finite and inside each thruster's range. True when the file parsed and
+/// validated.
+pub fn bridge_config(text: &str) -> bool {
+    let Ok(file) = BridgeFile::parse(text) else { return false };
     for c in &file.curve {
         for p in &c.points {
             let _ = (c.command(p[0]), c.thrust(p[1]));
         }
     }
-    let Ok(a) = file.allocation() else { return };
+    let Ok(a) = file.allocation() else { return true };
     let taus = [[0.0, 0.0, 0.0], [400.0, 0.0, 0.0], [0.0, -400.0, 0.0], [0.0, 0.0, 100.0], [1e9, -1e9, 1e9]];
     for tau in taus.map(Vector3::from) {
         let r = a.allocate(&tau);
@@ -83,4 +87,5 @@ pub fn bridge_config(text: &str) {
             assert!(*f >= t.min && *f <= t.max, "τ {tau:?}: thrust {f} outside [{}, {}]", t.min, t.max);
         }
     }
+    true
 }
