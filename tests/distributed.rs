@@ -179,15 +179,16 @@ fn the_plant_names_missing_agents() {
     assert!(err.contains("agent 2") && err.contains("agent 5") && !err.contains("agent 1,"), "{err}");
 }
 
-/// A Python eclipse-zenoh client reads and writes the wire format of the Rust processes. Skipped (with a
-/// message) when the Python packages are missing, unless AUVTB_REQUIRE_PYTHON is set (the test script sets it
-/// after installing them).
+/// A Python eclipse-zenoh client reads and writes the wire format of the Rust processes. Without the Python
+/// packages it fails, unless the run allows skips (`common::missing_prerequisite`).
 #[test]
 fn python_client_interoperates() {
     let have = Command::new("python3").args(["-c", "import zenoh, cbor2"]).status().is_ok_and(|s| s.success());
     if !have {
-        assert!(std::env::var_os("AUVTB_REQUIRE_PYTHON").is_none(), "python3 with eclipse-zenoh and cbor2 is required");
-        eprintln!("skipped: python3 with eclipse-zenoh and cbor2 not found (pip install eclipse-zenoh cbor2)");
+        common::missing_prerequisite(
+            "python3 with eclipse-zenoh and cbor2 not found",
+            "pip install eclipse-zenoh cbor2",
+        );
         return;
     }
     let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
@@ -232,14 +233,13 @@ fn python_client_interoperates() {
 }
 
 /// Router, plant and agents in three network namespaces joined by veth pairs, as on three machines. Needs
-/// root and iproute2; skipped otherwise (unless AUVTB_REQUIRE_NETNS is set).
+/// root and iproute2; fails without them unless the run allows skips (`common::missing_prerequisite`).
 #[test]
 fn across_network_namespaces() {
     let ok = Command::new("ip").args(["netns", "add", "auvtb-probe"]).status().is_ok_and(|s| s.success());
     let _ = Command::new("ip").args(["netns", "del", "auvtb-probe"]).status();
     if !ok {
-        assert!(std::env::var_os("AUVTB_REQUIRE_NETNS").is_none(), "network namespaces are required");
-        eprintln!("skipped: cannot create network namespaces (needs root and iproute2)");
+        common::missing_prerequisite("cannot create network namespaces", "run as root with iproute2 installed");
         return;
     }
     let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());

@@ -24,14 +24,11 @@ struct Kit {
 
 impl Kit {
     /// `auvtb zenoh-config field ARGS --listen 127.0.0.1:PORT --connect localhost --out DIR/kit`, then
-    /// `sh make-certs.sh`. `None` (test skipped) without openssl unless `AUVTB_REQUIRE_OPENSSL` is set.
+    /// `sh make-certs.sh`. Without openssl: a failure, or `None` (test skipped) if the run allows skips
+    /// (`common::missing_prerequisite`).
     fn make(d: &Path, args: &[&str]) -> Option<Kit> {
         if Command::new("openssl").arg("version").output().is_err() {
-            assert!(
-                std::env::var_os("AUVTB_REQUIRE_OPENSSL").is_none(),
-                "AUVTB_REQUIRE_OPENSSL is set but openssl is missing"
-            );
-            println!("skipped: no openssl");
+            common::missing_prerequisite("no openssl", "apt-get install openssl");
             return None;
         }
         let (dir, port) = (d.join("kit"), free_port());

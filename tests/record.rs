@@ -28,8 +28,7 @@ fn recorded_run(name: &str, seconds: f64, extra: &[&str]) -> (std::path::PathBuf
 fn pythons_mcap_reader_finds_every_channel_with_steps_times_vehicles_messages() {
     let have = Command::new("python3").args(["-c", "import mcap"]).status().is_ok_and(|s| s.success());
     if !have {
-        assert!(std::env::var_os("AUVTB_REQUIRE_PYTHON").is_none(), "python3 with the mcap package is required");
-        eprintln!("skipped: python3 with the mcap package not found (pip install mcap)");
+        common::missing_prerequisite("python3 with the mcap package not found", "pip install mcap");
         return;
     }
     let (_d, file) = recorded_run("mcap-python", 10.0, &[]);
@@ -225,12 +224,15 @@ fn bad_record_and_replay_arguments_are_one_line_errors() {
 
 /// The channel's per-packet outcomes (`link/0/events`) account for every packet of the formation graph's
 /// links: on a lossy profile, the deliveries and drops the recording lists per directed link are the
-/// engine's own counters in metrics.json (an independent tally: counters kept by the engine, events
-/// logged packet by packet), every delay is positive, and something was dropped, with a reason.
+/// engine's own counters in metrics.json, every delay is positive, and something was dropped, with a
+/// reason. Events and counters are two records of one decision of the engine; the independent tally is
+/// the receivers' side: the shares each agent was handed on `link/<dst>/rx`, counted per sender, are the
+/// deliveries on each link, and every one of them is a share its sender offered (`<role>/<src>/tx`) at the
+/// step it says, at most once.
 #[test]
 fn link_events_account_for_every_packet_of_the_graphs_links() {
     use auv_plant::wire::{TeamId, decode};
-    use auv_testbed::net::messages::LinkEventsMsg;
+    use auv_testbed::net::messages::{LinkEventsMsg, RxMsg, TxMsg};
     let (d, file) = recorded_run("link-events", 20.0, &["--links", "evologics-s2c-im"]);
     let rec = replay::read_file(&file).unwrap();
     let team = TeamId::new("t1").unwrap();
@@ -254,6 +256,34 @@ fn link_events_account_for_every_packet_of_the_graphs_links() {
     }
     assert_eq!(steps, 100);
     assert!(!reasons.is_empty(), "nothing was dropped on the lossy profile");
+    // The receivers' tally, and the senders' offers it must come from.
+    let mut received: std::collections::BTreeMap<(u64, u64), u64> = Default::default();
+    let mut handed: std::collections::BTreeSet<(u64, u64, u64)> = Default::default();
+    let mut offered: std::collections::BTreeSet<(u64, u64)> = Default::default();
+    for m in &rec.messages {
+        let parts: Vec<&str> = m.topic.split('/').collect();
+        match parts[..] {
+            ["auvtb", "t1", "link", dst, "rx"] => {
+                let dst: u64 = dst.parse().unwrap();
+                let (_, rx) = decode::<RxMsg>(&m.data, &team, None).unwrap();
+                for a in rx.arrivals {
+                    *received.entry((u64::from(a.src), dst)).or_default() += 1;
+                    assert!(handed.insert((u64::from(a.src), dst, a.sent_step)), "share handed twice: {a:?} to {dst}");
+                }
+            }
+            ["auvtb", "t1", _, src, "tx"] => {
+                let (h, tx) = decode::<TxMsg>(&m.data, &team, None).unwrap();
+                if tx.share.is_some() {
+                    offered.insert((src.parse().unwrap(), h.k));
+                }
+            }
+            _ => {}
+        }
+    }
+    assert!(!offered.is_empty() && !handed.is_empty(), "no tx or rx traffic recorded");
+    for (src, dst, k) in &handed {
+        assert!(offered.contains(&(*src, *k)), "{dst} was handed a share {src} never offered at step {k}");
+    }
     let metrics: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(d.join("o/metrics.json")).unwrap()).unwrap();
     let mut compared = 0;
@@ -265,6 +295,7 @@ fn link_events_account_for_every_packet_of_the_graphs_links() {
         }
         compared += 1;
         assert_eq!(delivered.get(&key).copied().unwrap_or(0), l["delivered"].as_u64().unwrap(), "{key:?}: {l}");
+        assert_eq!(received.get(&key).copied().unwrap_or(0), l["delivered"].as_u64().unwrap(), "{key:?} received: {l}");
         let at_receiver: u64 = ["loss", "collision", "out_of_range", "outage", "half_duplex"]
             .iter()
             .map(|r| l["dropped"][r].as_u64().unwrap_or(0))

@@ -12,14 +12,17 @@ if ! python3 -c "import zenoh, cbor2, mcap" 2>/dev/null; then
   echo "== installing eclipse-zenoh, cbor2 and mcap (PyPI)"
   python3 -m pip install --quiet --disable-pip-version-check "eclipse-zenoh==1.10.*" cbor2 "mcap==1.*"
 fi
-export AUVTB_REQUIRE_PYTHON=1
 command -v openssl >/dev/null 2>&1 || { command -v apt-get >/dev/null && apt-get install -y -qq openssl >/dev/null; } || true
-export AUVTB_REQUIRE_OPENSSL=1
 command -v ip >/dev/null 2>&1 || { command -v apt-get >/dev/null && apt-get install -y -qq iproute2 >/dev/null; } || true
 # Every prerequisite is required: a test that cannot run fails, it never passes by skipping. A developer
-# without root (no network namespaces) may set AUVTB_ALLOW_SKIPS=1, and the skip is then printed.
-if [ "${AUVTB_ALLOW_SKIPS:-0}" != 1 ]; then
-  export AUVTB_REQUIRE_NETNS=1
+# without root (no network namespaces) may set AUVTB_ALLOW_SKIPS=1 to let such tests skip. Their own
+# "skipped:" lines are test output, which cargo captures for a passing test, so the allowance itself is
+# announced here, on this script's stderr, where CI's log sees it (.ci/run fails on it).
+if [ "${AUVTB_ALLOW_SKIPS:-0}" = 1 ]; then
+  echo "run-all: AUVTB_ALLOW_SKIPS=1: tests whose prerequisites are missing skip instead of failing" >&2
+elif [ -n "${AUVTB_ALLOW_SKIPS:-}" ] && [ "$AUVTB_ALLOW_SKIPS" != 0 ]; then
+  echo "run-all: AUVTB_ALLOW_SKIPS is \"$AUVTB_ALLOW_SKIPS\": set it to 1 (skips allowed) or 0 (not)" >&2
+  exit 2
 fi
 
 # Every process a test starts must end with it. One left behind (a router whose `Child` was dropped without

@@ -245,7 +245,11 @@ async fn scenario(iface: &str) {
     cmd_tx.send(BridgeInput::Thrust { stamp_us: now_us(), engaged: false, thrust: vec![80.0; 4] }).await.unwrap();
     tokio::time::sleep(Duration::from_millis(100)).await;
     assert_eq!(rep_rx.borrow().zeroed, Some(ZeroReason::NotEngaged));
-    assert!(snap_rx.borrow().iter().all(|s| s.target == 0.0));
+    // The ECU simulator publishes every 10 ms: after 100 ms its four ECUs are there to be read (an empty
+    // watch would make the `all` below vacuous).
+    let snaps = snap_rx.borrow().clone();
+    assert_eq!(snaps.len(), 4, "{snaps:?}");
+    assert!(snaps.iter().all(|s| s.target == 0.0), "{snaps:?}");
 
     // 2. Engaged command stream at 50 Hz for 1 s.
     let want = [80.0, -40.0, 40.0, -80.0];

@@ -179,3 +179,15 @@ pub fn wait_until_alive(zenoh_config: &Path, role: &str, id: u16) {
         session.close().await.expect("closing the test's zenoh session");
     });
 }
+
+/// The environment variable that lets a test whose prerequisite is missing skip instead of failing.
+pub const ALLOW_SKIPS: &str = "AUVTB_ALLOW_SKIPS";
+
+/// A test's prerequisite is missing: a failure naming it (and the fix), unless the run allows skips
+/// (`AUVTB_ALLOW_SKIPS=1`, which `tests/run-all.sh` then announces on its own stderr, where CI sees it:
+/// the `skipped:` line printed here is test output, which `cargo test` captures for a passing test).
+pub fn missing_prerequisite(what: &str, fix: &str) {
+    let allowed = std::env::var(ALLOW_SKIPS).is_ok_and(|v| v == "1");
+    assert!(allowed, "{what} ({fix}; or set {ALLOW_SKIPS}=1 to let this test skip)");
+    eprintln!("skipped: {what} ({fix})");
+}
