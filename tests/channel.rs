@@ -106,8 +106,9 @@ fn units_that_disagree_with_the_plant_are_named_and_the_run_does_not_start() {
 
 /// `auvtb agent --modem evologics://…`: five agents whose shares go through the EvoLogics S2C protocol
 /// simulator (one simulated modem each, over TCP) instead of the channel role. The emulated links carry
-/// nothing, every agent received its neighbours' frames through its modem, and the simulator saw every
-/// step's broadcast from every agent.
+/// nothing, every agent received its neighbours' frames through its modem, the simulator saw every step's
+/// broadcast from every agent, and the control used them: no neighbour-step went without a share, and the
+/// run's J_x is that of the same scenario on ideal links (in process) within 2 % (measured: MARGIN below).
 #[test]
 fn agents_with_modems_share_through_the_evologics_protocol() {
     use auv_modem::evologics::sim::{Sim, SimConfig};
@@ -148,6 +149,20 @@ fn agents_with_modems_share_through_the_evologics_protocol() {
     let m: serde_json::Value = serde_json::from_slice(&plant.stdout).unwrap();
     assert_eq!(m["network"]["missing_summaries"], 0, "{}", m["network"]);
     assert_eq!(m["links"]["totals"]["offered"], 0, "the emulated channel carried shares: {}", m["links"]["totals"]);
+    assert_eq!(m["stats"]["absent_neighbour_steps"], 0, "neighbour-steps without a share: {}", m["stats"]);
+    let ideal = Command::new(bin())
+        .args(["run", "--in-process-direct", "--json", "--config", scenario, "--scheme", "mpc-semi"])
+        .args(["--out", d.join("ideal").to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(ideal.status.success(), "{}", String::from_utf8_lossy(&ideal.stderr));
+    let ideal: serde_json::Value = serde_json::from_slice(&ideal.stdout).unwrap();
+    let (jx, jx_ideal) = (m["metrics"]["j_x"].as_f64().unwrap(), ideal["metrics"]["j_x"].as_f64().unwrap());
+    const MARGIN: f64 = 0.02;
+    assert!(
+        (jx - jx_ideal).abs() <= MARGIN * jx_ideal,
+        "J_x {jx} through the modems vs {jx_ideal} on ideal links: more than {MARGIN} apart"
+    );
     for (i, a) in agents.into_iter().enumerate() {
         let out = a.wait_with_output().unwrap();
         let err = String::from_utf8_lossy(&out.stderr);

@@ -204,6 +204,7 @@ fn a_total_link_outage_is_survived_and_the_formation_recovers() {
     // Each agent broadcasts a share every step, heard by the 4 others: 20 directed links × 50 steps of outage.
     let lost = links["totals"]["dropped"]["outage"].as_u64().expect("outage drops");
     assert_eq!(lost, 1000, "shares lost to the outage: {}", links["totals"]);
+    assert_eq!((e_base.len(), e_cut.len()), (5, 5), "one final error per vehicle in each run");
     for (i, (a, b)) in e_base.iter().zip(&e_cut).enumerate() {
         assert!(*b <= a + 0.05, "vehicle {}: final error {b:.3} m after the outage vs {a:.3} m without", i + 1);
     }
