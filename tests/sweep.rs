@@ -1,6 +1,7 @@
-//! `auvtb sweep`'s contract, end to end through the binary: the CSV's columns and one row per run, the swept
-//! keys reaching the runs (scenario keys and link-profile keys), `--resume` running only what is missing,
-//! and two shards merging to the CSV of one unsharded run.
+//! `auvtb sweep`'s contract, end to end through the binary: the CSV's columns and one row per run, every
+//! column of every row equal to what `auvtb run --json` reports for the same point, the swept keys
+//! reaching the runs (scenario keys and link-profile keys), the figures drawing the swept values,
+//! `--resume` running only what is missing, and two shards merging to the CSV of one unsharded run.
 
 mod common;
 
@@ -34,6 +35,85 @@ fn col(rows: &[Vec<String>], name: &str) -> usize {
     rows[0].iter().position(|c| c == name).unwrap_or_else(|| panic!("no column {name}: {:?}", rows[0]))
 }
 
+/// One point of the grid run on its own by `auvtb run --json`, its scenario and link profile written here
+/// (not by the sweep): `links.share_period` in the scenario, `loss.bernoulli` in a copy of the ideal profile.
+fn run_point(d: &Path, scenario: &str, scheme: &str, seed: &str, period: &str, loss: &str) -> serde_json::Value {
+    let tag = format!("{scheme}-{seed}-{period}-{loss}");
+    let repo = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let ideal = std::fs::read_to_string(repo.join("configs/links/ideal.toml")).unwrap();
+    let profile = d.join(format!("profile-{loss}.toml"));
+    std::fs::write(&profile, format!("{ideal}\n[loss]\nbernoulli = {loss}\n")).unwrap();
+    let text = std::fs::read_to_string(scenario).unwrap();
+    assert!(!text.contains("[links]"), "the short scenario already has a [links] table");
+    let point = d.join(format!("point-{tag}.toml"));
+    std::fs::write(&point, format!("{text}\n[links]\nshare_period = {period}\n")).unwrap();
+    let out = d.join(format!("run-{tag}"));
+    let stdout = ok(&[
+        "run",
+        "--config",
+        point.to_str().unwrap(),
+        "--scheme",
+        scheme,
+        "--seed",
+        seed,
+        "--links",
+        profile.to_str().unwrap(),
+        "--in-process-direct",
+        "--json",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let mut m: serde_json::Value = serde_json::from_str(&stdout).unwrap();
+    // The largest final position error over the vehicles, from the run's own trajectories.csv.
+    let csv = std::fs::read_to_string(out.join("trajectories.csv")).unwrap();
+    let rows: Vec<Vec<f64>> = csv.lines().skip(1).map(|l| l.split(',').map(|v| v.parse().unwrap()).collect()).collect();
+    let t_end = rows.last().unwrap()[0];
+    let final_error = rows
+        .iter()
+        .filter(|r| r[0] == t_end)
+        .map(|r| ((r[2] - r[8]).powi(2) + (r[3] - r[9]).powi(2)).sqrt())
+        .fold(0.0f64, f64::max);
+    m["final_error_from_trajectories"] = final_error.into();
+    m
+}
+
+/// Every column of a sweep row against the same point's `auvtb run --json` (the wall-clock solve time
+/// only as a positive number: it differs from run to run).
+fn cross_check(rows: &[Vec<String>], r: &[String], m: &serde_json::Value) {
+    let cell = |name: &str| r[col(rows, name)].as_str();
+    let num =
+        |name: &str| -> f64 { cell(name).parse().unwrap_or_else(|_| panic!("{name} = {:?} in {r:?}", cell(name))) };
+    let close = |name: &str, want: f64| {
+        let got = num(name);
+        assert!((got - want).abs() <= 1e-12 * want.abs().max(1e-300), "{name}: sweep {got}, run {want} ({r:?})");
+    };
+    assert_eq!(cell("status"), m["status"].as_str().unwrap(), "{r:?}");
+    let metrics = &m["metrics"];
+    for name in ["j_x", "j_xt", "j_x_s", "j_xt_s", "j_u", "j_total"] {
+        close(name, metrics[name].as_f64().unwrap_or_else(|| panic!("run has no {name}: {metrics}")));
+    }
+    match metrics["t_s"].as_f64() {
+        Some(t) => close("t_s", t),
+        None => assert_eq!(cell("t_s"), "", "t_s: the run did not settle ({r:?})"),
+    }
+    close("final_error", m["final_error_from_trajectories"].as_f64().unwrap());
+    let totals = &m["links"]["totals"];
+    for name in ["offered", "delivered", "bytes_on_air"] {
+        close(name, totals[name].as_f64().unwrap_or_else(|| panic!("run has no links.totals.{name}: {totals}")));
+    }
+    let dropped: f64 = totals["dropped"].as_object().unwrap().values().map(|v| v.as_f64().unwrap()).sum();
+    close("dropped", dropped);
+    let delivered = totals["delivered"].as_f64().unwrap();
+    if delivered > 0.0 {
+        close("mean_delay_s", totals["delay_sum_s"].as_f64().unwrap() / delivered);
+    } else {
+        assert_eq!(cell("mean_delay_s"), "", "mean_delay_s without a delivery ({r:?})");
+    }
+    assert!(cell("t_solve_median_s").parse::<f64>().is_ok_and(|t| t >= 0.0), "t_solve_median_s: {r:?}");
+    let error = m["failure"].as_str().or(m["control_error"].as_str()).unwrap_or("");
+    assert_eq!(cell("error"), error, "{r:?}");
+}
+
 const SET: [&str; 4] = ["--set", "links.share_period=0.2,0.4", "--set", "profile.loss.bernoulli=0,0.6"];
 
 fn sweep(scenario: &str, out: &Path, extra: &[&str]) -> String {
@@ -52,6 +132,10 @@ fn sweep_writes_the_csv_contract_resumes_and_merges_shards() {
     let full = d.join("full");
     let said = sweep(scenario, &full, &[]);
     assert!(said.contains("ran 16, skipped 0"), "{said}");
+    let timed = {
+        let text = std::fs::read_to_string(full.join("results.csv")).unwrap();
+        text.lines().map(|l| l.split(',').map(str::to_string).collect::<Vec<_>>()).collect::<Vec<_>>()
+    };
 
     // The columns, in order, and one row per point of the 2 × 2 × 2 schemes × 2 seeds grid.
     let rows = table(&full);
@@ -105,15 +189,49 @@ fn sweep_writes_the_csv_contract_resumes_and_merges_shards() {
     let frac = num(lossy, dropped) / num(lossy, offered);
     assert!((0.45..0.75).contains(&frac), "60 % loss dropped {frac} of the shares: {lossy:?}");
     assert_ne!(num(base, jx), num(find("mpc-semi", "2", "0.2", "0"), jx), "seed 2 ran like seed 1");
+    // Every column of every row is what `auvtb run` reports for that point (a swapped or misfilled column
+    // cannot pass: the runs differ in every metric).
+    for r in &timed[1..] {
+        cross_check(&timed, r, &run_point(&d, scenario, &r[0], &r[1], &r[2], &r[3]));
+    }
     // sweep.json and the figures.
     let sj: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(full.join("sweep.json")).unwrap()).unwrap();
     assert_eq!(sj["points"], 16);
     assert_eq!(sj["grid"]["axes"][1]["key"], "profile.loss.bernoulli");
     assert!(sj["resolved_base"].as_str().unwrap().contains("[links]"));
-    for f in ["plots/j_x-vs-links_share_period.svg", "plots/delivery-vs-profile_loss_bernoulli.svg", "index.html"] {
+    // The figures: SVG documents titled with the metric and the swept key, one legend entry per line
+    // (scheme), the swept values on the x axis; the page embeds every figure.
+    for (f, title, ticks) in [
+        ("plots/j_x-vs-links_share_period.svg", "J_x against links.share_period", ["0.2", "0.4"]),
+        ("plots/delivery-vs-profile_loss_bernoulli.svg", "against profile.loss.bernoulli", ["0", "0.6"]),
+    ] {
         let text = std::fs::read_to_string(full.join(f)).unwrap_or_else(|e| panic!("{f}: {e}"));
-        assert!(text.contains("svg") || text.contains("<img"), "{f}");
+        assert!(
+            text.trim_start().starts_with("<svg") && text.trim_end().ends_with("</svg>"),
+            "{f}: not an SVG document"
+        );
+        assert!(text.contains(title), "{f}: no title {title:?}");
+        for scheme in ["lqr-distributed", "mpc-semi"] {
+            assert!(text.contains(scheme), "{f}: no line for {scheme}");
+        }
+        // Tick labels are `<text>` elements holding a number (plotters writes the value on its own line,
+        // with the round-off of its tick arithmetic, e.g. 0.19999999999999998 for 0.2).
+        let labels: Vec<f64> = text
+            .split("<text")
+            .skip(1)
+            .filter_map(|t| t.split_once('>').and_then(|(_, rest)| rest.split('<').next()))
+            .filter_map(|v| v.trim().parse().ok())
+            .collect();
+        for t in ticks {
+            let t: f64 = t.parse().unwrap();
+            assert!(labels.iter().any(|l| (l - t).abs() < 1e-9), "{f}: no x tick {t} among {labels:?}");
+        }
+        assert!(text.matches("<polyline").count() >= 2, "{f}: fewer than two lines");
+    }
+    let html = std::fs::read_to_string(full.join("index.html")).unwrap();
+    for f in ["plots/j_x-vs-links_share_period.svg", "plots/delivery-vs-profile_loss_bernoulli.svg"] {
+        assert!(html.contains(&format!("<img src=\"{f}\"")), "index.html does not embed {f}");
     }
 
     // An existing sweep is not overwritten without --resume.
