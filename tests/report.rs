@@ -30,6 +30,26 @@ const LINEAR_QUICK_VERDICTS: [Option<&str>; 15] = [
     Some("holds"),         // C15
 ];
 
+/// The same report's verdicts in the robust formulation (offset-free tracking and the leader observer on),
+/// pinned as [`LINEAR_QUICK_VERDICTS`] are (measured 2026-12-23; C7 is wall-clock and not pinned).
+const ROBUST_LINEAR_QUICK_VERDICTS: [Option<&str>; 15] = [
+    Some("holds"),         // C1: MPC J_x 1.77 < 1.77 < 1.82
+    Some("holds"),         // C2
+    Some("does-not-hold"), // C3: J_x^s semi 0.016 not the lowest
+    Some("does-not-hold"), // C4: game J_x̃ 16.5 ≮ 16.5
+    Some("holds"),         // C5
+    Some("does-not-hold"), // C6
+    None,                  // C7
+    Some("does-not-hold"), // C8
+    Some("does-not-hold"), // C9
+    Some("does-not-hold"), // C10
+    Some("does-not-hold"), // C11
+    Some("not-evaluated"), // C12: --quick
+    Some("holds"),         // C13
+    Some("holds"),         // C14
+    Some("does-not-hold"), // C15
+];
+
 #[test]
 fn report_thesis_linear_writes_md_and_json_with_every_claim() {
     let out = scratch("linear");
@@ -52,10 +72,16 @@ fn report_thesis_linear_writes_md_and_json_with_every_claim() {
     let claims: Vec<&serde_json::Value> = all_claims.iter().filter(|c| c["formulation"] == "thesis").collect();
     let offset_free: Vec<&serde_json::Value> = all_claims.iter().filter(|c| c["formulation"] == "robust").collect();
     assert_eq!((claims.len(), offset_free.len()), (15, 15));
-    for c in &offset_free {
+    for (i, want) in ROBUST_LINEAR_QUICK_VERDICTS.iter().enumerate() {
+        let id = format!("C{}", i + 1);
+        let c = offset_free.iter().find(|c| c["id"] == id.as_str()).unwrap_or_else(|| panic!("robust {id} missing"));
         let v = c["verdict"].as_str().expect("verdict");
-        assert!(["holds", "does-not-hold", "not-evaluated"].contains(&v), "{c}");
-        assert!(!c["detail"].as_str().unwrap_or("").is_empty(), "{c}");
+        let detail = c["detail"].as_str().unwrap_or("");
+        assert!(!detail.is_empty(), "robust {id}: detail");
+        match *want {
+            None => assert!(["holds", "does-not-hold"].contains(&v), "robust {id}: {v}: {detail}"),
+            Some(w) => assert_eq!(v, w, "robust {id}: {detail}"),
+        }
     }
     for (i, want) in LINEAR_QUICK_VERDICTS.iter().enumerate() {
         let id = format!("C{}", i + 1);
