@@ -274,8 +274,12 @@ pub struct Outcome {
     pub j_x: f64,
     /// The largest final position error of any vehicle [m] (∞ if the run did not complete).
     pub final_error: f64,
-    /// Why it did not complete (design refused, diverged, controller error).
+    /// Why it did not complete (design refused, diverged).
     pub failure: Option<String>,
+    /// The first step a control unit could not decide (it held its command, `runner::SafeLaw`), e.g. a
+    /// central unit over an acoustic link before the first measurement reaches it. Reported, not a
+    /// violation: the run completed, and its final error and J_x say what the missed step cost.
+    pub control_error: Option<String>,
 }
 
 /// The schemes whose runs are judged (every scheme but the oracle lane tracker `lqr`, which uses x^* on
@@ -297,7 +301,13 @@ pub fn final_error(out: &RunOutput) -> Option<f64> {
 
 /// Runs `scheme` on `team` in process (no Zenoh).
 pub fn run_team(team: &Team, scheme: SchemeKind) -> Outcome {
-    let fail = |why: String| Outcome { scheme, j_x: f64::INFINITY, final_error: f64::INFINITY, failure: Some(why) };
+    let fail = |why: String| Outcome {
+        scheme,
+        j_x: f64::INFINITY,
+        final_error: f64::INFINITY,
+        failure: Some(why),
+        control_error: None,
+    };
     let resolved = match Scenario::parse(&team.toml).and_then(|s| s.resolve(Some(scheme))) {
         Ok(r) => r,
         Err(e) => return fail(format!("config: {e}")),
@@ -311,7 +321,7 @@ pub fn run_team(team: &Team, scheme: SchemeKind) -> Outcome {
     }
     let Some(m) = &out.metrics else { return fail("no metrics".into()) };
     let final_error = final_error(&out).unwrap_or(f64::INFINITY);
-    Outcome { scheme, j_x: m.j_x, final_error, failure: out.first_control_error.clone() }
+    Outcome { scheme, j_x: m.j_x, final_error, failure: None, control_error: out.first_control_error.clone() }
 }
 
 /// The property: every run completes, ends within `final_bound` m of its place on every vehicle, and has
@@ -456,7 +466,7 @@ mod tests {
     }
 
     fn outcome(scheme: SchemeKind, j_x: f64, final_error: f64, failure: Option<&str>) -> Outcome {
-        Outcome { scheme, j_x, final_error, failure: failure.map(str::to_string) }
+        Outcome { scheme, j_x, final_error, failure: failure.map(str::to_string), control_error: None }
     }
 
     /// Every branch of the property: a run that did not complete, a final error over the bound (and NaN),
@@ -484,6 +494,9 @@ mod tests {
         let thesis_bound = Property::for_tracking(false).final_bound;
         assert_eq!(thesis_bound, 0.3);
         assert_eq!(names(&violations(&team(), &far, thesis_bound, 3.0)), vec![LqrDistributed]);
+        // A step a unit could not decide is reported, not a violation, when the run kept its place.
+        let held = Outcome { control_error: Some("no measurement of vehicle 1 at step 0".into()), ..ok[0].clone() };
+        assert!(violations(&team(), &[held, ok[1].clone()], 0.1, 3.0).is_empty());
         // A failed run: named as such (not as a final error), and its ∞ does not become the best.
         let failed = [outcome(MpcSemi, f64::INFINITY, f64::INFINITY, Some("diverged at step 9")), ok[0].clone()];
         let v = violations(&team(), &failed, 0.1, 3.0);

@@ -150,11 +150,12 @@ pub fn cmd_teams(a: TeamsArgs) -> anyhow::Result<bool> {
         }
     }
     if let Some(path) = &a.csv {
-        let mut text = String::from("seed,vehicles,family,pinned,faulty,scheme,j_x,final_error,failure\n");
+        let mut text =
+            String::from("seed,vehicles,family,pinned,faulty,scheme,j_x,final_error,failure,control_error\n");
         for r in &results {
             for o in &r.outcomes {
                 text.push_str(&format!(
-                    "{},{},{:?},{},{},{},{},{},{}\n",
+                    "{},{},{:?},{},{},{},{},{},{},{}\n",
                     r.team.seed,
                     r.team.vehicles,
                     r.team.family,
@@ -163,7 +164,8 @@ pub fn cmd_teams(a: TeamsArgs) -> anyhow::Result<bool> {
                     o.scheme,
                     o.j_x,
                     o.final_error,
-                    o.failure.as_deref().unwrap_or("").replace(',', ";")
+                    o.failure.as_deref().unwrap_or("").replace(',', ";"),
+                    o.control_error.as_deref().unwrap_or("").replace(',', ";")
                 ));
             }
         }
