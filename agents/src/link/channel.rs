@@ -11,11 +11,13 @@
 use super::gilbert::GilbertChain;
 use super::profile::{CollisionModel, LinkParams, LinkProfile, Propagation, QueuePolicy, perr};
 use super::rng::{Purpose, uniform};
-use super::stats::{DropReason, Dropped, LinkStats, NodeStats};
+use super::stats::{DropReason, Dropped, LinkStats, NodeStats, Signal};
 use super::tdma::TdmaPlan;
 use super::{ProfileError, TimeError};
 use auv_plant::VehicleId;
 use std::collections::VecDeque;
+
+mod receive;
 
 /// A message that reached a receiver.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -32,6 +34,8 @@ pub struct Delivery {
     pub sent: f64,
     /// When the receiver has it decoded [s].
     pub arrival: f64,
+    /// Physical layer: the received level and the packet's lowest SINR (`None` without it).
+    pub signal: Option<Signal>,
 }
 
 /// Why a message was not accepted by [`AcousticChannel::offer`].
@@ -91,14 +95,17 @@ struct Arrival {
     start: f64,
     end: f64,
     processing: f64,
+    /// Received level [dB re 1 µPa] under the physical layer (NaN without it).
+    level_db: f64,
     /// A reason already known when the arrival was created (range, outage).
     fate: Option<DropReason>,
     /// The loss draws said "lost" (applies only if nothing else killed it first).
     lost: bool,
 }
 
-/// An interval of sound at a receiver: (start, end, src, packet).
-type Sound = (f64, f64, usize, u64);
+/// An interval of sound at a receiver: (start, end, src, packet, received power re 1 µPa² — 0 without
+/// the physical layer).
+type Sound = (f64, f64, usize, u64, f64);
 
 #[derive(Debug, Clone, Default)]
 struct Receiver {
@@ -142,6 +149,8 @@ pub struct AcousticChannel {
     stats: Vec<LinkStats>,
     node_stats: Vec<NodeStats>,
     drop_log: Option<Vec<Dropped>>,
+    /// In-band noise level of the physical layer [dB re 1 µPa²] (NaN without it).
+    noise_db: f64,
 }
 
 impl AcousticChannel {
@@ -203,6 +212,7 @@ impl AcousticChannel {
             }
         }
         Ok(Self {
+            noise_db: profile.physical().map_or(f64::NAN, |p| p.noise_db()),
             payload_limit: profile.payload_limit(),
             profile,
             seed,
@@ -309,8 +319,21 @@ impl AcousticChannel {
     }
 
     fn log(&mut self, src: usize, dst: Option<usize>, msg_id: u64, reason: DropReason, time: f64) {
+        self.log_heard(src, dst, msg_id, reason, time, None);
+    }
+
+    fn log_heard(
+        &mut self,
+        s: usize,
+        d: Option<usize>,
+        msg_id: u64,
+        reason: DropReason,
+        time: f64,
+        sig: Option<Signal>,
+    ) {
         if let Some(l) = &mut self.drop_log {
-            l.push(Dropped { src: self.nodes[src], dst: dst.map(|d| self.nodes[d]), msg_id, reason, time });
+            let (src, dst) = (self.nodes[s], d.map(|d| self.nodes[d]));
+            l.push(Dropped { src, dst, msg_id, reason, time, signal: sig });
         }
     }
 
@@ -458,17 +481,20 @@ impl AcousticChannel {
     fn expand(&mut self, t: Transmission, distance: &impl Fn(VehicleId, VehicleId, f64) -> f64) {
         let n = self.nodes.len();
         let (s, src) = (t.src, self.nodes[t.src]);
-        if self.profile.half_duplex {
+        let physics = self.profile.physical().is_some();
+        if self.profile.half_duplex || physics {
             self.rx[s].transmitting.push((t.start, t.end));
         }
         for d in (0..n).filter(|&d| d != s) {
             let dst = self.nodes[d];
             let p = self.links[s * n + d];
             self.stats[s * n + d].bytes_on_air += t.msg.len as u64;
-            let needs_distance = p.range_m.is_finite() || p.propagation == Propagation::Distance;
+            let needs_distance = p.range_m.is_finite() || p.propagation == Propagation::Distance || physics;
             let dist = if needs_distance { distance(src, dst, t.start) } else { 0.0 };
             let known = dist.is_finite() && dist >= 0.0;
-            let mut fate = (!known || dist > p.range_m).then_some(DropReason::OutOfRange);
+            // Under the physical layer the sonar equation, not the range cut-off, decides who hears.
+            let mut fate = (!known || (!physics && dist > p.range_m)).then_some(DropReason::OutOfRange);
+            let level_db = self.profile.physical().map_or(f64::NAN, |ph| ph.level_db(dist));
             let prop = match p.propagation {
                 Propagation::Fixed { delay_s } => delay_s,
                 Propagation::Distance if known => dist / self.profile.sound_speed_mps,
@@ -490,8 +516,9 @@ impl AcousticChannel {
                 lost |= uniform(self.seed, Purpose::GilbertLoss, src.get(), dst.get(), t.packet) < q;
             }
             let r = &mut self.rx[d];
-            if fate.is_none() && self.profile.collisions == CollisionModel::Destructive {
-                r.sounds.push((a, b, s, t.packet));
+            if fate.is_none() && (physics || self.profile.collisions == CollisionModel::Destructive) {
+                let power = if physics { super::physics::acoustics::db_to_power(level_db) } else { 0.0 };
+                r.sounds.push((a, b, s, t.packet, power));
             }
             r.pending.push(Arrival {
                 src: s,
@@ -502,6 +529,7 @@ impl AcousticChannel {
                 start: a,
                 end: b,
                 processing: p.processing_s,
+                level_db,
                 fate,
                 lost,
             });
@@ -515,23 +543,16 @@ impl AcousticChannel {
         pending.sort_by(|a, b| a.end.total_cmp(&b.end).then(a.src.cmp(&b.src)).then(a.packet.cmp(&b.packet)));
         let k = pending.partition_point(|a| a.end <= until);
         for a in pending.drain(..k) {
-            let r = &self.rx[d];
-            let overlaps = |s: f64, e: f64| s < a.end && a.start < e;
-            let reason = a
-                .fate
-                .or_else(|| r.transmitting.iter().any(|&(s, e)| overlaps(s, e)).then_some(DropReason::HalfDuplex))
-                .or_else(|| {
-                    r.sounds
-                        .iter()
-                        .any(|&(s, e, src, p)| (src, p) != (a.src, a.packet) && overlaps(s, e))
-                        .then_some(DropReason::Collision)
-                })
-                .or_else(|| a.lost.then_some(DropReason::Loss));
+            let (reason, signal) = self.judge(d, &a);
             let st = &mut self.stats[a.src * n + d];
+            if let Some(sig) = signal {
+                st.sinr_count += 1;
+                st.sinr_sum_db += sig.sinr_db;
+            }
             match reason {
                 Some(why) => {
                     st.dropped.add(why);
-                    self.log(a.src, Some(d), a.msg_id, why, a.end);
+                    self.log_heard(a.src, Some(d), a.msg_id, why, a.end, signal);
                 }
                 None => {
                     let arrival = a.end + a.processing;
@@ -547,6 +568,7 @@ impl AcousticChannel {
                         bytes: a.len,
                         sent: a.sent,
                         arrival,
+                        signal,
                     });
                 }
             }

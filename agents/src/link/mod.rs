@@ -4,6 +4,7 @@ mod channel;
 pub mod compact;
 pub mod frame;
 mod gilbert;
+pub mod physics;
 pub mod profile;
 pub mod rng;
 mod share_period;
@@ -18,7 +19,7 @@ pub use profile::{
     Airtime, AirtimeEntry, CollisionModel, GilbertElliott, LinkOverride, LinkParams, LinkProfile, LossConfig, Outage,
     ProfileError, Propagation, QueueConfig, QueuePolicy, SharePeriod, Tdma,
 };
-pub use stats::{DropCounts, DropReason, Dropped, LinkStats, NodeStats};
+pub use stats::{DropCounts, DropReason, Dropped, LinkStats, NodeStats, Signal};
 
 /// A time the channel cannot accept.
 #[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]

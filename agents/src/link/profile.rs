@@ -1,6 +1,7 @@
 //! Modem profiles: typed, validated configuration of the channel engine (one TOML file per profile in
 //! `configs/links/`). Every field is documented in the module README; validation errors name the field.
 
+use super::physics::Physics;
 pub use super::share_period::SharePeriod;
 use auv_plant::VehicleId;
 use serde::{Deserialize, Serialize};
@@ -86,6 +87,9 @@ pub struct LinkProfile {
     /// `links.share_period` overrides it; without either, a share is offered every step.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub share_period: Option<SharePeriod>,
+    /// The physical layer (sonar equation, SINR, BER/PER; `physics/`): on when present with `enabled`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub physics: Option<Physics>,
 }
 
 fn default_sound_speed() -> f64 {
@@ -130,6 +134,11 @@ impl Airtime {
             Some(t) => t.iter().find(|e| e.bytes >= bytes).map(|e| e.seconds),
             None => Some(self.preamble_s + self.bitrate_bps.map_or(0.0, |r| 8.0 * bytes as f64 / r)),
         }
+    }
+
+    /// Bytes on air for a payload of `bytes`: the table frame that holds it (padded), else the payload.
+    pub fn frame_bytes(&self, bytes: usize) -> usize {
+        self.table.as_ref().and_then(|t| t.iter().find(|e| e.bytes >= bytes)).map_or(bytes, |e| e.bytes)
     }
 
     fn validate(&self, field: &str) -> Result<(), ProfileError> {
@@ -444,6 +453,7 @@ impl LinkProfile {
             outages: Vec::new(),
             links: Vec::new(),
             share_period: None,
+            physics: None,
         }
     }
 
@@ -454,6 +464,17 @@ impl LinkProfile {
             (Some(a), Some(b)) => Some(a.min(b)),
             (a, b) => a.or(b),
         }
+    }
+
+    /// The physical layer, if the profile has one and it is on.
+    pub fn physical(&self) -> Option<&Physics> {
+        self.physics.as_ref().filter(|p| p.enabled)
+    }
+
+    /// Bits on air of a packet of `bytes` payload under the physical layer: 8 × its frame plus the overhead.
+    pub fn frame_bits(&self, bytes: usize) -> f64 {
+        let overhead = self.physics.as_ref().map_or(0, |p| p.overhead_bits);
+        8.0 * self.airtime.frame_bytes(bytes) as f64 + f64::from(overhead)
     }
 
     /// Airtime [s] of the largest packet, if payloads are bounded.
@@ -518,6 +539,9 @@ impl LinkProfile {
                 return Err(perr("share_period", "\"slot\" needs TDMA (tdma = { slot_s, guard_s }): give seconds"));
             }
             _ => {}
+        }
+        if let Some(p) = &self.physics {
+            p.validate("physics")?;
         }
         for (i, o) in self.outages.iter().enumerate() {
             if !o.start.is_finite() {

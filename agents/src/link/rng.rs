@@ -11,6 +11,8 @@ pub enum Purpose {
     GilbertLoss = 2,
     /// Gilbert–Elliott sojourn n on a link (duration and initial state).
     GilbertSojourn = 3,
+    /// Physical-layer decoding draw of packet n on a link (compared with its PER).
+    Physics = 4,
 }
 
 /// SplitMix64 finaliser: a bijective 64-bit mixer with full avalanche.

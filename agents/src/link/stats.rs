@@ -19,13 +19,19 @@ pub enum DropReason {
     OutOfRange,
     /// A scheduled outage covered the link (link down, receiver deaf or sender mute).
     Outage,
-    /// The receiver was transmitting during the arrival (half-duplex modem).
+    /// The receiver was transmitting during the arrival (half-duplex modem; always under the physical layer).
     HalfDuplex,
+    /// Physical layer: bit errors the ambient noise alone causes (SNR too low for the packet's bits).
+    Snr,
+    /// Physical layer: lost to overlapping arrivals (not acquired, or bit errors the noise alone would not cause).
+    Interference,
+    /// Physical layer: the SNR at the receiver is below the acquisition threshold: the packet is not detected.
+    Undetected,
 }
 
 impl DropReason {
     /// Every reason, in reporting order.
-    pub const ALL: [DropReason; 7] = [
+    pub const ALL: [DropReason; 10] = [
         DropReason::TooLarge,
         DropReason::QueueFull,
         DropReason::Loss,
@@ -33,6 +39,9 @@ impl DropReason {
         DropReason::OutOfRange,
         DropReason::Outage,
         DropReason::HalfDuplex,
+        DropReason::Snr,
+        DropReason::Interference,
+        DropReason::Undetected,
     ];
 }
 
@@ -53,6 +62,19 @@ pub struct DropCounts {
     pub outage: u64,
     /// [`DropReason::HalfDuplex`].
     pub half_duplex: u64,
+    /// [`DropReason::Snr`] (absent from reports when 0, as are the next two).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub snr: u64,
+    /// [`DropReason::Interference`].
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub interference: u64,
+    /// [`DropReason::Undetected`].
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub undetected: u64,
+}
+
+fn is_zero(n: &u64) -> bool {
+    *n == 0
 }
 
 impl DropCounts {
@@ -65,6 +87,9 @@ impl DropCounts {
             DropReason::OutOfRange => &mut self.out_of_range,
             DropReason::Outage => &mut self.outage,
             DropReason::HalfDuplex => &mut self.half_duplex,
+            DropReason::Snr => &mut self.snr,
+            DropReason::Interference => &mut self.interference,
+            DropReason::Undetected => &mut self.undetected,
         }
     }
 
@@ -103,12 +128,29 @@ pub struct LinkStats {
     pub delay_sum_s: f64,
     /// Largest delivery delay [s] (0 before the first delivery).
     pub max_delay_s: f64,
+    /// Physical layer: packets whose SINR was evaluated (delivered or lost to `snr`, `interference`,
+    /// `undetected`), and the sum of their SINRs [dB] (absent from reports without the physical layer).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub sinr_count: u64,
+    /// See `sinr_count`.
+    #[serde(default, skip_serializing_if = "is_zero_f")]
+    pub sinr_sum_db: f64,
+}
+
+fn is_zero_f(x: &f64) -> bool {
+    *x == 0.0
 }
 
 impl LinkStats {
     /// Mean delivery delay [s], if anything was delivered.
     pub fn mean_delay_s(&self) -> Option<f64> {
         (self.delivered > 0).then(|| self.delay_sum_s / self.delivered as f64)
+    }
+
+    /// Mean SINR [dB] of the packets the physical layer evaluated on this link (the lowest chunk SINR of
+    /// each packet, averaged in dB), if any.
+    pub fn mean_sinr_db(&self) -> Option<f64> {
+        (self.sinr_count > 0).then(|| self.sinr_sum_db / self.sinr_count as f64)
     }
 
     /// Messages offered but neither delivered nor dropped yet (queued, on air or being decoded).
@@ -127,6 +169,8 @@ impl LinkStats {
         self.bytes_delivered += o.bytes_delivered;
         self.delay_sum_s += o.delay_sum_s;
         self.max_delay_s = self.max_delay_s.max(o.max_delay_s);
+        self.sinr_count += o.sinr_count;
+        self.sinr_sum_db += o.sinr_sum_db;
     }
 }
 
@@ -160,6 +204,17 @@ pub struct Dropped {
     pub reason: DropReason,
     /// When it was decided [s] (the offer for sender drops, the end of the arrival for receiver drops).
     pub time: f64,
+    /// Physical layer: what the receiver heard (`None` for sender drops and without the physical layer).
+    pub signal: Option<Signal>,
+}
+
+/// What a receiver heard of one packet under the physical layer.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Signal {
+    /// Received level [dB re 1 µPa].
+    pub level_db: f64,
+    /// Lowest SINR over the packet [dB].
+    pub sinr_db: f64,
 }
 
 #[cfg(test)]
@@ -174,12 +229,13 @@ mod tests {
                 d.add(*r);
             }
         }
-        assert_eq!(d.total(), 28);
+        assert_eq!(d.total(), 55);
         assert_eq!(d.get(DropReason::HalfDuplex), 7);
-        let mut s = LinkStats { offered: 30, delivered: 1, dropped: d, ..Default::default() };
+        assert_eq!(d.get(DropReason::Undetected), 10);
+        let mut s = LinkStats { offered: 57, delivered: 1, dropped: d, ..Default::default() };
         assert_eq!(s.in_flight(), 1);
         assert_eq!(s.mean_delay_s(), Some(0.0));
         s.merge(&LinkStats { offered: 2, max_delay_s: 3.0, ..Default::default() });
-        assert_eq!((s.offered, s.max_delay_s), (32, 3.0));
+        assert_eq!((s.offered, s.max_delay_s), (59, 3.0));
     }
 }

@@ -144,7 +144,7 @@ fn full_queue_drops_by_policy() {
         let victim = if policy == "drop-newest" { 3 } else { 2 };
         assert_eq!(
             ch.take_drops(),
-            [Dropped { src: id(1), dst: None, msg_id: victim, reason: DropReason::QueueFull, time: 0.0 }]
+            [Dropped { src: id(1), dst: None, msg_id: victim, reason: DropReason::QueueFull, time: 0.0, signal: None }]
         );
     }
     // A packet queued behind one on air leaves the queue when it starts, freeing its place.

@@ -1,0 +1,153 @@
+//! The physical layer inside the channel engine: measured PER, the calibration of the shipped profiles,
+//! SINR with overlapping packets, and the drop reasons.
+
+use super::super::{AcousticChannel, DropReason, LinkProfile};
+use super::*;
+use auv_plant::VehicleId;
+
+fn id(i: u16) -> VehicleId {
+    VehicleId::new(i64::from(i)).unwrap()
+}
+
+fn shipped(name: &str) -> LinkProfile {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs/links");
+    LinkProfile::load(&dir.join(format!("{name}.toml"))).unwrap()
+}
+
+/// A shipped profile with its physical layer on and no statistical loss, `edit` applied to the layer.
+fn on(name: &str, edit: impl FnOnce(&mut Physics)) -> LinkProfile {
+    let mut p = shipped(name);
+    p.loss = Default::default();
+    p.links.clear();
+    let ph = p.physics.as_mut().unwrap();
+    ph.enabled = true;
+    edit(ph);
+    p
+}
+
+fn full_bits(p: &LinkProfile) -> f64 {
+    p.frame_bits(p.payload_limit().unwrap())
+}
+
+/// Sends `n` full packets 1 → 2 at `d` metres, one at a time; returns (delivered, drops by reason).
+fn run_alone(p: LinkProfile, d: f64, n: u64) -> (u64, super::super::DropCounts) {
+    let (bytes, gap) = (p.payload_limit().unwrap(), 10.0);
+    let mut ch = AcousticChannel::new(p, &[id(1), id(2)], 11).unwrap();
+    for k in 0..n {
+        let t = k as f64 * gap;
+        ch.offer(t, id(1), bytes, k).unwrap();
+        ch.advance(t, |_, _, _| d).unwrap();
+    }
+    ch.drain(|_, _, _| d).unwrap();
+    let s = ch.stats(id(1), id(2)).unwrap();
+    (s.delivered, s.dropped)
+}
+
+/// 20 000 packets at a range where the closed form gives PER ≈ 0.3: the measured PER is within 5σ of
+/// 1 − (1 − BER)^bits.
+#[test]
+fn measured_per_matches_the_closed_form() {
+    let p = on("evologics-s2c-im", |_| {});
+    let ph = p.physics.clone().unwrap();
+    let bits = full_bits(&p);
+    let d = ph.range_at_per(0.3, bits).unwrap();
+    let row = ph.budget(d, bits);
+    let want = modulation::per_from_ber(row.ber.unwrap(), bits);
+    assert!((row.per - want).abs() < 1e-12 && (want - 0.3).abs() < 0.01);
+    let n = 20_000;
+    let (delivered, dropped) = run_alone(p, d, n);
+    let per = 1.0 - delivered as f64 / n as f64;
+    let sigma = (want * (1.0 - want) / n as f64).sqrt();
+    assert!((per - want).abs() < 5.0 * sigma, "PER {per}, closed form {want} ± {sigma}");
+    assert_eq!(dropped.snr + delivered, n, "alone, every loss is the noise's");
+}
+
+/// Every shipped modem reaches PER = 0.5 at its documented range in the reference sea (wind 5 m/s,
+/// shipping 0.5), for a full packet alone; measured over 10 000 packets at that range for the EvoLogics
+/// profile. A windier sea shortens the range and a louder source lengthens it.
+#[test]
+fn shipped_profiles_are_calibrated_at_their_documented_range() {
+    for name in ["evologics-s2c-im", "whoi-umodem-fsk", "wl-m64"] {
+        let p = on(name, |_| {});
+        let ph = p.physics.as_ref().unwrap();
+        assert_eq!((ph.wind, ph.shipping), (REFERENCE_WIND, REFERENCE_SHIPPING), "{name}");
+        let range = p.range_m.unwrap();
+        let r50 = ph.range_at_per(0.5, full_bits(&p)).unwrap();
+        assert!((r50 / range - 1.0).abs() < 0.005, "{name}: PER 0.5 at {r50} m, documented {range} m");
+        // Acquisition does not bind at the documented range.
+        assert!(ph.budget(range, full_bits(&p)).snr_db > ph.acquisition_db + 2.0, "{name}");
+        let windy = Physics { wind: 10.0, ..ph.clone() }.range_at_per(0.5, full_bits(&p)).unwrap();
+        let loud = Physics { source_level: ph.source_level + 6.0, ..ph.clone() };
+        assert!(windy < r50 && loud.range_at_per(0.5, full_bits(&p)).unwrap() > r50, "{name}");
+    }
+    let p = on("evologics-s2c-im", |_| {});
+    let n = 10_000;
+    let (delivered, _) = run_alone(p, 1000.0, n);
+    let q = delivered as f64 / n as f64;
+    assert!((q - 0.5).abs() < 5.0 * (0.25 / n as f64).sqrt(), "delivered {q} at the documented range");
+}
+
+/// Two packets of equal level that overlap at a receiver are both lost below the threshold (reason
+/// `interference`, whatever the destructive-collision setting); one 20 dB stronger survives, and each
+/// reception carries its level and SINR. A node is deaf while it sends.
+#[test]
+fn overlapping_packets_at_one_receiver() {
+    let p = on("evologics-s2c-im", |ph| ph.acquisition_db = 3.0);
+    let ph = p.physics.clone().unwrap();
+    let geometry = |near: f64| {
+        move |a: VehicleId, b: VehicleId, _t: f64| match (a.get().min(b.get()), a.get().max(b.get())) {
+            (1, 2) => near,
+            (2, 3) => 300.0,
+            _ => 301.0,
+        }
+    };
+    let run = |near: f64| {
+        let mut ch = AcousticChannel::new(p.clone(), &[id(1), id(2), id(3)], 3).unwrap();
+        ch.record_drops(true);
+        ch.offer(0.0, id(1), 64, 1).unwrap();
+        ch.offer(0.0, id(3), 64, 3).unwrap();
+        let got = ch.drain(geometry(near)).unwrap();
+        (got, ch.take_drops())
+    };
+    let (got, drops) = run(300.0);
+    assert!(got.is_empty(), "{got:?}");
+    let at2: Vec<_> = drops.iter().filter(|d| d.dst == Some(id(2))).collect();
+    assert_eq!(at2.len(), 2);
+    for d in &at2 {
+        assert_eq!(d.reason, DropReason::Interference);
+        let s = d.signal.unwrap();
+        assert!(s.sinr_db < 0.1 && (s.level_db - ph.level_db(300.0)).abs() < 0.05, "{s:?}");
+    }
+    // 1 and 3 both send at 0: each is deaf to the other.
+    assert!(drops.iter().filter(|d| d.dst != Some(id(2))).all(|d| d.reason == DropReason::HalfDuplex));
+    // 1 at 300/10^(20/15) m: ≥ 20 dB above 3 at receiver 2.
+    let near = 300.0 / 10f64.powf(20.0 / 15.0);
+    assert!(ph.level_db(near) - ph.level_db(300.0) >= 20.0);
+    let (got, drops) = run(near);
+    assert_eq!(got.len(), 1);
+    assert_eq!((got[0].src, got[0].dst), (id(1), id(2)));
+    assert!(got[0].signal.unwrap().sinr_db > 19.0);
+    assert!(drops.iter().any(|d| d.src == id(3) && d.dst == Some(id(2)) && d.reason == DropReason::Interference));
+}
+
+/// Beyond reach: `undetected`; the range cut-off gives way to the physical layer; mean SINR per link.
+#[test]
+fn undetected_and_mean_sinr() {
+    let p = on("wl-m64", |_| {});
+    assert_eq!(p.range_m, Some(200.0));
+    let (delivered, dropped) = run_alone(p.clone(), 150.0, 200);
+    assert!(delivered > 150 && dropped.out_of_range == 0, "{delivered} {dropped:?}");
+    let (delivered, dropped) = run_alone(p.clone(), 5000.0, 50);
+    assert_eq!((delivered, dropped.undetected), (0, 50));
+    let mut ch = AcousticChannel::new(p.clone(), &[id(1), id(2)], 1).unwrap();
+    ch.offer(0.0, id(1), 8, 0).unwrap();
+    ch.drain(|_, _, _| 100.0).unwrap();
+    let s = ch.stats(id(1), id(2)).unwrap();
+    let want = p.physics.as_ref().unwrap().budget(100.0, 64.0).snr_db;
+    assert!((s.mean_sinr_db().unwrap() - want).abs() < 1e-9);
+    // Off again: the same profile behaves as it did without [physics].
+    let mut off = p;
+    off.physics.as_mut().unwrap().enabled = false;
+    let (delivered, dropped) = run_alone(off, 5000.0, 5);
+    assert_eq!((delivered, dropped.out_of_range, dropped.undetected), (0, 5, 0));
+}
