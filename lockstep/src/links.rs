@@ -37,6 +37,8 @@ pub struct Arrival {
     pub share: Share,
     /// Arrival time − send time [s].
     pub delay_s: f64,
+    /// Physical layer: received level and lowest SINR (`None` without it).
+    pub signal: Option<auv_agents::link::Signal>,
 }
 
 /// A packet that did not reach a receiver ([`LinkLayer::take_drops`]).
@@ -52,6 +54,12 @@ pub struct PacketDrop {
     pub reason: auv_agents::link::DropReason,
     /// When it was decided [s].
     pub time: f64,
+    /// Physical layer: received level [dB re 1 µPa] (absent without it and for drops at the sender).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub level_db: Option<f64>,
+    /// Physical layer: the packet's lowest SINR [dB].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sinr_db: Option<f64>,
 }
 
 /// Per-link figures for metrics.json.
@@ -95,6 +103,9 @@ pub struct LinkRow {
     pub stats: LinkStats,
     /// Mean delay [s].
     pub mean_delay_s: Option<f64>,
+    /// Physical layer: mean SINR [dB] of the packets it evaluated on this link (absent without it).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mean_sinr_db: Option<f64>,
 }
 
 /// A share on its way.
@@ -215,6 +226,7 @@ impl LinkLayer {
                     sent_step: f.seen_step(k),
                     share: f.share.clone(),
                     delay_s: d.arrival - d.sent,
+                    signal: d.signal,
                 })
             })
             .collect()
@@ -289,7 +301,15 @@ impl LinkLayer {
         self.channel
             .take_drops()
             .into_iter()
-            .map(|d| PacketDrop { src: d.src, dst: d.dst, sent_step: d.msg_id >> 16, reason: d.reason, time: d.time })
+            .map(|d| PacketDrop {
+                src: d.src,
+                dst: d.dst,
+                sent_step: d.msg_id >> 16,
+                reason: d.reason,
+                time: d.time,
+                level_db: d.signal.map(|s| s.level_db),
+                sinr_db: d.signal.map(|s| s.sinr_db),
+            })
             .collect()
     }
 
@@ -315,7 +335,7 @@ fn channel_report(
     for (src, dst, s) in channel.link_stats() {
         if keep(src, dst) {
             totals.merge(s);
-            links.push(LinkRow { src, dst, stats: *s, mean_delay_s: s.mean_delay_s() });
+            links.push(LinkRow { src, dst, stats: *s, mean_delay_s: s.mean_delay_s(), mean_sinr_db: s.mean_sinr_db() });
         }
     }
     let (too_large, largest_share_bytes, unencodable) = counts;

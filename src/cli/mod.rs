@@ -5,6 +5,7 @@
 pub mod stdout;
 
 pub mod design;
+pub mod link_budget;
 pub mod net;
 pub mod record;
 pub mod report;
@@ -281,6 +282,9 @@ pub enum Command {
         #[command(subcommand)]
         what: zenoh_config::ZenohConfigCommand,
     },
+    /// The sonar equation of a profile's physical layer per range: TL, NL, SNR, Eb/N0, BER, PER, and the
+    /// range where PER = 0.5.
+    LinkBudget(link_budget::LinkBudgetArgs),
     /// Reproduce a document's results: `auvtb report thesis` re-runs every thesis table and evaluates its claims.
     Report {
         #[command(subcommand)]
@@ -292,6 +296,7 @@ pub enum Command {
 pub fn dispatch(command: Command) -> Result<bool> {
     match command {
         Command::Run(a) => run::cmd_run(a),
+        Command::LinkBudget(a) => link_budget::cmd_link_budget(a),
         Command::Plant { net, out, json, record, channel } => net::cmd_plant(net, out, json, record, channel),
         Command::Record(args) => record::cmd_record(args),
         Command::Replay(args) => record::cmd_replay(args),

@@ -195,7 +195,8 @@ pub async fn run_channel(session: &zenoh::Session, r: &Resolved, opts: &NetOptio
             }
             if opts.link_events {
                 let (src, dst, sent_step, delay_s) = (a.src.get(), a.dst.get(), a.sent_step, a.delay_s);
-                delivered.push(DeliveryEvent { src, dst, sent_step, delay_s });
+                let (level_db, sinr_db) = (a.signal.map(|s| s.level_db), a.signal.map(|s| s.sinr_db));
+                delivered.push(DeliveryEvent { src, dst, sent_step, delay_s, level_db, sinr_db });
             }
             if let Some(b) = bundles.get_mut(&a.dst) {
                 b.push(RxShare { src: a.src.get(), sent_step: a.sent_step, share: a.share });

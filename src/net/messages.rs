@@ -112,6 +112,12 @@ pub struct DeliveryEvent {
     pub sent_step: u64,
     /// Arrival − send [s].
     pub delay_s: f64,
+    /// Physical layer: received level [dB re 1 µPa] (absent without it).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub level_db: Option<f64>,
+    /// Physical layer: the packet's lowest SINR [dB].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sinr_db: Option<f64>,
 }
 
 /// What the channel did in ((k−1)·T_s, k·T_s] on the formation graph's links (schema 14, `link/0/events`):

@@ -60,6 +60,9 @@ fn reason_style(r: DropReason) -> (&'static str, RGBColor) {
         DropReason::OutOfRange => ("out of range", RGBColor(0x17, 0xBE, 0xCF)),
         DropReason::Outage => ("outage", RGBColor(0xE3, 0x77, 0xC2)),
         DropReason::HalfDuplex => ("half duplex", RGBColor(0xBC, 0xBD, 0x22)),
+        DropReason::Snr => ("snr", RGBColor(0x7F, 0x7F, 0x7F)),
+        DropReason::Interference => ("interference", RGBColor(0x1F, 0x77, 0xB4)),
+        DropReason::Undetected => ("undetected", RGBColor(0x2C, 0xA0, 0x2C)),
     }
 }
 

@@ -385,7 +385,7 @@ fn nonneg(field: &str, v: f64) -> Result<(), ProfileError> {
     if v.is_finite() && v >= 0.0 { Ok(()) } else { Err(perr(field, format!("{v}: must be a finite number ≥ 0"))) }
 }
 
-fn positive(field: &str, v: f64) -> Result<(), ProfileError> {
+pub(crate) fn positive(field: &str, v: f64) -> Result<(), ProfileError> {
     if v.is_finite() && v > 0.0 { Ok(()) } else { Err(perr(field, format!("{v}: must be a finite number > 0"))) }
 }
 

@@ -322,8 +322,13 @@ impl Scenario {
         };
         // Formation.
         let f = &self.formation;
-        let pairs: Vec<_> = f.pairs.iter().map(|p| (p.from, p.to, p.offset)).collect();
-        let formation = Formation::from_pairs(&ids, &pairs, (f.anchor.vehicle, f.anchor.offset), 1e-9)
+        let k = f.scale;
+        if !(k.is_finite() && k > 0.0) {
+            return Err(err("formation.scale", format!("{k}: must be a finite factor > 0 (1 keeps the spacing)")));
+        }
+        let scaled = |o: [f64; 3]| [k * o[0], k * o[1], o[2]];
+        let pairs: Vec<_> = f.pairs.iter().map(|p| (p.from, p.to, scaled(p.offset))).collect();
+        let formation = Formation::from_pairs(&ids, &pairs, (f.anchor.vehicle, scaled(f.anchor.offset)), 1e-9)
             .map_err(|e| err("formation.pairs", e.to_string()))?;
         finite("leader.initial", &self.leader.initial)?;
         finite("leader.u_star", &self.leader.u_star)?;
@@ -508,7 +513,16 @@ impl Scenario {
             model: design.model.clone(),
             u_star: design.u_star,
         });
-        let initial = t.vehicles.iter().map(|v| State::from(v.initial)).collect();
+        let initial = t
+            .vehicles
+            .iter()
+            .map(|v| {
+                let mut x = v.initial;
+                x[0] *= k;
+                x[1] *= k;
+                State::from(x)
+            })
+            .collect();
         let steps = (s.duration / ts + 1e-9).floor() as u64;
         Ok(Resolved {
             scheme,

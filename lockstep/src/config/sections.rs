@@ -169,6 +169,18 @@ pub struct FormationSection {
     pub anchor: Anchor,
     /// Pairwise offsets; they must link every vehicle and close around every cycle.
     pub pairs: Vec<PairOffset>,
+    /// Multiplies every formation offset and every vehicle's initial position (p_x, p_y; headings kept):
+    /// the spacing axis of link experiments (`formation.scale`). 1 (the default) leaves the scenario as written.
+    #[serde(default = "unit_scale", skip_serializing_if = "is_unit_scale")]
+    pub scale: f64,
+}
+
+fn unit_scale() -> f64 {
+    1.0
+}
+
+fn is_unit_scale(s: &f64) -> bool {
+    *s == 1.0
 }
 
 /// `[leader]`: the virtual leader [3.2].

@@ -12,11 +12,12 @@ fn id(i: u16) -> VehicleId {
 }
 
 fn delivery(src: u16, dst: u16, sent_step: u64, delay_s: f64) -> DeliveryEvent {
-    DeliveryEvent { src, dst, sent_step, delay_s }
+    DeliveryEvent { src, dst, sent_step, delay_s, level_db: None, sinr_db: None }
 }
 
 fn drop(src: u16, dst: Option<u16>, sent_step: u64, reason: DropReason) -> PacketDrop {
-    PacketDrop { src: id(src), dst: dst.map(id), sent_step, reason, time: sent_step as f64 * TS + 0.05 }
+    let time = sent_step as f64 * TS + 0.05;
+    PacketDrop { src: id(src), dst: dst.map(id), sent_step, reason, time, level_db: None, sinr_db: None }
 }
 
 fn step(k: u64, delivered: Vec<DeliveryEvent>, dropped: Vec<PacketDrop>) -> StepEvents {

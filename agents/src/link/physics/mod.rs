@@ -16,7 +16,7 @@ pub mod sinr;
 #[cfg(test)]
 mod tests;
 
-use super::profile::{ProfileError, perr};
+use super::profile::{ProfileError, perr, positive};
 use acoustics::{band_noise_db, db_to_power, power_to_db, transmission_loss_db};
 pub use modulation::{Modulation, PerPoint};
 use serde::{Deserialize, Serialize};
@@ -105,10 +105,6 @@ fn reference_shipping() -> f64 {
 
 fn finite(field: &str, v: f64) -> Result<(), ProfileError> {
     if v.is_finite() { Ok(()) } else { Err(perr(field, format!("{v}: must be a finite number"))) }
-}
-
-fn positive(field: &str, v: f64) -> Result<(), ProfileError> {
-    if v.is_finite() && v > 0.0 { Ok(()) } else { Err(perr(field, format!("{v}: must be a finite number > 0"))) }
 }
 
 /// One row of a link budget: the sonar equation at one range for a packet alone on the channel.
