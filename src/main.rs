@@ -31,7 +31,13 @@ fn main() -> ExitCode {
                 return ExitCode::SUCCESS;
             }
             let text = e.to_string();
-            let first = text.lines().next().unwrap_or("invalid arguments").trim_start_matches("error: ");
+            let mut lines = text.lines();
+            let mut first = lines.next().unwrap_or("invalid arguments").trim_start_matches("error: ").to_string();
+            // clap lists missing arguments on the indented lines that follow: keep them on the one line.
+            for l in lines.take_while(|l| l.starts_with(' ') && !l.trim().is_empty()) {
+                first.push(' ');
+                first.push_str(l.trim());
+            }
             eprintln!("error: {first} (see `auvtb --help`)");
             return ExitCode::from(2);
         }

@@ -1,6 +1,10 @@
 //! Channel-engine throughput: packets offered and decided per second for the EvoLogics S2C profile, with
 //! 5 and 20 modems on a 100 m grid, each offering a 48 B share every 0.2 s (the thesis's Ts) for 60 s of
 //! simulated time, advanced once per step as the lockstep runtime does.
+//!
+//! `channel_step`: the cost of one channel step per vehicle with the physical layer (`link::physics`) on
+//! and off, the same profile otherwise, for 5, 20 and 100 modems: criterion's elements are vehicle-steps,
+//! so its time per element is the channel step's cost per vehicle (issue 31: physics on must stay cheap).
 
 use auv_agents::link::{AcousticChannel, LinkProfile};
 use auv_plant::VehicleId;
@@ -39,6 +43,19 @@ fn throughput(c: &mut Criterion) {
         let nodes: Vec<VehicleId> = (1..=n).filter_map(|i| VehicleId::new(i64::from(i)).ok()).collect();
         g.throughput(Throughput::Elements(STEPS * u64::from(n)));
         g.bench_function(format!("{n}_nodes"), |b| b.iter(|| black_box(run(&profile, &nodes))));
+    }
+    g.finish();
+    let mut g = c.benchmark_group("channel_step");
+    for (label, on) in [("physics_off", false), ("physics_on", true)] {
+        let mut p = profile.clone();
+        if let Some(ph) = p.physics.as_mut() {
+            ph.enabled = on;
+        }
+        for n in [5u16, 20, 100] {
+            let nodes: Vec<VehicleId> = (1..=n).filter_map(|i| VehicleId::new(i64::from(i)).ok()).collect();
+            g.throughput(Throughput::Elements(STEPS * u64::from(n)));
+            g.bench_function(format!("{label}/{n}_vehicles"), |b| b.iter(|| black_box(run(&p, &nodes))));
+        }
     }
     g.finish();
 }

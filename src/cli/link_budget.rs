@@ -11,13 +11,13 @@ pub struct LinkBudgetArgs {
     #[arg(long)]
     pub profile: String,
     /// Ranges [m], comma-separated (default: 50, 100, 200, 500, 1000, 2000, 3000, 5000).
-    #[arg(long, value_delimiter = ',')]
+    #[arg(long, value_delimiter = ',', allow_negative_numbers = true)]
     pub range: Vec<f64>,
     /// Wind speed [m/s] of the Wenz noise (default: the profile's).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub wind: Option<f64>,
     /// Shipping activity in [0, 1] of the Wenz noise (default: the profile's).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub shipping: Option<f64>,
     /// Print JSON instead of the table.
     #[arg(long)]

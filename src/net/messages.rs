@@ -137,7 +137,12 @@ impl Schema for LinkEventsMsg {
         let delays: Vec<f64> = self.delivered.iter().map(|d| d.delay_s).collect();
         check_finite("delivered.delay_s", &delays)?;
         let times: Vec<f64> = self.dropped.iter().map(|d| d.time).collect();
-        check_finite("dropped.time", &times)
+        check_finite("dropped.time", &times)?;
+        let of = |l: Option<f64>, s: Option<f64>| l.into_iter().chain(s);
+        let signal: Vec<f64> = self.delivered.iter().flat_map(|d| of(d.level_db, d.sinr_db)).collect();
+        check_finite("delivered.level_db/sinr_db", &signal)?;
+        let signal: Vec<f64> = self.dropped.iter().flat_map(|d| of(d.level_db, d.sinr_db)).collect();
+        check_finite("dropped.level_db/sinr_db", &signal)
     }
 }
 
@@ -199,6 +204,7 @@ impl Schema for SummaryMsg {
             for r in &l.links {
                 check_finite("links.links", &delays(&r.stats))?;
                 check_finite("links.links.mean_delay_s", r.mean_delay_s.as_slice())?;
+                check_finite("links.links.mean_sinr_db", r.mean_sinr_db.as_slice())?;
             }
         }
         Ok(())

@@ -7,7 +7,11 @@
 //!   (legend above the panel). A drop at the sender (queue full, too large) concerns every receiver and is
 //!   marked on every row of that sender, or on a row `src → all` if the sender has none;
 //! - (b) each link's data age ([`data_age`]) at every step time, as a step line in the colour of its row
-//!   label in (a), absent before the link's first delivery.
+//!   label in (a), absent before the link's first delivery;
+//! - only when the physical layer is on (`agents/src/link/physics/`, the events carry `level_db` and
+//!   `sinr_db`): (c) each evaluated packet's lowest chunk SINR [dB] and (d) its received level
+//!   [dB re 1 µPa] at its time, a dot in its row's colour for a delivery, a cross in the reason's colour
+//!   for a drop (`snr`, `interference`, `undetected`, …).
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
@@ -46,6 +50,9 @@ type Marks = Vec<(f64, usize)>;
 
 /// Colour of the delivery dots.
 const DELIVERED: RGBColor = RGBColor(0x30, 0x30, 0x30);
+
+/// Height of each physical-layer panel, (c) and (d) [px].
+const SIGNAL_H: u32 = 300;
 
 /// Width of the row labels' area left of both panels (the same for both, so their time axes line up).
 const LABEL_AREA: u32 = 140;
@@ -147,6 +154,35 @@ struct Timeline {
     drops: Vec<(DropReason, Marks)>,
     /// Per row: its data age as step lines (none for a `src → all` row).
     ages: Vec<Vec<Vec<(f64, f64)>>>,
+    /// Physical layer: every evaluated packet with its SINR and received level (empty without it).
+    signals: Vec<SignalMark>,
+}
+
+/// A packet the physical layer evaluated, for panels (c) and (d).
+#[derive(Debug, Clone, Copy)]
+struct SignalMark {
+    /// Arrival (delivery) or decision (drop) time [s].
+    t: f64,
+    /// Row of panel (a).
+    row: usize,
+    /// Lowest chunk SINR [dB].
+    sinr_db: f64,
+    /// Received level [dB re 1 µPa].
+    level_db: f64,
+    /// `None`: delivered.
+    reason: Option<DropReason>,
+}
+
+impl SignalMark {
+    /// A mark when both numbers are there and finite.
+    fn new(t: f64, row: usize, sinr: Option<f64>, level: Option<f64>, reason: Option<DropReason>) -> Option<Self> {
+        match (sinr, level) {
+            (Some(sinr_db), Some(level_db)) if sinr_db.is_finite() && level_db.is_finite() => {
+                Some(Self { t, row, sinr_db, level_db, reason })
+            }
+            _ => None,
+        }
+    }
 }
 
 /// Draws `links.svg` into a string; `Ok(None)` when the events name no link (no delivery, no drop).
@@ -171,16 +207,21 @@ pub fn render_links(
     let index: BTreeMap<Row, usize> = rows.iter().enumerate().map(|(i, r)| (*r, i)).collect();
     let mut deliveries = Marks::new();
     let mut drops: BTreeMap<usize, Marks> = BTreeMap::new();
+    let mut signals = Vec::new();
     for e in events() {
         for d in &e.delivered {
             let t = d.sent_step as f64 * ts + d.delay_s;
             if let (true, Some(&i)) = (t.is_finite(), index.get(&(d.src, Some(d.dst)))) {
                 deliveries.push((t, i));
+                signals.extend(SignalMark::new(t, i, d.sinr_db, d.level_db, None));
             }
         }
         for d in e.dropped.iter().filter(|d| d.time.is_finite()) {
             let reason = DropReason::ALL.iter().position(|r| *r == d.reason).unwrap_or(0);
             let src = d.src.get();
+            if let Some(&i) = d.dst.and_then(|dst| index.get(&(src, Some(dst.get())))) {
+                signals.extend(SignalMark::new(d.time, i, d.sinr_db, d.level_db, Some(d.reason)));
+            }
             let marks = drops.entry(reason).or_default();
             match d.dst {
                 Some(dst) => marks.extend(index.get(&(src, Some(dst.get()))).map(|&i| (d.time, i))),
@@ -201,6 +242,7 @@ pub fn render_links(
             .iter()
             .map(|&(s, d)| d.and_then(|d| ages.get(&(s, d))).map(step_segments).unwrap_or_default())
             .collect(),
+        signals,
     };
     let max_age = extent(timeline.ages.iter().flatten().flatten().map(|p| p.1)).map_or(0.0, |e| e.1);
     let y = value_range(0.0, max_age).ok_or(PlotError::Range { figure: LINKS_FILE, lo: 0.0, hi: max_age })?;
@@ -234,13 +276,16 @@ fn draw(tl: &Timeline, (x0, x1): (f64, f64), (y0, y1): (f64, f64)) -> DrawResult
     let row_px = row_height(n);
     let top_h = n as u32 * row_px + 100;
     let (legend_h, bottom_h) = (30, 380);
+    let signal_h = if tl.signals.is_empty() { 0 } else { 2 * SIGNAL_H };
     let mut buf = String::new();
     {
-        let root = SVGBackend::with_string(&mut buf, (900, 50 + legend_h + top_h + bottom_h)).into_drawing_area();
+        let height = 50 + legend_h + top_h + bottom_h + signal_h;
+        let root = SVGBackend::with_string(&mut buf, (900, height)).into_drawing_area();
         root.fill(&WHITE)?;
         let body = root.titled("Acoustic links: deliveries, drops and data age", ("sans-serif", 24))?;
         let (legend, rest) = body.split_vertically(legend_h);
-        let (top, bottom) = rest.split_vertically(top_h);
+        let (top, rest) = rest.split_vertically(top_h);
+        let (bottom, physical) = rest.split_vertically(bottom_h);
         draw_legend(&legend, &tl.drops)?;
 
         let row_y = |i: usize| (n - 1 - i) as f64;
@@ -292,9 +337,53 @@ fn draw(tl: &Timeline, (x0, x1): (f64, f64), (y0, y1): (f64, f64)) -> DrawResult
                 b.draw_series(LineSeries::new(seg.iter().copied(), colour(i).stroke_width(2)))?;
             }
         }
+        if !tl.signals.is_empty() {
+            let (c, d) = physical.split_vertically(SIGNAL_H);
+            let sinr = "(c) physical layer: lowest chunk SINR per packet (dots delivered, crosses dropped)";
+            draw_signal(&c, sinr, "SINR [dB]", x0..x1, &tl.signals, |m| m.sinr_db)?;
+            let level = "(d) physical layer: received level per packet";
+            draw_signal(&d, level, "RL [dB re 1 µPa]", x0..x1, &tl.signals, |m| m.level_db)?;
+        }
         root.present()?;
     }
     Ok(buf)
+}
+
+/// A physical-layer panel: one number per evaluated packet against time, a dot in the row's colour for a
+/// delivery, a cross in the reason's colour for a drop.
+fn draw_signal<DB: DrawingBackend>(
+    area: &DrawingArea<DB, plotters::coord::Shift>,
+    caption: &str,
+    y_desc: &str,
+    x: std::ops::Range<f64>,
+    marks: &[SignalMark],
+    value: impl Fn(&SignalMark) -> f64,
+) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
+    let (lo, hi) = extent(marks.iter().map(&value)).unwrap_or((0.0, 0.0));
+    let (y0, y1) = value_range(lo, hi).unwrap_or((lo - 1.0, hi + 1.0));
+    let mut ch = ChartBuilder::on(area)
+        .caption(caption, ("sans-serif", 18))
+        .margin(16)
+        .x_label_area_size(40)
+        .y_label_area_size(LABEL_AREA)
+        .build_cartesian_2d(x, y0..y1)?;
+    ch.configure_mesh()
+        .x_desc("time [s]")
+        .y_desc(y_desc)
+        .axis_desc_style(("sans-serif", 18))
+        .label_style(("sans-serif", 15))
+        .light_line_style(WHITE.mix(0.0))
+        .bold_line_style(BLACK.mix(0.12))
+        .draw()?;
+    ch.draw_series(
+        marks.iter().filter(|m| m.reason.is_none()).map(|m| Circle::new((m.t, value(m)), 3, colour(m.row).filled())),
+    )?;
+    for m in marks {
+        if let Some(r) = m.reason {
+            ch.draw_series([Cross::new((m.t, value(m)), 4, reason_style(r).1.stroke_width(2))])?;
+        }
+    }
+    Ok(())
 }
 
 /// The legend strip above panel (a): the delivery dot, then a cross per drop reason present.

@@ -278,3 +278,48 @@ fn ticks_are_written_to_the_grid_precision() {
     assert!(texts.contains(&"0.3") && texts.contains(&"0.8") && texts.contains(&"fdi.error"), "{texts:?}");
     assert!(texts.iter().all(|t| !t.contains("0000000") && !t.contains("9999999")), "{texts:?}");
 }
+
+/// Issue 31's sweep axes: `profile.physics.{wind, shipping, source_level}` reach the physical layer of the
+/// point's own profile (on through the scenario's `links.physics`) and `formation.scale` multiplies the
+/// formation and the starting positions; the point resolves as `auvtb sweep` resolves it.
+#[test]
+fn physics_and_spacing_axes_reach_the_resolved_run() {
+    let text = include_str!("../../configs/experiments/links-spacing.toml");
+    let base: toml::Table = toml::from_str(text).unwrap();
+    let g = grid(
+        &[
+            ("formation.scale", &["100", "400"]),
+            ("profile.physics.wind", &["12.5"]),
+            ("profile.physics.shipping", &["0.9"]),
+            ("profile.physics.source_level", &["186"]),
+        ],
+        &[SchemeKind::LqrDistributed],
+        1..2,
+    );
+    let profiles = |name: &str| {
+        crate::links::BUILT_IN.iter().find(|(n, _)| *n == name).map(|(_, t)| t.to_string()).ok_or(name.to_string())
+    };
+    let dir = std::env::temp_dir().join(format!("auvtb-sweep-physics-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let mut resolved = Vec::new();
+    for p in g.points() {
+        let c = point_config(&base, &g, &p, &profiles).unwrap();
+        let path = dir.join(format!("p{}.toml", p.index));
+        std::fs::write(&path, c.profile.as_deref().expect("profile keys swept: a profile of its own")).unwrap();
+        let scenario = c.with_profile_path(Some(path.to_str().unwrap()));
+        resolved.push(crate::config::Scenario::parse(&scenario).unwrap().resolve(Some(p.scheme)).unwrap());
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+    let (near, far) = (&resolved[0], &resolved[1]);
+    for r in [near, far] {
+        let ph = r.link_profile.physics.as_ref().expect("the EvoLogics profile has [physics]");
+        assert!(ph.enabled);
+        assert_eq!((ph.wind, ph.shipping, ph.source_level), (12.5, 0.9, 186.0));
+    }
+    // Vehicle 3 starts at (−0.5, −1.538842) × scale; its offset to vehicle 4 is −1 m × scale.
+    assert!((near.initial[2].x - -50.0).abs() < 1e-9 && (far.initial[2].x - -200.0).abs() < 1e-9);
+    assert!((far.initial[2].y - 4.0 * near.initial[2].y).abs() < 1e-9);
+    let pair = |r: &crate::config::Resolved| r.design.formation.pair(2, 3);
+    assert!((pair(near).x.abs() - 100.0).abs() < 1e-9 && (pair(far).x.abs() - 400.0).abs() < 1e-9, "{:?}", pair(far));
+    assert_eq!(pair(far).z, pair(near).z, "headings are not scaled");
+}

@@ -402,7 +402,21 @@ impl Scenario {
             return Err(err("metrics.band.floor", "must be ≥ 0"));
         }
         let window = MetricsWindow { t0, t1, states: self.metrics.states, band };
-        let link_profile = crate::links::load_profile(&self.links.profile).map_err(|m| err("links.profile", m))?;
+        let mut link_profile = crate::links::load_profile(&self.links.profile).map_err(|m| err("links.profile", m))?;
+        match (self.links.physics, link_profile.physics.as_mut()) {
+            (Some(on), Some(p)) => p.enabled = on,
+            (Some(true), None) => {
+                return Err(err(
+                    "links.physics",
+                    format!(
+                        "profile {} has no [physics] section: use one that has (evologics-s2c-im, whoi-umodem-fsk, \
+                         wl-m64) or remove the key",
+                        link_profile.name
+                    ),
+                ));
+            }
+            _ => {}
+        }
         let max_age = self.links.max_age;
         if !(max_age.is_finite() && max_age >= ts) {
             return Err(err("links.max_age", format!("{max_age}: must be at least one sampling time ({ts} s)")));

@@ -330,6 +330,11 @@ pub struct LinksSection {
     /// seconds without a share. Off by default (a share on every turn).
     #[serde(default)]
     pub trigger: Option<TriggerSection>,
+    /// Turns the profile's physical layer (`[physics]`, `agents/src/link/physics/README.md`) on (`true`) or
+    /// off (`false`) for this scenario, whatever the profile's `physics.enabled` says; absent: as the profile
+    /// says (the shipped ones: off). A profile without `[physics]` cannot have it on.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub physics: Option<bool>,
 }
 
 /// `[links.trigger]`: event-triggered sharing.
@@ -362,6 +367,7 @@ impl Default for LinksSection {
             share_period: None,
             command_validity: None,
             trigger: None,
+            physics: None,
         }
     }
 }

@@ -265,3 +265,35 @@ fn the_thesis_formulation_warns_only_where_vehicles_are_unpinned() {
         "{w:?}"
     );
 }
+
+#[test]
+fn formation_scale_multiplies_offsets_and_positions_and_refuses_what_is_not_a_factor() {
+    let plain = Scenario::parse(DEFAULT_SCENARIO).unwrap().resolve(None).unwrap();
+    let scaled = |k: &str| DEFAULT_SCENARIO.replacen("[formation]", &format!("[formation]\nscale = {k}"), 1);
+    let twice = Scenario::parse(&scaled("2.0")).unwrap().resolve(None).unwrap();
+    for (i, (a, b)) in plain.initial.iter().zip(&twice.initial).enumerate() {
+        assert_eq!((b[0], b[1]), (2.0 * a[0], 2.0 * a[1]), "vehicle {i}: positions doubled");
+        assert_eq!(&b.as_slice()[2..], &a.as_slice()[2..], "vehicle {i}: heading and velocities kept");
+    }
+    for (a, b) in plain.design.formation.offsets().iter().zip(twice.design.formation.offsets()) {
+        assert_eq!((b.x, b.y, b.z), (2.0 * a.x, 2.0 * a.y, a.z));
+    }
+    assert_eq!(Scenario::parse(&scaled("1.0")).unwrap().resolve(None).unwrap().initial, plain.initial);
+    for k in ["0.0", "-1.0", "nan", "inf"] {
+        let e = rejected(&scaled(k)).to_string();
+        assert!(e.contains("formation.scale") && e.contains("factor > 0"), "{k}: {e}");
+    }
+}
+
+#[test]
+fn links_physics_turns_the_profiles_physical_layer_on_or_off() {
+    let spacing = include_str!("../../../configs/experiments/links-spacing.toml");
+    let on = Scenario::parse(spacing).unwrap().resolve(None).unwrap();
+    assert!(on.link_profile.physical().is_some(), "the spacing experiment has the layer on");
+    let off = Scenario::parse(&spacing.replace("physics = true", "physics = false")).unwrap().resolve(None).unwrap();
+    assert!(off.link_profile.physical().is_none());
+    let shipped = Scenario::parse(&spacing.replace("physics = true", "")).unwrap().resolve(None).unwrap();
+    assert!(shipped.link_profile.physical().is_none(), "absent: as the profile says (off)");
+    let e = rejected(&spacing.replace("profile = \"evologics-s2c-im\"", "profile = \"ideal\"")).to_string();
+    assert!(e.contains("links.physics") && e.contains("no [physics] section"), "{e}");
+}

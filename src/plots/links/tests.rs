@@ -179,3 +179,36 @@ fn a_single_step_and_odd_values_still_plot() {
     assert!(!svg.contains("NaN") && !svg.contains("inf"));
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn physical_layer_numbers_get_their_panels() {
+    let caption = "(c) physical layer: lowest chunk SINR per packet (dots delivered, crosses dropped)";
+    // Without the physical layer: no SINR or level panel.
+    let plain = render_links(TS, &events(), &labels()).unwrap().unwrap();
+    assert_eq!(texts(&plain, caption), 0);
+    assert_eq!(texts(&plain, "SINR [dB]"), 0);
+    // With it: two deliveries and two drops carry their numbers; a sender drop has none.
+    let mut ok = delivery(1, 2, 0, 0.3);
+    (ok.level_db, ok.sinr_db) = (Some(110.0), Some(-4.0));
+    let mut ok2 = delivery(2, 1, 1, 0.3);
+    (ok2.level_db, ok2.sinr_db) = (Some(104.0), Some(-9.5));
+    let mut jammed = drop(1, Some(2), 2, DropReason::Interference);
+    (jammed.level_db, jammed.sinr_db) = (Some(105.0), Some(-14.0));
+    let mut faint = drop(2, Some(1), 2, DropReason::Undetected);
+    (faint.level_db, faint.sinr_db) = (Some(90.0), Some(-25.0));
+    let steps =
+        [step(2, vec![ok], vec![]), step(3, vec![ok2], vec![jammed, faint, drop(3, None, 2, DropReason::QueueFull)])];
+    let svg = render_links(TS, &steps, &labels()).unwrap().unwrap();
+    assert_eq!(texts(&svg, caption), 1);
+    assert_eq!(texts(&svg, "(d) physical layer: received level per packet"), 1);
+    assert_eq!(texts(&svg, "SINR [dB]"), 1);
+    assert_eq!(texts(&svg, "RL [dB re 1 µPa]"), 1);
+    assert_eq!(texts(&svg, "time [s]"), 3, "(b), (c) and (d)");
+    assert_eq!(texts(&svg, "interference"), 1, "legend entry");
+    assert_eq!(texts(&svg, "undetected"), 1, "legend entry");
+    // Dots: 2 in (a), 2 in each of (c) and (d), the legend's. Crosses: (a), (c), (d) and the legend's.
+    assert_eq!(svg.matches("<circle").count(), 2 + 2 * 2 + 1);
+    assert_eq!(stroked(&svg, "<line", reason_style(DropReason::Interference).1), 2 * (3 + 1));
+    assert_eq!(stroked(&svg, "<line", reason_style(DropReason::Undetected).1), 2 * (3 + 1));
+    assert!(!svg.contains("NaN"));
+}

@@ -151,3 +151,30 @@ fn undetected_and_mean_sinr() {
     let (delivered, dropped) = run_alone(off, 5000.0, 5);
     assert_eq!((delivered, dropped.out_of_range, dropped.undetected), (0, 5, 0));
 }
+
+/// A shipped profile with one impossible physical parameter is refused when it is loaded, with the field
+/// named, on or off: negative bandwidth, k outside [1, 2], a PER table that is not monotone, a sea that is
+/// not one.
+#[test]
+fn a_profile_with_an_impossible_physical_parameter_is_refused_with_the_field_named() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs/links");
+    let text = std::fs::read_to_string(dir.join("evologics-s2c-im.toml")).unwrap();
+    assert!(LinkProfile::from_toml_str(&text).is_ok());
+    let table = "modulation = \"table\"\nper_table = [{ snr_db = -9.0, per = 0.2 }, { snr_db = -5.0, per = 0.4 }]";
+    let cases = [
+        ("bandwidth_khz = 16.0", "bandwidth_khz = -16.0", "physics.bandwidth_khz"),
+        ("spreading = 1.5", "spreading = 2.1", "physics.spreading"),
+        ("spreading = 1.5", "spreading = 0.5", "physics.spreading"),
+        ("modulation = \"bpsk\"", table, "physics.per_table[1].per"),
+        ("wind = 5.0", "wind = -2.0", "physics.wind"),
+        ("shipping = 0.5", "shipping = 1.2", "physics.shipping"),
+    ];
+    for (from, to, field) in cases {
+        for enabled in ["false", "true"] {
+            let bad = text.replace(from, to).replace("enabled = false", &format!("enabled = {enabled}"));
+            assert_ne!(bad.replace("enabled = true", "enabled = false"), text, "{to}: edit did not apply");
+            let e = LinkProfile::from_toml_str(&bad).expect_err(to);
+            assert_eq!(e.field, field, "{to}: {e}");
+        }
+    }
+}
