@@ -191,8 +191,14 @@ pub fn metric_rows(m: &Metrics, stats: &RunStats, th: Option<Thesis>) -> Vec<[St
 pub fn link_line(l: &crate::links::LinkReport) -> String {
     let t = &l.totals;
     let d = &t.dropped;
+    // The physical layer's reasons, only when it dropped something (the line without it stays as it was).
+    let physical = if d.snr + d.interference + d.undetected > 0 {
+        format!(", snr {}, interference {}, undetected {}", d.snr, d.interference, d.undetected)
+    } else {
+        String::new()
+    };
     format!(
-        "links ({}): offered {} · delivered {} · dropped {} (too large {}, queue {}, loss {}, collision {}, range {}, outage {}, half-duplex {}) · in flight at the end {} · {} B on air · largest share {} B",
+        "links ({}): offered {} · delivered {} · dropped {} (too large {}, queue {}, loss {}, collision {}, range {}, outage {}, half-duplex {}{physical}) · in flight at the end {} · {} B on air · largest share {} B",
         l.profile,
         t.offered,
         t.delivered,
