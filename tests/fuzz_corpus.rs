@@ -113,13 +113,15 @@ fn write_seeds() {
     write("wire", "rx", &encode(h(0), &rx));
     write("wire", "rx-empty", &encode(h(0), &RxMsg { arrivals: Vec::new() }));
     let events = LinkEventsMsg {
-        delivered: vec![DeliveryEvent { src: 1, dst: 2, sent_step: 41, delay_s: 0.35 }],
+        delivered: vec![DeliveryEvent { src: 1, dst: 2, sent_step: 41, delay_s: 0.35, level_db: None, sinr_db: None }],
         dropped: vec![auv_lockstep::links::PacketDrop {
             src: id(3),
             dst: Some(id(4)),
             sent_step: 40,
             reason: auv_agents::link::DropReason::Collision,
             time: 8.3,
+            level_db: None,
+            sinr_db: None,
         }],
     };
     write("wire", "link-events", &encode(h(0), &events));
