@@ -322,8 +322,13 @@ impl Scenario {
         };
         // Formation.
         let f = &self.formation;
-        let pairs: Vec<_> = f.pairs.iter().map(|p| (p.from, p.to, p.offset)).collect();
-        let formation = Formation::from_pairs(&ids, &pairs, (f.anchor.vehicle, f.anchor.offset), 1e-9)
+        let k = f.scale;
+        if !(k.is_finite() && k > 0.0) {
+            return Err(err("formation.scale", format!("{k}: must be a finite factor > 0 (1 keeps the spacing)")));
+        }
+        let scaled = |o: [f64; 3]| [k * o[0], k * o[1], o[2]];
+        let pairs: Vec<_> = f.pairs.iter().map(|p| (p.from, p.to, scaled(p.offset))).collect();
+        let formation = Formation::from_pairs(&ids, &pairs, (f.anchor.vehicle, scaled(f.anchor.offset)), 1e-9)
             .map_err(|e| err("formation.pairs", e.to_string()))?;
         finite("leader.initial", &self.leader.initial)?;
         finite("leader.u_star", &self.leader.u_star)?;
@@ -397,7 +402,21 @@ impl Scenario {
             return Err(err("metrics.band.floor", "must be ≥ 0"));
         }
         let window = MetricsWindow { t0, t1, states: self.metrics.states, band };
-        let link_profile = crate::links::load_profile(&self.links.profile).map_err(|m| err("links.profile", m))?;
+        let mut link_profile = crate::links::load_profile(&self.links.profile).map_err(|m| err("links.profile", m))?;
+        match (self.links.physics, link_profile.physics.as_mut()) {
+            (Some(on), Some(p)) => p.enabled = on,
+            (Some(true), None) => {
+                return Err(err(
+                    "links.physics",
+                    format!(
+                        "profile {} has no [physics] section: use one that has (evologics-s2c-im, whoi-umodem-fsk, \
+                         wl-m64) or remove the key",
+                        link_profile.name
+                    ),
+                ));
+            }
+            _ => {}
+        }
         let max_age = self.links.max_age;
         if !(max_age.is_finite() && max_age >= ts) {
             return Err(err("links.max_age", format!("{max_age}: must be at least one sampling time ({ts} s)")));
@@ -508,7 +527,16 @@ impl Scenario {
             model: design.model.clone(),
             u_star: design.u_star,
         });
-        let initial = t.vehicles.iter().map(|v| State::from(v.initial)).collect();
+        let initial = t
+            .vehicles
+            .iter()
+            .map(|v| {
+                let mut x = v.initial;
+                x[0] *= k;
+                x[1] *= k;
+                State::from(x)
+            })
+            .collect();
         let steps = (s.duration / ts + 1e-9).floor() as u64;
         Ok(Resolved {
             scheme,

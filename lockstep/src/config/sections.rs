@@ -169,6 +169,18 @@ pub struct FormationSection {
     pub anchor: Anchor,
     /// Pairwise offsets; they must link every vehicle and close around every cycle.
     pub pairs: Vec<PairOffset>,
+    /// Multiplies every formation offset and every vehicle's initial position (p_x, p_y; headings kept):
+    /// the spacing axis of link experiments (`formation.scale`). 1 (the default) leaves the scenario as written.
+    #[serde(default = "unit_scale", skip_serializing_if = "is_unit_scale")]
+    pub scale: f64,
+}
+
+fn unit_scale() -> f64 {
+    1.0
+}
+
+fn is_unit_scale(s: &f64) -> bool {
+    *s == 1.0
 }
 
 /// `[leader]`: the virtual leader [3.2].
@@ -318,6 +330,11 @@ pub struct LinksSection {
     /// seconds without a share. Off by default (a share on every turn).
     #[serde(default)]
     pub trigger: Option<TriggerSection>,
+    /// Turns the profile's physical layer (`[physics]`, `agents/src/link/physics/README.md`) on (`true`) or
+    /// off (`false`) for this scenario, whatever the profile's `physics.enabled` says; absent: as the profile
+    /// says (the shipped ones: off). A profile without `[physics]` cannot have it on.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub physics: Option<bool>,
 }
 
 /// `[links.trigger]`: event-triggered sharing.
@@ -350,6 +367,7 @@ impl Default for LinksSection {
             share_period: None,
             command_validity: None,
             trigger: None,
+            physics: None,
         }
     }
 }
