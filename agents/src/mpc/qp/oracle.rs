@@ -15,6 +15,7 @@
 //! J(U) − J(0) = scale · (½UᵀPU + qᵀU) must hold for every U (the QP drops J's constant and divides by its
 //! conditioning scale); a quadratic matched on random points has the right hessian and linear term.
 
+use super::tests::uniform;
 use super::{MpcQp, QpKind};
 use crate::mpc::tests::thesis_design;
 use crate::mpc::{
@@ -134,16 +135,6 @@ fn qp_objective(qp: &MpcQp, u: &DVector<f64>, e0: &DVector<f64>, d: &[DVector<f6
     let (q, _) = qp.vectors(kind, e0, d);
     let q = q.rows(0, nu).into_owned();
     qp.scale * (0.5 * u.dot(&(&p * u)) + q.dot(u))
-}
-
-/// Seeded uniform numbers in [−1, 1) (xorshift64).
-fn uniform(mut state: u64) -> impl FnMut() -> f64 {
-    move || {
-        state ^= state << 13;
-        state ^= state >> 7;
-        state ^= state << 17;
-        (state >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
-    }
 }
 
 /// J(U) − J(0) against the QP's objective on 12 random (U, e(0), d); `with_d`: the scheme takes known terms.

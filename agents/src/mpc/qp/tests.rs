@@ -125,7 +125,7 @@ fn equality_qp(s: &Setup, solver: QpSolverKind) -> MpcQp {
 }
 
 /// Uniform numbers in [−1, 1) from a seeded xorshift64 (the tests' own, independent of any crate).
-fn uniform(mut state: u64) -> impl FnMut() -> f64 {
+pub(super) fn uniform(mut state: u64) -> impl FnMut() -> f64 {
     move || {
         state ^= state << 13;
         state ^= state >> 7;
