@@ -310,18 +310,6 @@ pub fn report_md(r: &Resolved, out: &RunOutput) -> String {
     s
 }
 
-/// The resolved scenario as TOML, overrides applied (scheme, seed, link profile, plant): `auvtb run --config
-/// results/<run>/scenario.toml` repeats the run.
-pub fn scenario_toml(r: &Resolved) -> String {
-    let mut sc = r.scenario.clone();
-    sc.scenario.scheme = r.scheme.name().to_string();
-    let head = "# The resolved scenario of this run (auvtb run --config scenario.toml repeats it).\n";
-    match toml::to_string(&sc) {
-        Ok(t) => format!("{head}{t}"),
-        Err(e) => format!("# the scenario could not be written as TOML: {e}\n"),
-    }
-}
-
 /// Where and when a run was made: the launcher's version and git revision, the host, the start time and
 /// the wall time.
 pub fn manifest_json(r: &Resolved, out: &RunOutput) -> String {
@@ -372,7 +360,7 @@ pub fn write_all(dir: &Path, r: &Resolved, out: &RunOutput) -> Result<Vec<PathBu
         ("metrics.json", metrics_json(r, out)),
         ("trajectories.csv", trajectories_csv(out)),
         ("report.md", report_md(r, out)),
-        ("scenario.toml", scenario_toml(r)),
+        ("scenario.toml", r.scenario_toml()),
         ("manifest.json", manifest_json(r, out)),
     ] {
         let p = dir.join(name);

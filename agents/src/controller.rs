@@ -10,6 +10,15 @@ pub use crate::design_error::{DesignError, GameStage, RiccatiProblem};
 use auv_plant::{Input, State, VehicleId};
 use serde::{Deserialize, Serialize};
 
+/// A leader estimate as shared: the leader's pose at the share's step and the hops to a unit that sees it.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct LeaderShare {
+    /// x^*(k) position and heading (x, y, ψ).
+    pub pose: [f64; 3],
+    /// 0: the sender sees the leader; n: the estimate came over n links.
+    pub hops: u8,
+}
+
 /// Where a controller runs.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 pub enum ControlUnit {
@@ -48,7 +57,7 @@ pub struct Share {
     pub gains: Option<crate::messages::GainMessage>,
     /// The sender's knowledge of the virtual leader, when some neighbour estimates it ([`crate::leader`]).
     #[serde(default)]
-    pub leader: Option<crate::leader::LeaderShare>,
+    pub leader: Option<LeaderShare>,
 }
 
 /// A neighbour's share as received, with its age in steps.

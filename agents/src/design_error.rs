@@ -7,10 +7,10 @@
 
 use crate::game::coupled::GameError;
 use crate::graph::GraphError;
+use crate::kind::SchemeKind;
 use crate::mpc::qp::QpError;
 use crate::mpc::terminal::TerminalError;
 use crate::riccati::SolveError;
-use crate::scheme::SchemeKind;
 use auv_plant::VehicleId;
 use std::fmt;
 
@@ -19,7 +19,7 @@ use std::fmt;
 pub enum DesignError {
     /// Scheme or observer parameters were rejected by their validation (the text names the field).
     #[error("{0}")]
-    InvalidParameters(#[from] crate::scheme::ParamError),
+    InvalidParameters(#[from] crate::params::ParamError),
     /// A count of effectiveness estimates Γ̂ does not match what it is for.
     #[error("{got} effectiveness estimates for {expected} {per}")]
     EstimateCount {

@@ -6,7 +6,7 @@
 
 use crate::graph::FormationGraph;
 use auv_plant::{Discretization, Input, State, VehicleId};
-use nalgebra::{DVector, Vector3};
+use nalgebra::{DVector, Matrix3, Vector3};
 
 /// Why a formation was rejected.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -274,6 +274,20 @@ pub fn team_formation_error(graph: &FormationGraph, delta_x: &[State]) -> DVecto
         e.rows_mut(6 * i, 6).copy_from(&formation_error(graph, i, delta_x));
     }
     e
+}
+
+/// The cruise velocities of the virtual leader: the fixed point v = A_vv v + B_v u^* of the model's
+/// velocity rows, or None when those rows depend on the pose or have no unique fixed point (then the pose
+/// alone does not determine x^*, and the observer is refused).
+pub fn cruise_velocity(model: &Discretization, u_star: &Input) -> Option<Vector3<f64>> {
+    let a = &model.a;
+    if (3..6).any(|r| (0..3).any(|c| a[(r, c)] != 0.0)) {
+        return None;
+    }
+    let a_vv: Matrix3<f64> = a.fixed_view::<3, 3>(3, 3).into_owned();
+    let b_v = model.b.fixed_view::<3, 3>(3, 0) * u_star;
+    let v = (Matrix3::identity() - a_vv).try_inverse()? * b_v;
+    v.iter().all(|x| x.is_finite()).then_some(v)
 }
 
 #[cfg(test)]

@@ -6,11 +6,12 @@
 //! estimates Γ̂ ≠ 1, at their online redesign), so what is printed is what a run applies.
 
 use crate::controller::ControlError;
+use crate::design::TeamDesign;
 use crate::design_error::{DesignError, GameStage};
 use crate::game::centralized::{self, Mode};
 use crate::game::{decentralized, semi};
+use crate::kind::SchemeKind;
 use crate::lqr;
-use crate::scheme::{SchemeKind, TeamDesign};
 use nalgebra::DMatrix;
 use serde::Serialize;
 

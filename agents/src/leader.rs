@@ -32,73 +32,14 @@
 //! (agents/FORMATION_NOTES.md) and nothing it would have to estimate. On in the default `robust`
 //! formulation; off in `formulation = "thesis"`, which keeps the thesis's.
 
+pub use crate::controller::LeaderShare;
 use crate::controller::Received;
 use crate::formation::VirtualLeader;
+pub use crate::formation::cruise_velocity;
+pub use crate::params::LeaderObserverParams;
 use auv_plant::{Discretization, Input, State};
-use nalgebra::{Matrix3, Vector3};
-use serde::{Deserialize, Serialize};
+use nalgebra::Vector3;
 use std::collections::VecDeque;
-
-/// `[control.leader_observer]`: whether unpinned agents estimate the virtual leader from their neighbours'
-/// shares, and the pinning gain they then use.
-///
-/// ```toml
-/// [control.leader_observer]
-/// enabled = true   # default: the formulation's ("robust": on, "thesis": off — an unpinned agent never knows x^*)
-/// gain = 1.0       # g′_i of an agent that estimates the leader, in W = ℒ + G′
-/// ```
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct LeaderObserverParams {
-    /// Whether agents with g_i = 0 estimate x^* from their neighbours' shares; `None` (not in the file): as
-    /// `[control] formulation` says ([`crate::scheme::ControlConfig::leader_observer_enabled`]).
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub enabled: Option<bool>,
-    /// The pinning gain g′_i an estimating agent's design and errors use.
-    pub gain: f64,
-}
-
-impl Default for LeaderObserverParams {
-    fn default() -> Self {
-        Self { enabled: None, gain: 1.0 }
-    }
-}
-
-impl LeaderObserverParams {
-    /// Checks the gain is finite and positive.
-    pub fn validate(&self) -> Result<(), crate::scheme::ParamError> {
-        if !(self.gain.is_finite() && self.gain > 0.0) {
-            return Err(crate::scheme::ParamError::new(
-                "control.leader_observer.gain",
-                format!("= {}: must be a finite number > 0", self.gain),
-            ));
-        }
-        Ok(())
-    }
-}
-
-/// A leader estimate as shared: the leader's pose at the share's step and the hops to a unit that sees it.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct LeaderShare {
-    /// x^*(k) position and heading (x, y, ψ).
-    pub pose: [f64; 3],
-    /// 0: the sender sees the leader; n: the estimate came over n links.
-    pub hops: u8,
-}
-
-/// The cruise velocities of the virtual leader: the fixed point v = A_vv v + B_v u^* of the model's
-/// velocity rows, or None when those rows depend on the pose or have no unique fixed point (then the pose
-/// alone does not determine x^*, and the observer is refused).
-pub fn cruise_velocity(model: &Discretization, u_star: &Input) -> Option<Vector3<f64>> {
-    let a = &model.a;
-    if (3..6).any(|r| (0..3).any(|c| a[(r, c)] != 0.0)) {
-        return None;
-    }
-    let a_vv: Matrix3<f64> = a.fixed_view::<3, 3>(3, 3).into_owned();
-    let b_v = model.b.fixed_view::<3, 3>(3, 0) * u_star;
-    let v = (Matrix3::identity() - a_vv).try_inverse()? * b_v;
-    v.iter().all(|x| x.is_finite()).then_some(v)
-}
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct Anchor {
@@ -156,9 +97,9 @@ impl LeaderTrack {
     }
 
     /// What unit `owner` (None: the central unit) knows of the leader in `design`
-    /// ([`crate::scheme::TeamDesign::estimates_leader`]), sharing its knowledge when some neighbour
+    /// ([`crate::design::TeamDesign::estimates_leader`]), sharing its knowledge when some neighbour
     /// estimates the leader.
-    pub fn for_unit(design: &crate::scheme::TeamDesign, owner: Option<usize>) -> Self {
+    pub fn for_unit(design: &crate::design::TeamDesign, owner: Option<usize>) -> Self {
         let leader = VirtualLeader::new(design.model.clone(), design.leader_initial, design.u_star);
         let Some(i) = owner else { return Self::seen(leader) };
         let mut track = if design.estimates_leader(i) {

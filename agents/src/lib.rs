@@ -25,10 +25,14 @@
 //! | [`messages`] | [3.29] | the gain-exchange message a [`Share`] carries (re-exported by `game::exchange`) |
 //! | [`offset_free`] | — | offset-free tracking: an input-disturbance observer around any scheme |
 //! | [`gains`] | [2.48]–[2.49], [3.13]–[3.19], [3.28]–[3.38] | the static K and P of lqr and the game schemes, for `auvtb gains` |
-//! | [`scheme`] | — | the registry of schemes and the team-level design inputs |
+//! | [`params`] | Table 3.4 | the weight pair, the field-named [`params::ParamError`], the LQR, offset-free and leader-observer parameters |
+//! | [`kind`] | — | the schemes by name ([`SchemeKind`]) |
+//! | [`design`] | — | the team-level design inputs: `[control]` and [`TeamDesign`] |
+//! | [`scheme`] | — | the registry: [`SchemeKind::build`] makes a scheme's units (the top of the crate) |
 //! | [`stats`] | — | one unit's run statistics and their merge rules, from the design report to metrics.json |
 
 pub mod controller;
+pub mod design;
 pub mod design_error;
 pub(crate) mod effectiveness;
 pub mod fdi;
@@ -38,6 +42,7 @@ pub mod fuzzing;
 pub mod gains;
 pub mod game;
 pub mod graph;
+pub mod kind;
 pub mod leader;
 pub mod link;
 pub mod lqr;
@@ -45,14 +50,17 @@ pub mod lqr_distributed;
 pub mod messages;
 pub mod mpc;
 pub mod offset_free;
+pub mod params;
 pub mod riccati;
 pub mod scheme;
 pub mod stats;
 
 pub use controller::{ControlError, ControlUnit, Controller, Decision, MeasuredState, Observation, Received, Share};
+pub use design::{Formulation, TeamDesign};
 pub use design_error::DesignError;
 pub use formation::{Formation, FormationError, VirtualLeader};
 pub use graph::{FormationGraph, GraphError, Topology};
+pub use kind::SchemeKind;
 pub use link::{AcousticChannel, Delivery, LinkProfile, LinkStats};
+pub use params::Weights;
 pub use riccati::{DareSolution, SolveError};
-pub use scheme::{Formulation, SchemeKind, TeamDesign, Weights};

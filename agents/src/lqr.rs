@@ -4,38 +4,15 @@
 //! needs no communication; it is what a user would try first and stays as a comparison row.
 
 use crate::controller::{ControlError, ControlUnit, Controller, Decision, Observation};
+use crate::design::TeamDesign;
 use crate::design_error::{DesignError, RiccatiProblem};
 use crate::fdi::FaultEstimate;
 use crate::formation::VirtualLeader;
+pub use crate::params::LqrParams;
 use crate::riccati;
-use crate::scheme::{TeamDesign, Weights};
 use crate::stats::UnitStats;
 use auv_plant::{Input, VehicleId, model};
 use nalgebra::{DMatrix, Matrix3x6};
-use serde::{Deserialize, Serialize};
-
-/// LQR parameters.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct LqrParams {
-    /// Q and R.
-    #[serde(flatten)]
-    pub weights: Weights,
-}
-
-impl Default for LqrParams {
-    /// The MPC weights of Table 3.4 (Q = 1e5 I, R = I).
-    fn default() -> Self {
-        Self { weights: Weights { q: [1e5; 3], r: [1.0; 3] } }
-    }
-}
-
-impl LqrParams {
-    /// Validates the weights.
-    pub fn validate(&self) -> Result<(), crate::scheme::ParamError> {
-        self.weights.validate("control.lqr")
-    }
-}
 
 /// The LQR gain of one vehicle: K = (R + BᵀPB)⁻¹BᵀPA, with B replaced by BΓ̂ after a fault estimate.
 pub fn design_gain(

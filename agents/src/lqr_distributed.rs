@@ -25,14 +25,14 @@
 //! below 1. c depends only on the graph, which every agent knows from the mission config.
 
 use crate::controller::{ControlError, ControlUnit, Controller, Decision, Observation, Share};
+use crate::design::TeamDesign;
 use crate::design_error::DesignError;
 use crate::fdi::FaultEstimate;
 use crate::formation::LocalView;
 use crate::game::model::received_states;
+use crate::kind::SchemeKind;
 use crate::lqr::design_gain;
 use crate::riccati::spectral_radius;
-use crate::scheme::SchemeKind;
-use crate::scheme::TeamDesign;
 use crate::stats::UnitStats;
 use auv_plant::{Input, VehicleId};
 use nalgebra::{DMatrix, Matrix3x6, Matrix6, SymmetricEigen};

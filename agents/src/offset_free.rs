@@ -24,64 +24,15 @@
 //! plant saturates them.
 
 use crate::controller::{ControlError, ControlUnit, Controller, Decision, Observation};
+use crate::design::TeamDesign;
 use crate::design_error::{DesignError, RiccatiProblem};
 use crate::fdi::FaultEstimate;
 use crate::formation::wrap_angle;
+pub use crate::params::OffsetFreeParams;
 use crate::riccati;
-use crate::scheme::TeamDesign;
 use crate::stats::UnitStats;
 use auv_plant::{Input, State, VehicleId};
 use nalgebra::{DMatrix, SMatrix, SVector};
-use serde::{Deserialize, Serialize};
-
-/// `[control.offset_free]`: the switch and the observer's tuning.
-///
-/// ```toml
-/// [control.offset_free]
-/// enabled = true              # default: the formulation's ("robust": on, "thesis": off)
-/// disturbance_sigma = 2.0     # N per step: random-walk intensity of d (speed of the estimate)
-/// model_sigma = 1e-3          # per step: model error on every state
-/// measurement_sigma = 1e-2    # measurement noise on every state (m, rad, m/s, rad/s)
-/// ```
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct OffsetFreeParams {
-    /// Whether each control unit estimates and cancels the input disturbance; `None` (not in the file):
-    /// as `[control] formulation` says ([`crate::scheme::ControlConfig::offset_free_enabled`]).
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub enabled: Option<bool>,
-    /// Standard deviation of the per-step change of d (N; N·m on yaw).
-    pub disturbance_sigma: f64,
-    /// Standard deviation of the per-step model error on each state.
-    pub model_sigma: f64,
-    /// Standard deviation of the measurement noise on each state.
-    pub measurement_sigma: f64,
-}
-
-impl Default for OffsetFreeParams {
-    fn default() -> Self {
-        Self { enabled: None, disturbance_sigma: 2.0, model_sigma: 1e-3, measurement_sigma: 1e-2 }
-    }
-}
-
-impl OffsetFreeParams {
-    /// Checks every σ is finite and positive (errors start with the field name).
-    pub fn validate(&self) -> Result<(), crate::scheme::ParamError> {
-        for (name, v) in [
-            ("disturbance_sigma", self.disturbance_sigma),
-            ("model_sigma", self.model_sigma),
-            ("measurement_sigma", self.measurement_sigma),
-        ] {
-            if !(v.is_finite() && v > 0.0) {
-                return Err(crate::scheme::ParamError::new(
-                    format!("control.offset_free.{name}"),
-                    format!("= {v}: must be a finite number > 0"),
-                ));
-            }
-        }
-        Ok(())
-    }
-}
 
 type Aug = SMatrix<f64, 9, 9>;
 type AugVec = SVector<f64, 9>;
@@ -218,7 +169,7 @@ impl OffsetFree {
     }
 }
 
-/// Wraps every unit when offset-free tracking is on ([`crate::scheme::ControlConfig::offset_free_enabled`]);
+/// Wraps every unit when offset-free tracking is on ([`crate::design::ControlConfig::offset_free_enabled`]);
 /// returns them unchanged otherwise.
 pub fn wrap_all(
     units: Vec<Box<dyn Controller>>,
@@ -288,7 +239,7 @@ mod tests {
         let ids: Vec<VehicleId> = (1..=3).map(|i| VehicleId::new(i).unwrap()).collect();
         let vehicle = VehicleParams::default();
         let model = zoh(&vehicle, &OperatingPoint::default(), 0.2);
-        let mut control = crate::scheme::ControlConfig::default();
+        let mut control = crate::design::ControlConfig::default();
         control.offset_free.enabled = Some(true);
         TeamDesign {
             graph: FormationGraph::new(&ids, &Topology::Ring, &[1.0, 0.0, 0.0]).unwrap(),

@@ -140,7 +140,7 @@ pub fn cmd_channel(net: NetArgs, link_events: bool) -> Result<bool> {
     let r = net.scenario.resolve()?;
     let mut opts = net.options()?;
     opts.link_events = link_events;
-    if !auv_testbed::net::channel::has_channel(&r) {
+    if !r.has_channel() {
         return Err(anyhow!(
             "scheme {} is centralized: it has no acoustic channel between agents; run only `auvtb plant` and `auvtb central`",
             r.scheme
@@ -179,7 +179,7 @@ pub fn cmd_plant(
     let (result, recording) = rt.block_on(async {
         let session = auv_testbed::net::open(cfg).await?;
         let live = auv_testbed::record::live::start_in_memory(&session, &r, &opts.team, record).await?;
-        let channel_task = (channel == ChannelPlace::Here && auv_testbed::net::channel::has_channel(&r)).then(|| {
+        let channel_task = (channel == ChannelPlace::Here && r.has_channel()).then(|| {
             let (s, r2) = (session.clone(), r.clone());
             let mut o2 = opts.clone();
             o2.link_events = record == RecordLevel::Full;

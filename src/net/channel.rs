@@ -29,12 +29,6 @@ use auv_plant::wire::keys::{self, Key, Role};
 use std::collections::{BTreeMap, BTreeSet};
 use tokio::time::{Instant, timeout_at};
 
-/// Whether a scenario runs a channel role: every distributed scheme does (its agents talk over the
-/// acoustic links); a centralized scheme's unit has no modem peers.
-pub fn has_channel(r: &Resolved) -> bool {
-    !r.scheme.is_centralized()
-}
-
 /// What the channel has buffered for coming steps.
 #[derive(Default)]
 struct Inbox {
@@ -73,7 +67,7 @@ pub async fn run_channel(session: &zenoh::Session, r: &Resolved, opts: &NetOptio
     let team = &opts.team;
     let ts = r.plant.ts;
     let graph = &r.design.graph;
-    if !has_channel(r) {
+    if !r.has_channel() {
         return Err(anyhow!(
             "channel: scheme {} is centralized: its unit has no modem peers, so there is no channel to run (start only the plant and `auvtb central`)",
             r.scheme.name()
@@ -230,5 +224,5 @@ pub async fn run_channel(session: &zenoh::Session, r: &Resolved, opts: &NetOptio
         links: Some(link.report(None)),
     };
     let bytes = wire::encode(header(team, 0, r.steps, r.steps, ts), &summary);
-    super::unit::deliver_summary(session, team, Role::Channel, 0, bytes, &mut samples, opts).await
+    super::summary::deliver(session, team, Role::Channel, 0, bytes, &mut samples, opts).await
 }

@@ -94,7 +94,7 @@ pub async fn run_with(
     let units: Vec<UnitDriver> =
         r.scheme.build(&r.design).map_err(|e| anyhow!("{e}"))?.into_iter().map(|c| UnitDriver::new(c, r)).collect();
     let mut tasks = Vec::new();
-    if super::channel::has_channel(r) {
+    if r.has_channel() {
         let session = open(config("client", &endpoint)?).await?;
         let (r2, o2) = (r.clone(), opts.clone());
         tasks.push(tokio::spawn(async move {

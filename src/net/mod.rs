@@ -13,6 +13,7 @@ pub mod messages;
 pub mod modem_link;
 pub mod plant_server;
 pub mod presence;
+pub mod summary;
 pub mod unit;
 
 use anyhow::{Context, Result, anyhow};

@@ -34,7 +34,7 @@ pub fn expected_units(r: &Resolved) -> Vec<ControlUnit> {
 /// distributed scheme, the channel ([`super::channel`]).
 pub fn expected_roles(r: &Resolved) -> Vec<(Role, u16)> {
     let mut roles: Vec<(Role, u16)> = expected_units(r).iter().map(alive_key).collect();
-    if super::channel::has_channel(r) {
+    if r.has_channel() {
         roles.push((Role::Channel, 0));
     }
     roles
@@ -56,12 +56,6 @@ fn alive_key(u: &ControlUnit) -> (Role, u16) {
 /// How long the plant stays, after it holds every summary, for the units to take their acknowledgement and
 /// leave.
 const LINGER: std::time::Duration = std::time::Duration::from_secs(3);
-
-/// How long the plant waits for the units' summaries after the last step, and a unit for its
-/// acknowledgement: the barrier timeout, but never less than 5 s (a real-time run's barrier is one tick).
-pub fn summary_timeout(opts: &NetOptions) -> std::time::Duration {
-    opts.barrier_timeout.max(std::time::Duration::from_secs(5))
-}
 
 /// Acknowledges the summaries of `units`; stamped with the run's end, step `steps` (as the summaries are),
 /// so that a recording's timeline has it after the last step.
@@ -124,8 +118,14 @@ pub async fn serve(session: &zenoh::Session, r: &Resolved, opts: &NetOptions) ->
         }
     }
     // Config agreement: every unit runs what the plant runs, or the run does not start.
-    super::digest::check_agreement(session, team, r, &expected, opts.startup_timeout.min(summary_timeout(opts)))
-        .await?;
+    super::digest::check_agreement(
+        session,
+        team,
+        r,
+        &expected,
+        opts.startup_timeout.min(super::summary::timeout(opts)),
+    )
+    .await?;
 
     if opts.realtime || opts.hil {
         // The operator's (and the chaos tests') sign that the wall clock now runs.
@@ -277,7 +277,7 @@ pub async fn serve(session: &zenoh::Session, r: &Resolved, opts: &NetOptions) ->
         .iter()
         .map(|(role, id)| (keys::summary(team, *role, *id), (SummaryAckMsg::label(*role, *id), *id)))
         .collect();
-    let collect_for = summary_timeout(opts);
+    let collect_for = super::summary::timeout(opts);
     let deadline = Instant::now() + collect_for;
     let mut acked: Vec<String> = Vec::new();
     while got.len() < expected.len() {

@@ -9,7 +9,7 @@
 
 use super::messages::{FdiMsg, RxMsg, SummaryMsg, TxMsg};
 use super::presence::{PLANT_GRACE, PlantWatch};
-use super::{NetOptions, Positions, Samples, header};
+use super::{NetOptions, Positions, header};
 use crate::config::Resolved;
 use crate::links::VesselLink;
 use crate::runner::SafeLaw;
@@ -19,7 +19,7 @@ use auv_agents::controller::{ControlUnit, MeasuredState, Share};
 use auv_agents::fdi::FeedbackFdi;
 use auv_bridge::msg::ThrustMsg;
 use auv_plant::wire::keys::{self, Key, Role};
-use auv_plant::wire::{self, CommandMsg, MeasurementMsg, SummaryAckMsg};
+use auv_plant::wire::{self, CommandMsg, MeasurementMsg};
 use auv_plant::{State, VehicleId};
 use std::collections::{BTreeMap, HashMap};
 use tokio::time::{Instant, timeout_at};
@@ -349,7 +349,7 @@ pub async fn run_unit_with_modem(
         m.receive(r.steps);
         eprintln!("{role} {my_id}: {}", m.report());
     }
-    deliver_summary(session, team, role, my_id, bytes, &mut samples, opts).await
+    super::summary::deliver(session, team, role, my_id, bytes, &mut samples, opts).await
 }
 
 /// Why a unit gave up waiting for step k: what of it never came.
@@ -359,53 +359,5 @@ fn missing_for(inbox: &Inbox, k: u64, watched: &[VehicleId], needs: Needs) -> St
         format!("nothing from the plant for step {k}; is `auvtb plant` running?")
     } else {
         format!("no delivery bundle from the channel for step {k}; is `auvtb channel` running?")
-    }
-}
-
-/// Sends this unit's summary until the plant acknowledges it (`plant/0/summary_ack` naming this unit),
-/// repeating it with a growing interval; fails with a clear error if no acknowledgement comes within
-/// [`super::plant_server::summary_timeout`].
-pub async fn deliver_summary(
-    session: &zenoh::Session,
-    team: &wire::TeamId,
-    role: Role,
-    id: u16,
-    bytes: Vec<u8>,
-    samples: &mut Samples,
-    opts: &NetOptions,
-) -> Result<()> {
-    let me = SummaryAckMsg::label(role, id);
-    let ack_key = keys::summary_ack(team);
-    let key = keys::summary(team, role, id);
-    let limit = super::plant_server::summary_timeout(opts);
-    let deadline = Instant::now() + limit;
-    let mut interval = std::time::Duration::from_millis(100);
-    loop {
-        super::put_lockstep(session, key.clone(), bytes.clone()).await?;
-        let resend = (Instant::now() + interval).min(deadline);
-        interval = (interval * 2).min(std::time::Duration::from_secs(1));
-        loop {
-            match timeout_at(resend, samples.recv()).await {
-                Ok(Some(sample)) if sample.key_expr().as_str() == ack_key => {
-                    if let Ok((_, ack)) = wire::decode::<SummaryAckMsg>(&sample.payload().to_bytes(), team, Some(0))
-                        && ack.units.contains(&me)
-                    {
-                        return Ok(());
-                    }
-                }
-                Ok(Some(_)) => {}
-                Ok(None) => {
-                    return Err(anyhow!(
-                        "{role} {id}: the zenoh session closed before the plant acknowledged this unit's summary"
-                    ));
-                }
-                Err(_) => break,
-            }
-        }
-        if Instant::now() >= deadline {
-            return Err(anyhow!(
-                "{role} {id}: the plant did not acknowledge this unit's summary within {limit:?}: its statistics are missing from the run's metrics.json (is `auvtb plant` still running?)"
-            ));
-        }
     }
 }

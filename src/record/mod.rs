@@ -119,7 +119,7 @@ pub const RECORDING_METADATA: &str = "recording";
 /// The resolved scenario's text and the run's identity, as [`SCENARIO_METADATA`] holds them.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ScenarioRecord {
-    /// The resolved scenario as TOML ([`crate::output::scenario_toml`]).
+    /// The resolved scenario as TOML ([`Resolved::scenario_toml`](crate::config::Resolved::scenario_toml)).
     pub toml: String,
     /// The team id of every key.
     pub team: String,
@@ -167,7 +167,7 @@ impl<W: Write + Seek> Recorder<W> {
             .library(concat!("auvtb ", env!("CARGO_PKG_VERSION")));
         let mut writer = opts.create(w)?;
         let scenario = BTreeMap::from([
-            ("toml".to_string(), crate::output::scenario_toml(r)),
+            ("toml".to_string(), r.scenario_toml()),
             ("team".to_string(), team.as_str().to_string()),
             ("level".to_string(), level.as_str().to_string()),
             ("scheme".to_string(), r.scheme.name().to_string()),

@@ -120,7 +120,7 @@ fn the_metadata_holds_the_resolved_scenario_and_the_team() {
     assert_eq!(again.scheme, r.scheme);
     assert_eq!(again.steps, r.steps);
     assert_eq!(again.ids, r.ids);
-    assert_eq!(crate::output::scenario_toml(&again), crate::output::scenario_toml(&r));
+    assert_eq!(again.scenario_toml(), r.scenario_toml());
 }
 
 #[test]

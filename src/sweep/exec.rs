@@ -271,7 +271,7 @@ fn finish(plan: &Plan, out: &Path, rows: Vec<Row>) -> Result<Vec<PathBuf>, ExecE
         .schemes
         .first()
         .and_then(|s| crate::config::Scenario::parse(&plan.base).and_then(|sc| sc.resolve(Some(*s))).ok())
-        .map(|r| crate::output::scenario_toml(&r))
+        .map(|r| r.scenario_toml())
         .unwrap_or_default();
     let file = SweepFile {
         version: env!("CARGO_PKG_VERSION").to_string(),

@@ -5,7 +5,7 @@
 //! coupled ARE [2.49] read with the gains held fixed. Solved by doubling: X_{k+1} = X_k + A_kᵀ X_k A_k,
 //! A_{k+1} = A_k², which sums the series Σ (A_clᵀ)^t S A_cl^t in log₂ of its length.
 
-use super::coupled::GameError;
+use super::error::GameError;
 use crate::riccati::spectral_radius;
 use nalgebra::DMatrix;
 

@@ -138,7 +138,7 @@ pub fn carry_state_forward(
 /// missing (the step counts as a fallback).
 pub fn received_states(
     obs: &crate::controller::Observation<'_>,
-    design: &crate::scheme::TeamDesign,
+    design: &crate::design::TeamDesign,
     own: usize,
     x_own: State,
     members: impl IntoIterator<Item = usize>,
@@ -170,7 +170,7 @@ pub fn received_states(
 /// x(t+1) = A x + B (u^* − K (x − x_j^*(t))), K the single-vehicle LQR gain; open loop
 /// ([`carry_state_forward`]) at the steps where the unit does not know x^*.
 pub fn carry_in_lane(
-    design: &crate::scheme::TeamDesign,
+    design: &crate::design::TeamDesign,
     j: usize,
     mut x: State,
     from: u64,

@@ -9,10 +9,10 @@ use super::lyapunov::expected_cost;
 use super::model::{VehicleBlocks, sub_game};
 use super::semi::design_exchange;
 use super::*;
+use crate::design::{ControlConfig, TeamDesign};
 use crate::formation::Formation;
 use crate::graph::{FormationGraph, Topology};
 use crate::riccati;
-use crate::scheme::{ControlConfig, TeamDesign};
 use auv_plant::{Input, OperatingPoint, State, VehicleId, VehicleParams, zoh};
 use nalgebra::{DMatrix, Vector3};
 

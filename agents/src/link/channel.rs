@@ -8,8 +8,9 @@
 //!   decides each arrival once everything that could overlap it is known (its end ≤ `until`: any later
 //!   transmission starts at ≥ `until` and cannot overlap it).
 
+use super::check::perr;
 use super::gilbert::GilbertChain;
-use super::profile::{CollisionModel, LinkParams, LinkProfile, Propagation, QueuePolicy, perr};
+use super::profile::{CollisionModel, LinkParams, LinkProfile, Propagation, QueuePolicy};
 use super::rng::{Purpose, uniform};
 use super::stats::{DropReason, Dropped, LinkStats, NodeStats, Signal};
 use super::tdma::TdmaPlan;

@@ -1,6 +1,7 @@
 #![doc = include_str!("README.md")]
 
 mod channel;
+pub(crate) mod check;
 pub mod compact;
 pub mod frame;
 mod gilbert;

@@ -1,24 +1,12 @@
 //! Modem profiles: typed, validated configuration of the channel engine (one TOML file per profile in
 //! `configs/links/`). Every field is documented in the module README; validation errors name the field.
 
+pub use super::check::ProfileError;
+use super::check::{nonneg, perr, positive, prob, range};
 use super::physics::Physics;
 pub use super::share_period::SharePeriod;
 use auv_plant::VehicleId;
 use serde::{Deserialize, Serialize};
-
-/// A profile problem: the field and what to do about it.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("{field}: {message}")]
-pub struct ProfileError {
-    /// Dotted path of the offending field (`airtime.bitrate_bps`, `links[2].src`, `line 7` for TOML syntax).
-    pub field: String,
-    /// What is wrong and how to fix it.
-    pub message: String,
-}
-
-pub(crate) fn perr(field: impl Into<String>, message: impl Into<String>) -> ProfileError {
-    ProfileError { field: field.into(), message: message.into() }
-}
 
 /// A complete modem profile.
 ///
@@ -379,22 +367,6 @@ pub struct LinkParams {
     pub range_m: f64,
     /// Loss.
     pub loss: LossConfig,
-}
-
-fn nonneg(field: &str, v: f64) -> Result<(), ProfileError> {
-    if v.is_finite() && v >= 0.0 { Ok(()) } else { Err(perr(field, format!("{v}: must be a finite number ≥ 0"))) }
-}
-
-pub(crate) fn positive(field: &str, v: f64) -> Result<(), ProfileError> {
-    if v.is_finite() && v > 0.0 { Ok(()) } else { Err(perr(field, format!("{v}: must be a finite number > 0"))) }
-}
-
-fn prob(field: &str, v: f64) -> Result<(), ProfileError> {
-    if (0.0..=1.0).contains(&v) { Ok(()) } else { Err(perr(field, format!("{v}: a probability must be in [0, 1]"))) }
-}
-
-fn range(field: &str, v: f64) -> Result<(), ProfileError> {
-    if v > 0.0 { Ok(()) } else { Err(perr(field, format!("{v}: must be > 0 (inf for unlimited)"))) }
 }
 
 fn propagation(field: &str, p: &Propagation) -> Result<(), ProfileError> {

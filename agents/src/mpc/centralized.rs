@@ -14,10 +14,10 @@ use super::{
     solve_error, vehicle_matrices,
 };
 use crate::controller::{ControlError, ControlUnit, Controller, Decision, Observation};
+use crate::design::TeamDesign;
 use crate::design_error::DesignError;
 use crate::fdi::FaultEstimate;
 use crate::graph::{FormationGraph, Topology};
-use crate::scheme::TeamDesign;
 use crate::stats::UnitStats;
 use auv_plant::Input;
 use nalgebra::{DMatrix, DVector};

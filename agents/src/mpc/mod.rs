@@ -36,8 +36,8 @@ pub use semi::SemiDecentralizedMpc;
 pub use terminal::{InvariantSplit, TerminalCost};
 
 use crate::controller::ControlError;
+use crate::design::TeamDesign;
 use crate::design_error::DesignError;
-use crate::scheme::TeamDesign;
 use auv_plant::model;
 use nalgebra::{DMatrix, DVector};
 

@@ -1,6 +1,6 @@
 //! `[control.mpc]`: the parameters shared by the three MPC schemes.
 
-use crate::scheme::{ParamError, Weights};
+use crate::params::{ParamError, Weights};
 use serde::{Deserialize, Serialize};
 
 /// How the end of the horizon is handled (Theorem 2.1 and the alternatives).

@@ -22,9 +22,9 @@ use super::{
     vehicle_matrices,
 };
 use crate::controller::{ControlError, ControlUnit, Controller, Decision, Observation, Share};
+use crate::design::TeamDesign;
 use crate::design_error::DesignError;
 use crate::fdi::FaultEstimate;
-use crate::scheme::TeamDesign;
 use crate::stats::UnitStats;
 use auv_plant::{Input, VehicleId};
 use nalgebra::{DMatrix, DVector};

@@ -5,9 +5,10 @@
 
 use super::MpcParams;
 use crate::controller::{Controller, MeasuredState, Observation, Received, Share};
+use crate::design::{ControlConfig, TeamDesign};
 use crate::formation::Formation;
 use crate::graph::{FormationGraph, Topology};
-use crate::scheme::{ControlConfig, SchemeKind, TeamDesign};
+use crate::kind::SchemeKind;
 use auv_plant::{Input, OperatingPoint, State, VehicleId, VehicleParams, zoh};
 use nalgebra::{Vector3, Vector6};
 use std::f64::consts::PI;

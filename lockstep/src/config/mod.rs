@@ -161,6 +161,24 @@ pub struct Resolved {
 }
 
 impl Resolved {
+    /// Whether the run has a channel role: every distributed scheme does (its agents talk over the acoustic
+    /// links); a centralized scheme's unit has no modem peers.
+    pub fn has_channel(&self) -> bool {
+        !self.scheme.is_centralized()
+    }
+
+    /// The resolved scenario as TOML, overrides applied (scheme, seed, link profile, plant): `auvtb run
+    /// --config results/<run>/scenario.toml` repeats the run.
+    pub fn scenario_toml(&self) -> String {
+        let mut sc = self.scenario.clone();
+        sc.scenario.scheme = self.scheme.name().to_string();
+        let head = "# The resolved scenario of this run (auvtb run --config scenario.toml repeats it).\n";
+        match toml::to_string(&sc) {
+            Ok(t) => format!("{head}{t}"),
+            Err(e) => format!("# the scenario could not be written as TOML: {e}\n"),
+        }
+    }
+
     /// Warnings for the start of a run (one line each): a partially pinned team in a formulation known to
     /// lose it. In the thesis's formulation the constant current pushes the team's slowest mode, which the
     /// relative errors of a partially pinned team hardly see (agents/FORMATION_NOTES.md): most such teams end

@@ -16,7 +16,7 @@ pub mod sinr;
 #[cfg(test)]
 mod tests;
 
-use super::profile::{ProfileError, perr, positive};
+use super::check::{ProfileError, perr, positive};
 use acoustics::{band_noise_db, db_to_power, power_to_db, transmission_loss_db};
 pub use modulation::{Modulation, PerPoint};
 use serde::{Deserialize, Serialize};

@@ -17,11 +17,11 @@
 
 use super::tests::uniform;
 use super::{MpcQp, QpKind};
+use crate::design::TeamDesign;
 use crate::mpc::tests::thesis_design;
 use crate::mpc::{
     CentralizedMpc, Coupling, DecentralizedMpc, MpcParams, SemiDecentralizedMpc, TerminalCost, TerminalMode,
 };
-use crate::scheme::TeamDesign;
 use nalgebra::{DMatrix, DVector};
 
 /// The team size of the thesis.
