@@ -36,6 +36,7 @@ pub mod design;
 pub mod design_error;
 pub(crate) mod effectiveness;
 pub mod fdi;
+pub mod field;
 pub mod formation;
 #[doc(hidden)]
 pub mod fuzzing;
@@ -58,6 +59,7 @@ pub mod stats;
 pub use controller::{ControlError, ControlUnit, Controller, Decision, MeasuredState, Observation, Received, Share};
 pub use design::{Formulation, TeamDesign};
 pub use design_error::DesignError;
+pub use field::FieldError;
 pub use formation::{Formation, FormationError, VirtualLeader};
 pub use graph::{FormationGraph, GraphError, Topology};
 pub use kind::SchemeKind;

@@ -4,6 +4,7 @@
 //! [`crate::design::ControlConfig`] gathers them all. Nothing here depends on a scheme, so every scheme and the
 //! registry ([`crate::scheme`]) build on it.
 
+pub use crate::field::FieldError;
 use nalgebra::{DMatrix, Matrix3};
 use serde::{Deserialize, Serialize};
 
@@ -47,22 +48,9 @@ impl Weights {
 }
 
 /// A scheme parameter its validation rejected: the dotted config field and what is wrong with it
-/// (displayed as one line, "control.mpc.np = 0: the prediction horizon must be at least 1").
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("{field} {problem}")]
-pub struct ParamError {
-    /// Dotted path of the field in the scenario file, e.g. `control.mpc.np`.
-    pub field: String,
-    /// The value's problem and its fix.
-    pub problem: String,
-}
-
-impl ParamError {
-    /// A rejected `field`.
-    pub fn new(field: impl Into<String>, problem: impl Into<String>) -> Self {
-        Self { field: field.into(), problem: problem.into() }
-    }
-}
+/// ("control.mpc.np: = 0: the prediction horizon must be at least 1"); the one [`FieldError`] of every
+/// configuration.
+pub type ParamError = FieldError;
 
 /// LQR parameters.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]

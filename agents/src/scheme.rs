@@ -106,7 +106,7 @@ mod tests {
         }
         let e = "offset-free".parse::<Formulation>().unwrap_err();
         assert_eq!(e.field, "control.formulation");
-        assert!(e.problem.contains("\"robust\"") && e.problem.contains("\"thesis\""), "{e}");
+        assert!(e.message.contains("\"robust\"") && e.message.contains("\"thesis\""), "{e}");
     }
 
     #[test]

@@ -1,18 +1,13 @@
 //! The link layer's validation: [`ProfileError`] names the offending field of a profile, and the range
 //! checks every part of a profile (airtime, loss, physics) applies.
 
-/// A profile problem: the field and what to do about it.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("{field}: {message}")]
-pub struct ProfileError {
-    /// Dotted path of the offending field (`airtime.bitrate_bps`, `links[2].src`, `line 7` for TOML syntax).
-    pub field: String,
-    /// What is wrong and how to fix it.
-    pub message: String,
-}
+pub use crate::field::FieldError;
+
+/// A profile problem: the field and what to do about it (the one [`FieldError`] of every configuration).
+pub type ProfileError = FieldError;
 
 pub(crate) fn perr(field: impl Into<String>, message: impl Into<String>) -> ProfileError {
-    ProfileError { field: field.into(), message: message.into() }
+    FieldError::new(field, message)
 }
 
 pub(crate) fn nonneg(field: &str, v: f64) -> Result<(), ProfileError> {

@@ -379,10 +379,7 @@ fn propagation(field: &str, p: &Propagation) -> Result<(), ProfileError> {
 impl LinkProfile {
     /// Parses and validates a profile from TOML text.
     pub fn from_toml_str(text: &str) -> Result<Self, ProfileError> {
-        let p: Self = toml::from_str(text).map_err(|e| {
-            let at = e.span().map(|s| format!("line {}", text[..s.start.min(text.len())].matches('\n').count() + 1));
-            perr(at.unwrap_or_else(|| "toml".into()), e.message().replace('\n', " "))
-        })?;
+        let p: Self = toml::from_str(text).map_err(|e| crate::field::FieldError::toml(Some(text), &e))?;
         p.validate()?;
         Ok(p)
     }

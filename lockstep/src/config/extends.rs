@@ -70,7 +70,7 @@ fn read(path: &Path) -> Result<String, ConfigError> {
 
 fn parse_table(text: &str, origin: &Path) -> Result<toml::Table, ConfigError> {
     text.parse::<toml::Table>().map_err(|e| {
-        let at = e.span().map(|s| format!(" line {}", text[..s.start.min(text.len())].matches('\n').count() + 1));
+        let at = auv_agents::field::toml_line(text, &e).map(|line| format!(" line {line}"));
         err(format!("{}{}", origin.display(), at.unwrap_or_default()), e.message().replace('\n', " "))
     })
 }

@@ -38,22 +38,15 @@ use auv_plant::{
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
-/// A configuration problem: the field and what to do about it.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("{field}: {message}")]
-pub struct ConfigError {
-    /// Dotted path of the offending field.
-    pub field: String,
-    /// What is wrong and how to fix it.
-    pub message: String,
-}
+/// A configuration problem: the field and what to do about it (the one field error of every configuration).
+pub type ConfigError = auv_agents::FieldError;
 
 /// The largest duration/T_s × vehicles a scenario may ask for: 2·10⁷ vehicle-steps (a 3-hour mission of 5
 /// vehicles at T_s = 0.2 s is 2.7·10⁵; 20 vehicles for a day is 8.6·10⁶), about 2.4 GB of recording.
 pub const MAX_VEHICLE_STEPS: f64 = 2e7;
 
 fn err(field: impl Into<String>, message: impl Into<String>) -> ConfigError {
-    ConfigError { field: field.into(), message: message.into() }
+    ConfigError::new(field, message)
 }
 
 mod extends;
@@ -255,11 +248,7 @@ impl Scenario {
                      extends = \"PATH\" (every other section has the thesis's defaults)",
                 );
             }
-            let at = text.zip(e.span()).map(|(text, s)| {
-                let line = text[..s.start.min(text.len())].matches('\n').count() + 1;
-                format!("line {line}")
-            });
-            err(at.unwrap_or_else(|| "toml".into()), msg)
+            ConfigError { message: msg, ..ConfigError::toml(text, &e) }
         })
     }
 
@@ -400,7 +389,7 @@ impl Scenario {
             return Err(err("fdi.delay", format!("{}: the detection delay t_d must be ≥ 0", fdi.delay)));
         }
         fdi_error_ok("fdi.error".into(), fdi.error)?;
-        self.control.validate().map_err(|e| err(e.field, e.problem))?;
+        self.control.validate()?;
         // Metrics window.
         let [t0, t1] = self.metrics.window.unwrap_or([0.0, s.duration]);
         if !(t0.is_finite() && t1.is_finite() && t0 >= 0.0 && t1 > t0 && t1 <= s.duration + 1e-9) {
