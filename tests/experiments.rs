@@ -56,7 +56,7 @@ fn tdma_modems_at_their_documented_period_keep_the_formation() {
     for profile in ["whoi-umodem-fsk", "wl-m64"] {
         for scheme in [LqrDistributed, MpcSemi, MpcDecentralized, GameSemi, GameDecentralized] {
             let r = resolved(scheme, &[("links.profile", profile)]);
-            assert_eq!(r.share_schedule, auv_testbed::links::ShareSchedule::Slots);
+            assert_eq!(r.links.schedule(), auv_testbed::links::ShareSchedule::Slots);
             let out = auv_testbed::runner::run(&r).unwrap();
             assert!(out.failure.is_none(), "{scheme}: {:?}", out.failure);
             let fe = auv_testbed::teams::final_error(&out).unwrap();

@@ -7,6 +7,7 @@
 //! run holds its own copy of the same engine and feeds it the same transmissions, so all copies agree with
 //! the in-process run packet for packet; each copy keeps the deliveries addressed to its own vehicle.
 
+pub use crate::link_setup::{LinkError, LinkSetup};
 pub use crate::payload::{encode_share, fit_to_payload, frame_len, leader_turn};
 use crate::schedule::LastOffer;
 pub use crate::schedule::{ShareSchedule, Trigger};
@@ -160,18 +161,10 @@ pub struct LinkLayer {
 }
 
 impl LinkLayer {
-    /// A layer for `ids` under `profile`, random draws keyed by `seed`.
-    /// Agents offer a share only on their turns of `schedule` (the others are not sent at all).
-    pub fn new(
-        profile: LinkProfile,
-        ids: &[VehicleId],
-        seed: u64,
-        ts: f64,
-        schedule: ShareSchedule,
-    ) -> Result<Self, String> {
-        let channel = AcousticChannel::new(profile, ids, seed).map_err(|e| e.to_string())?;
-        schedule.check(&channel)?;
-        Ok(Self {
+    /// The layer of `setup` on `channel` (built by [`crate::link_setup::LinkSetup::layer`]).
+    pub(crate) fn from_channel(channel: AcousticChannel, setup: &crate::link_setup::LinkSetup) -> Self {
+        let (ids, ts, schedule) = (&setup.ids, setup.ts, setup.schedule());
+        Self {
             channel,
             ts,
             schedule,
@@ -186,7 +179,7 @@ impl LinkLayer {
             too_large: 0,
             unencodable: 0,
             largest: 0,
-        })
+        }
     }
 
     /// Turns event-triggered sharing on ([`Trigger`]; `None` leaves every turn's share on).
@@ -385,16 +378,16 @@ impl LinkReport {
 }
 
 /// Loads a profile by built-in name or file path.
-pub fn load_profile(name_or_path: &str) -> Result<LinkProfile, String> {
+pub fn load_profile(name_or_path: &str) -> Result<LinkProfile, LinkError> {
     if let Some((_, text)) = BUILT_IN.iter().find(|(n, _)| *n == name_or_path) {
-        return LinkProfile::from_toml_str(text).map_err(|e| e.to_string());
+        return Ok(LinkProfile::from_toml_str(text)?);
     }
     let p = std::path::Path::new(name_or_path);
     if p.exists() {
-        return LinkProfile::load(p).map_err(|e| e.to_string());
+        return Ok(LinkProfile::load(p)?);
     }
-    let names: Vec<&str> = BUILT_IN.iter().map(|(n, _)| *n).collect();
-    Err(format!("unknown link profile {name_or_path:?}: use one of {} or a path to a profile file", names.join(", ")))
+    let known = BUILT_IN.iter().map(|(n, _)| *n).collect::<Vec<_>>().join(", ");
+    Err(LinkError::UnknownProfile { name: name_or_path.to_string(), known })
 }
 
 #[path = "links_vessel.rs"]

@@ -2,6 +2,24 @@
 use super::*;
 use auv_agents::controller::{MeasuredState, Share};
 
+/// The agents' links of `ids` under `profile` at T_s = 0.2 s, seed 1.
+fn layer(profile: LinkProfile, ids: &[VehicleId], schedule: ShareSchedule) -> Result<LinkLayer, LinkError> {
+    LinkSetup::new(profile, ids, 1, 0.2, schedule)?.layer()
+}
+
+/// The vessel's links of `ids` under `profile` at T_s = 0.2 s, seed 1, sharing every step.
+fn vessel(
+    profile: LinkProfile,
+    ids: &[VehicleId],
+    validity: Option<u64>,
+    tau_max: [f64; 3],
+) -> Result<Option<VesselLink>, LinkError> {
+    let mut setup = LinkSetup::new(profile, ids, 1, 0.2, ShareSchedule::Every(1))?;
+    setup.command_validity_steps = validity;
+    setup.tau_max = tau_max;
+    setup.vessel()
+}
+
 /// Every vehicle of `ids` (on a line, 1 m apart) offers state `x` at every step of `steps`; returns what
 /// reached the first, with the step it arrived by.
 fn run_team(l: &mut LinkLayer, ids: &[VehicleId], x: [f64; 6], steps: u64) -> Vec<(Arrival, u64)> {
@@ -24,9 +42,8 @@ fn the_trigger_offers_only_what_the_neighbours_cannot_predict() {
     let ids: Vec<VehicleId> = (1..=2).map(|i| VehicleId::new(i).unwrap()).collect();
     let model = auv_plant::zoh(&auv_plant::VehicleParams::default(), &auv_plant::OperatingPoint::default(), 0.2);
     let trigger = Trigger { threshold: 0.1, heartbeat_steps: 25, model, u_star: auv_plant::Input::zeros() };
-    let mut l = LinkLayer::new(load_profile("ideal").unwrap(), &ids, 1, 0.2, ShareSchedule::Every(1))
-        .unwrap()
-        .with_trigger(Some(trigger));
+    let mut l =
+        layer(load_profile("ideal").unwrap(), &ids, ShareSchedule::Every(1)).unwrap().with_trigger(Some(trigger));
     let mut sent = Vec::new();
     for k in 0..60u64 {
         l.set_positions(k, ids.iter().map(|v| (*v, (0.0, f64::from(v.get())))));
@@ -56,7 +73,7 @@ fn a_frame_fitted_to_its_turn_does_not_collide() {
     let semi =
         Share { state: Some([1.0; 6]), gamma_hat: Some([1.0; 3]), error: Some([0.5; 6]), leader, ..Share::default() };
     let run = |turn: Option<usize>| {
-        let mut l = LinkLayer::new(profile.clone(), &ids, 1, 0.2, schedule).unwrap().with_turn_payload(turn);
+        let mut l = layer(profile.clone(), &ids, schedule).unwrap().with_turn_payload(turn);
         for k in 0..200u64 {
             l.set_positions(k, ids.iter().map(|v| (*v, (0.0, f64::from(v.get())))));
             for id in &ids {
@@ -85,7 +102,7 @@ fn slot_shares_go_fresh_in_the_compact_frame() {
     let ids: Vec<VehicleId> = (1..=5).map(|i| VehicleId::new(i).unwrap()).collect();
     let mut profile = load_profile("wl-m64").unwrap();
     profile.loss = Default::default();
-    let mut l = LinkLayer::new(profile, &ids, 1, 0.2, ShareSchedule::Slots).unwrap();
+    let mut l = layer(profile, &ids, ShareSchedule::Slots).unwrap();
     let mut seen = Vec::new();
     for (a, at) in run_team(&mut l, &ids, [10.02, -3.0, 0.1, 0.5, 0.0, 0.0], 50) {
         seen.push((a.src.get(), a.sent_step, at));
@@ -107,7 +124,7 @@ fn slot_shares_go_fresh_in_the_compact_frame() {
     assert_eq!(seen_step(100, 164, true), 164);
     assert_eq!(seen_step(100, 164, false), 100);
     // "slot" on a profile without TDMA is refused.
-    assert!(LinkLayer::new(load_profile("evologics-s2c-im").unwrap(), &ids, 1, 0.2, ShareSchedule::Slots).is_err());
+    assert!(layer(load_profile("evologics-s2c-im").unwrap(), &ids, ShareSchedule::Slots).is_err());
 }
 
 /// The default command validity: EvoLogics, five vehicles: a 46 B frame is 0.661 s on air, 0.05 s of
@@ -132,7 +149,7 @@ fn a_command_is_valid_while_it_can_still_be_on_its_way() {
 #[test]
 fn agents_take_turns_and_receive_the_framed_share() {
     let ids: Vec<VehicleId> = (1..=5).map(|i| VehicleId::new(i).unwrap()).collect();
-    let mut l = LinkLayer::new(load_profile("ideal").unwrap(), &ids, 1, 0.2, ShareSchedule::Every(5)).unwrap();
+    let mut l = layer(load_profile("ideal").unwrap(), &ids, ShareSchedule::Every(5)).unwrap();
     let mut sent_at = vec![Vec::new(); 5];
     for (a, _) in run_team(&mut l, &ids, [0.1, 0.2, 0.3, 1.0 / 3.0, 0.0, 0.0], 20) {
         sent_at[ids.iter().position(|v| *v == a.src).unwrap()].push(a.sent_step);
@@ -153,18 +170,13 @@ fn agents_take_turns_and_receive_the_framed_share() {
 #[test]
 fn vessel_links_delay_measurements_and_commands() {
     let ids: Vec<VehicleId> = (1..=2).map(|i| VehicleId::new(i).unwrap()).collect();
-    assert!(
-        VesselLink::new(load_profile("ideal").unwrap(), &ids, 1, 0.2, ShareSchedule::Every(1), Some(2), [400.0; 3])
-            .unwrap()
-            .is_none()
-    );
+    assert!(vessel(load_profile("ideal").unwrap(), &ids, Some(2), [400.0; 3]).unwrap().is_none());
     let slow = LinkProfile::from_toml_str(
         "name = \"slow\"\nmax_payload = 64\nairtime = { preamble_s = 0.3 }\npropagation = { model = \"fixed\", delay_s = 0.0 }\n\
          half_duplex = false\ncollisions = \"none\"\n",
     )
     .unwrap();
-    let mut v =
-        VesselLink::new(slow.clone(), &ids, 1, 0.2, ShareSchedule::Every(1), Some(5), [400.0; 3]).unwrap().unwrap();
+    let mut v = vessel(slow.clone(), &ids, Some(5), [400.0; 3]).unwrap().unwrap();
     let xy: Vec<_> = ids.iter().map(|i| (*i, (0.0, f64::from(i.get())))).collect();
     let meas = |k: u64| -> Vec<MeasuredState> {
         ids.iter().map(|i| MeasuredState { vehicle: *i, age: 0, state: auv_plant::State::repeat(k as f64) }).collect()
@@ -186,5 +198,5 @@ fn vessel_links_delay_measurements_and_commands() {
     assert_eq!(v.commands_in_effect(5, &[], u_star)[1].1, auv_plant::Input::new(1.0, 1.0, 1.0));
     assert_eq!(v.commands_in_effect(6, &[], u_star), vec![(ids[0], u_star), (ids[1], u_star)]);
     let reserved = [VehicleId::new(999).unwrap()];
-    assert!(VesselLink::new(slow, &reserved, 1, 0.2, ShareSchedule::Every(1), Some(5), [400.0; 3]).is_err());
+    assert!(vessel(slow, &reserved, Some(5), [400.0; 3]).is_err());
 }

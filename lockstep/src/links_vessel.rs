@@ -3,7 +3,7 @@
 
 use super::{LinkReport, ShareSchedule, channel_report, distance, encode_share, seen_step};
 use auv_agents::controller::{MeasuredState, Share};
-use auv_agents::link::{AcousticChannel, LinkProfile, SendError, frame};
+use auv_agents::link::{AcousticChannel, SendError, frame};
 use auv_plant::VehicleId;
 use std::collections::BTreeMap;
 
@@ -61,40 +61,17 @@ pub struct VesselLink {
 }
 
 impl VesselLink {
-    /// The vessel's links for `ids` under `profile`, or `None` on an ideal profile (no emulation).
-    /// Commands are sent saturated to the vehicles' limits `tau_max` (what the vehicles apply anyway), which
-    /// must fit the command frame's ±655 N.
-    pub fn new(
-        profile: LinkProfile,
-        ids: &[VehicleId],
-        seed: u64,
-        ts: f64,
-        schedule: ShareSchedule,
-        validity: Option<u64>,
-        tau_max: [f64; 3],
-    ) -> Result<Option<Self>, String> {
-        // By behaviour, not by name: a sweep's "ideal" with a loss rate goes through the channel.
-        if profile.is_ideal() {
-            return Ok(None);
-        }
-        let range = frame::COMMAND_LSB * f64::from(i16::MAX);
-        if tau_max.iter().any(|t| *t > range) {
-            return Err(format!(
-                "vehicle.tau_max {tau_max:?} exceeds the ±{range:.0} N of the acoustic command frame: use the ideal link profile"
-            ));
-        }
-        let vessel = VehicleId::new(i64::from(VESSEL_ID)).map_err(|e| e.to_string())?;
-        if ids.contains(&vessel) {
-            return Err(format!(
-                "vehicle id {VESSEL_ID} is reserved for the support vessel on the acoustic links of a centralized scheme: renumber the vehicle"
-            ));
-        }
-        let mut nodes = ids.to_vec();
-        nodes.push(vessel);
-        let channel = AcousticChannel::new(profile, &nodes, seed).map_err(|e| e.to_string())?;
-        schedule.check(&channel)?;
+    /// The vessel's links of `setup` on `channel`, the vessel node `vessel` among them (built by
+    /// [`crate::link_setup::LinkSetup::vessel`]).
+    pub(crate) fn from_channel(
+        channel: AcousticChannel,
+        vessel: VehicleId,
+        setup: &crate::link_setup::LinkSetup,
+    ) -> Self {
+        let (ids, ts, schedule, tau_max) = (&setup.ids, setup.ts, setup.schedule(), setup.tau_max);
+        let validity = setup.command_validity_steps;
         let validity = validity.unwrap_or_else(|| default_command_validity(&channel, ids.len(), ts));
-        Ok(Some(Self {
+        Self {
             channel,
             ts,
             vessel,
@@ -112,7 +89,7 @@ impl VesselLink {
             too_large: 0,
             unencodable: 0,
             largest: 0,
-        }))
+        }
     }
 
     fn offer(&mut self, k: u64, src: VehicleId, bytes: usize, msg_id: u64) -> bool {

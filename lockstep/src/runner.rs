@@ -33,9 +33,9 @@ pub enum RunError {
     /// Metrics could not be computed.
     #[error(transparent)]
     Metrics(#[from] MetricsError),
-    /// The distributed runtime failed.
-    #[error("{0}")]
-    Runtime(String),
+    /// The acoustic links could not be built.
+    #[error("links: {0}")]
+    Link(#[from] crate::links::LinkError),
 }
 
 /// What a run produced.
@@ -222,7 +222,7 @@ impl UnitDriver {
             fdi_delay: r.scenario.fdi.delay,
             ids: r.ids.clone(),
             ts: r.plant.ts,
-            max_age: r.max_age_steps,
+            max_age: r.links.max_age_steps,
             t_prev: None,
             counted: UnitStats::default(),
             first_error: None,
@@ -426,23 +426,9 @@ impl<'r> Lockstep<'r> {
     pub fn new(r: &'r Resolved) -> Result<Self, RunError> {
         let plant = PlantLoop::new(r)?;
         let units: Vec<UnitDriver> = r.scheme.build(&r.design)?.into_iter().map(|c| UnitDriver::new(c, r)).collect();
-        let link = LinkLayer::new(r.link_profile.clone(), &r.ids, r.plant.seed, r.plant.ts, r.share_schedule)
-            .map_err(RunError::Runtime)?
-            .with_trigger(r.trigger.clone())
-            .with_turn_payload(r.share_turn_payload);
+        let link = r.links.layer()?;
         let vessel = if r.scheme.is_centralized() {
-            VesselLink::new(
-                r.link_profile.clone(),
-                &r.ids,
-                r.plant.seed,
-                r.plant.ts,
-                r.share_schedule,
-                r.command_validity_steps,
-                r.plant.vehicle.tau_max,
-            )
-            .map_err(RunError::Runtime)?
-            .map(|v| SafeLaw::new(r).map(|law| (v, law)))
-            .transpose()?
+            r.links.vessel()?.map(|v| SafeLaw::new(r).map(|law| (v, law))).transpose()?
         } else {
             None
         };
@@ -483,7 +469,7 @@ impl<'r> Lockstep<'r> {
         let mut safe = Vec::new();
         if let Some((v, law)) = &mut self.vessel {
             safe = law.commands(k, &measured);
-            measured = v.uplink(k, &xy, &measured, r.max_age_steps);
+            measured = v.uplink(k, &xy, &measured, r.links.max_age_steps);
         }
         let mut fresh: Vec<Option<Input>> = vec![None; r.ids.len()];
         let mut sent = Vec::new();

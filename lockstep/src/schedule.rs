@@ -19,14 +19,6 @@ pub enum ShareSchedule {
 }
 
 impl ShareSchedule {
-    /// Refuses slots on a channel without TDMA.
-    pub(crate) fn check(self, channel: &AcousticChannel) -> Result<(), String> {
-        if self == Self::Slots && channel.tdma_frame_s().is_none() {
-            return Err(format!("share period \"slot\" needs a TDMA profile and {} has none", channel.profile().name));
-        }
-        Ok(())
-    }
-
     /// The shortest gap [steps] between two nodes' turns of `Every(n)` among `nodes` (the wrap-around gap
     /// included); `None` for slots, a single node, or nodes sharing a step.
     fn shortest_gap(self, nodes: usize) -> Option<u64> {

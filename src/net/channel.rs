@@ -19,7 +19,6 @@ use super::messages::{DeliveryEvent, LinkEventsMsg, RxMsg, RxShare, SummaryMsg, 
 use super::presence::{PLANT_GRACE, PlantWatch};
 use super::{NetOptions, Positions, header};
 use crate::config::Resolved;
-use crate::links::LinkLayer;
 use anyhow::{Result, anyhow};
 use auv_agents::controller::Share;
 use auv_agents::stats::UnitStats;
@@ -83,10 +82,7 @@ pub async fn run_channel(session: &zenoh::Session, r: &Resolved, opts: &NetOptio
     let zerr = |e: zenoh::Error| anyhow!("zenoh: {e}");
     let _token = session.liveliness().declare_token(keys::alive(team, Role::Channel, 0)).await.map_err(zerr)?;
     let _digest = super::digest::answer(session, team, Role::Channel, 0, r).await?;
-    let mut link = LinkLayer::new(r.link_profile.clone(), &r.ids, r.plant.seed, ts, r.share_schedule)
-        .map_err(|e| anyhow!(e))?
-        .with_trigger(r.trigger.clone())
-        .with_turn_payload(r.share_turn_payload);
+    let mut link = r.links.layer()?;
     if opts.link_events {
         link.log_drops();
     }

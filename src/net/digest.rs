@@ -55,7 +55,7 @@ impl ConfigDigestMsg {
         let mut sc = r.scenario.clone();
         sc.scenario.scheme = String::new();
         sc.scenario.seed = 0;
-        let text = toml::to_string(&sc).unwrap_or_default() + &format!("{:?}", r.link_profile);
+        let text = toml::to_string(&sc).unwrap_or_default() + &format!("{:?}", r.links.profile);
         Self {
             config: format!("{:016x}", fnv1a(text.as_bytes())),
             scheme: r.scheme.name().to_string(),

@@ -11,7 +11,6 @@ use super::messages::{FdiMsg, RxMsg, SummaryMsg, TxMsg};
 use super::presence::{PLANT_GRACE, PlantWatch};
 use super::{NetOptions, Positions, header};
 use crate::config::Resolved;
-use crate::links::VesselLink;
 use crate::runner::SafeLaw;
 use crate::runner::UnitDriver;
 use anyhow::{Result, anyhow};
@@ -125,19 +124,7 @@ pub async fn run_unit_with_modem(
     };
     // A central unit on the support vessel talks to the vehicles over the acoustic links too.
     let mut vessel = match driver.unit() {
-        ControlUnit::Central => VesselLink::new(
-            r.link_profile.clone(),
-            &r.ids,
-            r.plant.seed,
-            ts,
-            r.share_schedule,
-            r.command_validity_steps,
-            r.plant.vehicle.tau_max,
-        )
-        .map_err(|e| anyhow!(e))?
-        .map(|v| SafeLaw::new(r).map(|law| (v, law)))
-        .transpose()
-        .map_err(|e| anyhow!(e))?,
+        ControlUnit::Central => r.links.vessel()?.map(|v| SafeLaw::new(r).map(|law| (v, law))).transpose()?,
         ControlUnit::Agent(_) => None,
     };
     // In lockstep an agent waits for the channel's bundle of its step (determinism). On the wall clock
@@ -268,7 +255,7 @@ pub async fn run_unit_with_modem(
         let mut safe = Vec::new();
         if let Some((v, law)) = &mut vessel {
             safe = law.commands(k, &measured);
-            measured = v.uplink(k, xy.as_deref().unwrap_or(&[]), &measured, r.max_age_steps);
+            measured = v.uplink(k, xy.as_deref().unwrap_or(&[]), &measured, r.links.max_age_steps);
         }
         if let Some(sub) = &thrust_sub {
             let mut estimates = Vec::new();

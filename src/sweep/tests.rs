@@ -312,7 +312,7 @@ fn physics_and_spacing_axes_reach_the_resolved_run() {
     std::fs::remove_dir_all(&dir).unwrap();
     let (near, far) = (&resolved[0], &resolved[1]);
     for r in [near, far] {
-        let ph = r.link_profile.physics.as_ref().expect("the EvoLogics profile has [physics]");
+        let ph = r.links.profile.physics.as_ref().expect("the EvoLogics profile has [physics]");
         assert!(ph.enabled);
         assert_eq!((ph.wind, ph.shipping, ph.source_level), (12.5, 0.9, 186.0));
     }

@@ -27,7 +27,6 @@
 //! pairs = [{ from = 1, to = 2, offset = [0.0, 2.0, 0.0] }]
 //! ```
 
-use crate::links::ShareSchedule;
 use auv_agents::scheme::ControlConfig;
 use auv_agents::{Formation, FormationGraph, SchemeKind, TeamDesign, Topology};
 use auv_plant::metrics::{ErrorStates, MetricsWindow, SettlingBand};
@@ -50,6 +49,7 @@ fn err(field: impl Into<String>, message: impl Into<String>) -> ConfigError {
 }
 
 mod extends;
+mod links;
 mod sections;
 #[cfg(test)]
 mod tests;
@@ -135,22 +135,9 @@ pub struct Resolved {
     pub fdi_errors: Vec<f64>,
     /// Number of control steps.
     pub steps: u64,
-    /// The acoustic link profile.
-    pub link_profile: auv_agents::link::LinkProfile,
-    /// Neighbour data older than this many steps counts as absent.
-    pub max_age_steps: u64,
-    /// When an agent offers its share (`links.share_period`, else the profile's documented `share_period`,
-    /// else every step).
-    pub share_schedule: crate::links::ShareSchedule,
-    /// The largest share frame [bytes] that ends before the next vehicle's turn
-    /// ([`crate::links::ShareSchedule::turn_payload`], the team's propagation delay taken across the
-    /// formation); `None` when the profile's payload limit is the tighter bound or no bound applies.
-    pub share_turn_payload: Option<usize>,
-    /// Steps a vehicle applies a command received over the acoustic link before it falls back to its safe
-    /// law (`links.command_validity`, ≥ 1; `None`: the default of [`crate::links::VesselLink::new`]).
-    pub command_validity_steps: Option<u64>,
-    /// Event-triggered sharing (`links.trigger`), built for this scenario's model.
-    pub trigger: Option<crate::links::Trigger>,
+    /// The acoustic links: profile, share schedule, frame bound, command validity, trigger
+    /// ([`crate::links::LinkSetup`], resolved from `[links]`; every runtime builds its links from it).
+    pub links: crate::links::LinkSetup,
 }
 
 impl Resolved {
@@ -409,101 +396,6 @@ impl Scenario {
             return Err(err("metrics.band.floor", "must be ≥ 0"));
         }
         let window = MetricsWindow { t0, t1, states: self.metrics.states, band };
-        let mut link_profile = crate::links::load_profile(&self.links.profile).map_err(|m| err("links.profile", m))?;
-        match (self.links.physics, link_profile.physics.as_mut()) {
-            (Some(on), Some(p)) => p.enabled = on,
-            (Some(true), None) => {
-                return Err(err(
-                    "links.physics",
-                    format!(
-                        "profile {} has no [physics] section: use one that has (evologics-s2c-im, whoi-umodem-fsk, \
-                         wl-m64) or remove the key",
-                        link_profile.name
-                    ),
-                ));
-            }
-            _ => {}
-        }
-        let max_age = self.links.max_age;
-        if !(max_age.is_finite() && max_age >= ts) {
-            return Err(err("links.max_age", format!("{max_age}: must be at least one sampling time ({ts} s)")));
-        }
-        let max_age_steps = (max_age / ts + 1e-9).floor() as u64;
-        use auv_agents::link::SharePeriod;
-        let (share_field, share_period) = match (self.links.share_period, link_profile.share_period) {
-            (Some(p), _) => ("links.share_period", Some(p)),
-            (None, p) => ("links.profile", p),
-        };
-        let share_schedule = match share_period {
-            None => ShareSchedule::Every(1),
-            Some(SharePeriod::Seconds(p)) => {
-                let n = (p / ts).round();
-                if !(p.is_finite() && n >= 1.0 && (n * ts - p).abs() <= 1e-6 * p.max(1.0) && n <= 1e6) {
-                    return Err(err(
-                        share_field,
-                        format!("share period {p}: must be a positive multiple of the sampling time ({ts} s)"),
-                    ));
-                }
-                ShareSchedule::Every(n as u64)
-            }
-            Some(SharePeriod::Slot) => match &link_profile.tdma {
-                None => {
-                    return Err(err(
-                        share_field,
-                        format!(
-                            "share period \"slot\" needs a TDMA profile and {} has none: give a period in seconds",
-                            link_profile.name
-                        ),
-                    ));
-                }
-                Some(_) => ShareSchedule::Slots,
-            },
-        };
-        let share_turn_payload = {
-            let offsets = formation.offsets();
-            let across = offsets
-                .iter()
-                .flat_map(|a| offsets.iter().map(move |b| (a[0] - b[0]).hypot(a[1] - b[1])))
-                .fold(0.0, f64::max);
-            let guard_s = match link_profile.propagation {
-                auv_agents::link::Propagation::Distance => across / link_profile.sound_speed_mps,
-                auv_agents::link::Propagation::Fixed { delay_s } => delay_s,
-            };
-            share_schedule.turn_payload(&link_profile, ts, ids.len(), guard_s)
-        };
-        let command_validity_steps = match self.links.command_validity {
-            None => None,
-            Some(v) if v.is_finite() && v >= ts && v / ts <= 1e9 => Some((v / ts + 1e-9).floor() as u64),
-            Some(v) => {
-                return Err(err(
-                    "links.command_validity",
-                    format!(
-                        "{v}: must be at least one sampling time ({ts} s); leave it out for the command frame's time to reach a vehicle plus one step"
-                    ),
-                ));
-            }
-        };
-        let trigger = match self.links.trigger {
-            None => None,
-            Some(t) => {
-                if !(t.threshold.is_finite() && t.threshold > 0.0) {
-                    return Err(err(
-                        "links.trigger.threshold",
-                        format!("{}: must be a positive distance [m]", t.threshold),
-                    ));
-                }
-                if !(t.heartbeat.is_finite() && t.heartbeat >= ts && t.heartbeat / ts <= 1e9) {
-                    return Err(err(
-                        "links.trigger.heartbeat",
-                        format!("{}: must be at least one sampling time ({ts} s)", t.heartbeat),
-                    ));
-                }
-                Some((t.threshold, (t.heartbeat / ts + 1e-9).floor() as u64))
-            }
-        };
-        // The channel checks that overrides, outages and TDMA slots name vehicles of this team.
-        auv_agents::link::AcousticChannel::new(link_profile.clone(), &ids, s.seed)
-            .map_err(|e| err("links.profile", e.to_string()))?;
         let model = zoh(&self.vehicle, op, ts);
         let plant = PlantConfig {
             vehicle: self.vehicle.clone(),
@@ -528,12 +420,7 @@ impl Scenario {
             vehicle: self.vehicle.clone(),
             control: self.control.clone(),
         };
-        let trigger = trigger.map(|(threshold, heartbeat_steps)| crate::links::Trigger {
-            threshold,
-            heartbeat_steps,
-            model: design.model.clone(),
-            u_star: design.u_star,
-        });
+        let links = self.links.resolve(&self.vehicle, &ids, s.seed, ts, &design)?;
         let initial = t
             .vehicles
             .iter()
@@ -545,23 +432,6 @@ impl Scenario {
             })
             .collect();
         let steps = (s.duration / ts + 1e-9).floor() as u64;
-        Ok(Resolved {
-            scheme,
-            ids,
-            initial,
-            plant,
-            design,
-            window,
-            faults,
-            fdi_errors,
-            steps,
-            link_profile,
-            max_age_steps,
-            share_schedule,
-            share_turn_payload,
-            command_validity_steps,
-            trigger,
-            scenario: self,
-        })
+        Ok(Resolved { scheme, ids, initial, plant, design, window, faults, fdi_errors, steps, links, scenario: self })
     }
 }

@@ -1,4 +1,5 @@
 use super::*;
+use crate::schedule::ShareSchedule;
 
 #[test]
 fn the_embedded_default_resolves() {
@@ -117,27 +118,27 @@ fn the_share_schedule_comes_from_the_scenario_or_the_profile() {
         Scenario::parse(&text).and_then(|s| s.resolve(None))
     };
     let r = with("").unwrap();
-    assert_eq!((r.share_schedule, r.command_validity_steps), (ShareSchedule::Every(1), None));
+    assert_eq!((r.links.schedule(), r.links.command_validity_steps), (ShareSchedule::Every(1), None));
     let r = with("profile = \"evologics-s2c-im\"\ncommand_validity = 1.0").unwrap();
-    assert_eq!((r.share_schedule, r.command_validity_steps), (ShareSchedule::Every(20), Some(5)));
+    assert_eq!((r.links.schedule(), r.links.command_validity_steps), (ShareSchedule::Every(20), Some(5)));
     // The frame that fits one turn: 0.8 s between turns at 4 s, 0.4 s at 2 s, less the 0.15 s preamble and
     // 8 m / 1500 m/s across the formation, at 720 bit/s: 58 B and 22 B; none below the 64 B payload limit on
     // ideal links or in TDMA slots.
-    assert_eq!(r.share_turn_payload, Some(58));
+    assert_eq!(r.links.turn_payload, Some(58));
     let r = with("profile = \"evologics-s2c-im\"\nshare_period = 2.0").unwrap();
-    assert_eq!((r.share_schedule, r.share_turn_payload), (ShareSchedule::Every(10), Some(22)));
-    assert_eq!(with("").unwrap().share_turn_payload, None);
-    assert_eq!(with("profile = \"whoi-umodem-fsk\"").unwrap().share_turn_payload, None);
+    assert_eq!((r.links.schedule(), r.links.turn_payload), (ShareSchedule::Every(10), Some(22)));
+    assert_eq!(with("").unwrap().links.turn_payload, None);
+    assert_eq!(with("profile = \"whoi-umodem-fsk\"").unwrap().links.turn_payload, None);
     let r = with("profile = \"whoi-umodem-fsk\"").unwrap();
-    assert_eq!(r.share_schedule, ShareSchedule::Slots);
+    assert_eq!(r.links.schedule(), ShareSchedule::Slots);
     let r = with("profile = \"whoi-umodem-fsk\"\nshare_period = 4.0").unwrap();
-    assert_eq!(r.share_schedule, ShareSchedule::Every(20));
+    assert_eq!(r.links.schedule(), ShareSchedule::Every(20));
     let e = with("profile = \"evologics-s2c-im\"\nshare_period = \"slot\"").unwrap_err().to_string();
     assert!(e.contains("links.share_period") && e.contains("TDMA"), "{e}");
     let e = with("share_period = \"often\"").unwrap_err().to_string();
     assert!(e.contains("\"slot\""), "{e}");
     let r = with("trigger = { threshold = 0.05, heartbeat = 4.0 }").unwrap();
-    let t = r.trigger.unwrap();
+    let t = r.links.trigger.unwrap();
     assert_eq!((t.threshold, t.heartbeat_steps), (0.05, 20));
 }
 
@@ -289,11 +290,11 @@ fn formation_scale_multiplies_offsets_and_positions_and_refuses_what_is_not_a_fa
 fn links_physics_turns_the_profiles_physical_layer_on_or_off() {
     let spacing = include_str!("../../../configs/experiments/links-spacing.toml");
     let on = Scenario::parse(spacing).unwrap().resolve(None).unwrap();
-    assert!(on.link_profile.physical().is_some(), "the spacing experiment has the layer on");
+    assert!(on.links.profile.physical().is_some(), "the spacing experiment has the layer on");
     let off = Scenario::parse(&spacing.replace("physics = true", "physics = false")).unwrap().resolve(None).unwrap();
-    assert!(off.link_profile.physical().is_none());
+    assert!(off.links.profile.physical().is_none());
     let shipped = Scenario::parse(&spacing.replace("physics = true", "")).unwrap().resolve(None).unwrap();
-    assert!(shipped.link_profile.physical().is_none(), "absent: as the profile says (off)");
+    assert!(shipped.links.profile.physical().is_none(), "absent: as the profile says (off)");
     let e = rejected(&spacing.replace("profile = \"evologics-s2c-im\"", "profile = \"ideal\"")).to_string();
     assert!(e.contains("links.physics") && e.contains("no [physics] section"), "{e}");
 }
