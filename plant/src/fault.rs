@@ -73,20 +73,24 @@ impl ActuatorFault {
     }
 
     /// Checks the fault's own numbers against the vehicle's limits.
-    pub fn validate(&self, p: &VehicleParams) -> Result<(), String> {
+    pub fn validate(&self, p: &VehicleParams) -> Result<(), crate::FieldError> {
         if !self.t_f.is_finite() || self.t_f < 0.0 {
-            return Err(format!("t_f = {}: must be a finite time ≥ 0", self.t_f));
+            return Err(crate::FieldError::new("t_f", format!("= {}: must be a finite time ≥ 0", self.t_f)));
         }
         match self.kind {
-            FaultKind::Loe { loss } if !(loss > 0.0 && loss < 1.0) => Err(format!(
-                "loss = {loss}: a loss of effectiveness lies strictly between 0 and 1 (use kind = \"float\" for 1)"
+            FaultKind::Loe { loss } if !(loss > 0.0 && loss < 1.0) => Err(crate::FieldError::new(
+                "loss",
+                format!("= {loss}: a loss of effectiveness lies strictly between 0 and 1 (use kind = \"float\" for 1)"),
             )),
             FaultKind::LockInPlace { value } => {
                 let m = p.tau_max[self.axis.index()];
                 if value.is_finite() && value.abs() < m {
                     Ok(())
                 } else {
-                    Err(format!("value = {value}: a locked actuator sits strictly inside ±{m}"))
+                    Err(crate::FieldError::new(
+                        "value",
+                        format!("= {value}: a locked actuator sits strictly inside ±{m}"),
+                    ))
                 }
             }
             _ => Ok(()),

@@ -21,6 +21,7 @@
 pub mod discretize;
 pub mod disturbance;
 pub mod fault;
+pub mod field;
 #[doc(hidden)]
 pub mod fuzzing;
 pub mod ids;
@@ -32,6 +33,7 @@ pub mod wire;
 
 pub use discretize::{Discretization, zoh};
 pub use fault::{ActuatorFault, Axis, FaultKind};
+pub use field::FieldError;
 pub use ids::VehicleId;
 pub use metrics::{Metrics, MetricsWindow, Recording, SettlingBand};
 pub use model::{Input, OperatingPoint, State};

@@ -30,13 +30,16 @@ impl Default for VehicleParams {
 
 impl VehicleParams {
     /// Checks every parameter is finite and positive; the error names the field.
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), crate::FieldError> {
         for (name, v) in
             [("vehicle.mass", &self.mass), ("vehicle.damping", &self.damping), ("vehicle.tau_max", &self.tau_max)]
         {
             for (i, x) in v.iter().enumerate() {
                 if !x.is_finite() || *x <= 0.0 {
-                    return Err(format!("{name}[{i}] = {x}: must be a finite number > 0"));
+                    return Err(crate::FieldError::new(
+                        format!("{name}[{i}]"),
+                        format!("= {x}: must be a finite number > 0"),
+                    ));
                 }
             }
         }

@@ -76,7 +76,7 @@ impl PlantConfig {
 pub enum PlantError {
     /// The configuration is unusable.
     #[error("plant config: {0}")]
-    Config(String),
+    Config(#[from] crate::FieldError),
     /// A command vector had the wrong length.
     #[error("expected {expected} commands, got {got}")]
     CommandCount {
@@ -146,31 +146,32 @@ pub struct TeamSim {
 impl TeamSim {
     /// A team starting at `initial` (one state per vehicle).
     pub fn new(cfg: PlantConfig, initial: Vec<State>) -> Result<Self, PlantError> {
-        cfg.vehicle.validate().map_err(PlantError::Config)?;
+        cfg.vehicle.validate()?;
         if !(cfg.ts.is_finite() && cfg.ts > 0.0) {
-            return Err(PlantError::Config(format!("ts = {}: must be > 0", cfg.ts)));
+            return Err(crate::FieldError::new("ts", format!("= {}: must be > 0", cfg.ts)).into());
         }
         if cfg.substeps < 10 {
-            return Err(PlantError::Config(format!(
-                "substeps = {}: use at least 10 RK4 sub-steps per Ts",
-                cfg.substeps
-            )));
+            return Err(crate::FieldError::new(
+                "substeps",
+                format!("= {}: use at least 10 RK4 sub-steps per Ts", cfg.substeps),
+            )
+            .into());
         }
         if initial.is_empty() {
-            return Err(PlantError::Config("the team has no vehicles".into()));
+            return Err(crate::FieldError::new("initial", "the team has no vehicles").into());
         }
         if let Some((i, _)) = initial.iter().enumerate().find(|(_, x)| x.iter().any(|v| !v.is_finite())) {
-            return Err(PlantError::Config(format!("initial state of vehicle index {i} is not finite")));
+            return Err(crate::FieldError::new(format!("initial[{i}]"), "the initial state is not finite").into());
         }
         for f in &cfg.faults {
             if f.vehicle >= initial.len() {
-                return Err(PlantError::Config(format!(
-                    "fault on vehicle index {} but the team has {}",
-                    f.vehicle,
-                    initial.len()
-                )));
+                return Err(crate::FieldError::new(
+                    "faults",
+                    format!("fault on vehicle index {} but the team has {}", f.vehicle, initial.len()),
+                )
+                .into());
             }
-            f.validate(&cfg.vehicle).map_err(PlantError::Config)?;
+            f.validate(&cfg.vehicle)?;
         }
         let n = initial.len();
         let currents = (0..n).map(|i| OceanCurrent::new(cfg.current_mean, cfg.current_sigma, cfg.seed, i)).collect();

@@ -54,7 +54,7 @@ pub struct RunArgs {
 }
 
 /// `--record` values.
-pub fn parse_level(s: &str) -> Result<RecordLevel, String> {
+pub fn parse_level(s: &str) -> Result<RecordLevel, auv_testbed::record::UnknownLevel> {
     s.parse()
 }
 

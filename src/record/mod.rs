@@ -58,14 +58,19 @@ impl RecordLevel {
     }
 }
 
+/// A record level that is none of off, summary and full.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("unknown record level {0:?}: give off, summary or full")]
+pub struct UnknownLevel(pub String);
+
 impl std::str::FromStr for RecordLevel {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
+    type Err = UnknownLevel;
+    fn from_str(s: &str) -> Result<Self, UnknownLevel> {
         match s {
             "off" => Ok(RecordLevel::Off),
             "summary" => Ok(RecordLevel::Summary),
             "full" => Ok(RecordLevel::Full),
-            other => Err(format!("unknown record level {other:?}: give off, summary or full")),
+            other => Err(UnknownLevel(other.to_string())),
         }
     }
 }

@@ -76,7 +76,7 @@ fn scenario_record(bytes: &[u8]) -> Result<ScenarioRecord, RecordError> {
                     .cloned()
                     .ok_or_else(|| RecordError::Content(format!("the scenario metadata has no {k:?}")))
             };
-            let level = field("level")?.parse::<RecordLevel>().map_err(RecordError::Content)?;
+            let level = field("level")?.parse::<RecordLevel>().map_err(|e| RecordError::Content(e.to_string()))?;
             scenario = Some(ScenarioRecord { toml: field("toml")?, team: field("team")?, level });
         }
     }

@@ -192,7 +192,10 @@ fn a_file_that_is_not_a_recording_is_refused_with_its_reason() {
     let bytes = w.into_inner().into_inner();
     let e = replay::read(&bytes).unwrap_err().to_string();
     assert!(e.contains("no scenario metadata"), "{e}");
-    assert_eq!("loud".parse::<RecordLevel>().unwrap_err(), "unknown record level \"loud\": give off, summary or full");
+    assert_eq!(
+        "loud".parse::<RecordLevel>().unwrap_err().to_string(),
+        "unknown record level \"loud\": give off, summary or full"
+    );
 }
 
 /// `replay --candump`: the recorded CAN batches of two buses become one candump log per interface, line for

@@ -63,7 +63,10 @@ pub enum ExecError {
     },
     /// The figures could not be drawn.
     #[error("figures: {0}")]
-    Figures(String),
+    Figures(#[from] super::figures::FigureError),
+    /// sweep.json could not be written.
+    #[error("sweep.json: {0}")]
+    Json(String),
 }
 
 fn io(path: &Path) -> impl Fn(std::io::Error) -> ExecError + '_ {
@@ -75,12 +78,12 @@ fn write(path: &Path, bytes: &[u8]) -> Result<(), ExecError> {
 }
 
 /// The text of a link profile: a built-in one by name, else the file.
-fn profile_text(name: &str) -> Result<String, String> {
+fn profile_text(name: &str) -> Result<String, crate::links::LinkError> {
     match crate::links::BUILT_IN.iter().find(|(n, _)| *n == name) {
         Some((_, t)) => Ok(t.to_string()),
-        None => std::fs::read_to_string(name).map_err(|e| {
-            let names: Vec<&str> = crate::links::BUILT_IN.iter().map(|(n, _)| *n).collect();
-            format!("{name}: {e} (use one of {} or a path to a profile file)", names.join(", "))
+        None => std::fs::read_to_string(name).map_err(|_| crate::links::LinkError::UnknownProfile {
+            name: name.to_string(),
+            known: crate::links::BUILT_IN.iter().map(|(n, _)| *n).collect::<Vec<_>>().join(", "),
         }),
     }
 }
@@ -285,11 +288,11 @@ fn finish(plan: &Plan, out: &Path, rows: Vec<Row>) -> Result<Vec<PathBuf>, ExecE
         base_config: plan.base.clone(),
         resolved_base,
     };
-    let json = serde_json::to_string_pretty(&file).map_err(|e| ExecError::Figures(e.to_string()))?;
+    let json = serde_json::to_string_pretty(&file).map_err(|e| ExecError::Json(e.to_string()))?;
     let sj = sweep_json_path(out);
     write(&sj, json.as_bytes())?;
     let mut files = vec![csv, sj];
-    files.extend(super::figures::write_all(out, &plan.grid, &rows).map_err(ExecError::Figures)?);
+    files.extend(super::figures::write_all(out, &plan.grid, &rows)?);
     Ok(files)
 }
 

@@ -113,7 +113,23 @@ fn colour(i: usize) -> RGBColor {
 }
 
 /// One figure as SVG text.
-fn draw(grid: &Grid, a: usize, desc: &str, lines: &[Series]) -> Result<String, String> {
+/// Why the sweep's figures could not be made.
+#[derive(Debug, thiserror::Error)]
+pub enum FigureError {
+    /// A figure could not be drawn (plotters' reason).
+    #[error("drawing: {0}")]
+    Draw(String),
+    /// A file could not be written.
+    #[error("{}: {source}", path.display())]
+    Io {
+        /// The file or folder.
+        path: PathBuf,
+        /// Why.
+        source: std::io::Error,
+    },
+}
+
+fn draw(grid: &Grid, a: usize, desc: &str, lines: &[Series]) -> Result<String, FigureError> {
     let (xs, numeric) = positions(grid, a);
     let finite: Vec<f64> =
         lines.iter().flat_map(|s| s.points.iter().filter_map(|p| p.1)).flat_map(|(m, lo, hi)| [m, lo, hi]).collect();
@@ -135,7 +151,7 @@ fn draw(grid: &Grid, a: usize, desc: &str, lines: &[Series]) -> Result<String, S
     let mut buf = String::new();
     {
         let root = SVGBackend::with_string(&mut buf, (900, 560)).into_drawing_area();
-        let e = |e: DrawingAreaErrorKind<std::io::Error>| e.to_string();
+        let e = |e: DrawingAreaErrorKind<std::io::Error>| FigureError::Draw(e.to_string());
         root.fill(&WHITE).map_err(e)?;
         let mut chart = ChartBuilder::on(&root)
             .caption(format!("{desc} against {key}"), ("sans-serif", 22))
@@ -206,9 +222,9 @@ fn draw(grid: &Grid, a: usize, desc: &str, lines: &[Series]) -> Result<String, S
 
 /// Writes `plots/<metric>-vs-<key>.svg` for every metric and swept key, and `index.html`; returns the
 /// paths. A sweep without `--set` has no key to draw against: only the page (with the table) is written.
-pub fn write_all(out: &Path, grid: &Grid, rows: &[Row]) -> Result<Vec<PathBuf>, String> {
+pub fn write_all(out: &Path, grid: &Grid, rows: &[Row]) -> Result<Vec<PathBuf>, FigureError> {
     let dir = out.join("plots");
-    std::fs::create_dir_all(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+    std::fs::create_dir_all(&dir).map_err(|source| FigureError::Io { path: dir.clone(), source })?;
     let mut files = Vec::new();
     let mut html = String::from(
         "<!doctype html>\n<html><head><meta charset=\"utf-8\"><title>auvtb sweep</title>\
@@ -230,7 +246,8 @@ pub fn write_all(out: &Path, grid: &Grid, rows: &[Row]) -> Result<Vec<PathBuf>, 
             let svg = draw(grid, a, desc, &lines)?;
             let name = format!("{metric}-vs-{}.svg", axis.key.replace(['.', '/'], "_"));
             let path = dir.join(&name);
-            crate::atomic::write_atomic(&path, svg.as_bytes()).map_err(|e| format!("{}: {e}", path.display()))?;
+            crate::atomic::write_atomic(&path, svg.as_bytes())
+                .map_err(|source| FigureError::Io { path: path.clone(), source })?;
             html.push_str(&format!("<img src=\"plots/{name}\" alt=\"{desc} against {}\">\n", escape(&axis.key)));
             files.push(path);
         }
@@ -250,7 +267,8 @@ pub fn write_all(out: &Path, grid: &Grid, rows: &[Row]) -> Result<Vec<PathBuf>, 
     }
     html.push_str("</table>\n</body></html>\n");
     let page = out.join("index.html");
-    crate::atomic::write_atomic(&page, html.as_bytes()).map_err(|e| format!("{}: {e}", page.display()))?;
+    crate::atomic::write_atomic(&page, html.as_bytes())
+        .map_err(|source| FigureError::Io { path: page.clone(), source })?;
     files.push(page);
     Ok(files)
 }

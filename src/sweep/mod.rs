@@ -89,7 +89,7 @@ impl Axis {
         if key.strip_prefix(PROFILE_PREFIX).is_some_and(|k| k == "name") {
             return Err(bad("profile.name is the profile's identity: sweep links.profile to change profiles"));
         }
-        let values = split_top_level(values).map_err(|m| bad(&m))?;
+        let values = split_top_level(values).map_err(|m| bad(&m.to_string()))?;
         if values.is_empty() || values.iter().any(|v| v.is_empty()) {
             return Err(bad("give at least one value, none empty"));
         }
@@ -101,8 +101,27 @@ impl Axis {
     }
 }
 
+/// Why a `--set` value list or a dotted key cannot be applied.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum SetError {
+    /// A value list whose brackets or quotes do not close.
+    #[error("unbalanced brackets or quotes")]
+    Unbalanced,
+    /// An empty dotted key.
+    #[error("empty key")]
+    EmptyKey,
+    /// A prefix of the key is a value, not a table.
+    #[error("{prefix} is a {kind}, not a table")]
+    NotATable {
+        /// The prefix.
+        prefix: String,
+        /// What it is.
+        kind: &'static str,
+    },
+}
+
 /// Splits on commas outside `[]`, `{}` and quotes; each piece trimmed.
-fn split_top_level(s: &str) -> Result<Vec<String>, String> {
+fn split_top_level(s: &str) -> Result<Vec<String>, SetError> {
     let (mut out, mut cur, mut depth, mut quote) = (Vec::new(), String::new(), 0i32, None::<char>);
     for c in s.chars() {
         match (quote, c) {
@@ -119,12 +138,12 @@ fn split_top_level(s: &str) -> Result<Vec<String>, String> {
             _ => {}
         }
         if depth < 0 {
-            return Err("unbalanced brackets".into());
+            return Err(SetError::Unbalanced);
         }
         cur.push(c);
     }
     if depth != 0 || quote.is_some() {
-        return Err("unbalanced brackets or quotes".into());
+        return Err(SetError::Unbalanced);
     }
     out.push(cur.trim().to_string());
     Ok(out)
@@ -140,16 +159,16 @@ pub fn toml_value(text: &str) -> toml::Value {
 
 /// Sets `path` (dotted) in `table` to `value`, creating the tables on the way. Fails if a prefix of the path
 /// is a value that is not a table.
-pub fn set_path(table: &mut toml::Table, path: &str, value: toml::Value) -> Result<(), String> {
+pub fn set_path(table: &mut toml::Table, path: &str, value: toml::Value) -> Result<(), SetError> {
     let mut parts: Vec<&str> = path.split('.').collect();
-    let last = parts.pop().ok_or("empty key")?;
+    let last = parts.pop().filter(|p| !p.is_empty()).ok_or(SetError::EmptyKey)?;
     let mut t = table;
     for (i, p) in parts.iter().enumerate() {
         let entry = t.entry(p.to_string()).or_insert_with(|| toml::Value::Table(toml::Table::new()));
         t = match entry {
             toml::Value::Table(inner) => inner,
             other => {
-                return Err(format!("{} is a {}, not a table", parts[..=i].join("."), other.type_str()));
+                return Err(SetError::NotATable { prefix: parts[..=i].join("."), kind: other.type_str() });
             }
         };
     }
@@ -290,11 +309,12 @@ pub fn point_config(
     base: &toml::Table,
     grid: &Grid,
     point: &Point,
-    profile_text: &dyn Fn(&str) -> Result<String, String>,
+    profile_text: &dyn Fn(&str) -> Result<String, crate::links::LinkError>,
 ) -> Result<PointConfig, SweepError> {
     let fail = |message: String| SweepError::Point { point: point.label(grid), message };
     let mut scenario = base.clone();
-    set_path(&mut scenario, "scenario.seed", toml::Value::Integer(point.seed as i64)).map_err(fail)?;
+    set_path(&mut scenario, "scenario.seed", toml::Value::Integer(point.seed as i64))
+        .map_err(|e| fail(e.to_string()))?;
     let mut profile_keys = Vec::new();
     for (a, v) in grid.axes.iter().zip(&point.values) {
         match a.key.strip_prefix(PROFILE_PREFIX) {

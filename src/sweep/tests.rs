@@ -175,7 +175,7 @@ fn point_configs_apply_every_key() {
     let profiles = |name: &str| match name {
         "ideal" => Ok("name = \"ideal\"\nmax_payload = 10\n".to_string()),
         "evologics-s2c-im" => Ok("name = \"evo\"\n[loss]\nbernoulli = 0.02\nother = 1\n".to_string()),
-        n => Err(format!("unknown {n}")),
+        n => Err(crate::links::LinkError::UnknownProfile { name: n.to_string(), known: "ideal".into() }),
     };
     let pts = g.points();
     let c = point_config(&base, &g, &pts[1], &profiles).unwrap();
@@ -205,7 +205,7 @@ fn point_configs_apply_every_key() {
     assert!(e.contains("links.profile is a string") && e.contains("mpc-semi seed=1 links.profile.x=1"), "{e}");
     let g4 = grid(&[("links.profile", &["nope"]), ("profile.range_m", &["1"])], &[SchemeKind::MpcSemi], 1..2);
     let e = point_config(&base, &g4, &g4.points()[0], &profiles).unwrap_err().to_string();
-    assert!(e.contains("unknown nope"), "{e}");
+    assert!(e.contains("unknown link profile \"nope\""), "{e}");
 }
 
 /// CSV fields round-trip through quoting; a cut last line is counted, not read; another header is refused.
@@ -297,7 +297,11 @@ fn physics_and_spacing_axes_reach_the_resolved_run() {
         1..2,
     );
     let profiles = |name: &str| {
-        crate::links::BUILT_IN.iter().find(|(n, _)| *n == name).map(|(_, t)| t.to_string()).ok_or(name.to_string())
+        crate::links::BUILT_IN
+            .iter()
+            .find(|(n, _)| *n == name)
+            .map(|(_, t)| t.to_string())
+            .ok_or_else(|| crate::links::LinkError::UnknownProfile { name: name.to_string(), known: String::new() })
     };
     let dir = std::env::temp_dir().join(format!("auvtb-sweep-physics-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();

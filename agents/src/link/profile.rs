@@ -379,7 +379,7 @@ fn propagation(field: &str, p: &Propagation) -> Result<(), ProfileError> {
 impl LinkProfile {
     /// Parses and validates a profile from TOML text.
     pub fn from_toml_str(text: &str) -> Result<Self, ProfileError> {
-        let p: Self = toml::from_str(text).map_err(|e| crate::field::FieldError::toml(Some(text), &e))?;
+        let p: Self = toml::from_str(text).map_err(|e| crate::field::from_toml(Some(text), &e))?;
         p.validate()?;
         Ok(p)
     }

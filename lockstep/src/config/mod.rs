@@ -235,7 +235,7 @@ impl Scenario {
                      extends = \"PATH\" (every other section has the thesis's defaults)",
                 );
             }
-            ConfigError { message: msg, ..ConfigError::toml(text, &e) }
+            ConfigError { message: msg, ..auv_agents::field::from_toml(text, &e) }
         })
     }
 
@@ -271,7 +271,7 @@ impl Scenario {
             Some(k) => k,
             None => s.scheme.parse::<SchemeKind>().map_err(|e| err("scenario.scheme", e.to_string()))?,
         };
-        self.vehicle.validate().map_err(|m| err("vehicle", m))?;
+        self.vehicle.validate()?;
         let op = &self.model.operating_point;
         finite("model.operating_point.velocity", &op.velocity)?;
         finite("model.operating_point.psi", &[op.psi])?;
@@ -361,7 +361,7 @@ impl Scenario {
                 },
             };
             let fault = ActuatorFault { vehicle, axis: fe.axis, t_f: fe.t_f, kind };
-            fault.validate(&self.vehicle).map_err(|m| err(field.clone(), m))?;
+            fault.validate(&self.vehicle).map_err(|e| err(format!("{field}.{}", e.field), e.message))?;
             if faults.iter().any(|g: &ActuatorFault| g.vehicle == vehicle && g.axis == fe.axis) {
                 return Err(err(field, "a second fault on the same vehicle and axis: give one fault per actuator"));
             }
