@@ -9,6 +9,7 @@ pub mod channel;
 pub mod digest;
 pub mod embedded;
 pub mod field_kit;
+pub mod listen;
 pub mod messages;
 pub mod modem_link;
 pub mod plant_server;
