@@ -92,7 +92,6 @@ pub fn gains(kind: SchemeKind, design: &TeamDesign, gamma: &[[f64; 3]]) -> Resul
     {
         return Err(ControlError::Design(DesignError::InvalidEffectiveness { vehicle: ids[i], gamma: *g }));
     }
-    let team_state = format!("E = [e_1; …; e_{}] (formation errors [3.20], 6 per vehicle)", ids.len());
     let mut report = GainsReport {
         scheme: kind,
         gamma_hat: gamma.to_vec(),
@@ -101,130 +100,144 @@ pub fn gains(kind: SchemeKind, design: &TeamDesign, gamma: &[[f64; 3]]) -> Resul
         team_spectral_radius: None,
     };
     match kind {
-        SchemeKind::Lqr => {
-            for (i, id) in ids.iter().enumerate() {
-                let (k, sol) = lqr::design_gain(design, &gamma[i])?;
-                let k = DMatrix::from_column_slice(3, 6, k.as_slice());
-                report.units.push(UnitGains {
-                    unit: id.to_string(),
-                    state: "δx_i = x_i − x_i^* (own state error)".into(),
-                    members: vec![*id],
-                    players: vec![PlayerGain { vehicle: *id, k: rows(&k), p: Some(rows(&sol.p)), applied: true }],
-                    p_team: None,
-                    alpha: None,
-                    iterations: sol.iterations,
-                    spectral_radius: None,
-                });
-            }
-        }
-        SchemeKind::LqrDistributed => {
-            let (k0, _) = lqr::design_gain(design, &[1.0; 3])?;
-            let coupling = crate::lqr_distributed::coupling_gain(design, &k0)?;
-            report.team_spectral_radius = Some(coupling.spectral_radius);
-            for (i, id) in ids.iter().enumerate() {
-                let (k, sol) = lqr::design_gain(design, &gamma[i])?;
-                let k = DMatrix::from_column_slice(3, 6, k.as_slice()) * coupling.c;
-                report.units.push(UnitGains {
-                    unit: id.to_string(),
-                    state: "e_i (formation error [3.20]); the gain is c·K".into(),
-                    members: vec![*id],
-                    players: vec![PlayerGain { vehicle: *id, k: rows(&k), p: Some(rows(&sol.p)), applied: true }],
-                    p_team: None,
-                    alpha: None,
-                    iterations: sol.iterations,
-                    spectral_radius: Some(coupling.spectral_radius),
-                });
-            }
-        }
-        SchemeKind::GameCentralized | SchemeKind::GameCooperative => {
-            let mode = if kind == SchemeKind::GameCentralized { Mode::NonCooperative } else { Mode::Cooperative };
-            let d = centralized::design(design, mode, gamma)?;
-            let (players, p_team, alpha) = match &d.bargain {
-                None => (
-                    ids.iter()
-                        .zip(d.nash.k.iter().zip(&d.nash.p))
-                        .map(|(id, (k, p))| PlayerGain { vehicle: *id, k: rows(k), p: Some(rows(p)), applied: true })
-                        .collect(),
-                    None,
-                    None,
-                ),
-                Some(b) => (
-                    ids.iter()
-                        .zip(&b.solution.k)
-                        .map(|(id, k)| PlayerGain { vehicle: *id, k: rows(k), p: None, applied: true })
-                        .collect(),
-                    Some(rows(&b.solution.p)),
-                    Some(b.alpha.clone()),
-                ),
-            };
-            report.team_spectral_radius = Some(d.spectral_radius);
-            report.units.push(UnitGains {
-                unit: "central".into(),
-                state: team_state,
-                members: ids.clone(),
-                players,
-                p_team,
-                alpha,
-                iterations: d.iterations,
-                spectral_radius: Some(d.spectral_radius),
-            });
-        }
-        SchemeKind::GameSemi => {
-            let ex = semi::design_exchange_with(design, gamma)?;
-            report.exchange = Some(ex.stats);
-            report.team_spectral_radius = Some(ex.spectral_radius);
-            for a in &ex.agents {
-                let members: Vec<u16> = a.members().iter().map(|v| v.get()).collect();
-                let k_hat = a
-                    .local_gains()
-                    .ok_or_else(|| ControlError::Design(DesignError::GainsNotHeard { agent: members[0] }))?;
-                let game = a.local_game(a.gamma());
-                let p = game.cost_matrix(0, &k_hat).map_err(DesignError::game(GameStage::CostMatrix(members[0])))?;
-                let rho = crate::riccati::spectral_radius(&game.closed_loop(&k_hat));
-                report.units.push(UnitGains {
-                    unit: members[0].to_string(),
-                    state: "ē_i = [e_i; e_j, j ∈ N_i] (augmented model [3.27])".into(),
-                    players: vec![PlayerGain {
-                        vehicle: members[0],
-                        k: rows(a.gain()),
-                        p: Some(rows(&p)),
-                        applied: true,
-                    }],
-                    members,
-                    p_team: None,
-                    alpha: None,
-                    iterations: a.dare_iterations(),
-                    spectral_radius: Some(rho),
-                });
-            }
-        }
-        SchemeKind::GameDecentralized => {
-            for (i, id) in ids.iter().enumerate() {
-                let members: Vec<u16> = design.graph.closed_neighbourhood(i).iter().map(|&j| ids[j]).collect();
-                let sol = decentralized::local_game(design, i, gamma[i])?;
-                let players = members
-                    .iter()
-                    .zip(sol.k.iter().zip(&sol.p))
-                    .enumerate()
-                    .map(|(q, (m, (k, p)))| PlayerGain { vehicle: *m, k: rows(k), p: Some(rows(p)), applied: q == 0 })
-                    .collect();
-                report.units.push(UnitGains {
-                    unit: id.to_string(),
-                    state: "ē_i = [e_m, m ∈ N̄_i] (stacked model [3.31])".into(),
-                    members,
-                    players,
-                    p_team: None,
-                    alpha: None,
-                    iterations: sol.iterations,
-                    spectral_radius: Some(sol.spectral_radius),
-                });
-            }
-        }
+        SchemeKind::Lqr | SchemeKind::LqrDistributed => lqr_gains(&mut report, design, &ids, gamma)?,
+        SchemeKind::GameCentralized | SchemeKind::GameCooperative => central_gains(&mut report, design, &ids, gamma)?,
+        SchemeKind::GameSemi => semi_gains(&mut report, design, gamma)?,
+        SchemeKind::GameDecentralized => decentralized_gains(&mut report, design, &ids, gamma)?,
         SchemeKind::MpcCentralized | SchemeKind::MpcSemi | SchemeKind::MpcDecentralized => {
             return Err(ControlError::Design(DesignError::NoStaticGain { scheme: kind }));
         }
     }
     Ok(report)
+}
+
+/// lqr (K_i on the own state error) and lqr-distributed (c·K_i on the formation error, c from the graph).
+fn lqr_gains(r: &mut GainsReport, design: &TeamDesign, ids: &[u16], gamma: &[[f64; 3]]) -> Result<(), ControlError> {
+    let coupling = match r.scheme {
+        SchemeKind::LqrDistributed => {
+            let (k0, _) = lqr::design_gain(design, &[1.0; 3])?;
+            let coupling = crate::lqr_distributed::coupling_gain(design, &k0)?;
+            r.team_spectral_radius = Some(coupling.spectral_radius);
+            Some(coupling)
+        }
+        _ => None,
+    };
+    for (i, id) in ids.iter().enumerate() {
+        let (k, sol) = lqr::design_gain(design, &gamma[i])?;
+        let k = DMatrix::from_column_slice(3, 6, k.as_slice()) * coupling.as_ref().map_or(1.0, |c| c.c);
+        let state = match coupling {
+            None => "δx_i = x_i − x_i^* (own state error)",
+            Some(_) => "e_i (formation error [3.20]); the gain is c·K",
+        };
+        r.units.push(UnitGains {
+            unit: id.to_string(),
+            state: state.into(),
+            members: vec![*id],
+            players: vec![PlayerGain { vehicle: *id, k: rows(&k), p: Some(rows(&sol.p)), applied: true }],
+            p_team: None,
+            alpha: None,
+            iterations: sol.iterations,
+            spectral_radius: coupling.as_ref().map(|c| c.spectral_radius),
+        });
+    }
+    Ok(())
+}
+
+/// game-centralized (N coupled AREs) and game-cooperative (Pareto at the bargaining weights α): one unit.
+fn central_gains(
+    r: &mut GainsReport,
+    design: &TeamDesign,
+    ids: &[u16],
+    gamma: &[[f64; 3]],
+) -> Result<(), ControlError> {
+    let mode = if r.scheme == SchemeKind::GameCentralized { Mode::NonCooperative } else { Mode::Cooperative };
+    let d = centralized::design(design, mode, gamma)?;
+    let (players, p_team, alpha) = match &d.bargain {
+        None => (
+            ids.iter()
+                .zip(d.nash.k.iter().zip(&d.nash.p))
+                .map(|(id, (k, p))| PlayerGain { vehicle: *id, k: rows(k), p: Some(rows(p)), applied: true })
+                .collect(),
+            None,
+            None,
+        ),
+        Some(b) => (
+            ids.iter()
+                .zip(&b.solution.k)
+                .map(|(id, k)| PlayerGain { vehicle: *id, k: rows(k), p: None, applied: true })
+                .collect(),
+            Some(rows(&b.solution.p)),
+            Some(b.alpha.clone()),
+        ),
+    };
+    r.team_spectral_radius = Some(d.spectral_radius);
+    r.units.push(UnitGains {
+        unit: "central".into(),
+        state: format!("E = [e_1; …; e_{}] (formation errors [3.20], 6 per vehicle)", ids.len()),
+        members: ids.to_vec(),
+        players,
+        p_team,
+        alpha,
+        iterations: d.iterations,
+        spectral_radius: Some(d.spectral_radius),
+    });
+    Ok(())
+}
+
+/// game-semi: each agent's gain at the fixed point of the design-time gain exchange.
+fn semi_gains(r: &mut GainsReport, design: &TeamDesign, gamma: &[[f64; 3]]) -> Result<(), ControlError> {
+    let ex = semi::design_exchange_with(design, gamma)?;
+    r.exchange = Some(ex.stats);
+    r.team_spectral_radius = Some(ex.spectral_radius);
+    for a in &ex.agents {
+        let members: Vec<u16> = a.members().iter().map(|v| v.get()).collect();
+        let k_hat =
+            a.local_gains().ok_or_else(|| ControlError::Design(DesignError::GainsNotHeard { agent: members[0] }))?;
+        let game = a.local_game(a.gamma());
+        let p = game.cost_matrix(0, &k_hat).map_err(DesignError::game(GameStage::CostMatrix(members[0])))?;
+        let rho = crate::riccati::spectral_radius(&game.closed_loop(&k_hat));
+        r.units.push(UnitGains {
+            unit: members[0].to_string(),
+            state: "ē_i = [e_i; e_j, j ∈ N_i] (augmented model [3.27])".into(),
+            players: vec![PlayerGain { vehicle: members[0], k: rows(a.gain()), p: Some(rows(&p)), applied: true }],
+            members,
+            p_team: None,
+            alpha: None,
+            iterations: a.dare_iterations(),
+            spectral_radius: Some(rho),
+        });
+    }
+    Ok(())
+}
+
+/// game-decentralized: each agent's local game over its closed neighbourhood; only its own gain applied.
+fn decentralized_gains(
+    r: &mut GainsReport,
+    design: &TeamDesign,
+    ids: &[u16],
+    gamma: &[[f64; 3]],
+) -> Result<(), ControlError> {
+    for (i, id) in ids.iter().enumerate() {
+        let members: Vec<u16> = design.graph.closed_neighbourhood(i).iter().map(|&j| ids[j]).collect();
+        let sol = decentralized::local_game(design, i, gamma[i])?;
+        let players = members
+            .iter()
+            .zip(sol.k.iter().zip(&sol.p))
+            .enumerate()
+            .map(|(q, (m, (k, p)))| PlayerGain { vehicle: *m, k: rows(k), p: Some(rows(p)), applied: q == 0 })
+            .collect();
+        r.units.push(UnitGains {
+            unit: id.to_string(),
+            state: "ē_i = [e_m, m ∈ N̄_i] (stacked model [3.31])".into(),
+            members,
+            players,
+            p_team: None,
+            alpha: None,
+            iterations: sol.iterations,
+            spectral_radius: Some(sol.spectral_radius),
+        });
+    }
+    Ok(())
 }
 
 #[cfg(test)]
