@@ -136,7 +136,8 @@ impl Draw {
     }
 }
 
-/// Draws team `seed`.
+/// Draws team `seed`: its size and graph family, the graph, who is pinned, the formation, whether a fault
+/// strikes, and writes the scenario (the draws in this order: a team's scenario is its seed's).
 pub fn random_team(seed: u64, opts: &TeamOptions) -> Team {
     let mut r = Draw(ChaCha12Rng::seed_from_u64(seed ^ 0x7ea3_5eed));
     let n = r.int(opts.min_vehicles.max(2), opts.max_vehicles.max(opts.min_vehicles.max(2)));
@@ -146,6 +147,31 @@ pub fn random_team(seed: u64, opts: &TeamOptions) -> Team {
         &[Family::Line]
     };
     let family = r.pick(families);
+    let edges = draw_edges(&mut r, n, family);
+    let (pinned, gains) = draw_pinning(&mut r, n);
+    // Offsets: consecutive vehicles 1–10 m apart in a random direction, headings equal (the leader's).
+    let mut offsets = vec![[0.0f64; 2]; n];
+    for i in 1..n {
+        let dist = r.uniform(1.0, 10.0);
+        let angle = r.uniform(-std::f64::consts::PI, std::f64::consts::PI);
+        offsets[i] = [offsets[i - 1][0] + dist * angle.cos(), offsets[i - 1][1] + dist * angle.sin()];
+    }
+    let faulty = r.uniform(0.0, 1.0) < opts.fault_probability;
+    let mut t = fixed_sections(seed, n, family, pinned, opts);
+    write_team(&mut t, &mut r, &edges, &gains, &offsets);
+    if faulty {
+        write_fault(&mut t, &mut r, n, opts);
+    }
+    let _ = writeln!(t, "[metrics]\nwindow = [0.0, {}]\nstates = \"full\"\n", opts.duration);
+    if let Some(p) = &opts.profile {
+        let _ = writeln!(t, "[links]\nprofile = \"{p}\"\n");
+    }
+    t.push_str(&opts.control_toml());
+    Team { seed, vehicles: n, family, pinned, faulty, toml: t }
+}
+
+/// The graph's edges (vehicle indices) of `family` on n vehicles; a tree or a random graph is drawn.
+fn draw_edges(r: &mut Draw, n: usize, family: Family) -> Vec<(usize, usize)> {
     let mut edges: Vec<(usize, usize)> = Vec::new();
     match family {
         Family::Line => edges.extend((1..n).map(|i| (i - 1, i))),
@@ -172,6 +198,11 @@ pub fn random_team(seed: u64, opts: &TeamOptions) -> Team {
             }
         }
     }
+    edges
+}
+
+/// How many vehicles see the leader (1 to n), which, and their pinning gains g_i.
+fn draw_pinning(r: &mut Draw, n: usize) -> (usize, Vec<f64>) {
     let pinned = r.int(1, n);
     let mut order: Vec<usize> = (0..n).collect();
     for i in (1..n).rev() {
@@ -182,14 +213,11 @@ pub fn random_team(seed: u64, opts: &TeamOptions) -> Team {
     for &i in &order[..pinned] {
         gains[i] = r.pick(&[0.5, 1.0, 2.0]);
     }
-    // Offsets: consecutive vehicles 1–10 m apart in a random direction, headings equal (the leader's).
-    let mut offsets = vec![[0.0f64; 2]; n];
-    for i in 1..n {
-        let dist = r.uniform(1.0, 10.0);
-        let angle = r.uniform(-std::f64::consts::PI, std::f64::consts::PI);
-        offsets[i] = [offsets[i - 1][0] + dist * angle.cos(), offsets[i - 1][1] + dist * angle.sin()];
-    }
-    let faulty = r.uniform(0.0, 1.0) < opts.fault_probability;
+    (pinned, gains)
+}
+
+/// The sections every random team shares: scenario, model, the thesis's vehicle, plant, current and noise.
+fn fixed_sections(seed: u64, n: usize, family: Family, pinned: usize, opts: &TeamOptions) -> String {
     let mut t = String::new();
     let _ = writeln!(
         t,
@@ -209,6 +237,12 @@ pub fn random_team(seed: u64, opts: &TeamOptions) -> Team {
         t,
         "[plant]\nmodel = \"nonlinear\"\nsubsteps = 10\ncurrent_mean = [4.0, 4.0, 0.0]\ncurrent_sigma = [5e-3, 5e-3, 0.0]\nnoise_sigma = [5e-3, 5e-3, 5e-3, 0.0, 0.0, 0.0]\ndivergence_limit = 1e4\n"
     );
+    t
+}
+
+/// `[team]` (graph and pinning), the vehicles (each placed near its offset with a drawn error), the
+/// formation and the leader.
+fn write_team(t: &mut String, r: &mut Draw, edges: &[(usize, usize)], gains: &[f64], offsets: &[[f64; 2]]) {
     let edge_list: Vec<String> = edges.iter().map(|(a, b)| format!("[{}, {}]", a + 1, b + 1)).collect();
     let _ = writeln!(
         t,
@@ -228,7 +262,7 @@ pub fn random_team(seed: u64, opts: &TeamOptions) -> Team {
             psi
         );
     }
-    let pairs: Vec<String> = (1..n)
+    let pairs: Vec<String> = (1..offsets.len())
         .map(|i| {
             format!(
                 "  {{ from = {}, to = {}, offset = [{:.6}, {:.6}, 0.0] }},",
@@ -245,24 +279,20 @@ pub fn random_team(seed: u64, opts: &TeamOptions) -> Team {
         pairs.join("\n")
     );
     let _ = writeln!(t, "[leader]\ninitial = [0.0, 0.0, 0.0, 1.0, 0.0, 0.0]\nu_star = [170.0, 0.0, 0.0]\n");
-    if faulty {
-        let vehicle = r.int(1, n);
-        let axis = r.pick(&["x", "y", "yaw"]);
-        let loss = r.uniform(0.1, 0.4);
-        let t_f = r.uniform(5.0, opts.duration / 3.0);
-        let delay = r.uniform(0.0, 6.0);
-        let error = r.uniform(0.0, 0.2);
-        let _ = writeln!(
-            t,
-            "[[faults]]\nvehicle = {vehicle}\naxis = \"{axis}\"\nt_f = {t_f:.3}\nkind = \"loe\"\nloss = {loss:.4}\n\n[fdi]\naccommodate = true\ndelay = {delay:.3}\nerror = {error:.4}\n"
-        );
-    }
-    let _ = writeln!(t, "[metrics]\nwindow = [0.0, {}]\nstates = \"full\"\n", opts.duration);
-    if let Some(p) = &opts.profile {
-        let _ = writeln!(t, "[links]\nprofile = \"{p}\"\n");
-    }
-    t.push_str(&opts.control_toml());
-    Team { seed, vehicles: n, family, pinned, faulty, toml: t }
+}
+
+/// One drawn LOE fault (vehicle, axis, severity, time) and the FDI that reports it (delay, error).
+fn write_fault(t: &mut String, r: &mut Draw, n: usize, opts: &TeamOptions) {
+    let vehicle = r.int(1, n);
+    let axis = r.pick(&["x", "y", "yaw"]);
+    let loss = r.uniform(0.1, 0.4);
+    let t_f = r.uniform(5.0, opts.duration / 3.0);
+    let delay = r.uniform(0.0, 6.0);
+    let error = r.uniform(0.0, 0.2);
+    let _ = writeln!(
+        t,
+        "[[faults]]\nvehicle = {vehicle}\naxis = \"{axis}\"\nt_f = {t_f:.3}\nkind = \"loe\"\nloss = {loss:.4}\n\n[fdi]\naccommodate = true\ndelay = {delay:.3}\nerror = {error:.4}\n"
+    );
 }
 
 /// How one scheme did on one team.
