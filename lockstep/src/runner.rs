@@ -408,6 +408,57 @@ impl SafeLaw {
     }
 }
 
+/// The central unit's side of a centralized scheme over acoustic links, as both runtimes drive it: the
+/// vessel's links ([`VesselLink`]) and the vehicles' safe law ([`SafeLaw`]). Step k: [`Vessel::uplink`]
+/// gives what the central unit knows of the vehicles (and runs the law on their own measurements);
+/// [`Vessel::downlink`] sends the unit's commands and returns those in effect on the vehicles.
+pub struct Vessel {
+    link: VesselLink,
+    law: SafeLaw,
+    /// The law's commands of the current step.
+    safe: Vec<(VehicleId, Input)>,
+    max_age: u64,
+    u_star: Input,
+}
+
+impl Vessel {
+    /// The vessel side of `r`, or `None` where nothing is emulated (a distributed scheme, an ideal profile).
+    pub fn new(r: &Resolved) -> Result<Option<Self>, RunError> {
+        if !r.scheme.is_centralized() {
+            return Ok(None);
+        }
+        let Some(link) = r.links.vessel()? else { return Ok(None) };
+        let law = SafeLaw::new(r)?;
+        Ok(Some(Self { link, law, safe: Vec::new(), max_age: r.links.max_age_steps, u_star: r.design.u_star }))
+    }
+
+    /// Step k: the vehicles' safe law on their own measurements, then the measurements offered to the
+    /// uplink (the vehicles at `truth_xy`) and what the central unit knows of them by k·T_s.
+    pub fn uplink(
+        &mut self,
+        k: u64,
+        truth_xy: &[(VehicleId, (f64, f64))],
+        measured: &[MeasuredState],
+    ) -> Vec<MeasuredState> {
+        self.safe = self.law.commands(k, measured);
+        self.link.uplink(k, truth_xy, measured, self.max_age)
+    }
+
+    /// Step k: the central unit's `commands` on the downlink; returns the command each vehicle applies
+    /// (the vessel's while valid, its safe law's otherwise), which the law is told.
+    pub fn downlink(&mut self, k: u64, commands: &[(VehicleId, Input)]) -> Vec<(VehicleId, Input)> {
+        self.link.downlink(k, commands);
+        let applied = self.link.commands_in_effect(k, &self.safe, self.u_star);
+        self.law.applied(&applied);
+        applied
+    }
+
+    /// The links' figures.
+    pub fn report(&self) -> crate::links::LinkReport {
+        self.link.report()
+    }
+}
+
 /// Both halves of the lockstep loop in one process, step by step: the plant, every control unit, and the
 /// scenario's link profile between the agents. [`run`] drives it to the end; a test can drive it itself
 /// and look at what each unit sent ([`Lockstep::step`]) and at the controllers ([`Lockstep::units`]).
@@ -418,7 +469,7 @@ pub struct Lockstep<'r> {
     link: LinkLayer,
     /// What has reached each receiver: dst → src → (send step, share).
     inbox: BTreeMap<VehicleId, BTreeMap<VehicleId, (u64, Share)>>,
-    vessel: Option<(VesselLink, SafeLaw)>,
+    vessel: Option<Vessel>,
 }
 
 impl<'r> Lockstep<'r> {
@@ -427,11 +478,7 @@ impl<'r> Lockstep<'r> {
         let plant = PlantLoop::new(r)?;
         let units: Vec<UnitDriver> = r.scheme.build(&r.design)?.into_iter().map(|c| UnitDriver::new(c, r)).collect();
         let link = r.links.layer()?;
-        let vessel = if r.scheme.is_centralized() {
-            r.links.vessel()?.map(|v| SafeLaw::new(r).map(|law| (v, law))).transpose()?
-        } else {
-            None
-        };
+        let vessel = Vessel::new(r)?;
         Ok(Self { r, plant, units, link, inbox: BTreeMap::new(), vessel })
     }
 
@@ -466,10 +513,8 @@ impl<'r> Lockstep<'r> {
             }
         }
         let mut measured = self.plant.measurements();
-        let mut safe = Vec::new();
-        if let Some((v, law)) = &mut self.vessel {
-            safe = law.commands(k, &measured);
-            measured = v.uplink(k, &xy, &measured, r.links.max_age_steps);
+        if let Some(v) = &mut self.vessel {
+            measured = v.uplink(k, &xy, &measured);
         }
         let mut fresh: Vec<Option<Input>> = vec![None; r.ids.len()];
         let mut sent = Vec::new();
@@ -482,12 +527,7 @@ impl<'r> Lockstep<'r> {
             let (own, received) = u.inputs(graph, k, &measured, mine);
             let out = u.step(k, &own, &received);
             let commands = match (&mut self.vessel, u.unit()) {
-                (Some((v, law)), ControlUnit::Central) => {
-                    v.downlink(k, &out.commands);
-                    let applied = v.commands_in_effect(k, &safe, r.design.u_star);
-                    law.applied(&applied);
-                    applied
-                }
+                (Some(v), ControlUnit::Central) => v.downlink(k, &out.commands),
                 _ => out.commands,
             };
             for (id, cmd) in commands {
@@ -519,7 +559,7 @@ impl<'r> Lockstep<'r> {
         }
         let mut out = self.plant.finish(self.r.scheme, totals, first_error)?;
         out.links = Some(match &self.vessel {
-            Some((v, _)) => v.report(),
+            Some(v) => v.report(),
             None => self.link.report(None),
         });
         Ok(out)

@@ -11,8 +11,8 @@ use super::messages::{FdiMsg, RxMsg, SummaryMsg, TxMsg};
 use super::presence::{PLANT_GRACE, PlantWatch};
 use super::{NetOptions, Positions, header};
 use crate::config::Resolved;
-use crate::runner::SafeLaw;
 use crate::runner::UnitDriver;
+use crate::runner::Vessel;
 use anyhow::{Result, anyhow};
 use auv_agents::controller::{ControlUnit, MeasuredState, Share};
 use auv_agents::fdi::FeedbackFdi;
@@ -124,7 +124,7 @@ pub async fn run_unit_with_modem(
     };
     // A central unit on the support vessel talks to the vehicles over the acoustic links too.
     let mut vessel = match driver.unit() {
-        ControlUnit::Central => r.links.vessel()?.map(|v| SafeLaw::new(r).map(|law| (v, law))).transpose()?,
+        ControlUnit::Central => Vessel::new(r)?,
         ControlUnit::Agent(_) => None,
     };
     // In lockstep an agent waits for the channel's bundle of its step (determinism). On the wall clock
@@ -252,10 +252,8 @@ pub async fn run_unit_with_modem(
             .collect();
         // The vehicles' safe local law runs on their own measurements (emulated here, beside the vessel's
         // links, as the command validity is).
-        let mut safe = Vec::new();
-        if let Some((v, law)) = &mut vessel {
-            safe = law.commands(k, &measured);
-            measured = v.uplink(k, xy.as_deref().unwrap_or(&[]), &measured, r.links.max_age_steps);
+        if let Some(v) = &mut vessel {
+            measured = v.uplink(k, xy.as_deref().unwrap_or(&[]), &measured);
         }
         if let Some(sub) = &thrust_sub {
             let mut estimates = Vec::new();
@@ -306,12 +304,7 @@ pub async fn run_unit_with_modem(
             last_sent.push((keys::link_tx(team, id), bytes));
         }
         let commands = match &mut vessel {
-            Some((v, law)) => {
-                v.downlink(k, &out.commands);
-                let applied = v.commands_in_effect(k, &safe, r.design.u_star);
-                law.applied(&applied);
-                applied
-            }
+            Some(v) => v.downlink(k, &out.commands),
             None => out.commands,
         };
         for (id, tau) in commands {
@@ -329,7 +322,7 @@ pub async fn run_unit_with_modem(
         skipped_steps: skipped,
         rejected: inbox.rejected,
         first_error: driver.first_error.clone(),
-        links: vessel.as_ref().map(|(v, _)| v.report()),
+        links: vessel.as_ref().map(|v| v.report()),
     };
     let bytes = wire::encode(header(team, my_id, r.steps, r.steps, ts), &summary);
     if let Some(m) = &mut modem {
