@@ -131,12 +131,7 @@ impl Controller for DecentralizedMpc {
 
     fn step(&mut self, obs: &Observation<'_>) -> Result<Decision, ControlError> {
         let k = obs.step;
-        let own: Vec<_> = obs.measurements.iter().filter(|m| m.vehicle == self.id).copied().collect();
-        self.knowledge.observe_measurements(k, &own);
-        if !self.knowledge.has_state(self.index) {
-            return Err(ControlError::MissingMeasurement(self.id, k));
-        }
-        self.knowledge.observe_neighbours(k, obs.received, false, &self.closed[1..]);
+        self.knowledge.observe_step(obs, (self.id, self.index), false, &self.closed[1..])?;
         let q = self.closed.len();
         let mut e0 = DVector::zeros(6 * q);
         for (r, &j) in self.closed.iter().enumerate() {

@@ -12,7 +12,7 @@
 //! vehicle they have not heard from to be on its reference, as the thesis does. Headings are wrapped to (−π, π] before
 //! any arithmetic.
 
-use crate::controller::{MeasuredState, Received};
+use crate::controller::{ControlError, MeasuredState, Observation, Received};
 use crate::formation::Formation;
 use crate::graph::FormationGraph;
 use crate::leader::LeaderTrack;
@@ -207,6 +207,26 @@ impl TeamKnowledge {
         if let Some(t) = self.tracks.get_mut(j) {
             t.gamma_hat = Some(gamma_hat);
         }
+    }
+
+    /// The start of a distributed MPC agent's step k (agent `index` of vehicle `id`): its own measurement,
+    /// then what its `neighbours` shared (their plans too when `plans`); refuses the step while the agent
+    /// has never measured its own state.
+    pub fn observe_step(
+        &mut self,
+        obs: &Observation<'_>,
+        (id, index): (VehicleId, usize),
+        plans: bool,
+        neighbours: &[usize],
+    ) -> Result<(), ControlError> {
+        let k = obs.step;
+        let own: Vec<_> = obs.measurements.iter().filter(|m| m.vehicle == id).copied().collect();
+        self.observe_measurements(k, &own);
+        if !self.has_state(index) {
+            return Err(ControlError::MissingMeasurement(id, k));
+        }
+        self.observe_neighbours(k, obs.received, plans, neighbours);
+        Ok(())
     }
 
     /// Whether any state of vehicle index `j` has been seen.

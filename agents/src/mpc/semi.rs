@@ -277,12 +277,7 @@ impl Controller for SemiDecentralizedMpc {
 
     fn step(&mut self, obs: &Observation<'_>) -> Result<Decision, ControlError> {
         let k = obs.step;
-        let own: Vec<_> = obs.measurements.iter().filter(|m| m.vehicle == self.id).copied().collect();
-        self.knowledge.observe_measurements(k, &own);
-        if !self.knowledge.has_state(self.index) {
-            return Err(ControlError::MissingMeasurement(self.id, k));
-        }
-        self.knowledge.observe_neighbours(k, obs.received, true, &self.neighbours);
+        self.knowledge.observe_step(obs, (self.id, self.index), true, &self.neighbours)?;
         self.observe_neighbour_gammas(obs.received);
         let e0 = self.knowledge.formation_error(&self.w, self.index, &self.closed, k);
         // Σ_{j∈N_i} w_ij B δũ_j(k+h | k−1), h = 0 … N_p − 1 [3.24b].
