@@ -42,6 +42,8 @@ pub struct TeamOptions {
     /// `[links] profile` (a built-in name or a file); `None`: no `[links]` section (ideal links). The profile's
     /// documented share period applies, as for a user who names only the profile.
     pub profile: Option<String>,
+    /// `[fdi] mode`; `None` writes no key (the emulated FDI).
+    pub fdi_mode: Option<auv_agents::fdi::FdiMode>,
 }
 
 impl TeamOptions {
@@ -77,6 +79,7 @@ impl Default for TeamOptions {
             offset_free: None,
             leader_observer: None,
             profile: None,
+            fdi_mode: None,
         }
     }
 }
@@ -257,6 +260,10 @@ pub fn random_team(seed: u64, opts: &TeamOptions) -> Team {
             "[[faults]]\nvehicle = {vehicle}\naxis = \"{axis}\"\nt_f = {t_f:.3}\nkind = \"loe\"\nloss = {loss:.4}\n\n[fdi]\naccommodate = true\ndelay = {delay:.3}\nerror = {error:.4}\n"
         );
     }
+    if let Some(m) = opts.fdi_mode {
+        let head = if faulty { "" } else { "[fdi]\n" };
+        let _ = writeln!(t, "{head}mode = \"{}\"\n", m.name());
+    }
     let _ = writeln!(t, "[metrics]\nwindow = [0.0, {}]\nstates = \"full\"\n", opts.duration);
     if let Some(p) = &opts.profile {
         let _ = writeln!(t, "[links]\nprofile = \"{p}\"\n");
@@ -280,6 +287,11 @@ pub struct Outcome {
     /// central unit over an acoustic link before the first measurement reaches it. Reported, not a
     /// violation: the run completed, and its final error and J_x say what the missed step cost.
     pub control_error: Option<String>,
+    /// The FDI's decisions that match no fault (another vehicle or axis, or before t_f): false alarms.
+    pub false_alarms: usize,
+    /// Detection delay t_d = (first decision on the faulty vehicle's axis) − t_f [s], when the team has a
+    /// fault and it was detected.
+    pub detection_delay: Option<f64>,
 }
 
 /// The schemes whose runs are judged (every scheme but the oracle lane tracker `lqr`, which uses x^* on
@@ -307,6 +319,8 @@ pub fn run_team(team: &Team, scheme: SchemeKind) -> Outcome {
         final_error: f64::INFINITY,
         failure: Some(why),
         control_error: None,
+        false_alarms: 0,
+        detection_delay: None,
     };
     let resolved = match Scenario::parse(&team.toml).and_then(|s| s.resolve(Some(scheme))) {
         Ok(r) => r,
@@ -321,7 +335,110 @@ pub fn run_team(team: &Team, scheme: SchemeKind) -> Outcome {
     }
     let Some(m) = &out.metrics else { return fail("no metrics".into()) };
     let final_error = final_error(&out).unwrap_or(f64::INFINITY);
-    Outcome { scheme, j_x: m.j_x, final_error, failure: None, control_error: out.first_control_error.clone() }
+    let fdi = fdi_outcome(&resolved, &out);
+    Outcome {
+        scheme,
+        j_x: m.j_x,
+        final_error,
+        failure: None,
+        control_error: out.first_control_error.clone(),
+        false_alarms: fdi.false_alarms,
+        detection_delay: fdi.delay,
+    }
+}
+
+/// A run's FDI decisions judged against its faults (which the run's FDI did not know).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct FdiOutcome {
+    /// Decisions the controllers took.
+    pub decisions: usize,
+    /// Decisions that match no fault: an axis declared on a vehicle without an active fault, on another axis
+    /// than its fault's, or before t_f.
+    pub false_alarms: usize,
+    /// Detection delay t_d = (first decision declaring the fault's axis) − t_f [s] of the run's first
+    /// detected fault.
+    pub delay: Option<f64>,
+    /// Estimation error Γ̂ − Γ of the last decision on that fault (> 0: the fault under-estimated, as the
+    /// thesis's e > 0).
+    pub error: Option<f64>,
+}
+
+/// One fault as the run's FDI saw it.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct FaultDetection {
+    /// Faulty vehicle's id.
+    pub vehicle: u16,
+    /// Axis index (0 surge, 1 sway, 2 yaw).
+    pub axis: usize,
+    /// Fault time t_f [s].
+    pub t_f: f64,
+    /// True effectiveness Γ after the fault.
+    pub gamma: f64,
+    /// Measured detection delay t_d = (first decision declaring the axis) − t_f [s]; `None`: not detected.
+    pub t_d: Option<f64>,
+    /// Γ̂ of the last decision on the axis.
+    pub gamma_hat: Option<f64>,
+}
+
+impl FaultDetection {
+    /// The estimation error e = Γ̂ − Γ (> 0: the fault under-estimated).
+    pub fn error(&self) -> Option<f64> {
+        self.gamma_hat.map(|g| g - self.gamma)
+    }
+}
+
+/// Every fault of `r` with what `out`'s FDI decided on its vehicle and axis.
+pub fn fault_detections(r: &crate::config::Resolved, out: &RunOutput) -> Vec<FaultDetection> {
+    let ts = r.plant.ts;
+    r.faults
+        .iter()
+        .map(|f| {
+            let id = r.ids[f.vehicle].get();
+            let a = f.axis.index();
+            let mut d = FaultDetection {
+                vehicle: id,
+                axis: a,
+                t_f: f.t_f,
+                gamma: f.effectiveness(),
+                t_d: None,
+                gamma_hat: None,
+            };
+            for e in out.stats.units.fdi_events.iter().filter(|e| e.vehicle == id) {
+                let t = e.step as f64 * ts;
+                if t + 1e-9 >= f.t_f && e.gamma_hat[a] < 1.0 {
+                    d.t_d.get_or_insert(t - f.t_f);
+                    d.gamma_hat = Some(e.gamma_hat[a]);
+                }
+            }
+            d
+        })
+        .collect()
+}
+
+/// Judges `out`'s FDI decisions against the faults of `r`.
+pub fn fdi_outcome(r: &crate::config::Resolved, out: &RunOutput) -> FdiOutcome {
+    let ts = r.plant.ts;
+    let mut o = FdiOutcome { decisions: out.stats.units.fdi_events.len(), ..FdiOutcome::default() };
+    let mut first: Option<usize> = None;
+    for e in &out.stats.units.fdi_events {
+        let t = e.step as f64 * ts;
+        let Some(i) = r.ids.iter().position(|v| v.get() == e.vehicle) else { continue };
+        for a in (0..3).filter(|a| e.gamma_hat[*a] < 1.0) {
+            let hit = r.faults.iter().position(|f| f.vehicle == i && f.axis.index() == a && t + 1e-9 >= f.t_f);
+            match hit {
+                Some(j) => {
+                    let f = &r.faults[j];
+                    if first.is_none_or(|k| k == j) {
+                        first = Some(j);
+                        o.delay.get_or_insert(t - f.t_f);
+                        o.error = Some(e.gamma_hat[a] - f.effectiveness());
+                    }
+                }
+                None => o.false_alarms += 1,
+            }
+        }
+    }
+    o
 }
 
 /// The property: every run completes, ends within `final_bound` m of its place on every vehicle, and has
@@ -466,7 +583,15 @@ mod tests {
     }
 
     fn outcome(scheme: SchemeKind, j_x: f64, final_error: f64, failure: Option<&str>) -> Outcome {
-        Outcome { scheme, j_x, final_error, failure: failure.map(str::to_string), control_error: None }
+        Outcome {
+            scheme,
+            j_x,
+            final_error,
+            failure: failure.map(str::to_string),
+            control_error: None,
+            false_alarms: 0,
+            detection_delay: None,
+        }
     }
 
     /// Every branch of the property: a run that did not complete, a final error over the bound (and NaN),

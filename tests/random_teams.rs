@@ -77,7 +77,8 @@ fn without_offset_free_tracking_the_current_wins() {
 #[test]
 fn the_single_leader_team_stays_within_one_and_a_half_times_the_all_pinned_one() {
     let run = |config: &'static str, scheme: SchemeKind, formulation: Formulation| {
-        let key = RunKey { config, scheme, plant: PlantModel::Nonlinear, fdi_error: None, formulation };
+        let key =
+            RunKey { config, scheme, plant: PlantModel::Nonlinear, fdi_error: None, formulation, estimated: false };
         let m = run_key(&key).unwrap().metrics.unwrap_or_else(|| panic!("{config} {scheme} did not complete"));
         (m.j_x, m.j_x_s)
     };
@@ -237,4 +238,30 @@ fn numbers(a: &serde_json::Value, b: &serde_json::Value) -> Vec<(String, f64, f6
     let mut out = Vec::new();
     walk(a, b, String::new(), &mut out);
     out
+}
+
+/// Random faulty teams (an LOE on a random vehicle and axis) with the estimated FDI (`[fdi] mode =
+/// "estimated"`): every judged scheme keeps the formation, and no decision names a vehicle or axis without a
+/// fault (a sway or yaw LOE in cruise may go undetected: those axes are hardly commanded, see
+/// docs/fdi-estimator.md; offset-free tracking then carries the loss).
+#[test]
+fn every_scheme_keeps_the_formation_on_faulty_teams_with_the_estimated_fdi() {
+    let opts = TeamOptions {
+        min_vehicles: 2,
+        max_vehicles: 5,
+        duration: 60.0,
+        fault_probability: 1.0,
+        fdi_mode: Some(auv_agents::fdi::FdiMode::Estimated),
+        ..TeamOptions::default()
+    };
+    let results = suite(1..5, &opts, &judged_schemes(), Property::for_tracking(true), 2, &|_| {});
+    assert!(results.iter().all(|r| r.team.faulty && r.team.toml.contains("mode = \"estimated\"")));
+    assert_kept(&results);
+    let alarms: Vec<String> = results
+        .iter()
+        .flat_map(|r| {
+            r.outcomes.iter().filter(|o| o.false_alarms > 0).map(move |o| format!("team {} {}", r.team.seed, o.scheme))
+        })
+        .collect();
+    assert!(alarms.is_empty(), "false alarms: {alarms:?}");
 }

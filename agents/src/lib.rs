@@ -15,7 +15,7 @@
 //! | [`leader`] | [3.2] | what a unit knows of the virtual leader: seen, unknown, or estimated (the leader observer) |
 //! | [`controller`] | — | the interface between a scheme and the runtime |
 //! | [`design_error`] | — | why a design failed: [`DesignError`], one variant per cause |
-//! | [`fdi`] | chapter 4 | emulated FDI: Γ̂ at t_f + t_d with an estimation error |
+//! | [`fdi`] | chapter 4 | FDI: emulated (Γ̂ at t_f + t_d with an error), from actuator feedback, and estimated from the motion (RLS) |
 //! | [`riccati`] | [2.40]–[2.41] | discrete algebraic Riccati equation by the structured doubling algorithm |
 //! | [`link`] | — | acoustic-modem channel engine: airtime, propagation, half-duplex, collisions, TDMA, loss, outages |
 //! | [`lqr`] | — | oracle lane tracker: each vehicle an LQR on its own tracking error x_i − x_i^* (needs x^*) |

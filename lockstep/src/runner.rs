@@ -13,7 +13,7 @@ use crate::config::Resolved;
 use crate::links::{LinkLayer, VesselLink};
 use crate::stats::RunStats;
 use auv_agents::controller::{ControlUnit, Controller, MeasuredState, Observation, Received, Share};
-use auv_agents::fdi::{FaultEstimate, FdiEmulator};
+use auv_agents::fdi::{EstimatedFdi, FaultEstimate, FdiEmulator, FdiMode};
 use auv_agents::stats::{FdiEvent, UnitStats};
 use auv_agents::{FormationGraph, SchemeKind, VirtualLeader};
 use auv_plant::metrics::{Metrics, MetricsError, Recording, Sample};
@@ -201,6 +201,9 @@ pub struct UnitStep {
 pub struct UnitDriver {
     controller: Box<dyn Controller>,
     fdi: Option<FdiEmulator>,
+    /// `fdi.mode = "estimated"`: the estimated FDI of every vehicle this unit controls (an agent its own, the
+    /// central unit every vehicle), fed with their fresh measurements and the commands applied.
+    estimated: BTreeMap<VehicleId, EstimatedFdi>,
     fdi_delay: f64,
     ids: Vec<VehicleId>,
     ts: f64,
@@ -215,10 +218,23 @@ pub struct UnitDriver {
 impl UnitDriver {
     /// Wraps `controller`; FDI reports are delivered only when the scenario accommodates faults.
     pub fn new(controller: Box<dyn Controller>, r: &Resolved) -> Self {
-        let fdi = r.scenario.fdi.accommodate.then(|| r.fdi_emulator());
+        let sec = &r.scenario.fdi;
+        let fdi = (sec.accommodate && sec.mode == FdiMode::Emulated).then(|| r.fdi_emulator());
+        let mut estimated = BTreeMap::new();
+        if sec.accommodate && sec.mode == FdiMode::Estimated {
+            let watched: Vec<VehicleId> = match controller.unit() {
+                ControlUnit::Central => r.ids.clone(),
+                ControlUnit::Agent(id) => vec![id],
+            };
+            for v in watched {
+                let e = EstimatedFdi::new(v, r.plant.vehicle.clone(), r.plant.ts, sec.estimator, sec.detector);
+                estimated.insert(v, e);
+            }
+        }
         Self {
             controller,
             fdi,
+            estimated,
             fdi_delay: r.scenario.fdi.delay,
             ids: r.ids.clone(),
             ts: r.plant.ts,
@@ -246,6 +262,22 @@ impl UnitDriver {
     /// FDI of a hardware-in-the-loop run).
     pub fn disable_emulated_fdi(&mut self) {
         self.fdi = None;
+    }
+
+    /// The estimated FDI of each vehicle this unit watches (`fdi.mode = "estimated"`; empty otherwise).
+    pub fn estimated_fdi(&self) -> &BTreeMap<VehicleId, EstimatedFdi> {
+        &self.estimated
+    }
+
+    /// Tells the estimated FDI the commands the vehicles really applied at step k, where they differ from
+    /// what this unit decided (a centralized scheme over an acoustic link: the vessel's command while valid,
+    /// the safe law's otherwise).
+    pub fn applied(&mut self, k: u64, commands: &[(VehicleId, Input)]) {
+        for (id, u) in commands {
+            if let Some(e) = self.estimated.get_mut(id) {
+                e.commanded(k, u);
+            }
+        }
     }
 
     /// Delivers a fault estimate to the controller before step k (online redesign) and records it.
@@ -328,6 +360,21 @@ impl UnitDriver {
             }
         }
         self.t_prev = Some(t);
+        // The estimated FDI: each watched vehicle's fresh measurement closes the regression of step k−1
+        // (a stale or missing one breaks the chain: no regression spans it).
+        if !self.estimated.is_empty() {
+            let mut decisions = Vec::new();
+            for m in measurements.iter().filter(|m| m.age == 0) {
+                if let Some(e) = self.estimated.get_mut(&m.vehicle)
+                    && let Some(d) = e.measured(k, &m.state)
+                {
+                    decisions.push(d);
+                }
+            }
+            for d in decisions {
+                self.deliver(k, &d);
+            }
+        }
         let obs = Observation { step: k, measurements, received };
         let started = Instant::now();
         let decision = self.controller.step(&obs);
@@ -342,6 +389,11 @@ impl UnitDriver {
                     }
                     _ => None,
                 };
+                for (id, u) in &d.commands {
+                    if let Some(e) = self.estimated.get_mut(id) {
+                        e.commanded(k, u);
+                    }
+                }
                 UnitStep { commands: d.commands, share, error: None }
             }
             Err(e) => {
@@ -464,6 +516,12 @@ impl<'r> Lockstep<'r> {
         &self.units
     }
 
+    /// The control units, to deliver fault estimates from outside before the next step
+    /// ([`UnitDriver::deliver`]).
+    pub fn units_mut(&mut self) -> &mut [UnitDriver] {
+        &mut self.units
+    }
+
     /// Runs step k (deliveries, every unit's decision, transmissions, the plant's integration to k+1) and
     /// returns the shares the agents offered to the links at step k, by sender.
     pub fn step(&mut self) -> Vec<(VehicleId, Share)> {
@@ -500,6 +558,7 @@ impl<'r> Lockstep<'r> {
                     v.downlink(k, &out.commands);
                     let applied = v.commands_in_effect(k, &safe, r.design.u_star);
                     law.applied(&applied);
+                    u.applied(k, &applied);
                     applied
                 }
                 _ => out.commands,

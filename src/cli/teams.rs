@@ -10,6 +10,24 @@ pub enum Switch {
     Off,
 }
 
+/// `[fdi] mode` on the command line.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum FdiModeArg {
+    Emulated,
+    Estimated,
+    Feedback,
+}
+
+impl From<FdiModeArg> for auv_agents::fdi::FdiMode {
+    fn from(m: FdiModeArg) -> Self {
+        match m {
+            FdiModeArg::Emulated => Self::Emulated,
+            FdiModeArg::Estimated => Self::Estimated,
+            FdiModeArg::Feedback => Self::Feedback,
+        }
+    }
+}
+
 /// `auvtb teams` arguments.
 #[derive(Debug, clap::Args)]
 pub struct TeamsArgs {
@@ -44,6 +62,10 @@ pub struct TeamsArgs {
     /// file), at the profile's documented share period (default: ideal links).
     #[arg(long)]
     profile: Option<String>,
+    /// `[fdi] mode` of every team (default: none written, the emulated FDI); with `estimated` the table adds
+    /// each scheme's false alarms and detection delays.
+    #[arg(long)]
+    fdi: Option<FdiModeArg>,
     /// Bound on every vehicle's final position error [m] (default 0.1 with offset-free, 0.3 without).
     #[arg(long)]
     final_bound: Option<f64>,
@@ -83,6 +105,7 @@ pub fn cmd_teams(a: TeamsArgs) -> anyhow::Result<bool> {
         offset_free: a.offset_free.map(|s| s == Switch::On),
         leader_observer: a.leader_observer.map(|s| s == Switch::On),
         profile: a.profile.clone(),
+        fdi_mode: a.fdi.map(Into::into),
         ..TeamOptions::default()
     };
     if let Some(p) = &opts.profile {
@@ -136,6 +159,36 @@ pub fn cmd_teams(a: TeamsArgs) -> anyhow::Result<bool> {
             lost,
             100.0 * lost as f64 / results.len().max(1) as f64
         );
+    }
+    if a.fdi.is_some() {
+        outln!(
+            "{:<20} {:>6} {:>12} {:>9} {:>9} {:>11}",
+            "scheme",
+            "runs",
+            "false alarms",
+            "faulty",
+            "detected",
+            "t_d max [s]"
+        );
+        for s in &schemes {
+            let mine: Vec<(&auv_testbed::teams::TeamResult, &auv_testbed::teams::Outcome)> = results
+                .iter()
+                .flat_map(|r| r.outcomes.iter().filter(|o| o.scheme == *s).map(move |o| (r, o)))
+                .collect();
+            let alarms: usize = mine.iter().map(|(_, o)| o.false_alarms).sum();
+            let faulty = mine.iter().filter(|(r, _)| r.team.faulty).count();
+            let delays: Vec<f64> = mine.iter().filter_map(|(_, o)| o.detection_delay).collect();
+            let worst = delays.iter().copied().fold(f64::NAN, f64::max);
+            outln!(
+                "{:<20} {:>6} {:>12} {:>9} {:>9} {:>11.2}",
+                s.name(),
+                mine.len(),
+                alarms,
+                faulty,
+                delays.len(),
+                worst
+            );
+        }
     }
     let all: Vec<&String> = results.iter().flat_map(|r| r.violations.iter().map(|(_, v)| v)).collect();
     for v in &all {

@@ -323,6 +323,7 @@ pub async fn run_unit_with_modem(
                 v.downlink(k, &out.commands);
                 let applied = v.commands_in_effect(k, &safe, r.design.u_star);
                 law.applied(&applied);
+                driver.applied(k, &applied);
                 applied
             }
             None => out.commands,

@@ -563,6 +563,7 @@ pub fn cooperative_alpha() -> AlphaOutcome {
         scheme: SchemeKind::GameCooperative,
         plant: PlantModel::Nonlinear,
         fdi_error: None,
+        estimated: false,
         formulation: Formulation::Thesis,
     };
     let r = match resolve(&key) {

@@ -178,6 +178,8 @@ pub struct TableResult {
     pub formulation: Formulation,
     /// Columns: the thesis's, then the `lqr` baseline per scenario.
     pub columns: Vec<ColumnResult>,
+    /// Chapter 4: each column run again with the estimated FDI (empty for chapter 3).
+    pub estimated: Vec<EstimatedColumn>,
 }
 
 /// One claim on one plant.
@@ -271,18 +273,81 @@ fn table_keys(plant: PlantModel, formulation: Formulation) -> Result<Vec<RunKey>
     };
     for t in thesis::TABLES {
         for c in t.columns {
-            push(RunKey { config: c.config, scheme: scheme_of(c.scheme)?, plant, fdi_error: None, formulation });
+            let scheme = scheme_of(c.scheme)?;
+            push(RunKey { config: c.config, scheme, plant, fdi_error: None, formulation, estimated: false });
+            if estimated_fdi_applies(c.config)? {
+                push(RunKey { config: c.config, scheme, plant, fdi_error: None, formulation, estimated: true });
+            }
         }
         for cfg in t.configs() {
-            push(RunKey { config: cfg, scheme: SchemeKind::Lqr, plant, fdi_error: None, formulation });
+            push(RunKey {
+                config: cfg,
+                scheme: SchemeKind::Lqr,
+                plant,
+                fdi_error: None,
+                formulation,
+                estimated: false,
+            });
         }
     }
     for scheme in SchemeKind::ALL {
         for config in [crate::thesis::NOMINAL, SINGLE_LEADER] {
-            push(RunKey { config, scheme: *scheme, plant, fdi_error: None, formulation });
+            push(RunKey { config, scheme: *scheme, plant, fdi_error: None, formulation, estimated: false });
         }
     }
     Ok(keys)
+}
+
+/// Whether a table's scenario gets the estimated-FDI run beside its emulated one: a chapter-4 scenario with
+/// faults that are accommodated (the no-recovery scenario has no FDI to replace).
+fn estimated_fdi_applies(config: &str) -> Result<bool, ReportError> {
+    let sc = Scenario::parse(config_text(config)?)
+        .map_err(|e| ReportError::Scenario { config: config.to_string(), message: e.to_string() })?;
+    Ok(!sc.faults.is_empty() && sc.fdi.accommodate)
+}
+
+/// A chapter-4 column run with the estimated FDI, beside its emulated run.
+#[derive(Debug, Clone, Serialize)]
+pub struct EstimatedColumn {
+    /// Heading of the thesis's column.
+    pub label: String,
+    /// Scheme.
+    pub scheme: String,
+    /// How the estimated run ended.
+    pub status: RunStatus,
+    /// J_x and J_x^s with the emulated FDI.
+    pub emulated: [Option<f64>; 2],
+    /// J_x and J_x^s with the estimated FDI.
+    pub estimated: [Option<f64>; 2],
+    /// The emulated FDI's delay t_d [s] (the scenario's `fdi.delay`).
+    pub emulated_delay: f64,
+    /// Each fault: measured t_d and estimate.
+    pub faults: Vec<crate::teams::FaultDetection>,
+}
+
+fn estimated_columns(t: &ThesisTable, plant: PlantModel, runs: &Runs) -> Vec<EstimatedColumn> {
+    let pair = |r: Option<&RunSummary>| -> [Option<f64>; 2] {
+        match r.filter(|r| r.completed()) {
+            Some(r) => [r.value(Measure::Jx), r.value(Measure::JxS)],
+            None => [None, None],
+        }
+    };
+    t.columns
+        .iter()
+        .filter_map(|c| {
+            let est = runs.get_estimated(c.config, c.scheme, plant)?;
+            let delay = config_text(c.config).ok().and_then(|t| Scenario::parse(t).ok()).map_or(0.0, |s| s.fdi.delay);
+            Some(EstimatedColumn {
+                label: c.label.to_string(),
+                scheme: c.scheme.to_string(),
+                status: est.status.clone(),
+                emulated: pair(runs.get(c.config, c.scheme, plant)),
+                estimated: pair(Some(est)),
+                emulated_delay: delay,
+                faults: est.faults.clone(),
+            })
+        })
+        .collect()
 }
 
 fn measure_map(f: impl Fn(Measure) -> Option<f64>) -> BTreeMap<&'static str, Option<f64>> {
@@ -316,7 +381,8 @@ fn table_result(t: &ThesisTable, plant: PlantModel, runs: &Runs) -> TableResult 
             thesis: measure_map(|_| None),
         });
     }
-    TableResult { id: t.id, caption: t.caption, plant, formulation: Formulation::Thesis, columns }
+    let estimated = estimated_columns(t, plant, runs);
+    TableResult { id: t.id, caption: t.caption, plant, formulation: Formulation::Thesis, columns, estimated }
 }
 
 /// One scheme on the all-pinned and the single-leader chapter-3 team.

@@ -28,6 +28,48 @@ pub(super) fn status_cell(s: &RunStatus) -> &'static str {
     }
 }
 
+/// A chapter-4 table's estimated-FDI runs: J_x and J_x^s beside the emulated run's, and per fault the
+/// measured detection delay t_d (the emulated FDI's is the scenario's `fdi.delay`) and error e = Γ̂ − Γ of
+/// the last estimate delivered.
+fn estimated_markdown(s: &mut String, t: &TableResult) {
+    if t.estimated.is_empty() {
+        return;
+    }
+    let _ = writeln!(
+        s,
+        "Estimated FDI (`[fdi] mode = \"estimated\"`, docs/fdi-estimator.md) beside the emulated one: t_d and e are \
+         measured, not configured.\n"
+    );
+    let _ = writeln!(
+        s,
+        "| column | J_x emulated | J_x estimated | J_x^s emulated | J_x^s estimated | faults: vehicle/axis t_d [s] (emulated), e = Γ̂ − Γ |\n|---|---|---|---|---|---|"
+    );
+    for c in &t.estimated {
+        let faults: Vec<String> = c
+            .faults
+            .iter()
+            .map(|f| {
+                let td = f.t_d.map_or_else(|| "not detected".to_string(), |d| format!("{d:.1}"));
+                let e = f.error().map_or_else(|| "—".to_string(), |e| format!("{e:+.3}"));
+                format!("AUV {}/{} {td} ({:.1}), e {e}", f.vehicle, ["x", "y", "yaw"][f.axis.min(2)], c.emulated_delay)
+            })
+            .collect();
+        let _ = writeln!(
+            s,
+            "| {} ({}){} | {} | {} | {} | {} | {} |",
+            c.label,
+            c.scheme,
+            status_cell(&c.status),
+            fmt_num(c.emulated[0]),
+            fmt_num(c.estimated[0]),
+            fmt_num(c.emulated[1]),
+            fmt_num(c.estimated[1]),
+            faults.join("; ")
+        );
+    }
+    s.push('\n');
+}
+
 /// The report as markdown.
 pub fn markdown(r: &Report) -> String {
     let mut s = String::new();
@@ -75,6 +117,7 @@ pub fn markdown(r: &Report) -> String {
                 }
             }
             s.push('\n');
+            estimated_markdown(&mut s, t);
         }
         if let Some(sl) = r.single_leader.iter().find(|t| t.plant == *p && t.formulation == f) {
             let _ = writeln!(

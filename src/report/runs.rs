@@ -35,6 +35,10 @@ pub struct RunSummary {
     pub control_error: Option<String>,
     /// The cost the design predicted for the post-fault window, if the scheme reports one (C15's hook).
     pub predicted_cost: Option<f64>,
+    /// Whether the FDI was the estimated one (`[fdi] mode = "estimated"`).
+    pub estimated: bool,
+    /// Each fault with the FDI's measured detection delay and estimate.
+    pub faults: Vec<crate::teams::FaultDetection>,
 }
 
 impl RunSummary {
@@ -80,13 +84,16 @@ pub struct RunKey {
     pub fdi_error: Option<f64>,
     /// The formulation.
     pub formulation: Formulation,
+    /// The estimated FDI instead of the scenario's emulated one (`[fdi] mode = "estimated"`).
+    pub estimated: bool,
 }
 
 impl RunKey {
     /// The key within one formulation (the formulation is the [`Runs`] map it goes in).
     pub(super) fn id(&self) -> String {
         let e = self.fdi_error.map(|e| format!("@{e:.6}")).unwrap_or_default();
-        format!("{}|{}|{}{e}", self.config, self.scheme.name(), plant_name(self.plant))
+        let m = if self.estimated { "|estimated" } else { "" };
+        format!("{}|{}|{}{e}{m}", self.config, self.scheme.name(), plant_name(self.plant))
     }
 }
 
@@ -124,6 +131,9 @@ pub fn resolve(key: &RunKey) -> Result<Resolved, ReportError> {
     // The leader observer changes nothing on an all-pinned team; on the single-leader one it is half of what
     // keeps the formation.
     sc.control.set_formulation(key.formulation);
+    if key.estimated {
+        sc.fdi.mode = auv_agents::fdi::FdiMode::Estimated;
+    }
     sc.resolve(Some(key.scheme)).map_err(|e| scen(e.to_string()))
 }
 
@@ -146,9 +156,12 @@ pub fn run_key(key: &RunKey) -> Result<RunSummary, ReportError> {
         stats: None,
         control_error: None,
         predicted_cost: None,
+        estimated: key.estimated,
+        faults: Vec::new(),
     };
     match runner::run(&r) {
         Ok(out) => {
+            s.faults = crate::teams::fault_detections(&r, &out);
             s.predicted_cost = predicted_post_fault_cost(&out);
             s.status = match &out.failure {
                 Some(e) => RunStatus::Diverged(e.to_string()),
@@ -189,5 +202,9 @@ pub(super) struct Runs(pub(super) BTreeMap<String, RunSummary>);
 impl Runs {
     pub(super) fn get(&self, config: &str, scheme: &str, plant: PlantModel) -> Option<&RunSummary> {
         self.0.get(&format!("{config}|{scheme}|{}", plant_name(plant)))
+    }
+
+    pub(super) fn get_estimated(&self, config: &str, scheme: &str, plant: PlantModel) -> Option<&RunSummary> {
+        self.0.get(&format!("{config}|{scheme}|{}|estimated", plant_name(plant)))
     }
 }

@@ -155,10 +155,10 @@ pub(super) fn sweep_jobs(plant: PlantModel, formulation: Formulation) -> Vec<Swe
 
 pub(super) fn run_sweep(job: &SweepJob) -> Sweep {
     let (plant, formulation, config, loe, scheme, thesis) = *job;
-    let key = RunKey { config, scheme, plant, fdi_error: Some(0.0), formulation };
+    let key = RunKey { config, scheme, plant, fdi_error: Some(0.0), formulation, estimated: false };
     let model = resolve(&key).map(|r| r.scenario.fdi.error_model).unwrap_or_default();
     let mut sweep = sweep_with(plant, config, loe, model, scheme, thesis, |e| {
-        let key = RunKey { config, scheme, plant, fdi_error: Some(e), formulation };
+        let key = RunKey { config, scheme, plant, fdi_error: Some(e), formulation, estimated: false };
         run_key(&key).map(|r| r.cost(Measure::JxS)).unwrap_or(f64::INFINITY)
     });
     sweep.formulation = formulation;

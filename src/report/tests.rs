@@ -51,6 +51,7 @@ fn every_embedded_config_resolves_for_every_table_scheme() {
                 scheme: c.scheme.parse().unwrap_or(SchemeKind::Lqr),
                 plant: PlantModel::Linear,
                 fdi_error: None,
+                estimated: false,
                 formulation: Formulation::Robust,
             };
             assert!(resolve(&key).is_ok_and(|r| r.design.control.offset_free_enabled()), "{} {}", c.config, c.scheme);
@@ -192,6 +193,8 @@ fn row(config: &str, scheme: &str, m: M) -> RunSummary {
         stats: Some(RunStats { steps: 200, t_solve_mean: 1e-3, t_solve_median: 1e-3, ..RunStats::default() }),
         control_error: None,
         predicted_cost: None,
+        estimated: false,
+        faults: Vec::new(),
     }
 }
 

@@ -134,8 +134,12 @@ pub fn run_point(p: &Prepared) -> Row {
         .and_then(|s| s.resolve(Some(p.point.scheme)))
         .map_err(|e| e.to_string());
     let formulation = resolved.as_ref().map(|r| r.design.control.formulation_report().label).unwrap_or_default();
-    let out = resolved.and_then(|r| crate::runner::run(&r).map_err(|e| e.to_string()));
-    row_of(&p.point, &formulation, out.as_ref().map_err(Clone::clone))
+    let out = resolved.as_ref().map_err(Clone::clone).and_then(|r| crate::runner::run(r).map_err(|e| e.to_string()));
+    let fdi = match (&resolved, &out) {
+        (Ok(r), Ok(o)) => crate::teams::fdi_outcome(r, o),
+        _ => crate::teams::FdiOutcome::default(),
+    };
+    row_of(&p.point, &formulation, out.as_ref().map_err(Clone::clone), fdi)
 }
 
 /// The files of a sweep directory.

@@ -141,15 +141,26 @@ pub fn toml_value(text: &str) -> toml::Value {
 /// Sets `path` (dotted) in `table` to `value`, creating the tables on the way. Fails if a prefix of the path
 /// is a value that is not a table.
 pub fn set_path(table: &mut toml::Table, path: &str, value: toml::Value) -> Result<(), String> {
-    let mut parts: Vec<&str> = path.split('.').collect();
-    let last = parts.pop().ok_or("empty key")?;
+    let mut names: Vec<&str> = path.split('.').collect();
+    let last = names.pop().ok_or("empty key")?;
     let mut t = table;
-    for (i, p) in parts.iter().enumerate() {
+    let mut parts = names.iter().enumerate();
+    while let Some((i, p)) = parts.next() {
         let entry = t.entry(p.to_string()).or_insert_with(|| toml::Value::Table(toml::Table::new()));
+        // An array of tables is indexed by the next part: `faults.0.loss` is the first fault's loss.
+        let entry = match entry {
+            toml::Value::Array(items) => {
+                let Some((_, idx)) = parts.next() else { return Err(format!("{p} is an array: index it, e.g. {p}.0")) };
+                let n: usize = idx.parse().map_err(|_| format!("{p} is an array: {idx} is not an index"))?;
+                let len = items.len();
+                items.get_mut(n).ok_or_else(|| format!("{p}.{n}: {p} has {len} entries"))?
+            }
+            other => other,
+        };
         t = match entry {
             toml::Value::Table(inner) => inner,
             other => {
-                return Err(format!("{} is a {}, not a table", parts[..=i].join("."), other.type_str()));
+                return Err(format!("{} is a {}, not a table", names[..=i].join("."), other.type_str()));
             }
         };
     }
@@ -338,6 +349,10 @@ pub const METRIC_COLUMNS: &[&str] = &[
     "dropped",
     "bytes_on_air",
     "mean_delay_s",
+    "fdi_decisions",
+    "fdi_false_alarms",
+    "fdi_delay_s",
+    "fdi_error",
     "t_solve_median_s",
     "error",
 ];
@@ -362,7 +377,15 @@ pub struct Row {
 /// `diverged` (the plant stopped it) or `failed` (the run could not start: `error` says why);
 /// `formulation` is the label of the formulation that ran (`FormulationReport::label`; empty when the
 /// scenario did not resolve).
-pub fn row_of(point: &Point, formulation: &str, out: Result<&auv_lockstep::runner::RunOutput, String>) -> Row {
+///
+/// `fdi` is the run's FDI judged against its faults ([`crate::teams::fdi_outcome`]): decisions, false
+/// alarms, the detection delay t_d and the estimation error Γ̂ − Γ of its first detected fault.
+pub fn row_of(
+    point: &Point,
+    formulation: &str,
+    out: Result<&auv_lockstep::runner::RunOutput, String>,
+    fdi: crate::teams::FdiOutcome,
+) -> Row {
     let f = |x: f64| format!("{x}");
     let opt = |x: Option<f64>| x.map(f).unwrap_or_default();
     let metrics: Vec<String> = match out {
@@ -402,6 +425,10 @@ pub fn row_of(point: &Point, formulation: &str, out: Result<&auv_lockstep::runne
                 l.map(|l| l.dropped.total().to_string()).unwrap_or_default(),
                 l.map(|l| l.bytes_on_air.to_string()).unwrap_or_default(),
                 opt(l.and_then(|l| l.mean_delay_s())),
+                fdi.decisions.to_string(),
+                fdi.false_alarms.to_string(),
+                opt(fdi.delay),
+                opt(fdi.error),
                 f(o.stats.t_solve_median),
                 error,
             ]

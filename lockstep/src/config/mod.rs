@@ -382,6 +382,8 @@ impl Scenario {
             return Err(err("fdi.delay", format!("{}: the detection delay t_d must be ≥ 0", fdi.delay)));
         }
         fdi_error_ok("fdi.error".into(), fdi.error)?;
+        fdi.estimator.validate().map_err(|(f, m)| err(f, m))?;
+        fdi.detector.validate().map_err(|(f, m)| err(f, m))?;
         self.control.validate().map_err(|e| err(e.field, e.problem))?;
         // Metrics window.
         let [t0, t1] = self.metrics.window.unwrap_or([0.0, s.duration]);

@@ -259,10 +259,33 @@ pub struct FaultEntry {
     pub fdi_error: Option<f64>,
 }
 
-/// `[fdi]`: the emulated fault detection and isolation module (chapter 4).
+/// `[fdi]`: the fault detection and isolation module (chapter 4): emulated (the thesis's oracle, default),
+/// estimated from each vehicle's motion, or from actuator feedback (hardware-in-the-loop).
+///
+/// ```toml
+/// [fdi]
+/// mode = "estimated"          # emulated (default) | estimated | feedback
+/// [fdi.estimator]             # docs/fdi-estimator.md
+/// forgetting = 0.9
+/// [fdi.detector]
+/// threshold = 0.1
+/// hold = 1.0
+/// ```
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct FdiSection {
+    /// Where the estimates come from: "emulated" (the true Γ at t_f + t_d with the configured error, the
+    /// thesis's default), "estimated" (the model-based LOE estimator of each vehicle, `auv_agents::fdi::
+    /// LoeEstimator`; delay and error become results) or "feedback" (only the actuator-feedback FDI of a
+    /// hardware-in-the-loop run; a simulated run gets no estimate).
+    #[serde(default)]
+    pub mode: auv_agents::fdi::FdiMode,
+    /// The estimator's tuning (mode = "estimated").
+    #[serde(default)]
+    pub estimator: auv_agents::fdi::EstimatorConfig,
+    /// The detector's tuning (mode = "estimated").
+    #[serde(default)]
+    pub detector: auv_agents::fdi::DetectorConfig,
     /// Whether controllers are redesigned with the estimate ("no recovery" is `false`, scenario 1).
     #[serde(default = "default_true")]
     pub accommodate: bool,
@@ -288,7 +311,15 @@ fn default_delay() -> f64 {
 
 impl Default for FdiSection {
     fn default() -> Self {
-        Self { accommodate: true, delay: default_delay(), error: 0.0, error_model: Default::default() }
+        Self {
+            mode: Default::default(),
+            estimator: Default::default(),
+            detector: Default::default(),
+            accommodate: true,
+            delay: default_delay(),
+            error: 0.0,
+            error_model: Default::default(),
+        }
     }
 }
 

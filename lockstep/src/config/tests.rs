@@ -297,3 +297,30 @@ fn links_physics_turns_the_profiles_physical_layer_on_or_off() {
     let e = rejected(&spacing.replace("profile = \"evologics-s2c-im\"", "profile = \"ideal\"")).to_string();
     assert!(e.contains("links.physics") && e.contains("no [physics] section"), "{e}");
 }
+
+/// `[fdi] mode` takes its three names only; the estimator's and detector's tuning is range-checked with the
+/// field named; the default stays the emulated FDI.
+#[test]
+fn fdi_mode_and_tuning_are_validated_with_the_field_named() {
+    let with = |fdi: &str| format!("{DEFAULT_SCENARIO}\n[fdi]\n{fdi}\n");
+    assert_eq!(Scenario::parse(DEFAULT_SCENARIO).unwrap().fdi.mode, auv_agents::fdi::FdiMode::Emulated);
+    let e = Scenario::parse(&with("mode = \"oracle\"")).unwrap_err();
+    assert!(e.message.contains("unknown variant `oracle`") && e.message.contains("estimated"), "{e}");
+    for (fdi, field) in [
+        ("mode = \"estimated\"\ndetector = { threshold = 0.0 }", "fdi.detector.threshold"),
+        ("mode = \"estimated\"\ndetector = { threshold = 1.0 }", "fdi.detector.threshold"),
+        ("mode = \"estimated\"\ndetector = { threshold = 0.1, hysteresis = 0.1 }", "fdi.detector.hysteresis"),
+        ("mode = \"estimated\"\nestimator = { forgetting = 0.0 }", "fdi.estimator.forgetting"),
+        ("mode = \"estimated\"\nestimator = { forgetting = 1.5 }", "fdi.estimator.forgetting"),
+        ("mode = \"estimated\"\nestimator = { current_forgetting = -0.1 }", "fdi.estimator.current_forgetting"),
+        ("mode = \"estimated\"\nestimator = { excitation = 1.0 }", "fdi.estimator.excitation"),
+    ] {
+        let e = rejected(&with(fdi));
+        assert_eq!(e.field, field, "{fdi}: {e}");
+    }
+    let sc = Scenario::parse(&with("mode = \"estimated\"\nestimator = { forgetting = 1.0 }")).unwrap();
+    assert_eq!(sc.fdi.mode, auv_agents::fdi::FdiMode::Estimated);
+    assert!(sc.resolve(None).is_ok(), "μ = 1 (no forgetting) is allowed");
+    let e = Scenario::parse(&with("mode = \"estimated\"\nestimator = { forget = 0.9 }")).unwrap_err();
+    assert!(e.message.contains("forget"), "{e}");
+}
