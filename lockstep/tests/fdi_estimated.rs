@@ -69,6 +69,7 @@ fn check(o: &Observed, faults: &[(u16, f64)], label: &str) {
         assert!(gh[0] < 0.9 && gh[1] == 1.0 && gh[2] == 1.0, "{label}: {v} isolated to the wrong axis: {gh:?}");
         let k = ((t + 10.0) / o.ts).round() as usize;
         let later = o.gamma[&v][k.min(o.gamma[&v].len() - 1)];
+        eprintln!("{label}: {v} t_d = {td:.1} s, first Γ̂ {:.3}, Γ̂ ten seconds later {:.4} (Γ = {g})", gh[0], later[0]);
         assert!((later[0] - g).abs() <= 0.05, "{label}: {v} Γ̂ = {later:?} ten seconds after, Γ = {g}");
     }
     let faulty: Vec<VehicleId> = faults.iter().map(|(i, _)| VehicleId::new(i64::from(*i)).unwrap()).collect();
@@ -156,8 +157,9 @@ fn estimates_fed_the_emulators_truth_reproduce_the_emulated_run() {
 
 /// Float, lock-in-place and hard-over on AUV 2's surge at t_f = 40 s, estimated FDI, lqr: the estimator's Γ̂
 /// stays in [0.05, 1], the run completes whenever the emulated run does, and what it reports is what
-/// docs/fdi-estimator.md says: a float is declared as a near-total loss; a hard-over to the maximum while the
-/// command is positive is not declared (it looks like more thrust than commanded).
+/// docs/fdi-estimator.md says: a float is declared as a near-total loss; a hard-over to the maximum makes the
+/// controller command the other way, so it too is declared at Γ̂ ≈ 0.05; a lock-in-place below the cruise
+/// command is declared with Γ̂ ≈ stuck level / command.
 #[test]
 fn non_loe_faults_never_diverge_because_of_the_estimate() {
     for (kind, extra) in [("float", ""), ("lock-in-place", "value = 100.0\n"), ("hard-over", "side = \"max\"\n")] {
@@ -179,8 +181,47 @@ fn non_loe_faults_never_diverge_because_of_the_estimate() {
             "float" => {
                 assert!(first.is_some_and(|(_, t, g)| *t > 40.0 && *t <= 44.0 && g[0] < 0.2), "{kind}: {first:?}")
             }
-            "hard-over" => assert!(first.is_none(), "{kind}: {first:?}"),
-            _ => {}
+            // The vehicle is pushed ahead at τ_max; the controller commands the opposite way, so the axis
+            // "produces the wrong sign": Γ̂ at the floor, declared as a near-total loss.
+            "hard-over" => {
+                assert!(first.is_some_and(|(_, t, g)| *t > 40.0 && *t <= 44.0 && g[0] < 0.2), "{kind}: {first:?}")
+            }
+            // Stuck at 100 N under a command of about 170 N: Γ̂ ≈ 100/170 at first, then wandering with the command.
+            _ => assert!(first.is_some_and(|(_, t, g)| *t > 40.0 && g[0] < 0.9), "{kind}: {first:?}"),
         }
     }
+}
+
+/// The false-alarm count: healthy seeded runs of the chapter-3 scenarios (all pinned, single leader)
+/// with every scheme, on ideal links and over the EvoLogics profile, estimated FDI: no decision at all.
+/// 2 scenarios × 9 schemes × 2 link profiles × `AUVTB_FDI_SEEDS` seeds (default 6: 216 runs of 40 s).
+/// Heavy for the debug suite: `cargo test --release -p auv-lockstep --test fdi_estimated -- --ignored`.
+#[test]
+#[ignore]
+fn no_false_alarm_in_two_hundred_healthy_runs() {
+    let seeds: u64 = std::env::var("AUVTB_FDI_SEEDS").ok().and_then(|s| s.parse().ok()).unwrap_or(6);
+    let single = include_str!("../../configs/thesis/ch3-single-leader.toml");
+    let (mut runs, mut alarms, mut incomplete) = (0, Vec::new(), 0);
+    for (name, text) in [("ch3-nominal", DEFAULT_SCENARIO), ("ch3-single-leader", single)] {
+        for profile in ["ideal", "evologics-s2c-im"] {
+            for scheme in SchemeKind::ALL {
+                for seed in 1..=seeds {
+                    let mut sc = Scenario::parse(text).unwrap();
+                    sc.links.profile = profile.to_string();
+                    sc.fdi.mode = FdiMode::Estimated;
+                    sc.scenario.seed = seed;
+                    let Ok(r) = sc.resolve(Some(*scheme)) else { continue };
+                    let out = auv_lockstep::runner::run(&r).unwrap();
+                    runs += 1;
+                    incomplete += usize::from(out.failure.is_some());
+                    for e in &out.stats.units.fdi_events {
+                        alarms.push(format!("{name} {profile} {} seed {seed}: {e:?}", scheme.name()));
+                    }
+                }
+            }
+        }
+    }
+    eprintln!("{runs} healthy runs ({incomplete} did not complete), {} false alarms", alarms.len());
+    assert!(runs >= 200, "{runs} runs");
+    assert!(alarms.is_empty(), "false alarms:\n{}", alarms.join("\n"));
 }

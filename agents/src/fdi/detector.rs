@@ -45,7 +45,7 @@ impl DetectorConfig {
         if !(self.hold.is_finite() && self.hold >= 0.0) {
             return Err((f("hold"), format!("{}: must be finite and ≥ 0 [s]", self.hold)));
         }
-        if !(self.hysteresis.is_finite() && self.hysteresis >= 0.0 && self.hysteresis < self.threshold) {
+        if !(0.0..self.threshold).contains(&self.hysteresis) {
             return Err((f("hysteresis"), format!("{}: must lie in [0, threshold)", self.hysteresis)));
         }
         if !(self.rereport.is_finite() && self.rereport > 0.0) {
