@@ -62,7 +62,7 @@ type V5 = SVector<f64, 5>;
 /// [fdi.estimator]
 /// forgetting = 0.9            # μ of Γ: time constant T_s/(1 − μ) = 2 s at T_s = 0.2 s
 /// current_forgetting = 0.999  # μ_d of the current: 200 s
-/// excitation = 0.05           # freeze an axis while |τ_a| < 0.05 τ_max,a
+/// excitation = 0.1            # freeze an axis while |τ_a| < 0.1 τ_max,a
 /// covariance_max = 1000.0     # bound of each diagonal entry of P
 /// initial_covariance = 1.0    # P(0) of every parameter (Γ̂(0) = 1, d̂(0) = 0)
 /// estimate_current = true     # false: no current in the regression (it then shows in Γ̂)
@@ -89,7 +89,7 @@ impl Default for EstimatorConfig {
         Self {
             forgetting: 0.9,
             current_forgetting: 0.999,
-            excitation: 0.05,
+            excitation: 0.1,
             covariance_max: 1e3,
             initial_covariance: 1.0,
             estimate_current: true,
