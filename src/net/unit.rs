@@ -304,7 +304,11 @@ pub async fn run_unit_with_modem(
             last_sent.push((keys::link_tx(team, id), bytes));
         }
         let commands = match &mut vessel {
-            Some(v) => v.downlink(k, &out.commands),
+            Some(v) => {
+                let applied = v.downlink(k, &out.commands);
+                driver.applied(k, &applied);
+                applied
+            }
             None => out.commands,
         };
         for (id, tau) in commands {
