@@ -149,90 +149,118 @@ const TERMINAL_TABLE: [[[f64; 8]; 2]; 3] = [
     ],
 ];
 
-/// Every terminal mode and a few control horizons on both plants, checked against the table of
-/// `agents/MPC_NOTES.md` (J_x within 1 %; "div." rows bounded but ≥ 10 m final error, the others < 2 m;
-/// no fallbacks): `cargo test -p auv-lockstep --release --test mpc_closed_loop terminal_mode_survey -- --ignored --nocapture`.
-#[test]
-#[ignore = "survey for MPC_NOTES.md (48 runs, ≈ 2 min in a debug build); run with --ignored"]
-fn terminal_mode_survey() {
-    for (s, kind) in SCHEMES.into_iter().enumerate() {
-        for (t, terminal) in TerminalMode::ALL.into_iter().enumerate() {
-            for nc in [1, 3] {
-                let mpc = MpcParams { terminal, nc, ..MpcParams::default() };
-                for (p, plant) in PLANTS.into_iter().enumerate() {
-                    let o = run_mpc(kind, mpc, plant, 200);
-                    eprintln!("{}", describe(kind, &mpc, plant, &o));
-                    assert!(o.out.failure.is_none(), "{kind} {terminal:?} nc {nc} {plant:?}: {:?}", o.out.failure);
-                    assert_eq!(o.fallbacks(), 0, "{kind} {terminal:?} nc {nc} {plant:?}");
-                    let col = if nc == 1 { t } else { 4 + t };
-                    let what = format!("{kind} {} nc {nc} {plant:?} J_x", terminal.name());
-                    close(&what, o.metrics().j_x, TERMINAL_TABLE[s][p][col], 0.01);
-                    let div = plant == PlantModel::Nonlinear && nc == 1 && terminal != TerminalMode::Dare;
-                    if div {
-                        assert!(
-                            o.final_pose_error >= 10.0,
-                            "{what}: final {} is not a \"div.\" row",
-                            o.final_pose_error
-                        );
-                    } else {
-                        assert!(o.final_pose_error < 2.0, "{what}: final {}", o.final_pose_error);
-                    }
-                }
+/// One cell of the terminal-mode table: scheme (index into [`SCHEMES`]), terminal mode, N_c, plant.
+type TerminalCase = (usize, TerminalMode, usize, PlantModel);
+
+/// Runs `cases` and checks each against [`TERMINAL_TABLE`] (J_x within 1 %; "div." rows bounded but ≥ 10 m
+/// final error, the others < 2 m; no fallbacks).
+fn check_terminal_modes(cases: &[TerminalCase]) {
+    for &(s, terminal, nc, plant) in cases {
+        let kind = SCHEMES[s];
+        let t = TerminalMode::ALL.iter().position(|m| *m == terminal).expect("a terminal mode");
+        let p = PLANTS.iter().position(|q| *q == plant).expect("a plant");
+        let mpc = MpcParams { terminal, nc, ..MpcParams::default() };
+        let o = run_mpc(kind, mpc, plant, 200);
+        eprintln!("{}", describe(kind, &mpc, plant, &o));
+        assert!(o.out.failure.is_none(), "{kind} {terminal:?} nc {nc} {plant:?}: {:?}", o.out.failure);
+        assert_eq!(o.fallbacks(), 0, "{kind} {terminal:?} nc {nc} {plant:?}");
+        let col = if nc == 1 { t } else { 4 + t };
+        let what = format!("{kind} {} nc {nc} {plant:?} J_x", terminal.name());
+        close(&what, o.metrics().j_x, TERMINAL_TABLE[s][p][col], 0.01);
+        let div = plant == PlantModel::Nonlinear && nc == 1 && terminal != TerminalMode::Dare;
+        if div {
+            assert!(o.final_pose_error >= 10.0, "{what}: final {} is not a \"div.\" row", o.final_pose_error);
+        } else {
+            assert!(o.final_pose_error < 2.0, "{what}: final {}", o.final_pose_error);
+        }
+    }
+}
+
+/// Every terminal mode on both plants and every scheme with N_c = `nc`: half of the table.
+fn terminal_mode_survey(nc: usize) {
+    let mut cases = Vec::new();
+    for s in 0..SCHEMES.len() {
+        for terminal in TerminalMode::ALL {
+            for plant in PLANTS {
+                cases.push((s, terminal, nc, plant));
             }
         }
     }
+    check_terminal_modes(&cases);
+}
+
+/// The terminal-mode table of `agents/MPC_NOTES.md`, N_c = 1 columns (24 runs; ≈ 10 s with the numeric
+/// crates optimised as the dev profile has them).
+#[test]
+fn terminal_mode_survey_nc1() {
+    terminal_mode_survey(1);
+}
+
+/// The terminal-mode table, N_c = 3 columns (24 runs).
+#[test]
+fn terminal_mode_survey_nc3() {
+    terminal_mode_survey(3);
 }
 
 /// How large ρ must be for the L1 penalty to reproduce the hard equality (exact penalty: ρ > ‖λ‖_∞), as
 /// `agents/MPC_NOTES.md` states it: ρ = 1e9 and 1e11 reproduce the equality run for every scheme (to 1e-3:
 /// ρ = 1e9 to 1e-6, ρ = 1e11 on the nonlinear plant only to 1e-4, where the QP is ill-conditioned);
 /// ρ = 1e7 does for semi and decentralized but not for centralized (J_x 100.5 nonlinear, 3.01 linear); ρ = 1e5
-/// is exact for none.
-#[test]
-#[ignore = "survey for MPC_NOTES.md (24 runs); run with --ignored"]
-fn soft_penalty_exactness_survey() {
-    for kind in SCHEMES {
-        for plant in PLANTS {
-            let hard = run_mpc(kind, MpcParams::thesis(), plant, 200).metrics().j_x;
-            for rho in [1e5, 1e7, 1e9, 1e11] {
-                let mpc = MpcParams { terminal: TerminalMode::Soft, soft_penalty: rho, ..MpcParams::default() };
-                let o = run_mpc(kind, mpc, plant, 200);
-                eprintln!("rho={rho:e} {}", describe(kind, &mpc, plant, &o));
-                let jx = o.metrics().j_x;
-                let exact = (jx - hard).abs() <= 1e-3 * hard;
-                let want_exact = rho >= 1e9 || (rho >= 1e7 && kind != SchemeKind::MpcCentralized);
-                assert_eq!(exact, want_exact, "{kind} {plant:?} ρ = {rho:e}: J_x {jx} vs hard equality {hard}");
-                if rho == 1e7 && kind == SchemeKind::MpcCentralized {
-                    let want = if plant == PlantModel::Nonlinear { 100.5 } else { 3.01 };
-                    close(&format!("centralized soft ρ = 1e7 {plant:?} J_x"), jx, want, 0.01);
-                }
+/// is exact for none. Runs each (scheme, plant, ρs) of `cases`.
+fn check_soft_penalty(cases: &[(SchemeKind, PlantModel, &[f64])]) {
+    for &(kind, plant, rhos) in cases {
+        let hard = run_mpc(kind, MpcParams::thesis(), plant, 200).metrics().j_x;
+        for &rho in rhos {
+            let mpc = MpcParams { terminal: TerminalMode::Soft, soft_penalty: rho, ..MpcParams::default() };
+            let o = run_mpc(kind, mpc, plant, 200);
+            eprintln!("rho={rho:e} {}", describe(kind, &mpc, plant, &o));
+            let jx = o.metrics().j_x;
+            let exact = (jx - hard).abs() <= 1e-3 * hard;
+            let want_exact = rho >= 1e9 || (rho >= 1e7 && kind != SchemeKind::MpcCentralized);
+            assert_eq!(exact, want_exact, "{kind} {plant:?} ρ = {rho:e}: J_x {jx} vs hard equality {hard}");
+            if rho == 1e7 && kind == SchemeKind::MpcCentralized {
+                let want = if plant == PlantModel::Nonlinear { 100.5 } else { 3.01 };
+                close(&format!("centralized soft ρ = 1e7 {plant:?} J_x"), jx, want, 0.01);
             }
         }
     }
 }
 
-/// Does the literal variant's error on the nonlinear plant keep growing? 100–600 steps (20–120 s). The notes:
-/// no divergence and no fallback, the error bounded at 16.5–20.6 m however long it runs, J_x over [0, 40 s]
-/// the same from 200 steps on.
+/// Every scheme, plant and ρ ∈ {1e5, 1e7, 1e9, 1e11} (24 runs).
 #[test]
-#[ignore = "survey for MPC_NOTES.md (12 runs up to 600 steps); run with --ignored"]
-fn literal_variant_long_run() {
+fn soft_penalty_exactness_survey() {
+    let rhos: &[f64] = &[1e5, 1e7, 1e9, 1e11];
+    let cases: Vec<_> = SCHEMES.into_iter().flat_map(|k| PLANTS.map(|p| (k, p, rhos))).collect();
+    check_soft_penalty(&cases);
+}
+
+/// Does the literal variant's error on the nonlinear plant keep growing? The notes: no divergence and no
+/// fallback, the error bounded at 16.5–20.6 m however long it runs, J_x over [0, 40 s] the same from 200 steps
+/// on. Runs each scheme of `schemes` for each of `steps` (ascending, 200 among them).
+fn check_literal_long_run(schemes: &[SchemeKind], steps: &[u64]) {
     let mpc = MpcParams::thesis();
-    for kind in SCHEMES {
+    for &kind in schemes {
         let mut jx200 = None;
-        for steps in [100, 200, 400, 600] {
-            let o = run_mpc(kind, mpc, PlantModel::Nonlinear, steps);
-            eprintln!("steps={steps} {}", describe(kind, &mpc, PlantModel::Nonlinear, &o));
-            assert!(o.out.failure.is_none() && o.out.stats.steps == steps, "{kind} {steps}: {:?}", o.out.failure);
-            assert_eq!(o.fallbacks(), 0, "{kind} {steps}");
-            assert!((16.0..=21.0).contains(&o.final_pose_error), "{kind} {steps} steps: final {}", o.final_pose_error);
+        for &n in steps {
+            let o = run_mpc(kind, mpc, PlantModel::Nonlinear, n);
+            eprintln!("steps={n} {}", describe(kind, &mpc, PlantModel::Nonlinear, &o));
+            assert!(o.out.failure.is_none() && o.out.stats.steps == n, "{kind} {n}: {:?}", o.out.failure);
+            assert_eq!(o.fallbacks(), 0, "{kind} {n}");
+            assert!((16.0..=21.0).contains(&o.final_pose_error), "{kind} {n} steps: final {}", o.final_pose_error);
             let jx = o.metrics().j_x;
-            if steps >= 200 {
+            if n >= 200 {
                 let j0 = *jx200.get_or_insert(jx);
-                assert!((jx - j0).abs() <= 1e-3 * j0, "{kind} {steps} steps: J_x {jx} vs {j0} at 200 steps");
+                assert!((jx - j0).abs() <= 1e-3 * j0, "{kind} {n} steps: J_x {jx} vs {j0} at 200 steps");
             }
         }
+        assert!(jx200.is_some(), "no run of 200 steps or more");
     }
+}
+
+/// 100–600 steps (20–120 s), every scheme (12 runs).
+#[test]
+fn literal_variant_long_run() {
+    check_literal_long_run(&SCHEMES, &[100, 200, 400, 600]);
 }
 
 /// `agents/MPC_NOTES.md`, "Fault accommodation", nonlinear plant: J_x^s without recovery, J_x^s
@@ -274,30 +302,36 @@ fn accommodation_after_a_40_percent_loe_halves_the_steady_state_error() {
 const ACCOMMODATION_TABLE_LINEAR: [[f64; 4]; 3] =
     [[0.7719, 0.2134, 0.3160, 0.0196], [0.7626, 0.1506, 0.3158, 0.0164], [0.7752, 0.2138, 0.3710, 0.0212]];
 
-/// The chapter-4 numbers of `agents/MPC_NOTES.md` on both plants, checked against its tables:
-/// `cargo test -p auv-lockstep --release --test mpc_closed_loop accommodation_survey -- --ignored --nocapture`.
-#[test]
-#[ignore = "survey for MPC_NOTES.md (12 runs of 600 steps); run with --ignored"]
-fn accommodation_survey() {
+/// Runs scenario 3 with and without accommodation for each (scheme index, plant) of `cases` and checks
+/// the rows of [`ACCOMMODATION_TABLE`] / [`ACCOMMODATION_TABLE_LINEAR`] (J_x^s to 0.5 %, J_x to 1 %, no
+/// fallbacks, accommodated J_x^s at most half of no recovery).
+fn check_accommodation(cases: &[(usize, PlantModel)]) {
     let mpc = MpcParams::default();
-    for (s, kind) in SCHEMES.into_iter().enumerate() {
-        for plant in PLANTS {
-            let table = if plant == PlantModel::Nonlinear { ACCOMMODATION_TABLE } else { ACCOMMODATION_TABLE_LINEAR };
-            let mut jxs = [0.0; 2];
-            for (a, acc) in [false, true].into_iter().enumerate() {
-                let o = run_loe(kind, mpc, plant, acc);
-                let m = o.metrics();
-                eprintln!(
-                    "{kind:<18} {plant:?} accommodate={acc}: J_x={:.4} J_x^s={:.4} J_u={:.4e} J_total={:.3} final={:.4}",
-                    m.j_x, m.j_x_s, m.j_u, m.j_total, o.final_pose_error
-                );
-                let what = |f: &str| format!("{kind} {plant:?} accommodate={acc} {f}");
-                close(&what("J_x^s"), m.j_x_s, table[s][a], 0.005);
-                close(&what("J_x"), m.j_x, table[s][2 + a], 0.01);
-                assert_eq!(o.fallbacks(), 0);
-                jxs[a] = m.j_x_s;
-            }
-            assert!(jxs[1] <= 0.5 * jxs[0], "{kind} {plant:?}: {jxs:?}");
+    for &(s, plant) in cases {
+        let kind = SCHEMES[s];
+        let table = if plant == PlantModel::Nonlinear { ACCOMMODATION_TABLE } else { ACCOMMODATION_TABLE_LINEAR };
+        let mut jxs = [0.0; 2];
+        for (a, acc) in [false, true].into_iter().enumerate() {
+            let o = run_loe(kind, mpc, plant, acc);
+            let m = o.metrics();
+            eprintln!(
+                "{kind:<18} {plant:?} accommodate={acc}: J_x={:.4} J_x^s={:.4} J_u={:.4e} J_total={:.3} final={:.4}",
+                m.j_x, m.j_x_s, m.j_u, m.j_total, o.final_pose_error
+            );
+            let what = |f: &str| format!("{kind} {plant:?} accommodate={acc} {f}");
+            close(&what("J_x^s"), m.j_x_s, table[s][a], 0.005);
+            close(&what("J_x"), m.j_x, table[s][2 + a], 0.01);
+            assert_eq!(o.fallbacks(), 0);
+            jxs[a] = m.j_x_s;
         }
+        assert!(jxs[1] <= 0.5 * jxs[0], "{kind} {plant:?}: {jxs:?}");
     }
+}
+
+/// The chapter-4 numbers of `agents/MPC_NOTES.md` on both plants, checked against its tables:
+/// both plants, every scheme (12 runs of 600 steps).
+#[test]
+fn accommodation_survey() {
+    let cases: Vec<_> = (0..SCHEMES.len()).flat_map(|s| PLANTS.map(|p| (s, p))).collect();
+    check_accommodation(&cases);
 }
