@@ -18,10 +18,15 @@ fn router(endpoint: &str) -> Child {
 /// Agent `id`, its stderr going to `<dir>/agent<id>.err` (a file, so that warnings can never fill a pipe and
 /// block it).
 fn agent(dir: &Path, id: u32, scenario: &str, cfg: &str, barrier: &str) -> Child {
+    agent_with(dir, id, scenario, cfg, barrier, "30")
+}
+
+/// [`agent`] with its start-up timeout (the CLI's default is 30 s).
+fn agent_with(dir: &Path, id: u32, scenario: &str, cfg: &str, barrier: &str, startup: &str) -> Child {
     let err = std::fs::File::create(dir.join(format!("agent{id}.err"))).unwrap();
     Command::new(bin())
         .args(["agent", "--id", &id.to_string(), "--scheme", "mpc-semi", "--config", scenario, "--zenoh", cfg])
-        .args(["--barrier-timeout", barrier])
+        .args(["--barrier-timeout", barrier, "--startup-timeout", startup])
         .stdout(Stdio::null())
         .stderr(err)
         .spawn()
@@ -46,11 +51,29 @@ fn finite_metrics(m: &serde_json::Value) {
     }
 }
 
+/// The plant-gone grace as the book documents it: the `plant gone` row of docs/wire.md's timer table
+/// (`| plant gone (…) | 5 s, then … |`), in seconds.
+fn documented_grace() -> f64 {
+    let wire = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("docs/wire.md")).unwrap();
+    let row = wire.lines().find(|l| l.starts_with("| plant gone")).expect("docs/wire.md has the plant-gone timer");
+    let value = row.split('|').nth(2).expect("a value column").trim();
+    value.split(' ').next().and_then(|v| v.parse().ok()).unwrap_or_else(|| panic!("no seconds in {row:?}"))
+}
+
+/// How long past the grace an agent may take to exit. The router sees a killed plant's connection close at
+/// once (the kernel closes its socket), the token's withdrawal reaches the agents in milliseconds, and after
+/// the grace an agent's timer fires and it exits: what can add up to seconds is five debug processes waiting
+/// for two loaded cores, which this allows for. An agent that ignored the withdrawal would wait out its own
+/// deadline (start-up + barrier: 60.1 s here) and say "nothing from the plant" instead.
+const EXIT_SLACK_S: f64 = 5.0;
+
 /// The plant is killed (SIGKILL) 3 s into a real-time run: every agent notices that the plant's liveliness
-/// token is gone and exits non-zero with a message naming the cause, within the 5 s grace plus slack.
+/// token is gone and exits non-zero with a message naming the cause and the documented 5 s grace, no sooner
+/// than the grace after the kill and within it plus [`EXIT_SLACK_S`].
 #[test]
 fn a_killed_plant_ends_every_agent_with_a_clear_error() {
     let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let grace = documented_grace();
     let d = scratch("chaos-plant");
     let scenario = short_scenario(&d, 30.0);
     let scenario = scenario.to_str().unwrap();
@@ -58,7 +81,8 @@ fn a_killed_plant_ends_every_agent_with_a_clear_error() {
     let cfg = client_config(&d, port);
     let cfg = cfg.to_str().unwrap();
     let _router = Guard(vec![router(&format!("tcp/127.0.0.1:{port}"))]);
-    let agents: Vec<Child> = (1..=5).map(|id| agent(&d, id, scenario, cfg, "0.1")).collect();
+    // A long start-up timeout, so that only the grace can end an agent within the bound below.
+    let agents: Vec<Child> = (1..=5).map(|id| agent_with(&d, id, scenario, cfg, "0.1", "60")).collect();
     let plant = RealtimePlant::spawn(scenario, cfg, &d.join("o"));
     plant.wait_started();
     let mut plant = Guard(vec![plant.child]);
@@ -68,15 +92,28 @@ fn a_killed_plant_ends_every_agent_with_a_clear_error() {
     plant_child.kill().unwrap();
     let _ = plant_child.wait();
     let killed = Instant::now();
+    let limit = Duration::from_secs_f64(grace + EXIT_SLACK_S);
+    let mut ended = Vec::new();
     for (i, a) in agents.into_iter().enumerate() {
-        let left = Duration::from_secs(20).saturating_sub(killed.elapsed());
-        let out =
-            wait_for(a, left).unwrap_or_else(|| panic!("agent {} still running 20 s after the plant died", i + 1));
+        let left = limit.saturating_sub(killed.elapsed());
+        let out = wait_for(a, left).unwrap_or_else(|| {
+            panic!("agent {} still running {limit:?} after the plant died (grace {grace} s)", i + 1)
+        });
+        ended.push(killed.elapsed().as_secs_f64());
         let err = std::fs::read_to_string(d.join(format!("agent{}.err", i + 1))).unwrap();
         assert!(!out.status.success(), "agent {} exited 0 after the plant died", i + 1);
         let last = err.trim().lines().last().unwrap_or_default();
         assert!(last.starts_with("error: ") && last.contains("the plant left"), "agent {}: {err}", i + 1);
+        assert!(
+            last.contains(&format!("withdrawn {grace}s ago")),
+            "agent {} does not name the {grace} s grace: {last}",
+            i + 1
+        );
     }
+    // A lower bound, not a performance assert: the grace runs from the withdrawal, which follows the kill.
+    // (The withdrawal can precede `killed` by the instant `wait` takes to return: 0.25 s covers it.)
+    let first = ended.iter().copied().fold(f64::INFINITY, f64::min);
+    assert!(first >= grace - 0.25, "an agent ended {first:.2} s after the kill, before the {grace} s grace");
     println!("every agent ended {:.1} s after the plant was killed", killed.elapsed().as_secs_f64());
 }
 

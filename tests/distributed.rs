@@ -347,9 +347,55 @@ fn real_time_mode_ticks_on_the_wall_clock() {
     let m: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(m["stats"]["steps"], 15);
     let misses = m["network"]["deadline_misses"].as_u64().unwrap();
-    assert_eq!(misses, m["stats"]["held_commands"].as_u64().unwrap());
+    // The misses against the recording, which the plant writes from the commands it applied (not from its
+    // network counters): a held tick applies the previous tick's command again, bit for bit, and a freshly
+    // decided MPC command repeats the previous one exactly only when it sits on a thrust bound on every
+    // axis that changed. So every missed tick repeats, and every repeat off the bounds was missed.
+    let missed: std::collections::BTreeSet<(u64, u64)> = (1..=5)
+        .flat_map(|v| common::missed_runs(&m, v).into_iter().flat_map(move |(a, b)| (a..=b).map(move |k| (v, k))))
+        .collect();
+    assert_eq!(missed.len() as u64, misses, "missed_runs and deadline_misses disagree: {}", m["network"]);
+    let tau_max =
+        auv_testbed::config::Scenario::parse(&std::fs::read_to_string(scenario).unwrap()).unwrap().vehicle.tau_max;
+    let (repeats, on_bounds) =
+        repeated_commands(&std::fs::read_to_string(d.join("o/trajectories.csv")).unwrap(), tau_max);
+    for (v, k) in missed.iter().filter(|(_, k)| *k > 0) {
+        assert!(repeats.contains(&(*v, *k)), "vehicle {v}'s tick {k} was missed but a new command was applied");
+    }
+    for vk in repeats.difference(&on_bounds) {
+        assert!(missed.contains(vk), "vehicle-tick {vk:?} repeated its command without a recorded miss");
+    }
     // Commands really arrive within their tick: at most one vehicle-tick in ten is missed.
     assert!(misses * 10 <= 15 * 5, "{misses} of 75 vehicle-ticks missed: {}", m["network"]);
+}
+
+/// From a run's trajectories.csv: the (vehicle, step) pairs, step ≥ 1, whose applied command is the previous
+/// step's bit for bit, and those of them whose command is on a thrust bound (±τ_max) on some axis. The last
+/// sample (the state after the final step, which repeats the last command) is left out.
+fn repeated_commands(
+    csv: &str,
+    tau_max: [f64; 3],
+) -> (std::collections::BTreeSet<(u64, u64)>, std::collections::BTreeSet<(u64, u64)>) {
+    let mut by_vehicle: std::collections::BTreeMap<u64, Vec<[f64; 3]>> = Default::default();
+    for line in csv.lines().skip(1) {
+        let f: Vec<&str> = line.split(',').collect();
+        let tau = [f[14], f[15], f[16]].map(|x| x.parse::<f64>().unwrap());
+        by_vehicle.entry(f[1].parse().unwrap()).or_default().push(tau);
+    }
+    let (mut repeats, mut on_bounds) = (std::collections::BTreeSet::new(), std::collections::BTreeSet::new());
+    for (v, taus) in &by_vehicle {
+        let decided = &taus[..taus.len() - 1];
+        for k in 1..decided.len() {
+            let same = (0..3).all(|a| decided[k][a].to_bits() == decided[k - 1][a].to_bits());
+            if same {
+                repeats.insert((*v, k as u64));
+                if (0..3).any(|a| decided[k][a].abs() == tau_max[a]) {
+                    on_bounds.insert((*v, k as u64));
+                }
+            }
+        }
+    }
+    (repeats, on_bounds)
 }
 
 #[test]
@@ -420,11 +466,17 @@ fn a_killed_and_restarted_agent_is_survived_and_reported() {
 }
 
 /// A unit may be up long before the run starts. Agent 1 waits with a startup timeout of 6 s (its own
-/// deadline for step 0: 7 s, with the 1 s barrier) while the plant, up from second 1, waits for agents 2–5,
-/// which come at second 9. A present plant makes agent 1 wait out the plant's own startup budget (presence
-/// and config agreement, 2 × 6 s + 1 s from its appearance), and the run completes with all five. Before,
-/// agent 1 gave up at step 0 with "nothing from the plant for step 0", as the HIL agents did on a loaded
-/// QEMU guest while their plant was still checking agreement.
+/// deadline for step 0: 7 s after it began to wait, with the 1 s barrier) while the plant is up and waits
+/// for agents 2–5, which come only after agent 1's own deadline has passed. A present plant makes agent 1
+/// wait out the plant's own startup budget (presence and config agreement, 2 × 6 s + 1 s from its
+/// appearance), and the run completes with all five. Before, agent 1 gave up at step 0 with "nothing from
+/// the plant for step 0", as the HIL agents did on a loaded QEMU guest while their plant was still checking
+/// agreement.
+///
+/// Driven by events, not sleeps: each process is waited for by its liveliness token, and "agent 1's own
+/// deadline has passed" is a control unit's exit: agent C, started after agent 1 was up, with the same
+/// scenario and a startup timeout ½ s longer, on a router with no plant, so that it can only give up at
+/// its own deadline, which is later than agent 1's. When C has given up, agent 1 must still be waiting.
 #[test]
 fn an_early_unit_waits_for_a_plant_that_is_still_starting() {
     let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
@@ -432,10 +484,14 @@ fn an_early_unit_waits_for_a_plant_that_is_still_starting() {
     let scenario = short_scenario(&d, 2.0);
     let scenario = scenario.to_str().unwrap();
     let port = free_port();
-    let cfg = client_config(&d, port);
-    let cfg = cfg.to_str().unwrap();
-    let mut guard = Guard(vec![common::router(port)]);
-    let agent = |id: &str, startup: &str| {
+    let cfg_path = client_config(&d, port);
+    let cfg = cfg_path.to_str().unwrap();
+    let lonely = d.join("lonely");
+    std::fs::create_dir_all(&lonely).unwrap();
+    let lonely_port = free_port();
+    let lonely_cfg = client_config(&lonely, lonely_port);
+    let mut guard = Guard(vec![common::router(port), common::router(lonely_port)]);
+    let agent = |id: &str, startup: &str, cfg: &str| {
         Command::new(bin())
             .args(["agent", "--id", id, "--zenoh", cfg, "--config", scenario, "--scheme", "mpc-semi"])
             .args(["--startup-timeout", startup, "--barrier-timeout", "1"])
@@ -445,9 +501,10 @@ fn an_early_unit_waits_for_a_plant_that_is_still_starting() {
             .spawn()
             .unwrap()
     };
-    let t0 = std::time::Instant::now();
-    let first = agent("1", "6");
-    std::thread::sleep(std::time::Duration::from_secs(1));
+    let mut first = agent("1", "6", cfg);
+    common::wait_until_alive(&cfg_path, "agent", 1);
+    let control = agent("1", "6.5", lonely_cfg.to_str().unwrap());
+    common::wait_until_alive(&lonely_cfg, "agent", 1);
     let plant = Command::new(bin())
         .args(["plant", "--config", scenario, "--scheme", "mpc-semi", "--zenoh", cfg, "--json"])
         .args(["--startup-timeout", "30", "--out", d.join("o").to_str().unwrap()])
@@ -455,9 +512,20 @@ fn an_early_unit_waits_for_a_plant_that_is_still_starting() {
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    std::thread::sleep(std::time::Duration::from_secs(9).saturating_sub(t0.elapsed()));
+    common::wait_until_alive(&cfg_path, "plant", 0);
+    // C gives up at its own deadline (nothing can extend it: no plant on its router).
+    let control = common::wait_for(control, std::time::Duration::from_secs(120)).expect("the control agent ended");
+    let control_err = String::from_utf8_lossy(&control.stderr);
+    assert!(
+        !control.status.success() && control_err.contains("nothing from the plant for step 0"),
+        "the control agent did not give up at its own deadline: {control_err}"
+    );
+    assert!(
+        first.try_wait().unwrap().is_none(),
+        "agent 1 ended by its own deadline although the plant was present and still starting"
+    );
     for id in ["2", "3", "4", "5"] {
-        guard.0.push(agent(id, "30"));
+        guard.0.push(agent(id, "30", cfg));
     }
     let out = common::wait_for(plant, std::time::Duration::from_secs(120)).expect("the plant finished");
     let first = common::wait_for(first, std::time::Duration::from_secs(30)).expect("agent 1 finished");

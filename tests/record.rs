@@ -225,10 +225,12 @@ fn bad_record_and_replay_arguments_are_one_line_errors() {
 /// The channel's per-packet outcomes (`link/0/events`) account for every packet of the formation graph's
 /// links: on a lossy profile, the deliveries and drops the recording lists per directed link are the
 /// engine's own counters in metrics.json, every delay is positive, and something was dropped, with a
-/// reason. Events and counters are two records of one decision of the engine; the independent tally is
-/// the receivers' side: the shares each agent was handed on `link/<dst>/rx`, counted per sender, are the
-/// deliveries on each link, and every one of them is a share its sender offered (`<role>/<src>/tx`) at the
-/// step it says, at most once.
+/// reason. Events and counters are two records of one decision of the engine, so they are compared but
+/// neither counts as a tally of the other. The tally is per packet, from the two ends: every share a sender
+/// offered (`<role>/<src>/tx`) at step k, on each of its ring links, has exactly one fate — handed to the
+/// receiver (`link/<dst>/rx`, at most once), dropped on that link, or dropped at the sender (a drop for every
+/// receiver) — or is still in flight when the run ends (only the last few seconds' shares may be); nothing is
+/// handed that was not offered, and the delivery events name exactly the shares the receivers were handed.
 #[test]
 fn link_events_account_for_every_packet_of_the_graphs_links() {
     use auv_plant::wire::{TeamId, decode};
@@ -238,6 +240,10 @@ fn link_events_account_for_every_packet_of_the_graphs_links() {
     let team = TeamId::new("t1").unwrap();
     let mut delivered: std::collections::BTreeMap<(u64, u64), u64> = Default::default();
     let mut dropped_at_receiver: std::collections::BTreeMap<(u64, u64), u64> = Default::default();
+    // Per packet: (src, dst, sent step) delivered or dropped on a link; (src, sent step) dropped at the sender.
+    let mut delivered_packets: std::collections::BTreeSet<(u64, u64, u64)> = Default::default();
+    let mut link_drops: std::collections::BTreeSet<(u64, u64, u64)> = Default::default();
+    let mut sender_drops: std::collections::BTreeSet<(u64, u64)> = Default::default();
     let mut reasons = std::collections::BTreeSet::new();
     let mut steps = 0;
     for m in rec.messages.iter().filter(|m| m.topic == "auvtb/t1/link/0/events") {
@@ -246,11 +252,20 @@ fn link_events_account_for_every_packet_of_the_graphs_links() {
         for e in ev.delivered {
             assert!(e.delay_s > 0.0, "{e:?}");
             *delivered.entry((u64::from(e.src), u64::from(e.dst))).or_default() += 1;
+            assert!(
+                delivered_packets.insert((u64::from(e.src), u64::from(e.dst), e.sent_step)),
+                "delivered twice: {e:?}"
+            );
         }
         for e in ev.dropped {
             reasons.insert(format!("{:?}", e.reason));
-            if let Some(dst) = e.dst {
-                *dropped_at_receiver.entry((u64::from(e.src.get()), u64::from(dst.get()))).or_default() += 1;
+            let src = u64::from(e.src.get());
+            match e.dst {
+                Some(dst) => {
+                    *dropped_at_receiver.entry((src, u64::from(dst.get()))).or_default() += 1;
+                    assert!(link_drops.insert((src, u64::from(dst.get()), e.sent_step)), "dropped twice: {e:?}");
+                }
+                None => assert!(sender_drops.insert((src, e.sent_step)), "dropped twice at the sender: {e:?}"),
             }
         }
     }
@@ -284,6 +299,42 @@ fn link_events_account_for_every_packet_of_the_graphs_links() {
     for (src, dst, k) in &handed {
         assert!(offered.contains(&(*src, *k)), "{dst} was handed a share {src} never offered at step {k}");
     }
+    assert_eq!(handed, delivered_packets, "the delivery events are not the shares the receivers were handed");
+    // Every share that went to the channel (the schedule lets a sender's share on air only on its turns, so
+    // not every offer does: those with some fate on some link) has on each of the sender's ring links exactly
+    // one fate: handed, dropped on the link, or dropped at the sender.
+    let ring = |s: u64, d: u64| s != d && (s.abs_diff(d) == 1 || s.abs_diff(d) == 4);
+    let last_step = offered.iter().map(|(_, k)| *k).max().unwrap();
+    let sent: std::collections::BTreeSet<(u64, u64)> =
+        handed.iter().chain(&link_drops).map(|(s, _, k)| (*s, *k)).chain(sender_drops.iter().copied()).collect();
+    for sk in &sent {
+        assert!(offered.contains(sk), "a share of {} at step {} went to the channel but was never offered", sk.0, sk.1);
+    }
+    assert!(sent.len() >= 5 * 4, "only {} shares went to the channel in 20 s", sent.len());
+    let mut in_flight = Vec::new();
+    for (src, k) in &sent {
+        for dst in (1..=5).filter(|d| ring(*src, *d)) {
+            let fates = [
+                handed.contains(&(*src, dst, *k)),
+                link_drops.contains(&(*src, dst, *k)),
+                sender_drops.contains(&(*src, *k)),
+            ];
+            match fates.iter().filter(|f| **f).count() {
+                1 => {}
+                0 => in_flight.push((*src, dst, *k)),
+                _ => panic!(
+                    "share of {src} at step {k} to {dst} has two fates (handed, link drop, sender drop): {fates:?}"
+                ),
+            }
+        }
+    }
+    // The EvoLogics profile's longest delay is a few seconds (queueing behind a 0.8 s frame): only shares of
+    // the last 5 s (25 steps) may still be on their way at the end.
+    assert!(
+        in_flight.iter().all(|(_, _, k)| k + 25 > last_step),
+        "shares with no fate long before the end (vanished): {:?}",
+        in_flight.iter().filter(|(_, _, k)| k + 25 <= last_step).collect::<Vec<_>>()
+    );
     let metrics: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(d.join("o/metrics.json")).unwrap()).unwrap();
     let mut compared = 0;

@@ -250,6 +250,14 @@ async fn scenario(iface: &str) {
     let snaps = snap_rx.borrow().clone();
     assert_eq!(snaps.len(), 4, "{snaps:?}");
     assert!(snaps.iter().all(|s| s.target == 0.0), "{snaps:?}");
+    // A target of 0 is also what an ECU that never heard a command holds: the zeros must have been sent.
+    // Every node's command frames on the bus so far (the sniffer's record, not the bridge's own report) carry
+    // 0 A, and there is at least one to each node.
+    for node in 1..=4u32 {
+        let sent = frames_of(&seen, 0x100 | node, 0);
+        assert!(!sent.is_empty(), "no command frame to node {node} while not engaged");
+        assert!(sent.iter().all(|(_, f)| current_of(f) == 0.0), "node {node} commanded current while not engaged");
+    }
 
     // 2. Engaged command stream at 50 Hz for 1 s.
     let want = [80.0, -40.0, 40.0, -80.0];
@@ -356,6 +364,7 @@ async fn scenario(iface: &str) {
     }
     drop(ecu_ctl);
     let snaps = ecu_task.await.unwrap().unwrap();
+    assert_eq!(snaps.len(), 4, "{snaps:?}");
     assert!(snaps[..3].iter().all(|s| s.target == 0.0), "{snaps:?}");
     sniff_task.abort();
 
