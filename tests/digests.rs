@@ -51,6 +51,9 @@ enum Outcome {
     /// The run's digest, its number of samples, J_x (None: the run stopped early, no measures) and
     /// Σ_i ‖pose error‖ at the last sample (heading wrapped).
     Ran { digest: u64, samples: usize, j_x: Option<f64>, final_error: f64 },
+    /// A line of the older format (digest and samples only): it must match exactly, and the next blessing
+    /// adds J_x and the final error.
+    Legacy { digest: u64, samples: usize },
 }
 
 impl Outcome {
@@ -63,6 +66,7 @@ impl Outcome {
                 let j = j_x.map_or("-".to_string(), |j| format!("{j:?}"));
                 format!("{digest:016x} {samples} samples J_x {j} final {final_error:?}")
             }
+            Outcome::Legacy { digest, samples } => format!("{digest:016x} {samples} samples"),
         }
     }
 
@@ -71,6 +75,13 @@ impl Outcome {
             return Ok(Outcome::Refused(e.to_string()));
         }
         let t: Vec<&str> = text.split(' ').collect();
+        if let [digest, samples, "samples"] = t[..] {
+            let bad = |what: &str| format!("bad {what} in {text:?}");
+            return Ok(Outcome::Legacy {
+                digest: u64::from_str_radix(digest, 16).map_err(|_| bad("digest"))?,
+                samples: samples.parse().map_err(|_| bad("sample count"))?,
+            });
+        }
         let [digest, samples, "samples", "J_x", j, "final", fe] = t[..] else {
             return Err(format!("not `<digest> <n> samples J_x <J_x> final <error>`: {text:?}"));
         };
@@ -134,6 +145,12 @@ fn compare(recorded: &[(String, Outcome)], actual: &[(String, Outcome)]) -> Verd
             continue;
         };
         if *was == now {
+            continue;
+        }
+        if let (Outcome::Legacy { digest: d0, samples: s0 }, Outcome::Ran { digest: d1, samples: s1, .. }) = (was, now)
+            && d0 == d1
+            && s0 == s1
+        {
             continue;
         }
         let shown = format!("  recorded {key} {}\n  now      {key} {}", was.text(), now.text());
@@ -331,6 +348,10 @@ fn the_digest_checker_passes_round_off_only() {
     // A run missing from either side fails.
     assert_eq!(compare(&rec, &rec[..1]).failures.len(), 1);
     assert_eq!(compare(&rec[..1], &rec).failures.len(), 1);
+    // A line of the older format matches on its digest alone, and fails on another.
+    let legacy = parse_file("s lqr - 0000000000000001 201 samples\n").unwrap();
+    assert_eq!(compare(&legacy, &rec[..1]), Verdict::default());
+    assert_eq!(compare(&legacy, &now[..1]).failures.len(), 1);
     // Lines of another format are refused by name.
-    assert!(parse_file("s lqr - 0e76c368ae96bcd4 201 samples\n").unwrap_err().contains("line 1"));
+    assert!(parse_file("s lqr - 0e76c368ae96bcd4 samples\n").unwrap_err().contains("line 1"));
 }
