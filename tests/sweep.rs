@@ -109,6 +109,11 @@ fn cross_check(rows: &[Vec<String>], r: &[String], m: &serde_json::Value) {
     } else {
         assert_eq!(cell("mean_delay_s"), "", "mean_delay_s without a delivery ({r:?})");
     }
+    // The sweep's scenario has no fault: every FDI decision would be a false alarm, and there is none to time.
+    let events = m["stats"]["fdi_events"].as_array().map_or(0, Vec::len) as f64;
+    close("fdi_decisions", events);
+    close("fdi_false_alarms", 0.0);
+    assert_eq!((cell("fdi_delay_s"), cell("fdi_error")), ("", ""), "no fault, no delay or error ({r:?})");
     assert!(cell("t_solve_median_s").parse::<f64>().is_ok_and(|t| t >= 0.0), "t_solve_median_s: {r:?}");
     let error = m["failure"].as_str().or(m["control_error"].as_str()).unwrap_or("");
     assert_eq!(cell("error"), error, "{r:?}");
@@ -162,6 +167,10 @@ fn sweep_writes_the_csv_contract_resumes_and_merges_shards() {
             "dropped",
             "bytes_on_air",
             "mean_delay_s",
+            "fdi_decisions",
+            "fdi_false_alarms",
+            "fdi_delay_s",
+            "fdi_error",
             "t_solve_median_s",
             "error"
         ]

@@ -5,6 +5,7 @@
 pub mod stdout;
 
 pub mod design;
+pub mod hil;
 pub mod link_budget;
 pub mod net;
 pub mod record;
@@ -309,21 +310,10 @@ pub fn dispatch(command: Command) -> Result<bool> {
             design::cmd_gains(config, scheme, &gamma, estimated, json).map(|()| true)
         }
         Command::Bridge { vehicle, iface, dbc, config, log, engaged, team, zenoh } => net::runtime().and_then(|rt| {
-            auv_testbed::hil::cmd_bridge(
-                auv_testbed::hil::BridgeArgs { vehicle, iface, dbc, config, log, engaged, team, zenoh },
-                &rt,
-            )
+            hil::cmd_bridge(hil::BridgeArgs { vehicle, iface, dbc, config, log, engaged, team, zenoh }, &rt)
         }),
         Command::EcuSim { iface, nodes, fault, config, dbc, log } => net::runtime().and_then(|rt| {
-            auv_testbed::hil::cmd_ecu_sim(
-                &iface,
-                &nodes,
-                &fault,
-                config.as_deref(),
-                dbc.as_deref(),
-                log.as_deref(),
-                &rt,
-            )
+            hil::cmd_ecu_sim(&iface, &nodes, &fault, config.as_deref(), dbc.as_deref(), log.as_deref(), &rt)
         }),
         Command::Report { what } => report::cmd_report(what),
         Command::ZenohConfig { what } => zenoh_config::cmd_zenoh_config(what),
