@@ -14,6 +14,7 @@
 //! | [`stats`] | a run's statistics: the units' merged figures, the network and hardware sides |
 
 pub mod config;
+pub mod link_error;
 pub mod link_setup;
 pub mod links;
 pub mod modem;

@@ -5,48 +5,11 @@
 //! every vehicle a node of the channel, the vessel's id free) are checked here, once, by [`LinkSetup::new`];
 //! [`LinkError`] says what broke.
 
+pub use crate::link_error::LinkError;
 use crate::links::{LinkLayer, VESSEL_ID, VesselLink};
 use crate::schedule::{ShareSchedule, Trigger};
-use auv_agents::FieldError;
 use auv_agents::link::{AcousticChannel, LinkProfile, frame};
 use auv_plant::VehicleId;
-
-/// Why the links of a run cannot be built.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-pub enum LinkError {
-    /// The profile, or the team on it, is invalid (the field named).
-    #[error("{0}")]
-    Profile(#[from] FieldError),
-    /// No built-in profile has this name and no file this path.
-    #[error("unknown link profile {name:?}: use one of {known} or a path to a profile file")]
-    UnknownProfile {
-        /// What was asked for.
-        name: String,
-        /// The built-in names.
-        known: String,
-    },
-    /// `share_period = "slot"` on a profile without TDMA.
-    #[error("share period \"slot\" needs a TDMA profile and {profile} has none: give a period in seconds")]
-    SlotsWithoutTdma {
-        /// The profile's name.
-        profile: String,
-    },
-    /// The vehicles' thrust limits do not fit the acoustic command frame of a centralized scheme.
-    #[error(
-        "vehicle.tau_max {tau_max:?} exceeds the ±{range:.0} N of the acoustic command frame: use the ideal link profile"
-    )]
-    CommandRange {
-        /// The limits.
-        tau_max: [f64; 3],
-        /// What the frame carries.
-        range: f64,
-    },
-    /// A vehicle uses the support vessel's node id.
-    #[error(
-        "vehicle id {VESSEL_ID} is reserved for the support vessel on the acoustic links of a centralized scheme: renumber the vehicle"
-    )]
-    ReservedVesselId,
-}
 
 /// Everything the acoustic links of a run are built from.
 #[derive(Debug, Clone)]
@@ -111,7 +74,7 @@ impl LinkSetup {
     /// The agents' link layer: every vehicle a node of one channel.
     pub fn layer(&self) -> Result<LinkLayer, LinkError> {
         let channel = AcousticChannel::new(self.profile.clone(), &self.ids, self.seed)?;
-        Ok(LinkLayer::from_channel(channel, self)
+        Ok(LinkLayer::from_channel(channel, &self.ids, self.ts, self.schedule)
             .with_trigger(self.trigger.clone())
             .with_turn_payload(self.turn_payload))
     }
@@ -127,13 +90,19 @@ impl LinkSetup {
         if self.tau_max.iter().any(|t| *t > range) {
             return Err(LinkError::CommandRange { tau_max: self.tau_max, range });
         }
-        let vessel = VehicleId::new(i64::from(VESSEL_ID)).map_err(|_| LinkError::ReservedVesselId)?;
+        let vessel = VehicleId::new(i64::from(VESSEL_ID)).map_err(|_| LinkError::ReservedVesselId { id: VESSEL_ID })?;
         if self.ids.contains(&vessel) {
-            return Err(LinkError::ReservedVesselId);
+            return Err(LinkError::ReservedVesselId { id: VESSEL_ID });
         }
         let mut nodes = self.ids.clone();
         nodes.push(vessel);
         let channel = AcousticChannel::new(self.profile.clone(), &nodes, self.seed)?;
-        Ok(Some(VesselLink::from_channel(channel, vessel, self)))
+        Ok(Some(VesselLink::from_channel(
+            channel,
+            vessel,
+            (&self.ids, self.ts, self.schedule),
+            self.tau_max,
+            self.command_validity_steps,
+        )))
     }
 }

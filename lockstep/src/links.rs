@@ -7,7 +7,7 @@
 //! run holds its own copy of the same engine and feeds it the same transmissions, so all copies agree with
 //! the in-process run packet for packet; each copy keeps the deliveries addressed to its own vehicle.
 
-pub use crate::link_setup::{LinkError, LinkSetup};
+pub use crate::link_error::LinkError;
 pub use crate::payload::{encode_share, fit_to_payload, frame_len, leader_turn};
 use crate::schedule::LastOffer;
 pub use crate::schedule::{ShareSchedule, Trigger};
@@ -161,9 +161,9 @@ pub struct LinkLayer {
 }
 
 impl LinkLayer {
-    /// The layer of `setup` on `channel` (built by [`crate::link_setup::LinkSetup::layer`]).
-    pub(crate) fn from_channel(channel: AcousticChannel, setup: &crate::link_setup::LinkSetup) -> Self {
-        let (ids, ts, schedule) = (&setup.ids, setup.ts, setup.schedule());
+    /// The layer of the vehicles `ids` on `channel`, stepped every `ts` seconds, sharing on `schedule` (built
+    /// by the run's link setup, `LinkSetup::layer`).
+    pub(crate) fn from_channel(channel: AcousticChannel, ids: &[VehicleId], ts: f64, schedule: ShareSchedule) -> Self {
         Self {
             channel,
             ts,

@@ -1,5 +1,6 @@
 //! Tests of the link layer ([`super`]): schedules, frames, triggers, the vessel's links.
 use super::*;
+use crate::link_setup::LinkSetup;
 use auv_agents::controller::{MeasuredState, Share};
 
 /// The agents' links of `ids` under `profile` at T_s = 0.2 s, seed 1.

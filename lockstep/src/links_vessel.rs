@@ -61,15 +61,15 @@ pub struct VesselLink {
 }
 
 impl VesselLink {
-    /// The vessel's links of `setup` on `channel`, the vessel node `vessel` among them (built by
-    /// [`crate::link_setup::LinkSetup::vessel`]).
+    /// The vessel's links of the vehicles `ids` on `channel`, the vessel node `vessel` among them (built by
+    /// the run's link setup, `LinkSetup::vessel`).
     pub(crate) fn from_channel(
         channel: AcousticChannel,
         vessel: VehicleId,
-        setup: &crate::link_setup::LinkSetup,
+        (ids, ts, schedule): (&[VehicleId], f64, ShareSchedule),
+        tau_max: [f64; 3],
+        validity: Option<u64>,
     ) -> Self {
-        let (ids, ts, schedule, tau_max) = (&setup.ids, setup.ts, setup.schedule(), setup.tau_max);
-        let validity = setup.command_validity_steps;
         let validity = validity.unwrap_or_else(|| default_command_validity(&channel, ids.len(), ts));
         Self {
             channel,

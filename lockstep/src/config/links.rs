@@ -2,7 +2,8 @@
 //! the command validity and the trigger, as one [`LinkSetup`] every runtime builds its links from.
 
 use super::{ConfigError, LinksSection, err};
-use crate::links::{LinkError, LinkSetup, ShareSchedule, Trigger};
+use crate::link_setup::{LinkError, LinkSetup};
+use crate::links::{ShareSchedule, Trigger};
 use auv_agents::TeamDesign;
 use auv_agents::link::{LinkProfile, Propagation, SharePeriod};
 use auv_plant::{VehicleId, VehicleParams};

@@ -136,8 +136,8 @@ pub struct Resolved {
     /// Number of control steps.
     pub steps: u64,
     /// The acoustic links: profile, share schedule, frame bound, command validity, trigger
-    /// ([`crate::links::LinkSetup`], resolved from `[links]`; every runtime builds its links from it).
-    pub links: crate::links::LinkSetup,
+    /// ([`crate::link_setup::LinkSetup`], resolved from `[links]`; every runtime builds its links from it).
+    pub links: crate::link_setup::LinkSetup,
 }
 
 impl Resolved {
