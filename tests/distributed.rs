@@ -369,13 +369,13 @@ fn real_time_mode_ticks_on_the_wall_clock() {
     assert!(misses * 10 <= 15 * 5, "{misses} of 75 vehicle-ticks missed: {}", m["network"]);
 }
 
+/// (vehicle, step) pairs.
+type Ticks = std::collections::BTreeSet<(u64, u64)>;
+
 /// From a run's trajectories.csv: the (vehicle, step) pairs, step ≥ 1, whose applied command is the previous
 /// step's bit for bit, and those of them whose command is on a thrust bound (±τ_max) on some axis. The last
 /// sample (the state after the final step, which repeats the last command) is left out.
-fn repeated_commands(
-    csv: &str,
-    tau_max: [f64; 3],
-) -> (std::collections::BTreeSet<(u64, u64)>, std::collections::BTreeSet<(u64, u64)>) {
+fn repeated_commands(csv: &str, tau_max: [f64; 3]) -> (Ticks, Ticks) {
     let mut by_vehicle: std::collections::BTreeMap<u64, Vec<[f64; 3]>> = Default::default();
     for line in csv.lines().skip(1) {
         let f: Vec<&str> = line.split(',').collect();
