@@ -19,6 +19,8 @@ pub mod link_setup;
 pub mod links;
 pub mod modem;
 pub mod payload;
+pub mod run_error;
 pub mod runner;
 pub mod schedule;
 pub mod stats;
+pub mod vessel;
