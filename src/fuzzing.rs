@@ -4,8 +4,8 @@
 //! input decoded (see [`auv_plant::fuzzing::replay`]).
 
 use crate::config::Scenario;
-use crate::net::digest::ConfigDigestMsg;
-use crate::net::messages::{FdiMsg, LinkEventsMsg, RxMsg, SummaryMsg, TxMsg};
+use crate::runtime::net::digest::ConfigDigestMsg;
+use crate::runtime::net::messages::{FdiMsg, LinkEventsMsg, RxMsg, SummaryMsg, TxMsg};
 use auv_bridge::msg::{CanFramesMsg, ThrustMsg};
 use auv_plant::fuzzing::{wire_plant, wire_schema};
 

@@ -1,32 +1,26 @@
 //! # auv-testbed
 //!
 //! The `auvtb` launcher's library: scenario configuration, the in-process lockstep runner, result files and
-//! plots. The algorithms live in `auv-plant` and `auv-agents`; this crate wires them together.
+//! plots. The algorithms live in `auv-plant` and `auv-agents`; this crate wires them together. Its layout is
+//! its layering: each group imports only the groups above it in this table (and the lockstep core).
 //!
-//! | module | what |
-//! |---|---|
-//! | [`atomic`] | atomic file writes (unique temporary, fsync of file and directory) |
-//! | [`config`], [`links`], [`runner`], [`stats`] | the pure lockstep core, re-exported from `auv-lockstep` (scenario resolution, link layer, runner, run statistics) |
-//! | [`output`] | `results/<run>/`: metrics.json, trajectories.csv, report.md, written atomically |
-//! | [`hil`] | hardware in the loop: the CAN bridge of a vehicle, simulated ECUs, fault injection into them |
-//! | [`net`] | the Zenoh runtime: plant server, control units, embedded launcher |
-//! | [`plots`] | the thesis's figure set as SVG, and the link timeline from a recording's link events |
-//! | [`record`] | MCAP recording of a run's traffic (Foxglove), replay onto Zenoh, the byte-for-byte replay check |
-//! | [`report`] | `auvtb report thesis`: every thesis table re-run, the claims C1–C15 evaluated |
-//! | [`sweep`] | `auvtb sweep`: a grid of runs over config keys, schemes and seeds; sharding, resume, merge, CSV, plots |
-//! | [`teams`] | random teams (2–20 vehicles, any connected graph, partial pinning, faults) and the formation property |
-//! | [`thesis`] | the thesis's published numbers, for side-by-side reports |
+//! | group | modules | what |
+//! |---|---|---|
+//! | core | [`config`], [`links`], [`runner`], [`stats`] | the pure lockstep core, re-exported from `auv-lockstep` (scenario resolution, link layer, runner, run statistics) |
+//! | [`runtime`] | [`net`], [`hil`], [`record`] | running a team: the Zenoh runtime (plant server, control units, channel, embedded launcher), hardware in the loop (a vehicle's CAN bridge, simulated ECUs), MCAP recording and replay of a run's traffic |
+//! | [`results`] | [`output`], [`plots`], [`thesis`], [`atomic`] | what a run leaves behind: `results/<run>/` (metrics.json, trajectories.csv, report.md), the figure set as SVG, the thesis's published numbers beside ours, atomic file writes |
+//! | [`experiments`] | [`sweep`], [`teams`], [`report`] | many runs: config-key sweeps with sharding and resume, random teams and the formation property, `auvtb report thesis` (every thesis table re-run, the claims C1–C15) |
+//!
+//! The command-line front end (`src/cli/`) sits on top and belongs to the `auvtb` binary. The old flat paths
+//! (`auv_testbed::net`, `auv_testbed::sweep`, …) stay as re-exports.
 
-pub mod atomic;
 pub use auv_lockstep::{config, links, runner, stats};
+pub mod experiments;
 #[doc(hidden)]
 pub mod fuzzing;
-pub mod hil;
-pub mod net;
-pub mod output;
-pub mod plots;
-pub mod record;
-pub mod report;
-pub mod sweep;
-pub mod teams;
-pub mod thesis;
+pub mod results;
+pub mod runtime;
+
+pub use experiments::{report, sweep, teams};
+pub use results::{atomic, output, plots, thesis};
+pub use runtime::{hil, net, record};

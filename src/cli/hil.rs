@@ -1,12 +1,12 @@
 //! `auvtb bridge` and `auvtb ecu-sim`: one vehicle's bridge between Zenoh and its thruster ECUs on CAN,
-//! and simulated ECUs on a bus ([`auv_testbed::hil`] holds what they run).
+//! and simulated ECUs on a bus ([`auv_testbed::runtime::hil`] holds what they run).
 
 use anyhow::{Result, anyhow};
 use auv_bridge::ecu_sim::{EcuConfig, EcuFault, EcuSim};
 use auv_bridge::io::CanBus;
 use auv_plant::VehicleId;
 use auv_plant::wire::TeamId;
-use auv_testbed::hil;
+use auv_testbed::runtime::hil;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 use tokio::sync::{mpsc, watch};
@@ -31,10 +31,10 @@ pub fn cmd_bridge(a: BridgeArgs, rt: &tokio::runtime::Runtime) -> Result<bool> {
     let file = hil::bridge_file(a.config.as_deref())?;
     let codec = hil::codec(a.dbc.as_deref())?;
     let cfg = hil::bridge_config(&file)?;
-    let zcfg = auv_testbed::net::role_config(a.zenoh.as_deref())?;
+    let zcfg = auv_testbed::runtime::net::role_config(a.zenoh.as_deref())?;
     rt.block_on(async {
         let bus = CanBus::open(&a.iface, hil::log(a.log.as_deref())?)?;
-        let session = auv_testbed::net::open(zcfg).await?;
+        let session = auv_testbed::runtime::net::open(zcfg).await?;
         let (stop_tx, stop_rx) = watch::channel(false);
         tokio::spawn(async move {
             let _ = tokio::signal::ctrl_c().await;

@@ -100,7 +100,8 @@ pub fn finish_run(
     let mut written = output::write_all(&dir, r, result).with_context(|| format!("writing {}", dir.display()))?;
     if let Some(bytes) = recording {
         let path = dir.join("run.mcap");
-        auv_testbed::atomic::write_atomic(&path, &bytes).with_context(|| format!("writing {}", path.display()))?;
+        auv_testbed::results::atomic::write_atomic(&path, &bytes)
+            .with_context(|| format!("writing {}", path.display()))?;
         written.push(path);
         // The link timeline, from the channel's link events in the recording (distributed schemes only).
         let links = output::write_link_timeline(&dir, r, result, &bytes)
@@ -144,7 +145,7 @@ pub enum Command {
         json: bool,
         /// What of the traffic the plant records into <out>/run.mcap: off, summary or full.
         #[arg(long, value_parser = run::parse_level, default_value = "full")]
-        record: auv_testbed::record::RecordLevel,
+        record: auv_testbed::runtime::record::RecordLevel,
         /// Where the acoustic channel of a distributed scheme runs: `here` (a task of this process, on its
         /// session) or `external` (an `auvtb channel` process of its own).
         #[arg(long, value_enum, default_value = "here")]

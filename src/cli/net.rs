@@ -7,9 +7,9 @@ use anyhow::{Result, anyhow};
 use auv_agents::controller::ControlUnit;
 use auv_plant::VehicleId;
 use auv_plant::wire::TeamId;
-use auv_testbed::net::NetOptions;
-use auv_testbed::record::RecordLevel;
 use auv_testbed::runner;
+use auv_testbed::runtime::net::NetOptions;
+use auv_testbed::runtime::record::RecordLevel;
 use std::path::PathBuf;
 use std::time::Duration;
 
@@ -108,7 +108,7 @@ pub fn cmd_unit(role: Role, net: NetArgs, modem: Option<String>) -> Result<bool>
         }
         _ => None,
     };
-    let cfg = auv_testbed::net::role_config(net.zenoh.as_deref())?;
+    let cfg = auv_testbed::runtime::net::role_config(net.zenoh.as_deref())?;
     let rt = runtime()?;
     rt.block_on(async {
         let link = match (endpoint, want) {
@@ -118,18 +118,18 @@ pub fn cmd_unit(role: Role, net: NetArgs, modem: Option<String>) -> Result<bool>
                 let m = auv_modem::evologics::EvoLogicsModem::connect(config)
                     .await
                     .map_err(|e| anyhow!("--modem {label}: {e} (is the modem reachable and in command mode?)"))?;
-                Some(auv_testbed::net::modem_link::ModemLink::new(Box::new(m), vid, label))
+                Some(auv_testbed::runtime::net::modem_link::ModemLink::new(Box::new(m), vid, label))
             }
             _ => None,
         };
-        let session = auv_testbed::net::open(cfg).await?;
+        let session = auv_testbed::runtime::net::open(cfg).await?;
         let units = r.scheme.build(&r.design).map_err(|e| anyhow!("{e}"))?;
         let controller = units
             .into_iter()
             .find(|u| u.unit() == want)
             .ok_or_else(|| anyhow!("scheme {} has no unit for {want:?}", r.scheme))?;
         let driver = runner::UnitDriver::new(controller, &r);
-        auv_testbed::net::unit::run_unit_with_modem(&session, &r, driver, &opts, link).await?;
+        auv_testbed::runtime::net::unit::run_unit_with_modem(&session, &r, driver, &opts, link).await?;
         let _ = session.close().await;
         Ok(true)
     })
@@ -146,10 +146,10 @@ pub fn cmd_channel(net: NetArgs, link_events: bool) -> Result<bool> {
             r.scheme
         ));
     }
-    let cfg = auv_testbed::net::role_config(net.zenoh.as_deref())?;
+    let cfg = auv_testbed::runtime::net::role_config(net.zenoh.as_deref())?;
     runtime()?.block_on(async {
-        let session = auv_testbed::net::open(cfg).await?;
-        auv_testbed::net::channel::run_channel(&session, &r, &opts).await?;
+        let session = auv_testbed::runtime::net::open(cfg).await?;
+        auv_testbed::runtime::net::channel::run_channel(&session, &r, &opts).await?;
         let _ = session.close().await;
         Ok(true)
     })
@@ -174,18 +174,18 @@ pub fn cmd_plant(
 ) -> Result<bool> {
     let r = net.scenario.resolve()?;
     let opts = net.options()?;
-    let cfg = auv_testbed::net::role_config(net.zenoh.as_deref())?;
+    let cfg = auv_testbed::runtime::net::role_config(net.zenoh.as_deref())?;
     let rt = runtime()?;
     let (result, recording) = rt.block_on(async {
-        let session = auv_testbed::net::open(cfg).await?;
-        let live = auv_testbed::record::live::start_in_memory(&session, &r, &opts.team, record).await?;
+        let session = auv_testbed::runtime::net::open(cfg).await?;
+        let live = auv_testbed::runtime::record::live::start_in_memory(&session, &r, &opts.team, record).await?;
         let channel_task = (channel == ChannelPlace::Here && r.has_channel()).then(|| {
             let (s, r2) = (session.clone(), r.clone());
             let mut o2 = opts.clone();
             o2.link_events = record == RecordLevel::Full;
-            tokio::spawn(async move { auv_testbed::net::channel::run_channel(&s, &r2, &o2).await })
+            tokio::spawn(async move { auv_testbed::runtime::net::channel::run_channel(&s, &r2, &o2).await })
         });
-        let served = auv_testbed::net::plant_server::serve(&session, &r, &opts).await;
+        let served = auv_testbed::runtime::net::plant_server::serve(&session, &r, &opts).await;
         if let Some(t) = channel_task {
             if served.is_err() {
                 t.abort();
@@ -222,12 +222,12 @@ pub fn cmd_router(listen: String, zenoh_cfg: Option<PathBuf>) -> Result<bool> {
             c.insert_json5("mode", "\"router\"").map_err(|e| anyhow!("{e}"))?;
             c.insert_json5("listen/endpoints", &format!("[\"{listen}\"]"))
                 .map_err(|e| anyhow!("--listen {listen}: {e}"))?;
-            auv_testbed::net::apply_defaults(&mut c)?;
+            auv_testbed::runtime::net::apply_defaults(&mut c)?;
             c
         }
     };
     runtime()?.block_on(async {
-        let session = auv_testbed::net::open(cfg).await?;
+        let session = auv_testbed::runtime::net::open(cfg).await?;
         eprintln!("router up ({what}); Ctrl-C to stop");
         tokio::signal::ctrl_c().await.map_err(|e| anyhow!("{e}"))?;
         let _ = session.close().await;

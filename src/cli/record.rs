@@ -6,8 +6,8 @@ use super::net::runtime;
 use anyhow::{Context, Result, anyhow};
 use auv_plant::wire::keys;
 use auv_plant::wire::{self, SummaryAckMsg, TeamId};
-use auv_testbed::record::replay;
-use auv_testbed::record::{RecordLevel, Recorder, live};
+use auv_testbed::runtime::record::replay;
+use auv_testbed::runtime::record::{RecordLevel, Recorder, live};
 use std::collections::BTreeSet;
 use std::path::PathBuf;
 
@@ -73,13 +73,13 @@ pub fn cmd_record(a: RecordArgs) -> Result<bool> {
     }
     let r = a.scenario.resolve()?;
     let team = TeamId::new(&a.team).map_err(|e| anyhow!("--team: {e}"))?;
-    let cfg = auv_testbed::net::role_config(a.zenoh.as_deref())?;
+    let cfg = auv_testbed::runtime::net::role_config(a.zenoh.as_deref())?;
     let tmp = partial(&a.out);
     let file = std::fs::File::create(&tmp).with_context(|| format!("--out: creating {}", tmp.display()))?;
     let rec = Recorder::new(std::io::BufWriter::new(file), &r, &team, a.record).map_err(|e| anyhow!("{e}"))?;
-    let expected: BTreeSet<String> = auv_testbed::net::plant_server::expected_labels(&r).into_iter().collect();
+    let expected: BTreeSet<String> = auv_testbed::runtime::net::plant_server::expected_labels(&r).into_iter().collect();
     let (summary, ended) = runtime()?.block_on(async {
-        let session = auv_testbed::net::open(cfg).await?;
+        let session = auv_testbed::runtime::net::open(cfg).await?;
         // The acknowledgements come from the recorder itself, each once it is in the file (`live::Tap`).
         let (tap, mut acks) = tokio::sync::mpsc::unbounded_channel();
         let rec = live::start_tapped(&session, &team, rec, Some(live::Tap { key: keys::summary_ack(&team), tx: tap }))
@@ -158,7 +158,7 @@ pub fn cmd_replay(a: ReplayArgs) -> Result<bool> {
             let path = dir.join(format!("{iface}.log"));
             let mut text = lines.join("\n");
             text.push('\n');
-            auv_testbed::atomic::write_atomic(&path, text.as_bytes())
+            auv_testbed::results::atomic::write_atomic(&path, text.as_bytes())
                 .with_context(|| format!("--candump: {}", path.display()))?;
         }
         let frames: usize = logs.values().map(Vec::len).sum();
@@ -174,9 +174,9 @@ pub fn cmd_replay(a: ReplayArgs) -> Result<bool> {
     if a.speed.is_nan() || a.speed <= 0.0 {
         return Err(anyhow!("--speed {}: give a positive factor (inf for as fast as possible)", a.speed));
     }
-    let cfg = auv_testbed::net::role_config(a.zenoh.as_deref())?;
+    let cfg = auv_testbed::runtime::net::role_config(a.zenoh.as_deref())?;
     let sent = runtime()?.block_on(async {
-        let session = auv_testbed::net::open(cfg).await?;
+        let session = auv_testbed::runtime::net::open(cfg).await?;
         let sent = replay::publish(&session, &rec, a.speed).await?;
         let _ = session.close().await;
         Ok::<_, anyhow::Error>(sent)

@@ -2,7 +2,7 @@
 
 use anyhow::{Context, Result, anyhow};
 use auv_plant::PlantModel;
-use auv_testbed::report;
+use auv_testbed::experiments::report;
 use clap::{Subcommand, ValueEnum};
 use std::path::PathBuf;
 

@@ -5,8 +5,8 @@ use super::net::{net_options, runtime};
 use super::{ScenarioArgs, finish_run};
 use anyhow::{Context, Result, anyhow};
 use auv_plant::PlantModel;
-use auv_testbed::record::RecordLevel;
 use auv_testbed::runner;
+use auv_testbed::runtime::record::RecordLevel;
 use clap::ValueEnum;
 use std::path::PathBuf;
 
@@ -54,7 +54,7 @@ pub struct RunArgs {
 }
 
 /// `--record` values.
-pub fn parse_level(s: &str) -> Result<RecordLevel, auv_testbed::record::UnknownLevel> {
+pub fn parse_level(s: &str) -> Result<RecordLevel, auv_testbed::runtime::record::UnknownLevel> {
     s.parse()
 }
 
@@ -81,7 +81,7 @@ pub fn cmd_run(a: RunArgs) -> Result<bool> {
                 if let Some(d) = &a.can_log {
                     std::fs::create_dir_all(d).with_context(|| format!("--can-log {}", d.display()))?;
                 }
-                Some(auv_testbed::hil::HilSetup::new(
+                Some(auv_testbed::runtime::hil::HilSetup::new(
                     iface,
                     a.bridge_config.as_deref(),
                     None,
@@ -94,7 +94,8 @@ pub fn cmd_run(a: RunArgs) -> Result<bool> {
         // HIL runs on the wall clock; a unit must not wait longer than a tick for a silent neighbour.
         let barrier = if setup.is_some() { r.plant.ts.min(10.0) } else { 10.0 };
         let opts = net_options(&a.team, barrier, 30.0, false, setup.is_some())?;
-        let run = runtime()?.block_on(auv_testbed::net::embedded::run_with(&r, &opts, setup.as_ref(), level))?;
+        let run =
+            runtime()?.block_on(auv_testbed::runtime::net::embedded::run_with(&r, &opts, setup.as_ref(), level))?;
         let mut out = run.out;
         out.network = Some(run.stats);
         out.hil = setup.is_some().then_some(run.hardware);

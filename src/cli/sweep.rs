@@ -1,9 +1,9 @@
-//! `auvtb sweep`: a grid of in-process runs (see `auv_testbed::sweep`).
+//! `auvtb sweep`: a grid of in-process runs (see `auv_testbed::experiments::sweep`).
 
 use anyhow::anyhow;
 use auv_agents::SchemeKind;
-use auv_testbed::sweep::exec::{self, Plan};
-use auv_testbed::sweep::{Axis, Grid, Row, Shard, format_seeds, parse_seeds};
+use auv_testbed::experiments::sweep::exec::{self, Plan};
+use auv_testbed::experiments::sweep::{Axis, Grid, Row, Shard, format_seeds, parse_seeds};
 use std::path::PathBuf;
 
 /// `auvtb sweep` arguments.

@@ -89,7 +89,7 @@ pub struct TeamsArgs {
 
 /// `auvtb teams`.
 pub fn cmd_teams(a: TeamsArgs) -> anyhow::Result<bool> {
-    use auv_testbed::teams::{Property, TeamOptions, judged_schemes, suite};
+    use auv_testbed::experiments::teams::{Property, TeamOptions, judged_schemes, suite};
     if !(2..=20).contains(&a.min_vehicles) || !(a.min_vehicles..=20).contains(&a.max_vehicles) {
         anyhow::bail!("--min-vehicles and --max-vehicles must satisfy 2 ≤ min ≤ max ≤ 20");
     }
@@ -171,10 +171,11 @@ pub fn cmd_teams(a: TeamsArgs) -> anyhow::Result<bool> {
             "t_d max [s]"
         );
         for s in &schemes {
-            let mine: Vec<(&auv_testbed::teams::TeamResult, &auv_testbed::teams::Outcome)> = results
-                .iter()
-                .flat_map(|r| r.outcomes.iter().filter(|o| o.scheme == *s).map(move |o| (r, o)))
-                .collect();
+            let mine: Vec<(&auv_testbed::experiments::teams::TeamResult, &auv_testbed::experiments::teams::Outcome)> =
+                results
+                    .iter()
+                    .flat_map(|r| r.outcomes.iter().filter(|o| o.scheme == *s).map(move |o| (r, o)))
+                    .collect();
             let alarms: usize = mine.iter().map(|(_, o)| o.false_alarms).sum();
             let faulty = mine.iter().filter(|(r, _)| r.team.faulty).count();
             let delays: Vec<f64> = mine.iter().filter_map(|(_, o)| o.detection_delay).collect();
@@ -198,7 +199,7 @@ pub fn cmd_teams(a: TeamsArgs) -> anyhow::Result<bool> {
         std::fs::create_dir_all(dir).map_err(|e| anyhow::anyhow!("cannot create {}: {e}", dir.display()))?;
         for r in results.iter().filter(|r| !r.violations.is_empty()) {
             let path = dir.join(format!("team-{}.toml", r.team.seed));
-            auv_testbed::atomic::write_atomic(&path, r.team.toml.as_bytes())
+            auv_testbed::results::atomic::write_atomic(&path, r.team.toml.as_bytes())
                 .map_err(|e| anyhow::anyhow!("cannot write {}: {e}", path.display()))?;
         }
     }
@@ -222,7 +223,7 @@ pub fn cmd_teams(a: TeamsArgs) -> anyhow::Result<bool> {
                 ));
             }
         }
-        auv_testbed::atomic::write_atomic(path, text.as_bytes())
+        auv_testbed::results::atomic::write_atomic(path, text.as_bytes())
             .map_err(|e| anyhow::anyhow!("cannot write {}: {e}", path.display()))?;
     }
     Ok(all.is_empty())

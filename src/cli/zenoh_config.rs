@@ -1,7 +1,7 @@
-//! `auvtb zenoh-config field`: writes a team's field kit (see `auv_testbed::net::field_kit`).
+//! `auvtb zenoh-config field`: writes a team's field kit (see `auv_testbed::runtime::net::field_kit`).
 
 use anyhow::{Context, Result, anyhow};
-use auv_testbed::net::field_kit::{self, FieldSpec, Passwords};
+use auv_testbed::runtime::net::field_kit::{self, FieldSpec, Passwords};
 use std::path::{Path, PathBuf};
 
 /// What `auvtb zenoh-config` writes.

@@ -5,7 +5,7 @@
 pub const MEASUREMENT: u16 = 1;
 /// [`super::CommandMsg`].
 pub const COMMAND: u16 = 2;
-/// The runtime's modem transmission, `TxMsg` of the launcher (`src/net/messages.rs`).
+/// The runtime's modem transmission, `TxMsg` of the launcher (`src/runtime/net/messages.rs`).
 pub const TX: u16 = 3;
 /// [`super::ClockMsg`].
 pub const CLOCK: u16 = 4;
@@ -15,9 +15,9 @@ pub const TRUTH: u16 = 5;
 pub const THRUST: u16 = 9;
 /// [`super::SummaryAckMsg`].
 pub const SUMMARY_ACK: u16 = 10;
-/// A unit's end-of-run `SummaryMsg` (`src/net/messages.rs`): its statistics as one `UnitStats`.
+/// A unit's end-of-run `SummaryMsg` (`src/runtime/net/messages.rs`): its statistics as one `UnitStats`.
 pub const SUMMARY: u16 = 12;
-/// The channel's delivery bundle for one receiver, `RxMsg` of the launcher (`src/net/messages.rs`).
+/// The channel's delivery bundle for one receiver, `RxMsg` of the launcher (`src/runtime/net/messages.rs`).
 pub const RX: u16 = 13;
 /// The channel's per-packet outcomes of a step, `LinkEventsMsg` of the launcher.
 pub const LINK_EVENTS: u16 = 14;

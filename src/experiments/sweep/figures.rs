@@ -246,7 +246,7 @@ pub fn write_all(out: &Path, grid: &Grid, rows: &[Row]) -> Result<Vec<PathBuf>, 
             let svg = draw(grid, a, desc, &lines)?;
             let name = format!("{metric}-vs-{}.svg", axis.key.replace(['.', '/'], "_"));
             let path = dir.join(&name);
-            crate::atomic::write_atomic(&path, svg.as_bytes())
+            crate::results::atomic::write_atomic(&path, svg.as_bytes())
                 .map_err(|source| FigureError::Io { path: path.clone(), source })?;
             html.push_str(&format!("<img src=\"plots/{name}\" alt=\"{desc} against {}\">\n", escape(&axis.key)));
             files.push(path);
@@ -267,7 +267,7 @@ pub fn write_all(out: &Path, grid: &Grid, rows: &[Row]) -> Result<Vec<PathBuf>, 
     }
     html.push_str("</table>\n</body></html>\n");
     let page = out.join("index.html");
-    crate::atomic::write_atomic(&page, html.as_bytes())
+    crate::results::atomic::write_atomic(&page, html.as_bytes())
         .map_err(|source| FigureError::Io { path: page.clone(), source })?;
     files.push(page);
     Ok(files)

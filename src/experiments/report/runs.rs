@@ -38,7 +38,7 @@ pub struct RunSummary {
     /// Whether the FDI was the estimated one (`[fdi] mode = "estimated"`).
     pub estimated: bool,
     /// Each fault with the FDI's measured detection delay and estimate.
-    pub faults: Vec<crate::teams::FaultDetection>,
+    pub faults: Vec<crate::experiments::teams::FaultDetection>,
 }
 
 impl RunSummary {
@@ -161,7 +161,7 @@ pub fn run_key(key: &RunKey) -> Result<RunSummary, ReportError> {
     };
     match runner::run(&r) {
         Ok(out) => {
-            s.faults = crate::teams::fault_detections(&r, &out);
+            s.faults = crate::experiments::teams::fault_detections(&r, &out);
             s.predicted_cost = predicted_post_fault_cost(&out);
             s.status = match &out.failure {
                 Some(e) => RunStatus::Diverged(e.to_string()),

@@ -3,7 +3,7 @@
 //! `auvtb replay --check`).
 
 use super::{RecordError, RecordLevel, SCENARIO_METADATA, ScenarioRecord};
-use crate::net::messages::LinkEventsMsg;
+use crate::runtime::net::messages::LinkEventsMsg;
 use anyhow::{Result, anyhow};
 use auv_plant::wire::TeamId;
 use auv_plant::wire::keys::Key;
@@ -216,9 +216,12 @@ pub async fn check(rec: &Recording) -> Result<CheckReport> {
             "the recording is of a HIL run (it holds bridge thrust and CAN traffic): it ran in real time against its ECUs and no re-run can match it byte for byte; --check takes recordings of lockstep runs"
         ));
     }
-    let opts =
-        crate::net::NetOptions { team, barrier_timeout: std::time::Duration::from_secs(10), ..Default::default() };
-    let run = crate::net::embedded::run_with(&r, &opts, None, rec.scenario.level).await?;
+    let opts = crate::runtime::net::NetOptions {
+        team,
+        barrier_timeout: std::time::Duration::from_secs(10),
+        ..Default::default()
+    };
+    let run = crate::runtime::net::embedded::run_with(&r, &opts, None, rec.scenario.level).await?;
     let bytes = run.recording.ok_or_else(|| anyhow!("the re-run made no recording (see the warning above)"))?;
     let rerun = read(&bytes).map_err(|e| anyhow!("the re-run's recording: {e}"))?;
     Ok(compare(rec, &rerun))
@@ -243,7 +246,7 @@ pub async fn publish(session: &zenoh::Session, rec: &Recording, speed: f64) -> R
             let at = std::time::Duration::from_secs_f64((m.log_time - t0) as f64 * 1e-9 / speed);
             tokio::time::sleep_until(start + at).await;
         }
-        crate::net::put_lockstep(session, m.topic.clone(), m.data.clone()).await?;
+        crate::runtime::net::put_lockstep(session, m.topic.clone(), m.data.clone()).await?;
         sent += 1;
     }
     Ok(sent)

@@ -43,7 +43,7 @@ fn own_rules(spec: &FieldSpec, unit: Unit) -> Vec<Rule> {
         Unit::Central => vec![publish(id, vec![keys::role_any(t, Role::Central), keys::alive(t, Role::Central, 0)])],
         // The recorder publishes nothing; its probe query waits out its router's processing of its
         // subscription (`record::live::confirm`).
-        Unit::Recorder => vec![query("recorder-query".into(), vec![crate::record::live::probe(t)])],
+        Unit::Recorder => vec![query("recorder-query".into(), vec![crate::runtime::record::live::probe(t)])],
         // A vehicle's agent and its CAN bridge (HIL), under the vehicle's credentials.
         Unit::Vehicle(v) => vec![publish(
             id,

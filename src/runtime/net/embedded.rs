@@ -5,8 +5,8 @@ use super::plant_server::{NetStats, serve};
 use super::unit::run_unit;
 use super::{NetOptions, apply_defaults, open};
 use crate::config::Resolved;
-use crate::record::RecordLevel;
 use crate::runner::{RunOutput, UnitDriver};
+use crate::runtime::record::RecordLevel;
 use anyhow::{Result, anyhow};
 
 fn free_port() -> Result<u16> {
@@ -40,7 +40,7 @@ pub struct EmbeddedRun {
     /// The plant's network statistics.
     pub stats: NetStats,
     /// HIL: every vehicle's hardware report.
-    pub hardware: Vec<crate::hil::HilVehicleReport>,
+    pub hardware: Vec<crate::runtime::hil::HilVehicleReport>,
     /// The MCAP recording of the run's traffic (unless the level is off).
     pub recording: Option<Vec<u8>>,
 }
@@ -48,18 +48,18 @@ pub struct EmbeddedRun {
 /// As [`run`]; with `hil`, also every vehicle's bridge and simulated ECUs on its CAN interface (the
 /// scenario's faults injected into the ECUs), and `opts.hil` should be set so that plant and units use the
 /// hardware's feedback. `record` chooses what of the traffic the plant's session records
-/// ([`crate::record`]).
+/// ([`crate::runtime::record`]).
 pub async fn run_with(
     r: &Resolved,
     opts: &NetOptions,
-    hil: Option<&crate::hil::HilSetup>,
+    hil: Option<&crate::runtime::hil::HilSetup>,
     record: RecordLevel,
 ) -> Result<EmbeddedRun> {
     let endpoint = format!("tcp/127.0.0.1:{}", free_port()?);
     let router = open(config("router", &endpoint)?).await?;
     // The plant's session first, with the recorder on it: it is subscribed before any unit exists.
     let plant_session = open(config("client", &endpoint)?).await?;
-    let recorder = crate::record::live::start_in_memory(&plant_session, r, &opts.team, record).await?;
+    let recorder = crate::runtime::record::live::start_in_memory(&plant_session, r, &opts.team, record).await?;
     let (stop_tx, stop_rx) = tokio::sync::watch::channel(false);
     let mut hardware = Vec::new();
     if let Some(setup) = hil {
@@ -73,11 +73,11 @@ pub async fn run_with(
             }
         }
         let setup = std::sync::Arc::new(setup.clone());
-        let faults = crate::hil::ecu_faults(&r.faults)?;
+        let faults = crate::runtime::hil::ecu_faults(&r.faults)?;
         for (i, id) in r.ids.iter().enumerate() {
             let session = open(config("client", &endpoint)?).await?;
             let mine: Vec<_> = faults.iter().filter(|(v, _, _)| *v == i).map(|(_, t, f)| (*t, *f)).collect();
-            let task = tokio::spawn(crate::hil::vehicle_hardware(
+            let task = tokio::spawn(crate::runtime::hil::vehicle_hardware(
                 session,
                 opts.team.clone(),
                 *id,

@@ -74,7 +74,7 @@ fn io(path: &Path) -> impl Fn(std::io::Error) -> ExecError + '_ {
 }
 
 fn write(path: &Path, bytes: &[u8]) -> Result<(), ExecError> {
-    crate::atomic::write_atomic(path, bytes).map_err(io(path))
+    crate::results::atomic::write_atomic(path, bytes).map_err(io(path))
 }
 
 /// The text of a link profile: a built-in one by name, else the file.
@@ -139,8 +139,8 @@ pub fn run_point(p: &Prepared) -> Row {
     let formulation = resolved.as_ref().map(|r| r.design.control.formulation_report().label).unwrap_or_default();
     let out = resolved.as_ref().map_err(Clone::clone).and_then(|r| crate::runner::run(r).map_err(|e| e.to_string()));
     let fdi = match (&resolved, &out) {
-        (Ok(r), Ok(o)) => crate::teams::fdi_outcome(r, o),
-        _ => crate::teams::FdiOutcome::default(),
+        (Ok(r), Ok(o)) => crate::experiments::teams::fdi_outcome(r, o),
+        _ => crate::experiments::teams::FdiOutcome::default(),
     };
     row_of(&p.point, &formulation, out.as_ref().map_err(Clone::clone), fdi)
 }

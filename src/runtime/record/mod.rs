@@ -3,7 +3,7 @@
 //! Every message on `auvtb/<team>/**` goes on a channel named by its key, as the exact bytes sent
 //! (message encoding `cbor`, self-describing, no schema): measurements, commands, shares as transmitted,
 //! the clock, ground truth, summaries and their acknowledgements. A lockstep unit repeats its last message
-//! while it waits ([`crate::net::RESEND_EVERY`]); a repeat is the same bytes on the same key and is recorded
+//! while it waits ([`crate::runtime::net::RESEND_EVERY`]); a repeat is the same bytes on the same key and is recorded
 //! once (the count of repeats dropped is in the `recording` metadata). A message's log time is its header's
 //! simulation time t = k·T_s, so a recording's timeline is the scenario's, identical from run to run; its
 //! publish time is the wall clock when it was received.

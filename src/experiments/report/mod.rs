@@ -7,11 +7,11 @@
 //! the worst in every ordering), saying so in the deciding numbers.
 
 use crate::config::{Resolved, Scenario};
-use crate::output::{self, OutputError};
+use crate::results::output::{self, OutputError};
+use crate::results::thesis::{self, Measure, ThesisTable};
+use crate::results::thesis::{LOE5, LOE20, LOE40, LOE40_TD2, LOE40_TD6, MULTI_24, MULTI_245, NOMINAL};
 use crate::runner::{self, RunOutput};
 use crate::stats::RunStats;
-use crate::thesis::{self, Measure, ThesisTable};
-use crate::thesis::{LOE5, LOE20, LOE40, LOE40_TD2, LOE40_TD6, MULTI_24, MULTI_245, NOMINAL};
 use auv_agents::SchemeKind;
 use auv_agents::controller::Controller;
 use auv_agents::fdi::{ErrorModel, FaultEstimate};
@@ -39,15 +39,15 @@ pub use sweep::*;
 
 /// The thesis scenario files, embedded so that the report runs from any directory.
 pub const THESIS_CONFIGS: &[(&str, &str)] = &[
-    ("ch3-nominal.toml", include_str!("../../configs/thesis/ch3-nominal.toml")),
-    ("ch3-single-leader.toml", include_str!("../../configs/thesis/ch3-single-leader.toml")),
-    ("ch4-loe5-norecovery.toml", include_str!("../../configs/thesis/ch4-loe5-norecovery.toml")),
-    ("ch4-loe20-fdi20.toml", include_str!("../../configs/thesis/ch4-loe20-fdi20.toml")),
-    ("ch4-loe40-fdi7.toml", include_str!("../../configs/thesis/ch4-loe40-fdi7.toml")),
-    ("ch4-loe40-fdi7-td2.toml", include_str!("../../configs/thesis/ch4-loe40-fdi7-td2.toml")),
-    ("ch4-loe40-fdi7-td6.toml", include_str!("../../configs/thesis/ch4-loe40-fdi7-td6.toml")),
-    ("ch4-multi-2-4.toml", include_str!("../../configs/thesis/ch4-multi-2-4.toml")),
-    ("ch4-multi-2-4-5.toml", include_str!("../../configs/thesis/ch4-multi-2-4-5.toml")),
+    ("ch3-nominal.toml", include_str!("../../../configs/thesis/ch3-nominal.toml")),
+    ("ch3-single-leader.toml", include_str!("../../../configs/thesis/ch3-single-leader.toml")),
+    ("ch4-loe5-norecovery.toml", include_str!("../../../configs/thesis/ch4-loe5-norecovery.toml")),
+    ("ch4-loe20-fdi20.toml", include_str!("../../../configs/thesis/ch4-loe20-fdi20.toml")),
+    ("ch4-loe40-fdi7.toml", include_str!("../../../configs/thesis/ch4-loe40-fdi7.toml")),
+    ("ch4-loe40-fdi7-td2.toml", include_str!("../../../configs/thesis/ch4-loe40-fdi7-td2.toml")),
+    ("ch4-loe40-fdi7-td6.toml", include_str!("../../../configs/thesis/ch4-loe40-fdi7-td6.toml")),
+    ("ch4-multi-2-4.toml", include_str!("../../../configs/thesis/ch4-multi-2-4.toml")),
+    ("ch4-multi-2-4-5.toml", include_str!("../../../configs/thesis/ch4-multi-2-4-5.toml")),
 ];
 
 /// The chapter-3 scenario with a single leader (g = [1, 0, 0, 0, 0]): the partially pinned team of the
@@ -291,7 +291,7 @@ fn table_keys(plant: PlantModel, formulation: Formulation) -> Result<Vec<RunKey>
         }
     }
     for scheme in SchemeKind::ALL {
-        for config in [crate::thesis::NOMINAL, SINGLE_LEADER] {
+        for config in [crate::results::thesis::NOMINAL, SINGLE_LEADER] {
             push(RunKey { config, scheme: *scheme, plant, fdi_error: None, formulation, estimated: false });
         }
     }
@@ -322,7 +322,7 @@ pub struct EstimatedColumn {
     /// The emulated FDI's delay t_d [s] (the scenario's `fdi.delay`).
     pub emulated_delay: f64,
     /// Each fault: measured t_d and estimate.
-    pub faults: Vec<crate::teams::FaultDetection>,
+    pub faults: Vec<crate::experiments::teams::FaultDetection>,
 }
 
 fn estimated_columns(t: &ThesisTable, plant: PlantModel, runs: &Runs) -> Vec<EstimatedColumn> {
@@ -432,7 +432,7 @@ fn single_leader_table(plant: PlantModel, formulation: Formulation, runs: &Runs)
     let rows = SchemeKind::ALL
         .iter()
         .map(|s| {
-            let all_pinned = pair(crate::thesis::NOMINAL, *s);
+            let all_pinned = pair(crate::results::thesis::NOMINAL, *s);
             let single_leader = pair(SINGLE_LEADER, *s);
             let ratio = match (all_pinned[0], single_leader[0]) {
                 (Some(a), Some(b)) if a > 0.0 => Some(b / a),

@@ -412,13 +412,13 @@ pub struct Row {
 /// `formulation` is the label of the formulation that ran (`FormulationReport::label`; empty when the
 /// scenario did not resolve).
 ///
-/// `fdi` is the run's FDI judged against its faults ([`crate::teams::fdi_outcome`]): decisions, false
+/// `fdi` is the run's FDI judged against its faults ([`crate::experiments::teams::fdi_outcome`]): decisions, false
 /// alarms, the detection delay t_d and the estimation error Γ̂ − Γ of its first detected fault.
 pub fn row_of(
     point: &Point,
     formulation: &str,
     out: Result<&auv_lockstep::runner::RunOutput, String>,
-    fdi: crate::teams::FdiOutcome,
+    fdi: crate::experiments::teams::FdiOutcome,
 ) -> Row {
     let f = |x: f64| format!("{x}");
     let opt = |x: Option<f64>| x.map(f).unwrap_or_default();
@@ -435,7 +435,7 @@ pub fn row_of(
             // unit has no measurement before the first uplink arrives, for example): the run completed, and
             // the error column says what happened first.
             let status = if o.failure.is_some() { "diverged" } else { "completed" };
-            let final_error = crate::teams::final_error(o);
+            let final_error = crate::experiments::teams::final_error(o);
             let m = o.metrics.as_ref();
             let l = o.links.as_ref().map(|l| &l.totals);
             let error = match (&o.failure, &o.first_control_error) {

@@ -284,7 +284,7 @@ fn ticks_are_written_to_the_grid_precision() {
 /// formation and the starting positions; the point resolves as `auvtb sweep` resolves it.
 #[test]
 fn physics_and_spacing_axes_reach_the_resolved_run() {
-    let text = include_str!("../../configs/experiments/links-spacing.toml");
+    let text = include_str!("../../../configs/experiments/links-spacing.toml");
     let base: toml::Table = toml::from_str(text).unwrap();
     let g = grid(
         &[

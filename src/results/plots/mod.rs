@@ -383,7 +383,8 @@ fn draw(
 }
 
 fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), PlotError> {
-    crate::atomic::write_atomic(path, bytes).map_err(|source| PlotError::Io { path: path.to_path_buf(), source })
+    crate::results::atomic::write_atomic(path, bytes)
+        .map_err(|source| PlotError::Io { path: path.to_path_buf(), source })
 }
 
 #[cfg(test)]

@@ -4,13 +4,13 @@
 //! - `metrics.json`: scenario, scheme, formulation, status, the Table 3.5 measures, run statistics, thesis values;
 //! - `trajectories.csv`: one row per (step, vehicle): truth, reference, command — deterministic text;
 //! - `report.md`: the metric table, with the thesis's numbers beside it where the scenario has them;
-//! - `*.svg`: the thesis's figure set (see [`crate::plots`]);
+//! - `*.svg`: the thesis's figure set (see [`crate::results::plots`]);
 //! - `links.svg`: the link timeline, from the recording's link events ([`write_link_timeline`]).
 
 use crate::config::Resolved;
+use crate::results::thesis::{self, ThesisColumn};
 use crate::runner::RunOutput;
 use crate::stats::RunStats;
-use crate::thesis::{self, ThesisColumn};
 use auv_plant::metrics::Metrics;
 use serde::Serialize;
 use std::fmt::Write as _;
@@ -29,15 +29,16 @@ pub enum OutputError {
     },
     /// Plot failure.
     #[error(transparent)]
-    Plot(#[from] crate::plots::PlotError),
+    Plot(#[from] crate::results::plots::PlotError),
     /// The recording could not be read back (for the link timeline).
     #[error("reading the recording back: {0}")]
-    Record(#[from] crate::record::RecordError),
+    Record(#[from] crate::runtime::record::RecordError),
 }
 
-/// Writes `bytes` to `path` atomically ([`crate::atomic::write_atomic`]).
+/// Writes `bytes` to `path` atomically ([`crate::results::atomic::write_atomic`]).
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), OutputError> {
-    crate::atomic::write_atomic(path, bytes).map_err(|source| OutputError::Io { path: path.to_path_buf(), source })
+    crate::results::atomic::write_atomic(path, bytes)
+        .map_err(|source| OutputError::Io { path: path.to_path_buf(), source })
 }
 
 /// The metrics.json document.
@@ -68,12 +69,12 @@ pub struct MetricsDoc<'a> {
     /// "zenoh" (embedded or distributed) or "in-process-direct".
     pub transport: &'static str,
     /// Network figures of a Zenoh run.
-    pub network: Option<&'a crate::net::plant_server::NetStats>,
+    pub network: Option<&'a crate::runtime::net::plant_server::NetStats>,
     /// Acoustic link figures: per directed link offered / delivered / dropped by reason, bytes on air.
     pub links: Option<&'a crate::links::LinkReport>,
     /// Hardware in the loop: each vehicle's bridge and ECUs.
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub hil: Option<&'a Vec<crate::hil::HilVehicleReport>>,
+    pub hil: Option<&'a Vec<crate::runtime::hil::HilVehicleReport>>,
 }
 
 /// The thesis's column for a run in JSON (`null` where the thesis prints "—" or nothing).
@@ -369,7 +370,7 @@ pub fn write_all(dir: &Path, r: &Resolved, out: &RunOutput) -> Result<Vec<PathBu
     }
     let labels: Vec<String> = out.ids.iter().map(|id| vehicle_label(*id)).collect();
     if out.recording.samples.len() >= 2 {
-        written.extend(crate::plots::write_figures(&out.recording, &labels, dir)?);
+        written.extend(crate::results::plots::write_figures(&out.recording, &labels, dir)?);
     }
     Ok(written)
 }
@@ -388,9 +389,11 @@ pub fn write_link_timeline(
     out: &RunOutput,
     mcap: &[u8],
 ) -> Result<Option<PathBuf>, OutputError> {
-    use crate::plots::links::{StepEvents, write_links};
-    let steps: Vec<StepEvents> =
-        crate::record::replay::link_events(mcap)?.into_iter().map(|(k, events)| StepEvents { k, events }).collect();
+    use crate::results::plots::links::{StepEvents, write_links};
+    let steps: Vec<StepEvents> = crate::runtime::record::replay::link_events(mcap)?
+        .into_iter()
+        .map(|(k, events)| StepEvents { k, events })
+        .collect();
     if steps.is_empty() {
         return Ok(None);
     }

@@ -2,7 +2,7 @@
 
 use super::*;
 use crate::links::PacketDrop;
-use crate::net::messages::DeliveryEvent;
+use crate::runtime::net::messages::DeliveryEvent;
 use auv_plant::VehicleId;
 
 const TS: f64 = 0.2;

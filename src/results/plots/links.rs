@@ -21,7 +21,7 @@ use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 
 use super::{DrawResult, PlotError, colour, extent, time_range, value_range, write_atomic};
-use crate::net::messages::LinkEventsMsg;
+use crate::runtime::net::messages::LinkEventsMsg;
 
 /// The link timeline's file name.
 pub const LINKS_FILE: &str = "links.svg";
