@@ -43,6 +43,7 @@ leftovers() {
 }
 reap() {
   local rc=$? pids
+  phase_table
   # Collected in this shell: an external command in the pipeline would carry the mark and be named.
   mapfile -t pids < <(leftovers)
   if [ "${#pids[@]}" -gt 0 ]; then
@@ -57,8 +58,28 @@ reap() {
 }
 trap reap EXIT
 
+# Each phase's wall time, printed as it ends and again as a table at the end (the README quotes them).
+PHASES=()
+T_RUN=$(date +%s)
+phase() {
+  local name=$1 t0 rc
+  shift
+  t0=$(date +%s)
+  "$@" || rc=$?
+  PHASES+=("$(printf '%-34s %5d s' "$name" $(($(date +%s) - t0)))")
+  echo "run-all: phase \"$name\": $(($(date +%s) - t0)) s"
+  return "${rc:-0}"
+}
+phase_table() {
+  [ "${#PHASES[@]}" -gt 0 ] || return 0
+  echo "run-all: phase times (wall)"
+  printf '  %s\n' "${PHASES[@]}"
+  printf '  %-34s %5d s\n' "total" $(($(date +%s) - T_RUN))
+}
+
 echo "== cargo test --workspace (target dir $CARGO_TARGET_DIR)"
-cargo test --workspace --locked
+phase "build (cargo test --no-run)" cargo test --workspace --locked --no-run
+phase "cargo test --workspace" cargo test --workspace --locked
 # ---- The book (docs/, mdBook) -------------------------------------------------------------------------------
 # tests/book.rs (in the cargo test above) checks its links offline, its config reference against the config
 # types and runs its walk-through; here it is built and its Rust blocks are tested. mdBook is pinned and built
@@ -67,14 +88,14 @@ cargo test --workspace --locked
 MDBOOK_VERSION=0.5.4
 if [ "$(mdbook --version 2>/dev/null)" != "mdbook v$MDBOOK_VERSION" ]; then
     echo "== installing mdbook $MDBOOK_VERSION (crates.io)"
-    env -u CARGO_TARGET_DIR cargo install mdbook --locked --version "$MDBOOK_VERSION" --no-default-features --features search
+    phase "install mdbook" env -u CARGO_TARGET_DIR cargo install mdbook --locked --version "$MDBOOK_VERSION" \
+        --no-default-features --features search
 fi
 echo "== mdbook build docs && mdbook test docs"
-mdbook build docs --dest-dir "$CARGO_TARGET_DIR/book"
-mdbook test docs
+phase "mdbook build + test" sh -c 'mdbook build docs --dest-dir "$CARGO_TARGET_DIR/book" && mdbook test docs'
 # ------------------------------------------------------------------------------------------------------------
 # The CAN bus suite on vcan: directly where the host has vcan, otherwise in a QEMU guest (tests/vcan/).
 if [ -x tests/vcan/run-in-qemu.sh ]; then
     echo "== CAN bus suite on vcan"
-    tests/vcan/run-in-qemu.sh
+    phase "CAN suite (vcan, QEMU guest)" tests/vcan/run-in-qemu.sh
 fi

@@ -25,8 +25,11 @@ t0=$(date +%s)
 say() { echo "== vcan: $*"; }
 die() { echo "vcan: error: $*" >&2; exit 1; }
 
+# Built with the workspace's feature set (`--workspace`, as `cargo test --workspace` builds): a `-p auv-bridge`
+# build unifies features differently, rebuilds shared dependencies, and the next workspace build rebuilds
+# them back.
 say "building the vcan test binary"
-json=$(cargo test -p auv-bridge --test vcan --no-run --locked --message-format=json)
+json=$(cargo test --workspace --test vcan --no-run --locked --message-format=json)
 bin=$(printf '%s\n' "$json" | grep '"reason":"compiler-artifact"' | grep '"name":"vcan"' |
     sed -n 's/.*"executable":"\([^"]*\)".*/\1/p' | tail -n 1)
 [ -n "$bin" ] && [ -x "$bin" ] || die "cannot find the vcan test executable in cargo's output"
@@ -36,6 +39,9 @@ json=$(cargo test --workspace --test hil --no-run --locked --message-format=json
 hil_bin=$(printf '%s\n' "$json" | grep '"reason":"compiler-artifact"' | grep '"name":"hil"' |
     sed -n 's/.*"executable":"\([^"]*\)".*/\1/p' | tail -n 1)
 [ -n "$hil_bin" ] && [ -x "$hil_bin" ] || die "cannot find the hil test executable in cargo's output"
+# The guest's `auvtb` is the release build: the dev-profile binary (its root crate unoptimised) was tried and
+# failed the real-time HIL runs under TCG on a loaded host (118 deadline misses in 200 steps, J_x 640 vs 2.5),
+# where the release binary holds the schedule.
 cargo build --release --locked --bin auvtb
 auvtb_bin="$CARGO_TARGET_DIR/release/auvtb"
 [ -x "$auvtb_bin" ] || die "no release auvtb at $auvtb_bin"
