@@ -246,7 +246,11 @@ fn a_total_link_outage_is_survived_and_the_formation_recovers() {
         assert!(*b <= a + 0.05, "vehicle {}: final error {b:.3} m after the outage vs {a:.3} m without", i + 1);
     }
     let (jb, jc) = (base["metrics"]["j_x"].as_f64().unwrap(), cut["metrics"]["j_x"].as_f64().unwrap());
-    assert!(jc < 3.0 * jb, "J_x {jc} with the outage vs {jb} without");
+    // Measured 2.459 without and 2.597 with the outage (+5.6 %): the agents ride through 10 s blind on their
+    // last shares and the offset-free observer. A quarter more is the bound; the outage must cost something
+    // (an outage that never reached the controllers would leave J_x unchanged to the digit).
+    assert!(jc <= 1.25 * jb, "J_x {jc} with the outage vs {jb} without (measured +5.6 %, bound +25 %)");
+    assert!(jc > jb, "J_x {jc} with a 10 s outage is not above {jb} without: the outage reached no controller");
 }
 
 /// Each vehicle's final position error ‖p − p_ref‖ from trajectories.csv (the last step's rows).
