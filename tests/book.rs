@@ -4,22 +4,16 @@
 
 #[path = "book/checks.rs"]
 mod checks;
+mod common;
 #[path = "book/library.rs"]
 mod library;
 #[path = "book/markdown.rs"]
 mod markdown;
 
+use common::{bin, read, repo, scratch};
 use markdown::{Page, broken_links, parse};
 use std::path::{Path, PathBuf};
 use std::process::Command;
-
-fn repo() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
-
-fn read(path: &Path) -> String {
-    std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
-}
 
 /// The book's own pages: every .md under docs/ but the built book.
 fn book_pages() -> Vec<PathBuf> {
@@ -80,8 +74,7 @@ fn every_link_of_the_readme_and_the_book_resolves() {
 
 #[test]
 fn the_link_check_finds_a_broken_link_and_a_missing_anchor() {
-    let d = std::env::temp_dir().join(format!("auvtb-book-links-{}", std::process::id()));
-    std::fs::create_dir_all(&d).unwrap();
+    let d = scratch("book-links");
     std::fs::write(d.join("a.md"), "# A page\n\n## Second part\n").unwrap();
     let page = parse(
         "see [a](a.md), [its part](a.md#second-part), [gone](b.md), [no such part](a.md#third), \
@@ -132,11 +125,9 @@ fn every_table_of_measured_figures_says_its_command_and_date() {
 #[test]
 fn the_walk_through_runs_as_written() {
     let page = parse(&read(&repo().join("docs/your-team.md")));
-    let d = std::env::temp_dir().join(format!("auvtb-book-walk-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
+    let d = scratch("book-walk");
     std::os::unix::fs::symlink(repo().join("configs"), d.join("configs")).unwrap();
-    let bin_dir = Path::new(env!("CARGO_BIN_EXE_auvtb")).parent().unwrap().to_path_buf();
+    let bin_dir = Path::new(bin()).parent().unwrap().to_path_buf();
     let path = format!("{}:{}", bin_dir.display(), std::env::var("PATH").unwrap_or_default());
     let (mut files, mut runs) = (0, 0);
     for b in &page.blocks {

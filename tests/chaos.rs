@@ -11,10 +11,6 @@ use std::time::{Duration, Instant};
 /// One chaos run at a time (each starts seven processes on two cores).
 static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
 
-fn router(endpoint: &str) -> Child {
-    Command::new(bin()).args(["router", "--listen", endpoint]).stderr(Stdio::null()).spawn().unwrap()
-}
-
 /// Agent `id`, its stderr going to `<dir>/agent<id>.err` (a file, so that warnings can never fill a pipe and
 /// block it).
 fn agent(dir: &Path, id: u32, scenario: &str, cfg: &str, barrier: &str) -> Child {
@@ -54,7 +50,7 @@ fn finite_metrics(m: &serde_json::Value) {
 /// The plant-gone grace as the book documents it: the `plant gone` row of docs/wire.md's timer table
 /// (`| plant gone (…) | 5 s, then … |`), in seconds.
 fn documented_grace() -> f64 {
-    let wire = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("docs/wire.md")).unwrap();
+    let wire = common::read_repo("docs/wire.md");
     let row = wire.lines().find(|l| l.starts_with("| plant gone")).expect("docs/wire.md has the plant-gone timer");
     let value = row.split('|').nth(2).expect("a value column").trim();
     value.split(' ').next().and_then(|v| v.parse().ok()).unwrap_or_else(|| panic!("no seconds in {row:?}"))
@@ -80,7 +76,7 @@ fn a_killed_plant_ends_every_agent_with_a_clear_error() {
     let port = free_port();
     let cfg = client_config(&d, port);
     let cfg = cfg.to_str().unwrap();
-    let _router = Guard(vec![router(&format!("tcp/127.0.0.1:{port}"))]);
+    let _router = Guard(vec![common::router(port)]);
     // A long start-up timeout, so that only the grace can end an agent within the bound below.
     let agents: Vec<Child> = (1..=5).map(|id| agent_with(&d, id, scenario, cfg, "0.1", "60")).collect();
     let plant = RealtimePlant::spawn(scenario, cfg, &d.join("o"));
@@ -129,7 +125,7 @@ fn a_paused_agent_rejoins_at_the_current_tick() {
     let port = free_port();
     let cfg = client_config(&d, port);
     let cfg = cfg.to_str().unwrap();
-    let _router = Guard(vec![router(&format!("tcp/127.0.0.1:{port}"))]);
+    let _router = Guard(vec![common::router(port)]);
     let agents = Guard((1..=5).map(|id| agent(&d, id, scenario, cfg, "0.1")).collect());
     let plant = RealtimePlant::spawn(scenario, cfg, &d.join("o"));
     plant.wait_started();
@@ -170,7 +166,7 @@ fn a_restarted_router_is_survived() {
     let cfg = client_config(&d, port);
     let cfg = cfg.to_str().unwrap();
     let endpoint = format!("tcp/127.0.0.1:{port}");
-    let mut routers = Guard(vec![router(&endpoint)]);
+    let mut routers = Guard(vec![common::router_at(&endpoint)]);
     let _agents = Guard((1..=5).map(|id| agent(&d, id, scenario, cfg, "0.1")).collect());
     let plant = RealtimePlant::spawn(scenario, cfg, &d.join("o"));
     plant.wait_started();
@@ -179,7 +175,7 @@ fn a_restarted_router_is_survived() {
     first.kill().unwrap();
     let _ = first.wait();
     std::thread::sleep(Duration::from_secs(2));
-    routers.0.push(router(&endpoint));
+    routers.0.push(common::router_at(&endpoint));
     let (status, stdout, err) = plant.finish(Duration::from_secs(90)).expect("the plant did not finish");
     assert!(status.success(), "{err}");
     let m: serde_json::Value = serde_json::from_slice(&stdout).unwrap();
@@ -206,17 +202,14 @@ fn a_restarted_router_is_survived() {
 fn a_total_link_outage_is_survived_and_the_formation_recovers() {
     let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
     let d = scratch("chaos-outage");
-    let repo = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let ideal = std::fs::read_to_string(repo.join("configs/links/ideal.toml")).unwrap();
+    let ideal = common::read_repo("configs/links/ideal.toml");
     let outage = d.join("outage.toml");
     std::fs::write(
         &outage,
         ideal.replace("name = \"ideal\"", "name = \"ideal-outage\"") + "\n[[outages]]\nstart = 10.0\nend = 20.0\n",
     )
     .unwrap();
-    let text = std::fs::read_to_string(repo.join("configs/thesis/ch3-single-leader.toml"))
-        .unwrap()
-        .replace("duration = 40.0", "duration = 50.0");
+    let text = common::read_repo("configs/thesis/ch3-single-leader.toml").replace("duration = 40.0", "duration = 50.0");
     let text =
         text.replace("window = [0.0, 40.0]", "window = [0.0, 50.0]") + "\n[control.offset_free]\nenabled = true\n";
     let scenario = d.join("single-leader-50.toml");
@@ -234,7 +227,7 @@ fn a_total_link_outage_is_survived_and_the_formation_recovers() {
         let csv = std::fs::read_to_string(d.join(name).join("trajectories.csv")).unwrap();
         (m, final_errors(&csv))
     };
-    let (base, e_base) = run(&repo.join("configs/links/ideal.toml"), "ideal");
+    let (base, e_base) = run(&common::repo().join("configs/links/ideal.toml"), "ideal");
     let (cut, e_cut) = run(&outage, "outage");
     let links = &cut["links"];
     println!("final errors: ideal {e_base:?}, outage {e_cut:?}; links {}", links["totals"]);

@@ -1,23 +1,15 @@
 //! End-to-end tests of the `auvtb` binary: the CLI contract other tools rely on.
 
+mod common;
+
 use auv_agents::SchemeKind;
 use auv_testbed::config::Scenario;
+use common::{bin, free_port, read_repo, repo, scratch};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
 fn auvtb(args: &[&str], cwd: &Path) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_auvtb")).args(args).current_dir(cwd).output().expect("auvtb runs")
-}
-
-fn scratch(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("auvtb-test-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-fn repo() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+    Command::new(bin()).args(args).current_dir(cwd).output().expect("auvtb runs")
 }
 
 /// FNV-1a, enough to compare recordings.
@@ -196,7 +188,7 @@ fn model_json_matches_an_independent_zoh() {
 #[test]
 fn broken_configs_exit_nonzero_with_one_line() {
     let d = scratch("broken");
-    let base = std::fs::read_to_string(repo().join("configs/thesis/ch3-nominal.toml")).unwrap();
+    let base = read_repo("configs/thesis/ch3-nominal.toml");
     let cases = [
         ("ts", base.replace("ts = 0.2", "ts = 0.0"), "model.ts"),
         (
@@ -558,7 +550,7 @@ fn gains_json_satisfies_the_riccati_equations() {
 #[test]
 fn a_closed_stdout_is_not_a_panic() {
     use std::io::Read;
-    let mut child = Command::new(env!("CARGO_BIN_EXE_auvtb"))
+    let mut child = Command::new(bin())
         .args(["gains", "--scheme", "game-centralized"])
         .stdout(std::process::Stdio::piped())
         .stderr(std::process::Stdio::piped())
@@ -583,9 +575,8 @@ fn a_closed_stdout_is_not_a_panic() {
 #[test]
 fn a_router_survives_a_vanished_peer_by_ignoring_sigpipe() {
     use std::io::{BufRead, BufReader};
-    let port = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
-    let mut child = Command::new(env!("CARGO_BIN_EXE_auvtb"))
-        .args(["router", "--listen", &format!("tcp/127.0.0.1:{port}")])
+    let port = free_port();
+    let mut child = common::router_command(&["--listen", &format!("tcp/127.0.0.1:{port}")])
         .env_remove("RUST_LOG")
         .stdout(std::process::Stdio::null())
         .stderr(std::process::Stdio::piped())

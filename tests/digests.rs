@@ -11,6 +11,8 @@
 //! variable cannot be left set by accident: a blessing run that changed something never passes); run again
 //! without it. A refused run (its scenario no longer resolves) is never a digest: it fails, blessed or not.
 
+mod common;
+
 use auv_agents::SchemeKind;
 use auv_plant::metrics::wrap_angle;
 use auv_testbed::config::{DEFAULT_SCENARIO, Scenario};
@@ -225,14 +227,16 @@ fn run_one(label: &str, text: &str, scheme: SchemeKind, links: Option<&str>) -> 
 fn scenarios() -> Vec<(String, String)> {
     let mut files: Vec<PathBuf> = ["configs/thesis", "configs/hil", "configs/experiments"]
         .iter()
-        .flat_map(|d| std::fs::read_dir(d).expect("configs directory").map(|e| e.expect("dir entry").path()))
+        .flat_map(|d| {
+            std::fs::read_dir(common::repo().join(d)).expect("configs directory").map(|e| e.expect("dir entry").path())
+        })
         .filter(|p| p.extension().is_some_and(|e| e == "toml"))
         .collect();
     files.sort();
     let mut out = vec![("embedded-default".to_string(), DEFAULT_SCENARIO.to_string())];
     for f in files {
         let label = f.file_stem().and_then(|s| s.to_str()).expect("file name").to_string();
-        out.push((label, std::fs::read_to_string(&f).expect("read scenario")));
+        out.push((label, common::read(&f)));
     }
     out
 }
@@ -245,7 +249,7 @@ fn trajectories_match_the_recorded_digests() {
             jobs.push((label.clone(), text.clone(), *k, None));
         }
     }
-    let single = std::fs::read_to_string("configs/thesis/ch3-single-leader.toml").expect("single-leader scenario");
+    let single = common::read_repo("configs/thesis/ch3-single-leader.toml");
     for k in SchemeKind::ALL {
         jobs.push(("ch3-single-leader".into(), single.clone(), *k, Some("evologics-s2c-im")));
     }

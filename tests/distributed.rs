@@ -111,12 +111,10 @@ fn over_a_lossy_link_too() {
          propagation = { model = \"distance\" }\nhalf_duplex = false\ncollisions = \"none\"\n[loss]\nbernoulli = 0.3\n",
     )
     .unwrap();
-    let base = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/thesis/ch3-nominal.toml"))
-        .unwrap()
-        .replace(
-            "[metrics]",
-            &format!("[links]\nprofile = {:?}\nmax_age = 1.0\n\n[metrics]", profile.to_str().unwrap()),
-        );
+    let base = common::read_repo("configs/thesis/ch3-nominal.toml").replace(
+        "[metrics]",
+        &format!("[links]\nprofile = {:?}\nmax_age = 1.0\n\n[metrics]", profile.to_str().unwrap()),
+    );
     let p = d.join("lossy.toml");
     std::fs::write(&p, base).unwrap();
     let (dist, direct, m) = distributed_vs_direct("lossy", "mpc-semi", &["--config", p.to_str().unwrap()]);
@@ -149,13 +147,7 @@ fn the_plant_names_missing_agents() {
     let port = free_port();
     let cfg = client_config(&d, port);
     let mut guard = Guard(Vec::new());
-    guard.0.push(
-        Command::new(bin())
-            .args(["router", "--listen", &format!("tcp/127.0.0.1:{port}")])
-            .stderr(Stdio::null())
-            .spawn()
-            .unwrap(),
-    );
+    guard.0.push(common::router(port));
     guard.0.push(Command::new(bin()).args(["agent", "--id", "1", "--zenoh", cfg.to_str().unwrap()]).spawn().unwrap());
     // Agent 1 must be up before the plant's 3 s start, so that only 2–5 are missing.
     wait_until_alive(&cfg, "agent", 1);
@@ -198,9 +190,9 @@ fn python_client_interoperates() {
     let cfg = cfg.to_str().unwrap();
     let endpoint = format!("tcp/127.0.0.1:{port}");
     let mut guard = Guard(Vec::new());
-    guard.0.push(Command::new(bin()).args(["router", "--listen", &endpoint]).stderr(Stdio::null()).spawn().unwrap());
+    guard.0.push(common::router_at(&endpoint));
     std::thread::sleep(std::time::Duration::from_millis(500));
-    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/interop/monitor.py");
+    let script = common::repo().join("tests/interop/monitor.py");
     let py = Command::new("python3").arg(&script).args([&endpoint, "120"]).stdout(Stdio::piped()).spawn().unwrap();
     std::thread::sleep(std::time::Duration::from_millis(1500));
     for id in 1..=5 {
@@ -329,7 +321,7 @@ fn real_time_mode_ticks_on_the_wall_clock() {
     let cfg = cfg.to_str().unwrap();
     let mut guard = Guard(Vec::new());
     let endpoint = format!("tcp/127.0.0.1:{port}");
-    guard.0.push(Command::new(bin()).args(["router", "--listen", &endpoint]).stderr(Stdio::null()).spawn().unwrap());
+    guard.0.push(common::router_at(&endpoint));
     for id in 1..=5 {
         let id = id.to_string();
         let a = ["agent", "--id", &id, "--config", scenario, "--zenoh", cfg, "--barrier-timeout", "0.1"];
@@ -409,7 +401,7 @@ fn a_killed_and_restarted_agent_is_survived_and_reported() {
     let cfg = cfg.to_str().unwrap().to_string();
     let endpoint = format!("tcp/127.0.0.1:{port}");
     let mut guard = Guard(Vec::new());
-    guard.0.push(Command::new(bin()).args(["router", "--listen", &endpoint]).stderr(Stdio::null()).spawn().unwrap());
+    guard.0.push(common::router_at(&endpoint));
     // Each agent's stderr goes to a file, shown when the rejoin fails.
     let agent = |id: &str| {
         let n = std::fs::read_dir(&d).map_or(0, |r| r.count());

@@ -2,12 +2,14 @@
 //! over the EvoLogics profile every 4 s) in process: the schemes that are meant to ride out slow, lossy
 //! links do. Each check fails with the behaviour it guards against put back (see the comments).
 
+mod common;
+
 use auv_agents::SchemeKind;
 use auv_testbed::config::{Resolved, Scenario};
 
 fn resolved(scheme: SchemeKind, set: &[(&str, &str)]) -> Resolved {
-    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/configs/experiments/links-single-leader.toml");
-    let mut t: toml::Table = toml::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
+    let mut t: toml::Table =
+        toml::from_str(&common::read_repo("configs/experiments/links-single-leader.toml")).unwrap();
     for (k, v) in set {
         auv_testbed::sweep::set_path(&mut t, k, auv_testbed::sweep::toml_value(v)).unwrap();
     }
@@ -90,7 +92,7 @@ fn centralized_schemes_fall_back_to_their_lanes_between_commands() {
 /// and the run was the lane tracker's, J_x equal to `lqr`'s to the last digit.
 #[test]
 fn vessel_commands_one_step_late_are_used() {
-    let profile = std::env::temp_dir().join(format!("auvtb-ideal-lossy-{}.toml", std::process::id()));
+    let profile = common::scratch("ideal-lossy").join("ideal-lossy.toml");
     let ideal = include_str!("../configs/links/ideal.toml");
     std::fs::write(&profile, format!("{ideal}\n[loss]\nbernoulli = 0.2\n")).unwrap();
     let path = format!("{:?}", profile.to_str().unwrap());

@@ -68,8 +68,7 @@ impl Kit {
     /// The router, its transport, TLS and ACL log into `router.log` (see [`Kit::log_tail`]).
     fn router(&self) -> Child {
         let cfg = self.installed("router.json5", "as-made", &|t| t);
-        Command::new(bin())
-            .args(["router", "--zenoh", &cfg])
+        common::router_command(&["--zenoh", &cfg])
             .env("RUST_LOG", "zenoh_transport=debug,zenoh_link_tls=debug,zenoh::net::routing::interceptor=debug")
             .stderr(std::fs::File::create(self.dir.join("router.log")).unwrap())
             .spawn()

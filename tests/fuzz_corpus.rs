@@ -1,12 +1,15 @@
 //! Replays the committed fuzz corpora (`fuzz/corpus/<target>/`) through the fuzz targets' oracles, so a
 //! stable `cargo test` exercises them without nightly or cargo-fuzz.
 
+mod common;
+
 use auv_plant::fuzzing::{replay, utf8};
 use auv_testbed::fuzzing;
+use common::{repo, scratch};
 use std::path::PathBuf;
 
 fn corpus(target: &str) -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("fuzz/corpus").join(target)
+    repo().join("fuzz/corpus").join(target)
 }
 
 #[test]
@@ -28,9 +31,7 @@ fn at_reply_corpus() {
 /// fails it, and so does a corpus without seeds.
 #[test]
 fn a_seed_that_does_not_decode_fails_the_replay() {
-    let d = std::env::temp_dir().join(format!("auvtb-fuzz-replay-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
+    let d = scratch("fuzz-replay");
     std::fs::write(d.join("seed-garbage"), b"\xff\x00 not a message").unwrap();
     let replayed = |dir: &std::path::Path| std::panic::catch_unwind(|| replay(dir, fuzzing::wire));
     assert!(replayed(&d).is_err(), "a seed that does not decode passed");
@@ -216,7 +217,7 @@ fn write_seeds() {
     }
 
     // Configs: the shipped files, and the documented bridge config.
-    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    let root = repo();
     for (target, dir) in [
         ("link_profile", "configs/links"),
         ("scenario", "configs/thesis"),

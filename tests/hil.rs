@@ -6,16 +6,10 @@
 //! a kernel with vcan and runs them with `--include-ignored` and `AUVTB_VCAN` set, vcan1..vcan5 up. `AUVTB_BIN` and `AUVTB_REPO` point at the
 //! binary and the configs where the build tree is not available (inside the QEMU guest).
 
-use std::path::PathBuf;
+mod common;
+
+use common::{bin_or_env as bin, repo_or_env as repo, scratch};
 use std::process::Command;
-
-fn bin() -> PathBuf {
-    std::env::var_os("AUVTB_BIN").map_or_else(|| PathBuf::from(env!("CARGO_BIN_EXE_auvtb")), PathBuf::from)
-}
-
-fn repo() -> PathBuf {
-    std::env::var_os("AUVTB_REPO").map_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")), PathBuf::from)
-}
 
 fn ready() -> bool {
     assert!(
@@ -46,13 +40,6 @@ fn num(v: &serde_json::Value, path: &[&str]) -> f64 {
         x = &x[*p];
     }
     x.as_f64().unwrap_or_else(|| panic!("{path:?} is not a number: {x}"))
-}
-
-fn scratch(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("auvtb-hil-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
 }
 
 /// What a HIL run's recording (`run.mcap` of its `--out`) says of its buses: every vehicle's CAN frames as

@@ -1,16 +1,13 @@
 //! `auvtb link-budget`: the sonar equation of a profile's physical layer as a field engineer reads it —
 //! the JSON fields issue 31 names, the calibrated ranges, the sea's effect, and one-line refusals (exit 2).
 
-use std::path::Path;
+mod common;
+
+use common::{bin, repo};
 use std::process::{Command, Output};
 
 fn auvtb(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_auvtb"))
-        .arg("link-budget")
-        .args(args)
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .output()
-        .expect("auvtb runs")
+    Command::new(bin()).arg("link-budget").args(args).current_dir(repo()).output().expect("auvtb runs")
 }
 
 fn json(args: &[&str]) -> serde_json::Value {
@@ -72,7 +69,7 @@ fn every_shipped_modem_reaches_per_half_at_its_documented_range_and_less_in_a_ro
         assert!(busy <= r50, "{profile}: shipping 1 → {busy} m, 0.5 → {r50} m");
     }
     // A profile file works as well as a built-in name.
-    let file = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/links/wl-m64.toml");
+    let file = repo().join("configs/links/wl-m64.toml");
     let v = json(&["--profile", file.to_str().unwrap(), "--range", "200"]);
     assert_eq!(num(&v, "frequency_khz"), 46.75);
 }

@@ -6,6 +6,8 @@
 //! and the leader observer must keep the whole property: complete, end with every vehicle within 0.1 m of its
 //! place, and have J_x within 3× of the best scheme on the team.
 
+mod common;
+
 use auv_agents::SchemeKind;
 use auv_plant::PlantModel;
 use auv_testbed::report::{Formulation, RunKey, run_key};
@@ -84,7 +86,7 @@ fn the_single_leader_team_stays_within_one_and_a_half_times_the_all_pinned_one()
     };
     // The shipped files as a user would run them with the `formulation` line taken out: the default.
     let as_user = |config: &str, scheme: SchemeKind| {
-        let text = std::fs::read_to_string(format!("configs/thesis/{config}")).unwrap();
+        let text = common::read_repo(&format!("configs/thesis/{config}"));
         let without = text.replace("formulation = \"thesis\"\n", "");
         assert_ne!(without, text, "{config} states the thesis formulation");
         let r = auv_lockstep::config::Scenario::parse(&without).unwrap().resolve(Some(scheme)).unwrap();

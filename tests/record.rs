@@ -32,7 +32,7 @@ fn pythons_mcap_reader_finds_every_channel_with_steps_times_vehicles_messages() 
         return;
     }
     let (_d, file) = recorded_run("mcap-python", 10.0, &[]);
-    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/interop/mcap_check.py");
+    let script = common::repo().join("tests/interop/mcap_check.py");
     let py = Command::new("python3").arg(&script).arg(&file).output().unwrap();
     assert!(py.status.success(), "{}", String::from_utf8_lossy(&py.stderr));
     let v: serde_json::Value = serde_json::from_slice(&py.stdout).unwrap();

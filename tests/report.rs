@@ -1,13 +1,9 @@
 //! `auvtb report thesis`: end to end on the linear plant (quick: C12's sweep is tested in the library).
 
-use std::path::PathBuf;
-use std::process::Command;
+mod common;
 
-fn scratch(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("auvtb-report-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    d
-}
+use common::{bin, fresh, read};
+use std::process::Command;
 
 /// The verdicts of `auvtb report thesis --plant linear --quick` (seeded, deterministic runs; C12's sweep is
 /// skipped; C7 is wall-clock and not pinned). A change that moves one is a change of a reproduced result: look
@@ -52,8 +48,8 @@ const ROBUST_LINEAR_QUICK_VERDICTS: [Option<&str>; 15] = [
 
 #[test]
 fn report_thesis_linear_writes_md_and_json_with_every_claim() {
-    let out = scratch("linear");
-    let o = Command::new(env!("CARGO_BIN_EXE_auvtb"))
+    let out = fresh("linear");
+    let o = Command::new(bin())
         .args(["report", "thesis", "--plant", "linear", "--quick", "--out"])
         .arg(&out)
         .output()
@@ -61,12 +57,11 @@ fn report_thesis_linear_writes_md_and_json_with_every_claim() {
     let stdout = String::from_utf8_lossy(&o.stdout);
     assert!(o.status.success(), "exit {:?}\n{stdout}\n{}", o.status, String::from_utf8_lossy(&o.stderr));
     assert!(stdout.contains("Table 4.13") && stdout.contains("C15"), "{stdout}");
-    let md = std::fs::read_to_string(out.join("report.md")).expect("report.md");
+    let md = read(&out.join("report.md"));
     for t in ["3.6", "3.7", "3.8", "4.1", "4.4", "4.10", "4.13"] {
         assert!(md.contains(&format!("### Table {t}:")), "report.md lacks Table {t}");
     }
-    let json: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).expect("report.json")).expect("json");
+    let json: serde_json::Value = serde_json::from_str(&read(&out.join("report.json"))).expect("json");
     let all_claims = json["claims"].as_array().expect("claims array");
     assert_eq!(all_claims.len(), 30, "15 claims in each of two formulations");
     let claims: Vec<&serde_json::Value> = all_claims.iter().filter(|c| c["formulation"] == "thesis").collect();
@@ -166,10 +161,7 @@ fn report_thesis_linear_writes_md_and_json_with_every_claim() {
 
 #[test]
 fn report_rejects_a_bad_plant() {
-    let o = Command::new(env!("CARGO_BIN_EXE_auvtb"))
-        .args(["report", "thesis", "--plant", "quadratic"])
-        .output()
-        .expect("auvtb runs");
+    let o = Command::new(bin()).args(["report", "thesis", "--plant", "quadratic"]).output().expect("auvtb runs");
     assert_eq!(o.status.code(), Some(2));
     assert_eq!(String::from_utf8_lossy(&o.stderr).lines().count(), 1);
 }

@@ -39,8 +39,7 @@ fn col(rows: &[Vec<String>], name: &str) -> usize {
 /// (not by the sweep): `links.share_period` in the scenario, `loss.bernoulli` in a copy of the ideal profile.
 fn run_point(d: &Path, scenario: &str, scheme: &str, seed: &str, period: &str, loss: &str) -> serde_json::Value {
     let tag = format!("{scheme}-{seed}-{period}-{loss}");
-    let repo = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let ideal = std::fs::read_to_string(repo.join("configs/links/ideal.toml")).unwrap();
+    let ideal = common::read_repo("configs/links/ideal.toml");
     let profile = d.join(format!("profile-{loss}.toml"));
     std::fs::write(&profile, format!("{ideal}\n[loss]\nbernoulli = {loss}\n")).unwrap();
     let text = std::fs::read_to_string(scenario).unwrap();

@@ -4,29 +4,17 @@
 //! `cargo bench -p auv-agents --bench mpc_step -- --warm-up-time 1 --measurement-time 3`
 
 use auv_agents::controller::{Controller, MeasuredState, Observation, Received};
-use auv_agents::formation::Formation;
-use auv_agents::graph::{FormationGraph, Topology};
-use auv_agents::scheme::{ControlConfig, SchemeKind, TeamDesign};
-use auv_plant::{Input, OperatingPoint, State, VehicleId, VehicleParams, zoh};
+use auv_agents::scheme::{SchemeKind, TeamDesign};
+use auv_agents::testing::TestTeam;
+use auv_plant::State;
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 use nalgebra::{Vector3, Vector6};
 use std::f64::consts::PI;
 use std::hint::black_box;
 
+/// n vehicles on a ring, every one pinned, on a line 2 m apart centred on the leader.
 fn design(n: usize) -> TeamDesign {
-    let ids: Vec<VehicleId> = (1..=n as i64).map(|i| VehicleId::new(i).expect("id")).collect();
-    let graph = FormationGraph::new(&ids, &Topology::Ring, &vec![1.0; n]).expect("graph");
-    let offsets = (0..n).map(|i| Vector3::new(0.0, 2.0 * i as f64 - (n as f64 - 1.0), 0.0)).collect();
-    TeamDesign {
-        graph,
-        formation: Formation::from_offsets(offsets),
-        model: zoh(&VehicleParams::default(), &OperatingPoint::default(), 0.2),
-        leader_initial: Vector6::new(0.0, 0.0, 0.0, 1.0, 0.0, 0.0),
-        leader_estimated: Vec::new(),
-        u_star: Input::new(170.0, 0.0, 0.0),
-        vehicle: VehicleParams::default(),
-        control: ControlConfig::thesis(),
-    }
+    TestTeam::thesis(n).offsets(|i| Vector3::new(0.0, 2.0 * i as f64 - (n as f64 - 1.0), 0.0)).build()
 }
 
 fn initial(n: usize) -> Vec<State> {

@@ -246,7 +246,7 @@ mod tests {
     use nalgebra::DVector;
 
     fn design() -> TeamDesign {
-        crate::game::tests::thesis_design(5, &crate::graph::Topology::Ring)
+        crate::testing::TestTeam::thesis(5).build()
     }
 
     fn from_rows(r: &Rows) -> DMatrix<f64> {

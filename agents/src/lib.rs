@@ -55,6 +55,8 @@ pub mod params;
 pub mod riccati;
 pub mod scheme;
 pub mod stats;
+#[doc(hidden)]
+pub mod testing;
 
 pub use controller::{ControlError, ControlUnit, Controller, Decision, MeasuredState, Observation, Received, Share};
 pub use design::{Formulation, TeamDesign};

@@ -201,12 +201,11 @@ impl Controller for DistributedLqr {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::graph::{FormationGraph, Topology};
+    use crate::graph::Topology;
+    use crate::testing::TestTeam;
 
     fn design(topology: &Topology, g: &[f64]) -> TeamDesign {
-        let mut d = crate::mpc::tests::thesis_design(g.len(), crate::mpc::MpcParams::default());
-        d.graph = FormationGraph::new(d.graph.ids(), topology, g).unwrap();
-        d
+        TestTeam::thesis(g.len()).topology(topology.clone()).pinning(g).build()
     }
 
     /// Independent oracle for the modal argument: the spectral radius of the assembled team matrix
@@ -215,7 +214,7 @@ mod tests {
     #[test]
     fn the_chosen_gain_stabilises_the_assembled_team() {
         let n = 12;
-        let ids: Vec<VehicleId> = (1..=n as i64).map(|i| VehicleId::new(i).unwrap()).collect();
+        let ids = crate::testing::ids(n);
         let line = Topology::Edges((0..n - 1).map(|i| [ids[i], ids[i + 1]]).collect());
         let star = Topology::Edges((1..n).map(|i| [ids[0], ids[i]]).collect());
         let mut g = vec![0.0; n];

@@ -230,27 +230,14 @@ fn as_vec(u: &Input) -> nalgebra::DVector<f64> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::formation::Formation;
-    use crate::graph::{FormationGraph, Topology};
-    use auv_plant::{OperatingPoint, VehicleParams, zoh};
+    use crate::testing::TestTeam;
     use nalgebra::{Vector3, Vector6};
 
+    /// Three vehicles on a ring, all at the leader's place, vehicle 1 pinned, offset-free tracking on.
     fn design() -> TeamDesign {
-        let ids: Vec<VehicleId> = (1..=3).map(|i| VehicleId::new(i).unwrap()).collect();
-        let vehicle = VehicleParams::default();
-        let model = zoh(&vehicle, &OperatingPoint::default(), 0.2);
         let mut control = crate::design::ControlConfig::default();
         control.offset_free.enabled = Some(true);
-        TeamDesign {
-            graph: FormationGraph::new(&ids, &Topology::Ring, &[1.0, 0.0, 0.0]).unwrap(),
-            formation: Formation::from_offsets(vec![Vector3::zeros(); 3]),
-            model,
-            leader_initial: Vector6::new(0.0, 0.0, 0.0, 1.0, 0.0, 0.0),
-            leader_estimated: Vec::new(),
-            u_star: Input::new(170.0, 0.0, 0.0),
-            vehicle,
-            control,
-        }
+        TestTeam::thesis(3).pinning(&[1.0, 0.0, 0.0]).offsets(|_| Vector3::zeros()).control(control).build()
     }
 
     /// On the linear model with a constant input disturbance and arbitrary commands, d̂ converges to d:

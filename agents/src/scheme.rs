@@ -56,7 +56,7 @@ mod tests {
 
     #[test]
     fn the_leader_observer_pins_the_unpinned_and_marks_who_estimates() {
-        let mut d = crate::mpc::tests::thesis_design(4, crate::mpc::MpcParams::default());
+        let mut d = crate::testing::TestTeam::thesis(4).build();
         d.graph = d.graph.with_leader_gains(&[0.0, 2.0, 0.0, 0.0]).unwrap();
         assert!(d.with_leader_observer(SchemeKind::MpcSemi).unwrap().is_none(), "off in the thesis formulation");
         d.control.leader_observer.enabled = Some(true);

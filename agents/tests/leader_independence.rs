@@ -17,8 +17,9 @@
 use auv_agents::controller::{Controller, Decision, MeasuredState, Observation, Received};
 use auv_agents::fdi::FaultEstimate;
 use auv_agents::scheme::ControlConfig;
-use auv_agents::{Formation, FormationGraph, SchemeKind, TeamDesign, Topology};
-use auv_plant::{Input, OperatingPoint, State, VehicleId, VehicleParams, zoh};
+use auv_agents::testing::TestTeam;
+use auv_agents::{SchemeKind, TeamDesign, Topology};
+use auv_plant::{Input, State, VehicleId};
 use nalgebra::Vector3;
 
 const DISTRIBUTED: [SchemeKind; 5] = [
@@ -65,23 +66,16 @@ fn design(
     offset_free: bool,
     observer: bool,
 ) -> TeamDesign {
-    let n = gains.len();
-    let ids: Vec<VehicleId> = (1..=n as i64).map(|i| VehicleId::new(i).unwrap()).collect();
     let mut control = ControlConfig::default();
     control.offset_free.enabled = Some(offset_free);
     control.leader_observer.enabled = Some(observer);
-    TeamDesign {
-        graph: FormationGraph::new(&ids, topology, gains).unwrap(),
-        formation: Formation::from_offsets(
-            (0..n).map(|i| Vector3::new(-1.5 * i as f64, 3.0 * i as f64, 0.0)).collect(),
-        ),
-        model: zoh(&VehicleParams::default(), &OperatingPoint::default(), 0.2),
-        leader_initial: leader,
-        u_star,
-        vehicle: VehicleParams::default(),
-        control,
-        leader_estimated: Vec::new(),
-    }
+    TestTeam::thesis(gains.len())
+        .topology(topology.clone())
+        .pinning(gains)
+        .offsets(|i| Vector3::new(-1.5 * i as f64, 3.0 * i as f64, 0.0))
+        .leader(leader, u_star)
+        .control(control)
+        .build()
 }
 
 /// Everything a decision says, bit for bit: `{:?}` of an f64 is its shortest round-trip form, so two

@@ -40,7 +40,7 @@ fn run_team(l: &mut LinkLayer, ids: &[VehicleId], x: [f64; 6], steps: u64) -> Ve
 /// once. Breaking the prediction (a share on every turn) fails the counts.
 #[test]
 fn the_trigger_offers_only_what_the_neighbours_cannot_predict() {
-    let ids: Vec<VehicleId> = (1..=2).map(|i| VehicleId::new(i).unwrap()).collect();
+    let ids = auv_agents::testing::ids(2);
     let model = auv_plant::zoh(&auv_plant::VehicleParams::default(), &auv_plant::OperatingPoint::default(), 0.2);
     let trigger = Trigger { threshold: 0.1, heartbeat_steps: 25, model, u_star: auv_plant::Input::zeros() };
     let mut l =
@@ -64,7 +64,7 @@ fn the_trigger_offers_only_what_the_neighbours_cannot_predict() {
 /// ([`ShareSchedule::turn_payload`]) every frame arrives.
 #[test]
 fn a_frame_fitted_to_its_turn_does_not_collide() {
-    let ids: Vec<VehicleId> = (1..=5).map(|i| VehicleId::new(i).unwrap()).collect();
+    let ids = auv_agents::testing::ids(5);
     let mut profile = load_profile("evologics-s2c-im").unwrap();
     profile.loss = Default::default();
     let schedule = ShareSchedule::Every(20);
@@ -100,7 +100,7 @@ fn a_frame_fitted_to_its_turn_does_not_collide() {
 /// frame older than 64 steps would be taken for a newer one (checked on `seen_step`).
 #[test]
 fn slot_shares_go_fresh_in_the_compact_frame() {
-    let ids: Vec<VehicleId> = (1..=5).map(|i| VehicleId::new(i).unwrap()).collect();
+    let ids = auv_agents::testing::ids(5);
     let mut profile = load_profile("wl-m64").unwrap();
     profile.loss = Default::default();
     let mut l = layer(profile, &ids, ShareSchedule::Slots).unwrap();
@@ -132,7 +132,7 @@ fn slot_shares_go_fresh_in_the_compact_frame() {
 /// processing, 0.667 s across the 1000 m range: 1.378 s, 7 steps.
 #[test]
 fn a_command_is_valid_while_it_can_still_be_on_its_way() {
-    let ids: Vec<VehicleId> = (1..=5).map(|i| VehicleId::new(i).unwrap()).collect();
+    let ids = auv_agents::testing::ids(5);
     let ch = AcousticChannel::new(load_profile("evologics-s2c-im").unwrap(), &ids, 1).unwrap();
     assert_eq!(default_command_validity(&ch, 5, 0.2), 7);
     // The M64's table frame (8 B) is all a packet can be: 0.5 s + 200 m → 4 steps.
@@ -149,7 +149,7 @@ fn a_command_is_valid_while_it_can_still_be_on_its_way() {
 /// half-duplex modems take turns); what arrives is the share as its frame carries it (f32).
 #[test]
 fn agents_take_turns_and_receive_the_framed_share() {
-    let ids: Vec<VehicleId> = (1..=5).map(|i| VehicleId::new(i).unwrap()).collect();
+    let ids = auv_agents::testing::ids(5);
     let mut l = layer(load_profile("ideal").unwrap(), &ids, ShareSchedule::Every(5)).unwrap();
     let mut sent_at = vec![Vec::new(); 5];
     for (a, _) in run_team(&mut l, &ids, [0.1, 0.2, 0.3, 1.0 / 3.0, 0.0, 0.0], 20) {
@@ -170,7 +170,7 @@ fn agents_take_turns_and_receive_the_framed_share() {
 /// take effect when their frame has reached the vehicle (u^* before), saturated to the vehicle limits.
 #[test]
 fn vessel_links_delay_measurements_and_commands() {
-    let ids: Vec<VehicleId> = (1..=2).map(|i| VehicleId::new(i).unwrap()).collect();
+    let ids = auv_agents::testing::ids(2);
     assert!(vessel(load_profile("ideal").unwrap(), &ids, Some(2), [400.0; 3]).unwrap().is_none());
     let slow = LinkProfile::from_toml_str(
         "name = \"slow\"\nmax_payload = 64\nairtime = { preamble_s = 0.3 }\npropagation = { model = \"fixed\", delay_s = 0.0 }\n\

@@ -1,4 +1,5 @@
-//! Helpers shared by the end-to-end tests that start real `auvtb` processes.
+//! Helpers shared by the integration tests: the `auvtb` binary and the repository's files, scratch
+//! directories, and for the end-to-end tests that start real `auvtb` processes, routers, clients and plants.
 #![allow(dead_code)]
 
 use std::path::{Path, PathBuf};
@@ -17,13 +18,48 @@ impl Drop for Guard {
     }
 }
 
+/// The `auvtb` binary cargo built for the tests.
 pub fn bin() -> &'static str {
     env!("CARGO_BIN_EXE_auvtb")
 }
 
-pub fn scratch(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("auvtb-dist-{}-{name}", std::process::id()));
+/// The repository's root (configs/, docs/, tests/interop/ …).
+pub fn repo() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+/// [`bin`], or `$AUVTB_BIN` where it is set: a test run where the build tree is not available (the HIL
+/// tests inside the QEMU guest) points at the binary.
+pub fn bin_or_env() -> PathBuf {
+    std::env::var_os("AUVTB_BIN").map_or_else(|| PathBuf::from(bin()), PathBuf::from)
+}
+
+/// [`repo`], or `$AUVTB_REPO` where it is set (as [`bin_or_env`], for the configs).
+pub fn repo_or_env() -> PathBuf {
+    std::env::var_os("AUVTB_REPO").map_or_else(repo, PathBuf::from)
+}
+
+/// The text of `path`; a failure names the file.
+pub fn read(path: &Path) -> String {
+    std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
+/// The text of the repository's file `relative` (`"configs/thesis/ch3-nominal.toml"`).
+pub fn read_repo(relative: &str) -> String {
+    read(&repo().join(relative))
+}
+
+/// A path of this test process's own under the temporary directory, for `name`, with nothing there (what
+/// an earlier run left is removed): for a command that must create it itself.
+pub fn fresh(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("auvtb-test-{}-{name}", std::process::id()));
     let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+/// An empty scratch directory of this test process's own for `name` ([`fresh`], created).
+pub fn scratch(name: &str) -> PathBuf {
+    let d = fresh(name);
     std::fs::create_dir_all(&d).unwrap();
     d
 }
@@ -46,8 +82,7 @@ pub fn client_config(dir: &Path, port: u16) -> PathBuf {
 
 /// The chapter-3 scenario cut to `seconds` (metrics window included), written into `dir`.
 pub fn short_scenario(dir: &Path, seconds: f64) -> PathBuf {
-    let text = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/thesis/ch3-nominal.toml"))
-        .unwrap()
+    let text = read_repo("configs/thesis/ch3-nominal.toml")
         .replace("duration = 40.0", &format!("duration = {seconds:?}"))
         .replace("window = [0.0, 40.0]", &format!("window = [0.0, {seconds:?}]"));
     let path = dir.join("short.toml");
@@ -134,13 +169,22 @@ pub fn wait_for(mut child: Child, limit: Duration) -> Option<Output> {
     None
 }
 
+/// `auvtb router ARGS`, to be given its stderr (and environment) and spawned: a router on a kit's own
+/// config (`--zenoh FILE`) is `router_command(&["--zenoh", cfg])`.
+pub fn router_command(args: &[&str]) -> Command {
+    let mut c = Command::new(bin());
+    c.arg("router").args(args);
+    c
+}
+
+/// `auvtb router` listening on `endpoint` (`tcp/127.0.0.1:7447`), its stderr discarded.
+pub fn router_at(endpoint: &str) -> Child {
+    router_command(&["--listen", endpoint]).stderr(Stdio::null()).spawn().unwrap()
+}
+
 /// `auvtb router` listening on tcp/127.0.0.1:`port`.
 pub fn router(port: u16) -> Child {
-    Command::new(bin())
-        .args(["router", "--listen", &format!("tcp/127.0.0.1:{port}")])
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap()
+    router_at(&format!("tcp/127.0.0.1:{port}"))
 }
 
 /// The rest of a process's stderr, line by line.

@@ -194,7 +194,7 @@ mod tests {
     /// open-loop carry ([`super::carry_state_forward`]) keeps the metre and adds the velocity error.
     #[test]
     fn a_stale_neighbour_is_carried_back_to_its_lane() {
-        let d = crate::game::tests::thesis_design(5, &crate::graph::Topology::Ring);
+        let d = crate::testing::TestTeam::thesis(5).build();
         let (gain, _) = crate::lqr::design_gain(&d, &[1.0; 3]).unwrap();
         let mut leader = crate::leader::LeaderTrack::for_unit(&d, Some(0));
         let mut reference = crate::formation::VirtualLeader::new(d.model.clone(), d.leader_initial, d.u_star);

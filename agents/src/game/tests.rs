@@ -9,33 +9,17 @@ use super::lyapunov::expected_cost;
 use super::model::{VehicleBlocks, sub_game};
 use super::semi::design_exchange;
 use super::*;
-use crate::design::{ControlConfig, TeamDesign};
-use crate::formation::Formation;
-use crate::graph::{FormationGraph, Topology};
+use crate::design::TeamDesign;
+use crate::graph::Topology;
 use crate::riccati;
-use auv_plant::{Input, OperatingPoint, State, VehicleId, VehicleParams, zoh};
-use nalgebra::{DMatrix, Vector3};
+use crate::testing::TestTeam;
+use auv_plant::VehicleId;
+use nalgebra::DMatrix;
 
 mod exchange;
 
-pub(crate) fn thesis_design(n: usize, topology: &Topology) -> TeamDesign {
-    let ids: Vec<VehicleId> = (1..=n as i64).map(|i| VehicleId::new(i).unwrap()).collect();
-    let graph = FormationGraph::new(&ids, topology, &vec![1.0; n]).unwrap();
-    let ys = [0.0, -2.0, -4.0, 2.0, 4.0, 6.0, -6.0, 8.0, -8.0, 10.0];
-    TeamDesign {
-        graph,
-        formation: Formation::from_offsets((0..n).map(|i| Vector3::new(0.0, ys[i % ys.len()], 0.0)).collect()),
-        model: zoh(&VehicleParams::default(), &OperatingPoint::default(), 0.2),
-        leader_initial: State::new(0.0, 0.0, 0.0, 1.0, 0.0, 0.0),
-        leader_estimated: Vec::new(),
-        u_star: Input::new(170.0, 0.0, 0.0),
-        vehicle: VehicleParams::default(),
-        control: ControlConfig::thesis(),
-    }
-}
-
 fn centralized_game(n: usize, gamma: &[[f64; 3]]) -> LqGame {
-    let d = thesis_design(n, &Topology::Complete);
+    let d = TestTeam::thesis(n).topology(Topology::Complete).build();
     let blocks = VehicleBlocks::new(&d.model, &d.control.game);
     sub_game(&blocks, &d.graph.w(), &(0..n).collect::<Vec<_>>(), gamma)
 }
@@ -258,7 +242,7 @@ fn algorithm_3_1_terminates_by_its_rule_and_down_weights_the_faulty_agent() {
 #[test]
 fn best_response_from_zero_neighbour_gains_has_no_solution() {
     // The prototype's finding: with K̂_j = 0 the neighbours' unit-circle modes are undetectable from z_i.
-    let d = thesis_design(5, &Topology::Ring);
+    let d = TestTeam::thesis(5).build();
     let blocks = VehicleBlocks::new(&d.model, &d.control.game);
     let g = sub_game(&blocks, &d.graph.w(), &d.graph.closed_neighbourhood(0), &[[1.0; 3]; 3]);
     let zeros = vec![DMatrix::zeros(3, 18); 3];
@@ -290,7 +274,7 @@ fn toml_like_default() -> GameParams {
 
 #[test]
 fn decentralized_local_game_is_a_nash_equilibrium_of_3_37_3_38() {
-    let d = thesis_design(5, &Topology::Ring);
+    let d = TestTeam::thesis(5).build();
     let blocks = VehicleBlocks::new(&d.model, &d.control.game);
     let g = sub_game(&blocks, &d.graph.w(), &d.graph.closed_neighbourhood(2), &[[1.0; 3]; 3]);
     let s = super::decentralized::local_game(&d, 2, [1.0; 3]).unwrap();
@@ -319,7 +303,7 @@ fn decentralized_local_game_is_a_nash_equilibrium_of_3_37_3_38() {
 #[test]
 fn central_unit_redesigns_on_fault_estimates() {
     use crate::controller::Controller;
-    let d = thesis_design(5, &Topology::Complete);
+    let d = TestTeam::thesis(5).topology(Topology::Complete).build();
     let mut c = centralized::GameCentral::new(&d, Mode::Cooperative).unwrap();
     assert!(c.alpha().unwrap().iter().all(|a| (a - 0.2).abs() < 1e-9));
     let before = c.design_report().riccati_iterations;
@@ -338,7 +322,7 @@ fn central_unit_redesigns_on_fault_estimates() {
 #[test]
 fn bargaining_weights_after_faults_on_2_4_5() {
     // Table 4.13's case: 40 / 20 / 40 % LOE on the X axes of AUVs 2, 4, 5 with a 7 % FDI error.
-    let d = thesis_design(5, &Topology::Complete);
+    let d = TestTeam::thesis(5).topology(Topology::Complete).build();
     let mut gamma = [[1.0; 3]; 5];
     for (i, loss) in [(1, 0.4), (3, 0.2), (4, 0.4)] {
         gamma[i][0] = (1.0 - loss) * 1.07;
@@ -354,7 +338,7 @@ fn bargaining_weights_after_faults_on_2_4_5() {
 #[test]
 fn report_shows_alpha_and_redesign_iterations_after_a_fault() {
     use crate::controller::Controller;
-    let d = thesis_design(5, &Topology::Complete);
+    let d = TestTeam::thesis(5).topology(Topology::Complete).build();
     let mut c = centralized::GameCentral::new(&d, Mode::Cooperative).unwrap();
     let r0 = c.design_report();
     assert_eq!(r0.alpha.as_deref().map(<[f64]>::len), Some(5));
@@ -387,7 +371,7 @@ fn report_shows_alpha_and_redesign_iterations_after_a_fault() {
 /// emulator's Γ̂ = Γ (1 + error) over-estimates).
 #[test]
 fn performance_index_grows_with_the_fdi_delay_and_error() {
-    let d = thesis_design(5, &Topology::Complete);
+    let d = TestTeam::thesis(5).topology(Topology::Complete).build();
     for mode in [Mode::NonCooperative, Mode::Cooperative] {
         let c = centralized::GameCentral::new(&d, mode).unwrap();
         let nominal = centralized::design(&d, mode, &[[1.0; 3]; 5]).unwrap();
@@ -508,7 +492,7 @@ fn the_accelerated_recursion_reaches_the_plain_recursions_fixed_point() {
     let opts = SolverOptions::default();
     let mut faulty = [[1.0; 3]; 5];
     faulty[1] = [0.6, 1.0, 0.8];
-    let d3 = thesis_design(3, &Topology::Ring);
+    let d3 = TestTeam::thesis(3).build();
     let blocks = VehicleBlocks::new(&d3.model, &d3.control.game);
     let ring = sub_game(&blocks, &d3.graph.w(), &[0, 1, 2], &[[1.0; 3], [0.7, 0.9, 1.0], [1.0; 3]]);
     for (name, g) in

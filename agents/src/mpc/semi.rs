@@ -336,8 +336,8 @@ impl Controller for SemiDecentralizedMpc {
 mod tests {
     use super::*;
     use crate::controller::{MeasuredState, Received};
-    use crate::graph::{FormationGraph, Topology};
     use crate::mpc::{Coupling, MpcParams};
+    use crate::testing::TestTeam;
     use auv_plant::State;
 
     fn design(g: &[f64], coupling: Coupling) -> TeamDesign {
@@ -345,9 +345,7 @@ mod tests {
     }
 
     fn design_nc(g: &[f64], coupling: Coupling, nc: usize) -> TeamDesign {
-        let mut d = crate::mpc::tests::thesis_design(g.len(), MpcParams { coupling, nc, ..MpcParams::default() });
-        d.graph = FormationGraph::new(d.graph.ids(), &Topology::Ring, g).unwrap();
-        d
+        TestTeam::thesis(g.len()).pinning(g).mpc(MpcParams { coupling, nc, ..MpcParams::default() }).build()
     }
 
     /// Independent oracle for [`team_closed_loop`]: the agents themselves (Clarabel QPs, shares carried as the

@@ -1,63 +1,20 @@
 //! Unit tests of the MPC schemes on the thesis's team: missing and malformed data, the redesigned
 //! prediction model, the shifted input bounds; and the team fixtures other modules' tests share. The
 //! closed-loop checks (the schemes stepped against the plant) are `lockstep/tests/mpc_closed_loop.rs`,
-//! run through the lockstep runner.
+//! run through the lockstep runner. The team is [`crate::testing::TestTeam::thesis`].
 
 use super::MpcParams;
 use crate::controller::{Controller, MeasuredState, Observation, Received, Share};
-use crate::design::{ControlConfig, TeamDesign};
-use crate::formation::Formation;
-use crate::graph::{FormationGraph, Topology};
+use crate::design::TeamDesign;
+use crate::graph::Topology;
 use crate::kind::SchemeKind;
-use auv_plant::{Input, OperatingPoint, State, VehicleId, VehicleParams, zoh};
-use nalgebra::{Vector3, Vector6};
-use std::f64::consts::PI;
-
-pub(crate) fn thesis_design(n: usize, mpc: MpcParams) -> TeamDesign {
-    let ids: Vec<VehicleId> = (1..=n as i64).map(|i| VehicleId::new(i).unwrap()).collect();
-    let graph = FormationGraph::new(&ids, &Topology::Ring, &vec![1.0; n]).unwrap();
-    // y = [0, −2, −4, 2, 4] for five; wider teams continue the line.
-    let offsets = (0..n)
-        .map(|i| {
-            let y = match i {
-                0 => 0.0,
-                1 => -2.0,
-                2 => -4.0,
-                3 => 2.0,
-                4 => 4.0,
-                _ => 2.0 * i as f64,
-            };
-            Vector3::new(0.0, y, 0.0)
-        })
-        .collect();
-    TeamDesign {
-        graph,
-        formation: Formation::from_offsets(offsets),
-        model: zoh(&VehicleParams::default(), &OperatingPoint::default(), 0.2),
-        leader_initial: Vector6::new(0.0, 0.0, 0.0, 1.0, 0.0, 0.0),
-        leader_estimated: Vec::new(),
-        u_star: Input::new(170.0, 0.0, 0.0),
-        vehicle: VehicleParams::default(),
-        control: ControlConfig { mpc, ..ControlConfig::thesis() },
-    }
-}
-
-/// Table 3.2 initial states (zero velocities); wider teams repeat them.
-pub(crate) fn table_3_2(n: usize) -> Vec<State> {
-    let base = [
-        [0.2, 0.3, PI / 15.0],
-        [0.3, 0.3, PI / 20.0],
-        [0.25, 0.3, PI / 15.0],
-        [0.25, 0.25, PI / 20.0],
-        [0.25, 0.3, PI / 20.0],
-    ];
-    (0..n).map(|i| Vector6::new(base[i % 5][0], base[i % 5][1], base[i % 5][2], 0.0, 0.0, 0.0)).collect()
-}
+use crate::testing::{TestTeam, table_3_2};
+use auv_plant::{State, VehicleId};
 
 #[test]
 fn missing_and_stale_data_degrade_but_never_panic() {
     use crate::controller::ControlError;
-    let design = thesis_design(5, MpcParams::default());
+    let design = TestTeam::thesis(5).build();
     let ids = design.graph.ids().to_vec();
     let x0 = table_3_2(5);
     let meas: Vec<MeasuredState> =
@@ -103,7 +60,7 @@ fn redesigned_prediction_uses_b_gamma_hat() {
     use super::{CentralizedMpc, DecentralizedMpc, SemiDecentralizedMpc};
     use crate::fdi::FaultEstimate;
     use nalgebra::{DMatrix, DVector};
-    let design = thesis_design(5, MpcParams::default());
+    let design = TestTeam::thesis(5).build();
     let ids = design.graph.ids().to_vec();
     let g_hat = [0.642, 0.9, 1.0];
     let est = FaultEstimate { vehicle: ids[1], gamma_hat: g_hat, delay: Some(4.0) };
@@ -168,7 +125,7 @@ fn redesigned_prediction_uses_b_gamma_hat() {
 fn shifted_bounds_keep_the_command_inside_the_saturation_limits() {
     use super::{SemiDecentralizedMpc, input_error_bounds_faulty};
     use crate::fdi::FaultEstimate;
-    let design = thesis_design(5, MpcParams::default());
+    let design = TestTeam::thesis(5).build();
     let ids = design.graph.ids().to_vec();
     let g = [0.5, 1.0, 1.0];
     // [4.4d]: δu ∈ [−τ_max − u*/Γ̂, τ_max − u*/Γ̂]: X axis [−400 − 340, 400 − 340].
@@ -198,7 +155,7 @@ fn units_leader(design: &TeamDesign, k: u64) -> State {
 fn every_solve_is_counted_by_its_path() {
     use super::QpSolverKind;
     for solver in [QpSolverKind::Fast, QpSolverKind::Clarabel, QpSolverKind::Checked] {
-        let design = thesis_design(5, MpcParams { solver, ..MpcParams::default() });
+        let design = TestTeam::thesis(5).mpc(MpcParams { solver, ..MpcParams::default() }).build();
         for kind in [SchemeKind::MpcSemi, SchemeKind::MpcDecentralized, SchemeKind::MpcCentralized] {
             let mut units = kind.build(&design).unwrap();
             let ids = design.graph.ids().to_vec();

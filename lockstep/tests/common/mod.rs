@@ -15,15 +15,6 @@ use std::fmt::Write as _;
 /// The seed of the closed-loop tests' noise and currents (the figures in the notes were taken with it).
 pub const SEED: u64 = 7;
 
-/// Table 3.2's initial poses (zero velocities), cycled for other team sizes.
-const TABLE_3_2: [[f64; 3]; 5] = [
-    [0.2, 0.3, std::f64::consts::PI / 15.0],
-    [0.3, 0.3, std::f64::consts::PI / 20.0],
-    [0.25, 0.3, std::f64::consts::PI / 15.0],
-    [0.25, 0.25, std::f64::consts::PI / 20.0],
-    [0.25, 0.3, std::f64::consts::PI / 20.0],
-];
-
 /// The thesis's chapter-3 scenario (`configs/thesis/ch3-nominal.toml`), every vehicle pinned, for
 /// `steps` steps of `scheme` on `plant`, with the closed-loop tests' seed.
 pub fn thesis(scheme: SchemeKind, plant: PlantModel, steps: u64) -> Scenario {
@@ -52,8 +43,7 @@ pub fn team(scheme: SchemeKind, plant: PlantModel, steps: u64, n: usize, topolog
     let mut t = String::new();
     let _ = writeln!(t, "[scenario]\nname = \"closed-loop\"\nduration = {}\nseed = {SEED}", steps as f64 * 0.2);
     let _ = writeln!(t, "[team]\ntopology = \"{topology}\"\nleader_gains = {:?}", vec![1.0; n]);
-    for i in 0..n {
-        let p = TABLE_3_2[i % 5];
+    for (i, p) in auv_agents::testing::table_3_2(n).iter().enumerate() {
         let _ =
             writeln!(t, "[[team.vehicles]]\nid = {}\ninitial = [{}, {}, {}, 0.0, 0.0, 0.0]", i + 1, p[0], p[1], p[2]);
     }

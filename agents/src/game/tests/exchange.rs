@@ -5,7 +5,7 @@ use super::*;
 
 #[test]
 fn gain_exchange_reaches_a_local_nash_fixed_point() {
-    let d = thesis_design(5, &Topology::Ring);
+    let d = TestTeam::thesis(5).build();
     let ex = design_exchange(&d).unwrap();
     assert!(ex.stats.rounds > 3 && ex.stats.rounds < 30, "{:?}", ex.stats);
     assert!(ex.spectral_radius < 1.0, "{}", ex.spectral_radius);
@@ -25,7 +25,7 @@ fn gain_exchange_reaches_a_local_nash_fixed_point() {
 #[test]
 fn gain_exchange_survives_a_lossy_link() {
     // Drop every message from vehicle 3 on odd rounds: the protocol still converges, just later.
-    let d = thesis_design(5, &Topology::Ring);
+    let d = TestTeam::thesis(5).build();
     let blocks = VehicleBlocks::new(&d.model, &d.control.game);
     let p = d.control.game;
     let mut agents: Vec<GainExchange> = (0..5)
@@ -54,7 +54,7 @@ fn gain_exchange_survives_a_lossy_link() {
 fn exchange_reconverges_after_a_fault_to_the_accommodated_equilibrium() {
     // Warm: the nominal fixed point, then AUV 2's FDI reports Γ̂; only agent 2 is told, its neighbours learn
     // Γ̂_2 from its messages. Cold: the protocol from the own-error LQR gains with Γ̂_2 from the start.
-    let d = thesis_design(5, &Topology::Ring);
+    let d = TestTeam::thesis(5).build();
     let blocks = VehicleBlocks::new(&d.model, &d.control.game);
     let p = d.control.game;
     let (v2, g2) = (VehicleId::new(2).unwrap(), [0.642, 1.0, 1.0]);
@@ -82,7 +82,7 @@ fn exchange_reconverges_after_a_fault_to_the_accommodated_equilibrium() {
 #[test]
 fn semi_agent_reports_its_index_and_it_grows_with_the_delay() {
     use crate::controller::{MeasuredState, Observation, Received};
-    let d = thesis_design(5, &Topology::Ring);
+    let d = TestTeam::thesis(5).build();
     let ids = d.graph.ids().to_vec();
     let mut by_delay = Vec::new();
     for t_d in [2.0, 4.0, 6.0] {
@@ -142,7 +142,7 @@ fn game_semi_delayed_loop_agrees_fresh_and_finds_the_complete_graph_instability(
             .collect();
         (ex, g)
     };
-    let ring = thesis_design(5, &Topology::Ring);
+    let ring = TestTeam::thesis(5).build();
     let blocks = VehicleBlocks::new(&ring.model, &ring.control.game);
     let (ex, g) = gains_of(&ring);
     let gamma = vec![[1.0; 3]; 5];
@@ -155,10 +155,8 @@ fn game_semi_delayed_loop_agrees_fresh_and_finds_the_complete_graph_instability(
 
     // 5 vehicles, complete graph, vehicles 1 and 2 pinned.
     let n = 5;
-    let ids: Vec<VehicleId> = (1..=n as i64).map(|i| VehicleId::new(i).unwrap()).collect();
     let pins: Vec<f64> = (0..n).map(|i| if i < 2 { 1.0 } else { 0.0 }).collect();
-    let mut d = thesis_design(n, &Topology::Complete);
-    d.graph = FormationGraph::new(&ids, &Topology::Complete, &pins).unwrap();
+    let d = TestTeam::thesis(n).topology(Topology::Complete).pinning(&pins).build();
     let (ex, g) = gains_of(&d);
     let gamma = vec![[1.0; 3]; n];
     let w = d.graph.w();

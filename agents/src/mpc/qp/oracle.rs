@@ -18,10 +18,10 @@
 use super::tests::uniform;
 use super::{MpcQp, QpKind};
 use crate::design::TeamDesign;
-use crate::mpc::tests::thesis_design;
 use crate::mpc::{
     CentralizedMpc, Coupling, DecentralizedMpc, MpcParams, SemiDecentralizedMpc, TerminalCost, TerminalMode,
 };
+use crate::testing::TestTeam;
 use nalgebra::{DMatrix, DVector};
 
 /// The team size of the thesis.
@@ -174,7 +174,7 @@ fn configurations() -> Vec<MpcParams> {
 #[test]
 fn the_centralized_qp_is_the_cost_of_its_team_rollout() {
     for (k, params) in configurations().into_iter().enumerate() {
-        let design = thesis_design(N, params);
+        let design = TestTeam::thesis(N).mpc(params).build();
         let (_, b1, _, _) = vehicle(&design);
         let w = w_matrix(true);
         let model = Model::new(&design, N, blocks(N, N, &b1, |i, j| w[(i, j)]));
@@ -187,7 +187,7 @@ fn the_centralized_qp_is_the_cost_of_its_team_rollout() {
 #[test]
 fn every_semi_decentralized_qp_is_the_cost_of_its_own_rollout() {
     for (k, params) in configurations().into_iter().enumerate() {
-        let design = thesis_design(N, params);
+        let design = TestTeam::thesis(N).mpc(params).build();
         let (_, b1, _, _) = vehicle(&design);
         let w = w_matrix(false);
         for i in 0..N {
@@ -203,7 +203,7 @@ fn every_semi_decentralized_qp_is_the_cost_of_its_own_rollout() {
 #[test]
 fn every_decentralized_qp_is_the_cost_of_its_neighbourhood_rollout() {
     for (k, params) in configurations().into_iter().enumerate() {
-        let design = thesis_design(N, params);
+        let design = TestTeam::thesis(N).mpc(params).build();
         let (_, b1, _, _) = vehicle(&design);
         let w = w_matrix(false);
         for i in 0..N {
