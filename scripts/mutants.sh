@@ -17,7 +17,7 @@ mutants_bin="${CARGO_MUTANTS:-cargo-mutants}"
 extra=()
 if [ -n "${MUTANTS_ARGS:-}" ]; then eval "extra=($MUTANTS_ARGS)"; fi
 
-# module  package  file  timeout[s]  test filters (passed to the test binary)
+# module  package  file[,file…]  timeout[s]  test filters (passed to the test binary)
 modules() {
   cat <<'TABLE'
 box_qp    auv-agents  agents/src/mpc/box_qp.rs        20  mpc::box_qp mpc::qp mpc::tests::every_solve
@@ -25,7 +25,7 @@ channel   auv-agents  agents/src/link/channel.rs      15  link::
 qp        auv-agents  agents/src/mpc/qp.rs            20  mpc::qp mpc::box_qp mpc::tests::every_solve mpc::prediction
 coupled   auv-agents  agents/src/game/coupled.rs      20  game::tests::centralized_nash game::tests::nash_property game::tests::two_player game::tests::failures_are_typed game::tests::best_response_from game::tests::decentralized_local_game game::lyapunov game::tests::the_accelerated a_warm_started residuals_of_a_non every_size_check
 runner    auv-lockstep lockstep/src/runner.rs         60  runner::
-claims    auv-testbed src/experiments/report/claims.rs  30  report::tests::
+claims    auv-testbed src/experiments/report/claims/mod.rs,src/experiments/report/claims/chapter3.rs,src/experiments/report/claims/chapter4.rs  30  report::tests::
 TABLE
 }
 
@@ -36,8 +36,11 @@ while read -r name pkg file timeout filters; do
   if [ "${#want[@]}" -gt 0 ] && [[ ! " ${want[*]} " =~ " $name " ]]; then continue; fi
   mkdir -p "$out_root/$name"
   echo "== mutants: $name ($file, $pkg lib tests: $filters)"
+  files=()
+  IFS=, read -r -a parts <<< "$file"
+  for f in "${parts[@]}"; do files+=(-f "$f"); done
   # shellcheck disable=SC2086  # the filters are words on purpose
-  nice -n 19 "$mutants_bin" mutants -p "$pkg" --test-package "$pkg" -f "$file" -j 1 --timeout "$timeout" \
+  nice -n 19 "$mutants_bin" mutants -p "$pkg" --test-package "$pkg" "${files[@]}" -j 1 --timeout "$timeout" \
       -C --lib -o "$out_root/$name" "${extra[@]}" -- -- $filters || status=$?
   # cargo-mutants exits 2 when some mutant was missed, 3 on timeouts: a finding, reported, not a crash.
   for f in caught missed timeout unviable; do
