@@ -1,14 +1,15 @@
 //! Solve times of the dynamic-game designs and the per-step cost of applying their gains.
 //!
 //! `cargo bench -p auv-agents --bench game -- --warm-up-time 1 --measurement-time 3`
-//! The iteration counts (t_Iter) are printed once before the timings.
+//! The iteration counts (t_Iter), the redesign after a single-vehicle fault at 5, 10 and 20 players with its
+//! growth exponent, and the full design at 50 players are printed once before the timings.
 
 use auv_agents::controller::{Controller, MeasuredState, Observation, Received, Share};
 use auv_agents::game::bargaining::nash_bargaining;
 use auv_agents::game::lyapunov::expected_cost;
 use auv_agents::game::model::{VehicleBlocks, sub_game};
 use auv_agents::game::semi::design_exchange;
-use auv_agents::game::{decentralized, solve_nash};
+use auv_agents::game::{decentralized, solve_nash, solve_nash_from};
 use auv_agents::scheme::ControlConfig;
 use auv_agents::{SchemeKind, Topology};
 use auv_plant::State;
@@ -51,14 +52,68 @@ fn report_iterations() {
     );
 }
 
+/// The game of `n` players after a loss of effectiveness on vehicle 2 (Γ = diag(0.6, 1, 1)).
+fn faulty_game(n: usize) -> auv_agents::game::LqGame {
+    let d = design(n, &Topology::Complete);
+    let blocks = VehicleBlocks::new(&d.model, &d.control.game);
+    let mut gamma = vec![[1.0; 3]; n];
+    gamma[1] = [0.6, 1.0, 1.0];
+    sub_game(&blocks, &d.graph.w(), &(0..n).collect::<Vec<_>>(), &gamma)
+}
+
+fn median_secs(reps: usize, mut f: impl FnMut()) -> f64 {
+    let mut t: Vec<f64> = (0..reps)
+        .map(|_| {
+            let t0 = std::time::Instant::now();
+            f();
+            t0.elapsed().as_secs_f64()
+        })
+        .collect();
+    t.sort_by(f64::total_cmp);
+    t[t.len() / 2]
+}
+
+/// The centralized redesign after a single-vehicle fault, warm-started from the nominal design (what
+/// `game-centralized` does on an FDI report): median times, the growth exponent between team sizes, and the
+/// full (cold) design at 50 players.
+fn report_redesign() {
+    let opts = ControlConfig::default().game.solver();
+    let mut last: Option<(usize, f64)> = None;
+    for n in [5, 10, 20] {
+        let p0 = solve_nash(&central_game(n), &opts).expect("Nash").p;
+        let g = faulty_game(n);
+        let t = median_secs(5, || {
+            black_box(solve_nash_from(&g, p0.clone(), &opts).expect("redesign"));
+        });
+        let growth = last.map_or(String::new(), |(m, tm)| {
+            format!(", growth exponent {:.2} from {m}", (t / tm).ln() / (n as f64 / m as f64).ln())
+        });
+        eprintln!("redesign after one LOE, {n} players: {:.2} ms median{growth}", t * 1e3);
+        last = Some((n, t));
+    }
+    let g50 = central_game(50);
+    let t = median_secs(1, || {
+        black_box(solve_nash(&g50, &opts).expect("Nash"));
+    });
+    eprintln!("full centralized Nash design, 50 players (300 states): {t:.2} s");
+}
+
 fn bench_solves(c: &mut Criterion) {
     report_iterations();
+    report_redesign();
     let opts = ControlConfig::default().game.solver();
     {
         let game = central_game(20);
         let mut g20 = c.benchmark_group("coupled_riccati_20");
         g20.sample_size(10);
         g20.bench_function("centralized_nash_20_players", |b| b.iter(|| solve_nash(black_box(&game), &opts)));
+        for n in [10, 20] {
+            let p0 = solve_nash(&central_game(n), &opts).expect("Nash").p;
+            let faulty = faulty_game(n);
+            g20.bench_function(format!("redesign_after_one_loe_{n}_players"), |b| {
+                b.iter(|| solve_nash_from(black_box(&faulty), p0.clone(), &opts))
+            });
+        }
         g20.finish();
     }
     let mut g = c.benchmark_group("coupled_riccati");

@@ -17,6 +17,7 @@
 //! | [`design_error`] | — | why a design failed: [`DesignError`], one variant per cause |
 //! | [`fdi`] | chapter 4 | FDI: emulated (Γ̂ at t_f + t_d with an error), from actuator feedback, and estimated from the motion (RLS) |
 //! | [`riccati`] | [2.40]–[2.41] | discrete algebraic Riccati equation by the structured doubling algorithm |
+//! | [`spectral`] | — | the spectral radius of a team closed loop: dense Schur when small, Arnoldi on large teams |
 //! | [`link`] | — | acoustic-modem channel engine: airtime, propagation, half-duplex, collisions, TDMA, loss, outages |
 //! | [`lqr`] | — | oracle lane tracker: each vehicle an LQR on its own tracking error x_i − x_i^* (needs x^*) |
 //! | [`lqr_distributed`] | [3.21] | the honest baseline: δu_i = −c K e_i, coupling gain c chosen from the graph |
@@ -54,6 +55,7 @@ pub mod offset_free;
 pub mod params;
 pub mod riccati;
 pub mod scheme;
+pub mod spectral;
 pub mod stats;
 #[doc(hidden)]
 pub mod testing;

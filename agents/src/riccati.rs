@@ -56,39 +56,7 @@ pub struct DareSolution {
     pub spectral_radius: f64,
 }
 
-/// Spectral radius of a square matrix (∞ for a non-finite one).
-///
-/// `complex_eigenvalues` iterates its Schur decomposition without a bound and can hang on badly scaled
-/// matrices (seen on A − BK of a DARE that diverged), so the Schur iteration is bounded here; when it does
-/// not converge the radius is estimated by Gelfand's formula ‖M^(2^j)‖^(1/2^j), with rescaling.
-pub fn spectral_radius(m: &DMatrix<f64>) -> f64 {
-    if m.iter().any(|v| !v.is_finite()) {
-        return f64::INFINITY;
-    }
-    if let Some(schur) = nalgebra::linalg::Schur::try_new(m.clone(), f64::EPSILON, 200 * m.nrows().max(1)) {
-        return schur.complex_eigenvalues().iter().map(|z| z.norm()).fold(0.0, f64::max);
-    }
-    gelfand_radius(m)
-}
-
-/// The fallback of [`spectral_radius`]: Gelfand's ‖M^(2^j)‖^(1/2^j) after 29 squarings, rescaled so that
-/// no power overflows.
-fn gelfand_radius(m: &DMatrix<f64>) -> f64 {
-    // M^(2^j) = e^(log_s) · p, with p kept at unit norm.
-    let (mut p, mut log_s) = (m.clone(), 0.0f64);
-    let mut estimate = f64::INFINITY;
-    for j in 0..30 {
-        let norm = p.norm();
-        if norm == 0.0 {
-            return 0.0;
-        }
-        estimate = ((log_s + norm.ln()) / f64::powi(2.0, j)).exp();
-        p /= norm;
-        log_s = 2.0 * (log_s + norm.ln());
-        p = &p * &p;
-    }
-    estimate
-}
+pub use crate::spectral::spectral_radius;
 
 /// The DARE residual ‖AᵀPA − AᵀPB(R + BᵀPB)⁻¹BᵀPA + Q − P‖_max / max(1, ‖P‖_max).
 pub fn dare_residual(a: &DMatrix<f64>, b: &DMatrix<f64>, q: &DMatrix<f64>, r: &DMatrix<f64>, p: &DMatrix<f64>) -> f64 {
@@ -284,40 +252,6 @@ mod tests {
         let rho = if disc >= 0.0 { (tr / 2.0).abs() + disc.sqrt() } else { det.sqrt() };
         assert!((s.spectral_radius - rho).abs() < 1e-10 && rho < 1.0, "{} vs {rho}", s.spectral_radius);
         assert!(s.iterations >= 2);
-    }
-
-    #[test]
-    fn spectral_radius_of_known_matrices() {
-        let rot = DMatrix::from_row_slice(2, 2, &[0.0, -2.0, 2.0, 0.0]); // eigenvalues ±2i
-        assert!((spectral_radius(&rot) - 2.0).abs() < 1e-12);
-        let tri = DMatrix::from_row_slice(3, 3, &[0.5, 7.0, 1.0, 0.0, -0.9, 3.0, 0.0, 0.0, 0.2]);
-        assert!((spectral_radius(&tri) - 0.9).abs() < 1e-12);
-        assert_eq!(spectral_radius(&DMatrix::zeros(2, 2)), 0.0);
-        assert_eq!(spectral_radius(&DMatrix::from_element(1, 1, f64::NAN)), f64::INFINITY);
-        assert_eq!(spectral_radius(&DMatrix::from_element(1, 1, -3.0)), 3.0);
-    }
-
-    /// The Schur fallback on its own (nalgebra's bounded Schur iteration converges on every matrix here, so
-    /// `spectral_radius` never reaches it in these tests): known spectral radii, a defective (Jordan) matrix
-    /// whose powers grow like k·λ^k, and a nilpotent one whose square is zero.
-    #[test]
-    fn gelfand_fallback_estimates_known_radii() {
-        let m = |r: usize, v: &[f64]| DMatrix::from_row_slice(r, r, v);
-        let diag = m(3, &[0.5, 0.0, 0.0, 0.0, -2.0, 0.0, 0.0, 0.0, 1.0]);
-        assert!((gelfand_radius(&diag) - 2.0).abs() < 1e-12, "{}", gelfand_radius(&diag));
-        let rot = m(2, &[0.0, -2.0, 2.0, 0.0]);
-        // ‖M^k‖_F = √2 · 2^k here, so the estimate is 2 · 2^(1/2^30): within 2e-9 of 2.
-        assert!((gelfand_radius(&rot) - 2.0).abs() < 2e-9, "{}", gelfand_radius(&rot));
-        let small = m(2, &[0.0, -1e-3, 1e-3, 0.0]);
-        assert!((gelfand_radius(&small) - 1e-3).abs() < 1e-12, "{}", gelfand_radius(&small));
-        let jordan = m(2, &[0.9, 1.0, 0.0, 0.9]);
-        assert!((gelfand_radius(&jordan) - 0.9).abs() < 1e-7, "{}", gelfand_radius(&jordan));
-        assert_eq!(gelfand_radius(&m(2, &[0.0, 1.0, 0.0, 0.0])), 0.0);
-        assert_eq!(gelfand_radius(&DMatrix::zeros(3, 3)), 0.0);
-        assert!((gelfand_radius(&m(1, &[-3.0])) - 3.0).abs() < 1e-12);
-        let full = m(3, &[0.2, 0.7, -0.1, 0.4, -0.3, 0.5, 0.0, 0.6, 0.1]);
-        let want = spectral_radius(&full);
-        assert!((gelfand_radius(&full) - want).abs() < 1e-7 * want, "{} vs {want}", gelfand_radius(&full));
     }
 
     /// The stopping test is relative: a tiny and a huge Q give P to full relative accuracy. Scalar a = ½, b = r = 1:

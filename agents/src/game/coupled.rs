@@ -23,6 +23,7 @@
 use super::anderson::Anderson;
 pub use super::error::GameError;
 use super::lyapunov::dlyap;
+use super::symmetry::{Classes, GameMatrices};
 use crate::riccati::{self, spectral_radius};
 use nalgebra::{DMatrix, DVector};
 use serde::Serialize;
@@ -69,6 +70,11 @@ pub struct NashSolution {
 }
 
 impl LqGame {
+    /// A, B_i, Q_i, R_i as [`GameMatrices`] (what the players' symmetry is read from).
+    pub fn matrices(&self) -> GameMatrices<'_> {
+        GameMatrices { a: &self.a, b: &self.b, q: &self.q, r: &self.r }
+    }
+
     /// Number of players.
     pub fn players(&self) -> usize {
         self.b.len()
@@ -140,21 +146,30 @@ impl LqGame {
         bbar
     }
 
-    /// The stacked linear system of [2.48]: block (i, j) = B_iᵀ P_i B_j + δ_ij R_i, right side B_iᵀ P_i A. Row
-    /// block i is (B_iᵀ P_i) B̄, so the whole system is two products with the stacked B_iᵀ P_i.
-    fn gain_system(&self, p: &[DMatrix<f64>]) -> (DMatrix<f64>, DMatrix<f64>, Vec<usize>) {
-        let (offs, mt) = self.offsets();
-        let n = self.a.nrows();
-        let mut btp = DMatrix::zeros(mt, n);
+    /// B_iᵀ P_i of every player stacked ([m_1; …; m_N] × n).
+    fn stacked_btp(&self, p: &[DMatrix<f64>], offs: &[usize], mt: usize) -> DMatrix<f64> {
+        let mut btp = DMatrix::zeros(mt, self.a.nrows());
         for (i, b) in self.b.iter().enumerate() {
             btp.rows_mut(offs[i], b.ncols()).copy_from(&(b.transpose() * &p[i]));
         }
-        let mut m = &btp * self.stacked_b(&offs, mt);
+        btp
+    }
+
+    /// The stacked linear system of [2.48]: block (i, j) = B_iᵀ P_i B_j + δ_ij R_i, right side B_iᵀ P_i A. Row
+    /// block i is (B_iᵀ P_i) B̄, so the whole system is two products with the stacked B_iᵀ P_i (`btp`).
+    fn gain_system_of(&self, btp: DMatrix<f64>, offs: &[usize]) -> (DMatrix<f64>, DMatrix<f64>) {
+        let mut m = &btp * self.stacked_b(offs, btp.nrows());
         for (i, r) in self.r.iter().enumerate() {
             let mut blk = m.view_mut((offs[i], offs[i]), r.shape());
             blk += r;
         }
         let rhs = btp * &self.a;
+        (m, rhs)
+    }
+
+    fn gain_system(&self, p: &[DMatrix<f64>]) -> (DMatrix<f64>, DMatrix<f64>, Vec<usize>) {
+        let (offs, mt) = self.offsets();
+        let (m, rhs) = self.gain_system_of(self.stacked_btp(p, &offs, mt), &offs);
         (m, rhs, offs)
     }
 
@@ -171,9 +186,36 @@ impl LqGame {
         Some(self.b.iter().zip(offs).map(|(b, o)| k.rows(o, b.ncols()).into_owned()).collect())
     }
 
-    /// The gains K_i of the P_i and A − B̄ K̄ (one product for the whole closed loop).
-    fn gains_and_closed_loop(&self, p: &[DMatrix<f64>]) -> Option<(Vec<DMatrix<f64>>, DMatrix<f64>)> {
-        let (k, offs) = self.stacked_gains(p)?;
+    /// The gains K_i and A − B̄ K̄ (one product for the whole closed loop) from the P_i of the players
+    /// `set` holds (every player, or one a class of the players' symmetry).
+    fn gains_and_closed_loop(&self, set: &PlayerSet, p: &[DMatrix<f64>]) -> Option<(Vec<DMatrix<f64>>, DMatrix<f64>)> {
+        let (offs, mt) = self.offsets();
+        let btp = match &set.classes {
+            None => self.stacked_btp(p, &offs, mt),
+            Some(c) => {
+                let mut btp = DMatrix::zeros(mt, self.a.nrows());
+                for (slot, &r) in set.who.iter().enumerate() {
+                    btp.rows_mut(offs[r], self.b[r].ncols()).copy_from(&(self.b[r].transpose() * &p[slot]));
+                }
+                for i in 0..self.players() {
+                    let r = c.rep(i);
+                    if r != i {
+                        // B_iᵀ P_i = B_rᵀ T P_r T T = (B_rᵀ P_r) T: row block r with its columns swapped.
+                        let from = btp.rows(offs[r], self.b[r].ncols()).into_owned();
+                        let mut to = btp.rows_mut(offs[i], self.b[i].ncols());
+                        for x in 0..self.a.nrows() {
+                            to.column_mut(x).copy_from(&from.column(c.swap_index(x, r, i)));
+                        }
+                    }
+                }
+                btp
+            }
+        };
+        let (m, rhs) = self.gain_system_of(btp, &offs);
+        let k = m.lu().solve(&rhs)?;
+        if !k.iter().all(|v| v.is_finite()) {
+            return None;
+        }
         let acl = &self.a - self.stacked_b(&offs, k.nrows()) * &k;
         Some((self.b.iter().zip(offs).map(|(b, o)| k.rows(o, b.ncols()).into_owned()).collect(), acl))
     }
@@ -227,36 +269,102 @@ fn rel_change(new: &[DMatrix<f64>], old: &[DMatrix<f64>]) -> f64 {
         .fold(0.0, f64::max)
 }
 
-/// One step of [2.49] for every player: A_clᵀ P_i A_cl + Q_i + K_iᵀ R_i K_i, symmetrised. The products with A_cl
-/// are batched over the players, [P_1; …; P_N] A_cl and then A_clᵀ [X_1 … X_N]: two products of N n × n
-/// blocks run the blocked kernel far better than 2N small ones (an explicit A_clᵀ, since `tr_mul` does not).
-fn riccati_steps(game: &LqGame, acl: &DMatrix<f64>, p: &[DMatrix<f64>], k: &[DMatrix<f64>]) -> Vec<DMatrix<f64>> {
-    let (n, np) = (acl.nrows(), p.len());
+/// One step of [2.49] for the players `who` (their P_i in `p`, in `who`'s order): A_clᵀ P_i A_cl + Q_i +
+/// K_iᵀ R_i K_i, symmetrised, in `who`'s order. The products with A_cl are batched over the players, [P_1; …; P_N] A_cl and then
+/// A_clᵀ [X_1 … X_N]: two products of N n × n blocks run the blocked kernel far better than 2N small ones
+/// (an explicit A_clᵀ, since `tr_mul` does not).
+fn riccati_steps(
+    game: &LqGame,
+    acl: &DMatrix<f64>,
+    p: &[DMatrix<f64>],
+    k: &[DMatrix<f64>],
+    who: &[usize],
+) -> Vec<DMatrix<f64>> {
+    let (n, np) = (acl.nrows(), who.len());
     let mut tall = DMatrix::zeros(np * n, n);
-    for (i, pi) in p.iter().enumerate() {
-        tall.rows_mut(i * n, n).copy_from(pi);
+    for (row, pi) in p.iter().enumerate() {
+        tall.rows_mut(row * n, n).copy_from(pi);
     }
     let x = tall * acl;
     let mut wide = DMatrix::zeros(n, np * n);
-    for i in 0..np {
-        wide.columns_mut(i * n, n).copy_from(&x.rows(i * n, n));
+    for row in 0..np {
+        wide.columns_mut(row * n, n).copy_from(&x.rows(row * n, n));
     }
     let y = acl.transpose() * wide;
-    (0..np)
-        .map(|i| {
-            let mut pi = y.columns(i * n, n).into_owned();
+    who.iter()
+        .enumerate()
+        .map(|(row, &i)| {
+            let mut pi = y.columns(row * n, n).into_owned();
             pi += &game.q[i];
             pi += k[i].transpose() * (&game.r[i] * &k[i]);
             for c in 0..n {
-                for row in 0..c {
-                    let v = 0.5 * (pi[(row, c)] + pi[(c, row)]);
-                    pi[(row, c)] = v;
-                    pi[(c, row)] = v;
+                for r in 0..c {
+                    let v = 0.5 * (pi[(r, c)] + pi[(c, r)]);
+                    pi[(r, c)] = v;
+                    pi[(c, r)] = v;
                 }
             }
             pi
         })
         .collect()
+}
+
+/// The players whose P_i the recursion carries: every one, or one a class of the players' symmetry
+/// ([`Classes`]), with the weight √(class size) that makes the acceleration's least squares over the
+/// representatives the same as over every player.
+struct PlayerSet {
+    classes: Option<Classes>,
+    who: Vec<usize>,
+    weight: Vec<f64>,
+}
+
+impl PlayerSet {
+    fn new(players: usize, classes: Option<Classes>) -> Self {
+        match classes {
+            None => Self { classes: None, who: (0..players).collect(), weight: vec![1.0; players] },
+            Some(c) => {
+                let who = c.representatives();
+                let weight = who.iter().map(|&r| (c.class_size(r) as f64).sqrt()).collect();
+                Self { classes: Some(c), who, weight }
+            }
+        }
+    }
+
+    /// The carried P_i of a full set.
+    fn pick(&self, p: Vec<DMatrix<f64>>) -> Vec<DMatrix<f64>> {
+        if self.classes.is_none() {
+            return p;
+        }
+        self.who.iter().map(|&r| p[r].clone()).collect()
+    }
+
+    /// The full set from the carried P_i.
+    fn expand(&self, carried: Vec<DMatrix<f64>>) -> Vec<DMatrix<f64>> {
+        let Some(c) = &self.classes else { return carried };
+        let mut p = vec![DMatrix::zeros(0, 0); c.players()];
+        for (&r, pr) in self.who.iter().zip(carried) {
+            p[r] = pr;
+        }
+        c.fill(&mut p);
+        p
+    }
+
+    /// The carried P_i, weighted, one after another (column-major): the vector the acceleration works on.
+    fn stack(&self, p: &[DMatrix<f64>]) -> DVector<f64> {
+        DVector::from_iterator(
+            p.iter().map(|pi| pi.len()).sum(),
+            p.iter().zip(&self.weight).flat_map(|(pi, w)| pi.iter().map(move |v| v * w)),
+        )
+    }
+
+    fn unstack(&self, v: &DVector<f64>, p: &mut [DMatrix<f64>]) {
+        let mut at = 0;
+        for (pi, w) in p.iter_mut().zip(&self.weight) {
+            let len = pi.len();
+            pi.iter_mut().zip(&v.as_slice()[at..at + len]).for_each(|(x, y)| *x = y / w);
+            at += len;
+        }
+    }
 }
 
 /// How many past steps the Anderson acceleration of the recursion mixes.
@@ -266,11 +374,6 @@ pub const ANDERSON_DEPTH: usize = 8;
 /// spurious solutions, such as P = −1/3 of x⁺ = 2x with no control, that a secant method started far away
 /// could find).
 pub const ANDERSON_START: f64 = 5e-2;
-
-/// The P_i one after another (column-major), the vector the acceleration works on.
-fn stack(p: &[DMatrix<f64>]) -> DVector<f64> {
-    DVector::from_iterator(p.iter().map(|pi| pi.len()).sum(), p.iter().flat_map(|pi| pi.iter().copied()))
-}
 
 /// Feedback Nash equilibrium from P_i = Q_i (the one-stage game): see [`solve_nash_from`].
 pub fn solve_nash(game: &LqGame, opts: &SolverOptions) -> Result<NashSolution, GameError> {
@@ -287,16 +390,22 @@ pub fn solve_nash(game: &LqGame, opts: &SolverOptions) -> Result<NashSolution, G
 /// to 1e-10). Once its steps are below [`ANDERSON_START`] the next iterate is the [`Anderson`] mix of the
 /// last [`ANDERSON_DEPTH`] steps instead of the plain step: the same fixed point and stopping test, in about
 /// half the steps (47 on that game).
+///
+/// Players the game cannot tell apart ([`Classes`]: identical, equally pinned vehicles of the complete
+/// graph) share one Riccati step, permuted: on the centralized team game that is one step a class instead of
+/// one a player, and the same iterates.
 pub fn solve_nash_from(game: &LqGame, p: Vec<DMatrix<f64>>, opts: &SolverOptions) -> Result<NashSolution, GameError> {
-    recursion(game, p, opts, ANDERSON_DEPTH)
+    recursion(game, p, opts, ANDERSON_DEPTH, true)
 }
 
-/// [`solve_nash_from`] with `depth` past steps mixed (0: the plain recursion, the tests' reference).
+/// [`solve_nash_from`] with `depth` past steps mixed (0: the plain recursion, the tests' reference) and the
+/// players' symmetry used or not (`symmetry = false`: every player's step computed, the tests' reference).
 pub(crate) fn recursion(
     game: &LqGame,
-    mut p: Vec<DMatrix<f64>>,
+    p: Vec<DMatrix<f64>>,
     opts: &SolverOptions,
     depth: usize,
+    symmetry: bool,
 ) -> Result<NashSolution, GameError> {
     game.validate()?;
     let n = game.a.nrows();
@@ -307,17 +416,21 @@ pub(crate) fn recursion(
             game.players()
         )));
     }
+    // The symmetry is used only from a start that has it (P_i = Q_i always does; a warm start may not).
+    let classes = if symmetry { Classes::of(game.matrices()).filter(|c| c.holds_for(&p)) } else { None };
+    let set = PlayerSet::new(game.players(), classes);
+    let mut p = set.pick(p);
     let mut change = f64::INFINITY;
     let mut acc = Anderson::new(depth);
     for it in 1..=opts.max_iter {
-        let (k, acl) = game.gains_and_closed_loop(&p).ok_or(GameError::Singular(it))?;
-        let next = riccati_steps(game, &acl, &p, &k);
+        let (k, acl) = game.gains_and_closed_loop(&set, &p).ok_or(GameError::Singular(it))?;
+        let next = riccati_steps(game, &acl, &p, &k, &set.who);
         change = rel_change(&next, &p);
         if next.iter().any(|m| m.iter().any(|v| !v.is_finite())) {
             return Err(GameError::NotConverged { iterations: it, change: f64::INFINITY });
         }
         if change <= opts.tolerance {
-            let p = next;
+            let p = set.expand(next);
             let k = game.gains_from(&p).ok_or(GameError::Singular(it))?;
             let rho = spectral_radius(&game.closed_loop(&k));
             if rho >= 1.0 || rho.is_nan() {
@@ -328,10 +441,8 @@ pub(crate) fn recursion(
         if change > ANDERSON_START {
             p = next;
         } else {
-            let mixed = acc.next(&stack(&p), &stack(&next));
-            for (i, pi) in p.iter_mut().enumerate() {
-                pi.copy_from_slice(&mixed.as_slice()[i * n * n..(i + 1) * n * n]);
-            }
+            let mixed = acc.next(&set.stack(&p), &set.stack(&next));
+            set.unstack(&mixed, &mut p);
         }
     }
     Err(GameError::NotConverged { iterations: opts.max_iter, change })

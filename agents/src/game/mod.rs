@@ -4,6 +4,7 @@
 //! | module | thesis | what |
 //! |---|---|---|
 //! | [`coupled`] | [2.40]–[2.50], Theorem 2.2 | N-player LQ games, coupled Riccati equations, Nash equilibria |
+//! | [`symmetry`] | [2.49] | the players a team game cannot tell apart: one Riccati step a class, permuted onto the rest |
 //! | [`lyapunov`] | [2.49] with fixed gains | costs of fixed strategies |
 //! | [`model`] | [3.6], [3.11b], [3.27], [3.31] | team and neighbourhood error models, gain re-arrangement [3.29] |
 //! | [`index`] | [4.9]–[4.14], [4.19]–[4.24], [4.37], [4.49] | predicted post-fault cost under FDI delay and error |
@@ -27,6 +28,7 @@ pub mod lyapunov;
 pub mod model;
 pub mod params;
 pub mod semi;
+pub mod symmetry;
 
 pub use params::GameParams;
 

@@ -85,6 +85,10 @@ pub fn rearrange<T: PartialEq>(k: &DMatrix<f64>, from: &[T], to: &[T]) -> DMatri
 
 /// The team closed loop Ā − (W ⊗ B Γ) K_team when agent i applies δu_i = −K_i ē_i with ē_i the blocks `members[i]`
 /// of E; its spectral radius is what a distributed design predicts.
+///
+/// Assembled block by block on the graph: agent i's input reaches vehicle r's rows with weight w_ri, and
+/// its gain reads only its members' blocks, so block (r, m) −= w_ri B Γ_i K_i[m]. The whole team game
+/// ([`sub_game`] over every vehicle, N dense 6N × 6N weights) is never formed.
 pub fn team_closed_loop(
     blocks: &VehicleBlocks,
     w: &DMatrix<f64>,
@@ -92,10 +96,20 @@ pub fn team_closed_loop(
     gamma: &[[f64; 3]],
 ) -> DMatrix<f64> {
     let n = w.nrows();
-    let all: Vec<usize> = (0..n).collect();
-    let game = sub_game(blocks, w, &all, gamma);
-    let k: Vec<DMatrix<f64>> = gains.iter().map(|(m, k)| rearrange(k, m, &all)).collect();
-    game.closed_loop(&k)
+    let mut acl = DMatrix::zeros(6 * n, 6 * n);
+    for r in 0..n {
+        acl.view_mut((6 * r, 6 * r), (6, 6)).copy_from(&blocks.a);
+    }
+    for (i, (members, k)) in gains.iter().enumerate() {
+        let bk = blocks.b_gamma(&gamma[i]) * k;
+        for r in (0..n).filter(|&r| w[(r, i)] != 0.0) {
+            for (p, &m) in members.iter().enumerate().filter(|(_, m)| **m < n) {
+                let mut block = acl.view_mut((6 * r, 6 * m), (6, 6));
+                block -= bk.columns(6 * p, 6) * w[(r, i)];
+            }
+        }
+    }
+    acl
 }
 
 pub use crate::formation::{state_error, wrap_angle as wrap};
@@ -214,5 +228,36 @@ mod tests {
         let open = super::carry_state_forward(&d.model, x0, 40, &d.u_star);
         let (closed_off, open_off) = (off(&got, &mut reference), off(&open, &mut reference));
         assert!(closed_off < 0.05 && open_off > 1.0, "closed {closed_off} m, open {open_off} m off the lane");
+    }
+
+    /// The block-by-block team loop against its definition: the team game over every vehicle
+    /// ([`super::sub_game`]) closed by the gains re-arranged onto all blocks, on a ring and a partially pinned
+    /// complete graph with neighbourhood gains of varied members and a faulty vehicle.
+    #[test]
+    fn team_closed_loop_is_the_team_games_closed_loop() {
+        use crate::Topology;
+        use nalgebra::DMatrix;
+        for (topology, pinning) in
+            [(Topology::Ring, vec![1.0, 0.0, 1.0, 0.0, 0.0]), (Topology::Complete, vec![0.0, 2.0, 0.0, 1.0, 0.0])]
+        {
+            let d = crate::testing::TestTeam::thesis(5).topology(topology.clone()).pinning(&pinning).build();
+            let blocks = super::VehicleBlocks::new(&d.model, &d.control.game);
+            let w = d.graph.w();
+            let mut gamma = [[1.0; 3]; 5];
+            gamma[3] = [0.6, 0.9, 1.0];
+            let gains: Vec<(Vec<usize>, DMatrix<f64>)> = (0..5)
+                .map(|i| {
+                    let members = d.graph.closed_neighbourhood(i);
+                    let k = DMatrix::from_fn(3, 6 * members.len(), |r, c| ((i * 7 + r * 3 + c) as f64 * 0.37).sin());
+                    (members, k)
+                })
+                .collect();
+            let all: Vec<usize> = (0..5).collect();
+            let game = super::sub_game(&blocks, &w, &all, &gamma);
+            let k: Vec<DMatrix<f64>> = gains.iter().map(|(m, k)| super::rearrange(k, m, &all)).collect();
+            let want = game.closed_loop(&k);
+            let got = super::team_closed_loop(&blocks, &w, &gains, &gamma);
+            assert!((&got - &want).abs().max() < 1e-12 * want.abs().max(), "{topology:?}");
+        }
     }
 }

@@ -499,7 +499,7 @@ fn the_accelerated_recursion_reaches_the_plain_recursions_fixed_point() {
         [("nominal", centralized_game(5, &[[1.0; 3]; 5])), ("faulty", centralized_game(5, &faulty)), ("ring", ring)]
     {
         let fast = solve_nash(&g, &opts).unwrap();
-        let plain = super::coupled::recursion(&g, g.q.clone(), &opts, 0).unwrap();
+        let plain = super::coupled::recursion(&g, g.q.clone(), &opts, 0, false).unwrap();
         for i in 0..g.players() {
             assert!(rel(&plain.p[i], &fast.p[i]) < 1e-8, "{name} P_{i}: {:e}", rel(&plain.p[i], &fast.p[i]));
             assert!(rel(&plain.k[i], &fast.k[i]) < 1e-8, "{name} K_{i}: {:e}", rel(&plain.k[i], &fast.k[i]));
@@ -513,5 +513,42 @@ fn the_accelerated_recursion_reaches_the_plain_recursions_fixed_point() {
             plain.iterations
         );
         println!("{name}: {} steps accelerated, {} plain", fast.iterations, plain.iterations);
+    }
+}
+
+/// The players' symmetry (one Riccati step a class, permuted) reaches the fixed point of the recursion that
+/// computes every player's step, to 1e-9, on the nominal complete-graph game (one class), after a fault on
+/// one vehicle (two classes), with one vehicle pinned, and from the pre-fault design as a warm start; and
+/// the equilibrium passes Theorem 2.2's residuals and the unilateral-deviation check (no player gains by a
+/// best response to the others).
+#[test]
+fn the_symmetric_recursion_reaches_the_full_recursions_fixed_point() {
+    let opts = SolverOptions::default();
+    let mut faulty = [[1.0; 3]; 6];
+    faulty[4] = [0.6, 1.0, 1.0];
+    let d = TestTeam::thesis(6).topology(crate::Topology::Complete).pinning(&[0.0, 1.0, 0.0, 0.0, 0.0, 0.0]).build();
+    let blocks = VehicleBlocks::new(&d.model, &d.control.game);
+    let one_pinned = sub_game(&blocks, &d.graph.w(), &[0, 1, 2, 3, 4, 5], &[[1.0; 3]; 6]);
+    let nominal = centralized_game(6, &[[1.0; 3]; 6]);
+    let warm_from = solve_nash(&nominal, &opts).unwrap().p;
+    for (name, g, start) in [
+        ("nominal", nominal.clone(), nominal.q.clone()),
+        ("faulty", centralized_game(6, &faulty), centralized_game(6, &faulty).q),
+        ("one pinned", one_pinned.clone(), one_pinned.q.clone()),
+        ("faulty, warm", centralized_game(6, &faulty), warm_from.clone()),
+    ] {
+        assert!(super::symmetry::Classes::of(g.matrices()).is_some(), "{name}: the game has a symmetry to use");
+        let fast = super::coupled::recursion(&g, start.clone(), &opts, super::coupled::ANDERSON_DEPTH, true).unwrap();
+        let full = super::coupled::recursion(&g, start, &opts, super::coupled::ANDERSON_DEPTH, false).unwrap();
+        for i in 0..g.players() {
+            assert!(rel(&full.p[i], &fast.p[i]) < 1e-9, "{name} P_{i}: {:e}", rel(&full.p[i], &fast.p[i]));
+            assert!(rel(&full.k[i], &fast.k[i]) < 1e-9, "{name} K_{i}: {:e}", rel(&full.k[i], &fast.k[i]));
+        }
+        let (r48, r49) = g.residuals(&fast.k, &fast.p);
+        assert!(r48 < 1e-9 && r49 < 1e-9, "{name}: residuals {r48:e} {r49:e}");
+        for i in 0..g.players() {
+            let br = g.best_response(i, &fast.k, &opts).unwrap();
+            assert!(rel(&br.k, &fast.k[i]) < 1e-7, "{name}: player {i} deviates: {:e}", rel(&br.k, &fast.k[i]));
+        }
     }
 }

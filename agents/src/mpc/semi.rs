@@ -58,56 +58,155 @@ fn own_model(design: &TeamDesign, w: &DMatrix<f64>, index: usize, gamma: &[f64; 
     ErrorModel { a, b: faulty_b(&b, gamma) * (w[(index, index)] * coupling), blocks: 1, inputs: 1 }
 }
 
+/// Agent i's unconstrained semi-decentralized law as two gains: its decision U_i(k) (N_c input blocks) is
+///
+/// ```text
+/// U_i(k) = K_e e_i(k) + H Σ_{j∈N_i} w_ij U_j(k−1),      e_i = Σ_j w_ij δx_j   [3.21]
+/// ```
+///
+/// K_e from the QP's minimiser on a unit error, H on a unit neighbour decision whose plan, shifted by one
+/// step [3.24b], enters the prediction as B U_j(min(h+1, N_c−1)). Agents with the same w_ii share a QP and
+/// so a law.
+#[derive(Debug, Clone)]
+struct SemiLaw {
+    k_e: DMatrix<f64>,
+    h: DMatrix<f64>,
+}
+
+impl SemiLaw {
+    fn of(qp: &MpcQp, b: &DMatrix<f64>, np: usize, nc: usize) -> Result<Self, ControlError> {
+        let none = || ControlError::Design(DesignError::QpNoMinimiser { scheme: "semi-decentralized MPC" });
+        let zeros = vec![DVector::zeros(6); np];
+        let mut k_e = DMatrix::zeros(3 * nc, 6);
+        for c in 0..6 {
+            let u = qp.unconstrained_decision(&DVector::from_fn(6, |r, _| f64::from(u8::from(r == c))), &zeros);
+            k_e.set_column(c, &u.ok_or_else(none)?);
+        }
+        let mut h = DMatrix::zeros(3 * nc, 3 * nc);
+        for c in 0..3 * nc {
+            let plan = DVector::from_fn(3 * nc, |r, _| f64::from(u8::from(r == c)));
+            let d: Vec<DVector<f64>> = (0..np).map(|step| b * plan.rows(3 * (step + 1).min(nc - 1), 3)).collect();
+            h.set_column(c, &qp.unconstrained_decision(&DVector::zeros(6), &d).ok_or_else(none)?);
+        }
+        Ok(Self { k_e, h })
+    }
+}
+
 /// The team's closed loop under the semi-decentralized law on the linear model with ideal links and no
 /// active input bound, every agent's own-input column scaled by `coupling` (1: the thesis's w_ii B).
 ///
 /// The state is s(k) = [δX(k); U_1(k−1); …; U_N(k−1)]: every vehicle's state error and every agent's last
-/// decision (its N_c input blocks; the N_p-step plan holds the last block). Agent i forms
-/// e_i = Σ_j w_ij δx_j [3.21], takes the neighbours' plans shifted by one step as known inputs [3.24b], and
-/// its new decision is the QP's unconstrained minimiser; δX moves on δx_j(k+1) = A δx_j + B δu_j(k). The
-/// map s(k) → s(k+1) is linear and is assembled column by column.
-pub fn team_closed_loop(design: &TeamDesign, coupling: f64) -> Result<DMatrix<f64>, ControlError> {
-    let graph = &design.graph;
-    let n = graph.len();
-    let w = graph.w();
-    let (np, nc) = (design.control.mpc.np, design.control.mpc.nc);
-    let (a, b, _) = vehicle_matrices(design);
-    let qps = (0..n)
-        .map(|i| formation_qp_faulty(design, &own_model(design, &w, i, &NOMINAL, coupling), &[NOMINAL]).map(|q| q.0))
-        .collect::<Result<Vec<_>, _>>()?;
-    let dim = 6 * n + 3 * nc * n;
-    let block = |s: &DVector<f64>, j: usize, h: usize| -> DVector<f64> {
-        s.rows(6 * n + 3 * (nc * j + h.min(nc - 1)), 3).into_owned()
-    };
-    let neighbours: Vec<Vec<usize>> = (0..n).map(|i| graph.neighbours(i)).collect();
-    let mut m = DMatrix::zeros(dim, dim);
-    for col in 0..dim {
-        let mut s = DVector::zeros(dim);
-        s[col] = 1.0;
-        let mut next = DVector::zeros(dim);
+/// decision (its N_c input blocks; the N_p-step plan holds the last block). Agent i's decision is its
+/// [`SemiLaw`], and δX moves on δx_i(k+1) = A δx_i + B δu_i(k). The map s(k) → s(k+1) is block-sparse on the
+/// graph: vehicle i's rows read only the vehicles j with w_ij ≠ 0, so it is applied in O(N · degree) and
+/// assembled densely only for small teams.
+#[derive(Debug, Clone)]
+pub struct SemiTeamLoop {
+    n: usize,
+    nc: usize,
+    a: DMatrix<f64>,
+    b: DMatrix<f64>,
+    /// Row i: (j, w_ij) for every j with w_ij ≠ 0 (i itself included).
+    rows: Vec<Vec<(usize, f64)>>,
+    laws: Vec<SemiLaw>,
+    /// Agent i's law: `laws[law_of[i]]`.
+    law_of: Vec<usize>,
+}
+
+impl SemiTeamLoop {
+    /// The loop of `design` at `coupling`.
+    pub fn new(design: &TeamDesign, coupling: f64) -> Result<Self, ControlError> {
+        let graph = &design.graph;
+        let n = graph.len();
+        let w = graph.w();
+        let (np, nc) = (design.control.mpc.np, design.control.mpc.nc);
+        let (a, b, _) = vehicle_matrices(design);
+        let mut laws = Vec::new();
+        let mut seen: Vec<u64> = Vec::new();
+        let mut law_of = Vec::with_capacity(n);
         for i in 0..n {
-            let mut e = DVector::zeros(6);
-            for j in 0..n {
-                if w[(i, j)] != 0.0 {
-                    e += s.rows(6 * j, 6) * w[(i, j)];
+            let key = w[(i, i)].to_bits();
+            let at = match seen.iter().position(|k| *k == key) {
+                Some(at) => at,
+                None => {
+                    let qp = formation_qp_faulty(design, &own_model(design, &w, i, &NOMINAL, coupling), &[NOMINAL])?.0;
+                    laws.push(SemiLaw::of(&qp, &b, np, nc)?);
+                    seen.push(key);
+                    laws.len() - 1
                 }
-            }
-            let mut d = vec![DVector::zeros(6); np];
-            for &j in &neighbours[i] {
-                for (h, dh) in d.iter_mut().enumerate() {
-                    *dh += &b * block(&s, j, h + 1) * w[(i, j)];
-                }
-            }
-            let u = qps[i]
-                .unconstrained_decision(&e, &d)
-                .ok_or(ControlError::Design(DesignError::QpNoMinimiser { scheme: "semi-decentralized MPC" }))?;
-            next.rows_mut(6 * n + 3 * nc * i, 3 * nc).copy_from(&u);
-            let x_next = &a * s.rows(6 * i, 6) + &b * u.rows(0, 3);
-            next.rows_mut(6 * i, 6).copy_from(&x_next);
+            };
+            law_of.push(at);
         }
-        m.set_column(col, &next);
+        let rows = (0..n).map(|i| (0..n).filter(|&j| w[(i, j)] != 0.0).map(|j| (j, w[(i, j)])).collect()).collect();
+        Ok(Self { n, nc, a, b, rows, laws, law_of })
     }
-    Ok(m)
+
+    /// The dimension of s: 6N + 3 N_c N.
+    pub fn dim(&self) -> usize {
+        6 * self.n + 3 * self.nc * self.n
+    }
+
+    fn u_offset(&self, j: usize) -> usize {
+        6 * self.n + 3 * self.nc * j
+    }
+
+    /// y ← M s.
+    pub fn apply(&self, s: &DVector<f64>, y: &mut DVector<f64>) {
+        let m = 3 * self.nc;
+        let mut e = DVector::zeros(6);
+        let mut neighbour = DVector::zeros(m);
+        for i in 0..self.n {
+            e.fill(0.0);
+            neighbour.fill(0.0);
+            for &(j, wij) in &self.rows[i] {
+                e.axpy(wij, &s.rows(6 * j, 6), 1.0);
+                if j != i {
+                    neighbour.axpy(wij, &s.rows(self.u_offset(j), m), 1.0);
+                }
+            }
+            let law = &self.laws[self.law_of[i]];
+            let mut u = y.rows_mut(self.u_offset(i), m);
+            u.gemv(1.0, &law.k_e, &e, 0.0);
+            u.gemv(1.0, &law.h, &neighbour, 1.0);
+            let first = u.rows(0, 3).into_owned();
+            let mut x = y.rows_mut(6 * i, 6);
+            x.gemv(1.0, &self.a, &s.rows(6 * i, 6), 0.0);
+            x.gemv(1.0, &self.b, &first, 1.0);
+        }
+    }
+
+    /// M as a dense matrix.
+    pub fn to_dense(&self) -> DMatrix<f64> {
+        let (dim, m) = (self.dim(), 3 * self.nc);
+        let mut out = DMatrix::zeros(dim, dim);
+        for i in 0..self.n {
+            let law = &self.laws[self.law_of[i]];
+            let (ui, xi) = (self.u_offset(i), 6 * i);
+            let b_ke = &self.b * law.k_e.rows(0, 3);
+            let b_h = &self.b * law.h.rows(0, 3);
+            for &(j, wij) in &self.rows[i] {
+                out.view_mut((ui, 6 * j), (m, 6)).copy_from(&(&law.k_e * wij));
+                out.view_mut((xi, 6 * j), (6, 6)).copy_from(&(&b_ke * wij));
+                if j != i {
+                    out.view_mut((ui, self.u_offset(j)), (m, m)).copy_from(&(&law.h * wij));
+                    out.view_mut((xi, self.u_offset(j)), (6, m)).copy_from(&(&b_h * wij));
+                }
+            }
+            let mut own = out.view_mut((xi, xi), (6, 6));
+            own += &self.a;
+        }
+        out
+    }
+
+    /// ρ(M): dense below [`crate::spectral::DENSE_MAX`], Arnoldi on [`Self::apply`] above.
+    pub fn spectral_radius(&self) -> f64 {
+        crate::spectral::operator_radius(self.dim(), |x, y| self.apply(x, y), || self.to_dense())
+    }
+}
+
+/// The dense matrix of [`SemiTeamLoop`] (kept for the oracle tests and small-team analysis).
+pub fn team_closed_loop(design: &TeamDesign, coupling: f64) -> Result<DMatrix<f64>, ControlError> {
+    Ok(SemiTeamLoop::new(design, coupling)?.to_dense())
 }
 
 impl SemiDecentralizedMpc {
@@ -222,8 +321,7 @@ const COUPLING_MAX: f64 = 3.0;
 /// coarse scan; c = 1 exactly when ρ does not fall below its value at 1); with `thesis`, c = 1.
 pub fn choose_coupling(design: &TeamDesign) -> Result<CouplingChoice, ControlError> {
     check_design(design)?;
-    let rho =
-        |c: f64| -> Result<f64, ControlError> { Ok(crate::riccati::spectral_radius(&team_closed_loop(design, c)?)) };
+    let rho = |c: f64| -> Result<f64, ControlError> { Ok(SemiTeamLoop::new(design, c)?.spectral_radius()) };
     let r1 = match rho(1.0) {
         Ok(r) => r,
         Err(_) => return Ok(CouplingChoice { c: 1.0, spectral_radius: None }),
@@ -427,5 +525,42 @@ mod tests {
         let pinned = choose_coupling(&design(&[1.0; 5], Coupling::Graph)).unwrap();
         assert_eq!(pinned.c, 1.0);
         assert!((pinned.spectral_radius.unwrap() - 0.8851).abs() < 1e-3);
+    }
+
+    /// The block-sparse loop's ρ on a ring of 100, every vehicle pinned, against an independent oracle: all
+    /// agents then share one law and M = I ⊗ P₀ + W ⊗ G₀, so ρ(M) = max over W's eigenvalues
+    /// λ_k = 3 − 2cos(2πk/N) of ρ(P₀ + λ_k G₀), a 9 × 9 problem each. The ring's slowest modes are a few
+    /// 10⁻⁴ apart, so the plain Arnoldi pass does not converge and the powered one decides.
+    #[test]
+    fn a_long_rings_spectral_radius_matches_its_kronecker_decomposition() {
+        let n = 100;
+        let d = TestTeam::thesis(n).offsets(|i| nalgebra::Vector3::new(0.0, 2.0 * i as f64, 0.0)).build();
+        let l = SemiTeamLoop::new(&d, 1.0).unwrap();
+        assert_eq!(l.laws.len(), 1, "one law: every w_ii is 3");
+        let (law, w) = (&l.laws[0], 3.0);
+        let (b_ke, b_h) = (&l.b * law.k_e.rows(0, 3), &l.b * law.h.rows(0, 3));
+        let mut p0 = DMatrix::zeros(9, 9);
+        p0.view_mut((0, 0), (6, 6)).copy_from(&l.a);
+        p0.view_mut((0, 6), (6, 3)).copy_from(&(&b_h * -w));
+        p0.view_mut((6, 6), (3, 3)).copy_from(&(&law.h * -w));
+        let mut g0 = DMatrix::zeros(9, 9);
+        g0.view_mut((0, 0), (6, 6)).copy_from(&b_ke);
+        g0.view_mut((0, 6), (6, 3)).copy_from(&b_h);
+        g0.view_mut((6, 0), (3, 6)).copy_from(&law.k_e);
+        g0.view_mut((6, 6), (3, 3)).copy_from(&law.h);
+        let oracle = (0..n)
+            .map(|k| 3.0 - 2.0 * (2.0 * std::f64::consts::PI * k as f64 / n as f64).cos())
+            .map(|lambda| crate::spectral::dense_radius(&(&p0 + &g0 * lambda)))
+            .fold(0.0, f64::max);
+        let got = l.spectral_radius();
+        assert!((got - oracle).abs() < 1e-10, "{got} vs {oracle}");
+        assert!(oracle > 0.88 && oracle < 0.89, "{oracle}");
+        assert_eq!(crate::spectral::arnoldi(l.dim(), |x, y| l.apply(x, y), crate::spectral::TOL), None);
+        // The dense matrix gives the same products as the sparse apply.
+        let m = l.to_dense();
+        let x = DVector::from_fn(l.dim(), |r, _| (r as f64 * 0.61).sin());
+        let mut y = DVector::zeros(l.dim());
+        l.apply(&x, &mut y);
+        assert!((&m * &x - &y).amax() < 1e-12 * y.amax());
     }
 }
