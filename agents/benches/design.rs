@@ -1,6 +1,7 @@
 //! Start-up: the design time (`SchemeKind::build`, every unit of the team designed, the team-loop checks
-//! included) of the distributed schemes at N = 20, 50, 100, 200 vehicles on the ring, every vehicle
-//! pinned, in the default (robust) formulation; and of a partially pinned ring (every fourth vehicle
+//! included) of the distributed schemes at N = 20, 50, 100, 200 vehicles on the ring (the centralized ones
+//! on the complete graph, as `centralized_topology` has it), every vehicle pinned, in the default (robust)
+//! formulation; and of a partially pinned ring (every fourth vehicle
 //! pinned), where the leader observer and the graph coupling of mpc-semi do their work. Prints the median of
 //! `DESIGN_REPS` builds per cell and the growth exponent between consecutive N.
 //!
@@ -9,7 +10,7 @@
 //! one problem over the whole team (N·6 states, a 3N-input QP or N coupled Riccati equations) and are not
 //! in the default set: `DESIGN_SCHEMES=game-centralized DESIGN_N=5,10,20` times them.
 
-use auv_agents::SchemeKind;
+use auv_agents::{SchemeKind, Topology};
 use auv_agents::design::ControlConfig;
 use auv_agents::testing::TestTeam;
 use nalgebra::Vector3;
@@ -44,7 +45,10 @@ fn main() {
             let mut times = Vec::new();
             for &n in &ns {
                 let g: Vec<f64> = (0..n).map(|i| if i % every == 0 { 1.0 } else { 0.0 }).collect();
+                // The centralized schemes run on `centralized_topology`, the complete graph in every shipped config.
+                let topology = if scheme.is_centralized() { Topology::Complete } else { Topology::Ring };
                 let design = TestTeam::thesis(n)
+                    .topology(topology)
                     .pinning(&g)
                     .offsets(|i| Vector3::new(0.0, 2.0 * i as f64, 0.0))
                     .control(ControlConfig::default())
