@@ -10,9 +10,9 @@
 //! one problem over the whole team (N·6 states, a 3N-input QP or N coupled Riccati equations) and are not
 //! in the default set: `DESIGN_SCHEMES=game-centralized DESIGN_N=5,10,20` times them.
 
-use auv_agents::{SchemeKind, Topology};
 use auv_agents::design::ControlConfig;
 use auv_agents::testing::TestTeam;
+use auv_agents::{SchemeKind, Topology};
 use nalgebra::Vector3;
 use std::time::Instant;
 

@@ -244,6 +244,17 @@ impl LqGame {
         dlyap(&self.closed_loop(k), &s)
     }
 
+    /// Σ_i c_i P_i of fixed strategies K in one Lyapunov solve: every P_i solves X = A_clᵀ X A_cl + S_i with
+    /// the same A_cl, and the equation is linear in S, so the weighted sum solves it for Σ_i c_i S_i.
+    pub fn weighted_cost_matrix(&self, weights: &[f64], k: &[DMatrix<f64>]) -> Result<DMatrix<f64>, GameError> {
+        let n = self.a.nrows();
+        let mut s = DMatrix::zeros(n, n);
+        for (i, &c) in weights.iter().enumerate().filter(|(_, c)| **c != 0.0) {
+            s += (&self.q[i] + k[i].transpose() * &self.r[i] * &k[i]) * c;
+        }
+        dlyap(&self.closed_loop(k), &s)
+    }
+
     /// Player i's best response to the others' gains: the DARE of (A − Σ_{j≠i} B_j K_j, B_i, Q_i, R_i).
     pub fn best_response(
         &self,

@@ -123,12 +123,7 @@ pub fn predicted_cost(inp: &IndexInputs<'_>, e_f: &DVector<f64>, d: u64) -> Resu
         q: g.q.clone(),
         r: g.r.clone(),
     };
-    let mut pa = DMatrix::zeros(n, n);
-    for i in 0..np {
-        if inp.weights[i] != 0.0 {
-            pa += hat.cost_matrix(i, inp.k_accommodated)? * inp.weights[i];
-        }
-    }
+    let pa = hat.weighted_cost_matrix(inp.weights, inp.k_accommodated)?;
     let phi_a = hat.closed_loop(inp.k_accommodated);
     let mut delta = DMatrix::zeros(n, n);
     for j in 0..np {
@@ -147,12 +142,7 @@ pub fn predicted_cost(inp: &IndexInputs<'_>, e_f: &DVector<f64>, d: u64) -> Resu
         q: g.q.clone(),
         r: g.r.clone(),
     };
-    let mut p_true = DMatrix::zeros(n, n);
-    for i in 0..np {
-        if inp.weights[i] != 0.0 {
-            p_true += truth.cost_matrix(i, inp.k_accommodated)? * inp.weights[i];
-        }
-    }
+    let p_true = truth.weighted_cost_matrix(inp.weights, inp.k_accommodated)?;
     let estimation = (e.transpose() * (p_true - &pa) * &e)[(0, 0)];
     let gamma_assumed = inp.gamma == inp.gamma_hat;
     Ok(PredictedCost {

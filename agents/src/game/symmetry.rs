@@ -58,33 +58,73 @@ fn same_permuted_square(a: &DMatrix<f64>, b: &DMatrix<f64>, r: usize, j: usize, 
     })
 }
 
-fn same_permuted_rows(a: &DMatrix<f64>, b: &DMatrix<f64>, r: usize, j: usize, s: usize) -> bool {
-    a.shape() == b.shape()
-        && (0..a.ncols()).all(|c| (0..a.nrows()).all(|x| a[(swap(x, r, j, s), c)].to_bits() == b[(x, c)].to_bits()))
-}
+/// A matrix's non-zeros as sorted (row, column, bits) triplets: team games are sparse (Q_i lives on one
+/// block, B_i on the rows of its neighbours), so a swap is checked on these, not on every entry.
+#[derive(Debug, Clone, PartialEq, Eq)]
+struct Triplets(Vec<(usize, usize, u64)>);
 
-fn bitwise_equal(a: &DMatrix<f64>, b: &DMatrix<f64>) -> bool {
-    a.shape() == b.shape() && a.iter().zip(b.iter()).all(|(x, y)| x.to_bits() == y.to_bits())
-}
-
-/// Whether swapping players r and j (and their state blocks of size s) maps `game` onto itself.
-fn swap_is_symmetry(game: GameMatrices<'_>, r: usize, j: usize, s: usize) -> bool {
-    let tau = |k: usize| {
-        if k == r {
-            j
-        } else if k == j {
-            r
-        } else {
-            k
+impl Triplets {
+    fn of(m: &DMatrix<f64>) -> Self {
+        let mut t: Vec<(usize, usize, u64)> = Vec::new();
+        for c in 0..m.ncols() {
+            for r in 0..m.nrows() {
+                let v = m[(r, c)];
+                if v != 0.0 {
+                    t.push((r, c, v.to_bits()));
+                }
+            }
         }
-    };
-    same_permuted_square(game.a, game.a, r, j, s)
-        && (0..game.b.len()).all(|k| {
-            let t = tau(k);
-            same_permuted_rows(&game.b[t], &game.b[k], r, j, s)
-                && same_permuted_square(&game.q[t], &game.q[k], r, j, s)
-                && bitwise_equal(&game.r[t], &game.r[k])
-        })
+        t.sort_unstable();
+        Self(t)
+    }
+
+    /// The triplets with their rows (and, for a square state matrix, columns) moved by the swap of blocks
+    /// r and j.
+    fn swapped(&self, r: usize, j: usize, s: usize, columns: bool) -> Self {
+        let mut t: Vec<(usize, usize, u64)> =
+            self.0.iter().map(|&(x, y, v)| (swap(x, r, j, s), if columns { swap(y, r, j, s) } else { y }, v)).collect();
+        t.sort_unstable();
+        Self(t)
+    }
+}
+
+/// The game's matrices as triplets, R bit for bit.
+struct SparseGame {
+    a: Triplets,
+    b: Vec<Triplets>,
+    q: Vec<Triplets>,
+    r: Vec<Vec<u64>>,
+}
+
+impl SparseGame {
+    fn of(game: GameMatrices<'_>) -> Self {
+        Self {
+            a: Triplets::of(game.a),
+            b: game.b.iter().map(Triplets::of).collect(),
+            q: game.q.iter().map(Triplets::of).collect(),
+            r: game.r.iter().map(|m| m.iter().map(|v| v.to_bits()).collect()).collect(),
+        }
+    }
+
+    /// Whether swapping players r and j (and their state blocks of size s) maps the game onto itself.
+    fn swap_is_symmetry(&self, r: usize, j: usize, s: usize) -> bool {
+        let tau = |k: usize| {
+            if k == r {
+                j
+            } else if k == j {
+                r
+            } else {
+                k
+            }
+        };
+        self.a.swapped(r, j, s, true) == self.a
+            && (0..self.b.len()).all(|k| {
+                let t = tau(k);
+                self.r[t] == self.r[k]
+                    && self.b[k].swapped(r, j, s, false) == self.b[t]
+                    && self.q[k].swapped(r, j, s, true) == self.q[t]
+            })
+    }
 }
 
 impl Classes {
@@ -100,10 +140,14 @@ impl Classes {
             return None;
         }
         let block = n / players;
+        let sparse = SparseGame::of(game);
+        if game.b.iter().any(|b| b.nrows() != n) || game.q.iter().any(|q| q.shape() != (n, n)) {
+            return None;
+        }
         let mut reps: Vec<usize> = Vec::new();
         let mut rep = Vec::with_capacity(players);
         for j in 0..players {
-            let r = reps.iter().copied().find(|&r| swap_is_symmetry(game, r, j, block));
+            let r = reps.iter().copied().find(|&r| sparse.swap_is_symmetry(r, j, block));
             rep.push(r.unwrap_or_else(|| {
                 reps.push(j);
                 j

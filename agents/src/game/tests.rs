@@ -552,3 +552,20 @@ fn the_symmetric_recursion_reaches_the_full_recursions_fixed_point() {
         }
     }
 }
+
+/// One Lyapunov solve for the weighted sum of the players' cost matrices equals the sum of the N solves it
+/// replaces (the equation is linear in S), on a faulty 4-player game with unequal weights and a zero weight.
+#[test]
+fn the_weighted_cost_matrix_is_the_weighted_sum_of_the_players_cost_matrices() {
+    let mut gamma = [[1.0; 3]; 4];
+    gamma[2] = [0.6, 1.0, 0.9];
+    let g = centralized_game(4, &gamma);
+    let k = solve_nash(&g, &SolverOptions::default()).unwrap().k;
+    let weights = [0.4, 0.0, 0.35, 0.25];
+    let mut want = DMatrix::zeros(24, 24);
+    for (i, c) in weights.iter().enumerate() {
+        want += g.cost_matrix(i, &k).unwrap() * *c;
+    }
+    let got = g.weighted_cost_matrix(&weights, &k).unwrap();
+    assert!(rel(&got, &want) < 1e-10, "{:e}", rel(&got, &want));
+}
