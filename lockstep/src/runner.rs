@@ -713,4 +713,33 @@ mod tests {
         assert_eq!((s.fallbacks, s.failed_steps, s.messages_offered), (2, 1, 5), "fallbacks at 1 and 5, failure at 3");
         assert!(u.first_error.as_deref().is_some_and(|e| e.starts_with("step 3: ")), "{:?}", u.first_error);
     }
+
+    /// The divergence check compares step k+1's states with the formation's reference at k+1. On the
+    /// noiseless linear plant a team that starts 0.09 m ahead of its places at the leader's 0.09 m/s and
+    /// applies u^* stays exactly 0.09 m ahead, inside a limit of 0.1 m; against the reference of step k
+    /// (0.018 m further behind) it would be 0.108 m off and refused. (The limit also bounds the velocities,
+    /// hence the slow leader.)
+    #[test]
+    fn the_divergence_check_uses_the_reference_of_the_step_reached() {
+        let text = DEFAULT_SCENARIO
+            .replace("model = \"nonlinear\"", "model = \"linear\"")
+            .replace("current_mean = [4.0, 4.0, 0.0]", "current_mean = [0.0, 0.0, 0.0]")
+            .replace("current_sigma = [5e-3, 5e-3, 0.0]", "current_sigma = [0.0, 0.0, 0.0]")
+            .replace("noise_sigma = [5e-3, 5e-3, 5e-3, 0.0, 0.0, 0.0]", "noise_sigma = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]")
+            .replace("divergence_limit = 1e4", "divergence_limit = 0.1")
+            .replace("initial = [0.0, 0.0, 0.0, 1.0, 0.0, 0.0]", "initial = [0.0, 0.0, 0.0, 0.09, 0.0, 0.0]")
+            .replace("u_star = [170.0, 0.0, 0.0]", "u_star = [15.3, 0.0, 0.0]");
+        let mut r = Scenario::parse(&text).unwrap().resolve(Some(SchemeKind::MpcSemi)).unwrap();
+        let mut leader = VirtualLeader::new(r.design.model.clone(), r.design.leader_initial, r.design.u_star);
+        let start = leader.at(0);
+        r.initial = (0..r.ids.len())
+            .map(|i| r.design.formation.desired(i, &start) + auv_plant::State::new(0.09, 0.0, 0.0, 0.0, 0.0, 0.0))
+            .collect();
+        let mut p = PlantLoop::new(&r).unwrap();
+        for _ in 0..5 {
+            p.apply(&vec![Some(r.design.u_star); r.ids.len()]);
+        }
+        assert!(p.failure.is_none(), "{:?}", p.failure);
+        assert_eq!(p.stats.steps, 5);
+    }
 }
