@@ -637,10 +637,12 @@ mod tests {
         assert_eq!(received.len(), 1, "only vehicle 2's share is a neighbour's and fresh enough");
         assert_eq!((received[0].from, received[0].age), (ids[1], max_age));
         assert_eq!(unit.counted.absent_neighbour_steps, 0, "the agent has shared nothing yet");
+        assert_eq!(ls.step_index(), 0);
         ls.step();
+        assert_eq!(ls.step_index(), 1);
         let unit = &mut ls.units_mut()[0];
         assert_eq!(unit.counted.messages_offered, 1);
-        unit.inputs(&graph, 0, &measured, &shares);
+        unit.inputs(&graph, 0, &measured, &BTreeMap::new());
         assert_eq!(unit.counted.absent_neighbour_steps, 0, "step 0 has no shares to miss");
         unit.inputs(&graph, k, &measured, &shares);
         assert_eq!(unit.counted.absent_neighbour_steps, 1, "vehicle 5's share is too old");
