@@ -445,10 +445,7 @@ impl<'r> Lockstep<'r> {
             r.ids.iter().zip(self.plant.truth()).map(|(id, x)| (*id, (x[0], x[1]))).collect();
         self.link.set_positions(k, xy.iter().copied());
         for a in self.link.receive(k) {
-            let slot = self.inbox.entry(a.dst).or_default();
-            if slot.get(&a.src).is_none_or(|(sent, _)| *sent <= a.sent_step) {
-                slot.insert(a.src, (a.sent_step, a.share));
-            }
+            file_arrival(self.inbox.entry(a.dst).or_default(), a.src, a.sent_step, a.share);
         }
         let mut measured = self.plant.measurements();
         if let Some(v) = &mut self.vessel {
@@ -505,6 +502,14 @@ impl<'r> Lockstep<'r> {
             None => self.link.report(None),
         });
         Ok(out)
+    }
+}
+
+/// Files a share that reached a receiver: a sender's share replaces the one kept for it unless it was sent
+/// earlier (a late arrival of an older share never overwrites a newer one).
+fn file_arrival(slot: &mut BTreeMap<VehicleId, (u64, Share)>, src: VehicleId, sent_step: u64, share: Share) {
+    if slot.get(&src).is_none_or(|(sent, _)| *sent <= sent_step) {
+        slot.insert(src, (sent_step, share));
     }
 }
 
@@ -743,5 +748,37 @@ mod tests {
         }
         assert!(p.failure.is_none(), "{:?}", p.failure);
         assert_eq!(p.stats.steps, 5);
+    }
+
+    /// A centralized scheme over an acoustic profile: every step's commands go through the vessel's
+    /// downlink, so the vehicles apply what is in effect there (the safe law until the central unit's first
+    /// command arrives) and hold nothing, although the central unit itself has no measurement at step 0.
+    #[test]
+    fn a_central_unit_over_acoustic_links_commands_through_the_vessel() {
+        let r = resolved("\n[links]\nprofile = \"evologics-s2c-im\"\n", 3.0, SchemeKind::MpcCentralized);
+        let mut ls = Lockstep::new(&r).unwrap();
+        assert!(ls.vessel.is_some());
+        run_to_end(&mut ls);
+        let failed = ls.units()[0].stats().failed_steps;
+        let out = ls.finish().unwrap();
+        assert!(failed >= 1, "the central unit has nothing to decide on at step 0");
+        assert_eq!(out.stats.held_commands, 0, "the vessel's commands are in effect every step");
+    }
+
+    /// An inbox keeps each sender's newest share: an older one arriving late is dropped, one sent at the
+    /// same step replaces the kept one.
+    #[test]
+    fn an_inbox_keeps_each_senders_newest_share() {
+        let (a, b) = (VehicleId::new(2).unwrap(), VehicleId::new(3).unwrap());
+        let share = |x: f64| Share { plan: vec![[x, 0.0, 0.0]], ..Share::default() };
+        let mut slot = BTreeMap::new();
+        file_arrival(&mut slot, a, 5, share(5.0));
+        file_arrival(&mut slot, a, 3, share(3.0));
+        assert_eq!(slot[&a].0, 5, "the late, older share is dropped");
+        file_arrival(&mut slot, b, 1, share(1.0));
+        file_arrival(&mut slot, a, 7, share(7.0));
+        file_arrival(&mut slot, a, 7, share(7.5));
+        assert_eq!((slot[&a].0, slot[&a].1.plan[0][0]), (7, 7.5), "a share of the same step replaces the kept one");
+        assert_eq!(slot[&b].0, 1);
     }
 }
