@@ -103,6 +103,18 @@ impl PlantLoop {
         self.sim.truth()
     }
 
+    /// The formation's reference x_i^*(k) of step k, one per vehicle.
+    pub fn reference(&mut self) -> Vec<auv_plant::State> {
+        let xstar = self.leader.at(self.sim.step_index());
+        let formation = &self.resolved.design.formation;
+        (0..self.ids.len()).map(|i| formation.desired(i, &xstar)).collect()
+    }
+
+    /// The commands in effect: after [`PlantLoop::apply`], those step k ran on (a held one included).
+    pub fn held(&self) -> &[Input] {
+        &self.held
+    }
+
     /// Applies step k's commands (`None` holds the previous one), records and integrates to k+1.
     pub fn apply(&mut self, fresh: &[Option<Input>]) {
         let n = self.ids.len();
@@ -126,9 +138,7 @@ impl PlantLoop {
     /// Records the current step: ground truth, the formation's reference x_i^*(k) and the commands in
     /// effect (saturated, before faults).
     fn record(&mut self) {
-        let xstar = self.leader.at(self.sim.step_index());
-        let formation = &self.resolved.design.formation;
-        let reference = (0..self.ids.len()).map(|i| formation.desired(i, &xstar)).collect();
+        let reference = self.reference();
         let v = &self.resolved.plant.vehicle;
         let command = self.held.iter().map(|u| v.saturate(u)).collect();
         self.recording.samples.push(Sample {

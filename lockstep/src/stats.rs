@@ -67,6 +67,39 @@ pub struct NetStats {
     pub thrust_reports: u64,
     /// HIL: vehicle ticks without any thrust report (the previous thrust was held).
     pub thrust_missing: u64,
+    /// ROS 2 (`--ros2`): what the plant's ROS 2 node published and took from outside.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub ros2: Option<Ros2Stats>,
+}
+
+/// What the bridge counted; part of the run's network statistics (`metrics.json` → `network.ros2`): `--ros2` on the plant.
+#[derive(Debug, Clone, Default, PartialEq, Eq, Serialize)]
+pub struct Ros2Stats {
+    /// ROS 2 samples published.
+    pub published: u64,
+    /// External commands taken for their step.
+    pub external_commands: u64,
+    /// Steps an external vehicle held its last valid external command (none for the step).
+    pub external_held: u64,
+    /// Steps an external vehicle ran on its own unit's command (no valid external command).
+    pub external_fallback: u64,
+    /// Commands from outside that came too late for their step (or for an unknown step).
+    pub external_late: u64,
+    /// Samples dropped: not a `WrenchStamped` CDR payload.
+    pub rejected_malformed: u64,
+    /// Samples dropped: the key's type or type hash is not `geometry_msgs/msg/WrenchStamped`'s.
+    pub rejected_type: u64,
+    /// Samples dropped: a command for a vehicle that is not in the team or not external.
+    pub rejected_vehicle: u64,
+    /// Samples dropped: a force or torque that is not finite.
+    pub rejected_value: u64,
+}
+
+impl Ros2Stats {
+    /// Every sample from outside that was dropped.
+    pub fn rejected(&self) -> u64 {
+        self.rejected_malformed + self.rejected_type + self.rejected_vehicle + self.rejected_value
+    }
 }
 
 /// What one vehicle's hardware did in a HIL run.

@@ -150,6 +150,8 @@ pub enum Command {
         /// session) or `external` (an `auvtb channel` process of its own).
         #[arg(long, value_enum, default_value = "here")]
         channel: net::ChannelPlace,
+        #[command(flatten)]
+        ros2: net::Ros2Args,
     },
     /// Run the controller of vehicle N over Zenoh (distributed schemes).
     Agent {
@@ -299,7 +301,9 @@ pub fn dispatch(command: Command) -> Result<bool> {
     match command {
         Command::Run(a) => run::cmd_run(a),
         Command::LinkBudget(a) => link_budget::cmd_link_budget(a),
-        Command::Plant { net, out, json, record, channel } => net::cmd_plant(net, out, json, record, channel),
+        Command::Plant { net, out, json, record, channel, ros2 } => {
+            net::cmd_plant(net, out, json, (record, channel), &ros2)
+        }
         Command::Record(args) => record::cmd_record(args),
         Command::Replay(args) => record::cmd_replay(args),
         Command::Agent { id, net, modem } => net::cmd_unit(net::Role::Agent(id), net, modem),

@@ -64,7 +64,43 @@ pub fn net_options(team: &str, barrier: f64, startup: f64, realtime: bool, hil: 
         hil,
         feedback_fdi: auv_agents::fdi::FeedbackFdiConfig::default(),
         link_events: false,
+        ros2: None,
     })
+}
+
+/// The ROS 2 flags of `auvtb plant` and `auvtb run` (docs/ros2.md).
+#[derive(clap::Args, Clone, Debug, Default)]
+pub struct Ros2Args {
+    /// Also publish the run as ROS 2 topics over rmw_zenoh (odometry, references, wrenches, diagnostics,
+    /// /clock), visible to `ros2 topic list` on the same Zenoh router.
+    #[arg(long)]
+    pub ros2: bool,
+    /// ROS domain id of the topics (0–232).
+    #[arg(long, default_value_t = 0, requires = "ros2")]
+    pub ros_domain: u32,
+    /// Vehicle(s) whose command comes from outside, on /<team>/auv<N>/cmd_wrench (WrenchStamped, stamped
+    /// with the step's simulation time); comma-separated or repeated.
+    #[arg(long, value_delimiter = ',', requires = "ros2")]
+    pub external_controller: Vec<VehicleId>,
+    /// Steps an external command stays valid after its own; then the vehicle's own unit takes over.
+    #[arg(long, default_value_t = 5, requires = "ros2")]
+    pub external_validity: u64,
+    /// `auvtb run --ros2`: where the in-process router also listens for ROS 2 nodes (rmw_zenoh's router
+    /// default is tcp/localhost:7447).
+    #[arg(long, default_value = "tcp/127.0.0.1:7447", requires = "ros2")]
+    pub ros2_listen: String,
+}
+
+impl Ros2Args {
+    /// The options, or `None` without `--ros2`.
+    pub fn options(&self) -> Option<auv_testbed::runtime::net::ros2::Ros2Options> {
+        self.ros2.then(|| auv_testbed::runtime::net::ros2::Ros2Options {
+            domain: self.ros_domain,
+            external: self.external_controller.clone(),
+            validity_steps: self.external_validity,
+            router_listen: Some(self.ros2_listen.clone()),
+        })
+    }
 }
 
 /// A multi-threaded tokio runtime.
@@ -169,11 +205,12 @@ pub fn cmd_plant(
     net: NetArgs,
     out: Option<PathBuf>,
     json: bool,
-    record: RecordLevel,
-    channel: ChannelPlace,
+    (record, channel): (RecordLevel, ChannelPlace),
+    ros2: &Ros2Args,
 ) -> Result<bool> {
     let r = net.scenario.resolve()?;
-    let opts = net.options()?;
+    let mut opts = net.options()?;
+    opts.ros2 = ros2.options();
     let cfg = auv_testbed::runtime::net::role_config(net.zenoh.as_deref())?;
     let rt = runtime()?;
     let (result, recording) = rt.block_on(async {

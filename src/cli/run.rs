@@ -51,6 +51,8 @@ pub struct RunArgs {
     /// summaries, Foxglove poses) or full (every message; the default over Zenoh).
     #[arg(long, value_parser = parse_level)]
     pub record: Option<RecordLevel>,
+    #[command(flatten)]
+    pub ros2: super::net::Ros2Args,
 }
 
 /// `--record` values.
@@ -70,6 +72,9 @@ pub fn cmd_run(a: RunArgs) -> Result<bool> {
     let r = a.scenario.resolve_from(sc)?;
     if a.in_process_direct && a.record.is_some_and(|l| l != RecordLevel::Off) {
         return Err(anyhow!("--record: a run without Zenoh (--in-process-direct) has no traffic to record; drop one"));
+    }
+    if a.in_process_direct && a.ros2.ros2 {
+        return Err(anyhow!("--ros2: a run without Zenoh (--in-process-direct) has nothing to publish on; drop one"));
     }
     let level = a.record.unwrap_or(if a.in_process_direct { RecordLevel::Off } else { RecordLevel::Full });
     let mut recording = None;
@@ -93,7 +98,8 @@ pub fn cmd_run(a: RunArgs) -> Result<bool> {
         };
         // HIL runs on the wall clock; a unit must not wait longer than a tick for a silent neighbour.
         let barrier = if setup.is_some() { r.plant.ts.min(10.0) } else { 10.0 };
-        let opts = net_options(&a.team, barrier, 30.0, false, setup.is_some())?;
+        let mut opts = net_options(&a.team, barrier, 30.0, false, setup.is_some())?;
+        opts.ros2 = a.ros2.options();
         let run =
             runtime()?.block_on(auv_testbed::runtime::net::embedded::run_with(&r, &opts, setup.as_ref(), level))?;
         let mut out = run.out;

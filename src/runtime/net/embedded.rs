@@ -56,7 +56,14 @@ pub async fn run_with(
     record: RecordLevel,
 ) -> Result<EmbeddedRun> {
     let endpoint = format!("tcp/127.0.0.1:{}", free_port()?);
-    let router = open(config("router", &endpoint)?).await?;
+    let mut router_cfg = config("router", &endpoint)?;
+    if let Some(ros) = opts.ros2.as_ref().and_then(|o| o.router_listen.as_ref()) {
+        // ROS 2 nodes connect to the run's router (rmw_zenoh: tcp/localhost:7447 by default).
+        router_cfg
+            .insert_json5("listen/endpoints", &format!("[\"{endpoint}\", \"{ros}\"]"))
+            .map_err(|e| anyhow!("--ros2-listen {ros}: {e}"))?;
+    }
+    let router = open(router_cfg).await.map_err(|e| anyhow!("{e:#} (with --ros2: is --ros2-listen's port free?)"))?;
     // The plant's session first, with the recorder on it: it is subscribed before any unit exists.
     let plant_session = open(config("client", &endpoint)?).await?;
     let recorder = crate::runtime::record::live::start_in_memory(&plant_session, r, &opts.team, record).await?;

@@ -14,6 +14,7 @@ pub mod messages;
 pub mod modem_link;
 pub mod plant_server;
 pub mod presence;
+pub mod ros2;
 pub mod summary;
 pub mod unit;
 
@@ -42,6 +43,9 @@ pub struct NetOptions {
     pub feedback_fdi: auv_agents::fdi::FeedbackFdiConfig,
     /// The channel publishes every step's per-packet outcomes on `link/0/events` (for recordings).
     pub link_events: bool,
+    /// The plant also publishes the run as ROS 2 topics over rmw_zenoh, and takes external controllers'
+    /// commands ([`ros2`]; `--ros2`).
+    pub ros2: Option<ros2::Ros2Options>,
 }
 
 impl Default for NetOptions {
@@ -54,6 +58,7 @@ impl Default for NetOptions {
             hil: false,
             feedback_fdi: auv_agents::fdi::FeedbackFdiConfig::default(),
             link_events: false,
+            ros2: None,
         }
     }
 }

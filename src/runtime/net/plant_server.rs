@@ -97,8 +97,15 @@ pub async fn serve(session: &zenoh::Session, r: &Resolved, opts: &NetOptions) ->
             false => None,
         },
     };
+    let ros2 = match &opts.ros2 {
+        Some(o) => Some(super::ros2::Ros2Bridge::start(session, team, &r.ids, r.plant.ts, o).await?),
+        None => None,
+    };
     let expected = expected_roles(r);
     let mut present = await_units(r, opts, &expected, &subs.alive).await?;
+    if let Some(b) = &ros2 {
+        b.await_controllers(Instant::now() + opts.startup_timeout).await?;
+    }
     // Config agreement: every unit runs what the plant runs, or the run does not start.
     super::digest::check_agreement(
         session,
@@ -129,10 +136,13 @@ pub async fn serve(session: &zenoh::Session, r: &Resolved, opts: &NetOptions) ->
         seq: 0,
         outbox: super::Outbox::new(session),
         taken: BTreeMap::new(),
+        ros2,
+        sources: Vec::new(),
     };
     steps.run().await?;
     let summaries = steps.collect_summaries(&expected, &mut present).await?;
-    let Steps { plant, stats, .. } = steps;
+    let Steps { plant, mut stats, ros2, .. } = steps;
+    stats.ros2 = ros2.map(|b| b.stats);
     let mut out =
         plant.finish(r.scheme, summaries.totals, summaries.first_error).map_err(|e: RunError| anyhow!("{e}"))?;
     out.links = crate::links::LinkReport::merge(summaries.link_parts);
@@ -199,6 +209,10 @@ struct Steps<'a> {
     /// The commands taken for the last steps, by (step, vehicle index): a unit repeats its last commands
     /// while it waits, and a repeat of a command already taken is not a late command.
     taken: BTreeMap<(u64, usize), Input>,
+    /// `--ros2`: the plant's ROS 2 node (topics out, external controllers' commands in).
+    ros2: Option<super::ros2::Ros2Bridge>,
+    /// Where each vehicle's command of the step came from (`--ros2` diagnostics).
+    sources: Vec<super::ros2::CommandSource>,
 }
 
 impl Steps<'_> {
@@ -216,6 +230,11 @@ impl Steps<'_> {
             let last = k + 1 == self.r.steps;
             let step_msgs = self.step_messages(k, last);
             self.outbox.resend(&step_msgs).await?;
+            if let Some(b) = &mut self.ros2 {
+                let measured: Vec<auv_plant::State> = self.plant.measurements().iter().map(|m| m.state).collect();
+                let reference = self.plant.reference();
+                b.publish_state(k as f64 * ts, self.plant.truth(), &measured, &reference).await?;
+            }
             self.seq += 1;
             let deadline = if self.realtime() { tick + tick_len } else { Instant::now() + self.opts.barrier_timeout };
             let mut fresh = self.take_commands(k, deadline, &step_msgs).await?;
@@ -226,6 +245,10 @@ impl Steps<'_> {
                 self.thrust_produced(&mut fresh);
             }
             self.plant.apply(&fresh);
+            if let Some(b) = &mut self.ros2 {
+                let sources = std::mem::take(&mut self.sources);
+                b.publish_commands(k as f64 * ts, self.plant.held(), &self.r.plant.faults, &sources).await?;
+            }
             if self.realtime() {
                 tick += tick_len;
                 let now = Instant::now();
@@ -263,19 +286,40 @@ impl Steps<'_> {
     }
 
     /// The barrier of step k: one command per vehicle until `deadline`, the step's messages resent while it
-    /// waits; a vehicle without one has `None` (it holds its previous command).
+    /// waits; a vehicle without one has `None` (it holds its previous command). An external vehicle
+    /// (`--ros2 --external-controller`) waits for its command from outside as well; its own unit's command
+    /// is its fallback ([`super::ros2::Ros2Bridge::resolve`]).
     async fn take_commands(
         &mut self,
         k: u64,
         deadline: Instant,
         step_msgs: &[(String, Vec<u8>)],
     ) -> Result<Vec<Option<Input>>> {
-        let team = &self.opts.team;
-        let mut fresh: Vec<Option<Input>> = vec![None; self.r.ids.len()];
+        let n = self.r.ids.len();
+        let mut fresh: Vec<Option<Input>> = vec![None; n];
+        let mut outside: BTreeMap<usize, Input> = BTreeMap::new();
         self.taken.retain(|(step, _), _| step + 2 >= k);
         let mut next_resend = Instant::now() + super::RESEND_EVERY;
-        while fresh.iter().any(Option::is_none) {
-            let sample = match timeout_at(deadline.min(next_resend), self.subs.commands.recv_async()).await {
+        loop {
+            let waiting_outside = self.ros2.as_ref().is_some_and(|b| !b.waiting_for(&outside).is_empty());
+            if fresh.iter().all(Option::is_some) && !waiting_outside {
+                break;
+            }
+            let (subs, ros2) = (self.subs, &mut self.ros2);
+            let from_outside = async {
+                match ros2.as_mut() {
+                    Some(b) if waiting_outside => b.next_command(k).await,
+                    _ => std::future::pending().await,
+                }
+            };
+            let sample = tokio::select! {
+                s = timeout_at(deadline.min(next_resend), subs.commands.recv_async()) => s,
+                Some(c) = from_outside => {
+                    outside.insert(c.index, c.tau);
+                    continue;
+                }
+            };
+            let sample = match sample {
                 Ok(Ok(sample)) => sample,
                 Err(_) if Instant::now() < deadline => {
                     self.outbox.resend(step_msgs).await?;
@@ -284,28 +328,49 @@ impl Steps<'_> {
                 }
                 _ => break,
             };
-            let Ok(Key::Command(role, vid)) = Key::parse(team, sample.key_expr().as_str()) else {
-                self.stats.rejected += 1;
-                continue;
-            };
-            let src = if role == Role::Central { 0 } else { vid.get() };
-            match wire::decode::<CommandMsg>(&sample.payload().to_bytes(), team, Some(src)) {
-                Ok((h, c)) if c.id == vid.get() => {
-                    let i = self.index.get(&vid).copied();
-                    let tau = Input::new(c.tau[0], c.tau[1], c.tau[2]);
-                    if h.k == k {
-                        if let Some(i) = i {
-                            fresh[i] = Some(tau);
-                            self.taken.insert((k, i), tau);
-                        }
-                    } else if h.k < k && !i.is_some_and(|i| self.taken.get(&(h.k, i)) == Some(&tau)) {
-                        self.stats.late_commands += 1;
-                    }
+            self.take_unit_command(k, &sample, &mut fresh);
+        }
+        if let Some(b) = &mut self.ros2 {
+            for c in b.ready_commands(k) {
+                outside.insert(c.index, c.tau);
+            }
+            self.sources = vec![super::ros2::CommandSource::Unit; n];
+            for (i, f) in fresh.iter_mut().enumerate() {
+                if !b.is_external(i) {
+                    continue;
                 }
-                _ => self.stats.rejected += 1,
+                let (u, source) = b.resolve(k, i, outside.get(&i).copied(), *f);
+                *f = u;
+                self.sources[i] = source;
             }
         }
         Ok(fresh)
+    }
+
+    /// One command sample of a unit, checked: step k's goes into `fresh`, a repeat of one already taken is
+    /// ignored, any other of an earlier step is late, anything else rejected.
+    fn take_unit_command(&mut self, k: u64, sample: &zenoh::sample::Sample, fresh: &mut [Option<Input>]) {
+        let team = &self.opts.team;
+        let Ok(Key::Command(role, vid)) = Key::parse(team, sample.key_expr().as_str()) else {
+            self.stats.rejected += 1;
+            return;
+        };
+        let src = if role == Role::Central { 0 } else { vid.get() };
+        match wire::decode::<CommandMsg>(&sample.payload().to_bytes(), team, Some(src)) {
+            Ok((h, c)) if c.id == vid.get() => {
+                let i = self.index.get(&vid).copied();
+                let tau = Input::new(c.tau[0], c.tau[1], c.tau[2]);
+                if h.k == k {
+                    if let Some(i) = i {
+                        fresh[i] = Some(tau);
+                        self.taken.insert((k, i), tau);
+                    }
+                } else if h.k < k && !i.is_some_and(|i| self.taken.get(&(h.k, i)) == Some(&tau)) {
+                    self.stats.late_commands += 1;
+                }
+            }
+            _ => self.stats.rejected += 1,
+        }
     }
 
     /// A step without a command for some vehicle: warned in lockstep, counted (with the runs of consecutive
