@@ -322,17 +322,19 @@ impl Ros2Bridge {
                 }
                 .encode()
             };
-            if let Some(x) = truth.get(i) {
-                let bytes = odom(x, &self.frames[i]);
-                self.put(&vehicle_topic(&self.team, id, "odom"), &msgs::ODOMETRY, bytes).await?;
+            // The reference first and the true odometry last: a controller that acts on the odometry has
+            // its step's reference by then (one publisher session, one route: samples arrive in order).
+            if let Some(x) = reference.get(i) {
+                let pose = msgs::PoseStamped { header: map.clone(), pose: frames::enu_pose(x[0], x[1], x[2]) };
+                self.put(&vehicle_topic(&self.team, id, "reference"), &msgs::POSE_STAMPED, pose.encode()).await?;
             }
             if let Some(x) = measured.get(i) {
                 let bytes = odom(x, &self.frames[i]);
                 self.put(&vehicle_topic(&self.team, id, "odom/measured"), &msgs::ODOMETRY, bytes).await?;
             }
-            if let Some(x) = reference.get(i) {
-                let pose = msgs::PoseStamped { header: map.clone(), pose: frames::enu_pose(x[0], x[1], x[2]) };
-                self.put(&vehicle_topic(&self.team, id, "reference"), &msgs::POSE_STAMPED, pose.encode()).await?;
+            if let Some(x) = truth.get(i) {
+                let bytes = odom(x, &self.frames[i]);
+                self.put(&vehicle_topic(&self.team, id, "odom"), &msgs::ODOMETRY, bytes).await?;
             }
         }
         self.put(CLOCK_TOPIC, &msgs::CLOCK, msgs::clock(t)).await
@@ -393,6 +395,29 @@ impl Ros2Bridge {
                 let chunks: Vec<&str> = s.key_expr().as_str().split('/').collect();
                 if let Some(topic) = chunks.get(9) {
                     want.remove(*topic);
+                }
+            }
+        }
+        // A token says the controller is there, not that this session's publishers already route to its
+        // subscriptions (a router forwards the two declarations to different places): step 0's odometry
+        // would be dropped by the publisher's write-side filter and the controller never answer it. Wait
+        // until every external vehicle's odometry publisher matches a subscriber (a controller subscribes to
+        // whatever else it uses before it subscribes to its odometry, as the README's node does).
+        for i in &self.external {
+            for (leaf, ty) in [("odom", &msgs::ODOMETRY)] {
+                let topic = vehicle_topic(&self.team, self.ids[*i], leaf);
+                let Some(e) = self.endpoints.get(&(topic.clone(), ty.name)) else { continue };
+                loop {
+                    if e.publisher.matching_status().await.map_err(zerr)?.matching() {
+                        break;
+                    }
+                    if tokio::time::Instant::now() >= deadline {
+                        return Err(anyhow!(
+                            "plant: the external controller of vehicle {} declared its publisher but nobody subscribes to {topic}: subscribe to it before declaring the token",
+                            self.ids[*i]
+                        ));
+                    }
+                    tokio::time::sleep(std::time::Duration::from_millis(10)).await;
                 }
             }
         }
