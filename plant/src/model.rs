@@ -181,7 +181,8 @@ mod tests {
     fn current_enters_through_the_inverse_rotation() {
         let p = VehicleParams::default();
         let x = Vector6::new(0.0, 0.0, std::f64::consts::FRAC_PI_2, 0.0, 0.0, 0.0);
-        // Heading north: an earth-fixed force along +X pushes the body to starboard (−sway).
+        // NED/FRD (thesis §2.1): heading east (ψ = π/2), an earth-fixed force along +X (north) pushes the
+        // body to port (−sway, y being starboard).
         let f = dynamics(&p, &x, &Vector3::zeros(), &Vector3::new(10.0, 0.0, 0.0));
         assert!(f[3].abs() < 1e-12);
         assert!((f[4] + 10.0 / 250.0).abs() < 1e-12);

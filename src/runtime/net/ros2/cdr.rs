@@ -60,7 +60,7 @@ impl Writer {
     }
 
     fn align(&mut self, n: usize) {
-        while !(self.buf.len() - CDR_LE.len()).is_multiple_of(n) {
+        while (self.buf.len() - CDR_LE.len()) % n != 0 {
             self.buf.push(0);
         }
     }
