@@ -161,6 +161,50 @@ fn the_readme_example_holds_its_vehicle_in_the_formation_from_outside() {
     assert_eq!(m["status"], "completed", "{}", m["status"]);
 }
 
+/// The same controller in real time: a deployment of separate processes (router, five agents,
+/// `auvtb plant --realtime --ros2 --external-controller 3`), the plant ticking on the wall clock. The
+/// controller answers inside each 0.2 s tick, so (nearly) every step's command is its own and AUV 3 keeps
+/// its place.
+#[test]
+fn the_external_controller_keeps_up_in_real_time() {
+    if !have_python() {
+        return;
+    }
+    let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let d = scratch("ros2-realtime-outside");
+    let scenario = short_scenario(&d, 16.0);
+    let scenario = scenario.to_str().unwrap();
+    let port = free_port();
+    let cfg = client_config(&d, port);
+    let cfg = cfg.to_str().unwrap();
+    let endpoint = format!("tcp/127.0.0.1:{port}");
+    let mut guard = Guard(vec![common::router_at(&endpoint)]);
+    guard.0.push(python_ready(&common::repo().join("examples/ros2/hold_vehicle.py"), &[&endpoint, "t1", "3"]));
+    for id in 1..=5 {
+        let id = id.to_string();
+        let a = ["agent", "--id", &id, "--config", scenario, "--zenoh", cfg, "--barrier-timeout", "0.1"];
+        guard.0.push(Command::new(bin()).args(a).spawn().unwrap());
+    }
+    let out_dir = d.join("o");
+    let plant = Command::new(bin())
+        .args(["plant", "--realtime", "--ros2", "--external-controller", "3", "--config", scenario])
+        .args(["--zenoh", cfg, "--json", "--out", out_dir.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(plant.status.success(), "{}", String::from_utf8_lossy(&plant.stderr));
+    let m: serde_json::Value = serde_json::from_slice(&plant.stdout).unwrap();
+    let ros = &m["network"]["ros2"];
+    // Every tick's command is counted once, as the controller's own, its last one held, or the unit's.
+    let counted = ["external_commands", "external_held", "external_fallback"].map(|k| ros[k].as_u64().unwrap());
+    assert_eq!(counted.iter().sum::<u64>(), 80, "{ros}");
+    // Commands really arrive within their tick: at most one tick in ten missed (as for the testbed's own
+    // units in real time, tests/distributed.rs). A miss holds the last command or, before the first one
+    // (a loaded machine's first ticks), falls back to the unit's.
+    assert!(counted[0] >= 72, "the controller missed {} of 80 ticks: {ros}", 80 - counted[0]);
+    let worst = max_error_after(&out_dir.join("trajectories.csv"), 3, 10.0);
+    assert!(worst < 0.3, "AUV 3 strayed {worst:.3} m from its place after t = 10 s");
+}
+
 /// A controller that sends bad input and then falls silent: each bad sample is counted under its cause
 /// and never applied; the silent controller's last command is held for the validity (5 steps), then its
 /// vehicle's own unit takes over, and the run ends with the vehicle back in its place.

@@ -6,6 +6,7 @@ from rosbags.typesys import Stores, get_typestore
 
 endpoint, team, v = sys.argv[1], sys.argv[2], sys.argv[3]
 ts = get_typestore(Stores.ROS2_JAZZY)
+[ts.get_msgdef(t) for t in ("nav_msgs/msg/Odometry", "geometry_msgs/msg/PoseStamped", "geometry_msgs/msg/WrenchStamped")]  # build the codecs now, not in step 0's tick
 W, M, D = "geometry_msgs/msg/WrenchStamped", [200.0, 250.0, 80.0], [170.0, 100.0, 50.0]  # Table 3.1
 key = lambda topic, ty: f"0/{team}/auv{v}/{topic}/{ty.replace('/msg/', '::msg::dds_::')}_/{ts.hash_rihs01(ty)}"
 yaw = lambda q: math.atan2(2 * q.w * q.z, 1 - 2 * q.z * q.z)

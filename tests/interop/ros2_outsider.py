@@ -18,6 +18,8 @@ from rosbags.typesys import Stores, get_typestore
 
 endpoint, team, v, stop = sys.argv[1], sys.argv[2], sys.argv[3], int(sys.argv[4])
 ts = get_typestore(Stores.ROS2_JAZZY)
+for t in ("nav_msgs/msg/Odometry", "geometry_msgs/msg/WrenchStamped"):
+    ts.get_msgdef(t)  # build the codecs now, not inside a step
 W = "geometry_msgs/msg/WrenchStamped"
 DDS = "geometry_msgs::msg::dds_::WrenchStamped_"
 HASH = ts.hash_rihs01(W)
