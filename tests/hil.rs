@@ -42,6 +42,85 @@ fn num(v: &serde_json::Value, path: &[&str]) -> f64 {
     x.as_f64().unwrap_or_else(|| panic!("{path:?} is not a number: {x}"))
 }
 
+/// A Zenoh subscriber, in a thread of its own, on a run's ROS 2 wrench topics (`--ros2`): it connects
+/// (retrying while the run's router comes up) and keeps every sample until [`RosWrenches::finish`].
+struct RosWrenches {
+    stop: std::sync::Arc<std::sync::atomic::AtomicBool>,
+    thread: std::thread::JoinHandle<Vec<(String, Vec<u8>)>>,
+}
+
+impl RosWrenches {
+    fn start(endpoint: &str, expr: &str) -> Self {
+        let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+        let (endpoint, expr, flag) = (endpoint.to_string(), expr.to_string(), stop.clone());
+        let thread = std::thread::spawn(move || {
+            let rt = tokio::runtime::Builder::new_multi_thread().worker_threads(1).enable_all().build().unwrap();
+            rt.block_on(async move {
+                let mut cfg = zenoh::Config::default();
+                cfg.insert_json5("mode", "\"client\"").unwrap();
+                cfg.insert_json5("connect/endpoints", &format!("[\"{endpoint}\"]")).unwrap();
+                cfg.insert_json5("connect/timeout_ms", "{ client: 60000 }").unwrap();
+                cfg.insert_json5("scouting/multicast/enabled", "false").unwrap();
+                let session = zenoh::open(cfg).await.expect("a session to the HIL run's router");
+                let sub = session.declare_subscriber(expr).await.unwrap();
+                let mut got = Vec::new();
+                while !flag.load(std::sync::atomic::Ordering::SeqCst) {
+                    if let Ok(Ok(s)) =
+                        tokio::time::timeout(std::time::Duration::from_millis(100), sub.recv_async()).await
+                    {
+                        got.push((s.key_expr().as_str().to_string(), s.payload().to_bytes().into_owned()));
+                    }
+                }
+                let _ = session.close().await;
+                got
+            })
+        });
+        Self { stop, thread }
+    }
+
+    fn finish(self) -> Collected {
+        self.stop.store(true, std::sync::atomic::Ordering::SeqCst);
+        Collected(self.thread.join().expect("the ROS 2 subscriber thread"))
+    }
+}
+
+/// The samples a [`RosWrenches`] kept: (key, CDR payload).
+struct Collected(Vec<(String, Vec<u8>)>);
+
+impl Collected {
+    /// The medians of achieved ÷ commanded surge force, steps with |commanded| ≥ 20 N, before t_f − 1 s and
+    /// from t_f + 1 s on.
+    fn surge_ratios(&self, t_f: f64) -> (f64, f64) {
+        use auv_testbed::runtime::net::ros2::msgs::WrenchStamped;
+        let mut commanded = std::collections::BTreeMap::new();
+        let mut achieved = std::collections::BTreeMap::new();
+        for (key, bytes) in &self.0 {
+            let w = WrenchStamped::decode(bytes).unwrap_or_else(|e| panic!("{key}: {e}"));
+            let at = (w.header.stamp.secs() * 1000.0).round() as i64;
+            if key.contains("/wrench/achieved/") {
+                achieved.insert(at, w.force[0]);
+            } else {
+                commanded.insert(at, w.force[0]);
+            }
+        }
+        assert!(achieved.len() > 50, "only {} achieved wrenches received", achieved.len());
+        let median = |mut v: Vec<f64>| {
+            assert!(!v.is_empty(), "no samples in a window");
+            v.sort_by(f64::total_cmp);
+            v[v.len() / 2]
+        };
+        let ratios = |keep: &dyn Fn(f64) -> bool| {
+            achieved
+                .iter()
+                .filter_map(|(at, a)| commanded.get(at).map(|c| (*at as f64 / 1000.0, a, c)))
+                .filter(|(t, _, c)| keep(*t) && c.abs() >= 20.0)
+                .map(|(_, a, c)| a / c)
+                .collect::<Vec<f64>>()
+        };
+        (median(ratios(&|t| t < t_f - 1.0)), median(ratios(&|t| t >= t_f + 1.0)))
+    }
+}
+
 /// What a HIL run's recording (`run.mcap` of its `--out`) says of its buses: every vehicle's CAN frames as
 /// its bridge's socket saw them (`bridge/<i>/can`), and the plant's clock, which maps the frames' wall-clock
 /// times to simulation time.
@@ -295,6 +374,9 @@ fn hil_ecu_fault_is_detected_and_accommodated() {
     let d = scratch("fault");
     let logs = d.join("can");
     let out = d.join("out");
+    // The run also speaks ROS 2 (`--ros2`); a subscriber collects AUV 2's commanded and achieved wrenches.
+    let endpoint = format!("tcp/127.0.0.1:{}", common::free_port());
+    let wrenches = RosWrenches::start(&endpoint, "0/t1/auv2/wrench/**");
     let hil = run(&[
         "run",
         "--config",
@@ -305,8 +387,17 @@ fn hil_ecu_fault_is_detected_and_accommodated() {
         logs.to_str().unwrap(),
         "--out",
         out.to_str().unwrap(),
+        "--ros2",
+        "--ros2-listen",
+        &endpoint,
     ]);
     assert_eq!(hil["status"], "completed", "{hil}");
+    // ROS 2 in HIL: `wrench` is what AUV 2's unit asked, `wrench/achieved` what its ECUs produced. Their
+    // surge ratio is ≈ 1 before the 40 % LOE at t_f = 15 s and ≈ 0.6 after it.
+    let (before, after) = wrenches.finish().surge_ratios(15.0);
+    println!("ROS 2 wrench/achieved ÷ wrench (surge), median: {before:.3} before t_f, {after:.3} after");
+    assert!((before - 1.0).abs() < 0.1, "achieved/commanded before the fault: {before}");
+    assert!((after - 0.6).abs() < 0.1, "achieved/commanded after the fault: {after}");
 
     // The buses as the bridges published them, on the plant's clock.
     let recorded = Recorded::read(&out);

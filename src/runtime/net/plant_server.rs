@@ -138,6 +138,7 @@ pub async fn serve(session: &zenoh::Session, r: &Resolved, opts: &NetOptions) ->
         taken: BTreeMap::new(),
         ros2,
         sources: Vec::new(),
+        commanded: vec![r.design.u_star; r.ids.len()],
     };
     steps.run().await?;
     let summaries = steps.collect_summaries(&expected, &mut present).await?;
@@ -213,6 +214,8 @@ struct Steps<'a> {
     ros2: Option<super::ros2::Ros2Bridge>,
     /// Where each vehicle's command of the step came from (`--ros2` diagnostics).
     sources: Vec<super::ros2::CommandSource>,
+    /// The command each vehicle's unit (or external controller) gave last, held where none came.
+    commanded: Vec<Input>,
 }
 
 impl Steps<'_> {
@@ -239,6 +242,11 @@ impl Steps<'_> {
             let deadline = if self.realtime() { tick + tick_len } else { Instant::now() + self.opts.barrier_timeout };
             let mut fresh = self.take_commands(k, deadline, &step_msgs).await?;
             self.count_missing(k, &fresh);
+            for (c, f) in self.commanded.iter_mut().zip(&fresh) {
+                if let Some(u) = f {
+                    *c = *u;
+                }
+            }
             if self.subs.thrust.is_some() {
                 // HIL: the thrust actually produced over this tick, the mean of the bridges' reports.
                 tokio::time::sleep_until(tick + tick_len).await;
@@ -247,7 +255,10 @@ impl Steps<'_> {
             self.plant.apply(&fresh);
             if let Some(b) = &mut self.ros2 {
                 let sources = std::mem::take(&mut self.sources);
-                b.publish_commands(k as f64 * ts, self.plant.held(), &self.r.plant.faults, &sources).await?;
+                // In HIL the plant ran on the thrust produced; the units' commands are what was asked.
+                let achieved = self.subs.thrust.is_some().then(|| self.plant.held());
+                let commands = (&self.commanded[..], achieved);
+                b.publish_commands(k as f64 * ts, commands, &self.r.plant.faults, &sources).await?;
             }
             if self.realtime() {
                 tick += tick_len;

@@ -340,13 +340,14 @@ impl Ros2Bridge {
         self.put(CLOCK_TOPIC, &msgs::CLOCK, msgs::clock(t)).await
     }
 
-    /// Step k's commands in effect (τ per vehicle, in the model's frame) and each vehicle's diagnostics:
+    /// Step k's commands in effect (τ per vehicle, in the model's frame), in HIL also the thrust the
+    /// bridges reported over the tick (`achieved`, on `wrench/achieved`), and each vehicle's diagnostics:
     /// its true actuator state (`faults` of the scenario at time t), the last fault estimate its unit
     /// took, and whether its command came from outside.
     pub async fn publish_commands(
         &mut self,
         t: f64,
-        commands: &[Input],
+        (commands, achieved): (&[Input], Option<&[Input]>),
         faults: &[auv_plant::fault::ActuatorFault],
         sources: &[CommandSource],
     ) -> Result<()> {
@@ -359,6 +360,15 @@ impl Ros2Bridge {
                 let header = Header { stamp, frame_id: self.frames[i].clone() };
                 let w = msgs::WrenchStamped { header, force, torque };
                 self.put(&vehicle_topic(&self.team, id, "wrench"), &msgs::WRENCH_STAMPED, w.encode()).await?;
+            }
+            if let Some(u) = achieved.and_then(|a| a.get(i)) {
+                let topic = vehicle_topic(&self.team, id, "wrench/achieved");
+                if !self.endpoints.contains_key(&(topic.clone(), msgs::WRENCH_STAMPED.name)) {
+                    self.declare(topic.clone(), msgs::WRENCH_STAMPED).await?;
+                }
+                let (force, torque) = frames::flu_wrench([u[0], u[1], u[2]]);
+                let header = Header { stamp, frame_id: self.frames[i].clone() };
+                self.put(&topic, &msgs::WRENCH_STAMPED, msgs::WrenchStamped { header, force, torque }.encode()).await?;
             }
             let status = diagnostics(id, t, i, faults, fdi.get(&id.get()), sources.get(i).copied());
             let arr = msgs::DiagnosticArray { header: Header { stamp, frame_id: String::new() }, status };
