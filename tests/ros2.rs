@@ -137,7 +137,7 @@ fn run_with_outsider(
     (serde_json::from_slice(&out.stdout).unwrap(), out_dir)
 }
 
-/// The README's example: a 40-line Python node (eclipse-zenoh + rosbags' CDR) holds AUV 3 in its place of
+/// The README's example: a 43-line Python node (eclipse-zenoh + rosbags' CDR) holds AUV 3 in its place of
 /// the thesis's formation, in lockstep: every step's command is its own, and from t = 10 s the vehicle
 /// stays within 0.3 m of x_3^*(k).
 #[test]

@@ -14,12 +14,15 @@ cfg = zenoh.Config.from_json5(json.dumps({"mode": "client", "connect": {"endpoin
 s, state = zenoh.open(cfg), {"seq": 0}
 pub = s.declare_publisher(key("cmd_wrench", W))
 
-def on_ref(sample):  # x_i^*(k): remember it and the one before (its velocity)
-    state["prev"], state["ref"] = state.get("ref"), ts.deserialize_cdr(sample.payload.to_bytes(), "geometry_msgs/msg/PoseStamped")
+def on_sample(sample):  # x_i^*(k) comes before the vehicle's odometry of the same step
+    leaf = str(sample.key_expr).split("/")[3:5]
+    if leaf[0] == "reference":  # remember it and the one before (its velocity)
+        state["prev"], state["ref"] = state.get("ref"), ts.deserialize_cdr(sample.payload.to_bytes(), "geometry_msgs/msg/PoseStamped")
+    elif leaf[0] == "odom" and leaf[1].startswith("nav_msgs") and "ref" in state:
+        on_odom(sample)
 
 def on_odom(sample):  # one command per odometry, stamped with its step's time
-    o, r, p = ts.deserialize_cdr(sample.payload.to_bytes(), "nav_msgs/msg/Odometry"), state.get("ref"), state.get("prev")
-    if r is None: return
+    o, r, p = ts.deserialize_cdr(sample.payload.to_bytes(), "nav_msgs/msg/Odometry"), state["ref"], state.get("prev")
     dt = 0.2 if p is None else max(1e-3, (r.header.stamp.sec + r.header.stamp.nanosec * 1e-9) - (p.header.stamp.sec + p.header.stamp.nanosec * 1e-9))
     vr = [0.0, 0.0, 0.0] if p is None else [(r.pose.position.x - p.pose.position.x) / dt, (r.pose.position.y - p.pose.position.y) / dt, math.remainder(yaw(r.pose.orientation) - yaw(p.pose.orientation), math.tau) / dt]
     y = yaw(o.pose.pose.orientation)
@@ -33,7 +36,7 @@ def on_odom(sample):  # one command per odometry, stamped with its step's time
     state["seq"] += 1
     pub.put(bytes(ts.serialize_cdr(msg, W)), attachment=state["seq"].to_bytes(8, "little") + time.time_ns().to_bytes(8, "little") + bytes([16]) + bytes(16))
 
-subs = [s.declare_subscriber(key("reference", "geometry_msgs/msg/PoseStamped"), on_ref), s.declare_subscriber(key("odom", "nav_msgs/msg/Odometry"), on_odom)]
+sub = s.declare_subscriber(f"0/{team}/auv{v}/**", on_sample)  # one subscription: routed at once, as a whole
 # The publisher in the ROS graph (what rmw_zenoh declares for a node's publisher): the plant waits for it.
 tok = s.liveliness().declare_token(f"@ros2_lv/0/{s.info.zid()}/0/1/MP/%/%/hold_vehicle/%{team}%auv{v}%cmd_wrench/{W.replace('/msg/', '::msg::dds_::')}_/{ts.hash_rihs01(W)}/1:2:1,10:,:,:,,")
 print("ready", flush=True)
