@@ -132,18 +132,113 @@ pub struct ScenarioRecord {
     pub level: RecordLevel,
 }
 
+/// The topics of a recording, derived from the wire traffic message by message: which messages a level
+/// keeps, repeats dropped, each message's log time from its header, and the Foxglove poses of every ground
+/// truth. Pure (bytes in, topics out): the [`Recorder`] writes what it files into MCAP, and the live view
+/// ([`crate::runtime::live_view`]) serves the same topics to Foxglove over a WebSocket.
+pub struct Topics {
+    level: RecordLevel,
+    team: TeamId,
+    index: HashMap<String, usize>,
+    seen: HashSet<(usize, u64, u64, u64)>,
+    desired: foxglove::DesiredPoses,
+    last_log_time: u64,
+}
+
+/// What [`Topics::file`] made of one wire message.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Filed {
+    /// Left out by the level.
+    LeftOut,
+    /// A repeat of a message already filed (same key, same bytes): not kept again.
+    Repeat,
+    /// Kept on its key's topic.
+    Kept(Kept),
+}
+
+/// A wire message kept on its key's topic ([`Filed::Kept`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Kept {
+    /// The key's topic, numbered in the order topics were first kept (0, 1, …).
+    pub topic: usize,
+    /// Whether this is the topic's first message (a channel to open).
+    pub new_topic: bool,
+    /// The log time [ns]: the header's simulation time, or the latest seen where the header is unreadable.
+    pub log_time: u64,
+    /// Whether the message has no readable header.
+    pub unreadable_header: bool,
+    /// For a ground truth: the true and desired poses it gives.
+    pub poses: Option<Poses>,
+}
+
+/// The Foxglove poses of one ground truth, as `foxglove.PosesInFrame` JSON ([`foxglove::poses_json`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Poses {
+    /// The truth's simulation time [ns].
+    pub log_time: u64,
+    /// The true poses ([`foxglove::TRUTH_TOPIC`]).
+    pub truth: Vec<u8>,
+    /// The desired poses ([`foxglove::DESIRED_TOPIC`]).
+    pub desired: Vec<u8>,
+}
+
+impl Topics {
+    /// The topics of the run `r` on team `team` at `level`.
+    pub fn new(r: &crate::config::Resolved, team: &TeamId, level: RecordLevel) -> Self {
+        Self {
+            level,
+            team: team.clone(),
+            index: HashMap::new(),
+            seen: HashSet::new(),
+            desired: foxglove::DesiredPoses::new(&r.design),
+            last_log_time: 0,
+        }
+    }
+
+    /// The level.
+    pub fn level(&self) -> RecordLevel {
+        self.level
+    }
+
+    /// Files one message received on `key`.
+    pub fn file(&mut self, key: &str, bytes: &[u8]) -> Filed {
+        let parsed = Key::parse(&self.team, key).ok();
+        if !self.level.keeps(parsed.as_ref()) {
+            return Filed::LeftOut;
+        }
+        let header = wire::peek_header(bytes).ok();
+        let next = self.index.len();
+        let topic = *self.index.entry(key.to_string()).or_insert(next);
+        let (seq, k) = header.as_ref().map(|h| (h.seq, h.k)).unwrap_or((u64::MAX, u64::MAX));
+        if !self.seen.insert((topic, seq, k, hash_of(bytes))) {
+            return Filed::Repeat;
+        }
+        let log_time = header.as_ref().map_or(self.last_log_time, |h| nanos(h.t));
+        self.last_log_time = self.last_log_time.max(log_time);
+        let poses = match parsed {
+            Some(Key::Truth) => wire::decode::<TruthMsg>(bytes, &self.team, Some(0)).ok().map(|(h, truth)| {
+                let t = nanos(h.t);
+                let xy = truth.xy.chunks_exact(2).map(|p| (p[0], p[1], 0.0));
+                Poses {
+                    log_time: t,
+                    truth: foxglove::poses_json(t, xy),
+                    desired: foxglove::poses_json(t, self.desired.at(h.k)),
+                }
+            }),
+            _ => None,
+        };
+        Filed::Kept(Kept { topic, new_topic: topic == next, log_time, unreadable_header: header.is_none(), poses })
+    }
+}
+
 /// Writes wire messages into an MCAP file as they arrive ([`RecordLevel`] decides which).
 pub struct Recorder<W: Write + Seek> {
     writer: mcap::Writer<W>,
-    level: RecordLevel,
-    team: TeamId,
-    channels: HashMap<String, u16>,
-    seen: HashSet<(u16, u64, u64, u64)>,
+    topics: Topics,
+    channels: Vec<u16>,
     truth_channel: u16,
     desired_channel: u16,
-    desired: foxglove::DesiredPoses,
     sequence: u32,
-    last_log_time: u64,
     summary: RecordSummary,
 }
 
@@ -152,7 +247,7 @@ fn nanos(t: f64) -> u64 {
     if t.is_finite() && t > 0.0 { (t * 1e9).round() as u64 } else { 0 }
 }
 
-fn wall_nanos() -> u64 {
+pub(crate) fn wall_nanos() -> u64 {
     std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_nanos() as u64).unwrap_or(0)
 }
 
@@ -192,31 +287,18 @@ impl<W: Write + Seek> Recorder<W> {
         let desired_channel = writer.add_channel(poses_schema, foxglove::DESIRED_TOPIC, "json", &BTreeMap::new())?;
         Ok(Self {
             writer,
-            level,
-            team: team.clone(),
-            channels: HashMap::new(),
-            seen: HashSet::new(),
+            topics: Topics::new(r, team, level),
+            channels: Vec::new(),
             truth_channel,
             desired_channel,
-            desired: foxglove::DesiredPoses::new(&r.design),
             sequence: 0,
-            last_log_time: 0,
             summary: RecordSummary::default(),
         })
     }
 
     /// The level.
     pub fn level(&self) -> RecordLevel {
-        self.level
-    }
-
-    fn channel(&mut self, topic: &str) -> Result<u16, RecordError> {
-        if let Some(id) = self.channels.get(topic) {
-            return Ok(*id);
-        }
-        let id = self.writer.add_channel(0, topic, "cbor", &BTreeMap::new())?;
-        self.channels.insert(topic.to_string(), id);
-        Ok(id)
+        self.topics.level()
     }
 
     fn put(
@@ -242,36 +324,32 @@ impl<W: Write + Seek> Recorder<W> {
 
     /// Records one message received on `key` at `publish_time` (ns since the Unix epoch).
     pub fn message_at(&mut self, key: &str, bytes: &[u8], publish_time: u64) -> Result<(), RecordError> {
-        let parsed = Key::parse(&self.team, key).ok();
-        if !self.level.keeps(parsed.as_ref()) {
-            self.summary.left_out += 1;
-            return Ok(());
-        }
-        let header = wire::peek_header(bytes).ok();
-        let channel = self.channel(key)?;
-        let (seq, k) = header.as_ref().map(|h| (h.seq, h.k)).unwrap_or((u64::MAX, u64::MAX));
-        if !self.seen.insert((channel, seq, k, hash_of(bytes))) {
-            self.summary.repeats += 1;
-            return Ok(());
-        }
-        let log_time = match &header {
-            Some(h) => nanos(h.t),
-            None => {
-                self.summary.unreadable_headers += 1;
-                self.last_log_time
+        let kept = match self.topics.file(key, bytes) {
+            Filed::LeftOut => {
+                self.summary.left_out += 1;
+                return Ok(());
             }
+            Filed::Repeat => {
+                self.summary.repeats += 1;
+                return Ok(());
+            }
+            Filed::Kept(kept) => kept,
         };
-        self.last_log_time = self.last_log_time.max(log_time);
-        self.put(channel, key, log_time, publish_time, bytes)?;
-        if matches!(parsed, Some(Key::Truth))
-            && let Ok((h, truth)) = wire::decode::<TruthMsg>(bytes, &self.team, Some(0))
-        {
-            let t = nanos(h.t);
-            let poses = truth.xy.chunks_exact(2).map(|p| (p[0], p[1], 0.0));
-            let data = foxglove::poses_json(t, poses);
-            self.put(self.truth_channel, foxglove::TRUTH_TOPIC, t, publish_time, &data)?;
-            let data = foxglove::poses_json(t, self.desired.at(h.k));
-            self.put(self.desired_channel, foxglove::DESIRED_TOPIC, t, publish_time, &data)?;
+        if kept.new_topic {
+            let id = self.writer.add_channel(0, key, "cbor", &BTreeMap::new())?;
+            self.channels.push(id);
+        }
+        if kept.unreadable_header {
+            self.summary.unreadable_headers += 1;
+        }
+        let channel = *self
+            .channels
+            .get(kept.topic)
+            .ok_or_else(|| RecordError::Content(format!("{key}: topic {} has no channel", kept.topic)))?;
+        self.put(channel, key, kept.log_time, publish_time, bytes)?;
+        if let Some(p) = kept.poses {
+            self.put(self.truth_channel, foxglove::TRUTH_TOPIC, p.log_time, publish_time, &p.truth)?;
+            self.put(self.desired_channel, foxglove::DESIRED_TOPIC, p.log_time, publish_time, &p.desired)?;
         }
         Ok(())
     }
