@@ -150,6 +150,9 @@ pub enum Command {
         /// session) or `external` (an `auvtb channel` process of its own).
         #[arg(long, value_enum, default_value = "here")]
         channel: net::ChannelPlace,
+        /// Serve the run live to Foxglove (WebSocket, foxglove.websocket.v1) on ADDR [default 127.0.0.1:8765].
+        #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = run::LIVE_DEFAULT, value_parser = run::parse_live)]
+        live: Option<std::net::SocketAddr>,
     },
     /// Run the controller of vehicle N over Zenoh (distributed schemes).
     Agent {
@@ -299,7 +302,9 @@ pub fn dispatch(command: Command) -> Result<bool> {
     match command {
         Command::Run(a) => run::cmd_run(a),
         Command::LinkBudget(a) => link_budget::cmd_link_budget(a),
-        Command::Plant { net, out, json, record, channel } => net::cmd_plant(net, out, json, record, channel),
+        Command::Plant { net, out, json, record, channel, live } => {
+            net::cmd_plant(net, out, json, record, channel, live)
+        }
         Command::Record(args) => record::cmd_record(args),
         Command::Replay(args) => record::cmd_replay(args),
         Command::Agent { id, net, modem } => net::cmd_unit(net::Role::Agent(id), net, modem),

@@ -64,6 +64,7 @@ pub fn net_options(team: &str, barrier: f64, startup: f64, realtime: bool, hil: 
         hil,
         feedback_fdi: auv_agents::fdi::FeedbackFdiConfig::default(),
         link_events: false,
+        live: None,
     })
 }
 
@@ -164,25 +165,29 @@ pub enum ChannelPlace {
     External,
 }
 
-/// `auvtb plant`; `record` chooses what of the traffic its session records into `<out>/run.mcap`.
+/// `auvtb plant`; `record` chooses what of the traffic its session records into `<out>/run.mcap`, `live`
+/// where it is served to Foxglove.
 pub fn cmd_plant(
     net: NetArgs,
     out: Option<PathBuf>,
     json: bool,
     record: RecordLevel,
     channel: ChannelPlace,
+    live: Option<std::net::SocketAddr>,
 ) -> Result<bool> {
     let r = net.scenario.resolve()?;
-    let opts = net.options()?;
+    let mut opts = net.options()?;
+    opts.live = live;
     let cfg = auv_testbed::runtime::net::role_config(net.zenoh.as_deref())?;
     let rt = runtime()?;
     let (result, recording) = rt.block_on(async {
         let session = auv_testbed::runtime::net::open(cfg).await?;
         let live = auv_testbed::runtime::record::live::start_in_memory(&session, &r, &opts.team, record).await?;
+        let view = auv_testbed::runtime::live_view::server::start_if(&session, &r, &opts.team, opts.live).await?;
         let channel_task = (channel == ChannelPlace::Here && r.has_channel()).then(|| {
             let (s, r2) = (session.clone(), r.clone());
             let mut o2 = opts.clone();
-            o2.link_events = record == RecordLevel::Full;
+            o2.link_events = record == RecordLevel::Full || opts.live.is_some();
             tokio::spawn(async move { auv_testbed::runtime::net::channel::run_channel(&s, &r2, &o2).await })
         });
         let served = auv_testbed::runtime::net::plant_server::serve(&session, &r, &opts).await;
@@ -201,6 +206,9 @@ pub fn cmd_plant(
             Some(l) => l.finish_in_memory().await,
             None => None,
         };
+        if let Some(v) = view {
+            v.finish().await;
+        }
         let (mut out, stats) = served?;
         out.network = Some(stats);
         let _ = session.close().await;

@@ -31,6 +31,9 @@ pub struct RecordArgs {
     /// Stop after this many seconds even if the run has not ended.
     #[arg(long)]
     pub max_seconds: Option<f64>,
+    /// Serve the run live to Foxglove (WebSocket, foxglove.websocket.v1) on ADDR [default 127.0.0.1:8765].
+    #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = super::run::LIVE_DEFAULT, value_parser = super::run::parse_live)]
+    pub live: Option<std::net::SocketAddr>,
 }
 
 /// `auvtb replay` arguments.
@@ -84,6 +87,7 @@ pub fn cmd_record(a: RecordArgs) -> Result<bool> {
         let (tap, mut acks) = tokio::sync::mpsc::unbounded_channel();
         let rec = live::start_tapped(&session, &team, rec, Some(live::Tap { key: keys::summary_ack(&team), tx: tap }))
             .await?;
+        let view = auv_testbed::runtime::live_view::server::start_if(&session, &r, &team, a.live).await?;
         live::confirm(&session, &team).await?;
         eprintln!("recording team {} into {}: start the plant now; Ctrl-C to stop", team.as_str(), a.out.display());
         let limit = a.max_seconds.map(std::time::Duration::from_secs_f64).unwrap_or(std::time::Duration::MAX);
@@ -109,6 +113,9 @@ pub fn cmd_record(a: RecordArgs) -> Result<bool> {
             }
         };
         let (w, summary) = rec.finish().await?;
+        if let Some(v) = view {
+            v.finish().await;
+        }
         let file = w.into_inner().map_err(|e| anyhow!("writing {}: {}", tmp.display(), e.error()))?;
         file.sync_all().with_context(|| format!("writing {}", tmp.display()))?;
         let _ = session.close().await;

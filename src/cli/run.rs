@@ -51,11 +51,30 @@ pub struct RunArgs {
     /// summaries, Foxglove poses) or full (every message; the default over Zenoh).
     #[arg(long, value_parser = parse_level)]
     pub record: Option<RecordLevel>,
+    /// Serve the run live to Foxglove (WebSocket, foxglove.websocket.v1) on ADDR [default 127.0.0.1:8765].
+    #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = LIVE_DEFAULT, value_parser = parse_live, conflicts_with = "in_process_direct")]
+    pub live: Option<std::net::SocketAddr>,
 }
 
 /// `--record` values.
 pub fn parse_level(s: &str) -> Result<RecordLevel, auv_testbed::runtime::record::UnknownLevel> {
     s.parse()
+}
+
+/// Where `--live` with no address serves (Foxglove's default for a WebSocket connection).
+pub const LIVE_DEFAULT: &str = "127.0.0.1:8765";
+
+/// `--live` values: HOST:PORT (an IP address, or a name such as localhost; port 0 picks a free one).
+pub fn parse_live(s: &str) -> Result<std::net::SocketAddr, String> {
+    use std::net::ToSocketAddrs;
+    if let Ok(a) = s.parse() {
+        return Ok(a);
+    }
+    let why = "give HOST:PORT, e.g. 127.0.0.1:8765";
+    match s.to_socket_addrs() {
+        Ok(mut addrs) => addrs.next().ok_or_else(|| format!("it names no address: {why}")),
+        Err(e) => Err(format!("{e}: {why}")),
+    }
 }
 
 /// `auvtb run`.
@@ -93,7 +112,8 @@ pub fn cmd_run(a: RunArgs) -> Result<bool> {
         };
         // HIL runs on the wall clock; a unit must not wait longer than a tick for a silent neighbour.
         let barrier = if setup.is_some() { r.plant.ts.min(10.0) } else { 10.0 };
-        let opts = net_options(&a.team, barrier, 30.0, false, setup.is_some())?;
+        let mut opts = net_options(&a.team, barrier, 30.0, false, setup.is_some())?;
+        opts.live = a.live;
         let run =
             runtime()?.block_on(auv_testbed::runtime::net::embedded::run_with(&r, &opts, setup.as_ref(), level))?;
         let mut out = run.out;

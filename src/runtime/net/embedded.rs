@@ -60,6 +60,7 @@ pub async fn run_with(
     // The plant's session first, with the recorder on it: it is subscribed before any unit exists.
     let plant_session = open(config("client", &endpoint)?).await?;
     let recorder = crate::runtime::record::live::start_in_memory(&plant_session, r, &opts.team, record).await?;
+    let live_view = crate::runtime::live_view::server::start_if(&plant_session, r, &opts.team, opts.live).await?;
     let (stop_tx, stop_rx) = tokio::sync::watch::channel(false);
     let mut hardware = Vec::new();
     if let Some(setup) = hil {
@@ -89,7 +90,7 @@ pub async fn run_with(
         }
     }
     let mut opts = opts.clone();
-    opts.link_events |= record == RecordLevel::Full;
+    opts.link_events |= record == RecordLevel::Full || opts.live.is_some();
     let opts = &opts;
     let units: Vec<UnitDriver> =
         r.scheme.build(&r.design).map_err(|e| anyhow!("{e}"))?.into_iter().map(|c| UnitDriver::new(c, r)).collect();
@@ -133,6 +134,9 @@ pub async fn run_with(
         Some(live) => live.finish_in_memory().await,
         None => None,
     };
+    if let Some(view) = live_view {
+        view.finish().await;
+    }
     let _ = plant_session.close().await;
     let _ = router.close().await;
     let (out, stats) = served?;

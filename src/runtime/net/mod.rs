@@ -42,6 +42,8 @@ pub struct NetOptions {
     pub feedback_fdi: auv_agents::fdi::FeedbackFdiConfig,
     /// The channel publishes every step's per-packet outcomes on `link/0/events` (for recordings).
     pub link_events: bool,
+    /// Serve the plant's traffic live to Foxglove on this address (`--live`; [`crate::runtime::live_view`]).
+    pub live: Option<std::net::SocketAddr>,
 }
 
 impl Default for NetOptions {
@@ -54,6 +56,7 @@ impl Default for NetOptions {
             hil: false,
             feedback_fdi: auv_agents::fdi::FeedbackFdiConfig::default(),
             link_events: false,
+            live: None,
         }
     }
 }
