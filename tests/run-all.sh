@@ -7,10 +7,11 @@ cd "$(dirname "$0")/.."
 # Builds are reused across clones and CI runs; override CARGO_TARGET_DIR to put them elsewhere.
 export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-$HOME/.cache/auv-testbed/target}"
 
-# Python wire-interop client and the independent MCAP reader (PyPI) and iproute2 for the network-namespace test.
-if ! python3 -c "import zenoh, cbor2, mcap" 2>/dev/null; then
-  echo "== installing eclipse-zenoh, cbor2 and mcap (PyPI)"
-  python3 -m pip install --quiet --disable-pip-version-check "eclipse-zenoh==1.10.*" cbor2 "mcap==1.*"
+# Python wire-interop client, the independent MCAP reader and the live view's WebSocket client (PyPI) and
+# iproute2 for the network-namespace test.
+if ! python3 -c "import zenoh, cbor2, mcap, websockets" 2>/dev/null; then
+  echo "== installing eclipse-zenoh, cbor2, mcap and websockets (PyPI)"
+  python3 -m pip install --quiet --disable-pip-version-check "eclipse-zenoh==1.10.*" cbor2 "mcap==1.*" "websockets>=14"
 fi
 command -v openssl >/dev/null 2>&1 || { command -v apt-get >/dev/null && apt-get install -y -qq openssl >/dev/null; } || true
 command -v ip >/dev/null 2>&1 || { command -v apt-get >/dev/null && apt-get install -y -qq iproute2 >/dev/null; } || true
