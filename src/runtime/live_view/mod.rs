@@ -94,24 +94,35 @@ impl Feed {
         &self.channels
     }
 
+    /// Only the channel of a message on `key`, for when nobody listens: the channel to advertise if the key
+    /// is new ([`Feed::channels`]`[i]`), and no message. (A client that subscribes later takes the traffic
+    /// from then on; a repeat of a message it never got is new to it.)
+    pub fn note(&mut self, key: &str) -> Option<usize> {
+        let (_, new) = self.topics.topic(key);
+        if !new {
+            return None;
+        }
+        let id = self.channels.len() as u32 + 1;
+        self.channels.push(Channel {
+            id,
+            topic: key.to_string(),
+            encoding: "cbor",
+            schema_name: "",
+            schema: "".into(),
+            schema_encoding: None,
+        });
+        self.wire.push(id);
+        Some(self.channels.len() - 1)
+    }
+
     /// What the message `bytes` received on `key` gives: a channel to advertise if the key is new, its
     /// message, and for a ground truth the two pose messages. Nothing for a repeat.
     pub fn push(&mut self, key: &str, bytes: &[u8]) -> Vec<Event> {
-        let Filed::Kept(kept) = self.topics.file(key, bytes) else { return Vec::new() };
         let mut events = Vec::with_capacity(4);
-        if kept.new_topic {
-            let id = self.channels.len() as u32 + 1;
-            self.channels.push(Channel {
-                id,
-                topic: key.to_string(),
-                encoding: "cbor",
-                schema_name: "",
-                schema: "".into(),
-                schema_encoding: None,
-            });
-            self.wire.push(id);
-            events.push(Event::Advertise(self.channels.len() - 1));
+        if let Some(i) = self.note(key) {
+            events.push(Event::Advertise(i));
         }
+        let Filed::Kept(kept) = self.topics.file(key, bytes) else { return events };
         if let Some(&channel) = self.wire.get(kept.topic) {
             events.push(Event::Message { channel, log_time: kept.log_time, data: bytes.into() });
         }

@@ -15,6 +15,7 @@ use auv_plant::wire::TeamId;
 use futures_util::{SinkExt, StreamExt};
 use std::collections::BTreeMap;
 use std::net::SocketAddr;
+use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex, MutexGuard};
 use std::time::Duration;
 use tokio::sync::{Notify, mpsc, watch};
@@ -39,6 +40,8 @@ struct Client {
     peer: SocketAddr,
     state: Mutex<ClientState>,
     wake: Notify,
+    /// The server's count of clients with a subscription.
+    listeners: Arc<AtomicUsize>,
 }
 
 struct ClientState {
@@ -50,9 +53,30 @@ struct ClientState {
     ignored: u64,
     closing: bool,
     gone: bool,
+    /// Whether this client is in the server's count of listeners.
+    listening: bool,
 }
 
 impl Client {
+    /// Keeps the count of listeners up to date after a change of `st`'s subscriptions or presence.
+    fn recount(&self, st: &mut ClientState) {
+        let now = !st.gone && !st.subs.is_empty();
+        if now != st.listening {
+            st.listening = now;
+            if now {
+                self.listeners.fetch_add(1, Ordering::SeqCst);
+            } else {
+                self.listeners.fetch_sub(1, Ordering::SeqCst);
+            }
+        }
+    }
+
+    fn leave(&self) {
+        let mut st = lock(&self.state);
+        st.gone = true;
+        self.recount(&mut st);
+    }
+
     /// A client message not taken: answered with a warning and counted.
     fn ignore(&self, why: &str) {
         let mut st = lock(&self.state);
@@ -69,7 +93,9 @@ impl Client {
                     let refused = {
                         let mut st = lock(&self.state);
                         let advertised = st.advertised;
-                        st.subs.subscribe(id, channel, advertised).err()
+                        let refused = st.subs.subscribe(id, channel, advertised).err();
+                        self.recount(&mut st);
+                        refused
                     };
                     if let Some(why) = refused {
                         self.ignore(&why);
@@ -78,7 +104,12 @@ impl Client {
             }
             ClientOp::Unsubscribe(ids) => {
                 for id in ids {
-                    let known = lock(&self.state).subs.unsubscribe(id);
+                    let known = {
+                        let mut st = lock(&self.state);
+                        let known = st.subs.unsubscribe(id);
+                        self.recount(&mut st);
+                        known
+                    };
                     if !known {
                         self.ignore(&format!("unsubscribe: no subscription {id}"));
                     }
@@ -92,13 +123,23 @@ struct Hub {
     feed: Feed,
     clients: Vec<Arc<Client>>,
     server_info: String,
-    messages: u64,
+    /// Wire messages received from the session.
+    received: u64,
     closing: bool,
+    /// Clients with a subscription (read by the subscriber's callback too).
+    listeners: Arc<AtomicUsize>,
 }
 
 impl Hub {
-    fn push(&mut self, key: &str, bytes: &[u8]) {
-        for event in self.feed.push(key, bytes) {
+    /// A message on `key` (`None`: its bytes were not copied, nobody listening then).
+    fn push(&mut self, key: &str, bytes: Option<&[u8]>) {
+        self.received += 1;
+        let events = match bytes {
+            Some(b) if self.listeners.load(Ordering::SeqCst) > 0 => self.feed.push(key, b),
+            // Nobody to send a message to: only a new key's advertisement, for clients to come.
+            _ => self.feed.note(key).map(Event::Advertise).into_iter().collect(),
+        };
+        for event in events {
             match event {
                 Event::Advertise(i) => {
                     let Some(ch) = self.feed.channels().get(i) else { continue };
@@ -115,7 +156,6 @@ impl Hub {
                     }
                 }
                 Event::Message { channel, log_time, data } => {
-                    self.messages += 1;
                     for c in self.clients.iter() {
                         let mut st = lock(&c.state);
                         let Some(subscription) = st.subs.of_channel(channel).filter(|_| !st.gone) else { continue };
@@ -141,8 +181,10 @@ impl Hub {
             ignored: 0,
             closing: self.closing,
             gone: false,
+            listening: false,
         };
-        let c = Arc::new(Client { peer, state: Mutex::new(state), wake: Notify::new() });
+        let listeners = self.listeners.clone();
+        let c = Arc::new(Client { peer, state: Mutex::new(state), wake: Notify::new(), listeners });
         self.clients.push(c.clone());
         c
     }
@@ -157,7 +199,8 @@ impl Hub {
 }
 
 enum Item {
-    Sample(String, Vec<u8>),
+    /// A message on a key, its bytes copied only when a client listens.
+    Sample(String, Option<Vec<u8>>),
     Stop,
 }
 
@@ -181,8 +224,8 @@ pub struct LiveViewReport {
     pub addr: SocketAddr,
     /// Channels advertised.
     pub channels: usize,
-    /// Messages derived from the run (before fanning out to the clients).
-    pub messages: u64,
+    /// Wire messages received from the session (repeats included).
+    pub received: u64,
     /// Every client that connected, in order.
     pub clients: Vec<ClientReport>,
 }
@@ -191,9 +234,9 @@ impl std::fmt::Display for LiveViewReport {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         write!(
             f,
-            "live: foxglove websocket on ws://{} stopped: {} messages on {} channels, {} clients",
+            "live: foxglove websocket on ws://{} stopped: {} wire messages received, {} channels, {} clients",
             self.addr,
-            self.messages,
+            self.received,
             self.channels,
             self.clients.len()
         )?;
@@ -263,27 +306,31 @@ pub async fn start(
     ]);
     let session_id = format!("{}-{}", team.as_str(), crate::runtime::record::wall_nanos());
     let name = concat!("auvtb ", env!("CARGO_PKG_VERSION"));
+    let listeners = Arc::new(AtomicUsize::new(0));
     let hub = Arc::new(Mutex::new(Hub {
         feed: Feed::new(r, team),
         clients: Vec::new(),
         server_info: server_info(name, &session_id, &metadata),
-        messages: 0,
+        received: 0,
         closing: false,
+        listeners: listeners.clone(),
     }));
     let (tx, mut rx) = mpsc::unbounded_channel::<Item>();
     let sink = tx.clone();
+    let listening = listeners.clone();
     let subscriber = session
         .declare_subscriber(crate::runtime::record::live::everything(team))
         .callback(move |s| {
             // The receiver lives until Stop; a send can fail only after it, when nothing is wanted.
-            let _ = sink.send(Item::Sample(s.key_expr().as_str().to_string(), s.payload().to_bytes().into_owned()));
+            let bytes = (listening.load(Ordering::SeqCst) > 0).then(|| s.payload().to_bytes().into_owned());
+            let _ = sink.send(Item::Sample(s.key_expr().as_str().to_string(), bytes));
         })
         .await
         .map_err(|e| anyhow!("zenoh: live view subscription: {e}"))?;
     let h = hub.clone();
     let hub_task = tokio::task::spawn_blocking(move || {
         while let Some(Item::Sample(key, bytes)) = rx.blocking_recv() {
-            lock(&h).push(&key, &bytes);
+            lock(&h).push(&key, bytes.as_deref());
         }
         lock(&h).close_all();
     });
@@ -398,7 +445,7 @@ async fn serve_client(stream: tokio::net::TcpStream, peer: SocketAddr, hub: Arc<
         _ = read => {}
         _ = write => {}
     }
-    lock(&client.state).gone = true;
+    client.leave();
 }
 
 impl LiveView {
@@ -430,7 +477,7 @@ impl LiveView {
             })
             .collect();
         let report =
-            LiveViewReport { addr: self.addr, channels: hub.feed.channels().len(), messages: hub.messages, clients };
+            LiveViewReport { addr: self.addr, channels: hub.feed.channels().len(), received: hub.received, clients };
         eprintln!("{report}");
         report
     }

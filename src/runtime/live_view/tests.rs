@@ -156,3 +156,18 @@ fn the_feed_advertises_each_key_once_with_the_recordings_log_times_and_poses() {
     let ev = feed.push("auvtb/t1/other/thing", b"junk");
     assert!(matches!(&ev[1], Event::Message { channel: 5, log_time: 200_000_000, .. }));
 }
+
+#[test]
+fn with_nobody_listening_a_key_is_only_noted_and_advertised_once() {
+    let r = Scenario::parse(DEFAULT_SCENARIO).unwrap().resolve(None).unwrap();
+    let t = team();
+    let mut feed = Feed::new(&r, &t);
+    let clock = keys::clock(&t);
+    assert_eq!(feed.note(&clock), Some(2));
+    assert_eq!(feed.note(&clock), None);
+    // The traffic once a client listens: the same channel, no second advertisement, its message.
+    let ev = feed.push(&clock, &wire::encode(h(4), &ClockMsg { last: false }));
+    assert_eq!(ev.len(), 1, "{ev:?}");
+    assert!(matches!(&ev[0], Event::Message { channel: 3, log_time: 800_000_000, .. }));
+    assert_eq!(feed.channels().len(), 3);
+}

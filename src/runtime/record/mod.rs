@@ -200,6 +200,20 @@ impl Topics {
         self.level
     }
 
+    /// The number of `key`'s topic, and whether the key is new (its topic opened by this call). [`file`]
+    /// opens the topics of the messages it keeps; a caller that only needs the topics (the live view with
+    /// nobody listening) opens them with this.
+    ///
+    /// [`file`]: Topics::file
+    pub fn topic(&mut self, key: &str) -> (usize, bool) {
+        if let Some(&topic) = self.index.get(key) {
+            return (topic, false);
+        }
+        let topic = self.index.len();
+        self.index.insert(key.to_string(), topic);
+        (topic, true)
+    }
+
     /// Files one message received on `key`.
     pub fn file(&mut self, key: &str, bytes: &[u8]) -> Filed {
         let parsed = Key::parse(&self.team, key).ok();
@@ -207,8 +221,7 @@ impl Topics {
             return Filed::LeftOut;
         }
         let header = wire::peek_header(bytes).ok();
-        let next = self.index.len();
-        let topic = *self.index.entry(key.to_string()).or_insert(next);
+        let (topic, new_topic) = self.topic(key);
         let (seq, k) = header.as_ref().map(|h| (h.seq, h.k)).unwrap_or((u64::MAX, u64::MAX));
         if !self.seen.insert((topic, seq, k, hash_of(bytes))) {
             return Filed::Repeat;
@@ -227,7 +240,7 @@ impl Topics {
             }),
             _ => None,
         };
-        Filed::Kept(Kept { topic, new_topic: topic == next, log_time, unreadable_header: header.is_none(), poses })
+        Filed::Kept(Kept { topic, new_topic, log_time, unreadable_header: header.is_none(), poses })
     }
 }
 
