@@ -371,6 +371,12 @@ impl Backlog {
         self.text.pop_front().map(Outgoing::Text).or_else(|| self.data.pop_front().map(Outgoing::Data))
     }
 
+    /// Empties the queue of a client that has gone (what it never took is not counted as dropped).
+    pub fn discard(&mut self) {
+        self.text.clear();
+        self.data.clear();
+    }
+
     /// Frames dropped so far.
     pub fn dropped(&self) -> u64 {
         self.dropped

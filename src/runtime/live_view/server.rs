@@ -74,6 +74,7 @@ impl Client {
     fn leave(&self) {
         let mut st = lock(&self.state);
         st.gone = true;
+        st.backlog.discard();
         self.recount(&mut st);
     }
 

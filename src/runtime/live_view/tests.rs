@@ -119,6 +119,11 @@ fn a_full_queue_drops_its_oldest_frames_and_never_its_json() {
         .collect();
     assert_eq!(rest, vec![2, 3, 4]);
     assert!(b.is_empty());
+    b.push_text("status".into());
+    b.push_data(frame(9));
+    b.discard();
+    assert!(b.is_empty());
+    assert_eq!(b.dropped(), 2);
     assert_eq!(Backlog::new(0).capacity, 1);
 }
 
