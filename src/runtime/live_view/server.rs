@@ -15,7 +15,7 @@ use auv_plant::wire::TeamId;
 use futures_util::{SinkExt, StreamExt};
 use std::collections::BTreeMap;
 use std::net::SocketAddr;
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex, MutexGuard};
 use std::time::Duration;
 use tokio::sync::{Notify, mpsc, watch};
@@ -124,8 +124,6 @@ struct Hub {
     feed: Feed,
     clients: Vec<Arc<Client>>,
     server_info: String,
-    /// Wire messages received from the session.
-    received: u64,
     closing: bool,
     /// Clients with a subscription (read by the subscriber's callback too).
     listeners: Arc<AtomicUsize>,
@@ -134,7 +132,6 @@ struct Hub {
 impl Hub {
     /// A message on `key` (`None`: its bytes were not copied, nobody listening then).
     fn push(&mut self, key: &str, bytes: Option<&[u8]>) {
-        self.received += 1;
         let events = match bytes {
             Some(b) if self.listeners.load(Ordering::SeqCst) > 0 => self.feed.push(key, b),
             // Nobody to send a message to: only a new key's advertisement, for clients to come.
@@ -266,6 +263,22 @@ pub struct LiveView {
     accept_task: tokio::task::JoinHandle<()>,
     stop: watch::Sender<bool>,
     hub: Arc<Mutex<Hub>>,
+    received: Arc<AtomicU64>,
+}
+
+/// The keys the subscriber's callback has seen.
+#[derive(Default)]
+struct KeySet(std::collections::HashSet<String>);
+
+impl KeySet {
+    /// Whether `key` is new (it is added then); no allocation for a key already seen.
+    fn insert_new(&mut self, key: &str) -> bool {
+        if self.0.contains(key) {
+            return false;
+        }
+        self.0.insert(key.to_string());
+        true
+    }
 }
 
 /// [`start`] where `addr` is given; nothing otherwise.
@@ -312,19 +325,28 @@ pub async fn start(
         feed: Feed::new(r, team),
         clients: Vec::new(),
         server_info: server_info(name, &session_id, &metadata),
-        received: 0,
         closing: false,
         listeners: listeners.clone(),
     }));
     let (tx, mut rx) = mpsc::unbounded_channel::<Item>();
     let sink = tx.clone();
     let listening = listeners.clone();
+    let received = Arc::new(AtomicU64::new(0));
+    let count = received.clone();
+    let keys = Mutex::new(KeySet::default());
     let subscriber = session
         .declare_subscriber(crate::runtime::record::live::everything(team))
         .callback(move |s| {
+            count.fetch_add(1, Ordering::Relaxed);
+            let key = s.key_expr().as_str();
             // The receiver lives until Stop; a send can fail only after it, when nothing is wanted.
-            let bytes = (listening.load(Ordering::SeqCst) > 0).then(|| s.payload().to_bytes().into_owned());
-            let _ = sink.send(Item::Sample(s.key_expr().as_str().to_string(), bytes));
+            if listening.load(Ordering::SeqCst) > 0 {
+                let _ = sink.send(Item::Sample(key.to_string(), Some(s.payload().to_bytes().into_owned())));
+            } else if lock(&keys).insert_new(key) {
+                // Nobody listening: only a key not seen before goes to the hub (to be advertised), so that
+                // the hub thread is not woken for every message.
+                let _ = sink.send(Item::Sample(key.to_string(), None));
+            }
         })
         .await
         .map_err(|e| anyhow!("zenoh: live view subscription: {e}"))?;
@@ -338,7 +360,7 @@ pub async fn start(
     let (stop, stopped) = watch::channel(false);
     let accept_task = tokio::spawn(accept_loop(listener, hub.clone(), stopped));
     eprintln!("live: foxglove websocket on ws://{addr}");
-    Ok(LiveView { addr, subscriber, samples: tx, hub_task, accept_task, stop, hub })
+    Ok(LiveView { addr, subscriber, samples: tx, hub_task, accept_task, stop, hub, received })
 }
 
 async fn accept_loop(listener: tokio::net::TcpListener, hub: Arc<Mutex<Hub>>, mut stop: watch::Receiver<bool>) {
@@ -477,8 +499,12 @@ impl LiveView {
                 ClientReport { peer: c.peer, sent: st.sent, dropped: st.backlog.dropped(), ignored: st.ignored }
             })
             .collect();
-        let report =
-            LiveViewReport { addr: self.addr, channels: hub.feed.channels().len(), received: hub.received, clients };
+        let report = LiveViewReport {
+            addr: self.addr,
+            channels: hub.feed.channels().len(),
+            received: self.received.load(Ordering::Relaxed),
+            clients,
+        };
         eprintln!("{report}");
         report
     }
