@@ -5,7 +5,7 @@ Foxglove does.
 usage: live_view_client.py URL check    (the default)
        live_view_client.py URL stall
 
-check: reads serverInfo, sends an invalid JSON message, an unknown op and a subscription to a channel
+check: is refused (HTTP 400) without the subprotocol, then reads serverInfo, sends an invalid JSON message, an unknown op and a subscription to a channel
 that does not exist (each must be answered with a status warning while the server keeps serving),
 subscribes to every channel advertised (on connecting and later), receives until the server closes the
 connection, and checks what it got from each channel's first message on: log times non-decreasing per
@@ -27,7 +27,7 @@ import time
 from urllib.parse import urlparse
 
 from websockets.asyncio.client import connect
-from websockets.exceptions import ConnectionClosed
+from websockets.exceptions import ConnectionClosed, InvalidStatus
 
 SUBPROTOCOL = "foxglove.websocket.v1"
 MEASUREMENT = re.compile(r"^auvtb/[^/]+/plant/(\d+)/measurement$")
@@ -70,6 +70,13 @@ async def check(url):
     subscribed = set()
     announced = False
     started = time.monotonic()
+    # A handshake that does not ask for the subprotocol is refused (HTTP 400), and the server goes on.
+    try:
+        async with connect(url):
+            problems.append("a handshake without the subprotocol was accepted")
+    except InvalidStatus as e:
+        if e.response.status_code != 400:
+            problems.append(f"a handshake without the subprotocol got HTTP {e.response.status_code}, not 400")
     async with connect(url, subprotocols=[SUBPROTOCOL], max_size=None) as ws:
         if ws.subprotocol != SUBPROTOCOL:
             fail([f"the server chose subprotocol {ws.subprotocol!r}"])
