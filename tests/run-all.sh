@@ -12,7 +12,7 @@ export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-$HOME/.cache/auv-testbed/target}"
 if ! python3 -c "import zenoh, cbor2, mcap, rosbags, websockets" 2>/dev/null; then
   echo "== installing eclipse-zenoh, cbor2, mcap, rosbags and websockets (PyPI)"
   python3 -m pip install --quiet --disable-pip-version-check "eclipse-zenoh==1.10.*" cbor2 "mcap==1.*" \
-    "rosbags==0.11.*" "websockets>=13"
+    "rosbags==0.11.*" "websockets>=14"
 fi
 command -v openssl >/dev/null 2>&1 || { command -v apt-get >/dev/null && apt-get install -y -qq openssl >/dev/null; } || true
 command -v ip >/dev/null 2>&1 || { command -v apt-get >/dev/null && apt-get install -y -qq iproute2 >/dev/null; } || true

@@ -46,6 +46,8 @@ pub struct NetOptions {
     /// The plant also publishes the run as ROS 2 topics over rmw_zenoh, and takes external controllers'
     /// commands ([`ros2`]; `--ros2`).
     pub ros2: Option<ros2::Ros2Options>,
+    /// Serve the plant's traffic live to Foxglove on this address (`--live`; [`crate::runtime::live_view`]).
+    pub live: Option<std::net::SocketAddr>,
 }
 
 impl Default for NetOptions {
@@ -59,6 +61,7 @@ impl Default for NetOptions {
             feedback_fdi: auv_agents::fdi::FeedbackFdiConfig::default(),
             link_events: false,
             ros2: None,
+            live: None,
         }
     }
 }
