@@ -48,7 +48,9 @@ fn team_model(design: &TeamDesign, w: &DMatrix<f64>, gammas: &[[f64; 3]]) -> Err
             }
         }
     }
-    ErrorModel { a: kron_eye(n, &a), b: bbar, blocks: n, inputs: n }
+    // Every vehicle's Γ̂ the same: B̄ = W ⊗ (B Γ̂), and the terminal DARE separates.
+    let kron = gammas.iter().all(|g| g == &gammas[0]).then(|| (w.clone(), a.clone(), faulty_b(&b, &gammas[0])));
+    ErrorModel { a: kron_eye(n, &a), b: bbar, blocks: n, inputs: n, kron }
 }
 
 impl CentralizedMpc {

@@ -60,7 +60,7 @@ fn stacked_model(design: &TeamDesign, w: &DMatrix<f64>, closed: &[usize], gamma_
             }
         }
     }
-    ErrorModel { a: kron_eye(q, &a), b: bi, blocks: q, inputs: q }
+    ErrorModel { a: kron_eye(q, &a), b: bi, blocks: q, inputs: q, kron: None }
 }
 
 fn block_gammas(q: usize, gamma_own: &[f64; 3]) -> Vec<[f64; 3]> {

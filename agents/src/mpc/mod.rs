@@ -109,6 +109,9 @@ pub(crate) struct ErrorModel {
     pub b: DMatrix<f64>,
     pub blocks: usize,
     pub inputs: usize,
+    /// Where Ā = I ⊗ A₁ and B̄ = W ⊗ B₁ (the centralized team while every Γ̂ is the same): (W, A₁, B₁), so
+    /// that the DARE terminal cost separates ([`terminal::TerminalCost::dare_kron`]).
+    pub kron: Option<(DMatrix<f64>, DMatrix<f64>, DMatrix<f64>)>,
 }
 
 /// Builds a scheme's QP from its error model and `[control.mpc]`: Q̄ = I ⊗ CᵀQC, R̄ = I ⊗ R, the bounds and
@@ -151,7 +154,13 @@ pub(crate) fn formation_qp_faulty(
     let terminal = match p.terminal {
         TerminalMode::Equality | TerminalMode::Soft => TerminalCost::theorem_2_1(&a1, &q1, model.blocks, true),
         TerminalMode::CostOnly => TerminalCost::theorem_2_1(&a1, &q1, model.blocks, false),
-        TerminalMode::Dare => TerminalCost::dare(&model.a, &model.b, &q_state, &r),
+        TerminalMode::Dare => match &model.kron {
+            Some((wk, a1, b1)) => TerminalCost::dare_kron((a1, b1), &q1, &w.r_matrix(), wk).and_then(|t| match t {
+                Some(t) => Ok(t),
+                None => TerminalCost::dare(&model.a, &model.b, &q_state, &r),
+            }),
+            None => TerminalCost::dare(&model.a, &model.b, &q_state, &r),
+        },
     }
     .map_err(|source| ControlError::Design(DesignError::Terminal { mode: p.terminal.name(), source }))?;
     let iterations = terminal.riccati_iterations;

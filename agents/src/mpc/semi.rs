@@ -55,7 +55,7 @@ pub struct SemiDecentralizedMpc {
 
 fn own_model(design: &TeamDesign, w: &DMatrix<f64>, index: usize, gamma: &[f64; 3], coupling: f64) -> ErrorModel {
     let (a, b, _) = vehicle_matrices(design);
-    ErrorModel { a, b: faulty_b(&b, gamma) * (w[(index, index)] * coupling), blocks: 1, inputs: 1 }
+    ErrorModel { a, b: faulty_b(&b, gamma) * (w[(index, index)] * coupling), blocks: 1, inputs: 1, kron: None }
 }
 
 /// Agent i's unconstrained semi-decentralized law as two gains: its decision U_i(k) (N_c input blocks) is

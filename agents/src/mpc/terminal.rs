@@ -198,6 +198,50 @@ impl TerminalCost {
         })
     }
 
+    /// The DARE terminal cost of the team error model Ā = I ⊗ A₁, B̄ = W ⊗ B₁, Q̄ = I ⊗ Q₁, R̄ = I ⊗ R₁
+    /// (the centralized formation model [3.2] while every vehicle's Γ̂ is the same), separated exactly:
+    /// with ẽ = (W⁻¹ ⊗ I) e the dynamics are I ⊗ (A₁, B₁) and the state weight WᵀW ⊗ Q₁; with
+    /// WᵀW = V Λ Vᵀ and z = (Vᵀ ⊗ I) ẽ, u = (Vᵀ ⊗ I) v (R̄ is unchanged by the orthogonal V) the problem is
+    /// N independent ones, P_j = DARE(A₁, B₁, λ_j Q₁, R₁). So P = (S ⊗ I)ᵀ blockdiag(P_j) (S ⊗ I) with
+    /// S = Vᵀ W⁻¹: block (a, b) of P is Σ_j S_ja S_jb P_j. The team loop is similar to blockdiag(A₁ − B₁K_j),
+    /// so each small DARE's stabilisation check is the team's. `None` when W is singular (no pinned vehicle
+    /// reaches some part of the graph): the caller solves the team's DARE.
+    pub fn dare_kron(
+        (a1, b1): (&DMatrix<f64>, &DMatrix<f64>),
+        q1: &DMatrix<f64>,
+        r1: &DMatrix<f64>,
+        w: &DMatrix<f64>,
+    ) -> Result<Option<Self>, TerminalError> {
+        let n = w.nrows();
+        let Some(w_inv) = w.clone().try_inverse() else { return Ok(None) };
+        let eig = (w.transpose() * w).symmetric_eigen();
+        let s = eig.eigenvectors.transpose() * w_inv;
+        let (d, mut iterations) = (a1.nrows(), 0);
+        let mut parts = Vec::with_capacity(n);
+        for lambda in eig.eigenvalues.iter() {
+            let t = Self::dare(a1, b1, &(q1 * *lambda), r1)?;
+            iterations = iterations.max(t.riccati_iterations);
+            parts.push(t.qn);
+        }
+        let mut qn = DMatrix::zeros(n * d, n * d);
+        for a in 0..n {
+            for b in a..n {
+                let mut block = DMatrix::zeros(d, d);
+                for (j, p) in parts.iter().enumerate() {
+                    let c = s[(j, a)] * s[(j, b)];
+                    if c != 0.0 {
+                        block += p * c;
+                    }
+                }
+                qn.view_mut((a * d, b * d), (d, d)).copy_from(&block);
+                if a != b {
+                    qn.view_mut((b * d, a * d), (d, d)).copy_from(&block.transpose());
+                }
+            }
+        }
+        Ok(Some(Self { qn, vu: None, riccati_iterations: iterations }))
+    }
+
     /// Terminal cost P of the DARE of (A, B, Q, R) (no equality).
     pub fn dare(
         a: &DMatrix<f64>,
@@ -277,5 +321,42 @@ mod tests {
         assert!(res.abs().max() < 1e-8 * pi.abs().max(), "{}", res.abs().max());
         // Q_N vanishes on the unstable subspace.
         assert!((&qn * &s.vu).abs().max() < 1e-6 * qn.abs().max());
+    }
+
+    /// The separated DARE against the team's own: five vehicles on the complete graph (every one pinned)
+    /// and on a ring with one pinned, W = L + G; P solves the team's DARE and equals its solution.
+    #[test]
+    fn the_kronecker_dare_is_the_team_dare() {
+        let op = OperatingPoint { psi: 0.0, velocity: [1.0, 0.0, 0.0] };
+        let d = zoh(&VehicleParams::default(), &op, 0.2);
+        let a1 = DMatrix::from_column_slice(6, 6, d.a.as_slice());
+        let b1 = DMatrix::from_column_slice(6, 3, d.b.as_slice());
+        let q1 = DMatrix::from_diagonal(&nalgebra::DVector::from_vec(vec![2.0, 2.0, 1.0, 0.5, 0.5, 0.2]));
+        let r1 = DMatrix::from_diagonal_element(3, 3, 0.01);
+        let n = 5;
+        let complete = DMatrix::from_fn(n, n, |i, j| if i == j { n as f64 } else { -1.0 });
+        let ring = DMatrix::from_fn(n, n, |i, j| match (i + n - j) % n {
+            0 => 2.0 + if i == 0 { 1.0 } else { 0.0 },
+            1 | 4 => -1.0,
+            _ => 0.0,
+        });
+        for w in [complete, ring] {
+            let a = super::super::kron_eye(n, &a1);
+            let mut b = DMatrix::zeros(6 * n, 3 * n);
+            for i in 0..n {
+                for j in 0..n {
+                    b.view_mut((6 * i, 3 * j), (6, 3)).copy_from(&(&b1 * w[(i, j)]));
+                }
+            }
+            let (q, r) = (super::super::kron_eye(n, &q1), super::super::kron_eye(n, &r1));
+            let split = TerminalCost::dare_kron((&a1, &b1), &q1, &r1, &w).unwrap().unwrap();
+            let team = TerminalCost::dare(&a, &b, &q, &r).unwrap();
+            let scale = team.qn.abs().max();
+            let gap = (&split.qn - &team.qn).abs().max();
+            assert!(gap < 1e-9 * scale, "{gap} of {scale}");
+            assert!(riccati::dare_residual(&a, &b, &q, &r, &split.qn) < 1e-10);
+        }
+        let singular = DMatrix::from_element(n, n, 1.0);
+        assert!(TerminalCost::dare_kron((&a1, &b1), &q1, &r1, &singular).unwrap().is_none());
     }
 }
