@@ -13,7 +13,6 @@
 //! Costs are compared as expected costs tr(P_i) (x(0) with identity covariance; see [`super::lyapunov`]).
 
 use super::coupled::{GameError, LqGame, SolverOptions};
-use super::lyapunov::expected_cost;
 use crate::riccati;
 use nalgebra::DMatrix;
 use serde::Serialize;
@@ -67,7 +66,7 @@ pub fn pareto(game: &LqGame, alpha: &[f64], opts: &SolverOptions) -> Result<Pare
         k.push(sol.k.rows(off, bi.ncols()).into_owned());
         off += bi.ncols();
     }
-    let costs = (0..np).map(|i| game.cost_matrix(i, &k).map(|p| expected_cost(&p))).collect::<Result<Vec<_>, _>>()?;
+    let costs = game.expected_costs(&k)?;
     Ok(ParetoSolution {
         alpha: alpha.to_vec(),
         k,

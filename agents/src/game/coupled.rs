@@ -244,6 +244,13 @@ impl LqGame {
         dlyap(&self.closed_loop(k), &s)
     }
 
+    /// Every player's expected cost tr(P_i) of fixed strategies K in one Lyapunov solve
+    /// ([`super::lyapunov::expected_costs`]), where [`LqGame::cost_matrix`] would solve one per player.
+    pub fn expected_costs(&self, k: &[DMatrix<f64>]) -> Result<Vec<f64>, GameError> {
+        let s: Vec<_> = (0..self.players()).map(|i| (&self.q[i], &self.r[i], &k[i])).collect();
+        super::lyapunov::expected_costs(&self.closed_loop(k), &s)
+    }
+
     /// Σ_i c_i P_i of fixed strategies K in one Lyapunov solve: every P_i solves X = A_clᵀ X A_cl + S_i with
     /// the same A_cl, and the equation is linear in S, so the weighted sum solves it for Σ_i c_i S_i.
     pub fn weighted_cost_matrix(&self, weights: &[f64], k: &[DMatrix<f64>]) -> Result<DMatrix<f64>, GameError> {

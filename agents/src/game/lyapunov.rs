@@ -29,6 +29,17 @@ pub fn dlyap(a: &DMatrix<f64>, s: &DMatrix<f64>) -> Result<DMatrix<f64>, GameErr
     Ok((&x + x.transpose()) * 0.5)
 }
 
+/// Every player's expected cost tr(P_i) of fixed strategies, in one Lyapunov solve: P_i = Σ_t (A_clᵀ)^t S_i
+/// A_cl^t, so tr(P_i) = tr(S_i Y) with Y = Σ_t A_cl^t (A_clᵀ)^t, the solution of the dual equation
+/// Y = A_cl Y A_clᵀ + I. `s` gives each S_i as (Q_i, R_i, K_i): tr(S_i Y) = Σ (Q_i ∘ Y) + tr(R_i K_i Y K_iᵀ).
+pub fn expected_costs(
+    a_cl: &DMatrix<f64>,
+    s: &[(&DMatrix<f64>, &DMatrix<f64>, &DMatrix<f64>)],
+) -> Result<Vec<f64>, GameError> {
+    let y = dlyap(&a_cl.transpose(), &DMatrix::identity(a_cl.nrows(), a_cl.ncols()))?;
+    Ok(s.iter().map(|(q, r, k)| q.component_mul(&y).sum() + (*r * (*k * &y * k.transpose())).trace()).collect())
+}
+
 /// The expected cost E[x(0)ᵀ P x(0)] = tr(P) for x(0) with identity covariance: the scalar the bargaining of
 /// Algorithm 3.1 compares (the thesis does not state which initial condition its J_i refer to).
 pub fn expected_cost(p: &DMatrix<f64>) -> f64 {

@@ -569,3 +569,17 @@ fn the_weighted_cost_matrix_is_the_weighted_sum_of_the_players_cost_matrices() {
     let got = g.weighted_cost_matrix(&weights, &k).unwrap();
     assert!(rel(&got, &want) < 1e-10, "{:e}", rel(&got, &want));
 }
+
+/// The costs in one dual Lyapunov solve against the players' own: tr(S_i Y) = tr(P_i) for every player
+/// of a 5-player team game, with a faulty player, at strategies that are not a Nash equilibrium.
+#[test]
+fn every_expected_cost_in_one_solve_is_each_players_own() {
+    let game = centralized_game(5, &[[1.0; 3], [0.6, 1.0, 1.0], [1.0; 3], [1.0; 3], [1.0; 3]]);
+    let nash = solve_nash(&game, &SolverOptions::default()).unwrap();
+    let k: Vec<DMatrix<f64>> = nash.k.iter().map(|k| k * 0.9).collect();
+    let one = game.expected_costs(&k).unwrap();
+    for (i, c) in one.iter().enumerate() {
+        let own = cost(&game, i, &k);
+        assert!((c - own).abs() <= 1e-10 * own, "player {i}: {c} against {own}");
+    }
+}
