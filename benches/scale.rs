@@ -5,11 +5,11 @@
 //! are byte-identical; then 20 vehicles as separate processes (router, plant, 20 agents).
 //!
 //! `cargo bench --bench scale` (release build). `SCALE_N=5,20,100`, `SCALE_SCHEMES=mpc-semi,lqr-distributed`
-//! and `SCALE_REPS=3` choose what runs. The scenarios use `[control.mpc] coupling = "thesis"`: the
-//! design-time coupling search of `coupling = "graph"` (23 spectral radii of the 9N-state team loop) is a
-//! design cost, not a runtime one, and is reported on its own line.
+//! and `SCALE_REPS=3` choose what runs. The scenarios use the default `[control.mpc] coupling = "graph"`,
+//! whose design-time coupling search (spectral radii of the 9N-state team loop, by Arnoldi on its non-zeros)
+//! is part of each run's wall time.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::Command;
 use std::time::Instant;
 
@@ -85,7 +85,7 @@ fn main() {
         let mut last: Option<(usize, f64)> = None;
         for &n in &ns {
             let cfg = dir.join(format!("ring{n}.toml"));
-            std::fs::write(&cfg, ring(n, "thesis")).expect("scenario");
+            std::fs::write(&cfg, ring(n, "graph")).expect("scenario");
             let cfg_s = cfg.to_str().unwrap_or_default();
             let (outd, outz) = (dir.join(format!("{scheme}-{n}-d")), dir.join(format!("{scheme}-{n}-z")));
             let (mut td, mut tz, mut rd, mut rz) = (Vec::new(), Vec::new(), 0.0f64, 0.0f64);
@@ -115,23 +115,6 @@ fn main() {
                 if same_trajectories(&outd, &outz) { "yes" } else { "NO" }
             );
         }
-    }
-    if ns.contains(&100) {
-        let cfg: PathBuf = dir.join("ring100-graph.toml");
-        std::fs::write(&cfg, ring(100, "graph")).expect("scenario");
-        let (t, _) = timed(&[
-            "run",
-            "--config",
-            cfg.to_str().unwrap_or_default(),
-            "--scheme",
-            "mpc-semi",
-            "--in-process-direct",
-            "--out",
-            dir.join("g").to_str().unwrap_or_default(),
-        ]);
-        println!(
-            "\nmpc-semi, 100 vehicles, coupling = \"graph\" (the default): {t:.2} s in process (design-time coupling search included)"
-        );
     }
     separate_processes(&dir, 20);
     let _ = std::fs::remove_dir_all(&dir);
