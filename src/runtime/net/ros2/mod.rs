@@ -16,6 +16,7 @@
 //! This module is the adapter (sessions, publishers, tokens); the pure parts are its submodules.
 
 pub mod cdr;
+pub mod diagnostics;
 pub mod frames;
 pub mod graph;
 pub mod msgs;
@@ -23,6 +24,8 @@ pub mod msgs;
 use anyhow::{Result, anyhow};
 use auv_plant::wire::TeamId;
 use auv_plant::{Input, State, VehicleId};
+pub use diagnostics::CommandSource;
+use diagnostics::diagnostics;
 use graph::{EntityKind, NodeName};
 use msgs::{Header, RosType, Time};
 use std::collections::BTreeMap;
@@ -524,124 +527,5 @@ impl Ros2Bridge {
     }
 }
 
-/// Where a vehicle's command of a step came from.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum CommandSource {
-    /// Its own control unit (not an external vehicle).
-    Unit,
-    /// The external controller, for this step.
-    External,
-    /// The external controller's last command, still valid.
-    ExternalHeld,
-    /// Its own unit, standing in for a silent external controller.
-    Fallback,
-}
-
-impl CommandSource {
-    fn as_str(self) -> &'static str {
-        match self {
-            CommandSource::Unit => "unit",
-            CommandSource::External => "external",
-            CommandSource::ExternalHeld => "external (held)",
-            CommandSource::Fallback => "unit (external controller silent)",
-        }
-    }
-}
-
-/// Vehicle `id`'s diagnostics at time t: the true actuator effectiveness, the last estimate its unit
-/// took, where its command came from.
-fn diagnostics(
-    id: VehicleId,
-    t: f64,
-    index: usize,
-    faults: &[auv_plant::fault::ActuatorFault],
-    fdi: Option<&auv_agents::stats::FdiEvent>,
-    source: Option<CommandSource>,
-) -> Vec<msgs::DiagnosticStatus> {
-    let hw = format!("auv{}", id.get());
-    let mut gamma = [1.0f64; 3];
-    for f in faults.iter().filter(|f| f.vehicle == index && t + 1e-9 >= f.t_f) {
-        gamma[f.axis.index()] = f.effectiveness();
-    }
-    let faulty = gamma.iter().any(|g| *g < 1.0);
-    let axes = ["x", "y", "yaw"];
-    let mut values: Vec<(String, String)> =
-        axes.iter().zip(gamma).map(|(a, g)| (format!("gamma.{a}"), format!("{g}"))).collect();
-    if let Some(e) = fdi {
-        values.extend(axes.iter().zip(e.gamma_hat).map(|(a, g)| (format!("gamma_hat.{a}"), format!("{g}"))));
-        values.push(("fdi.step".into(), e.step.to_string()));
-    }
-    let fault = msgs::DiagnosticStatus {
-        level: if faulty { msgs::Level::Warn } else { msgs::Level::Ok },
-        name: format!("{hw}/actuators"),
-        message: if faulty { "loss of effectiveness".into() } else { "healthy".into() },
-        hardware_id: hw.clone(),
-        values,
-    };
-    let source = source.unwrap_or(CommandSource::Unit);
-    let command = msgs::DiagnosticStatus {
-        level: if source == CommandSource::Fallback { msgs::Level::Warn } else { msgs::Level::Ok },
-        name: format!("{hw}/command"),
-        message: source.as_str().to_string(),
-        hardware_id: hw,
-        values: vec![("source".into(), source.as_str().to_string())],
-    };
-    vec![fault, command]
-}
-
 #[cfg(test)]
-mod tests {
-    use super::*;
-
-    fn team() -> TeamId {
-        TeamId::new("t1").unwrap()
-    }
-
-    fn cmd(t: f64, force: [f64; 3]) -> Vec<u8> {
-        msgs::WrenchStamped {
-            header: Header { stamp: Time::from_secs(t), frame_id: "auv2/base_link".into() },
-            force,
-            torque: [0.0, 0.0, 1.0],
-        }
-        .encode()
-    }
-
-    #[test]
-    fn commands_from_outside_are_checked_before_use() {
-        let ext: BTreeMap<String, usize> = [("/t1/auv2/cmd_wrench".to_string(), 1)].into();
-        let key = graph::data_key(0, "/t1/auv2/cmd_wrench", &msgs::WRENCH_STAMPED);
-        let ok = check_command(&key, &cmd(0.6, [10.0, 2.0, 0.0]), (0, &team()), &ext, 0.2).unwrap();
-        assert_eq!(ok.k, 3);
-        assert_eq!(ok.index, 1);
-        assert_eq!(ok.tau, Input::new(10.0, -2.0, -1.0));
-        // A wrong hash, a wrong type, an unknown vehicle, another domain, a NaN, garbage, a stamp between steps.
-        let wrong_hash = key.replace(msgs::WRENCH_STAMPED.hash, msgs::ODOMETRY.hash);
-        assert_eq!(check_command(&wrong_hash, &cmd(0.6, [1.0; 3]), (0, &team()), &ext, 0.2), Err(Refusal::Type));
-        let wrong_type = graph::data_key(0, "/t1/auv2/cmd_wrench", &msgs::ODOMETRY);
-        assert_eq!(check_command(&wrong_type, &cmd(0.6, [1.0; 3]), (0, &team()), &ext, 0.2), Err(Refusal::Type));
-        let unknown = graph::data_key(0, "/t1/auv9/cmd_wrench", &msgs::WRENCH_STAMPED);
-        assert_eq!(check_command(&unknown, &cmd(0.6, [1.0; 3]), (0, &team()), &ext, 0.2), Err(Refusal::Vehicle));
-        let other_domain = graph::data_key(3, "/t1/auv2/cmd_wrench", &msgs::WRENCH_STAMPED);
-        assert_eq!(check_command(&other_domain, &cmd(0.6, [1.0; 3]), (0, &team()), &ext, 0.2), Err(Refusal::Vehicle));
-        assert_eq!(check_command(&key, &cmd(0.6, [f64::NAN, 0.0, 0.0]), (0, &team()), &ext, 0.2), Err(Refusal::Value));
-        assert_eq!(check_command(&key, b"\x00\x01\x00\x00junk", (0, &team()), &ext, 0.2), Err(Refusal::Malformed));
-        assert_eq!(check_command(&key, &cmd(0.65, [1.0; 3]), (0, &team()), &ext, 0.2), Err(Refusal::Malformed));
-    }
-
-    #[test]
-    fn diagnostics_report_the_true_fault_and_the_estimate() {
-        use auv_plant::fault::{ActuatorFault, Axis, FaultKind};
-        let faults = [ActuatorFault { vehicle: 1, axis: Axis::X, t_f: 4.0, kind: FaultKind::Loe { loss: 0.4 } }];
-        let id = VehicleId::new(2).unwrap();
-        let before = diagnostics(id, 3.8, 1, &faults, None, None);
-        assert_eq!(before[0].level, msgs::Level::Ok);
-        let est = auv_agents::stats::FdiEvent { vehicle: 2, step: 30, gamma_hat: [0.62, 1.0, 1.0], delay: Some(2.0) };
-        let after = diagnostics(id, 4.0, 1, &faults, Some(&est), Some(CommandSource::Fallback));
-        assert_eq!(after[0].level, msgs::Level::Warn);
-        assert!(after[0].values.contains(&("gamma.x".into(), "0.6".into())));
-        assert!(after[0].values.contains(&("gamma_hat.x".into(), "0.62".into())));
-        assert_eq!(after[1].level, msgs::Level::Warn);
-        // Another vehicle's fault is not this one's.
-        assert_eq!(diagnostics(id, 5.0, 0, &faults, None, None)[0].level, msgs::Level::Ok);
-    }
-}
+mod tests;
