@@ -49,6 +49,50 @@ fn max_error_after(csv: &Path, vehicle: u64, from: f64) -> f64 {
     worst
 }
 
+/// A deployment of separate processes on loopback: a router now, five agents on [`Deployment::agents`],
+/// the plant (`auvtb plant --realtime --ros2 …`) on [`Deployment::plant`]; every process ends with it.
+struct Deployment {
+    dir: PathBuf,
+    scenario: String,
+    cfg: String,
+    endpoint: String,
+    guard: Guard,
+}
+
+impl Deployment {
+    fn new(name: &str, seconds: f64) -> Self {
+        let dir = scratch(name);
+        let scenario = short_scenario(&dir, seconds).to_str().unwrap().to_string();
+        let port = free_port();
+        let cfg = client_config(&dir, port).to_str().unwrap().to_string();
+        let endpoint = format!("tcp/127.0.0.1:{port}");
+        let guard = Guard(vec![common::router_at(&endpoint)]);
+        Self { dir, scenario, cfg, endpoint, guard }
+    }
+
+    fn agents(&mut self) {
+        for id in 1..=5 {
+            let id = id.to_string();
+            let a =
+                ["agent", "--id", &id, "--config", &self.scenario, "--zenoh", &self.cfg, "--barrier-timeout", "0.1"];
+            self.guard.0.push(Command::new(bin()).args(a).spawn().unwrap());
+        }
+    }
+
+    /// The real-time plant with `extra` flags; its metrics.json (it must succeed) and its output folder.
+    fn plant(&self, extra: &[&str]) -> (serde_json::Value, PathBuf) {
+        let out_dir = self.dir.join("o");
+        let plant = Command::new(bin())
+            .args(["plant", "--realtime", "--ros2", "--config", &self.scenario, "--zenoh", &self.cfg, "--json"])
+            .args(extra)
+            .args(["--out", out_dir.to_str().unwrap()])
+            .output()
+            .unwrap();
+        assert!(plant.status.success(), "{}", String::from_utf8_lossy(&plant.stderr));
+        (serde_json::from_slice(&plant.stdout).unwrap(), out_dir)
+    }
+}
+
 /// The done-when check of the topics: router, five agents and `auvtb plant --realtime --ros2` as separate
 /// processes; the Python client decodes every message of every vehicle at every step, verifies each key's
 /// RIHS01 hash against rosbags' own, finds the node's and every publisher's token in rmw_zenoh's grammar
@@ -60,28 +104,11 @@ fn a_real_time_deployment_is_visible_to_an_independent_ros2_client() {
         return;
     }
     let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
-    let d = scratch("ros2-topics");
-    let scenario = short_scenario(&d, 3.0);
-    let scenario = scenario.to_str().unwrap();
-    let port = free_port();
-    let cfg = client_config(&d, port);
-    let cfg = cfg.to_str().unwrap();
-    let endpoint = format!("tcp/127.0.0.1:{port}");
-    let mut guard = Guard(vec![common::router_at(&endpoint)]);
+    let mut dep = Deployment::new("ros2-topics", 3.0);
     let script = common::repo().join("tests/interop/ros2_check.py");
-    let check = python_ready(&script, &[&endpoint, "0", "t1", "5", "15", "0.2", "120"]);
-    for id in 1..=5 {
-        let id = id.to_string();
-        let a = ["agent", "--id", &id, "--config", scenario, "--zenoh", cfg, "--barrier-timeout", "0.1"];
-        guard.0.push(Command::new(bin()).args(a).spawn().unwrap());
-    }
-    let plant = Command::new(bin())
-        .args(["plant", "--realtime", "--ros2", "--config", scenario, "--zenoh", cfg, "--json"])
-        .args(["--out", d.join("o").to_str().unwrap()])
-        .output()
-        .unwrap();
-    assert!(plant.status.success(), "{}", String::from_utf8_lossy(&plant.stderr));
-    let m: serde_json::Value = serde_json::from_slice(&plant.stdout).unwrap();
+    let check = python_ready(&script, &[&dep.endpoint, "0", "t1", "5", "15", "0.2", "120"]);
+    dep.agents();
+    let (m, _) = dep.plant(&[]);
     let out = check.wait_with_output().unwrap();
     let report: serde_json::Value = serde_json::from_slice(&out.stdout).expect("ros2_check prints JSON");
     assert_eq!(report["error_count"], 0, "{report}");
@@ -171,28 +198,11 @@ fn the_external_controller_keeps_up_in_real_time() {
         return;
     }
     let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
-    let d = scratch("ros2-realtime-outside");
-    let scenario = short_scenario(&d, 16.0);
-    let scenario = scenario.to_str().unwrap();
-    let port = free_port();
-    let cfg = client_config(&d, port);
-    let cfg = cfg.to_str().unwrap();
-    let endpoint = format!("tcp/127.0.0.1:{port}");
-    let mut guard = Guard(vec![common::router_at(&endpoint)]);
-    guard.0.push(python_ready(&common::repo().join("examples/ros2/hold_vehicle.py"), &[&endpoint, "t1", "3"]));
-    for id in 1..=5 {
-        let id = id.to_string();
-        let a = ["agent", "--id", &id, "--config", scenario, "--zenoh", cfg, "--barrier-timeout", "0.1"];
-        guard.0.push(Command::new(bin()).args(a).spawn().unwrap());
-    }
-    let out_dir = d.join("o");
-    let plant = Command::new(bin())
-        .args(["plant", "--realtime", "--ros2", "--external-controller", "3", "--config", scenario])
-        .args(["--zenoh", cfg, "--json", "--out", out_dir.to_str().unwrap()])
-        .output()
-        .unwrap();
-    assert!(plant.status.success(), "{}", String::from_utf8_lossy(&plant.stderr));
-    let m: serde_json::Value = serde_json::from_slice(&plant.stdout).unwrap();
+    let mut dep = Deployment::new("ros2-realtime-outside", 16.0);
+    let controller = python_ready(&common::repo().join("examples/ros2/hold_vehicle.py"), &[&dep.endpoint, "t1", "3"]);
+    dep.guard.0.push(controller);
+    dep.agents();
+    let (m, out_dir) = dep.plant(&["--external-controller", "3"]);
     let ros = &m["network"]["ros2"];
     // Every tick's command is counted once, as the controller's own, its last one held, or the unit's.
     let counted = ["external_commands", "external_held", "external_fallback"].map(|k| ros[k].as_u64().unwrap());
