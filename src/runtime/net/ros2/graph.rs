@@ -93,20 +93,15 @@ impl NodeName {
     }
 }
 
-/// The GID of endpoint `entity_id` of a session: FNV-1a 64 of the session id and the entity id, twice
-/// with different offsets (unique per endpoint, stable for a session).
+/// The GID of endpoint `entity_id` of a session: FNV-1a 64 ([`crate::runtime::net::digest`]'s) of the
+/// session id followed by the entity id, then of the two the other way round (unique per endpoint, stable
+/// for a session).
 pub fn gid(zid: &str, entity_id: u32) -> [u8; GID_LEN] {
-    let fnv = |seed: u64| {
-        let mut h = seed;
-        for b in zid.bytes().chain(entity_id.to_le_bytes()) {
-            h ^= u64::from(b);
-            h = h.wrapping_mul(0x0000_0100_0000_01b3);
-        }
-        h
-    };
+    let fnv1a = crate::runtime::net::digest::fnv1a;
+    let id = entity_id.to_le_bytes();
     let mut g = [0u8; GID_LEN];
-    g[..8].copy_from_slice(&fnv(0xcbf2_9ce4_8422_2325).to_le_bytes());
-    g[8..].copy_from_slice(&fnv(0x8422_2325_cbf2_9ce4).to_le_bytes());
+    g[..8].copy_from_slice(&fnv1a(&[zid.as_bytes(), &id].concat()).to_le_bytes());
+    g[8..].copy_from_slice(&fnv1a(&[&id[..], zid.as_bytes()].concat()).to_le_bytes());
     g
 }
 
