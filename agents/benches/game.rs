@@ -6,6 +6,7 @@
 
 use auv_agents::controller::{Controller, MeasuredState, Observation, Received, Share};
 use auv_agents::game::bargaining::nash_bargaining;
+use auv_agents::game::centralized::{self, Mode};
 use auv_agents::game::lyapunov::expected_cost;
 use auv_agents::game::model::{VehicleBlocks, sub_game};
 use auv_agents::game::semi::design_exchange;
@@ -98,9 +99,33 @@ fn report_redesign() {
     eprintln!("full centralized Nash design, 50 players (300 states): {t:.2} s");
 }
 
+/// What the central unit runs on an FDI report: `centralized::design_from` with the faulty vehicle's Γ̂,
+/// warm-started from the nominal design, on the complete graph — solved on the team game's classes
+/// (`game::class_game`), non-cooperative and cooperative; median times and growth exponents up to 200.
+fn report_unit_redesign() {
+    for mode in [Mode::NonCooperative, Mode::Cooperative] {
+        let mut last: Option<(usize, f64)> = None;
+        for n in [5, 10, 20, 50, 100, 200] {
+            let d = design(n, &Topology::Complete);
+            let nominal = centralized::design(&d, mode, &vec![[1.0; 3]; n]).expect("nominal");
+            let mut gamma = vec![[1.0; 3]; n];
+            gamma[1] = [0.6, 1.0, 1.0];
+            let t = median_secs(5, || {
+                black_box(centralized::design_from(&d, mode, &gamma, Some(&nominal.nash)).expect("redesign"));
+            });
+            let growth = last.map_or(String::new(), |(m, tm)| {
+                format!(", growth exponent {:.2} from {m}", (t / tm).ln() / (n as f64 / m as f64).ln())
+            });
+            eprintln!("central unit redesign ({mode:?}) after one LOE, {n} players: {:.3} ms median{growth}", t * 1e3);
+            last = Some((n, t));
+        }
+    }
+}
+
 fn bench_solves(c: &mut Criterion) {
     report_iterations();
     report_redesign();
+    report_unit_redesign();
     let opts = ControlConfig::default().game.solver();
     {
         let game = central_game(20);
@@ -112,6 +137,15 @@ fn bench_solves(c: &mut Criterion) {
             let faulty = faulty_game(n);
             g20.bench_function(format!("redesign_after_one_loe_{n}_players"), |b| {
                 b.iter(|| solve_nash_from(black_box(&faulty), p0.clone(), &opts))
+            });
+        }
+        for n in [10, 20] {
+            let d = design(n, &Topology::Complete);
+            let nominal = centralized::design(&d, Mode::NonCooperative, &vec![[1.0; 3]; n]).expect("nominal");
+            let mut gamma = vec![[1.0; 3]; n];
+            gamma[1] = [0.6, 1.0, 1.0];
+            g20.bench_function(format!("central_unit_redesign_after_one_loe_{n}_players"), |b| {
+                b.iter(|| centralized::design_from(black_box(&d), Mode::NonCooperative, &gamma, Some(&nominal.nash)))
             });
         }
         g20.finish();

@@ -155,8 +155,11 @@ fn central_gains(
     let (players, p_team, alpha) = match &d.bargain {
         None => (
             ids.iter()
-                .zip(d.nash.k.iter().zip(&d.nash.p))
-                .map(|(id, (k, p))| PlayerGain { vehicle: *id, k: rows(k), p: Some(rows(p)), applied: true })
+                .zip({
+                    let nash = d.nash.to_dense();
+                    nash.k.into_iter().zip(nash.p)
+                })
+                .map(|(id, (k, p))| PlayerGain { vehicle: *id, k: rows(&k), p: Some(rows(&p)), applied: true })
                 .collect(),
             None,
             None,

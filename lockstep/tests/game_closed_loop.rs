@@ -119,14 +119,15 @@ fn check_redesign(scheme: SchemeKind, d: &TeamDesign, est: &FaultEstimate, repor
                 let gap = (&warm.k - &c.k).amax() / c.k.amax();
                 assert!(gap < 1e-8, "{scheme}: warm-started redesign differs from the fresh solve by {gap:e}");
                 assert!(
-                    warm.nash.iterations < c.nash.iterations,
+                    warm.nash.iterations() < c.nash.iterations(),
                     "{scheme}: warm start {} vs fresh {} iterations",
-                    warm.nash.iterations,
-                    c.nash.iterations
+                    warm.nash.iterations(),
+                    c.nash.iterations()
                 );
                 let all: Vec<usize> = (0..d.graph.len()).collect();
                 let game = sub_game(&blocks, &d.graph.w(), &all, &gamma);
-                let (r48, r49) = game.residuals(&c.nash.k, &c.nash.p);
+                let nash = c.nash.to_dense();
+                let (r48, r49) = game.residuals(&nash.k, &nash.p);
                 assert!(
                     r48 < opts.tolerance && r49 < opts.tolerance,
                     "{scheme}: [3.13]–[3.14] residuals {r48:e} {r49:e}"

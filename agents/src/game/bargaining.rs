@@ -139,14 +139,26 @@ pub fn nash_bargaining(
     opts: &SolverOptions,
     max_passes: usize,
 ) -> Result<Bargain, GameError> {
-    let np = game.players();
+    game.validate()?;
+    bargain_with(game.players(), threat, max_passes, |alpha| pareto(game, alpha, opts))
+}
+
+/// Algorithm 3.1 over `players` players with the Pareto solution [3.17]–[3.19] of given weights from
+/// `solve` (the whole game's DARE, or the one of a game on its classes).
+pub fn bargain_with(
+    players: usize,
+    threat: &[f64],
+    max_passes: usize,
+    mut solve: impl FnMut(&[f64]) -> Result<ParetoSolution, GameError>,
+) -> Result<Bargain, GameError> {
+    let np = players;
     if threat.len() != np {
         return Err(GameError::Dimensions(format!("{} threat costs for {np} players", threat.len())));
     }
     let mut alpha = vec![1.0 / np as f64; np]; // line 1
     let mut riccati_iterations = 0;
     for pass in 1..=max_passes {
-        let sol = pareto(game, &alpha, opts)?; // line 2
+        let sol = solve(&alpha)?; // line 2
         riccati_iterations += sol.iterations;
         let worse: Vec<usize> = (0..np).filter(|&i| sol.costs[i] > threat[i]).collect();
         if np > 1 && !worse.is_empty() {
@@ -158,7 +170,7 @@ pub fn nash_bargaining(
             // lines 6–7
             let mut final_alpha = hat;
             renormalise(&mut final_alpha);
-            let solution = pareto(game, &final_alpha, opts)?;
+            let solution = solve(&final_alpha)?;
             riccati_iterations += solution.iterations;
             return Ok(Bargain {
                 alpha: final_alpha,

@@ -10,7 +10,8 @@
 //! At t_f + t_d every vehicle's Γ̂ reaches the central unit and the design is recomputed with B̄_j Γ̂_j
 //! ([4.7]–[4.8] and [4.17]–[4.18]); bargaining then re-weights α.
 
-use super::bargaining::{Bargain, nash_bargaining};
+use super::bargaining::{Bargain, bargain_with, nash_bargaining};
+use super::class_game::{ClassGame, ClassNash};
 use super::coupled::{NashSolution, solve_nash_from};
 use super::index::{ErrorHistory, IndexInputs, PredictedCost, delay_steps, predicted_cost};
 use super::lyapunov::expected_cost;
@@ -40,13 +41,50 @@ pub struct CentralDesign {
     /// K̄ = [K̄_1; …; K̄_N] (3N × 6N).
     pub k: DMatrix<f64>,
     /// The non-cooperative solution (also the cooperative game's threat point).
-    pub nash: NashSolution,
+    pub nash: CentralNash,
     /// The bargaining outcome (cooperative only).
     pub bargain: Option<Bargain>,
     /// Riccati iterations (coupled recursion plus, cooperative, every DARE of the bargaining).
     pub iterations: usize,
     /// Spectral radius of the applied closed loop.
     pub spectral_radius: f64,
+}
+
+/// The non-cooperative equilibrium of a centralized design: on the classes of players the team game
+/// cannot tell apart when it has them ([`ClassGame`]: the complete graph with class-wise pinning and Γ̂,
+/// O(1) in N), else every P_i written out.
+#[derive(Debug, Clone, PartialEq)]
+pub enum CentralNash {
+    /// Solved on the game's classes.
+    Classes(ClassNash),
+    /// Solved on the whole game.
+    Dense(NashSolution),
+}
+
+impl CentralNash {
+    /// Iterations of the coupled recursion (t_Iter).
+    pub fn iterations(&self) -> usize {
+        match self {
+            CentralNash::Classes(c) => c.iterations,
+            CentralNash::Dense(d) => d.iterations,
+        }
+    }
+
+    /// Every player's expected cost tr P_i.
+    pub fn costs(&self) -> Vec<f64> {
+        match self {
+            CentralNash::Classes(c) => c.costs(),
+            CentralNash::Dense(d) => d.p.iter().map(expected_cost).collect(),
+        }
+    }
+
+    /// Every K_i and P_i written out (6N × 6N per player: for reports and checks, not for large teams).
+    pub fn to_dense(&self) -> NashSolution {
+        match self {
+            CentralNash::Classes(c) => c.to_dense(),
+            CentralNash::Dense(d) => d.clone(),
+        }
+    }
 }
 
 /// Designs the centralized game on `design.graph` with effectiveness estimates `gamma` (one per vehicle).
@@ -61,37 +99,58 @@ pub fn design_from(
     design: &TeamDesign,
     mode: Mode,
     gamma: &[[f64; 3]],
-    previous: Option<&NashSolution>,
+    previous: Option<&CentralNash>,
 ) -> Result<CentralDesign, ControlError> {
     let params: &GameParams = &design.control.game;
     let blocks = VehicleBlocks::new(&design.model, params);
-    let all: Vec<usize> = (0..design.graph.len()).collect();
-    let game = sub_game(&blocks, &design.graph.w(), &all, gamma);
+    let w = design.graph.w();
     let opts = params.solver();
-    let start = previous.map_or_else(|| game.q.clone(), |nash| nash.p.clone());
-    let nash = solve_nash_from(&game, start, &opts).map_err(DesignError::game(GameStage::CentralizedNash))?;
+    let nash_err = DesignError::game(GameStage::CentralizedNash);
+    let coop_err = DesignError::game(GameStage::Cooperative);
     let stack = |k: &[DMatrix<f64>]| {
-        let mut out = DMatrix::zeros(3 * k.len(), game.a.nrows());
+        let mut out = DMatrix::zeros(3 * k.len(), 6 * k.len());
         for (i, ki) in k.iter().enumerate() {
             out.rows_mut(3 * i, 3).copy_from(ki);
         }
         out
     };
+    let class_game = ClassGame::of_team(&blocks, &w, gamma);
+    let (nash, k, spectral_radius) = if let Some(cg) = &class_game {
+        let start = match previous {
+            Some(CentralNash::Classes(prev)) => cg.start_from(prev),
+            _ => None,
+        };
+        let nash = cg.solve_nash(start, &opts).map_err(nash_err)?;
+        let (k, rho) = (nash.gain_matrix(), nash.spectral_radius);
+        (CentralNash::Classes(nash), k, rho)
+    } else {
+        let all: Vec<usize> = (0..design.graph.len()).collect();
+        let game = sub_game(&blocks, &w, &all, gamma);
+        let start = match previous {
+            Some(prev) => prev.to_dense().p,
+            None => game.q.clone(),
+        };
+        let nash = solve_nash_from(&game, start, &opts).map_err(nash_err)?;
+        let (k, rho) = (stack(&nash.k), nash.spectral_radius);
+        (CentralNash::Dense(nash), k, rho)
+    };
+    let iterations = nash.iterations();
     match mode {
-        Mode::NonCooperative => Ok(CentralDesign {
-            k: stack(&nash.k),
-            iterations: nash.iterations,
-            spectral_radius: nash.spectral_radius,
-            nash,
-            bargain: None,
-        }),
+        Mode::NonCooperative => Ok(CentralDesign { k, iterations, spectral_radius, nash, bargain: None }),
         Mode::Cooperative => {
-            let threat: Vec<f64> = nash.p.iter().map(expected_cost).collect();
-            let bargain =
-                nash_bargaining(&game, &threat, &opts, 2000).map_err(DesignError::game(GameStage::Cooperative))?;
+            let threat = nash.costs();
+            let n = threat.len();
+            let bargain = match &class_game {
+                Some(cg) => bargain_with(n, &threat, 2000, |alpha| cg.pareto(&cg.class_means(alpha), &opts)),
+                None => {
+                    let all: Vec<usize> = (0..n).collect();
+                    nash_bargaining(&sub_game(&blocks, &w, &all, gamma), &threat, &opts, 2000)
+                }
+            }
+            .map_err(coop_err)?;
             Ok(CentralDesign {
                 k: stack(&bargain.solution.k),
-                iterations: nash.iterations + bargain.riccati_iterations,
+                iterations: iterations + bargain.riccati_iterations,
                 spectral_radius: bargain.solution.spectral_radius,
                 nash,
                 bargain: Some(bargain),

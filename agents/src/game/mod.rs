@@ -5,6 +5,8 @@
 //! |---|---|---|
 //! | [`coupled`] | [2.40]–[2.50], Theorem 2.2 | N-player LQ games, coupled Riccati equations, Nash equilibria |
 //! | [`symmetry`] | [2.49] | the players a team game cannot tell apart: one Riccati step a class, permuted onto the rest |
+//! | [`equitable`] | — | team matrices unchanged by permuting players inside classes, held by their 6 × 6 / 6m × 6m components |
+//! | [`class_game`] | [2.48]–[2.49], [3.11], [3.17]–[3.19] | the centralized team game solved on its classes, O(1) in N |
 //! | [`lyapunov`] | [2.49] with fixed gains | costs of fixed strategies |
 //! | [`model`] | [3.6], [3.11b], [3.27], [3.31] | team and neighbourhood error models, gain re-arrangement [3.29] |
 //! | [`index`] | [4.9]–[4.14], [4.19]–[4.24], [4.37], [4.49] | predicted post-fault cost under FDI delay and error |
@@ -19,8 +21,10 @@
 pub mod anderson;
 pub mod bargaining;
 pub mod centralized;
+pub mod class_game;
 pub mod coupled;
 pub mod decentralized;
+pub mod equitable;
 pub mod error;
 pub mod exchange;
 pub mod index;
