@@ -56,9 +56,11 @@ fn main() {
                 let t: Vec<f64> = (0..reps)
                     .map(|_| {
                         let t0 = Instant::now();
-                        let units = scheme.build(&design).map(|u| u.len());
+                        let units = scheme.build(&design);
                         let dt = t0.elapsed().as_secs_f64();
-                        std::hint::black_box(units.ok());
+                        // A design that fails is not a time: say so and stop.
+                        let units = units.unwrap_or_else(|e| panic!("{scheme} at N = {n} ({label}): {e}"));
+                        std::hint::black_box(units.len());
                         dt
                     })
                     .collect();

@@ -97,8 +97,18 @@ pub struct Bargain {
 }
 
 /// α̂^N of Algorithm 3.1 line 5: α̂_i ∝ Π_{j≠i} (J_j^d − J_j); None if the gains are not all positive.
+///
+/// α̂ does not change when every gain is scaled by one factor s (each product scales by s^(N−1)), so the
+/// gains are first divided by the power of two nearest their geometric mean: exact in floating point (the
+/// result is bit for bit the unscaled one wherever that one is representable), and the N − 1 factors of a
+/// product stay near 1, where a large team's products would underflow to 0 (100 players with gains of
+/// 10⁻⁴: 10⁻³⁹⁶) or overflow.
 pub fn alpha_hat(threat: &[f64], costs: &[f64]) -> Option<Vec<f64>> {
-    let gains: Vec<f64> = threat.iter().zip(costs).map(|(d, j)| d - j).collect();
+    let raw: Vec<f64> = threat.iter().zip(costs).map(|(d, j)| d - j).collect();
+    let logs: Vec<f64> = raw.iter().filter(|g| **g != 0.0 && g.is_finite()).map(|g| g.abs().log2()).collect();
+    let shift = if logs.is_empty() { 0 } else { (logs.iter().sum::<f64>() / logs.len() as f64).round() as i32 };
+    let scale = 2f64.powi(-shift.clamp(-1000, 1000));
+    let gains: Vec<f64> = raw.iter().map(|g| g * scale).collect();
     let num: Vec<f64> =
         (0..gains.len()).map(|i| gains.iter().enumerate().filter(|(j, _)| *j != i).map(|(_, g)| g).product()).collect();
     let den: f64 = num.iter().sum();

@@ -399,8 +399,9 @@ fn performance_index_grows_with_the_fdi_delay_and_error() {
 }
 
 /// α̂ of Algorithm 3.1 line 5 on numbers worked by hand: gains g = J^d − J = (1, 2, 4) give
-/// α̂ ∝ (2·4, 1·4, 1·2) = (8, 4, 2) / 14; no α̂ when a gain is negative, when every product is zero, or
-/// when they overflow.
+/// α̂ ∝ (2·4, 1·4, 1·2) = (8, 4, 2) / 14; no α̂ when a gain is negative, when every product is zero or a
+/// gain is not finite; gains so large or so many that their products leave the floating-point range still
+/// give α̂.
 #[test]
 fn alpha_hat_by_hand_and_its_refusals() {
     let a = alpha_hat(&[2.0, 3.0, 5.0], &[1.0, 1.0, 1.0]).unwrap();
@@ -413,8 +414,20 @@ fn alpha_hat_by_hand_and_its_refusals() {
     assert_eq!(alpha_hat(&[3.0, 4.0, 0.0], &[1.0, 1.0, 1.0]), None);
     // g = (0, 0, 1): every product is 0.
     assert_eq!(alpha_hat(&[1.0, 1.0, 2.0], &[1.0, 1.0, 1.0]), None);
-    // Products of 1e200 overflow to ∞.
-    assert_eq!(alpha_hat(&[1e200; 3], &[0.0; 3]), None);
+    // Gains that are not finite give no α̂.
+    assert_eq!(alpha_hat(&[f64::INFINITY, 1.0, 1.0], &[0.0; 3]), None);
+    // Products of 1e200 would overflow to ∞ and 100 players' products of 1e-4 underflow to 0 (1e-396):
+    // α̂ does not depend on the gains' scale, and comes out equal.
+    let hat = alpha_hat(&[1e200; 3], &[0.0; 3]).unwrap();
+    assert!(hat.iter().all(|a| (a - 1.0 / 3.0).abs() < 1e-15), "{hat:?}");
+    let hat = alpha_hat(&[2e-4; 100], &[1e-4; 100]).unwrap();
+    assert!(hat.iter().all(|a| (a - 0.01).abs() < 1e-15), "{:?}", &hat[..3]);
+    // And unequal gains keep their proportions at that scale: α̂_i ∝ 1 / g_i.
+    let mut threat = vec![2e-4; 100];
+    threat[0] = 3e-4;
+    let hat = alpha_hat(&threat, &[1e-4; 100]).unwrap();
+    let want0 = 0.5 / (0.5 + 99.0);
+    assert!((hat[0] - want0).abs() < 1e-12 && (hat[1] - 2.0 * want0).abs() < 1e-12, "{:?}", &hat[..2]);
 }
 
 /// Line 3 of Algorithm 3.1: a player who would lose by cooperating at the weights tried gets more weight
