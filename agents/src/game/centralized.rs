@@ -13,7 +13,7 @@
 use super::bargaining::{Bargain, bargain_with, nash_bargaining};
 use super::class_game::{ClassGame, ClassNash};
 use super::coupled::{NashSolution, solve_nash_from};
-use super::index::{ErrorHistory, IndexInputs, PredictedCost, delay_steps, predicted_cost};
+use super::index::{ErrorHistory, IndexInputs, PredictedCost, delay_steps, predicted_cost, predicted_cost_on_classes};
 use super::lyapunov::expected_cost;
 use super::model::{VehicleBlocks, carry_forward_with, state_error, sub_game};
 use super::{GameParams, feed_forward};
@@ -222,11 +222,23 @@ impl GameCentral {
     ) -> Result<PredictedCost, ControlError> {
         let blocks = VehicleBlocks::new(&self.design.model, &self.design.control.game);
         let all: Vec<usize> = (0..self.design.graph.len()).collect();
-        let game = sub_game(&blocks, &self.design.graph.w(), &all, &vec![[1.0; 3]; all.len()]);
+        let w = self.design.graph.w();
         let weights = match &accommodated.bargain {
             Some(b) => b.alpha.clone(),
             None => vec![1.0; all.len()],
         };
+        let u_star = [self.design.u_star[0], self.design.u_star[1], self.design.u_star[2]];
+        let stage = DesignError::game(GameStage::PerformanceIndex(None));
+        // With Γ := Γ̂ and a team with classes, on the classes (O(N) in memory: the whole game's N weights
+        // of 6N × 6N are 0.9 GB at 100 vehicles).
+        let classes = if gamma == gamma_hat { ClassGame::of_team(&blocks, &w, gamma_hat) } else { None };
+        if let Some(cg) = classes {
+            let on_classes = predicted_cost_on_classes(&cg, &weights, &nominal.k, &accommodated.k, u_star, e_f, d);
+            if let Some(p) = on_classes.map_err(stage)? {
+                return Ok(p);
+            }
+        }
+        let game = sub_game(&blocks, &w, &all, &vec![[1.0; 3]; all.len()]);
         let (kn, ka) = (split_gain(&nominal.k), split_gain(&accommodated.k));
         let inputs = IndexInputs {
             game: &game,
@@ -235,9 +247,9 @@ impl GameCentral {
             k_accommodated: &ka,
             gamma,
             gamma_hat,
-            u_star: [self.design.u_star[0], self.design.u_star[1], self.design.u_star[2]],
+            u_star,
         };
-        Ok(predicted_cost(&inputs, e_f, d).map_err(DesignError::game(GameStage::PerformanceIndex(None)))?)
+        Ok(predicted_cost(&inputs, e_f, d).map_err(stage)?)
     }
 
     /// The design in use.

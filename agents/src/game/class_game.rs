@@ -30,6 +30,11 @@ pub struct ClassGame {
     part: Partition,
     a: ClassMatrix,
     bbar: ClassMatrix,
+    /// W ⊗ I (6 × 6 blocks).
+    wk: ClassMatrix,
+    b: DMatrix<f64>,
+    /// Γ̂ of every vehicle (what B̄ holds).
+    gamma: Vec<[f64; 3]>,
     cqc: DMatrix<f64>,
     r: DMatrix<f64>,
 }
@@ -103,7 +108,16 @@ impl ClassGame {
         let bg: Vec<_> = (0..m).map(|p| blocks.b_gamma(&gamma[part.first(p)])).collect();
         let bbar = wk.mul(&ClassMatrix::block_diagonal(part.sizes(), &bg))?;
         let a = ClassMatrix::block_diagonal(part.sizes(), &vec![blocks.a.clone(); m]);
-        Some(Self { part, a, bbar, cqc: blocks.cqc.clone(), r: blocks.r.clone() })
+        Some(Self {
+            part,
+            a,
+            bbar,
+            wk,
+            b: blocks.b.clone(),
+            gamma: gamma.to_vec(),
+            cqc: blocks.cqc.clone(),
+            r: blocks.r.clone(),
+        })
     }
 
     /// The classes of the players.
@@ -164,8 +178,63 @@ impl ClassGame {
         k.max_abs().is_finite().then_some(k)
     }
 
-    fn closed_loop(&self, k: &ClassMatrix) -> Option<ClassMatrix> {
+    /// Ā − B̄ K̄.
+    pub(crate) fn closed_loop(&self, k: &ClassMatrix) -> Option<ClassMatrix> {
         self.a.sub(&self.bbar.mul(k)?)
+    }
+
+    /// A stacked gain K̄ (3N × 6N) as a class matrix of this game, or None if it does not have the game's
+    /// classes (to 1e-12 of its largest entry).
+    pub(crate) fn gains_of(&self, k: &DMatrix<f64>) -> Option<ClassMatrix> {
+        let n = self.part.players();
+        if k.shape() != (3 * n, 6 * n) {
+            return None;
+        }
+        let c = ClassMatrix::from_dense(k, &self.part, 3, 6);
+        ((&c.to_dense(&self.part) - k).amax() <= 1e-12 * k.amax().max(f64::MIN_POSITIVE)).then_some(c)
+    }
+
+    /// w = Σ_j B̄_j (Γ_j − 1) u^* with the nominal B̄_j (W e_j ⊗ B) and Γ the game's Γ̂: the feed-forward
+    /// mismatch of a nominal controller on the team, as a whole team vector.
+    pub(crate) fn feed_forward_mismatch(&self, u_star: [f64; 3]) -> Option<DVector<f64>> {
+        let n = self.part.players();
+        let mut v = DVector::zeros(6 * n);
+        for (j, g) in self.gamma.iter().enumerate().take(n) {
+            let m = DVector::from_fn(3, |c, _| (g[c] - 1.0) * u_star[c]);
+            v.rows_mut(6 * j, 6).copy_from(&(&self.b * m));
+        }
+        self.wk.apply(&self.part, &v)
+    }
+
+    /// Σ_i c_i (e_iᵀ CᵀQC e_i + δu_iᵀ R δu_i) with δu = −K̄ e: the weighted stage cost of the players.
+    pub(crate) fn stage_cost(&self, c: &[f64], k: &ClassMatrix, e: &DVector<f64>) -> Option<f64> {
+        let du = k.apply(&self.part, e)?;
+        Some(
+            (0..self.part.players())
+                .filter(|&i| c[i] != 0.0)
+                .map(|i| {
+                    let (ei, ui) = (e.rows(6 * i, 6), du.rows(3 * i, 3));
+                    c[i] * ((ei.transpose() * &self.cqc * ei)[(0, 0)] + (ui.transpose() * &self.r * ui)[(0, 0)])
+                })
+                .sum(),
+        )
+    }
+
+    /// Σ_i c_i P_i of fixed gains K̄ with class-wise weights `c` (one per class): X = A_clᵀ X A_cl +
+    /// Σ_i c_i (Q_i + K_iᵀ R K_i), component by component (the one-solve form of
+    /// [`super::coupled::LqGame::weighted_cost_matrix`]).
+    pub(crate) fn weighted_cost(&self, c: &[f64], k: &ClassMatrix) -> Result<ClassMatrix, GameError> {
+        let dims = || GameError::Dimensions("weighted cost on classes".into());
+        let sizes = self.part.sizes();
+        let cq = ClassMatrix::block_diagonal(sizes, &c.iter().map(|x| &self.cqc * *x).collect::<Vec<_>>());
+        let cr = ClassMatrix::block_diagonal(sizes, &c.iter().map(|x| &self.r * *x).collect::<Vec<_>>());
+        let s = cq.add(&k.transpose().mul(&cr).and_then(|x| x.mul(k)).ok_or_else(dims)?).ok_or_else(dims)?;
+        let acl = self.closed_loop(k).ok_or_else(dims)?;
+        let mut comps = Vec::new();
+        for c in ClassMatrix::components_of(&[&acl, &s]) {
+            comps.push(dlyap(c[0], c[1])?);
+        }
+        ClassMatrix::with_components(sizes, 6, 6, comps).ok_or_else(dims)
     }
 
     /// Q_r + K_rᵀ R_r K_r over r's partition: the stage weight of player r under the gains K̄.
@@ -444,6 +513,53 @@ mod tests {
             assert!((fast.spectral_radius - full.spectral_radius).abs() < 1e-9);
             assert_eq!(fast.alpha, players);
         }
+    }
+
+    /// The predicted post-fault cost [4.14] / [4.24] on classes is the whole game's (`index::predicted_cost`
+    /// with Γ := Γ̂): the delay part along E(t+1) = Φ E(t) + w, the nominal part E(f+d)ᵀ P^a E(f+d) and zero
+    /// estimation parts, for the sum over the agents and for class-wise α, on a six-vehicle team with two
+    /// pinned and an LOE on an unpinned vehicle; a gain without the game's classes gives None.
+    #[test]
+    fn the_predicted_cost_on_classes_is_the_whole_games() {
+        use crate::game::index::{IndexInputs, predicted_cost, predicted_cost_on_classes};
+        let opts = SolverOptions::default();
+        let g = [1.0, 0.0, 0.0, 1.0, 0.0, 0.0];
+        let (_, nominal) = games(&g, &faulty(6, &[]));
+        let kn = nominal.unwrap().solve_nash(None, &opts).unwrap().gain_matrix();
+        let hat = faulty(6, &[4]);
+        let (_, cg) = games(&g, &hat);
+        let cg = cg.unwrap();
+        let ka = cg.solve_nash(None, &opts).unwrap().gain_matrix();
+        let d = TestTeam::thesis(6).topology(crate::Topology::Complete).pinning(&g).build();
+        let blocks = VehicleBlocks::new(&d.model, &d.control.game);
+        let unit = sub_game(&blocks, &d.graph.w(), &(0..6).collect::<Vec<_>>(), &[[1.0; 3]; 6]);
+        let rows = |k: &DMatrix<f64>| (0..6).map(|i| k.rows(3 * i, 3).into_owned()).collect::<Vec<_>>();
+        let e_f = DVector::from_fn(36, |i, _| 0.3 * (1.3 * i as f64).cos());
+        let u_star = [170.0, 0.0, 0.0];
+        let alpha: Vec<f64> = (0..6).map(|i| [0.2, 0.1, 0.15][cg.partition().class_of(i)]).collect();
+        for weights in [vec![1.0; 6], alpha] {
+            let inputs = IndexInputs {
+                game: &unit,
+                weights: &weights,
+                k_nominal: &rows(&kn),
+                k_accommodated: &rows(&ka),
+                gamma: &hat,
+                gamma_hat: &hat,
+                u_star,
+            };
+            let want = predicted_cost(&inputs, &e_f, 10).unwrap();
+            let got = predicted_cost_on_classes(&cg, &weights, &kn, &ka, u_star, &e_f, 10).unwrap().unwrap();
+            for (name, a, b) in [("delay", got.delay, want.delay), ("nominal", got.nominal, want.nominal)] {
+                assert!((a - b).abs() <= 1e-9 * b.abs(), "{name}: {a} vs {b}");
+            }
+            assert!(want.delay > 0.0 && want.nominal > 0.0);
+            assert_eq!((got.estimation, want.estimation), (0.0, 0.0));
+            assert_eq!((got.estimation_first_order, want.estimation_first_order), (0.0, 0.0));
+            assert!((got.total - want.total).abs() <= 1e-9 * want.total && got.gamma_assumed && got.delay_steps == 10);
+        }
+        let mut odd = ka.clone();
+        odd[(0, 7)] += 1.0;
+        assert!(predicted_cost_on_classes(&cg, &[1.0; 6], &kn, &odd, u_star, &e_f, 10).unwrap().is_none());
     }
 
     /// Teams without classes to use run on the whole game: a ring (W's off-diagonal entries depend on who

@@ -17,7 +17,7 @@
 //! data have the structure: a 6N-state team problem becomes m + (classes of two or more) problems of 6 or
 //! 6m states. A class of one has no zero-sum vectors; its D is kept at zero.
 
-use nalgebra::DMatrix;
+use nalgebra::{DMatrix, DVector};
 
 /// A partition of the players into classes.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -353,6 +353,32 @@ impl ClassMatrix {
         ))
     }
 
+    /// M v for a whole team vector v (N s_c) over `part`: (M v)_a = D_p v_a + Σ_q O_pq Σ_{b ∈ C_q} v_b, in
+    /// O(N m) block products (None if the sizes do not match).
+    pub fn apply(&self, part: &Partition, v: &DVector<f64>) -> Option<DVector<f64>> {
+        let n = part.players();
+        if part.sizes() != self.sizes.as_slice() || v.len() != n * self.cols {
+            return None;
+        }
+        let m = self.sizes.len();
+        let mut sums = vec![DVector::zeros(self.cols); m];
+        for b in 0..n {
+            sums[part.class_of(b)] += v.rows(b * self.cols, self.cols);
+        }
+        let off: Vec<Vec<DVector<f64>>> =
+            (0..m).map(|p| (0..m).map(|c| self.off_block(p, c) * &sums[c]).collect()).collect();
+        let mut out = DVector::zeros(n * self.rows);
+        for a in 0..n {
+            let p = part.class_of(a);
+            let mut y = &self.d[p] * v.rows(a * self.cols, self.cols);
+            for o in &off[p] {
+                y += o;
+            }
+            out.rows_mut(a * self.rows, self.rows).copy_from(&y);
+        }
+        Some(out)
+    }
+
     /// The whole team matrix (N s_r × N s_c) over `part` (whose sizes are this matrix's).
     pub fn to_dense(&self, part: &Partition) -> DMatrix<f64> {
         let n = part.players();
@@ -460,6 +486,11 @@ mod tests {
         let mut back = csq.scale(0.0);
         back.set_from_isometric(&v);
         close(&back.to_dense(&part), &sq, 1e-14);
+        // Applied to a vector: the dense product.
+        let v = DVector::from_fn(12, |i, _| (i as f64 * 0.7).sin());
+        let got = csq.apply(&part, &v).unwrap();
+        assert!((&got - &sq * &v).amax() < 1e-12);
+        assert!(csq.apply(&part, &DVector::zeros(11)).is_none());
         // Mismatched shapes are refused, not panicked on.
         assert!(ca.mul(&cc).is_none());
         assert!(ca.add(&cb).is_none());

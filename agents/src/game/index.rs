@@ -156,6 +156,55 @@ pub fn predicted_cost(inp: &IndexInputs<'_>, e_f: &DVector<f64>, d: u64) -> Resu
     })
 }
 
+/// [`predicted_cost`] of the centralized game on its classes with Γ := Γ̂ (what a running unit predicts,
+/// `gamma_assumed`): `game` is the game designed with Γ̂ (which is then also the true Γ), `weights` the player weights c (taken per class,
+/// their class means), the gains stacked (3N × 6N). The delay part runs E(t+1) = Φ E(t) + w with Φ and the
+/// stage cost applied through the class components (O(N) a step), P^a is one componentwise Lyapunov
+/// solve; with Γ = Γ̂ both estimation parts are 0, as in [`predicted_cost`]. None when a gain does not have
+/// the game's classes (then [`predicted_cost`] on the whole game is the way).
+pub fn predicted_cost_on_classes(
+    game: &super::class_game::ClassGame,
+    weights: &[f64],
+    k_nominal: &DMatrix<f64>,
+    k_accommodated: &DMatrix<f64>,
+    u_star: [f64; 3],
+    e_f: &DVector<f64>,
+    d: u64,
+) -> Result<Option<PredictedCost>, GameError> {
+    let n = game.partition().players();
+    if weights.len() != n || e_f.len() != 6 * n {
+        return Err(GameError::Dimensions(format!(
+            "performance index on classes: {n} players, {} weights, E(f) of length {}",
+            weights.len(),
+            e_f.len()
+        )));
+    }
+    let (Some(kn), Some(ka)) = (game.gains_of(k_nominal), game.gains_of(k_accommodated)) else {
+        return Ok(None);
+    };
+    let dims = || GameError::Dimensions("performance index on classes".into());
+    let part = game.partition();
+    let phi = game.closed_loop(&kn).ok_or_else(dims)?;
+    let w = game.feed_forward_mismatch(u_star).ok_or_else(dims)?;
+    let mut e = e_f.clone();
+    let mut delay = 0.0;
+    for _ in 0..d {
+        delay += game.stage_cost(weights, &kn, &e).ok_or_else(dims)?;
+        e = phi.apply(part, &e).ok_or_else(dims)? + &w;
+    }
+    let pa = game.weighted_cost(&game.class_means(weights), &ka)?;
+    let nominal = e.dot(&pa.apply(part, &e).ok_or_else(dims)?);
+    Ok(Some(PredictedCost {
+        delay,
+        nominal,
+        estimation: 0.0,
+        estimation_first_order: 0.0,
+        total: delay + nominal,
+        delay_steps: d,
+        gamma_assumed: true,
+    }))
+}
+
 /// Weights c that predict one player's own cost ([4.37], [4.49]: player 0 of a neighbourhood game).
 pub fn own_cost_weights(players: usize, player: usize) -> Vec<f64> {
     (0..players).map(|p| if p == player { 1.0 } else { 0.0 }).collect()
