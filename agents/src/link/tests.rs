@@ -384,6 +384,35 @@ fn outage_edges() {
     assert_eq!(ch.drain(near).unwrap().len(), 1);
 }
 
+/// A loss draw equal to the loss probability is not a loss: a packet is lost iff its draw u < p, strictly,
+/// for the Bernoulli draw and for the Gilbert–Elliott one alike. The seeds were found off-line by running
+/// SplitMix64 (a bijection) backwards from the wanted 64 bits through the three rounds of `rng::bits`, so
+/// that the draw of packet 0 on 1 → 2 is exactly 0.5 (bits 2⁶³) or the draw just below it, 0.5 − 2⁻⁵³
+/// (bits 2⁶³ − 2¹¹); the test checks each draw first. With p = 0.5 the first is delivered, the second lost.
+#[test]
+fn a_loss_draw_equal_to_the_probability_is_not_a_loss() {
+    use rng::Purpose::{Bernoulli, GilbertLoss};
+    const BERNOULLI_HALF: u64 = 0x80e2_05e8_663f_0f57;
+    const BERNOULLI_BELOW: u64 = 0x997a_3b3e_e263_26f5;
+    const GILBERT_HALF: u64 = 0xe28a_0fa3_e1d6_9a6d;
+    let below = 0.5 - f64::EPSILON / 2.0;
+    for (purpose, seed, u) in
+        [(Bernoulli, BERNOULLI_HALF, 0.5), (Bernoulli, BERNOULLI_BELOW, below), (GilbertLoss, GILBERT_HALF, 0.5)]
+    {
+        assert_eq!(rng::uniform(seed, purpose, 1, 2, 0), u, "{purpose:?} draw of seed {seed:#x}");
+    }
+    let delivered = |loss: &str, seed: u64| {
+        let mut ch = AcousticChannel::new(profile(&format!("loss = {loss}\n")), &team(2), seed).unwrap();
+        ch.offer(0.0, id(1), 8, 1).unwrap();
+        ch.drain(near).unwrap().len()
+    };
+    let bernoulli = "{ bernoulli = 0.5 }";
+    assert_eq!(delivered(bernoulli, BERNOULLI_HALF), 1, "u = p: delivered");
+    assert_eq!(delivered(bernoulli, BERNOULLI_BELOW), 0, "u < p: lost");
+    let chain = "{ gilbert_elliott = { mean_good_s = 5.0, mean_bad_s = 1.0, loss_good = 0.5, loss_bad = 0.5 } }";
+    assert_eq!(delivered(chain, GILBERT_HALF), 1, "u = p, in either state: delivered");
+}
+
 #[test]
 fn bad_times_nodes_and_teams_are_errors_not_panics() {
     let mut ch = channel("", 2);

@@ -178,3 +178,60 @@ fn a_profile_with_an_impossible_physical_parameter_is_refused_with_the_field_nam
         }
     }
 }
+
+/// With the layer on, the engine overrides three statistical switches (module README, "With the layer on"),
+/// each pinned on a profile that turns the switch off — `half_duplex = false`, `collisions = "none"`, no
+/// `range_m` and fixed propagation — so the layer alone can be what decides. EvoLogics numbers (its
+/// `[physics]` comment: α(26 kHz) = 6.53 dB/km, NL = 80.26 dB, SL − losses = 124.93 dB), acquisition raised
+/// to 3 dB:
+/// - a node is deaf while it sends: 1 and 2 send at once 100 m apart (SNR 124.93 − 30.65 − 80.26 = 14.0 dB,
+///   ample alone) and each loses the other's packet to `half-duplex`; sent 10 s apart both arrive;
+/// - overlapping arrivals interfere: 1 and 3 at 300 m from 2 (SNR 124.93 − 39.12 − 80.26 = 5.55 dB, 3.59
+///   linear) arrive together; SINR = 3.59 / (1 + 3.59) = −1.1 dB < 3 dB, both lost to `interference`;
+/// - the distance is asked even without a range cut-off or distance-based delay: at 100 km (TL ≥ 75 + 653
+///   dB) the packet is `undetected` (at a distance taken as 0 it would be 44.7 dB above the noise);
+/// - `range_m` does not cut: 50 m of range, 100 m apart, delivered.
+#[test]
+fn the_layer_overrides_half_duplex_collisions_and_range() {
+    let p = {
+        let mut p = on("evologics-s2c-im", |ph| ph.acquisition_db = 3.0);
+        p.half_duplex = false;
+        p.collisions = super::super::CollisionModel::None;
+        p.range_m = None;
+        p.propagation = super::super::Propagation::Fixed { delay_s: 0.0 };
+        p
+    };
+    let reasons = |p: &LinkProfile, n: u16, sends: &[(f64, u16)], d: &dyn Fn(VehicleId, VehicleId) -> f64| {
+        let mut ch = AcousticChannel::new(p.clone(), &(1..=n).map(id).collect::<Vec<_>>(), 5).unwrap();
+        ch.record_drops(true);
+        for (k, &(t, s)) in sends.iter().enumerate() {
+            ch.offer(t, id(s), 64, k as u64).unwrap();
+        }
+        let got = ch.drain(|a, b, _| d(a, b)).unwrap();
+        let mut drops: Vec<_> = ch.take_drops().iter().map(|x| (x.src.get(), x.dst.unwrap().get(), x.reason)).collect();
+        drops.sort_by_key(|x| (x.0, x.1));
+        (got.len(), drops)
+    };
+    let apart = |_: VehicleId, _: VehicleId| 100.0;
+    assert_eq!(
+        reasons(&p, 2, &[(0.0, 1), (0.0, 2)], &apart),
+        (0, vec![(1, 2, DropReason::HalfDuplex), (2, 1, DropReason::HalfDuplex)])
+    );
+    assert_eq!(reasons(&p, 2, &[(0.0, 1), (10.0, 2)], &apart), (2, vec![]));
+    let around_2 = |a: VehicleId, b: VehicleId| if a.get() == 2 || b.get() == 2 { 300.0 } else { 301.0 };
+    let (got, drops) = reasons(&p, 3, &[(0.0, 1), (0.0, 3)], &around_2);
+    assert_eq!(got, 0);
+    assert_eq!(
+        drops.iter().filter(|x| x.1 == 2).collect::<Vec<_>>(),
+        [&(1, 2, DropReason::Interference), &(3, 2, DropReason::Interference)]
+    );
+    let asked = std::cell::Cell::new(0);
+    let far = |_: VehicleId, _: VehicleId| {
+        asked.set(asked.get() + 1);
+        1e5
+    };
+    assert_eq!(reasons(&p, 2, &[(0.0, 1)], &far), (0, vec![(1, 2, DropReason::Undetected)]));
+    assert_eq!(asked.get(), 1, "one transmission, one receiver: one question");
+    let short = LinkProfile { range_m: Some(50.0), ..p.clone() };
+    assert_eq!(reasons(&short, 2, &[(0.0, 1)], &apart), (1, vec![]));
+}
