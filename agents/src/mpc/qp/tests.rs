@@ -225,6 +225,71 @@ fn bad_dimensions_are_errors_not_panics() {
     );
 }
 
+/// Each weight of the wrong shape on its own — Q = CᵀQC, R or Q_N, and Ṽ_u with other than n columns — is a
+/// typed dimension error of the build (not a panic in the condensing products), even while every other weight
+/// is right; the right shapes build.
+#[test]
+fn a_single_weight_of_the_wrong_shape_is_an_error() {
+    let s = setup();
+    let good = TerminalCost::theorem_2_1(&s.a, &s.q, 1, true).unwrap();
+    let (q5, r2) = (DMatrix::<f64>::identity(5, 5), DMatrix::<f64>::identity(2, 2));
+    let build = |q: &DMatrix<f64>, r: &DMatrix<f64>, terminal: TerminalCost| {
+        MpcQp::new(QpSpec {
+            pred: Prediction::new(&s.a, &s.b, 9, 1),
+            q_state: q,
+            r,
+            terminal,
+            lb: &s.lb,
+            ub: &s.ub,
+            mode: TerminalMode::Equality,
+            soft_penalty: 1e7,
+            solver: QpSolverKind::Clarabel,
+        })
+    };
+    assert!(build(&s.q, &s.r, good.clone()).is_ok());
+    let bad_qn = TerminalCost { qn: q5.clone(), ..good.clone() };
+    let bad_vu = TerminalCost { vu: good.vu.as_ref().map(|v| v.columns(0, 5).into_owned()), ..good.clone() };
+    for (what, built) in [
+        ("Q", build(&q5, &s.r, good.clone())),
+        ("R", build(&s.q, &r2, good.clone())),
+        ("Q_N", build(&s.q, &s.r, bad_qn)),
+        ("Ṽ_u", build(&s.q, &s.r, bad_vu)),
+    ] {
+        assert!(matches!(built, Err(QpError::Dimensions(_))), "{what} of the wrong shape: {built:?}");
+    }
+}
+
+/// A cost that is identically zero (Q = R = Q_N = 0, no equality) still builds finite data: H = 0, so the
+/// conditioning scale must not divide by zero; by hand P = 0 and q = 0 for every e(0), and a solve returns
+/// a finite input inside the bounds.
+#[test]
+fn a_zero_cost_builds_finite_data() {
+    let s = setup();
+    let (q0, r0) = (DMatrix::<f64>::zeros(6, 6), DMatrix::<f64>::zeros(3, 3));
+    let mut qp = MpcQp::new(QpSpec {
+        pred: Prediction::new(&s.a, &s.b, 9, 2),
+        q_state: &q0,
+        r: &r0,
+        terminal: TerminalCost { qn: q0.clone(), vu: None, riccati_iterations: 0 },
+        lb: &s.lb,
+        ub: &s.ub,
+        mode: TerminalMode::CostOnly,
+        soft_penalty: 1e7,
+        solver: QpSolverKind::Fast,
+    })
+    .unwrap();
+    let e0 = DVector::from_vec(vec![0.9, -1.5, 0.3, 0.2, 0.0, -0.1]);
+    let form = qp.form(QpKind::Plain).unwrap();
+    assert!(form.p.iter().all(|v| *v == 0.0), "P = {}", form.p);
+    let (q, b) = qp.vectors(QpKind::Plain, &e0, &[]);
+    assert!(q.iter().all(|v| *v == 0.0), "q = {q}");
+    assert!(b.iter().all(|v| v.is_finite()));
+    let sol = qp.solve(&e0, &[]).unwrap();
+    for (i, v) in sol.u.iter().enumerate() {
+        assert!(v.is_finite() && *v >= s.lb[i % 3] && *v <= s.ub[i % 3], "u[{i}] = {v}");
+    }
+}
+
 /// The bound-only form solved by the fast path and by Clarabel alone, over 600 seeded errors from 1 cm to
 /// 60 m (N_c = 1 and 3): every fast answer is a KKT point of the form by the independent check above, its
 /// cost is never above Clarabel's, the two inputs agree to 1e-6 N with N_c = 1 (the thesis's problem) and to
