@@ -50,7 +50,7 @@ fn distributed_vs_direct(name: &str, scheme: &str, extra: &[&str]) -> (Vec<u8>, 
     let metrics: serde_json::Value = serde_json::from_slice(&plant.stdout).unwrap();
     assert_eq!(metrics["network"]["silent_steps"], 0, "a unit hit its barrier: {}", metrics["network"]);
     let recorded = common::wait_for(recorder, std::time::Duration::from_secs(60)).expect("record ends on the last ack");
-    assert!(recorded.status.success(), "{:?}", rec_lines.map_while(Result::ok).collect::<Vec<_>>());
+    assert!(recorded.status.success(), "{:?}", rec_lines.rest());
     // The plant's recording and the live one: each equal to a re-run of its own scenario, byte for byte, and
     // to each other.
     for file in [out_dist.join("run.mcap"), live.clone()] {

@@ -251,7 +251,7 @@ fn field_kit_for_a_team_of_seven_with_a_recorder() {
     let team = ["--team", "fleet-7"];
     let file = d.join("live.mcap");
     let rec_args = ["--config", scenario, "--zenoh", &kit.client("recorder"), "--out", file.to_str().unwrap()];
-    let (recorder, _lines) = common::recorder(&[&rec_args[..], &team].concat());
+    let (recorder, lines) = common::recorder(&[&rec_args[..], &team].concat());
     // Killed if the test fails before it waits for it (an orphan would hold the test's output open).
     let mut recorder = Guard(vec![recorder]);
     let mut a = Guard(Vec::new());
@@ -266,9 +266,21 @@ fn field_kit_for_a_team_of_seven_with_a_recorder() {
     let vehicles: std::collections::BTreeSet<&str> = csv.lines().skip(1).filter_map(|l| l.split(',').nth(1)).collect();
     assert_eq!(vehicles.len(), 7, "{vehicles:?}");
     let recorder = recorder.0.pop().unwrap();
-    let rec = common::wait_for(recorder, std::time::Duration::from_secs(60)).expect("the recorder ended");
-    let err = String::from_utf8_lossy(&rec.stderr);
-    assert!(rec.status.success(), "recorder: {err}");
+    let pid = recorder.id();
+    let ended = common::wait_for(recorder, std::time::Duration::from_secs(60));
+    if ended.is_none() {
+        // It did not stop on the run's final acknowledgement: say whether that acknowledgement reached its
+        // file (wait_for killed it; what it wrote before is in the .partial file) and what it printed.
+        let partial = d.join("live.mcap.partial");
+        let acks = auv_testbed::record::replay::read_file(&partial)
+            .map(|r| r.messages.iter().filter(|m| m.topic.ends_with("/summary_ack")).count());
+        panic!(
+            "the recorder (pid {pid}) did not end within 60 s of the run: {acks:?} acknowledgements recorded; stderr: {:?}",
+            lines.rest()
+        );
+    }
+    let rec = ended.unwrap();
+    assert!(rec.status.success(), "recorder: {:?}", lines.rest());
     let recording = auv_testbed::record::replay::read_file(&file).unwrap();
     // Every step's measurements, clock and commands of seven vehicles at least, and ground truth: the
     // recorder, not a vehicle, may read it.

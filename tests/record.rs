@@ -183,7 +183,7 @@ fn replay_republishes_a_recording_that_record_takes_down_again() {
         Command::new(bin()).args(["replay", file.to_str().unwrap(), "--speed", "20", "--zenoh", cfg]).output().unwrap();
     assert!(replayed.status.success(), "{}", String::from_utf8_lossy(&replayed.stderr));
     let status = common::wait_for(record, std::time::Duration::from_secs(60)).expect("record ends on the last ack");
-    let rest: Vec<String> = lines.map_while(Result::ok).collect();
+    let rest = lines.rest();
     assert!(status.status.success(), "{rest:?}");
     assert!(rest.iter().any(|l| l.contains("(the run ended;")), "{rest:?}");
     let (a, b) = (replay::read_file(&file).unwrap(), replay::read_file(&again).unwrap());

@@ -187,8 +187,21 @@ pub fn router(port: u16) -> Child {
     router_at(&format!("tcp/127.0.0.1:{port}"))
 }
 
-/// The rest of a process's stderr, line by line.
-pub type StderrLines = std::io::Lines<std::io::BufReader<std::process::ChildStderr>>;
+/// The rest of a process's stderr, read as it comes by a thread of its own: a child whose stderr pipe nobody
+/// reads blocks once the pipe (64 KiB) is full, and a test that waits for it to end would wait for ever.
+pub struct StderrLines(std::thread::JoinHandle<Vec<String>>);
+
+impl StderrLines {
+    /// Drains `stderr` from now on.
+    pub fn drain(lines: std::io::Lines<std::io::BufReader<std::process::ChildStderr>>) -> Self {
+        Self(std::thread::spawn(move || lines.map_while(Result::ok).collect()))
+    }
+
+    /// Every line after the ones already consumed, once the process has closed its stderr (ended).
+    pub fn rest(self) -> Vec<String> {
+        self.0.join().unwrap_or_default()
+    }
+}
 
 /// Starts `auvtb record ARGS` and waits until it reports that its router has its subscription; returns the
 /// process and the rest of its stderr.
@@ -198,7 +211,7 @@ pub fn recorder(args: &[&str]) -> (Child, StderrLines) {
     let mut lines = std::io::BufReader::new(child.stderr.take().unwrap()).lines();
     let ready = lines.by_ref().map_while(Result::ok).any(|l| l.starts_with("recording team "));
     assert!(ready, "auvtb record {args:?} never reported that it records");
-    (child, lines)
+    (child, StderrLines::drain(lines))
 }
 
 /// Waits until the unit `role` `id` of team t1 has joined the router that `zenoh_config` (a client config)
