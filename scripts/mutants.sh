@@ -23,7 +23,7 @@ modules() {
 box_qp    auv-agents  agents/src/mpc/box_qp.rs        20  mpc::box_qp mpc::qp mpc::tests::every_solve
 channel   auv-agents  agents/src/link/channel.rs      15  link::
 qp        auv-agents  agents/src/mpc/qp.rs            20  mpc::qp mpc::box_qp mpc::tests::every_solve mpc::prediction
-coupled   auv-agents  agents/src/game/coupled.rs      20  game::tests::centralized_nash game::tests::nash_property game::tests::two_player game::tests::failures_are_typed game::tests::best_response_from game::tests::decentralized_local_game game::lyapunov game::tests::the_accelerated a_warm_started residuals_of_a_non every_size_check
+coupled   auv-agents  agents/src/game/coupled.rs      20  game::tests::centralized_nash game::tests::nash_property game::tests::two_player game::tests::failures_are_typed game::tests::best_response_from game::tests::decentralized_local_game game::lyapunov game::tests::the_accelerated a_warm_started residuals_of_a_non every_size_check the_symmetric the_weighted every_expected game::class_game
 runner    auv-lockstep lockstep/src/runner.rs         20  runner::
 claims    auv-testbed src/experiments/report/claims/mod.rs,src/experiments/report/claims/chapter3.rs,src/experiments/report/claims/chapter4.rs  30  report::tests::
 TABLE
