@@ -220,14 +220,21 @@ impl ClassGame {
         )
     }
 
+    /// Σ_i c_i Q_i = diag(c) ⊗ CᵀQC and blkdiag(c_i R_i) = diag(c) ⊗ R for class-wise weights c (one per
+    /// class).
+    fn class_weights(&self, c: &[f64]) -> (ClassMatrix, ClassMatrix) {
+        let sizes = self.part.sizes();
+        let scaled = |x: &DMatrix<f64>| c.iter().map(|w| x * *w).collect::<Vec<_>>();
+        (ClassMatrix::block_diagonal(sizes, &scaled(&self.cqc)), ClassMatrix::block_diagonal(sizes, &scaled(&self.r)))
+    }
+
     /// Σ_i c_i P_i of fixed gains K̄ with class-wise weights `c` (one per class): X = A_clᵀ X A_cl +
     /// Σ_i c_i (Q_i + K_iᵀ R K_i), component by component (the one-solve form of
     /// [`super::coupled::LqGame::weighted_cost_matrix`]).
     pub(crate) fn weighted_cost(&self, c: &[f64], k: &ClassMatrix) -> Result<ClassMatrix, GameError> {
         let dims = || GameError::Dimensions("weighted cost on classes".into());
         let sizes = self.part.sizes();
-        let cq = ClassMatrix::block_diagonal(sizes, &c.iter().map(|x| &self.cqc * *x).collect::<Vec<_>>());
-        let cr = ClassMatrix::block_diagonal(sizes, &c.iter().map(|x| &self.r * *x).collect::<Vec<_>>());
+        let (cq, cr) = self.class_weights(c);
         let s = cq.add(&k.transpose().mul(&cr).and_then(|x| x.mul(k)).ok_or_else(dims)?).ok_or_else(dims)?;
         let acl = self.closed_loop(k).ok_or_else(dims)?;
         let mut comps = Vec::new();
@@ -345,8 +352,7 @@ impl ClassGame {
             return Err(GameError::Dimensions(format!("{} weights for {m} classes", alpha.len())));
         }
         let sizes = self.part.sizes();
-        let qa = ClassMatrix::block_diagonal(sizes, &alpha.iter().map(|a| &self.cqc * *a).collect::<Vec<_>>());
-        let ra = ClassMatrix::block_diagonal(sizes, &alpha.iter().map(|a| &self.r * *a).collect::<Vec<_>>());
+        let (qa, ra) = self.class_weights(alpha);
         let mut iterations = 0;
         let mut comps = Vec::new();
         for c in ClassMatrix::components_of(&[&self.a, &self.bbar, &qa, &ra]) {
