@@ -19,6 +19,7 @@
 //! problem sizes are m·N_c (3 for the thesis's semi-decentralized step, 3·N·N_c centralized).
 
 use nalgebra::{DMatrix, DVector};
+use std::cmp::Ordering;
 
 /// Where an input of the box QP sits.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -175,12 +176,11 @@ impl BoxQp {
                 let mut blocking = None;
                 for &i in &free {
                     let p = target[i] - x[i];
-                    let (room, side) = if p < 0.0 {
-                        (self.lb[i] - x[i], Bound::Lower)
-                    } else if p > 0.0 {
-                        (self.ub[i] - x[i], Bound::Upper)
-                    } else {
-                        continue;
+                    // An input that does not move meets no bound (its ratio would be ±∞ or NaN).
+                    let (room, side) = match p.partial_cmp(&0.0) {
+                        Some(Ordering::Less) => (self.lb[i] - x[i], Bound::Lower),
+                        Some(Ordering::Greater) => (self.ub[i] - x[i], Bound::Upper),
+                        _ => continue,
                     };
                     let t = room / p;
                     if t < alpha {
@@ -377,6 +377,72 @@ mod tests {
         let (x, path) = qp.solve(&DVector::from_vec(vec![-(1e-3 - 5e-13), -1.5e-3])).unwrap();
         assert_eq!(path, BoxPath::ActiveSet { iterations: 1 });
         assert_eq!(x, narrow);
+    }
+
+    /// The multiplier test is inclusive: a held bound whose multiplier is exactly −TOL · (1 + |g|) is a KKT
+    /// point to that tolerance and stays held. Input 0 at its lower bound 0 with H = I has λ = (H U + g)_0 =
+    /// g_0 exactly, so g_0 is set to the tolerance itself (|g| = 150 from input 1, held at its upper bound).
+    #[test]
+    fn a_multiplier_exactly_at_the_tolerance_keeps_its_bound() {
+        let h = DMatrix::identity(2, 2);
+        let lb = DVector::from_vec(vec![0.0, -100.0]);
+        let ub = DVector::from_vec(vec![1.0, 100.0]);
+        let mut qp = BoxQp::new(&h, &lb, &ub).unwrap();
+        let (x, _) = qp.solve(&DVector::from_vec(vec![5.0, -150.0])).unwrap();
+        assert_eq!(x, DVector::from_vec(vec![0.0, 100.0]), "input 0 held at its lower bound, input 1 at its upper");
+        let tol = TOL * (1.0 + 150.0);
+        let (x, path) = qp.solve(&DVector::from_vec(vec![-tol, -150.0])).unwrap();
+        assert_eq!(path, BoxPath::ActiveSet { iterations: 1 }, "λ = −tol exactly: no release");
+        assert_eq!(x, DVector::from_vec(vec![0.0, 100.0]));
+        // Just past it the bound is released and input 0 moves to its free minimiser.
+        let past = -tol - tol * 1e-3;
+        let (x, path) = qp.solve(&DVector::from_vec(vec![past, -150.0])).unwrap();
+        assert_ne!(path, BoxPath::ActiveSet { iterations: 1 });
+        assert_eq!(x[0], -past);
+    }
+
+    /// The warm start's clip puts on a bound only the inputs it moves: an unconstrained minimiser exactly on
+    /// its bound stays free. With a coupled H, holding it there would cost a release (its multiplier is
+    /// negative once the other input is clipped) and one more reduced solve. Lower and upper bound alike:
+    /// input 0's bound is set to the bits of its unconstrained minimiser −H⁻¹g (H⁻¹ computed as `new` does).
+    #[test]
+    fn a_minimiser_exactly_on_its_bound_stays_free() {
+        let h = DMatrix::from_row_slice(2, 2, &[2.0, 1.0, 1.0, 2.0]);
+        let h_inv = h.clone().cholesky().unwrap().inverse();
+        for sign in [1.0, -1.0] {
+            // sign 1: input 0 on its lower bound, input 1 above its upper; sign −1: the mirror image.
+            let g = DVector::from_vec(vec![0.0, -10.0 * sign]);
+            let x_unc = -(&h_inv * &g);
+            let (lb, ub) = if sign > 0.0 {
+                (DVector::from_vec(vec![x_unc[0], -1.0]), DVector::from_vec(vec![5.0, 1.0]))
+            } else {
+                (DVector::from_vec(vec![-5.0, -1.0]), DVector::from_vec(vec![x_unc[0], 1.0]))
+            };
+            let (x, path) = BoxQp::new(&h, &lb, &ub).unwrap().solve(&g).unwrap();
+            // Input 1 held at ±1, input 0 at its reduced minimiser −(g_0 + H_01 x_1) / H_00 = ∓0.5: the
+            // clip, one step to the target, the multiplier check.
+            assert_eq!(path, BoxPath::ActiveSet { iterations: 2 }, "sign {sign}");
+            assert!((x[0] + 0.5 * sign).abs() < 1e-12 && x[1] == sign, "sign {sign}: {x}");
+            assert!(kkt_residual(&h, &g, &lb, &ub, &x) < 1e-12);
+        }
+    }
+
+    /// The step test's tolerance is TOL · (1 + |U|), not TOL · |U|: with inputs of size 10⁻³, a last step of
+    /// 10⁻¹³ (input 0 nudged through a coupling of 10⁻¹⁰ when input 1 is clipped) ends the solve at the
+    /// first reduced solve; a tolerance relative to |U| alone (10⁻¹⁵) would take it as a step and solve once
+    /// more.
+    #[test]
+    fn a_step_below_the_absolute_floor_ends_the_solve() {
+        let eps = 1e-10;
+        let h = DMatrix::from_row_slice(2, 2, &[1.0, eps, eps, 1.0]);
+        let narrow = DVector::from_element(2, 1e-3);
+        let mut qp = BoxQp::new(&h, &(-&narrow), &narrow).unwrap();
+        let g = DVector::from_vec(vec![0.0, -2e-3]);
+        let (x, path) = qp.solve(&g).unwrap();
+        assert_eq!(path, BoxPath::ActiveSet { iterations: 1 });
+        assert_eq!(x[1], 1e-3);
+        // The reduced minimiser −ε x_1 = −10⁻¹³ (the clip left input 0 at −H⁻¹g = 2·10⁻¹³ / (1 − ε²)).
+        assert!((x[0] + 1e-13).abs() < 1e-20, "{x}");
     }
 
     /// The tolerances are relative (to 1 + |g| and 1 + |U|), so a problem in other units (thrust in N or in
