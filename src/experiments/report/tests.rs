@@ -549,3 +549,5 @@ fn par_map_keeps_order() {
     let v: Vec<u32> = (0..17).collect();
     assert_eq!(par_map(&v, 3, |x| x * 2), v.iter().map(|x| x * 2).collect::<Vec<_>>());
 }
+
+mod details;
