@@ -54,10 +54,13 @@ fn the_plant_loop_holds_and_counts_missing_commands() {
     let u = Input::new(10.0, -3.0, 1.0);
     p.apply(&[None, Some(u), None, None, None]);
     assert_eq!(p.stats.held_commands, 4);
-    assert_eq!(p.held[1], u);
-    assert_eq!(p.held[0], r.design.u_star);
+    // The commands step 0 ran on (what the ROS 2 bridge publishes as the wrench in effect): u where it came,
+    // u^* held (no command before) elsewhere.
+    let star = r.design.u_star;
+    assert_eq!(p.held(), &[star, u, star, star, star][..]);
     assert_ne!(p.truth(), &r.initial[..], "the plant moved");
     p.apply(&[Some(u); 5]);
+    assert_eq!(p.held(), &[u; 5][..]);
     assert_eq!(p.stats.held_commands, 4, "no hold on the second step");
     assert_eq!((p.step_index(), p.stats.steps), (2, 2));
     assert!(!p.running(), "0.4 s is two steps");
