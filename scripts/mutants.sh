@@ -17,6 +17,10 @@ mutants_bin="${CARGO_MUTANTS:-cargo-mutants}"
 extra=()
 if [ -n "${MUTANTS_ARGS:-}" ]; then eval "extra=($MUTANTS_ARGS)"; fi
 
+# Replacements of a function's value by nalgebra constructors that do not exist for dynamic matrices
+# (`DMatrix::new(1.0)`, `DVector::from(0.0)`, `DMatrix::from_iter([…])`: no `new` without sizes, no
+# `From<f64>`, no `FromIterator`) never compile; cargo-mutants would spend a build on each to find it
+# unviable (coupled.rs: 650 of its 817 mutants). They are left out; `cargo mutants --list` still shows them.
 NEVER_COMPILES='with .*D(Matrix|Vector)::(new|from|from_iter)\('
 
 # module  package  file[,file…]  timeout[s]  test filters (passed to the test binary)
@@ -42,10 +46,6 @@ while read -r name pkg file timeout filters; do
   IFS=, read -r -a parts <<< "$file"
   for f in "${parts[@]}"; do files+=(-f "$f"); done
   # shellcheck disable=SC2086  # the filters are words on purpose
-  # Replacements of a function's value by nalgebra constructors that do not exist for dynamic matrices
-  # (`DMatrix::new(1.0)`, `DVector::from(0.0)`, `DMatrix::from_iter([…])`: no `new` without sizes, no
-  # `From<f64>`, no `FromIterator`) never compile; cargo-mutants would spend a build on each to find it
-  # unviable (coupled.rs: 650 of its 817 mutants). They are left out, and counted by `--list` apart.
   nice -n 19 "$mutants_bin" mutants -p "$pkg" --test-package "$pkg" "${files[@]}" -j 1 --timeout "$timeout" \
       --exclude-re "$NEVER_COMPILES" -C --lib -o "$out_root/$name" "${extra[@]}" -- -- $filters || status=$?
   # cargo-mutants exits 2 when some mutant was missed, 3 on timeouts: a finding, reported, not a crash.
