@@ -237,11 +237,7 @@ impl ClassGame {
         let (cq, cr) = self.class_weights(c);
         let s = cq.add(&k.transpose().mul(&cr).and_then(|x| x.mul(k)).ok_or_else(dims)?).ok_or_else(dims)?;
         let acl = self.closed_loop(k).ok_or_else(dims)?;
-        let mut comps = Vec::new();
-        for c in ClassMatrix::components_of(&[&acl, &s]) {
-            comps.push(dlyap(c[0], c[1])?);
-        }
-        ClassMatrix::with_components(sizes, 6, 6, comps).ok_or_else(dims)
+        dlyap_on_classes(&acl, &s, sizes)
     }
 
     /// Q_r + K_rᵀ R_r K_r over r's partition: the stage weight of player r under the gains K̄.
@@ -373,11 +369,7 @@ impl ClassGame {
         for s in &seats {
             let ar = acl.refine(&self.part, &s.part).ok_or_else(dims)?;
             let sw = self.stage_weight(s, &k).ok_or_else(dims)?;
-            let mut pc = Vec::new();
-            for c in ClassMatrix::components_of(&[&ar, &sw]) {
-                pc.push(dlyap(c[0], c[1])?);
-            }
-            class_cost.push(ClassMatrix::with_components(s.part.sizes(), 6, 6, pc).ok_or_else(dims)?.trace());
+            class_cost.push(dlyap_on_classes(&ar, &sw, s.part.sizes())?.trace());
         }
         let players = self.part.players();
         let kd = k.to_dense(&self.part);
@@ -390,6 +382,16 @@ impl ClassGame {
             spectral_radius: acl.spectral_radius(),
         })
     }
+}
+
+/// X = Aᵀ X A + S on the classes of `sizes`: one Lyapunov solve a component (6 × 6 or 6m × 6m).
+fn dlyap_on_classes(a: &ClassMatrix, s: &ClassMatrix, sizes: &[usize]) -> Result<ClassMatrix, GameError> {
+    let mut comps = Vec::new();
+    for c in ClassMatrix::components_of(&[a, s]) {
+        comps.push(dlyap(c[0], c[1])?);
+    }
+    ClassMatrix::with_components(sizes, 6, 6, comps)
+        .ok_or_else(|| GameError::Dimensions("Lyapunov components on classes".into()))
 }
 
 impl ClassNash {
